@@ -1,0 +1,78 @@
+//! Checking credentials, with rate limits per account and per client address.
+//!
+//! Failures are counted in the database over a sliding window, so every server process behind
+//! a load balancer sees the same counts. A blocked login is refused before the password is
+//! checked, so an attacker learns nothing from a correct guess while blocked.
+
+use super::{password, secret};
+use crate::domain::User;
+use crate::http::error::AppError;
+use crate::state::AppState;
+use axum::http::HeaderMap;
+use axum::http::request::Parts;
+use std::net::SocketAddr;
+
+/// A successful login: the user and the new session id (to put in the cookie).
+pub struct LoggedIn {
+    /// Who logged in.
+    pub user: User,
+    /// The new session's id (only its hash is stored).
+    pub session_id: String,
+}
+
+/// Checks `username`/`password` from `client_addr` and opens a new session.
+pub async fn login(state: &AppState, username: &str, password: &str, client_addr: &str) -> Result<LoggedIn, AppError> {
+    let store = &state.store;
+    let config = &state.config;
+    let now = state.clock.now_ms();
+    let window_ms = i64::try_from(config.login_window.as_millis()).unwrap_or(i64::MAX);
+    let (by_account, by_address) = store.login_failures(username, client_addr, now - window_ms).await?;
+    if by_account >= i64::from(config.login_failures_per_account)
+        || by_address >= i64::from(config.login_failures_per_address)
+    {
+        tracing::warn!(username, client_addr, by_account, by_address, "login rate limit reached");
+        return Err(AppError::RateLimited { retry_after_secs: config.login_window.as_secs() });
+    }
+
+    let found = store.user_with_hash(username).await?;
+    let (user, hash) = match found {
+        Some((user, hash)) => (Some(user), Some(hash)),
+        None => (None, None),
+    };
+    let ok = password::verify(password.to_owned(), hash).await;
+    let user = match user {
+        Some(user) if ok && !user.disabled => user,
+        _ => {
+            store.record_login_failure(username, client_addr, now).await?;
+            tracing::info!(username, client_addr, "failed login");
+            return Err(AppError::Unauthorized("invalid username or password".into()));
+        }
+    };
+
+    store.clear_login_failures(username, now - window_ms).await?;
+    let session_id = secret::new_session_id();
+    store.create_session(&secret::storage_hash(&session_id), user.id, now).await?;
+    tracing::info!(user = %user.username, client_addr, "logged in");
+    Ok(LoggedIn { user, session_id })
+}
+
+/// The client's address: the TCP peer, or the last `X-Forwarded-For` hop when the config says
+/// a proxy in front sets it (the last hop is the one the proxy itself appended).
+pub fn client_addr(parts: &Parts, state: &AppState) -> String {
+    if state.config.trust_forwarded_for
+        && let Some(addr) = forwarded_for(&parts.headers)
+    {
+        return addr;
+    }
+    parts
+        .extensions
+        .get::<axum::extract::ConnectInfo<SocketAddr>>()
+        .map(|ci| ci.0.ip().to_string())
+        .unwrap_or_else(|| "unknown".to_owned())
+}
+
+fn forwarded_for(headers: &HeaderMap) -> Option<String> {
+    let value = headers.get("x-forwarded-for")?.to_str().ok()?;
+    let last = value.rsplit(',').next()?.trim();
+    (!last.is_empty()).then(|| last.to_owned())
+}

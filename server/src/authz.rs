@@ -1,0 +1,77 @@
+//! Authorization, decided in one place: project → membership → role.
+//!
+//! Every handler that touches a project-scoped resource calls [`project`] with the action it
+//! is about to perform; nothing else decides access. The rules:
+//!
+//! 1. The project must exist, and the user must be a member of it (an admin is a member of
+//!    every project). Otherwise the answer is **404**, the same as for a project that does not
+//!    exist, so an outsider cannot even learn which projects exist.
+//! 2. The user's role must be at least the action's minimum role. Otherwise **403**: a member
+//!    already knows the project exists.
+//!
+//! Actions that are not project-scoped (creating a project) go through [`global`].
+
+use crate::auth::CurrentUser;
+use crate::domain::{Project, Role};
+use crate::http::error::AppError;
+use crate::state::AppState;
+
+/// What a request wants to do to a project.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProjectAction {
+    /// Read the project, its members and its episodes.
+    View,
+    /// Add or remove members.
+    ManageMembers,
+}
+
+impl ProjectAction {
+    /// The lowest role allowed to perform the action.
+    pub fn min_role(self) -> Role {
+        match self {
+            ProjectAction::View => Role::Annotator,
+            ProjectAction::ManageMembers => Role::Lead,
+        }
+    }
+}
+
+/// Actions that do not belong to one project.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GlobalAction {
+    /// Create a new project.
+    CreateProject,
+}
+
+impl GlobalAction {
+    /// The lowest role allowed to perform the action.
+    pub fn min_role(self) -> Role {
+        match self {
+            GlobalAction::CreateProject => Role::Lead,
+        }
+    }
+}
+
+/// Loads project `id` for `user` if they may perform `action` on it.
+pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, AppError> {
+    let not_found = || AppError::NotFound(format!("project {id} not found"));
+    let project = state.store.project(id).await.map_err(|e| match e {
+        crate::db::StoreError::NotFound => not_found(),
+        other => other.into(),
+    })?;
+    let user = &user.user;
+    if user.role != Role::Admin && !state.store.is_member(id, user.id).await? {
+        return Err(not_found());
+    }
+    if user.role < action.min_role() {
+        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+    }
+    Ok(project)
+}
+
+/// Checks that `user` may perform a global `action`.
+pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), AppError> {
+    if user.user.role < action.min_role() {
+        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+    }
+    Ok(())
+}

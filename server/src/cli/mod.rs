@@ -1,0 +1,121 @@
+//! The `cairn` command line: global options, subcommands, and the process entry point.
+
+mod admin;
+mod demo;
+
+use crate::config::{Config, FileConfig, Overrides};
+use clap::{Parser, Subcommand};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Cairn: annotation server for robot demonstration episodes.
+#[derive(Parser, Debug)]
+#[command(name = "cairn", version, about)]
+pub struct Cli {
+    /// TOML config file (see cairn.example.toml); flags and environment win over it.
+    #[arg(long, global = true, env = "CAIRN_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// Folder for the SQLite database and media [default: ./cairn-data].
+    #[arg(long, global = true, env = "CAIRN_DATA_DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Database URL: sqlite://FILE or postgres://… [default: sqlite://<data-dir>/cairn.db].
+    #[arg(long, global = true, env = "CAIRN_DATABASE_URL")]
+    pub database_url: Option<String>,
+    /// Log JSON lines instead of text.
+    #[arg(long, global = true, env = "CAIRN_LOG_JSON")]
+    pub log_json: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the web server (migrations run first).
+    Serve {
+        /// Address to listen on [default: 127.0.0.1:8080].
+        #[arg(long, env = "CAIRN_LISTEN")]
+        listen: Option<SocketAddr>,
+    },
+    /// Apply pending database migrations and exit.
+    Migrate,
+    /// Create demo users (one per role) and a demo project, then serve.
+    Demo {
+        /// Address to listen on [default: 127.0.0.1:8080].
+        #[arg(long, env = "CAIRN_LISTEN")]
+        listen: Option<SocketAddr>,
+        /// Set everything up, then exit instead of serving.
+        #[arg(long)]
+        no_serve: bool,
+    },
+    /// Manage users.
+    #[command(subcommand)]
+    User(admin::UserCommand),
+    /// Manage API tokens.
+    #[command(subcommand)]
+    Token(admin::TokenCommand),
+    /// Manage projects.
+    #[command(subcommand)]
+    Project(admin::ProjectCommand),
+}
+
+/// Sets up logging: `RUST_LOG` (default `info`) to stderr, as text or JSON lines.
+pub fn init_logging(json: bool) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = if json { builder.json().try_init() } else { builder.try_init() };
+}
+
+/// The process entry point: parse, run, turn an error into a message and exit code 1.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.log_json);
+    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: starting the runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run(cli)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs a parsed command line.
+pub async fn run(cli: Cli) -> anyhow::Result<()> {
+    let file = match &cli.config {
+        Some(path) => FileConfig::load(path)?,
+        None => FileConfig::default(),
+    };
+    let listen = match &cli.command {
+        Command::Serve { listen } | Command::Demo { listen, .. } => *listen,
+        _ => None,
+    };
+    let over = Overrides {
+        data_dir: cli.data_dir,
+        database_url: cli.database_url,
+        listen,
+        log_json: cli.log_json.then_some(true),
+    };
+    let config = Config::resolve(over, file)?;
+    match cli.command {
+        Command::Serve { .. } => crate::serve::run(config).await,
+        Command::Migrate => {
+            crate::serve::open_store(&config).await?;
+            println!("migrations applied");
+            Ok(())
+        }
+        Command::Demo { no_serve, .. } => demo::run(config, !no_serve).await,
+        Command::User(cmd) => admin::user(&config, cmd).await,
+        Command::Token(cmd) => admin::token(&config, cmd).await,
+        Command::Project(cmd) => admin::project(&config, cmd).await,
+    }
+}

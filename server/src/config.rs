@@ -1,0 +1,205 @@
+//! Settings: command-line flags and environment variables over an optional TOML file over
+//! defaults. `cairn.example.toml` at the repository root documents every key.
+
+use anyhow::{Context, bail};
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The resolved configuration of one `cairn` process.
+#[derive(Clone)]
+pub struct Config {
+    /// Folder for the SQLite database and (later) the media store.
+    pub data_dir: PathBuf,
+    /// `sqlite://…` or `postgres://…`.
+    pub database_url: String,
+    /// Address `cairn serve` listens on.
+    pub listen: SocketAddr,
+    /// Set when clients reach Cairn over HTTPS (directly or through a TLS proxy): cookies get
+    /// `Secure` and the `__Host-` prefix.
+    pub secure_cookies: bool,
+    /// The origin browsers use (`https://cairn.example.org`). When set, state-changing cookie
+    /// requests must carry exactly this `Origin`; when unset, the request's own `Host` is used.
+    pub public_origin: Option<String>,
+    /// Take the client address from `X-Forwarded-For` (only behind a proxy that sets it).
+    pub trust_forwarded_for: bool,
+    /// A session unused this long expires.
+    pub session_idle: Duration,
+    /// A session expires this long after login, however active.
+    pub session_absolute: Duration,
+    /// Failed logins allowed per account within `login_window`.
+    pub login_failures_per_account: u32,
+    /// Failed logins allowed per client address within `login_window`.
+    pub login_failures_per_address: u32,
+    /// The sliding window for login rate limiting.
+    pub login_window: Duration,
+    /// Largest request body accepted by JSON and form routes.
+    pub max_body_bytes: usize,
+    /// Connections in the database pool.
+    pub db_max_connections: u32,
+    /// Emit logs as JSON lines instead of text.
+    pub log_json: bool,
+}
+
+impl std::fmt::Debug for Config {
+    // Written by hand so a password inside the database URL never reaches a log.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Config")
+            .field("data_dir", &self.data_dir)
+            .field("database_url", &redact_url(&self.database_url))
+            .field("listen", &self.listen)
+            .field("secure_cookies", &self.secure_cookies)
+            .field("public_origin", &self.public_origin)
+            .field("trust_forwarded_for", &self.trust_forwarded_for)
+            .field("session_idle", &self.session_idle)
+            .field("session_absolute", &self.session_absolute)
+            .field("max_body_bytes", &self.max_body_bytes)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Replaces the password of `scheme://user:password@host` with `***`.
+pub fn redact_url(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else { return url.to_owned() };
+    let Some((creds, host)) = rest.split_once('@') else { return url.to_owned() };
+    match creds.split_once(':') {
+        Some((user, _)) => format!("{scheme}://{user}:***@{host}"),
+        None => url.to_owned(),
+    }
+}
+
+/// The keys a TOML config file may hold; all optional, unknown keys refused.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileConfig {
+    /// See [`Config::data_dir`].
+    pub data_dir: Option<PathBuf>,
+    /// See [`Config::database_url`].
+    pub database_url: Option<String>,
+    /// See [`Config::listen`].
+    pub listen: Option<SocketAddr>,
+    /// See [`Config::secure_cookies`].
+    pub secure_cookies: Option<bool>,
+    /// See [`Config::public_origin`].
+    pub public_origin: Option<String>,
+    /// See [`Config::trust_forwarded_for`].
+    pub trust_forwarded_for: Option<bool>,
+    /// Seconds; see [`Config::session_idle`].
+    pub session_idle_secs: Option<u64>,
+    /// Seconds; see [`Config::session_absolute`].
+    pub session_absolute_secs: Option<u64>,
+    /// See [`Config::login_failures_per_account`].
+    pub login_failures_per_account: Option<u32>,
+    /// See [`Config::login_failures_per_address`].
+    pub login_failures_per_address: Option<u32>,
+    /// Seconds; see [`Config::login_window`].
+    pub login_window_secs: Option<u64>,
+    /// See [`Config::max_body_bytes`].
+    pub max_body_bytes: Option<usize>,
+    /// See [`Config::db_max_connections`].
+    pub db_max_connections: Option<u32>,
+    /// See [`Config::log_json`].
+    pub log_json: Option<bool>,
+}
+
+impl FileConfig {
+    /// Reads and parses a TOML file; errors name the file and the offending key.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading config file {}", path.display()))?;
+        toml::from_str(&text).with_context(|| format!("parsing config file {}", path.display()))
+    }
+}
+
+/// Values given on the command line or in the environment (they win over the file).
+#[derive(Debug, Default, Clone)]
+pub struct Overrides {
+    /// `--data-dir` / `CAIRN_DATA_DIR`.
+    pub data_dir: Option<PathBuf>,
+    /// `--database-url` / `CAIRN_DATABASE_URL`.
+    pub database_url: Option<String>,
+    /// `--listen` / `CAIRN_LISTEN`.
+    pub listen: Option<SocketAddr>,
+    /// `--log-json` / `CAIRN_LOG_JSON`.
+    pub log_json: Option<bool>,
+}
+
+impl Config {
+    /// Merges overrides, file and defaults, then checks the result.
+    pub fn resolve(over: Overrides, file: FileConfig) -> anyhow::Result<Config> {
+        let data_dir = over.data_dir.or(file.data_dir).unwrap_or_else(|| PathBuf::from("./cairn-data"));
+        let database_url = over
+            .database_url
+            .or(file.database_url)
+            .unwrap_or_else(|| format!("sqlite://{}", data_dir.join("cairn.db").display()));
+        if !(database_url.starts_with("sqlite:") || database_url.starts_with("postgres://")
+            || database_url.starts_with("postgresql://"))
+        {
+            bail!("database URL {:?} must start with sqlite: or postgres://", redact_url(&database_url));
+        }
+        let secs = |v: Option<u64>, d: u64| Duration::from_secs(v.unwrap_or(d));
+        let config = Config {
+            listen: over.listen.or(file.listen).unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+            secure_cookies: file.secure_cookies.unwrap_or(false),
+            public_origin: file.public_origin.map(|o| o.trim_end_matches('/').to_owned()),
+            trust_forwarded_for: file.trust_forwarded_for.unwrap_or(false),
+            session_idle: secs(file.session_idle_secs, 60 * 60),
+            session_absolute: secs(file.session_absolute_secs, 12 * 60 * 60),
+            login_failures_per_account: file.login_failures_per_account.unwrap_or(10),
+            login_failures_per_address: file.login_failures_per_address.unwrap_or(50),
+            login_window: secs(file.login_window_secs, 15 * 60),
+            max_body_bytes: file.max_body_bytes.unwrap_or(1024 * 1024),
+            db_max_connections: file.db_max_connections.unwrap_or(16),
+            log_json: over.log_json.or(file.log_json).unwrap_or(false),
+            data_dir,
+            database_url,
+        };
+        if config.session_idle > config.session_absolute {
+            bail!("session_idle_secs must not exceed session_absolute_secs");
+        }
+        Ok(config)
+    }
+
+    /// Defaults with the given data dir and database; used by tests and tools.
+    pub fn for_database(data_dir: PathBuf, database_url: String) -> Config {
+        let over = Overrides { data_dir: Some(data_dir), database_url: Some(database_url), ..Default::default() };
+        // Defaults always resolve; the URL is checked by the caller's connect.
+        Config::resolve(over, FileConfig::default()).unwrap_or_else(|e| panic!("{e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_put_sqlite_in_the_data_dir() {
+        let over = Overrides { data_dir: Some("/tmp/x".into()), ..Default::default() };
+        let c = Config::resolve(over, FileConfig::default()).expect("resolve");
+        assert_eq!(c.database_url, "sqlite:///tmp/x/cairn.db");
+        assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
+    }
+
+    #[test]
+    fn flags_win_over_file() {
+        let file: FileConfig = toml::from_str("listen = \"127.0.0.1:9000\"\nsecure_cookies = true").expect("toml");
+        let over = Overrides { listen: Some("127.0.0.1:9100".parse().expect("addr")), ..Default::default() };
+        let c = Config::resolve(over, file).expect("resolve");
+        assert_eq!(c.listen.port(), 9100);
+        assert!(c.secure_cookies);
+    }
+
+    #[test]
+    fn unknown_file_keys_and_bad_urls_are_refused() {
+        assert!(toml::from_str::<FileConfig>("listne = \"x\"").is_err());
+        let over = Overrides { database_url: Some("mysql://x".into()), ..Default::default() };
+        assert!(Config::resolve(over, FileConfig::default()).is_err());
+    }
+
+    #[test]
+    fn redacts_passwords() {
+        assert_eq!(redact_url("postgres://u:secret@h/db"), "postgres://u:***@h/db");
+        assert_eq!(redact_url("sqlite:///x.db"), "sqlite:///x.db");
+    }
+}

@@ -1,0 +1,163 @@
+//! The store: every query Cairn makes, written once and compiled for both backends.
+//!
+//! SQLite is the embedded default, PostgreSQL the production store. Rather than a trait with
+//! two hand-copied implementations (which drift), each method's body is written once inside
+//! [`with_pool!`], which expands it for `SqlitePool` and for `PgPool`; the compiler checks both
+//! expansions and the contract tests in `tests/store.rs` run the same story on both databases.
+//! The SQL is the common dialect of both (`$1` placeholders, `returning`, `on conflict`).
+//! Schemas live in `migrations/sqlite` and `migrations/postgres` and are embedded here.
+
+mod accounts;
+mod error;
+mod projects;
+mod sessions;
+
+pub use error::StoreError;
+pub use sessions::SessionRecord;
+
+use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
+};
+use sqlx::{Postgres, Sqlite, Transaction};
+use std::str::FromStr;
+use std::time::Duration;
+
+/// Runs `$body` with `$pool` bound to the concrete pool of the store's backend. The body is
+/// expanded once per backend, so it must be valid for both.
+macro_rules! with_pool {
+    ($store:expr, |$pool:ident| $body:expr) => {
+        match &$store.backend {
+            $crate::db::Backend::Sqlite($pool) => $body,
+            $crate::db::Backend::Postgres($pool) => $body,
+        }
+    };
+}
+pub(crate) use with_pool;
+
+/// Which database a store talks to.
+#[derive(Clone, Debug)]
+pub(crate) enum Backend {
+    Sqlite(SqlitePool),
+    Postgres(PgPool),
+}
+
+/// A handle on the database; cheap to clone (it wraps a connection pool).
+#[derive(Clone, Debug)]
+pub struct Store {
+    pub(crate) backend: Backend,
+}
+
+/// Pool figures for `/metrics`.
+#[derive(Clone, Copy, Debug)]
+pub struct PoolStats {
+    /// Open connections.
+    pub size: u32,
+    /// Open connections not in use.
+    pub idle: u32,
+    /// The configured maximum.
+    pub max: u32,
+}
+
+/// Opening a write transaction. SQLite's plain `BEGIN` is deferred: a transaction that reads
+/// before it writes can fail with `SQLITE_BUSY` when another writer commits in between, busy
+/// timeout or not. `BEGIN IMMEDIATE` takes the write lock up front, so write transactions wait
+/// for each other instead of failing.
+pub(crate) trait BeginWrite {
+    type Db: sqlx::Database;
+    fn begin_write(
+        &self,
+    ) -> impl Future<Output = Result<Transaction<'static, Self::Db>, sqlx::Error>> + Send;
+}
+
+impl BeginWrite for SqlitePool {
+    type Db = Sqlite;
+    async fn begin_write(&self) -> Result<Transaction<'static, Sqlite>, sqlx::Error> {
+        self.begin_with("BEGIN IMMEDIATE").await
+    }
+}
+
+impl BeginWrite for PgPool {
+    type Db = Postgres;
+    async fn begin_write(&self) -> Result<Transaction<'static, Postgres>, sqlx::Error> {
+        self.begin().await
+    }
+}
+
+impl Store {
+    /// Connects to `url` (`sqlite:` or `postgres://`). For SQLite the file is created if
+    /// missing and configured for durability: WAL, `synchronous=FULL` (an acknowledged commit
+    /// survives power loss), foreign keys, a busy timeout.
+    pub async fn connect(url: &str, max_connections: u32) -> Result<Store, StoreError> {
+        if url.starts_with("sqlite:") {
+            let opts = SqliteConnectOptions::from_str(url)?
+                .create_if_missing(true)
+                .journal_mode(SqliteJournalMode::Wal)
+                .synchronous(SqliteSynchronous::Full)
+                .foreign_keys(true)
+                .busy_timeout(Duration::from_secs(10));
+            if let Some(parent) = opts.get_filename().parent() {
+                std::fs::create_dir_all(parent).map_err(|e| StoreError::Other(e.into()))?;
+            }
+            let pool = SqlitePoolOptions::new()
+                .max_connections(max_connections.max(1))
+                .connect_with(opts)
+                .await?;
+            Ok(Store { backend: Backend::Sqlite(pool) })
+        } else {
+            Self::connect_postgres(PgConnectOptions::from_str(url)?, max_connections).await
+        }
+    }
+
+    /// Connects to PostgreSQL with explicit options (tests use this to pin a schema).
+    pub async fn connect_postgres(
+        opts: PgConnectOptions,
+        max_connections: u32,
+    ) -> Result<Store, StoreError> {
+        let pool = PgPoolOptions::new()
+            .max_connections(max_connections.max(1))
+            .acquire_timeout(Duration::from_secs(10))
+            .connect_with(opts)
+            .await?;
+        Ok(Store { backend: Backend::Postgres(pool) })
+    }
+
+    /// Applies the embedded migrations of this backend that have not run yet.
+    pub async fn migrate(&self) -> Result<(), StoreError> {
+        match &self.backend {
+            Backend::Sqlite(pool) => sqlx::migrate!("../migrations/sqlite").run(pool).await?,
+            Backend::Postgres(pool) => sqlx::migrate!("../migrations/postgres").run(pool).await?,
+        }
+        Ok(())
+    }
+
+    /// `"sqlite"` or `"postgres"`, for logs and metrics.
+    pub fn backend_name(&self) -> &'static str {
+        match self.backend {
+            Backend::Sqlite(_) => "sqlite",
+            Backend::Postgres(_) => "postgres",
+        }
+    }
+
+    /// A round trip to the database, for `/readyz`.
+    pub async fn ping(&self) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("select 1").execute(pool).await?;
+        });
+        Ok(())
+    }
+
+    /// Current pool figures.
+    pub fn pool_stats(&self) -> PoolStats {
+        with_pool!(self, |pool| PoolStats {
+            size: pool.size(),
+            idle: u32::try_from(pool.num_idle()).unwrap_or(u32::MAX),
+            max: pool.options().get_max_connections(),
+        })
+    }
+
+    /// Closes every connection (graceful shutdown).
+    pub async fn close(&self) {
+        with_pool!(self, |pool| pool.close().await);
+    }
+}

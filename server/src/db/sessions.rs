@@ -1,0 +1,122 @@
+//! Browser sessions and the failed-login records that rate limiting counts.
+
+use super::accounts::{USER_COLUMNS, UserRow};
+use super::{Store, StoreError, with_pool};
+use crate::domain::User;
+
+/// A live session with its user.
+#[derive(Clone, Debug)]
+pub struct SessionRecord {
+    /// The session's owner.
+    pub user: User,
+    /// Login time, unix ms.
+    pub created_ms: i64,
+    /// Last request seen, unix ms (updated at most once a minute).
+    pub last_seen_ms: i64,
+}
+
+impl Store {
+    /// Stores a new session under the hash of its id.
+    pub async fn create_session(&self, id_hash: &str, user_id: i64, now_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("insert into sessions (id_hash, user_id, created_ms, last_seen_ms) values ($1, $2, $3, $3)")
+                .bind(id_hash)
+                .bind(user_id)
+                .bind(now_ms)
+                .execute(pool)
+                .await?;
+        });
+        Ok(())
+    }
+
+    /// The session stored under `id_hash`, if any (expiry is the caller's decision).
+    pub async fn session(&self, id_hash: &str) -> Result<Option<SessionRecord>, StoreError> {
+        let sql = format!(
+            "select {USER_COLUMNS}, s.created_ms as session_created_ms, s.last_seen_ms \
+             from sessions s join users u on u.id = s.user_id where s.id_hash = $1"
+        );
+        #[derive(sqlx::FromRow)]
+        struct Row {
+            #[sqlx(flatten)]
+            user: UserRow,
+            session_created_ms: i64,
+            last_seen_ms: i64,
+        }
+        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id_hash).fetch_optional(pool).await?);
+        row.map(|r| {
+            Ok(SessionRecord { user: r.user.try_into()?, created_ms: r.session_created_ms, last_seen_ms: r.last_seen_ms })
+        })
+        .transpose()
+    }
+
+    /// Marks a session as used now.
+    pub async fn touch_session(&self, id_hash: &str, now_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("update sessions set last_seen_ms = $1 where id_hash = $2").bind(now_ms).bind(id_hash).execute(pool).await?;
+        });
+        Ok(())
+    }
+
+    /// Deletes one session (logout, expiry).
+    pub async fn delete_session(&self, id_hash: &str) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("delete from sessions where id_hash = $1").bind(id_hash).execute(pool).await?;
+        });
+        Ok(())
+    }
+
+    /// Deletes sessions idle since `idle_before` or created before `created_before`; returns
+    /// how many went.
+    pub async fn purge_sessions(&self, idle_before: i64, created_before: i64) -> Result<u64, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query("delete from sessions where last_seen_ms < $1 or created_ms < $2")
+                .bind(idle_before)
+                .bind(created_before)
+                .execute(pool)
+                .await?
+                .rows_affected()
+        }))
+    }
+
+    /// Records a failed login for `username` from `client_addr`.
+    pub async fn record_login_failure(&self, username: &str, client_addr: &str, now_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("insert into login_failures (username, client_addr, at_ms) values ($1, $2, $3)")
+                .bind(username)
+                .bind(client_addr)
+                .bind(now_ms)
+                .execute(pool)
+                .await?;
+        });
+        Ok(())
+    }
+
+    /// Failed logins since `since_ms`: (for this account, from this address).
+    pub async fn login_failures(&self, username: &str, client_addr: &str, since_ms: i64) -> Result<(i64, i64), StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select \
+                   (select count(*) from login_failures where username = $1 and at_ms >= $3), \
+                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3)",
+            )
+            .bind(username)
+            .bind(client_addr)
+            .bind(since_ms)
+            .fetch_one(pool)
+            .await?
+        }))
+    }
+
+    /// Forgets an account's failures after a successful login, and every record older than
+    /// `before_ms`.
+    pub async fn clear_login_failures(&self, username: &str, before_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("delete from login_failures where username = $1 or at_ms < $2")
+                .bind(username)
+                .bind(before_ms)
+                .execute(pool)
+                .await?;
+        });
+        Ok(())
+    }
+}

@@ -1,0 +1,12 @@
+//! Domain types and rules with no I/O: roles, task types, names, and the records the store
+//! returns. Everything here is plain data and pure functions, easy to test on its own.
+
+mod model;
+mod role;
+mod task_type;
+mod validate;
+
+pub use model::{ApiToken, Member, Project, User};
+pub use role::Role;
+pub use task_type::TaskType;
+pub use validate::{FieldError, validate_password, validate_project_name, validate_username};

@@ -1,0 +1,90 @@
+//! The HTTP layer: the router, its middleware stack, and small shared extractors.
+//!
+//! Layers, outermost first: [`security::harden`] (headers, API error shape) → request span
+//! (`tracing`, named by the matched route) → [`metrics::track`] → body limit → CSRF check →
+//! the routes. Handlers are thin: they extract, call [`crate::ops`] or the store through
+//! [`crate::authz`], and serialize.
+
+pub mod api;
+pub mod assets;
+pub mod error;
+pub mod health;
+pub mod json;
+pub mod metrics;
+pub mod pages;
+pub mod security;
+
+use crate::auth::csrf;
+use crate::state::AppState;
+use axum::extract::{DefaultBodyLimit, FromRequestParts, MatchedPath, Path, Request};
+use axum::http::request::Parts;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Router, middleware};
+use error::AppError;
+use std::time::Duration;
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::trace::TraceLayer;
+
+/// The whole application.
+pub fn router(state: AppState) -> Router {
+    let limit = state.config.max_body_bytes;
+    Router::new()
+        .merge(api::router())
+        .merge(pages::router())
+        .route("/healthz", get(health::healthz))
+        .route("/readyz", get(health::readyz))
+        .route("/metrics", get(metrics::endpoint))
+        .route("/static/{*path}", get(assets::serve))
+        .fallback(fallback)
+        .layer(middleware::from_fn_with_state(state.clone(), csrf::check))
+        .layer(DefaultBodyLimit::max(limit))
+        .layer(RequestBodyLimitLayer::new(limit))
+        .layer(middleware::from_fn_with_state(state.clone(), metrics::track))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|req: &Request| {
+                    let route = req.extensions().get::<MatchedPath>().map_or("unmatched", |p| p.as_str());
+                    tracing::info_span!("request", method = %req.method(), route, status = tracing::field::Empty)
+                })
+                .on_response(|resp: &Response, latency: Duration, span: &tracing::Span| {
+                    span.record("status", resp.status().as_u16());
+                    tracing::debug!(latency_ms = latency.as_secs_f64() * 1e3, "response");
+                }),
+        )
+        .layer(middleware::from_fn(security::harden))
+        .with_state(state)
+}
+
+async fn fallback(req: Request) -> Response {
+    if req.uri().path().starts_with("/api/") {
+        AppError::NotFound(format!("no route for {} {}", req.method(), req.uri().path())).into_response()
+    } else {
+        pages::error_page(AppError::NotFound("There is no page at this address.".into()))
+    }
+}
+
+/// The client's address (see [`crate::auth::login::client_addr`]).
+pub struct ClientAddr(pub String);
+
+impl FromRequestParts<AppState> for ClientAddr {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
+        Ok(ClientAddr(crate::auth::login::client_addr(parts, state)))
+    }
+}
+
+/// A single integer `{id}` path parameter; anything else is a 400 that says so.
+pub struct IdPath(pub i64);
+
+impl<S: Send + Sync> FromRequestParts<S> for IdPath {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        match Path::<i64>::from_request_parts(parts, state).await {
+            Ok(Path(id)) => Ok(IdPath(id)),
+            Err(_) => Err(AppError::BadRequest("the id in the path must be an integer".into())),
+        }
+    }
+}

@@ -1,0 +1,152 @@
+//! Server-rendered pages (askama templates in `web/`). Text from users is always escaped by
+//! askama's HTML escaping; no template marks user data `safe`. Forms post back to these
+//! routes and are protected by the same CSRF Origin check as the API.
+
+mod account;
+mod login;
+mod projects;
+
+use super::error::AppError;
+use crate::auth::CurrentUser;
+use crate::domain::Role;
+use crate::state::AppState;
+use askama::Template;
+use axum::Router;
+use axum::http::header::LOCATION;
+use axum::http::StatusCode;
+use axum::response::{Html, IntoResponse, Redirect, Response};
+use axum::routing::{get, post};
+
+/// The page routes.
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/", get(|| async { Redirect::to("/projects") }))
+        .route("/login", get(login::form).post(login::submit))
+        .route("/logout", post(login::logout))
+        .route("/projects", get(projects::list).post(projects::create))
+        .route("/projects/{id}", get(projects::show))
+        .route("/projects/{id}/members", post(projects::add_member))
+        .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
+        .route("/account", get(account::show))
+        .route("/account/password", post(account::change_password))
+        .route("/account/tokens", post(account::create_token))
+        .route("/account/tokens/{id}/delete", post(account::delete_token))
+}
+
+/// The signed-in user as the top bar shows them.
+pub struct Nav {
+    /// Login name.
+    pub username: String,
+    /// Role name.
+    pub role: &'static str,
+}
+
+impl Nav {
+    /// The top bar for `user`.
+    pub fn of(user: &CurrentUser) -> Option<Nav> {
+        Some(Nav { username: user.user.username.clone(), role: user.user.role.as_str() })
+    }
+}
+
+/// The version shown in the footer.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Renders a template with a status.
+pub fn render<T: Template>(status: StatusCode, page: &T) -> Response {
+    match page.render() {
+        Ok(html) => (status, Html(html)).into_response(),
+        Err(e) => {
+            tracing::error!(error = %e, "template rendering failed");
+            (StatusCode::INTERNAL_SERVER_ERROR, "internal server error").into_response()
+        }
+    }
+}
+
+#[derive(Template)]
+#[template(path = "error.html")]
+struct ErrorPage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    status: String,
+    message: String,
+}
+
+/// An error as an HTML page with its status.
+pub fn error_page(e: AppError) -> Response {
+    let (status, _) = e.status_and_code();
+    let message = e.public_message();
+    let title = format!("{} {}", status.as_u16(), status.canonical_reason().unwrap_or(""));
+    render(status, &ErrorPage { nav: None, section: "", version: VERSION, status: title, message })
+}
+
+/// A 303 to the login page that returns to `next` afterwards.
+pub fn login_redirect(next: &str) -> Response {
+    let target = format!("/login?next={}", encode_component(safe_next(next)));
+    (StatusCode::SEE_OTHER, [(LOCATION, target)]).into_response()
+}
+
+/// `next` if it is a path on this site, else `/projects`: an open redirect would let a
+/// phishing link bounce users to another site after they log in.
+pub fn safe_next(next: &str) -> &str {
+    let local = next.starts_with('/') && !next.starts_with("//") && !next.contains('\\') && !next.contains("://");
+    if local && next != "/login" && !next.starts_with("/login?") { next } else { "/projects" }
+}
+
+/// Percent-encodes everything but unreserved characters and `/`.
+pub fn encode_component(s: &str) -> String {
+    s.bytes()
+        .map(|b| match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => (b as char).to_string(),
+            _ => format!("%{b:02X}"),
+        })
+        .collect()
+}
+
+/// A 303 after a successful form post.
+pub fn see_other(path: &str) -> Response {
+    (StatusCode::SEE_OTHER, [(LOCATION, path.to_owned())]).into_response()
+}
+
+/// Whether the user may manage members (lead or admin; project membership is checked by authz).
+pub fn is_lead(user: &CurrentUser) -> bool {
+    user.user.role >= Role::Lead
+}
+
+/// Unix ms as `YYYY-MM-DD HH:MM UTC` (civil-from-days, Howard Hinnant's algorithm).
+pub fn fmt_ms(ms: i64) -> String {
+    let secs = ms.div_euclid(1000);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02} {:02}:{:02} UTC", rem / 3600, rem % 3600 / 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formats_dates() {
+        // Reference: `date -u -d @0` and `date -u -d @1765539480` (2025-12-12 11:38 UTC).
+        assert_eq!(fmt_ms(0), "1970-01-01 00:00 UTC");
+        assert_eq!(fmt_ms(1_765_539_480_000), "2025-12-12 11:38 UTC");
+        assert_eq!(fmt_ms(951_782_400_000), "2000-02-29 00:00 UTC");
+    }
+
+    #[test]
+    fn next_must_be_local() {
+        assert_eq!(safe_next("/projects/3"), "/projects/3");
+        assert_eq!(safe_next("//evil.example"), "/projects");
+        assert_eq!(safe_next("https://evil.example"), "/projects");
+        assert_eq!(safe_next("/\\evil.example"), "/projects");
+        assert_eq!(safe_next("/login?next=/x"), "/projects");
+    }
+}

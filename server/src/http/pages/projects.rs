@@ -1,0 +1,146 @@
+//! The project list and the project page.
+
+use super::{Nav, VERSION, is_lead, render, see_other};
+use crate::auth::{CurrentUser, PageUser};
+use crate::authz::{self, ProjectAction};
+use crate::domain::{Member, Project, TaskType};
+use crate::http::error::{AppError, PageError};
+use crate::http::json::ApiForm;
+use crate::http::IdPath;
+use crate::ops;
+use crate::state::AppState;
+use askama::Template;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::Response;
+use serde::Deserialize;
+
+/// A project as the list shows it.
+struct ProjectView {
+    id: i64,
+    name: String,
+    task_label: &'static str,
+    created: String,
+}
+
+#[derive(Template)]
+#[template(path = "projects.html")]
+struct ProjectsPage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    projects: Vec<ProjectView>,
+    can_create: bool,
+    task_types: [TaskType; 6],
+    form_name: String,
+    error: Option<String>,
+}
+
+async fn projects_page(state: &AppState, user: &CurrentUser, status: StatusCode, error: Option<AppError>, form_name: String) -> Result<Response, PageError> {
+    let projects = state.store.projects_visible_to(&user.user).await?;
+    let projects = projects
+        .into_iter()
+        .map(|p| ProjectView { id: p.id, name: p.name, task_label: p.task_type.label(), created: super::fmt_ms(p.created_ms) })
+        .collect();
+    let page = ProjectsPage {
+        nav: Nav::of(user),
+        section: "projects",
+        version: VERSION,
+        projects,
+        can_create: is_lead(user),
+        task_types: TaskType::ALL,
+        form_name,
+        error: error.map(|e| e.public_message()),
+    };
+    Ok(render(status, &page))
+}
+
+/// `GET /projects`.
+pub async fn list(State(state): State<AppState>, PageUser(user): PageUser) -> Result<Response, PageError> {
+    projects_page(&state, &user, StatusCode::OK, None, String::new()).await
+}
+
+/// The new-project form.
+#[derive(Deserialize)]
+pub struct NewProjectForm {
+    name: String,
+    task_type: String,
+}
+
+/// `POST /projects`.
+pub async fn create(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    ApiForm(f): ApiForm<NewProjectForm>,
+) -> Result<Response, PageError> {
+    match ops::create_project(&state, &user, &f.name, &f.task_type).await {
+        Ok(p) => Ok(see_other(&format!("/projects/{}", p.id))),
+        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_) | AppError::Forbidden(_))) => {
+            let (status, _) = e.status_and_code();
+            projects_page(&state, &user, status, Some(e), f.name).await
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+#[derive(Template)]
+#[template(path = "project.html")]
+struct ProjectPage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    project: Project,
+    members: Vec<Member>,
+    can_manage: bool,
+    error: Option<String>,
+}
+
+async fn project_page(state: &AppState, user: &CurrentUser, id: i64, status: StatusCode, error: Option<AppError>) -> Result<Response, PageError> {
+    let project = authz::project(state, user, id, ProjectAction::View).await?;
+    let members = state.store.members(id).await?;
+    let page = ProjectPage {
+        nav: Nav::of(user),
+        section: "projects",
+        version: VERSION,
+        project,
+        members,
+        can_manage: is_lead(user),
+        error: error.map(|e| e.public_message()),
+    };
+    Ok(render(status, &page))
+}
+
+/// `GET /projects/{id}`.
+pub async fn show(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+    project_page(&state, &user, id, StatusCode::OK, None).await
+}
+
+/// The add-member form.
+#[derive(Deserialize)]
+pub struct MemberForm {
+    username: String,
+}
+
+/// `POST /projects/{id}/members`.
+pub async fn add_member(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    ApiForm(f): ApiForm<MemberForm>,
+) -> Result<Response, PageError> {
+    match ops::add_member(&state, &user, id, &f.username).await {
+        Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
+        Err(e @ AppError::Invalid { .. }) => project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await,
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// `POST /projects/{id}/members/{user_id}/remove`.
+pub async fn remove_member(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    Path((id, member)): Path<(i64, i64)>,
+) -> Result<Response, PageError> {
+    ops::remove_member(&state, &user, id, member).await?;
+    Ok(see_other(&format!("/projects/{id}")))
+}

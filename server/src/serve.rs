@@ -1,0 +1,88 @@
+//! Opening the store and running the HTTP server until SIGINT/SIGTERM.
+
+use crate::config::{Config, redact_url};
+use crate::db::Store;
+use crate::state::AppState;
+use std::net::SocketAddr;
+use std::time::Duration;
+use tokio::net::TcpListener;
+
+/// Connects to the configured database and applies pending migrations.
+pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
+    let store = Store::connect(&config.database_url, config.db_max_connections)
+        .await
+        .map_err(|e| anyhow::anyhow!("connecting to {}: {e}", redact_url(&config.database_url)))?;
+    store.migrate().await.map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
+    tracing::info!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
+    Ok(store)
+}
+
+/// Serves `state` on `listener` until `shutdown` resolves, then finishes in-flight requests.
+pub async fn serve_on(
+    state: AppState,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let janitor = tokio::spawn(janitor(state.clone()));
+    let app = crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    let result = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
+    janitor.abort();
+    state.store.close().await;
+    result.map_err(Into::into)
+}
+
+/// `cairn serve`: binds, logs where to go, serves until a signal.
+pub async fn run(config: Config) -> anyhow::Result<()> {
+    let store = open_store(&config).await?;
+    let listener = TcpListener::bind(config.listen)
+        .await
+        .map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
+    let addr = listener.local_addr()?;
+    tracing::info!(%addr, data_dir = %config.data_dir.display(), secure_cookies = config.secure_cookies, "cairn {} listening on http://{addr}", env!("CARGO_PKG_VERSION"));
+    serve_on(AppState::new(store, config), listener, shutdown_signal()).await?;
+    tracing::info!("shut down cleanly");
+    Ok(())
+}
+
+/// Resolves on SIGINT (Ctrl-C) or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = term => {},
+    }
+    tracing::info!("shutdown signal received; finishing in-flight requests");
+}
+
+/// Deletes expired sessions and stale login-failure records every ten minutes. Safe to run in
+/// every instance at once: each pass is an idempotent delete.
+async fn janitor(state: AppState) {
+    let mut tick = tokio::time::interval(Duration::from_secs(600));
+    loop {
+        tick.tick().await;
+        let now = state.clock.now_ms();
+        let ms = |d: Duration| i64::try_from(d.as_millis()).unwrap_or(i64::MAX);
+        let c = &state.config;
+        match state.store.purge_sessions(now - ms(c.session_idle), now - ms(c.session_absolute)).await {
+            Ok(n) if n > 0 => tracing::info!(sessions = n, "purged expired sessions"),
+            Ok(_) => {}
+            Err(e) => tracing::warn!(error = %e, "session purge failed"),
+        }
+        if let Err(e) = state.store.clear_login_failures("", now - ms(c.login_window)).await {
+            tracing::warn!(error = %e, "login-failure purge failed");
+        }
+    }
+}
