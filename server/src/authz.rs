@@ -52,7 +52,12 @@ impl GlobalAction {
 }
 
 /// Loads project `id` for `user` if they may perform `action` on it.
-pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, AppError> {
+pub async fn project(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    action: ProjectAction,
+) -> Result<Project, AppError> {
     let not_found = || AppError::NotFound(format!("project {id} not found"));
     let project = state.store.project(id).await.map_err(|e| match e {
         crate::db::StoreError::NotFound => not_found(),
@@ -63,7 +68,10 @@ pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: Proj
         return Err(not_found());
     }
     if user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+        return Err(AppError::Forbidden(format!(
+            "{action:?} needs the {} role",
+            action.min_role()
+        )));
     }
     Ok(project)
 }
@@ -71,7 +79,10 @@ pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: Proj
 /// Checks that `user` may perform a global `action`.
 pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), AppError> {
     if user.user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+        return Err(AppError::Forbidden(format!(
+            "{action:?} needs the {} role",
+            action.min_role()
+        )));
     }
     Ok(())
 }

@@ -61,8 +61,12 @@ impl std::fmt::Debug for Config {
 
 /// Replaces the password of `scheme://user:password@host` with `***`.
 pub fn redact_url(url: &str) -> String {
-    let Some((scheme, rest)) = url.split_once("://") else { return url.to_owned() };
-    let Some((creds, host)) = rest.split_once('@') else { return url.to_owned() };
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_owned();
+    };
+    let Some((creds, host)) = rest.split_once('@') else {
+        return url.to_owned();
+    };
     match creds.split_once(':') {
         Some((user, _)) => format!("{scheme}://{user}:***@{host}"),
         None => url.to_owned(),
@@ -128,21 +132,33 @@ pub struct Overrides {
 impl Config {
     /// Merges overrides, file and defaults, then checks the result.
     pub fn resolve(over: Overrides, file: FileConfig) -> anyhow::Result<Config> {
-        let data_dir = over.data_dir.or(file.data_dir).unwrap_or_else(|| PathBuf::from("./cairn-data"));
+        let data_dir = over
+            .data_dir
+            .or(file.data_dir)
+            .unwrap_or_else(|| PathBuf::from("./cairn-data"));
         let database_url = over
             .database_url
             .or(file.database_url)
             .unwrap_or_else(|| format!("sqlite://{}", data_dir.join("cairn.db").display()));
-        if !(database_url.starts_with("sqlite:") || database_url.starts_with("postgres://")
+        if !(database_url.starts_with("sqlite:")
+            || database_url.starts_with("postgres://")
             || database_url.starts_with("postgresql://"))
         {
-            bail!("database URL {:?} must start with sqlite: or postgres://", redact_url(&database_url));
+            bail!(
+                "database URL {:?} must start with sqlite: or postgres://",
+                redact_url(&database_url)
+            );
         }
         let secs = |v: Option<u64>, d: u64| Duration::from_secs(v.unwrap_or(d));
         let config = Config {
-            listen: over.listen.or(file.listen).unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+            listen: over
+                .listen
+                .or(file.listen)
+                .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
             secure_cookies: file.secure_cookies.unwrap_or(false),
-            public_origin: file.public_origin.map(|o| o.trim_end_matches('/').to_owned()),
+            public_origin: file
+                .public_origin
+                .map(|o| o.trim_end_matches('/').to_owned()),
             trust_forwarded_for: file.trust_forwarded_for.unwrap_or(false),
             session_idle: secs(file.session_idle_secs, 60 * 60),
             session_absolute: secs(file.session_absolute_secs, 12 * 60 * 60),
@@ -163,7 +179,11 @@ impl Config {
 
     /// Defaults with the given data dir and database; used by tests and tools.
     pub fn for_database(data_dir: PathBuf, database_url: String) -> Config {
-        let over = Overrides { data_dir: Some(data_dir), database_url: Some(database_url), ..Default::default() };
+        let over = Overrides {
+            data_dir: Some(data_dir),
+            database_url: Some(database_url),
+            ..Default::default()
+        };
         // Defaults always resolve; the URL is checked by the caller's connect.
         Config::resolve(over, FileConfig::default()).unwrap_or_else(|e| panic!("{e}"))
     }
@@ -175,7 +195,10 @@ mod tests {
 
     #[test]
     fn defaults_put_sqlite_in_the_data_dir() {
-        let over = Overrides { data_dir: Some("/tmp/x".into()), ..Default::default() };
+        let over = Overrides {
+            data_dir: Some("/tmp/x".into()),
+            ..Default::default()
+        };
         let c = Config::resolve(over, FileConfig::default()).expect("resolve");
         assert_eq!(c.database_url, "sqlite:///tmp/x/cairn.db");
         assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
@@ -183,8 +206,12 @@ mod tests {
 
     #[test]
     fn flags_win_over_file() {
-        let file: FileConfig = toml::from_str("listen = \"127.0.0.1:9000\"\nsecure_cookies = true").expect("toml");
-        let over = Overrides { listen: Some("127.0.0.1:9100".parse().expect("addr")), ..Default::default() };
+        let file: FileConfig =
+            toml::from_str("listen = \"127.0.0.1:9000\"\nsecure_cookies = true").expect("toml");
+        let over = Overrides {
+            listen: Some("127.0.0.1:9100".parse().expect("addr")),
+            ..Default::default()
+        };
         let c = Config::resolve(over, file).expect("resolve");
         assert_eq!(c.listen.port(), 9100);
         assert!(c.secure_cookies);
@@ -193,13 +220,19 @@ mod tests {
     #[test]
     fn unknown_file_keys_and_bad_urls_are_refused() {
         assert!(toml::from_str::<FileConfig>("listne = \"x\"").is_err());
-        let over = Overrides { database_url: Some("mysql://x".into()), ..Default::default() };
+        let over = Overrides {
+            database_url: Some("mysql://x".into()),
+            ..Default::default()
+        };
         assert!(Config::resolve(over, FileConfig::default()).is_err());
     }
 
     #[test]
     fn redacts_passwords() {
-        assert_eq!(redact_url("postgres://u:secret@h/db"), "postgres://u:***@h/db");
+        assert_eq!(
+            redact_url("postgres://u:secret@h/db"),
+            "postgres://u:***@h/db"
+        );
         assert_eq!(redact_url("sqlite:///x.db"), "sqlite:///x.db");
     }
 }

@@ -12,7 +12,10 @@ pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
     let store = Store::connect(&config.database_url, config.db_max_connections)
         .await
         .map_err(|e| anyhow::anyhow!("connecting to {}: {e}", redact_url(&config.database_url)))?;
-    store.migrate().await.map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
+    store
+        .migrate()
+        .await
+        .map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
     tracing::info!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
     Ok(store)
 }
@@ -24,8 +27,11 @@ pub async fn serve_on(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let janitor = tokio::spawn(janitor(state.clone()));
-    let app = crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
-    let result = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
+    let app =
+        crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    let result = axum::serve(listener, app)
+        .with_graceful_shutdown(shutdown)
+        .await;
     janitor.abort();
     state.store.close().await;
     result.map_err(Into::into)
@@ -76,12 +82,20 @@ async fn janitor(state: AppState) {
         let now = state.clock.now_ms();
         let ms = |d: Duration| i64::try_from(d.as_millis()).unwrap_or(i64::MAX);
         let c = &state.config;
-        match state.store.purge_sessions(now - ms(c.session_idle), now - ms(c.session_absolute)).await {
+        match state
+            .store
+            .purge_sessions(now - ms(c.session_idle), now - ms(c.session_absolute))
+            .await
+        {
             Ok(n) if n > 0 => tracing::info!(sessions = n, "purged expired sessions"),
             Ok(_) => {}
             Err(e) => tracing::warn!(error = %e, "session purge failed"),
         }
-        if let Err(e) = state.store.clear_login_failures("", now - ms(c.login_window)).await {
+        if let Err(e) = state
+            .store
+            .clear_login_failures("", now - ms(c.login_window))
+            .await
+        {
             tracing::warn!(error = %e, "login-failure purge failed");
         }
     }

@@ -24,6 +24,11 @@ pub struct AppState {
 impl AppState {
     /// State over an opened, migrated store.
     pub fn new(store: Store, config: Config) -> AppState {
-        AppState { store, config: Arc::new(config), clock: Clock::default(), metrics: Arc::new(Metrics::default()) }
+        AppState {
+            store,
+            config: Arc::new(config),
+            clock: Clock::default(),
+            metrics: Arc::new(Metrics::default()),
+        }
     }
 }

@@ -42,15 +42,22 @@ fn needs_check(req: &Request, state: &AppState) -> bool {
     if bearer {
         return false;
     }
-    LOGIN_PATHS.contains(&req.uri().path()) || session::session_id_from(req.headers(), &state.config).is_some()
+    LOGIN_PATHS.contains(&req.uri().path())
+        || session::session_id_from(req.headers(), &state.config).is_some()
 }
 
 fn origin_matches(headers: &HeaderMap, state: &AppState) -> bool {
     let expected = match &state.config.public_origin {
         Some(o) => o.clone(),
         None => {
-            let Some(host) = headers.get(HOST).and_then(|h| h.to_str().ok()) else { return false };
-            let scheme = if state.config.secure_cookies { "https" } else { "http" };
+            let Some(host) = headers.get(HOST).and_then(|h| h.to_str().ok()) else {
+                return false;
+            };
+            let scheme = if state.config.secure_cookies {
+                "https"
+            } else {
+                "http"
+            };
             format!("{scheme}://{host}")
         }
     };

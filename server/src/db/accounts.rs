@@ -17,7 +17,13 @@ impl TryFrom<UserRow> for User {
     type Error = StoreError;
     fn try_from(r: UserRow) -> Result<User, StoreError> {
         let role = r.role.parse::<Role>().map_err(StoreError::Corrupt)?;
-        Ok(User { id: r.id, username: r.username, role, disabled: r.disabled, created_ms: r.created_ms })
+        Ok(User {
+            id: r.id,
+            username: r.username,
+            role,
+            disabled: r.disabled,
+            created_ms: r.created_ms,
+        })
     }
 }
 
@@ -32,7 +38,13 @@ struct TokenRow {
 
 impl From<TokenRow> for ApiToken {
     fn from(r: TokenRow) -> ApiToken {
-        ApiToken { id: r.id, user_id: r.user_id, label: r.label, created_ms: r.created_ms, last_used_ms: r.last_used_ms }
+        ApiToken {
+            id: r.id,
+            user_id: r.user_id,
+            label: r.label,
+            created_ms: r.created_ms,
+            last_used_ms: r.last_used_ms,
+        }
     }
 }
 
@@ -40,7 +52,13 @@ pub(crate) const USER_COLUMNS: &str = "u.id, u.username, u.role, u.disabled, u.c
 
 impl Store {
     /// Creates a user; `Conflict` when the name is taken.
-    pub async fn create_user(&self, username: &str, password_hash: &str, role: Role, now_ms: i64) -> Result<User, StoreError> {
+    pub async fn create_user(
+        &self,
+        username: &str,
+        password_hash: &str,
+        role: Role,
+        now_ms: i64,
+    ) -> Result<User, StoreError> {
         let row: UserRow = with_pool!(self, |pool| {
             sqlx::query_as(
                 "insert into users (username, password_hash, role, disabled, created_ms) \
@@ -59,13 +77,27 @@ impl Store {
     }
 
     /// A user by name, with the stored password hash.
-    pub async fn user_with_hash(&self, username: &str) -> Result<Option<(User, String)>, StoreError> {
-        let sql = format!("select {USER_COLUMNS}, u.password_hash from users u where u.username = $1");
+    pub async fn user_with_hash(
+        &self,
+        username: &str,
+    ) -> Result<Option<(User, String)>, StoreError> {
+        let sql =
+            format!("select {USER_COLUMNS}, u.password_hash from users u where u.username = $1");
         let row: Option<(i64, String, String, bool, i64, String)> = with_pool!(self, |pool| {
-            sqlx::query_as(&sql).bind(username).fetch_optional(pool).await?
+            sqlx::query_as(&sql)
+                .bind(username)
+                .fetch_optional(pool)
+                .await?
         });
         row.map(|(id, username, role, disabled, created_ms, hash)| {
-            let user = UserRow { id, username, role, disabled, created_ms }.try_into()?;
+            let user = UserRow {
+                id,
+                username,
+                role,
+                disabled,
+                created_ms,
+            }
+            .try_into()?;
             Ok((user, hash))
         })
         .transpose()
@@ -74,21 +106,28 @@ impl Store {
     /// A user by name.
     pub async fn user_by_name(&self, username: &str) -> Result<User, StoreError> {
         let sql = format!("select {USER_COLUMNS} from users u where u.username = $1");
-        let row: UserRow = with_pool!(self, |pool| sqlx::query_as(&sql).bind(username).fetch_one(pool).await?);
+        let row: UserRow = with_pool!(self, |pool| sqlx::query_as(&sql)
+            .bind(username)
+            .fetch_one(pool)
+            .await?);
         row.try_into()
     }
 
     /// A user by id, with the stored password hash.
     pub async fn password_hash(&self, user_id: i64) -> Result<String, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_scalar("select password_hash from users where id = $1").bind(user_id).fetch_one(pool).await?
+            sqlx::query_scalar("select password_hash from users where id = $1")
+                .bind(user_id)
+                .fetch_one(pool)
+                .await?
         }))
     }
 
     /// Every user, by name.
     pub async fn list_users(&self) -> Result<Vec<User>, StoreError> {
         let sql = format!("select {USER_COLUMNS} from users u order by u.username");
-        let rows: Vec<UserRow> = with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
+        let rows: Vec<UserRow> =
+            with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
         rows.into_iter().map(TryInto::try_into).collect()
     }
 
@@ -115,7 +154,10 @@ impl Store {
             .bind(username)
             .fetch_one(&mut *tx)
             .await?;
-            sqlx::query("delete from sessions where user_id = $1").bind(row.id).execute(&mut *tx).await?;
+            sqlx::query("delete from sessions where user_id = $1")
+                .bind(row.id)
+                .execute(&mut *tx)
+                .await?;
             tx.commit().await?;
             row
         });
@@ -124,7 +166,12 @@ impl Store {
 
     /// Replaces a user's password hash and ends every session of the user except `keep`
     /// (the hash of the session that made the change, if any).
-    pub async fn set_password_hash(&self, user_id: i64, hash: &str, keep: Option<&str>) -> Result<(), StoreError> {
+    pub async fn set_password_hash(
+        &self,
+        user_id: i64,
+        hash: &str,
+        keep: Option<&str>,
+    ) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             let done = sqlx::query("update users set password_hash = $1 where id = $2")
@@ -146,7 +193,13 @@ impl Store {
     }
 
     /// Stores a new API token (its hash) for a user.
-    pub async fn create_token(&self, user_id: i64, token_hash: &str, label: &str, now_ms: i64) -> Result<ApiToken, StoreError> {
+    pub async fn create_token(
+        &self,
+        user_id: i64,
+        token_hash: &str,
+        label: &str,
+        now_ms: i64,
+    ) -> Result<ApiToken, StoreError> {
         let row: TokenRow = with_pool!(self, |pool| {
             sqlx::query_as(
                 "insert into api_tokens (user_id, token_hash, label, created_ms) values ($1, $2, $3, $4) \
@@ -163,7 +216,10 @@ impl Store {
     }
 
     /// The user a token hash belongs to, with the token's id and last use.
-    pub async fn token_user(&self, token_hash: &str) -> Result<Option<(User, ApiToken)>, StoreError> {
+    pub async fn token_user(
+        &self,
+        token_hash: &str,
+    ) -> Result<Option<(User, ApiToken)>, StoreError> {
         let sql = format!(
             "select {USER_COLUMNS}, t.id as token_id, t.label, t.created_ms as token_created_ms, t.last_used_ms \
              from api_tokens t join users u on u.id = t.user_id where t.token_hash = $1"
@@ -177,9 +233,18 @@ impl Store {
             token_created_ms: i64,
             last_used_ms: Option<i64>,
         }
-        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql).bind(token_hash).fetch_optional(pool).await?);
+        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql)
+            .bind(token_hash)
+            .fetch_optional(pool)
+            .await?);
         row.map(|r| {
-            let token = ApiToken { id: r.token_id, user_id: r.user.id, label: r.label, created_ms: r.token_created_ms, last_used_ms: r.last_used_ms };
+            let token = ApiToken {
+                id: r.token_id,
+                user_id: r.user.id,
+                label: r.label,
+                created_ms: r.token_created_ms,
+                last_used_ms: r.last_used_ms,
+            };
             Ok((r.user.try_into()?, token))
         })
         .transpose()
@@ -188,7 +253,11 @@ impl Store {
     /// Records that a token was used.
     pub async fn touch_token(&self, token_id: i64, now_ms: i64) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
-            sqlx::query("update api_tokens set last_used_ms = $1 where id = $2").bind(now_ms).bind(token_id).execute(pool).await?;
+            sqlx::query("update api_tokens set last_used_ms = $1 where id = $2")
+                .bind(now_ms)
+                .bind(token_id)
+                .execute(pool)
+                .await?;
         });
         Ok(())
     }
@@ -209,8 +278,17 @@ impl Store {
     /// Revokes one of a user's tokens; `NotFound` when it is not theirs.
     pub async fn delete_token(&self, user_id: i64, token_id: i64) -> Result<(), StoreError> {
         let done = with_pool!(self, |pool| {
-            sqlx::query("delete from api_tokens where id = $1 and user_id = $2").bind(token_id).bind(user_id).execute(pool).await?.rows_affected()
+            sqlx::query("delete from api_tokens where id = $1 and user_id = $2")
+                .bind(token_id)
+                .bind(user_id)
+                .execute(pool)
+                .await?
+                .rows_affected()
         });
-        if done == 0 { Err(StoreError::NotFound) } else { Ok(()) }
+        if done == 0 {
+            Err(StoreError::NotFound)
+        } else {
+            Ok(())
+        }
     }
 }

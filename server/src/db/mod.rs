@@ -103,7 +103,9 @@ impl Store {
                 .max_connections(max_connections.max(1))
                 .connect_with(opts)
                 .await?;
-            Ok(Store { backend: Backend::Sqlite(pool) })
+            Ok(Store {
+                backend: Backend::Sqlite(pool),
+            })
         } else {
             Self::connect_postgres(PgConnectOptions::from_str(url)?, max_connections).await
         }
@@ -119,7 +121,9 @@ impl Store {
             .acquire_timeout(Duration::from_secs(10))
             .connect_with(opts)
             .await?;
-        Ok(Store { backend: Backend::Postgres(pool) })
+        Ok(Store {
+            backend: Backend::Postgres(pool),
+        })
     }
 
     /// Applies the embedded migrations of this backend that have not run yet.
@@ -154,6 +158,25 @@ impl Store {
             idle: u32::try_from(pool.num_idle()).unwrap_or(u32::MAX),
             max: pool.options().get_max_connections(),
         })
+    }
+
+    /// SQLite's `journal_mode`, `synchronous` and `foreign_keys` as a pooled connection sees
+    /// them; used to verify the durability settings. `NotFound` on PostgreSQL.
+    pub async fn sqlite_pragmas(&self) -> Result<(String, i64, i64), StoreError> {
+        let Backend::Sqlite(pool) = &self.backend else {
+            return Err(StoreError::NotFound);
+        };
+        let mut conn = pool.acquire().await?;
+        let journal: String = sqlx::query_scalar("pragma journal_mode")
+            .fetch_one(&mut *conn)
+            .await?;
+        let sync: i64 = sqlx::query_scalar("pragma synchronous")
+            .fetch_one(&mut *conn)
+            .await?;
+        let fk: i64 = sqlx::query_scalar("pragma foreign_keys")
+            .fetch_one(&mut *conn)
+            .await?;
+        Ok((journal, sync, fk))
     }
 
     /// Closes every connection (graceful shutdown).

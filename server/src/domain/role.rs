@@ -50,7 +50,9 @@ impl FromStr for Role {
         Role::ALL
             .into_iter()
             .find(|r| r.as_str() == s)
-            .ok_or_else(|| format!("unknown role {s:?}: expected annotator, reviewer, lead or admin"))
+            .ok_or_else(|| {
+                format!("unknown role {s:?}: expected annotator, reviewer, lead or admin")
+            })
     }
 }
 

@@ -25,7 +25,14 @@ fn table() -> &'static HashMap<&'static str, Asset> {
             .iter()
             .map(|(path, body)| {
                 let etag = format!("\"{}\"", &hex::encode(Sha256::digest(body))[..32]);
-                (*path, Asset { body, etag, mime: mime_for(path) })
+                (
+                    *path,
+                    Asset {
+                        body,
+                        etag,
+                        mime: mime_for(path),
+                    },
+                )
             })
             .collect()
     })
@@ -50,9 +57,10 @@ pub async fn serve(Path(path): Path<String>, headers: HeaderMap) -> Response {
         return (StatusCode::NOT_FOUND, "no such asset").into_response();
     };
     let cache = [(CACHE_CONTROL, "no-cache"), (ETAG, asset.etag.as_str())];
-    let fresh = headers.get(IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| {
-        v.split(',').any(|t| t.trim() == asset.etag)
-    });
+    let fresh = headers
+        .get(IF_NONE_MATCH)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|t| t.trim() == asset.etag));
     if fresh {
         return (StatusCode::NOT_MODIFIED, cache).into_response();
     }

@@ -22,8 +22,11 @@ pub async fn healthz() -> Json<Health> {
 
 /// Readiness: the database answers.
 #[utoipa::path(get, path = "/readyz", tag = "health", security(()),
-    responses((status = 200, body = Health), (status = 500, description = "Database unreachable", body = ErrorBody)))]
+    responses((status = 200, body = Health), (status = 503, description = "Database unreachable", body = ErrorBody)))]
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, AppError> {
-    state.store.ping().await?;
+    if let Err(e) = state.store.ping().await {
+        tracing::error!(error = %e, "readiness check: database unreachable");
+        return Err(AppError::Unavailable("database unavailable".into()));
+    }
     Ok(Json(Health { status: "ok" }))
 }

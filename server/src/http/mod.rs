@@ -58,9 +58,16 @@ pub fn router(state: AppState) -> Router {
 
 async fn fallback(req: Request) -> Response {
     if req.uri().path().starts_with("/api/") {
-        AppError::NotFound(format!("no route for {} {}", req.method(), req.uri().path())).into_response()
+        AppError::NotFound(format!(
+            "no route for {} {}",
+            req.method(),
+            req.uri().path()
+        ))
+        .into_response()
     } else {
-        pages::error_page(AppError::NotFound("There is no page at this address.".into()))
+        pages::error_page(AppError::NotFound(
+            "There is no page at this address.".into(),
+        ))
     }
 }
 
@@ -70,7 +77,10 @@ pub struct ClientAddr(pub String);
 impl FromRequestParts<AppState> for ClientAddr {
     type Rejection = AppError;
 
-    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
+    async fn from_request_parts(
+        parts: &mut Parts,
+        state: &AppState,
+    ) -> Result<Self, Self::Rejection> {
         Ok(ClientAddr(crate::auth::login::client_addr(parts, state)))
     }
 }
@@ -84,7 +94,9 @@ impl<S: Send + Sync> FromRequestParts<S> for IdPath {
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
         match Path::<i64>::from_request_parts(parts, state).await {
             Ok(Path(id)) => Ok(IdPath(id)),
-            Err(_) => Err(AppError::BadRequest("the id in the path must be an integer".into())),
+            Err(_) => Err(AppError::BadRequest(
+                "the id in the path must be an integer".into(),
+            )),
         }
     }
 }

@@ -3,9 +3,9 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Member, Project};
+use crate::http::IdPath;
 use crate::http::error::{AppError, ErrorBody};
 use crate::http::json::ApiJson;
-use crate::http::IdPath;
 use crate::ops;
 use crate::state::AppState;
 use axum::Json;
@@ -17,7 +17,10 @@ use utoipa::ToSchema;
 /// The projects the caller can see.
 #[utoipa::path(get, path = "/api/v1/projects", tag = "projects",
     responses((status = 200, body = [Project]), (status = 401, body = ErrorBody)))]
-pub async fn list(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<Project>>, AppError> {
+pub async fn list(
+    State(state): State<AppState>,
+    user: CurrentUser,
+) -> Result<Json<Vec<Project>>, AppError> {
     Ok(Json(state.store.projects_visible_to(&user.user).await?))
 }
 
@@ -58,7 +61,11 @@ pub struct ProjectDetail {
 /// One project (members and admins only; others get 404).
 #[utoipa::path(get, path = "/api/v1/projects/{id}", tag = "projects", params(("id" = i64, Path, description = "Project id")),
     responses((status = 200, body = ProjectDetail), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
-pub async fn show(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Json<ProjectDetail>, AppError> {
+pub async fn show(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<ProjectDetail>, AppError> {
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
     Ok(Json(ProjectDetail { project, members }))
@@ -67,7 +74,11 @@ pub async fn show(State(state): State<AppState>, user: CurrentUser, IdPath(id): 
 /// A project's members.
 #[utoipa::path(get, path = "/api/v1/projects/{id}/members", tag = "projects", params(("id" = i64, Path, description = "Project id")),
     responses((status = 200, body = [Member]), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
-pub async fn members(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Json<Vec<Member>>, AppError> {
+pub async fn members(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<Vec<Member>>, AppError> {
     authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok(Json(state.store.members(id).await?))
 }
@@ -91,7 +102,9 @@ pub async fn add_member(
     IdPath(id): IdPath,
     ApiJson(req): ApiJson<NewMember>,
 ) -> Result<Json<Vec<Member>>, AppError> {
-    Ok(Json(ops::add_member(&state, &user, id, &req.username).await?))
+    Ok(Json(
+        ops::add_member(&state, &user, id, &req.username).await?,
+    ))
 }
 
 /// Removes a member (lead or admin).

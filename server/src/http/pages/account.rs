@@ -3,9 +3,9 @@
 use super::{Nav, VERSION, render, see_other};
 use crate::auth::{CurrentUser, PageUser};
 use crate::domain::{Project, User};
+use crate::http::IdPath;
 use crate::http::error::{AppError, PageError};
 use crate::http::json::ApiForm;
-use crate::http::IdPath;
 use crate::ops;
 use crate::state::AppState;
 use askama::Template;
@@ -42,7 +42,12 @@ struct Extras {
     error: Option<AppError>,
 }
 
-async fn account_page(state: &AppState, user: &CurrentUser, status: StatusCode, extras: Extras) -> Result<Response, PageError> {
+async fn account_page(
+    state: &AppState,
+    user: &CurrentUser,
+    status: StatusCode,
+    extras: Extras,
+) -> Result<Response, PageError> {
     let projects = state.store.projects_visible_to(&user.user).await?;
     let tokens = state
         .store
@@ -53,7 +58,9 @@ async fn account_page(state: &AppState, user: &CurrentUser, status: StatusCode, 
             id: t.id,
             label: t.label,
             created: super::fmt_ms(t.created_ms),
-            last_used: t.last_used_ms.map_or_else(|| "never".to_owned(), super::fmt_ms),
+            last_used: t
+                .last_used_ms
+                .map_or_else(|| "never".to_owned(), super::fmt_ms),
         })
         .collect();
     let page = AccountPage {
@@ -78,13 +85,26 @@ pub struct NoticeQuery {
 }
 
 /// `GET /account`.
-pub async fn show(State(state): State<AppState>, PageUser(user): PageUser, Query(q): Query<NoticeQuery>) -> Result<Response, PageError> {
+pub async fn show(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    Query(q): Query<NoticeQuery>,
+) -> Result<Response, PageError> {
     let notice = match q.notice.as_str() {
         "password" => Some("Password changed. Your other sessions have been logged out."),
         "revoked" => Some("Token revoked."),
         _ => None,
     };
-    account_page(&state, &user, StatusCode::OK, Extras { notice, ..Default::default() }).await
+    account_page(
+        &state,
+        &user,
+        StatusCode::OK,
+        Extras {
+            notice,
+            ..Default::default()
+        },
+    )
+    .await
 }
 
 /// The password form.
@@ -103,7 +123,16 @@ pub async fn change_password(
     match ops::change_password(&state, &user, &f.current_password, &f.new_password).await {
         Ok(()) => Ok(see_other("/account?notice=password")),
         Err(e @ AppError::Invalid { .. }) => {
-            account_page(&state, &user, StatusCode::UNPROCESSABLE_ENTITY, Extras { error: Some(e), ..Default::default() }).await
+            account_page(
+                &state,
+                &user,
+                StatusCode::UNPROCESSABLE_ENTITY,
+                Extras {
+                    error: Some(e),
+                    ..Default::default()
+                },
+            )
+            .await
         }
         Err(e) => Err(e.into()),
     }
@@ -124,16 +153,40 @@ pub async fn create_token(
     ApiForm(f): ApiForm<TokenForm>,
 ) -> Result<Response, PageError> {
     match ops::create_token(&state, &user, &f.label).await {
-        Ok((_, token)) => account_page(&state, &user, StatusCode::CREATED, Extras { new_token: Some(token), ..Default::default() }).await,
+        Ok((_, token)) => {
+            account_page(
+                &state,
+                &user,
+                StatusCode::CREATED,
+                Extras {
+                    new_token: Some(token),
+                    ..Default::default()
+                },
+            )
+            .await
+        }
         Err(e @ AppError::Invalid { .. }) => {
-            account_page(&state, &user, StatusCode::UNPROCESSABLE_ENTITY, Extras { error: Some(e), ..Default::default() }).await
+            account_page(
+                &state,
+                &user,
+                StatusCode::UNPROCESSABLE_ENTITY,
+                Extras {
+                    error: Some(e),
+                    ..Default::default()
+                },
+            )
+            .await
         }
         Err(e) => Err(e.into()),
     }
 }
 
 /// `POST /account/tokens/{id}/delete`.
-pub async fn delete_token(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+pub async fn delete_token(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+) -> Result<Response, PageError> {
     state.store.delete_token(user.user.id, id).await?;
     Ok(see_other("/account?notice=revoked"))
 }

@@ -4,9 +4,9 @@ use super::{Nav, VERSION, is_lead, render, see_other};
 use crate::auth::{CurrentUser, PageUser};
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Member, Project, TaskType};
+use crate::http::IdPath;
 use crate::http::error::{AppError, PageError};
 use crate::http::json::ApiForm;
-use crate::http::IdPath;
 use crate::ops;
 use crate::state::AppState;
 use askama::Template;
@@ -36,11 +36,22 @@ struct ProjectsPage {
     error: Option<String>,
 }
 
-async fn projects_page(state: &AppState, user: &CurrentUser, status: StatusCode, error: Option<AppError>, form_name: String) -> Result<Response, PageError> {
+async fn projects_page(
+    state: &AppState,
+    user: &CurrentUser,
+    status: StatusCode,
+    error: Option<AppError>,
+    form_name: String,
+) -> Result<Response, PageError> {
     let projects = state.store.projects_visible_to(&user.user).await?;
     let projects = projects
         .into_iter()
-        .map(|p| ProjectView { id: p.id, name: p.name, task_label: p.task_type.label(), created: super::fmt_ms(p.created_ms) })
+        .map(|p| ProjectView {
+            id: p.id,
+            name: p.name,
+            task_label: p.task_type.label(),
+            created: super::fmt_ms(p.created_ms),
+        })
         .collect();
     let page = ProjectsPage {
         nav: Nav::of(user),
@@ -56,7 +67,10 @@ async fn projects_page(state: &AppState, user: &CurrentUser, status: StatusCode,
 }
 
 /// `GET /projects`.
-pub async fn list(State(state): State<AppState>, PageUser(user): PageUser) -> Result<Response, PageError> {
+pub async fn list(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+) -> Result<Response, PageError> {
     projects_page(&state, &user, StatusCode::OK, None, String::new()).await
 }
 
@@ -95,7 +109,13 @@ struct ProjectPage {
     error: Option<String>,
 }
 
-async fn project_page(state: &AppState, user: &CurrentUser, id: i64, status: StatusCode, error: Option<AppError>) -> Result<Response, PageError> {
+async fn project_page(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    status: StatusCode,
+    error: Option<AppError>,
+) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
     let page = ProjectPage {
@@ -111,7 +131,11 @@ async fn project_page(state: &AppState, user: &CurrentUser, id: i64, status: Sta
 }
 
 /// `GET /projects/{id}`.
-pub async fn show(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+pub async fn show(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+) -> Result<Response, PageError> {
     project_page(&state, &user, id, StatusCode::OK, None).await
 }
 
@@ -130,7 +154,9 @@ pub async fn add_member(
 ) -> Result<Response, PageError> {
     match ops::add_member(&state, &user, id, &f.username).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
-        Err(e @ AppError::Invalid { .. }) => project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await,
+        Err(e @ AppError::Invalid { .. }) => {
+            project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await
+        }
         Err(e) => Err(e.into()),
     }
 }

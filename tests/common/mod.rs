@@ -1,0 +1,287 @@
+//! Shared test harness: a fresh database per test on each backend, and an in-process client
+//! for the router.
+//!
+//! SQLite runs always (a file in a temp dir, with the production settings). PostgreSQL runs
+//! when `TEST_POSTGRES_URL` is set: each test gets its own schema, via `search_path` in the
+//! URL. With `CI=true` and no PostgreSQL, the tests fail instead of skipping.
+
+#![allow(dead_code, missing_docs)]
+
+use axum::Router;
+use axum::body::Body;
+use axum::http::{HeaderMap, Method, Request, StatusCode, header};
+use cairn::config::Config;
+use cairn::db::Store;
+use cairn::domain::{Role, User};
+use cairn::state::AppState;
+use http_body_util::BodyExt;
+use serde_json::Value;
+use std::sync::OnceLock;
+use tower::ServiceExt;
+
+/// One test database.
+pub struct TestDb {
+    /// `sqlite:` or `postgres://` URL of it.
+    pub url: String,
+    /// "sqlite" or "postgres".
+    pub backend: &'static str,
+    /// Keeps the SQLite folder (or the media folder) alive for the test.
+    pub dir: tempfile::TempDir,
+}
+
+fn pg_base() -> Option<String> {
+    match std::env::var("TEST_POSTGRES_URL") {
+        Ok(url) if !url.is_empty() => Some(url),
+        _ => {
+            assert!(
+                std::env::var("CI").map(|v| v != "true").unwrap_or(true),
+                "CI=true but TEST_POSTGRES_URL is not set: the PostgreSQL tests must run in CI"
+            );
+            None
+        }
+    }
+}
+
+/// A fresh SQLite database.
+pub fn sqlite() -> TestDb {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let url = format!("sqlite://{}", dir.path().join("cairn.db").display());
+    TestDb {
+        url,
+        backend: "sqlite",
+        dir,
+    }
+}
+
+/// A fresh PostgreSQL schema, or None when PostgreSQL is not configured (outside CI).
+pub async fn postgres() -> Option<TestDb> {
+    let base = pg_base()?;
+    let schema = format!("cairn_test_{}", hex_id());
+    let admin = sqlx::PgPool::connect(&base)
+        .await
+        .expect("connect to TEST_POSTGRES_URL");
+    sqlx::query(&format!("create schema {schema}"))
+        .execute(&admin)
+        .await
+        .expect("create schema");
+    admin.close().await;
+    let sep = if base.contains('?') { '&' } else { '?' };
+    let url = format!("{base}{sep}options=-c%20search_path%3D{schema}");
+    Some(TestDb {
+        url,
+        backend: "postgres",
+        dir: tempfile::tempdir().expect("tempdir"),
+    })
+}
+
+/// Every backend available: SQLite, and PostgreSQL when configured.
+pub async fn backends() -> Vec<TestDb> {
+    let mut v = vec![sqlite()];
+    v.extend(postgres().await);
+    v
+}
+
+fn hex_id() -> String {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!(
+        "{}_{}_{}",
+        std::process::id(),
+        nanos % 1_000_000_000,
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+impl TestDb {
+    /// A migrated store on this database.
+    pub async fn store(&self) -> Store {
+        let store = Store::connect(&self.url, 8).await.expect("connect");
+        store.migrate().await.expect("migrate");
+        store
+    }
+
+    /// The configuration a server on this database would run with.
+    pub fn config(&self) -> Config {
+        Config::for_database(self.dir.path().to_path_buf(), self.url.clone())
+    }
+}
+
+/// The password every test user has.
+pub const PASSWORD: &str = "correct horse battery staple";
+
+/// Argon2id of [`PASSWORD`], computed once per test binary (hashing is deliberately slow).
+pub fn password_hash() -> &'static str {
+    static HASH: OnceLock<String> = OnceLock::new();
+    HASH.get_or_init(|| cairn::auth::password::hash_blocking(PASSWORD).expect("hash"))
+}
+
+/// A user with [`PASSWORD`].
+pub async fn user(store: &Store, name: &str, role: Role) -> User {
+    store
+        .create_user(name, password_hash(), role, cairn::clock::system_ms())
+        .await
+        .expect("create user")
+}
+
+/// An application under test: state plus router, driven in-process.
+pub struct TestApp {
+    pub state: AppState,
+    pub router: Router,
+    pub db: TestDb,
+}
+
+/// The origin the in-process client claims (`Host: cairn.test`).
+pub const ORIGIN: &str = "http://cairn.test";
+
+/// A response, read whole.
+pub struct Resp {
+    pub status: StatusCode,
+    pub headers: HeaderMap,
+    pub body: Vec<u8>,
+}
+
+impl Resp {
+    pub fn json(&self) -> Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+    }
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.body).into_owned()
+    }
+    pub fn header(&self, name: &str) -> Option<&str> {
+        self.headers.get(name).and_then(|v| v.to_str().ok())
+    }
+    /// The `code` of an error body.
+    pub fn code(&self) -> String {
+        self.json()["error"]["code"]
+            .as_str()
+            .unwrap_or_default()
+            .to_owned()
+    }
+    /// The session cookie set by this response (`name=value`).
+    pub fn session_cookie(&self) -> Option<String> {
+        self.headers
+            .get_all(header::SET_COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .find(|v| v.contains("cairn_session=") && !v.contains("Max-Age=0"))
+            .and_then(|v| v.split(';').next())
+            .map(str::to_owned)
+    }
+}
+
+/// Credentials for a request.
+#[derive(Clone, Debug, Default)]
+pub enum Auth {
+    #[default]
+    None,
+    /// `Cookie: name=value`, sent with a matching `Origin`.
+    Cookie(String),
+    /// `Cookie: name=value` without an `Origin` header.
+    CookieNoOrigin(String),
+    /// `Authorization: Bearer …`.
+    Bearer(String),
+}
+
+impl TestApp {
+    /// An app over `db` with default configuration.
+    pub async fn new(db: TestDb) -> TestApp {
+        let config = db.config();
+        Self::with_config(db, config).await
+    }
+
+    /// An app over `db` with a given configuration.
+    pub async fn with_config(db: TestDb, config: Config) -> TestApp {
+        let store = db.store().await;
+        let state = AppState::new(store, config);
+        let router = cairn::http::router(state.clone());
+        TestApp { state, router, db }
+    }
+
+    /// Sends a request; `body` is JSON when given.
+    pub async fn call(&self, method: Method, path: &str, auth: &Auth, body: Option<Value>) -> Resp {
+        let bytes = body.map(|b| b.to_string().into_bytes());
+        self.raw(method, path, auth, bytes, "application/json")
+            .await
+    }
+
+    /// Sends a request with a raw body of the given content type.
+    pub async fn raw(
+        &self,
+        method: Method,
+        path: &str,
+        auth: &Auth,
+        body: Option<Vec<u8>>,
+        content_type: &str,
+    ) -> Resp {
+        let mut req = Request::builder()
+            .method(method)
+            .uri(path)
+            .header(header::HOST, "cairn.test");
+        match auth {
+            Auth::None => req = req.header(header::ORIGIN, ORIGIN),
+            Auth::Cookie(c) => req = req.header(header::COOKIE, c).header(header::ORIGIN, ORIGIN),
+            Auth::CookieNoOrigin(c) => req = req.header(header::COOKIE, c),
+            Auth::Bearer(t) => req = req.header(header::AUTHORIZATION, format!("Bearer {t}")),
+        }
+        let body = match body {
+            Some(b) => {
+                req = req
+                    .header(header::CONTENT_TYPE, content_type)
+                    .header(header::CONTENT_LENGTH, b.len());
+                Body::from(b)
+            }
+            None => Body::empty(),
+        };
+        let resp = self
+            .router
+            .clone()
+            .oneshot(req.body(body).expect("request"))
+            .await
+            .expect("infallible");
+        let status = resp.status();
+        let headers = resp.headers().clone();
+        let body = resp
+            .into_body()
+            .collect()
+            .await
+            .expect("body")
+            .to_bytes()
+            .to_vec();
+        Resp {
+            status,
+            headers,
+            body,
+        }
+    }
+
+    pub async fn get(&self, path: &str, auth: &Auth) -> Resp {
+        self.call(Method::GET, path, auth, None).await
+    }
+
+    pub async fn post(&self, path: &str, auth: &Auth, body: Value) -> Resp {
+        self.call(Method::POST, path, auth, Some(body)).await
+    }
+
+    /// Logs in through the API and returns the cookie credentials.
+    pub async fn login(&self, username: &str) -> Auth {
+        let r = self
+            .post(
+                "/api/v1/session",
+                &Auth::None,
+                serde_json::json!({"username": username, "password": PASSWORD}),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "login {username}: {}", r.text());
+        Auth::Cookie(r.session_cookie().expect("session cookie"))
+    }
+
+    /// A user with [`PASSWORD`] in this app's store.
+    pub async fn user(&self, name: &str, role: Role) -> User {
+        user(&self.state.store, name, role).await
+    }
+}

@@ -1,0 +1,309 @@
+//! Cross-cutting HTTP behaviour: security headers, metrics, the OpenAPI document, static
+//! assets, and the server-rendered pages (login flow, escaping of user text).
+
+mod common;
+
+use axum::http::{Method, StatusCode};
+use cairn::domain::Role;
+use common::{Auth, TestApp};
+use serde_json::json;
+
+fn assert_security_headers(r: &common::Resp, what: &str) {
+    let csp = r
+        .header("content-security-policy")
+        .unwrap_or_else(|| panic!("{what}: no CSP"));
+    assert!(
+        csp.contains("script-src 'self'") && !csp.contains("unsafe-inline"),
+        "{what}: {csp}"
+    );
+    assert!(csp.contains("frame-ancestors 'none'"), "{what}: {csp}");
+    assert_eq!(
+        r.header("x-content-type-options"),
+        Some("nosniff"),
+        "{what}"
+    );
+    assert!(r.header("referrer-policy").is_some(), "{what}");
+}
+
+#[tokio::test]
+async fn every_kind_of_response_carries_the_security_headers() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("ann", Role::Annotator).await;
+    let auth = app.login("ann").await;
+    for (path, auth) in [
+        ("/healthz", &Auth::None),
+        ("/api/v1/me", &auth),
+        ("/api/v1/me", &Auth::None),
+        ("/login", &Auth::None),
+        ("/projects", &auth),
+        ("/static/css/app.css", &Auth::None),
+        ("/nope", &auth),
+        ("/api/v1/nope", &auth),
+    ] {
+        assert_security_headers(&app.get(path, auth).await, path);
+    }
+}
+
+#[tokio::test]
+async fn metrics_count_requests_by_matched_route() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("ann", Role::Annotator).await;
+    let auth = app.login("ann").await;
+    for id in [1, 2, 3] {
+        app.get(&format!("/api/v1/projects/{id}"), &auth).await;
+    }
+    let text = app.get("/metrics", &Auth::None).await.text();
+    assert!(
+        text.contains("cairn_http_requests_total{method=\"GET\",route=\"/api/v1/projects/{id}\",status=\"404\"} 3"),
+        "{text}"
+    );
+    assert!(
+        !text.contains("/api/v1/projects/1\""),
+        "raw paths must not become series"
+    );
+    assert!(text.contains("cairn_http_request_duration_seconds_bucket{method=\"POST\",route=\"/api/v1/session\",le=\"+Inf\"} 1"));
+    assert!(text.contains("cairn_build_info{version=\"0.1.0\",backend=\"sqlite\"} 1"));
+    assert!(text.contains("cairn_db_pool_max_connections "));
+}
+
+#[tokio::test]
+async fn openapi_documents_every_api_route() {
+    let app = TestApp::new(common::sqlite()).await;
+    let r = app.get("/api/v1/openapi.json", &Auth::None).await;
+    assert_eq!(r.status, StatusCode::OK);
+    let doc = r.json();
+    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.")));
+    let paths = doc["paths"].as_object().expect("paths");
+    let expected = [
+        ("/api/v1/session", "post"),
+        ("/api/v1/session", "delete"),
+        ("/api/v1/me", "get"),
+        ("/api/v1/me/password", "post"),
+        ("/api/v1/me/tokens", "get"),
+        ("/api/v1/me/tokens", "post"),
+        ("/api/v1/me/tokens/{id}", "delete"),
+        ("/api/v1/projects", "get"),
+        ("/api/v1/projects", "post"),
+        ("/api/v1/projects/{id}", "get"),
+        ("/api/v1/projects/{id}/members", "get"),
+        ("/api/v1/projects/{id}/members", "post"),
+        ("/api/v1/projects/{id}/members/{user_id}", "delete"),
+        ("/healthz", "get"),
+        ("/readyz", "get"),
+    ];
+    for (path, method) in expected {
+        assert!(
+            paths.get(path).and_then(|p| p.get(method)).is_some(),
+            "{method} {path} missing from OpenAPI"
+        );
+    }
+    let n: usize = paths
+        .values()
+        .map(|p| p.as_object().map_or(0, |o| o.len()))
+        .sum();
+    assert_eq!(
+        n,
+        expected.len(),
+        "the document lists exactly the routed operations"
+    );
+    assert!(doc["components"]["securitySchemes"]["token"].is_object());
+}
+
+#[tokio::test]
+async fn static_assets_have_strong_etags() {
+    let app = TestApp::new(common::sqlite()).await;
+    let r = app.get("/static/css/app.css", &Auth::None).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert!(
+        r.header("content-type")
+            .is_some_and(|c| c.starts_with("text/css"))
+    );
+    assert!(r.text().contains(":root"));
+    let etag = r.header("etag").expect("etag").to_owned();
+    assert!(etag.starts_with('"') && !etag.starts_with("W/"));
+    let req = axum::http::Request::builder()
+        .uri("/static/css/app.css")
+        .header("if-none-match", &etag)
+        .body(axum::body::Body::empty())
+        .expect("req");
+    let resp = tower::ServiceExt::oneshot(app.router.clone(), req)
+        .await
+        .expect("resp");
+    assert_eq!(resp.status(), StatusCode::NOT_MODIFIED);
+    assert_eq!(
+        app.get("/static/nope.js", &Auth::None).await.status,
+        StatusCode::NOT_FOUND
+    );
+    assert_eq!(
+        app.get("/static/js/app.js", &Auth::None)
+            .await
+            .header("content-type"),
+        Some("text/javascript; charset=utf-8")
+    );
+}
+
+#[tokio::test]
+async fn page_login_flow_and_redirects() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("ann", Role::Annotator).await;
+    // Anonymous page requests go to the login page and come back afterwards.
+    let r = app.get("/projects/7?x=1", &Auth::None).await;
+    assert_eq!(r.status, StatusCode::SEE_OTHER);
+    assert_eq!(
+        r.header("location"),
+        Some("/login?next=/projects/7%3Fx%3D1")
+    );
+    let form = app.get("/login?next=/account", &Auth::None).await;
+    assert!(form.text().contains("name=\"next\" value=\"/account\""));
+    let bad = app
+        .raw(
+            Method::POST,
+            "/login",
+            &Auth::None,
+            Some(b"username=ann&password=wrong&next=/account".to_vec()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(bad.status, StatusCode::UNAUTHORIZED);
+    assert!(bad.text().contains("invalid username or password"));
+    let body = format!(
+        "username=ann&password={}&next=https://evil.example/",
+        common::PASSWORD.replace(' ', "+")
+    );
+    let ok = app
+        .raw(
+            Method::POST,
+            "/login",
+            &Auth::None,
+            Some(body.into_bytes()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(ok.status, StatusCode::SEE_OTHER);
+    assert_eq!(ok.header("location"), Some("/projects"), "no open redirect");
+    let cookie = Auth::Cookie(ok.session_cookie().expect("cookie"));
+    assert_eq!(app.get("/projects", &cookie).await.status, StatusCode::OK);
+    // Logging out through the form ends the session.
+    let out = app
+        .raw(
+            Method::POST,
+            "/logout",
+            &cookie,
+            Some(Vec::new()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(
+        (out.status, out.header("location")),
+        (StatusCode::SEE_OTHER, Some("/login"))
+    );
+    assert_eq!(
+        app.get("/api/v1/me", &cookie).await.status,
+        StatusCode::UNAUTHORIZED
+    );
+}
+
+#[tokio::test]
+async fn user_text_is_escaped_on_pages() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("lee", Role::Lead).await;
+    let auth = app.login("lee").await;
+    let evil = "<script>alert(1)</script> & \"quotes\"";
+    let r = app
+        .post(
+            "/api/v1/projects",
+            &auth,
+            json!({"name": evil, "task_type": "cloth"}),
+        )
+        .await;
+    assert_eq!(r.status, StatusCode::CREATED);
+    let id = r.json()["id"].as_i64().expect("id");
+    let label = app
+        .post(
+            "/api/v1/me/tokens",
+            &auth,
+            json!({"label": "<img src=x onerror=alert(2)>"}),
+        )
+        .await;
+    assert_eq!(label.status, StatusCode::CREATED);
+    for path in [
+        "/projects".to_owned(),
+        format!("/projects/{id}"),
+        "/account".to_owned(),
+    ] {
+        let html = app.get(&path, &auth).await.text();
+        assert!(
+            !html.contains("<script>alert"),
+            "{path} renders user text as HTML"
+        );
+        assert!(
+            !html.contains("<img src=x"),
+            "{path} renders user text as HTML"
+        );
+        // askama escapes `<` as `&#60;`.
+        assert!(
+            html.contains("&#60;script&#62;") || html.contains("&#60;img"),
+            "{path}: escaped text expected"
+        );
+        assert!(!html.contains("<script>"), "{path}: no inline scripts");
+    }
+}
+
+#[tokio::test]
+async fn pages_let_leads_manage_members_and_create_projects() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("lee", Role::Lead).await;
+    app.user("ann", Role::Annotator).await;
+    let auth = app.login("lee").await;
+    let form = "name=Bench+insertion&task_type=insertion";
+    let r = app
+        .raw(
+            Method::POST,
+            "/projects",
+            &auth,
+            Some(form.as_bytes().to_vec()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.text());
+    let location = r.header("location").expect("location").to_owned();
+    let r = app
+        .raw(
+            Method::POST,
+            &format!("{location}/members"),
+            &auth,
+            Some(b"username=ann".to_vec()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(r.status, StatusCode::SEE_OTHER);
+    let page = app.get(&location, &auth).await.text();
+    assert!(
+        page.contains("Bench insertion")
+            && page.contains("Precision insertion")
+            && page.contains(">ann<"),
+        "{page}"
+    );
+    let dup = app
+        .raw(
+            Method::POST,
+            "/projects",
+            &auth,
+            Some(form.as_bytes().to_vec()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(dup.status, StatusCode::CONFLICT);
+    assert!(dup.text().contains("already exists"));
+    let ghost = app
+        .raw(
+            Method::POST,
+            &format!("{location}/members"),
+            &auth,
+            Some(b"username=ghost".to_vec()),
+            "application/x-www-form-urlencoded",
+        )
+        .await;
+    assert_eq!(ghost.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(ghost.text().contains("no user named"));
+}
