@@ -1,0 +1,26 @@
+// ESLint for Cairn's browser modules (static/js) and the end-to-end tests (tests/e2e).
+import js from "@eslint/js";
+import globals from "globals";
+
+export default [
+  js.configs.recommended,
+  {
+    files: ["static/js/**/*.js"],
+    ignores: ["static/js/vendor/**"],
+    languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: globals.browser },
+  },
+  {
+    files: ["tests/e2e/**/*.mjs"],
+    languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: globals.node },
+  },
+  {
+    rules: {
+      "prefer-const": "error",
+      "no-var": "error",
+      eqeqeq: "error",
+      "no-unused-vars": ["error", { argsIgnorePattern: "^_" }],
+      quotes: ["error", "double", { avoidEscape: true }],
+      "max-len": ["error", { code: 110, ignoreUrls: true }],
+    },
+  },
+];

@@ -1,0 +1,126 @@
+// End-to-end: logging in with the keyboard, the project pages per role, logging out.
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+
+/** @type {Awaited<ReturnType<typeof startServer>>} */
+let server;
+/** @type {import("playwright-core").Browser} */
+let browser;
+
+before(async () => {
+  server = await startServer();
+  browser = await launchBrowser();
+});
+
+after(async () => {
+  await browser?.close();
+  await server?.stop();
+});
+
+/**
+ * Logs in through the form using only the keyboard.
+ * @param {import("playwright-core").Page} page
+ * @param {string} user
+ */
+async function keyboardLogin(page, user) {
+  await page.goto(`${server.url}/projects`);
+  assert.match(page.url(), /\/login\?next=\/projects$/);
+  // The username field takes focus on arrival (autofocus lands at the first rendering after
+  // load); Tab moves to the password; Enter submits.
+  await page.waitForSelector("input[name=username]:focus");
+  await page.keyboard.type(user);
+  await page.keyboard.press("Tab");
+  await page.keyboard.type(server.passwords[user]);
+  await page.keyboard.press("Enter");
+  await page.waitForURL(`${server.url}/projects`);
+}
+
+test("demo printed a password for every demo user", () => {
+  for (const user of ["annotator", "annotator2", "reviewer", "lead", "admin"]) {
+    assert.ok(server.passwords[user]?.length === 20, `no password for ${user}`);
+  }
+});
+
+test("an annotator logs in with the keyboard, sees the demo project, and logs out", async () => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+
+  await page.goto(`${server.url}/login`);
+  await screenshot(page, "login");
+  await page.fill("input[name=username]", "annotator");
+  await page.fill("input[name=password]", "definitely not it");
+  await page.press("input[name=password]", "Enter");
+  await page.waitForSelector(".alert.error");
+  assert.equal(await page.textContent(".alert.error"), "invalid username or password");
+  assert.equal(await page.inputValue("input[name=username]"), "annotator", "the username is kept");
+
+  await keyboardLogin(page, "annotator");
+  assert.equal(await page.textContent(".who .user"), "annotator");
+  assert.equal(await page.locator("a", { hasText: "Demo pick-place" }).count(), 1);
+  const createForms = await page.locator("form[action='/projects']").count();
+  assert.equal(createForms, 0, "annotators cannot create projects");
+  await screenshot(page, "projects-annotator");
+
+  await page.click("text=Demo pick-place");
+  await page.waitForURL(/\/projects\/\d+$/);
+  const members = await page.locator("table.list tbody tr td:first-child").allTextContents();
+  assert.deepEqual(members.sort(), ["admin", "annotator", "annotator2", "lead", "reviewer"]);
+  assert.equal(await page.locator("button", { hasText: "Remove" }).count(), 0, "no member management");
+
+  const cookies = await context.cookies();
+  const session = cookies.find((c) => c.name === "cairn_session");
+  assert.ok(session?.httpOnly, "session cookie is HttpOnly");
+  assert.equal(session?.sameSite, "Lax");
+
+  await page.click("text=Log out");
+  await page.waitForURL(`${server.url}/login`);
+  await page.goto(`${server.url}/projects`);
+  assert.match(page.url(), /\/login/, "logged out for real");
+  // The failed login above answered 401 on purpose; anything else (a CSP violation, a
+  // script error) fails the test.
+  const unexpected = errors.filter((e) => !e.includes("status of 401"));
+  assert.deepEqual(unexpected, [], "no console errors (CSP violations would show here)");
+  await context.close();
+});
+
+test("a lead creates a project and manages its members in the browser", async () => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await keyboardLogin(page, "lead");
+  await screenshot(page, "projects-lead");
+
+  await page.fill("form[action='/projects'] input[name=name]", "Drawer <b>opening</b>");
+  await page.selectOption("form[action='/projects'] select[name=task_type]", "drawer");
+  await page.click("form[action='/projects'] button");
+  await page.waitForURL(/\/projects\/\d+$/);
+  assert.equal(await page.textContent("h1"), "Drawer <b>opening</b>", "text shown as text, not HTML");
+  assert.equal(await page.locator("h1 b").count(), 0);
+
+  await page.fill("input[name=username]", "annotator2");
+  await page.click("button:text('Add')");
+  await page.waitForSelector("td:text('annotator2')");
+  page.once("dialog", (d) => d.accept());
+  await page.click("button[aria-label='Remove annotator2']");
+  await page.waitForURL(/\/projects\/\d+$/);
+  assert.equal(await page.locator("td:text('annotator2')").count(), 0);
+  await page.fill("input[name=username]", "annotator2");
+  await page.click("button:text('Add')");
+  await page.waitForSelector("td:text('annotator2')");
+  await screenshot(page, "project-lead");
+
+  await page.click("nav >> text=Account");
+  await page.fill("input[name=label]", "ingest pipeline");
+  await page.click("button:text('Create token')");
+  const token = await page.textContent("#new-token");
+  assert.match(token ?? "", /^cairn_[0-9a-f]{64}$/);
+  await screenshot(page, "account");
+  // The token works for scripts.
+  const resp = await fetch(`${server.url}/api/v1/me`, { headers: { Authorization: `Bearer ${token}` } });
+  assert.equal(resp.status, 200);
+  assert.equal((await resp.json()).user.username, "lead");
+  assert.deepEqual(errors, []);
+  await context.close();
+});

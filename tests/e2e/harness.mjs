@@ -1,0 +1,92 @@
+// Test harness for the browser tests: a real `cairn` server on a fresh data dir with the demo
+// set up, and a real headless Chromium (Debian's package) driven by playwright-core.
+import { spawn, execFileSync } from "node:child_process";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join, resolve } from "node:path";
+import { chromium } from "playwright-core";
+
+const root = resolve(import.meta.dirname, "..", "..");
+const bin = process.env.CAIRN_BIN ?? join(root, "target", "debug", "cairn");
+
+/**
+ * Starts `cairn demo` setup and `cairn serve` on a free port.
+ * @returns {Promise<{url: string, passwords: Record<string, string>, stop: () => Promise<void>}>}
+ */
+export async function startServer() {
+  const dataDir = mkdtempSync(join(tmpdir(), "cairn-e2e-"));
+  const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve"], {
+    encoding: "utf8",
+    env: { ...process.env, RUST_LOG: "warn" },
+  });
+  /** @type {Record<string, string>} */
+  const passwords = {};
+  for (const m of out.matchAll(/user (\S+)\s+\S+\s+password (\S+)/g)) {
+    passwords[m[1]] = m[2];
+  }
+  const child = spawn(bin, ["--data-dir", dataDir, "serve", "--listen", "127.0.0.1:0"], {
+    env: { ...process.env, RUST_LOG: "info" },
+    stdio: ["ignore", "ignore", "pipe"],
+  });
+  const url = await new Promise((resolveUrl, reject) => {
+    let log = "";
+    child.stderr.on("data", (chunk) => {
+      log += chunk;
+      const m = log.match(/listening on (http:\/\/[\d.:]+)/);
+      if (m) resolveUrl(m[1]);
+    });
+    child.on("exit", (code) => reject(new Error(`cairn serve exited with ${code}: ${log}`)));
+  });
+  return {
+    url,
+    passwords,
+    stop: async () => {
+      const exited = new Promise((r) => child.on("exit", r));
+      child.kill("SIGTERM");
+      await exited;
+      rmSync(dataDir, { recursive: true, force: true });
+    },
+  };
+}
+
+/** Launches headless Chromium with the flags this machine's closed network needs. */
+export async function launchBrowser() {
+  return chromium.launch({
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+    args: [
+      "--no-sandbox",
+      "--disable-gpu",
+      "--disable-quic",
+      "--no-first-run",
+      "--disable-background-networking",
+      "--disable-component-update",
+      "--disable-sync",
+    ],
+  });
+}
+
+/**
+ * Collects console errors and page errors (a CSP violation shows up as a console error).
+ * @param {import("playwright-core").Page} page
+ */
+export function watchErrors(page) {
+  /** @type {string[]} */
+  const errors = [];
+  page.on("console", (msg) => {
+    if (msg.type() === "error") errors.push(msg.text());
+  });
+  page.on("pageerror", (err) => errors.push(String(err)));
+  return errors;
+}
+
+/**
+ * Saves a screenshot when CAIRN_SCREENSHOTS names a folder (docs/screenshots is the usual one).
+ * @param {import("playwright-core").Page} page
+ * @param {string} name
+ */
+export async function screenshot(page, name) {
+  const dir = process.env.CAIRN_SCREENSHOTS;
+  if (!dir) return;
+  mkdirSync(dir, { recursive: true });
+  await page.screenshot({ path: join(dir, `${name}.png`), fullPage: true });
+}
