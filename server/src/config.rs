@@ -246,9 +246,13 @@ mod example_file {
         let text = include_str!("../../cairn.example.toml");
         let file: FileConfig = toml::from_str(text).expect("cairn.example.toml parses");
         let from_file = Config::resolve(Overrides::default(), file).expect("resolve");
-        let defaults = Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
+        let defaults =
+            Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
         assert_eq!(format!("{from_file:?}"), format!("{defaults:?}"));
-        assert_eq!(from_file.login_failures_per_account, defaults.login_failures_per_account);
+        assert_eq!(
+            from_file.login_failures_per_account,
+            defaults.login_failures_per_account
+        );
         assert_eq!(from_file.max_body_bytes, defaults.max_body_bytes);
     }
 }
