@@ -438,7 +438,8 @@ async fn a_session_from_one_instance_is_accepted_by_another() {
     // process memory.
     for db in common::backends().await {
         let a = TestApp::new(db).await;
-        let b_state = cairn::state::AppState::new(a.db.store().await, a.db.config());
+        let b_state =
+            cairn::state::AppState::new(a.db.store().await, a.db.config()).expect("state");
         let b = TestApp {
             router: cairn::http::router(b_state.clone()),
             state: b_state,

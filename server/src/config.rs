@@ -40,6 +40,17 @@ pub struct Config {
     pub db_max_connections: u32,
     /// Emit logs as JSON lines instead of text.
     pub log_json: bool,
+    /// Server-side folders that `POST /api/v1/projects/{id}/import` may read from. Empty:
+    /// import is disabled.
+    pub import_roots: Vec<PathBuf>,
+    /// Largest episode upload accepted, bytes.
+    pub max_upload_bytes: u64,
+    /// Limits of each parser process.
+    pub ingest_limits: crate::ingest::child::Limits,
+    /// The `cairn` binary the parser runs as (default: this process's executable).
+    pub ingest_exe: Option<PathBuf>,
+    /// Whether ALOHA JPEGs carry OpenCV's red/blue swap (true for ALOHA's own recorders).
+    pub aloha_jpeg_bgr: bool,
 }
 
 impl std::fmt::Debug for Config {
@@ -55,6 +66,10 @@ impl std::fmt::Debug for Config {
             .field("session_idle", &self.session_idle)
             .field("session_absolute", &self.session_absolute)
             .field("max_body_bytes", &self.max_body_bytes)
+            .field("import_roots", &self.import_roots)
+            .field("max_upload_bytes", &self.max_upload_bytes)
+            .field("ingest_limits", &self.ingest_limits)
+            .field("aloha_jpeg_bgr", &self.aloha_jpeg_bgr)
             .finish_non_exhaustive()
     }
 }
@@ -105,6 +120,20 @@ pub struct FileConfig {
     pub db_max_connections: Option<u32>,
     /// See [`Config::log_json`].
     pub log_json: Option<bool>,
+    /// See [`Config::import_roots`].
+    pub import_roots: Option<Vec<PathBuf>>,
+    /// See [`Config::max_upload_bytes`].
+    pub max_upload_bytes: Option<u64>,
+    /// Address-space limit of a parser process, MiB.
+    pub ingest_memory_mb: Option<u64>,
+    /// CPU-time limit of a parser process, seconds.
+    pub ingest_cpu_secs: Option<u64>,
+    /// Wall-clock limit of a parser process, seconds.
+    pub ingest_timeout_secs: Option<u64>,
+    /// See [`Config::ingest_exe`].
+    pub ingest_exe: Option<PathBuf>,
+    /// See [`Config::aloha_jpeg_bgr`].
+    pub aloha_jpeg_bgr: Option<bool>,
 }
 
 impl FileConfig {
@@ -168,6 +197,15 @@ impl Config {
             max_body_bytes: file.max_body_bytes.unwrap_or(1024 * 1024),
             db_max_connections: file.db_max_connections.unwrap_or(16),
             log_json: over.log_json.or(file.log_json).unwrap_or(false),
+            import_roots: file.import_roots.unwrap_or_default(),
+            max_upload_bytes: file.max_upload_bytes.unwrap_or(16 << 30),
+            ingest_limits: crate::ingest::child::Limits {
+                memory_bytes: file.ingest_memory_mb.unwrap_or(4096) << 20,
+                cpu_secs: file.ingest_cpu_secs.unwrap_or(1200),
+                wall_secs: file.ingest_timeout_secs.unwrap_or(900),
+            },
+            ingest_exe: file.ingest_exe,
+            aloha_jpeg_bgr: file.aloha_jpeg_bgr.unwrap_or(true),
             data_dir,
             database_url,
         };

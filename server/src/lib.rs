@@ -23,6 +23,8 @@ pub mod config;
 pub mod db;
 pub mod domain;
 pub mod http;
+pub mod ingest;
+pub mod media;
 pub mod ops;
 pub mod serve;
 pub mod state;

@@ -45,7 +45,16 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, data_dir = %config.data_dir.display(), secure_cookies = config.secure_cookies, "cairn {} listening on http://{addr}", env!("CARGO_PKG_VERSION"));
-    serve_on(AppState::new(store, config), listener, shutdown_signal()).await?;
+    let state = AppState::new(store, config)?;
+    match state.ingestor.sweep().await {
+        Ok(0) => {}
+        Ok(n) => tracing::info!(
+            removed = n,
+            "removed unfinished ingest leftovers from the media store"
+        ),
+        Err(e) => tracing::warn!(error = %e, "media sweep failed"),
+    }
+    serve_on(state, listener, shutdown_signal()).await?;
     tracing::info!("shut down cleanly");
     Ok(())
 }

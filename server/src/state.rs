@@ -6,6 +6,8 @@ use crate::clock::Clock;
 use crate::config::Config;
 use crate::db::Store;
 use crate::http::metrics::Metrics;
+use crate::ingest::pipeline::Ingestor;
+use crate::media::LocalMedia;
 use std::sync::Arc;
 
 /// Shared, cheaply cloned application state.
@@ -19,16 +21,29 @@ pub struct AppState {
     pub clock: Clock,
     /// This process's request metrics (per instance, as Prometheus expects).
     pub metrics: Arc<Metrics>,
+    /// The media store (frames, thumbnails, streams).
+    pub media: Arc<LocalMedia>,
+    /// Episode ingest.
+    pub ingestor: Ingestor,
 }
 
 impl AppState {
-    /// State over an opened, migrated store.
-    pub fn new(store: Store, config: Config) -> AppState {
-        AppState {
+    /// State over an opened, migrated store; creates the media folders when missing.
+    pub fn new(store: Store, config: Config) -> std::io::Result<AppState> {
+        let media = Arc::new(LocalMedia::new(&config.data_dir)?);
+        let ingestor = Ingestor {
+            store: store.clone(),
+            media: media.clone(),
+            exe: crate::ingest::child::exe_path(config.ingest_exe.as_ref()),
+            limits: config.ingest_limits.clone(),
+        };
+        Ok(AppState {
             store,
             config: Arc::new(config),
             clock: Clock::default(),
             metrics: Arc::new(Metrics::default()),
-        }
+            media,
+            ingestor,
+        })
     }
 }

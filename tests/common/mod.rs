@@ -106,7 +106,10 @@ impl TestDb {
 
     /// The configuration a server on this database would run with.
     pub fn config(&self) -> Config {
-        Config::for_database(self.dir.path().to_path_buf(), self.url.clone())
+        let mut c = Config::for_database(self.dir.path().to_path_buf(), self.url.clone());
+        // Integration tests run in their own binaries; the parser child is the real `cairn`.
+        c.ingest_exe = Some(env!("CARGO_BIN_EXE_cairn").into());
+        c
     }
 }
 
@@ -197,7 +200,7 @@ impl TestApp {
     /// An app over `db` with a given configuration.
     pub async fn with_config(db: TestDb, config: Config) -> TestApp {
         let store = db.store().await;
-        let state = AppState::new(store, config);
+        let state = AppState::new(store, config).expect("state");
         let router = cairn::http::router(state.clone());
         TestApp { state, router, db }
     }

@@ -2,6 +2,7 @@
 
 mod admin;
 mod demo;
+mod ingest;
 
 use crate::config::{Config, FileConfig, Overrides};
 use clap::{Parser, Subcommand};
@@ -59,6 +60,31 @@ pub enum Command {
     /// Manage projects.
     #[command(subcommand)]
     Project(admin::ProjectCommand),
+    /// Ingest episode files (or folders of them, recursively) into a project.
+    Ingest(ingest::IngestArgs),
+    /// Internal commands the server runs itself.
+    #[command(subcommand, hide = true)]
+    Internal(InternalCommand),
+}
+
+/// `cairn internal …`: not for people.
+#[derive(Subcommand, Debug)]
+pub enum InternalCommand {
+    /// Parse one untrusted episode file into a staging folder (run by the server as a child).
+    ParseEpisode {
+        /// The episode file.
+        #[arg(long)]
+        input: PathBuf,
+        /// The staging folder to write.
+        #[arg(long)]
+        output: PathBuf,
+        /// Read options, JSON.
+        #[arg(long)]
+        options: String,
+        /// Limits, JSON.
+        #[arg(long)]
+        limits: String,
+    },
 }
 
 /// Sets up logging: `RUST_LOG` (default `info`) to stderr, as text or JSON lines.
@@ -79,6 +105,21 @@ pub fn init_logging(json: bool) {
 /// The process entry point: parse, run, turn an error into a message and exit code 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The parser child runs without a tokio runtime or logging of its own.
+    if let Command::Internal(InternalCommand::ParseEpisode {
+        input,
+        output,
+        options,
+        limits,
+    }) = &cli.command
+    {
+        let (Ok(opts), Ok(lim)) = (serde_json::from_str(options), serde_json::from_str(limits))
+        else {
+            eprintln!("error: bad --options or --limits");
+            return ExitCode::from(2);
+        };
+        return crate::ingest::child::child_main(input, output, &opts, &lim);
+    }
     init_logging(cli.log_json);
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -127,5 +168,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::User(cmd) => admin::user(&config, cmd).await,
         Command::Token(cmd) => admin::token(&config, cmd).await,
         Command::Project(cmd) => admin::project(&config, cmd).await,
+        Command::Ingest(args) => ingest::run(config, args).await,
+        Command::Internal(_) => Ok(()),
     }
 }

@@ -8,10 +8,12 @@
 //! Schemas live in `migrations/sqlite` and `migrations/postgres` and are embedded here.
 
 mod accounts;
+mod episodes;
 mod error;
 mod projects;
 mod sessions;
 
+pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use sessions::SessionRecord;
 

@@ -1,11 +1,13 @@
 //! Domain types and rules with no I/O: roles, task types, names, and the records the store
 //! returns. Everything here is plain data and pure functions, easy to test on its own.
 
+mod episode;
 mod model;
 mod role;
 mod task_type;
 mod validate;
 
+pub use episode::{Batch, Camera, EpisodeDetail, EpisodeSummary, Stream};
 pub use model::{ApiToken, Member, Project, User};
 pub use role::Role;
 pub use task_type::TaskType;

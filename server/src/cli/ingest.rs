@@ -1,0 +1,134 @@
+//! `cairn ingest`: episode files or folders into a project, with a progress bar and a summary.
+
+use crate::config::Config;
+use crate::ingest::pipeline::{Outcome, Request, collect_files};
+use crate::ingest::source::ReadOptions;
+use crate::state::AppState;
+use anyhow::bail;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Arguments of `cairn ingest`.
+#[derive(Args, Debug)]
+pub struct IngestArgs {
+    /// Project name or id.
+    #[arg(long)]
+    pub project: String,
+    /// Batch to put the episodes in (created when new).
+    #[arg(long, default_value = "default")]
+    pub batch: String,
+    /// Seconds between rows for ALOHA files (implicit timeline).
+    #[arg(long, default_value_t = 0.02)]
+    pub dt: f64,
+    /// ALOHA JPEGs are true RGB (not written by OpenCV from RGB arrays): no red/blue swap.
+    #[arg(long)]
+    pub aloha_rgb: bool,
+    /// Files or folders (searched recursively for *.hdf5 and *.h5).
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
+}
+
+/// Runs `cairn ingest`.
+pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
+    let store = crate::serve::open_store(&config).await?;
+    let project = super::admin::find_project(&store, &args.project).await?;
+    let state = AppState::new(store, config)?;
+    state.ingestor.sweep().await?;
+    let mut files = Vec::new();
+    for p in &args.paths {
+        files.extend(collect_files(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?);
+    }
+    if files.is_empty() {
+        bail!("no .hdf5 or .h5 files under the given paths");
+    }
+    let sizes: Vec<u64> = files
+        .iter()
+        .map(|f| std::fs::metadata(f).map(|m| m.len()).unwrap_or(0))
+        .collect();
+    let total: u64 = sizes.iter().sum();
+    let bar = ProgressBar::new(total.max(1));
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {elapsed_precise} [{wide_bar}] {bytes}/{total_bytes} {binary_bytes_per_sec} ETA {eta}\n  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let options = ReadOptions {
+        dt_secs: args.dt,
+        aloha_jpeg_bgr: state.config.aloha_jpeg_bgr && !args.aloha_rgb,
+        ..ReadOptions::default()
+    };
+    let started = Instant::now();
+    let frames_done = Arc::new(AtomicU64::new(0));
+    let (mut ingested, mut present, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+    let mut done_bytes = 0u64;
+    for (i, (file, size)) in files.iter().zip(&sizes).enumerate() {
+        let name = file.display().to_string();
+        bar.set_message(format!("file {}/{}: {name}", i + 1, files.len()));
+        let (pb, base, size, frames) = (bar.clone(), done_bytes, *size, frames_done.clone());
+        let before = frames.load(Ordering::Relaxed);
+        let req = Request {
+            project_id: project.id,
+            batch: args.batch.clone(),
+            path: file.clone(),
+            source_name: file
+                .file_name()
+                .map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned()),
+            created_by: None,
+            options: options.clone(),
+        };
+        let outcome = state
+            .ingestor
+            .ingest(req, move |p| {
+                let frac = if p.frames_total > 0 {
+                    p.frames as f64 / p.frames_total as f64
+                } else {
+                    0.0
+                };
+                pb.set_position(base + (frac.min(1.0) * size as f64) as u64);
+                frames.store(before + p.frames, Ordering::Relaxed);
+            })
+            .await?;
+        done_bytes += size;
+        bar.set_position(done_bytes);
+        match outcome {
+            Outcome::Ingested {
+                episode_id, frames, ..
+            } => {
+                frames_done.store(before + frames, Ordering::Relaxed);
+                ingested.push((name, episode_id));
+            }
+            Outcome::AlreadyPresent { episode_id, .. } => present.push((name, episode_id)),
+            Outcome::Failed { error, .. } => failed.push(error),
+        }
+    }
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64().max(1e-9);
+    let frames = frames_done.load(Ordering::Relaxed);
+    println!(
+        "{} ingested, {} already present, {} failed into {} / batch {} ({:.1} MB/s, {:.0} frames/s, {:.1} s)",
+        ingested.len(),
+        present.len(),
+        failed.len(),
+        project.name,
+        args.batch,
+        total as f64 / 1e6 / secs,
+        frames as f64 / secs,
+        secs
+    );
+    for (name, id) in &ingested {
+        println!("  ingested        episode {id:<6} {name}");
+    }
+    for (name, id) in &present {
+        println!("  already present episode {id:<6} {name}");
+    }
+    for error in &failed {
+        println!("  failed          {error}");
+    }
+    if !failed.is_empty() {
+        bail!("{} of {} files failed", failed.len(), files.len());
+    }
+    Ok(())
+}

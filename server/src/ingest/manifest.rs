@@ -1,0 +1,88 @@
+//! What the parser process hands back: a manifest of the media it wrote into the staging
+//! folder. It is JSON so that the boundary between the untrusted-input process and the server
+//! is plain data the server validates.
+
+use crate::media::timing::Timing;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Format version of the manifest, checked by the server.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// One parsed episode.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`MANIFEST_VERSION`].
+    pub version: u32,
+    /// Source format (`aloha`, `cairn.episode.v1`, `flat`).
+    pub format: String,
+    /// Task description, when the file has one.
+    pub task: Option<String>,
+    /// Robot, when the file says.
+    pub robot: Option<String>,
+    /// Operator, when the file says.
+    pub operator: Option<String>,
+    /// Other scalar root attributes, as text.
+    pub attrs: BTreeMap<String, String>,
+    /// Earliest time of any camera frame or sample, ns.
+    pub start_ns: i64,
+    /// Latest minus earliest time, ns.
+    pub duration_ns: i64,
+    /// Index into `cameras` of the reference camera (its frames are the annotation timeline).
+    pub reference_camera: usize,
+    /// Cameras, in the order of their media files (`cam<i>`).
+    pub cameras: Vec<CameraManifest>,
+    /// Streams, in the order of their media files (`stream<i>`).
+    pub streams: Vec<StreamManifest>,
+}
+
+/// One camera.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CameraManifest {
+    /// Name (`cam_high`, `front`, …).
+    pub name: String,
+    /// Frames.
+    pub frame_count: u64,
+    /// Pixels.
+    pub width: u32,
+    /// Pixels.
+    pub height: u32,
+    /// `jpeg` (kept as recorded) or `raw` (encoded at ingest).
+    pub source: String,
+    /// `rgb` or `bgr` (R and B swapped in the stored JPEG bytes).
+    pub color_order: String,
+    /// Frame timing.
+    pub timing: Timing,
+}
+
+/// One sensor stream.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StreamManifest {
+    /// Name (`qpos`, `wrench`, …).
+    pub name: String,
+    /// `joint_position`, `joint_velocity`, `wrench`, `gripper`, `ee_pose`, `action` or `other`.
+    pub kind: String,
+    /// One name per channel.
+    pub channel_names: Vec<String>,
+    /// Samples.
+    pub sample_count: u64,
+    /// `f32` or `f64`, as in the source.
+    pub value_type: String,
+    /// Joint lower limits, when given.
+    pub lower: Option<Vec<f64>>,
+    /// Joint upper limits, when given.
+    pub upper: Option<Vec<f64>>,
+    /// Sample timing.
+    pub timing: Timing,
+}
+
+/// The stream kinds the native format names.
+pub const STREAM_KINDS: [&str; 7] = [
+    "joint_position",
+    "joint_velocity",
+    "wrench",
+    "gripper",
+    "ee_pose",
+    "action",
+    "other",
+];

@@ -1,0 +1,63 @@
+//! Episode ingest: from an episode file to a complete, immutable episode in the media store
+//! and the database.
+//!
+//! 1. [`pipeline`] (in the server or CLI process) hashes the file; the same content in the
+//!    same project is reported as already present.
+//! 2. [`child`] re-runs this binary as `cairn internal parse-episode` with memory, CPU and
+//!    wall-clock limits and HDF5 plugin loading disabled. The child opens the untrusted file,
+//!    audits it ([`h5`]: no external links, external storage or unknown filters, no absurd
+//!    dimensions), reads it through the matching [`source::EpisodeSource`] ([`aloha`],
+//!    [`native`], [`flat`]) into a [`staging::Staging`] sink that writes frame packs,
+//!    thumbnails and stream files into a staging folder, and returns a [`manifest`].
+//! 3. The parent checks the manifest against the files, moves the folder into place and
+//!    inserts the episode with its cameras and streams in one transaction.
+//!
+//! A file that fails at any step leaves no row and no media behind.
+
+pub mod aloha;
+pub mod child;
+pub mod flat;
+pub mod frames;
+pub mod h5;
+pub mod imaging;
+pub mod manifest;
+pub mod native;
+pub mod pipeline;
+pub mod source;
+pub mod staging;
+
+use std::fmt;
+
+/// Why one file could not be ingested.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum IngestError {
+    /// The file's content is wrong; the message names the dataset or attribute.
+    Invalid(String),
+    /// The parser exceeded its time or memory limit.
+    Limit(String),
+    /// Reading or writing failed for reasons other than the content.
+    Io(String),
+}
+
+impl IngestError {
+    /// An [`IngestError::Invalid`].
+    pub fn invalid(msg: impl Into<String>) -> Self {
+        IngestError::Invalid(msg.into())
+    }
+}
+
+impl fmt::Display for IngestError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IngestError::Invalid(m) | IngestError::Limit(m) | IngestError::Io(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for IngestError {}
+
+impl From<std::io::Error> for IngestError {
+    fn from(e: std::io::Error) -> Self {
+        IngestError::Io(e.to_string())
+    }
+}

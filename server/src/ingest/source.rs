@@ -1,0 +1,137 @@
+//! The episode-source interface: one module per file format reads its layout and hands
+//! cameras and streams to an [`EpisodeSink`]. Adding a format (LeRobot, ROS 2 MCAP) means one
+//! more [`EpisodeSource`] in [`sources`]; nothing downstream changes.
+
+use super::IngestError;
+use std::path::Path;
+
+/// Options that change how a file is read.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ReadOptions {
+    /// Seconds between rows for formats with an implicit timeline (ALOHA). Default 0.02.
+    pub dt_secs: f64,
+    /// Whether ALOHA JPEGs carry OpenCV's red/blue swap (true for every ALOHA recorder;
+    /// false for files whose JPEGs were written from BGR arrays or by another tool).
+    pub aloha_jpeg_bgr: bool,
+    /// Largest uncompressed size a dataset may declare, in bytes.
+    pub max_dataset_bytes: u64,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        ReadOptions {
+            dt_secs: 0.02,
+            aloha_jpeg_bgr: true,
+            max_dataset_bytes: 64 << 30,
+        }
+    }
+}
+
+/// How a camera's frames arrive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameCoding {
+    /// Raw RGB arrays, `height × width × 3`.
+    Raw,
+    /// JPEG bytes, kept as they are.
+    Jpeg,
+}
+
+/// A camera as a source announces it, before its frames.
+#[derive(Clone, Debug)]
+pub struct CameraHeader {
+    /// Camera name.
+    pub name: String,
+    /// Frame times, ns, strictly increasing; one per frame.
+    pub timestamps: Vec<i64>,
+    /// Raw or JPEG.
+    pub coding: FrameCoding,
+    /// Whether stored JPEG bytes have R and B swapped (OpenCV on RGB arrays).
+    pub bgr: bool,
+    /// Width and height, when known up front (raw frames).
+    pub size: Option<(usize, usize)>,
+}
+
+/// A whole sensor stream.
+#[derive(Clone, Debug)]
+pub struct StreamData {
+    /// Stream name.
+    pub name: String,
+    /// One of [`super::manifest::STREAM_KINDS`].
+    pub kind: String,
+    /// One name per channel.
+    pub channel_names: Vec<String>,
+    /// Sample times, ns, strictly increasing.
+    pub timestamps: Vec<i64>,
+    /// `values[c][i]`.
+    pub values: Vec<Vec<f64>>,
+    /// Whether the source stored float64 (else float32 or integers).
+    pub f64: bool,
+    /// Joint limits, when the source gives them.
+    pub lower: Option<Vec<f64>>,
+    /// Joint limits, when the source gives them.
+    pub upper: Option<Vec<f64>>,
+}
+
+/// Episode-level facts a source reports.
+#[derive(Clone, Debug, Default)]
+pub struct EpisodeFacts {
+    /// Format name.
+    pub format: String,
+    /// Task text.
+    pub task: Option<String>,
+    /// Robot.
+    pub robot: Option<String>,
+    /// Operator.
+    pub operator: Option<String>,
+    /// Other scalar root attributes.
+    pub attrs: std::collections::BTreeMap<String, String>,
+    /// The name of the reference camera.
+    pub reference_camera: String,
+}
+
+/// Receives an episode, piece by piece, so that frames never all sit in memory at once.
+pub trait EpisodeSink {
+    /// A camera starts; its frames follow in order.
+    fn begin_camera(&mut self, header: CameraHeader) -> Result<(), IngestError>;
+    /// The next frame of the current camera (raw RGB or JPEG, as announced).
+    fn frame(&mut self, data: Vec<u8>) -> Result<(), IngestError>;
+    /// The current camera is complete.
+    fn end_camera(&mut self) -> Result<(), IngestError>;
+    /// A whole stream.
+    fn stream(&mut self, stream: StreamData) -> Result<(), IngestError>;
+}
+
+/// An opened input file, by container.
+pub enum Input<'a> {
+    /// An HDF5 file (opened once, shared by every HDF5 source's detection).
+    Hdf5 {
+        /// Where it is.
+        path: &'a Path,
+        /// The open file.
+        file: &'a hdf5::File,
+    },
+}
+
+/// One episode file format.
+pub trait EpisodeSource: Sync {
+    /// The format's name, stored with each episode.
+    fn format(&self) -> &'static str;
+    /// Whether this source reads `input` (cheap: a root attribute, a dataset's presence).
+    fn accepts(&self, input: &Input<'_>) -> bool;
+    /// Reads the episode into `sink`.
+    fn read(
+        &self,
+        input: &Input<'_>,
+        opts: &ReadOptions,
+        sink: &mut dyn EpisodeSink,
+    ) -> Result<EpisodeFacts, IngestError>;
+}
+
+/// Every known source, most specific first.
+pub fn sources() -> [&'static dyn EpisodeSource; 3] {
+    [
+        &super::native::Native,
+        &super::aloha::Aloha,
+        &super::flat::Flat,
+    ]
+}

@@ -1,0 +1,179 @@
+//! Frame packs: every JPEG of one camera concatenated in one file, plus an index of offsets,
+//! so frame k is a single positioned read and a run of frames is one contiguous read.
+//!
+//! Layout: `<name>.jpg` holds the JPEG bytes back to back; `<name>.idx` holds `count + 1`
+//! little-endian `u64` offsets (the last is the data length). Source JPEGs are stored exactly
+//! as they came; nothing is re-encoded here.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
+
+/// Writes a frame pack, frame by frame, in order.
+pub struct FramePackWriter {
+    data: BufWriter<File>,
+    data_path: PathBuf,
+    idx_path: PathBuf,
+    offsets: Vec<u64>,
+}
+
+fn paths(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
+    (
+        dir.join(format!("{name}.jpg")),
+        dir.join(format!("{name}.idx")),
+    )
+}
+
+impl FramePackWriter {
+    /// Starts `<dir>/<name>.jpg` and `<dir>/<name>.idx`.
+    pub fn create(dir: &Path, name: &str) -> io::Result<Self> {
+        let (data_path, idx_path) = paths(dir, name);
+        let data = BufWriter::with_capacity(1 << 20, File::create(&data_path)?);
+        Ok(FramePackWriter {
+            data,
+            data_path,
+            idx_path,
+            offsets: vec![0],
+        })
+    }
+
+    /// Appends the next frame.
+    pub fn push(&mut self, jpeg: &[u8]) -> io::Result<()> {
+        self.data.write_all(jpeg)?;
+        let end = self.offsets.last().copied().unwrap_or(0) + jpeg.len() as u64;
+        self.offsets.push(end);
+        Ok(())
+    }
+
+    /// Frames written so far.
+    pub fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// Whether no frame was written.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Writes the index and syncs both files to disk; returns the number of frames.
+    pub fn finish(self) -> io::Result<usize> {
+        let n = self.len();
+        let file = self.data.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        let mut idx = BufWriter::new(File::create(&self.idx_path)?);
+        for o in &self.offsets {
+            idx.write_all(&o.to_le_bytes())?;
+        }
+        let idx = idx.into_inner().map_err(|e| e.into_error())?;
+        idx.sync_all()?;
+        let _ = &self.data_path;
+        Ok(n)
+    }
+}
+
+/// A frame pack opened for reading. Holds the index in memory (8 bytes a frame).
+#[derive(Debug)]
+pub struct FramePack {
+    data: File,
+    offsets: Vec<u64>,
+}
+
+impl FramePack {
+    /// Opens a pack and checks that its index is consistent with its data.
+    pub fn open(dir: &Path, name: &str) -> io::Result<Self> {
+        let (data_path, idx_path) = paths(dir, name);
+        let raw = std::fs::read(&idx_path)?;
+        let bad = |m: &str| {
+            io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{}: {m}", idx_path.display()),
+            )
+        };
+        if raw.len() < 8 || raw.len() % 8 != 0 {
+            return Err(bad("index length is not a multiple of 8"));
+        }
+        let offsets: Vec<u64> = raw
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+            .collect();
+        let data = File::open(&data_path)?;
+        let len = data.metadata()?.len();
+        if offsets.windows(2).any(|w| w[1] < w[0]) || offsets.last() != Some(&len) {
+            return Err(bad("index does not match the data file"));
+        }
+        Ok(FramePack { data, offsets })
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// Whether the pack has no frame.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total bytes of frame data.
+    pub fn data_len(&self) -> u64 {
+        self.offsets.last().copied().unwrap_or(0)
+    }
+
+    /// The bytes of frame `k`, or `None` past the end.
+    pub fn read(&self, k: usize) -> io::Result<Option<Vec<u8>>> {
+        Ok(self.read_range(k, 1)?.pop())
+    }
+
+    /// Frames `start..start+count` (clipped to the pack) with one read.
+    pub fn read_range(&self, start: usize, count: usize) -> io::Result<Vec<Vec<u8>>> {
+        let end = start.saturating_add(count).min(self.len());
+        if start >= end {
+            return Ok(Vec::new());
+        }
+        let (lo, hi) = (self.offsets[start], self.offsets[end]);
+        let mut buf = vec![0u8; usize::try_from(hi - lo).map_err(io::Error::other)?];
+        self.data.read_exact_at(&mut buf, lo)?;
+        Ok((start..end)
+            .map(|k| {
+                let a = usize::try_from(self.offsets[k] - lo).unwrap_or(0);
+                let b = usize::try_from(self.offsets[k + 1] - lo).unwrap_or(0);
+                buf[a..b].to_vec()
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_ranges() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let mut w = FramePackWriter::create(dir.path(), "cam").expect("create");
+        let frames: Vec<Vec<u8>> = (0..10u8).map(|i| vec![i; usize::from(i) * 3 + 1]).collect();
+        for f in &frames {
+            w.push(f).expect("push");
+        }
+        assert_eq!(w.finish().expect("finish"), 10);
+        let p = FramePack::open(dir.path(), "cam").expect("open");
+        assert_eq!(p.len(), 10);
+        for (k, f) in frames.iter().enumerate() {
+            assert_eq!(p.read(k).expect("read").as_ref(), Some(f));
+        }
+        assert_eq!(p.read(10).expect("read"), None);
+        assert_eq!(p.read_range(8, 5).expect("range"), frames[8..].to_vec());
+        assert!(p.read_range(11, 2).expect("range").is_empty());
+    }
+
+    #[test]
+    fn a_corrupt_index_is_refused() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let mut w = FramePackWriter::create(dir.path(), "cam").expect("create");
+        w.push(b"abc").expect("push");
+        w.finish().expect("finish");
+        std::fs::write(dir.path().join("cam.idx"), 99u64.to_le_bytes()).expect("write");
+        assert!(FramePack::open(dir.path(), "cam").is_err());
+    }
+}
