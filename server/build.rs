@@ -31,12 +31,7 @@ fn main() {
         "/// Embedded static files: (path under static/, contents).\npub static FILES: &[(&str, &[u8])] = &[\n",
     );
     for (rel, path) in files {
-        writeln!(
-            code,
-            "    ({rel:?}, include_bytes!({:?})),",
-            path.display().to_string()
-        )
-        .expect("write");
+        writeln!(code, "    ({rel:?}, include_bytes!({:?})),", path.display().to_string()).expect("write");
     }
     code.push_str("];\n");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("out dir")).join("static_files.rs");

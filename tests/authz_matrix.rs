@@ -29,61 +29,22 @@ struct Case {
 }
 
 fn api(method: Method, path: String, body: Option<serde_json::Value>, expect: [u16; 5]) -> Case {
-    Case {
-        method,
-        path,
-        body,
-        form: None,
-        anonymous: 401,
-        expect,
-    }
+    Case { method, path, body, form: None, anonymous: 401, expect }
 }
 
 fn page(method: Method, path: String, form: Option<&str>, expect: [u16; 5]) -> Case {
-    Case {
-        method,
-        path,
-        body: None,
-        form: form.map(str::to_owned),
-        anonymous: 303,
-        expect,
-    }
+    Case { method, path, body: None, form: form.map(str::to_owned), anonymous: 303, expect }
 }
 
 async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64) {
     let cases = vec![
         api(Method::GET, "/api/v1/me".into(), None, [200; 5]),
         api(Method::GET, "/api/v1/projects".into(), None, [200; 5]),
-        api(
-            Method::POST,
-            "/api/v1/projects".into(),
-            Some(json!({"task_type": "drawer"})),
-            [201, 403, 403, 201, 201],
-        ),
-        api(
-            Method::GET,
-            format!("/api/v1/projects/{p}"),
-            None,
-            [404, 200, 200, 200, 200],
-        ),
-        api(
-            Method::GET,
-            format!("/api/v1/projects/{q}"),
-            None,
-            [404, 404, 404, 404, 200],
-        ),
-        api(
-            Method::GET,
-            format!("/api/v1/projects/{p}/members"),
-            None,
-            [404, 200, 200, 200, 200],
-        ),
-        api(
-            Method::GET,
-            format!("/api/v1/projects/{q}/members"),
-            None,
-            [404, 404, 404, 404, 200],
-        ),
+        api(Method::POST, "/api/v1/projects".into(), Some(json!({"task_type": "drawer"})), [201, 403, 403, 201, 201]),
+        api(Method::GET, format!("/api/v1/projects/{p}"), None, [404, 200, 200, 200, 200]),
+        api(Method::GET, format!("/api/v1/projects/{q}"), None, [404, 404, 404, 404, 200]),
+        api(Method::GET, format!("/api/v1/projects/{p}/members"), None, [404, 200, 200, 200, 200]),
+        api(Method::GET, format!("/api/v1/projects/{q}/members"), None, [404, 404, 404, 404, 200]),
         api(
             Method::POST,
             format!("/api/v1/projects/{p}/members"),
@@ -96,79 +57,26 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
             Some(json!({"username": "newbie"})),
             [404, 404, 404, 404, 200],
         ),
-        api(
-            Method::DELETE,
-            format!("/api/v1/projects/{p}/members/{newbie}"),
-            None,
-            [404, 403, 403, 204, 204],
-        ),
-        api(
-            Method::DELETE,
-            format!("/api/v1/projects/{q}/members/{newbie}"),
-            None,
-            [404, 404, 404, 404, 204],
-        ),
+        api(Method::DELETE, format!("/api/v1/projects/{p}/members/{newbie}"), None, [404, 403, 403, 204, 204]),
+        api(Method::DELETE, format!("/api/v1/projects/{q}/members/{newbie}"), None, [404, 404, 404, 404, 204]),
         api(Method::GET, "/api/v1/me/tokens".into(), None, [200; 5]),
-        api(
-            Method::POST,
-            "/api/v1/me/tokens".into(),
-            Some(json!({"label": "matrix"})),
-            [201; 5],
-        ),
+        api(Method::POST, "/api/v1/me/tokens".into(), Some(json!({"label": "matrix"})), [201; 5]),
         page(Method::GET, "/projects".into(), None, [200; 5]),
-        page(
-            Method::GET,
-            format!("/projects/{p}"),
-            None,
-            [404, 200, 200, 200, 200],
-        ),
-        page(
-            Method::GET,
-            format!("/projects/{q}"),
-            None,
-            [404, 404, 404, 404, 200],
-        ),
-        page(
-            Method::POST,
-            format!("/projects/{p}/members"),
-            Some("username=newbie"),
-            [404, 403, 403, 303, 303],
-        ),
-        page(
-            Method::POST,
-            format!("/projects/{q}/members"),
-            Some("username=newbie"),
-            [404, 404, 404, 404, 303],
-        ),
-        page(
-            Method::POST,
-            format!("/projects/{p}/members/{newbie}/remove"),
-            None,
-            [404, 403, 403, 303, 303],
-        ),
+        page(Method::GET, format!("/projects/{p}"), None, [404, 200, 200, 200, 200]),
+        page(Method::GET, format!("/projects/{q}"), None, [404, 404, 404, 404, 200]),
+        page(Method::POST, format!("/projects/{p}/members"), Some("username=newbie"), [404, 403, 403, 303, 303]),
+        page(Method::POST, format!("/projects/{q}/members"), Some("username=newbie"), [404, 404, 404, 404, 303]),
+        page(Method::POST, format!("/projects/{p}/members/{newbie}/remove"), None, [404, 403, 403, 303, 303]),
         page(Method::GET, "/account".into(), None, [200; 5]),
     ];
     let mut serial = 0;
     for case in &cases {
-        let callers = std::iter::once((&Auth::None, case.anonymous, "anonymous")).chain(
-            creds
-                .iter()
-                .zip(case.expect)
-                .zip(ACTORS)
-                .map(|((a, e), (name, _))| (a, e, name)),
-        );
+        let callers = std::iter::once((&Auth::None, case.anonymous, "anonymous"))
+            .chain(creds.iter().zip(case.expect).zip(ACTORS).map(|((a, e), (name, _))| (a, e, name)));
         for (auth, expected, who) in callers {
             // Put the state back so each call sees the same starting point.
-            app.state
-                .store
-                .add_member(p, newbie, 0)
-                .await
-                .expect("re-add");
-            app.state
-                .store
-                .add_member(q, newbie, 0)
-                .await
-                .expect("re-add");
+            app.state.store.add_member(p, newbie, 0).await.expect("re-add");
+            app.state.store.add_member(q, newbie, 0).await.expect("re-add");
             serial += 1;
             let resp = if let Some(form) = &case.form {
                 app.raw(
@@ -184,8 +92,7 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
                 if case.path == "/api/v1/projects" {
                     body["name"] = json!(format!("made by {who} {round} {serial}"));
                 }
-                app.call(case.method.clone(), &case.path, auth, Some(body))
-                    .await
+                app.call(case.method.clone(), &case.path, auth, Some(body)).await
             } else {
                 app.call(case.method.clone(), &case.path, auth, None).await
             };
@@ -198,10 +105,7 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
                 resp.text()
             );
             if expected == 404 {
-                assert!(
-                    !resp.text().contains("Secret lab"),
-                    "a 404 must not leak the other project's content"
-                );
+                assert!(!resp.text().contains("Secret lab"), "a 404 must not leak the other project's content");
             }
         }
     }
@@ -218,14 +122,8 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
             users.push(app.user(name, role).await);
         }
         let newbie = app.user("newbie", Role::Annotator).await;
-        let p = store
-            .create_project("Kitchen", cairn::domain::TaskType::PickPlace, None, 0)
-            .await
-            .expect("p");
-        let q = store
-            .create_project("Secret lab", cairn::domain::TaskType::Assembly, None, 0)
-            .await
-            .expect("q");
+        let p = store.create_project("Kitchen", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        let q = store.create_project("Secret lab", cairn::domain::TaskType::Assembly, None, 0).await.expect("q");
         for u in &users[1..4] {
             store.add_member(p.id, u.id, 0).await.expect("member");
         }
@@ -239,10 +137,7 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         let mut tokens = Vec::new();
         for u in &users {
             let t = cairn::auth::secret::new_api_token();
-            store
-                .create_token(u.id, &cairn::auth::secret::storage_hash(&t), "matrix", 0)
-                .await
-                .expect("token");
+            store.create_token(u.id, &cairn::auth::secret::storage_hash(&t), "matrix", 0).await.expect("token");
             tokens.push(Auth::Bearer(t));
         }
         walk(&app, &tokens, "token", p.id, q.id, newbie.id).await;
@@ -250,25 +145,13 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         // What each actor sees in the project list is exactly their projects.
         for (auth, (name, _)) in cookies.iter().zip(ACTORS) {
             let list = app.get("/api/v1/projects", auth).await.json();
-            let names: Vec<&str> = list
-                .as_array()
-                .expect("array")
-                .iter()
-                .filter_map(|p| p["name"].as_str())
-                .collect();
+            let names: Vec<&str> = list.as_array().expect("array").iter().filter_map(|p| p["name"].as_str()).collect();
             match name {
-                "adm" => assert!(
-                    names.contains(&"Kitchen") && names.contains(&"Secret lab"),
-                    "{backend}"
-                ),
-                "outsider" => assert!(
-                    names.iter().all(|n| n.starts_with("made by outsider")),
-                    "{backend}: {names:?}"
-                ),
-                _ => assert!(
-                    names.contains(&"Kitchen") && !names.contains(&"Secret lab"),
-                    "{backend}: {name} {names:?}"
-                ),
+                "adm" => assert!(names.contains(&"Kitchen") && names.contains(&"Secret lab"), "{backend}"),
+                "outsider" => assert!(names.iter().all(|n| n.starts_with("made by outsider")), "{backend}: {names:?}"),
+                _ => {
+                    assert!(names.contains(&"Kitchen") && !names.contains(&"Secret lab"), "{backend}: {name} {names:?}")
+                }
             }
         }
     }

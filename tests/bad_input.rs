@@ -20,12 +20,7 @@ fn assert_shape(r: &common::Resp, status: StatusCode, code: &str) {
     assert_eq!(r.status, status, "{}", r.text());
     let body = r.json();
     assert_eq!(body["error"]["code"], code, "{body}");
-    assert!(
-        body["error"]["message"]
-            .as_str()
-            .is_some_and(|m| !m.is_empty()),
-        "{body}"
-    );
+    assert!(body["error"]["message"].as_str().is_some_and(|m| !m.is_empty()), "{body}");
 }
 
 #[tokio::test]
@@ -41,10 +36,7 @@ async fn malformed_json_is_400_and_says_where() {
         )
         .await;
     assert_shape(&r, StatusCode::BAD_REQUEST, "bad_request");
-    let msg = r.json()["error"]["message"]
-        .as_str()
-        .expect("msg")
-        .to_owned();
+    let msg = r.json()["error"]["message"].as_str().expect("msg").to_owned();
     assert!(msg.contains("line 2 column"), "{msg}");
 }
 
@@ -56,63 +48,21 @@ async fn wrong_types_and_missing_fields_are_422_naming_the_field() {
         (json!({"name": "x"}), "body"),
         (json!({"name": "x", "task_type": "juggling"}), "task_type"),
         (json!({"name": "   ", "task_type": "cloth"}), "name"),
-        (
-            json!({"name": "x", "task_type": "cloth", "colour": "red"}),
-            "colour",
-        ),
+        (json!({"name": "x", "task_type": "cloth", "colour": "red"}), "colour"),
     ];
     for (body, field) in cases {
         let r = app.post("/api/v1/projects", &auth, body.clone()).await;
         assert_shape(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid_field");
         assert_eq!(r.json()["error"]["field"], field, "{body} → {}", r.text());
     }
-    let r = app
-        .post("/api/v1/projects", &auth, json!({"name": "x"}))
-        .await;
-    assert!(
-        r.text().contains("task_type"),
-        "a missing field is named: {}",
-        r.text()
-    );
-    let r = app
-        .post(
-            "/api/v1/projects",
-            &auth,
-            json!({"name": "x", "task_type": "cloth", "colour": "red"}),
-        )
-        .await;
-    assert!(
-        r.text().contains("colour"),
-        "an unknown field is named: {}",
-        r.text()
-    );
-    let r = app
-        .post(
-            "/api/v1/projects/1/members",
-            &auth,
-            json!({"username": "ghost"}),
-        )
-        .await;
-    assert_eq!(
-        r.status,
-        StatusCode::NOT_FOUND,
-        "project 1 does not exist yet"
-    );
-    let p = app
-        .post(
-            "/api/v1/projects",
-            &auth,
-            json!({"name": "P", "task_type": "cloth"}),
-        )
-        .await
-        .json();
-    let r = app
-        .post(
-            &format!("/api/v1/projects/{}/members", p["id"]),
-            &auth,
-            json!({"username": "ghost"}),
-        )
-        .await;
+    let r = app.post("/api/v1/projects", &auth, json!({"name": "x"})).await;
+    assert!(r.text().contains("task_type"), "a missing field is named: {}", r.text());
+    let r = app.post("/api/v1/projects", &auth, json!({"name": "x", "task_type": "cloth", "colour": "red"})).await;
+    assert!(r.text().contains("colour"), "an unknown field is named: {}", r.text());
+    let r = app.post("/api/v1/projects/1/members", &auth, json!({"username": "ghost"})).await;
+    assert_eq!(r.status, StatusCode::NOT_FOUND, "project 1 does not exist yet");
+    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "cloth"})).await.json();
+    let r = app.post(&format!("/api/v1/projects/{}/members", p["id"]), &auth, json!({"username": "ghost"})).await;
     assert_shape(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid_field");
     assert_eq!(r.json()["error"]["field"], "username");
 }
@@ -121,109 +71,40 @@ async fn wrong_types_and_missing_fields_are_422_naming_the_field() {
 async fn duplicate_names_are_409() {
     let (app, auth) = lead_app().await;
     let body = json!({"name": "Same", "task_type": "cloth"});
-    assert_eq!(
-        app.post("/api/v1/projects", &auth, body.clone())
-            .await
-            .status,
-        StatusCode::CREATED
-    );
-    assert_shape(
-        &app.post("/api/v1/projects", &auth, body).await,
-        StatusCode::CONFLICT,
-        "conflict",
-    );
+    assert_eq!(app.post("/api/v1/projects", &auth, body.clone()).await.status, StatusCode::CREATED);
+    assert_shape(&app.post("/api/v1/projects", &auth, body).await, StatusCode::CONFLICT, "conflict");
 }
 
 #[tokio::test]
 async fn oversized_bodies_are_413_on_every_route() {
     let (app, auth) = lead_app().await;
-    let big = format!(
-        "{{\"name\": \"{}\", \"task_type\": \"cloth\"}}",
-        "x".repeat(2 * 1024 * 1024)
-    );
-    for path in [
-        "/api/v1/projects",
-        "/api/v1/session",
-        "/api/v1/me/tokens",
-        "/api/v1/healthz-does-not-exist",
-    ] {
-        let r = app
-            .raw(
-                Method::POST,
-                path,
-                &auth,
-                Some(big.clone().into_bytes()),
-                "application/json",
-            )
-            .await;
+    let big = format!("{{\"name\": \"{}\", \"task_type\": \"cloth\"}}", "x".repeat(2 * 1024 * 1024));
+    for path in ["/api/v1/projects", "/api/v1/session", "/api/v1/me/tokens", "/api/v1/healthz-does-not-exist"] {
+        let r = app.raw(Method::POST, path, &auth, Some(big.clone().into_bytes()), "application/json").await;
         assert_shape(&r, StatusCode::PAYLOAD_TOO_LARGE, "payload_too_large");
     }
     let form = format!("name={}&task_type=cloth", "x".repeat(2 * 1024 * 1024));
-    let r = app
-        .raw(
-            Method::POST,
-            "/projects",
-            &auth,
-            Some(form.into_bytes()),
-            "application/x-www-form-urlencoded",
-        )
-        .await;
+    let r =
+        app.raw(Method::POST, "/projects", &auth, Some(form.into_bytes()), "application/x-www-form-urlencoded").await;
     assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE);
 }
 
 #[tokio::test]
 async fn unknown_resources_routes_methods_and_media_types() {
     let (app, auth) = lead_app().await;
-    assert_shape(
-        &app.get("/api/v1/projects/424242", &auth).await,
-        StatusCode::NOT_FOUND,
-        "not_found",
-    );
-    assert_shape(
-        &app.get("/api/v1/projects/abc", &auth).await,
-        StatusCode::BAD_REQUEST,
-        "bad_request",
-    );
-    assert_shape(
-        &app.get("/api/v1/nothing-here", &auth).await,
-        StatusCode::NOT_FOUND,
-        "not_found",
-    );
-    let r = app
-        .call(Method::PATCH, "/api/v1/projects", &auth, None)
-        .await;
+    assert_shape(&app.get("/api/v1/projects/424242", &auth).await, StatusCode::NOT_FOUND, "not_found");
+    assert_shape(&app.get("/api/v1/projects/abc", &auth).await, StatusCode::BAD_REQUEST, "bad_request");
+    assert_shape(&app.get("/api/v1/nothing-here", &auth).await, StatusCode::NOT_FOUND, "not_found");
+    let r = app.call(Method::PATCH, "/api/v1/projects", &auth, None).await;
     assert_shape(&r, StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed");
-    let r = app
-        .raw(
-            Method::POST,
-            "/api/v1/projects",
-            &auth,
-            Some(b"name=x".to_vec()),
-            "text/plain",
-        )
-        .await;
-    assert_shape(
-        &r,
-        StatusCode::UNSUPPORTED_MEDIA_TYPE,
-        "unsupported_media_type",
-    );
-    let r = app
-        .raw(
-            Method::GET,
-            "/api/v1/me",
-            &Auth::Bearer("cairn_nope".into()),
-            None,
-            "",
-        )
-        .await;
+    let r = app.raw(Method::POST, "/api/v1/projects", &auth, Some(b"name=x".to_vec()), "text/plain").await;
+    assert_shape(&r, StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type");
+    let r = app.raw(Method::GET, "/api/v1/me", &Auth::Bearer("cairn_nope".into()), None, "").await;
     assert_shape(&r, StatusCode::UNAUTHORIZED, "unauthorized");
     // A page that does not exist is an HTML page, not JSON.
     let r = app.get("/no/such/page", &auth).await;
     assert_eq!(r.status, StatusCode::NOT_FOUND);
-    assert!(
-        r.header("content-type")
-            .is_some_and(|c| c.starts_with("text/html"))
-    );
+    assert!(r.header("content-type").is_some_and(|c| c.starts_with("text/html")));
 }
 
 #[tokio::test]

@@ -21,11 +21,7 @@ fn cairn(db: &common::TestDb, args: &[&str]) -> Output {
 
 fn ok(db: &common::TestDb, args: &[&str]) -> String {
     let out = cairn(db, args);
-    assert!(
-        out.status.success(),
-        "cairn {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "cairn {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -40,43 +36,23 @@ async fn admin_commands_on_every_backend() {
     for db in common::backends().await {
         assert!(ok(&db, &["migrate"]).contains("migrations applied"));
         let out = ok(&db, &["user", "add", "ann", "--role", "annotator"]);
-        let pw = out
-            .lines()
-            .find_map(|l| l.strip_prefix("password: "))
-            .expect("generated password printed")
-            .to_owned();
+        let pw = out.lines().find_map(|l| l.strip_prefix("password: ")).expect("generated password printed").to_owned();
         assert_eq!(pw.len(), 20);
         // --password-stdin reads one line.
         let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-            .args([
-                "--data-dir",
-                &db.dir.path().display().to_string(),
-                "--database-url",
-                &db.url,
-            ])
+            .args(["--data-dir", &db.dir.path().display().to_string(), "--database-url", &db.url])
             .args(["user", "add", "lee", "--role", "lead", "--password-stdin"])
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
             .expect("spawn");
-        child
-            .stdin
-            .take()
-            .expect("stdin")
-            .write_all(b"a long enough password\n")
-            .expect("write");
+        child.stdin.take().expect("stdin").write_all(b"a long enough password\n").expect("write");
         let out = child.wait_with_output().expect("wait");
         assert!(out.status.success());
-        assert!(
-            !String::from_utf8_lossy(&out.stdout).contains("password:"),
-            "a given password is not echoed"
-        );
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("password:"), "a given password is not echoed");
         let store = db.store().await;
         let (_, hash) = store.user_with_hash("lee").await.expect("q").expect("lee");
-        assert!(cairn::auth::password::verify_blocking(
-            "a long enough password",
-            &hash
-        ));
+        assert!(cairn::auth::password::verify_blocking("a long enough password", &hash));
         let (_, hash) = store.user_with_hash("ann").await.expect("q").expect("ann");
         assert!(cairn::auth::password::verify_blocking(&pw, &hash));
 
@@ -84,50 +60,25 @@ async fn admin_commands_on_every_backend() {
         assert!(fails(&db, &["user", "add", "x", "--role", "boss"]).contains("unknown role"));
         assert!(fails(&db, &["user", "add", "bad name", "--role", "lead"]).contains("username"));
         assert!(ok(&db, &["user", "set-role", "ann", "reviewer"]).contains("ann is now reviewer"));
-        assert!(
-            fails(&db, &["user", "set-role", "ghost", "lead"]).contains("no user named \"ghost\"")
-        );
+        assert!(fails(&db, &["user", "set-role", "ghost", "lead"]).contains("no user named \"ghost\""));
         let list = ok(&db, &["user", "list"]);
-        assert!(
-            list.contains("ann") && list.contains("reviewer") && list.contains("lee"),
-            "{list}"
-        );
+        assert!(list.contains("ann") && list.contains("reviewer") && list.contains("lee"), "{list}");
 
-        let token = ok(&db, &["token", "create", "lee", "--label", "pipeline"])
-            .trim()
-            .to_owned();
+        let token = ok(&db, &["token", "create", "lee", "--label", "pipeline"]).trim().to_owned();
         assert!(token.starts_with("cairn_"));
         let (user, meta) = store
             .token_user(&cairn::auth::secret::storage_hash(&token))
             .await
             .expect("q")
             .expect("token stored hashed");
-        assert_eq!(
-            (user.username.as_str(), meta.label.as_str()),
-            ("lee", "pipeline")
-        );
+        assert_eq!((user.username.as_str(), meta.label.as_str()), ("lee", "pipeline"));
 
         assert!(
-            ok(
-                &db,
-                &["project", "create", "Drawers", "--task-type", "drawer"]
-            )
-            .contains("created project Drawers")
+            ok(&db, &["project", "create", "Drawers", "--task-type", "drawer"]).contains("created project Drawers")
         );
-        assert!(
-            fails(
-                &db,
-                &["project", "create", "Drawers", "--task-type", "drawer"]
-            )
-            .contains("already exists")
-        );
-        assert!(
-            fails(&db, &["project", "create", "X", "--task-type", "knitting"])
-                .contains("unknown task type")
-        );
-        assert!(
-            ok(&db, &["project", "add-member", "Drawers", "ann"]).contains("added ann to Drawers")
-        );
+        assert!(fails(&db, &["project", "create", "Drawers", "--task-type", "drawer"]).contains("already exists"));
+        assert!(fails(&db, &["project", "create", "X", "--task-type", "knitting"]).contains("unknown task type"));
+        assert!(ok(&db, &["project", "add-member", "Drawers", "ann"]).contains("added ann to Drawers"));
         assert!(ok(&db, &["project", "add-member", "Drawers", "ann"]).contains("already a member"));
         assert!(fails(&db, &["project", "add-member", "Nope", "ann"]).contains("no project named"));
         assert!(ok(&db, &["project", "list"]).contains("drawer       Drawers"));
@@ -142,26 +93,16 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
     for db in common::backends().await {
         let first = ok(&db, &["demo", "--no-serve"]);
         for name in ["annotator", "annotator2", "reviewer", "lead", "admin"] {
-            assert!(
-                first
-                    .lines()
-                    .any(|l| l.contains(&format!("user {name} ")) && l.contains("password ")),
-                "{first}"
-            );
+            assert!(first.lines().any(|l| l.contains(&format!("user {name} ")) && l.contains("password ")), "{first}");
         }
         let second = ok(&db, &["demo", "--no-serve"]);
         assert!(
-            !second
-                .lines()
-                .any(|l| l.contains(" password ") && !l.contains("exists")),
+            !second.lines().any(|l| l.contains(" password ") && !l.contains("exists")),
             "passwords are printed only when created: {second}"
         );
         assert!(second.contains("exists"));
         let store = db.store().await;
-        let project = store
-            .project_by_name("Demo pick-place")
-            .await
-            .expect("demo project");
+        let project = store.project_by_name("Demo pick-place").await.expect("demo project");
         assert_eq!(store.members(project.id).await.expect("members").len(), 5);
         assert_eq!(store.list_projects().await.expect("list").len(), 1);
     }
@@ -171,13 +112,7 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
 fn serve_answers_over_tcp_and_stops_on_sigterm() {
     let db = common::sqlite();
     let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-        .args([
-            "--data-dir",
-            &db.dir.path().display().to_string(),
-            "serve",
-            "--listen",
-            "127.0.0.1:0",
-        ])
+        .args(["--data-dir", &db.dir.path().display().to_string(), "serve", "--listen", "127.0.0.1:0"])
         .env("RUST_LOG", "info")
         .stderr(Stdio::piped())
         .spawn()
@@ -196,26 +131,16 @@ fn serve_answers_over_tcp_and_stops_on_sigterm() {
         }
     };
     let mut conn = std::net::TcpStream::connect(&addr).expect("connect");
-    conn.write_all(b"GET /readyz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
-        .expect("write");
+    conn.write_all(b"GET /readyz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").expect("write");
     let mut resp = String::new();
     conn.read_to_string(&mut resp).expect("read");
     assert!(resp.starts_with("HTTP/1.1 200"), "{resp}");
     assert!(resp.contains("{\"status\":\"ok\"}"));
     let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &pid])
-            .status()
-            .expect("kill")
-            .success()
-    );
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().expect("kill").success());
     let status = child.wait().expect("wait");
     let mut rest = String::new();
     let _ = stderr.read_to_string(&mut rest);
-    assert!(
-        status.success(),
-        "graceful exit expected, got {status}: {rest}"
-    );
+    assert!(status.success(), "graceful exit expected, got {status}: {rest}");
     assert!(rest.contains("shut down cleanly"), "{rest}");
 }

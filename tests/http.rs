@@ -9,19 +9,10 @@ use common::{Auth, TestApp};
 use serde_json::json;
 
 fn assert_security_headers(r: &common::Resp, what: &str) {
-    let csp = r
-        .header("content-security-policy")
-        .unwrap_or_else(|| panic!("{what}: no CSP"));
-    assert!(
-        csp.contains("script-src 'self'") && !csp.contains("unsafe-inline"),
-        "{what}: {csp}"
-    );
+    let csp = r.header("content-security-policy").unwrap_or_else(|| panic!("{what}: no CSP"));
+    assert!(csp.contains("script-src 'self'") && !csp.contains("unsafe-inline"), "{what}: {csp}");
     assert!(csp.contains("frame-ancestors 'none'"), "{what}: {csp}");
-    assert_eq!(
-        r.header("x-content-type-options"),
-        Some("nosniff"),
-        "{what}"
-    );
+    assert_eq!(r.header("x-content-type-options"), Some("nosniff"), "{what}");
     assert!(r.header("referrer-policy").is_some(), "{what}");
 }
 
@@ -57,11 +48,10 @@ async fn metrics_count_requests_by_matched_route() {
         text.contains("cairn_http_requests_total{method=\"GET\",route=\"/api/v1/projects/{id}\",status=\"404\"} 3"),
         "{text}"
     );
-    assert!(
-        !text.contains("/api/v1/projects/1\""),
-        "raw paths must not become series"
-    );
-    assert!(text.contains("cairn_http_request_duration_seconds_bucket{method=\"POST\",route=\"/api/v1/session\",le=\"+Inf\"} 1"));
+    assert!(!text.contains("/api/v1/projects/1\""), "raw paths must not become series");
+    assert!(text.contains(
+        "cairn_http_request_duration_seconds_bucket{method=\"POST\",route=\"/api/v1/session\",le=\"+Inf\"} 1"
+    ));
     assert!(text.contains("cairn_build_info{version=\"0.1.0\",backend=\"sqlite\"} 1"));
     assert!(text.contains("cairn_db_pool_max_connections "));
 }
@@ -88,24 +78,25 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/projects/{id}/members", "get"),
         ("/api/v1/projects/{id}/members", "post"),
         ("/api/v1/projects/{id}/members/{user_id}", "delete"),
+        ("/api/v1/projects/{id}/episodes", "get"),
+        ("/api/v1/projects/{id}/episodes", "post"),
+        ("/api/v1/projects/{id}/batches", "get"),
+        ("/api/v1/projects/{id}/import", "post"),
+        ("/api/v1/episodes/{id}", "get"),
+        ("/api/v1/episodes/{id}/alignment", "get"),
+        ("/api/v1/episodes/{id}/cameras/{camera}/frames", "get"),
+        ("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", "get"),
+        ("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", "get"),
+        ("/api/v1/episodes/{id}/streams/{name}", "get"),
+        ("/api/v1/episodes/{id}/frames/{index}/values", "get"),
         ("/healthz", "get"),
         ("/readyz", "get"),
     ];
     for (path, method) in expected {
-        assert!(
-            paths.get(path).and_then(|p| p.get(method)).is_some(),
-            "{method} {path} missing from OpenAPI"
-        );
+        assert!(paths.get(path).and_then(|p| p.get(method)).is_some(), "{method} {path} missing from OpenAPI");
     }
-    let n: usize = paths
-        .values()
-        .map(|p| p.as_object().map_or(0, |o| o.len()))
-        .sum();
-    assert_eq!(
-        n,
-        expected.len(),
-        "the document lists exactly the routed operations"
-    );
+    let n: usize = paths.values().map(|p| p.as_object().map_or(0, |o| o.len())).sum();
+    assert_eq!(n, expected.len(), "the document lists exactly the routed operations");
     assert!(doc["components"]["securitySchemes"]["token"].is_object());
 }
 
@@ -114,10 +105,7 @@ async fn static_assets_have_strong_etags() {
     let app = TestApp::new(common::sqlite()).await;
     let r = app.get("/static/css/app.css", &Auth::None).await;
     assert_eq!(r.status, StatusCode::OK);
-    assert!(
-        r.header("content-type")
-            .is_some_and(|c| c.starts_with("text/css"))
-    );
+    assert!(r.header("content-type").is_some_and(|c| c.starts_with("text/css")));
     assert!(r.text().contains(":root"));
     let etag = r.header("etag").expect("etag").to_owned();
     assert!(etag.starts_with('"') && !etag.starts_with("W/"));
@@ -126,18 +114,11 @@ async fn static_assets_have_strong_etags() {
         .header("if-none-match", &etag)
         .body(axum::body::Body::empty())
         .expect("req");
-    let resp = tower::ServiceExt::oneshot(app.router.clone(), req)
-        .await
-        .expect("resp");
+    let resp = tower::ServiceExt::oneshot(app.router.clone(), req).await.expect("resp");
     assert_eq!(resp.status(), StatusCode::NOT_MODIFIED);
+    assert_eq!(app.get("/static/nope.js", &Auth::None).await.status, StatusCode::NOT_FOUND);
     assert_eq!(
-        app.get("/static/nope.js", &Auth::None).await.status,
-        StatusCode::NOT_FOUND
-    );
-    assert_eq!(
-        app.get("/static/js/app.js", &Auth::None)
-            .await
-            .header("content-type"),
+        app.get("/static/js/app.js", &Auth::None).await.header("content-type"),
         Some("text/javascript; charset=utf-8")
     );
 }
@@ -149,10 +130,7 @@ async fn page_login_flow_and_redirects() {
     // Anonymous page requests go to the login page and come back afterwards.
     let r = app.get("/projects/7?x=1", &Auth::None).await;
     assert_eq!(r.status, StatusCode::SEE_OTHER);
-    assert_eq!(
-        r.header("location"),
-        Some("/login?next=/projects/7%3Fx%3D1")
-    );
+    assert_eq!(r.header("location"), Some("/login?next=/projects/7%3Fx%3D1"));
     let form = app.get("/login?next=/account", &Auth::None).await;
     assert!(form.text().contains("name=\"next\" value=\"/account\""));
     let bad = app
@@ -166,41 +144,18 @@ async fn page_login_flow_and_redirects() {
         .await;
     assert_eq!(bad.status, StatusCode::UNAUTHORIZED);
     assert!(bad.text().contains("invalid username or password"));
-    let body = format!(
-        "username=ann&password={}&next=https://evil.example/",
-        common::PASSWORD.replace(' ', "+")
-    );
+    let body = format!("username=ann&password={}&next=https://evil.example/", common::PASSWORD.replace(' ', "+"));
     let ok = app
-        .raw(
-            Method::POST,
-            "/login",
-            &Auth::None,
-            Some(body.into_bytes()),
-            "application/x-www-form-urlencoded",
-        )
+        .raw(Method::POST, "/login", &Auth::None, Some(body.into_bytes()), "application/x-www-form-urlencoded")
         .await;
     assert_eq!(ok.status, StatusCode::SEE_OTHER);
     assert_eq!(ok.header("location"), Some("/projects"), "no open redirect");
     let cookie = Auth::Cookie(ok.session_cookie().expect("cookie"));
     assert_eq!(app.get("/projects", &cookie).await.status, StatusCode::OK);
     // Logging out through the form ends the session.
-    let out = app
-        .raw(
-            Method::POST,
-            "/logout",
-            &cookie,
-            Some(Vec::new()),
-            "application/x-www-form-urlencoded",
-        )
-        .await;
-    assert_eq!(
-        (out.status, out.header("location")),
-        (StatusCode::SEE_OTHER, Some("/login"))
-    );
-    assert_eq!(
-        app.get("/api/v1/me", &cookie).await.status,
-        StatusCode::UNAUTHORIZED
-    );
+    let out = app.raw(Method::POST, "/logout", &cookie, Some(Vec::new()), "application/x-www-form-urlencoded").await;
+    assert_eq!((out.status, out.header("location")), (StatusCode::SEE_OTHER, Some("/login")));
+    assert_eq!(app.get("/api/v1/me", &cookie).await.status, StatusCode::UNAUTHORIZED);
 }
 
 #[tokio::test]
@@ -209,42 +164,17 @@ async fn user_text_is_escaped_on_pages() {
     app.user("lee", Role::Lead).await;
     let auth = app.login("lee").await;
     let evil = "<script>alert(1)</script> & \"quotes\"";
-    let r = app
-        .post(
-            "/api/v1/projects",
-            &auth,
-            json!({"name": evil, "task_type": "cloth"}),
-        )
-        .await;
+    let r = app.post("/api/v1/projects", &auth, json!({"name": evil, "task_type": "cloth"})).await;
     assert_eq!(r.status, StatusCode::CREATED);
     let id = r.json()["id"].as_i64().expect("id");
-    let label = app
-        .post(
-            "/api/v1/me/tokens",
-            &auth,
-            json!({"label": "<img src=x onerror=alert(2)>"}),
-        )
-        .await;
+    let label = app.post("/api/v1/me/tokens", &auth, json!({"label": "<img src=x onerror=alert(2)>"})).await;
     assert_eq!(label.status, StatusCode::CREATED);
-    for path in [
-        "/projects".to_owned(),
-        format!("/projects/{id}"),
-        "/account".to_owned(),
-    ] {
+    for path in ["/projects".to_owned(), format!("/projects/{id}"), "/account".to_owned()] {
         let html = app.get(&path, &auth).await.text();
-        assert!(
-            !html.contains("<script>alert"),
-            "{path} renders user text as HTML"
-        );
-        assert!(
-            !html.contains("<img src=x"),
-            "{path} renders user text as HTML"
-        );
+        assert!(!html.contains("<script>alert"), "{path} renders user text as HTML");
+        assert!(!html.contains("<img src=x"), "{path} renders user text as HTML");
         // askama escapes `<` as `&#60;`.
-        assert!(
-            html.contains("&#60;script&#62;") || html.contains("&#60;img"),
-            "{path}: escaped text expected"
-        );
+        assert!(html.contains("&#60;script&#62;") || html.contains("&#60;img"), "{path}: escaped text expected");
         assert!(!html.contains("<script>"), "{path}: no inline scripts");
     }
 }
@@ -257,13 +187,7 @@ async fn pages_let_leads_manage_members_and_create_projects() {
     let auth = app.login("lee").await;
     let form = "name=Bench+insertion&task_type=insertion";
     let r = app
-        .raw(
-            Method::POST,
-            "/projects",
-            &auth,
-            Some(form.as_bytes().to_vec()),
-            "application/x-www-form-urlencoded",
-        )
+        .raw(Method::POST, "/projects", &auth, Some(form.as_bytes().to_vec()), "application/x-www-form-urlencoded")
         .await;
     assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.text());
     let location = r.header("location").expect("location").to_owned();
@@ -279,19 +203,11 @@ async fn pages_let_leads_manage_members_and_create_projects() {
     assert_eq!(r.status, StatusCode::SEE_OTHER);
     let page = app.get(&location, &auth).await.text();
     assert!(
-        page.contains("Bench insertion")
-            && page.contains("Precision insertion")
-            && page.contains(">ann<"),
+        page.contains("Bench insertion") && page.contains("Precision insertion") && page.contains(">ann<"),
         "{page}"
     );
     let dup = app
-        .raw(
-            Method::POST,
-            "/projects",
-            &auth,
-            Some(form.as_bytes().to_vec()),
-            "application/x-www-form-urlencoded",
-        )
+        .raw(Method::POST, "/projects", &auth, Some(form.as_bytes().to_vec()), "application/x-www-form-urlencoded")
         .await;
     assert_eq!(dup.status, StatusCode::CONFLICT);
     assert!(dup.text().contains("already exists"));

@@ -16,9 +16,7 @@ async fn login_sets_a_hardened_cookie_and_rotates_the_id() {
     for db in common::backends().await {
         let app = TestApp::new(db).await;
         app.user("ann", Role::Annotator).await;
-        let r = app
-            .post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD))
-            .await;
+        let r = app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await;
         assert_eq!(r.status, StatusCode::OK);
         assert_eq!(r.json()["user"]["username"], "ann");
         assert!(r.json()["user"].get("password_hash").is_none());
@@ -31,70 +29,23 @@ async fn login_sets_a_hardened_cookie_and_rotates_the_id() {
         // The id is 128 random bits and only its hash is stored.
         let id = first.split_once('=').expect("pair").1;
         assert_eq!(id.len(), 32);
-        assert!(
-            app.state.store.session(id).await.expect("lookup").is_none(),
-            "raw id must not be the key"
-        );
+        assert!(app.state.store.session(id).await.expect("lookup").is_none(), "raw id must not be the key");
         let hashed = cairn::auth::secret::storage_hash(id);
-        assert!(
-            app.state
-                .store
-                .session(&hashed)
-                .await
-                .expect("lookup")
-                .is_some()
-        );
+        assert!(app.state.store.session(&hashed).await.expect("lookup").is_some());
 
         // Logging in again from the same browser issues a new id and ends the old session.
-        let r2 = app
-            .post(
-                "/api/v1/session",
-                &Auth::Cookie(first.clone()),
-                login_body("ann", PASSWORD),
-            )
-            .await;
+        let r2 = app.post("/api/v1/session", &Auth::Cookie(first.clone()), login_body("ann", PASSWORD)).await;
         let second = r2.session_cookie().expect("cookie");
         assert_ne!(first, second);
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::Cookie(first.clone()))
-                .await
-                .status,
-            StatusCode::UNAUTHORIZED
-        );
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::Cookie(second.clone()))
-                .await
-                .status,
-            StatusCode::OK
-        );
+        assert_eq!(app.get("/api/v1/me", &Auth::Cookie(first.clone())).await.status, StatusCode::UNAUTHORIZED);
+        assert_eq!(app.get("/api/v1/me", &Auth::Cookie(second.clone())).await.status, StatusCode::OK);
 
         // Logout deletes the session server-side, not just the cookie.
-        let out = app
-            .call(
-                Method::DELETE,
-                "/api/v1/session",
-                &Auth::Cookie(second.clone()),
-                None,
-            )
-            .await;
+        let out = app.call(Method::DELETE, "/api/v1/session", &Auth::Cookie(second.clone()), None).await;
         assert_eq!(out.status, StatusCode::NO_CONTENT);
-        assert!(
-            out.header("set-cookie")
-                .expect("clears")
-                .contains("Max-Age=0")
-        );
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::Cookie(second)).await.status,
-            StatusCode::UNAUTHORIZED
-        );
-        assert!(
-            app.state
-                .store
-                .session(&hashed)
-                .await
-                .expect("lookup")
-                .is_none()
-        );
+        assert!(out.header("set-cookie").expect("clears").contains("Max-Age=0"));
+        assert_eq!(app.get("/api/v1/me", &Auth::Cookie(second)).await.status, StatusCode::UNAUTHORIZED);
+        assert!(app.state.store.session(&hashed).await.expect("lookup").is_none());
     }
 }
 
@@ -122,23 +73,13 @@ async fn secure_mode_uses_the_host_prefix() {
         .header("host", "cairn.test")
         .header("origin", "https://cairn.test")
         .header("content-type", "application/json")
-        .body(axum::body::Body::from(
-            login_body("ann", PASSWORD).to_string(),
-        ))
+        .body(axum::body::Body::from(login_body("ann", PASSWORD).to_string()))
         .expect("req");
-    let resp = tower::ServiceExt::oneshot(app.router.clone(), req)
-        .await
-        .expect("resp");
+    let resp = tower::ServiceExt::oneshot(app.router.clone(), req).await.expect("resp");
     assert_eq!(resp.status(), StatusCode::OK);
-    let set = resp.headers()["set-cookie"]
-        .to_str()
-        .expect("ascii")
-        .to_owned();
+    let set = resp.headers()["set-cookie"].to_str().expect("ascii").to_owned();
     assert!(set.starts_with("__Host-cairn_session="), "{set}");
-    assert!(
-        set.contains("; Secure") && set.contains("Path=/") && !set.contains("Domain"),
-        "{set}"
-    );
+    assert!(set.contains("; Secure") && set.contains("Path=/") && !set.contains("Domain"), "{set}");
 }
 
 #[tokio::test]
@@ -150,23 +91,11 @@ async fn sessions_expire_when_idle_and_absolutely() {
         // Idle: 1 h without a request ends the session.
         let a = app.login("ann").await;
         app.state.clock.advance(59 * minute);
-        assert_eq!(
-            app.get("/api/v1/me", &a).await.status,
-            StatusCode::OK,
-            "59 min idle is fine"
-        );
+        assert_eq!(app.get("/api/v1/me", &a).await.status, StatusCode::OK, "59 min idle is fine");
         app.state.clock.advance(59 * minute);
-        assert_eq!(
-            app.get("/api/v1/me", &a).await.status,
-            StatusCode::OK,
-            "the last request refreshed it"
-        );
+        assert_eq!(app.get("/api/v1/me", &a).await.status, StatusCode::OK, "the last request refreshed it");
         app.state.clock.advance(61 * minute);
-        assert_eq!(
-            app.get("/api/v1/me", &a).await.status,
-            StatusCode::UNAUTHORIZED,
-            "61 min idle expires"
-        );
+        assert_eq!(app.get("/api/v1/me", &a).await.status, StatusCode::UNAUTHORIZED, "61 min idle expires");
         // Absolute: 12 h after login, however active.
         let b = app.login("ann").await;
         for _ in 0..13 {
@@ -174,11 +103,7 @@ async fn sessions_expire_when_idle_and_absolutely() {
             assert_eq!(app.get("/api/v1/me", &b).await.status, StatusCode::OK);
         }
         app.state.clock.advance(10 * minute); // 725 min after login, 10 min idle
-        assert_eq!(
-            app.get("/api/v1/me", &b).await.status,
-            StatusCode::UNAUTHORIZED,
-            "past 12 h absolute"
-        );
+        assert_eq!(app.get("/api/v1/me", &b).await.status, StatusCode::UNAUTHORIZED, "past 12 h absolute");
     }
 }
 
@@ -187,14 +112,8 @@ async fn csrf_origin_check_on_state_changing_cookie_requests() {
     for db in common::backends().await {
         let app = TestApp::new(db).await;
         app.user("lee", Role::Lead).await;
-        let Auth::Cookie(cookie) = app.login("lee").await else {
-            unreachable!()
-        };
-        let body = Some(
-            json!({"name": "P", "task_type": "cloth"})
-                .to_string()
-                .into_bytes(),
-        );
+        let Auth::Cookie(cookie) = app.login("lee").await else { unreachable!() };
+        let body = Some(json!({"name": "P", "task_type": "cloth"}).to_string().into_bytes());
         // No Origin (and no Referer): refused.
         let r = app
             .raw(
@@ -205,10 +124,7 @@ async fn csrf_origin_check_on_state_changing_cookie_requests() {
                 "application/json",
             )
             .await;
-        assert_eq!(
-            (r.status, r.code().as_str()),
-            (StatusCode::FORBIDDEN, "csrf")
-        );
+        assert_eq!((r.status, r.code().as_str()), (StatusCode::FORBIDDEN, "csrf"));
         // A foreign Origin: refused, and nothing was created.
         let req = axum::http::Request::builder()
             .method(Method::POST)
@@ -219,18 +135,9 @@ async fn csrf_origin_check_on_state_changing_cookie_requests() {
             .header("content-type", "application/json")
             .body(axum::body::Body::from(body.clone().expect("body")))
             .expect("req");
-        let resp = tower::ServiceExt::oneshot(app.router.clone(), req)
-            .await
-            .expect("resp");
+        let resp = tower::ServiceExt::oneshot(app.router.clone(), req).await.expect("resp");
         assert_eq!(resp.status(), StatusCode::FORBIDDEN);
-        assert!(
-            app.state
-                .store
-                .list_projects()
-                .await
-                .expect("list")
-                .is_empty()
-        );
+        assert!(app.state.store.list_projects().await.expect("list").is_empty());
         // A cross-site form post to the login page is refused too (login CSRF).
         let r = app
             .raw(
@@ -243,42 +150,18 @@ async fn csrf_origin_check_on_state_changing_cookie_requests() {
             .await;
         assert_eq!(r.status, StatusCode::FORBIDDEN);
         // The same-origin request goes through; so does a bearer-token request without Origin.
-        let r = app
-            .raw(
-                Method::POST,
-                "/api/v1/projects",
-                &Auth::Cookie(cookie.clone()),
-                body,
-                "application/json",
-            )
-            .await;
+        let r =
+            app.raw(Method::POST, "/api/v1/projects", &Auth::Cookie(cookie.clone()), body, "application/json").await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text());
-        let t = app
-            .post(
-                "/api/v1/me/tokens",
-                &Auth::Cookie(cookie.clone()),
-                json!({"label": "ci"}),
-            )
-            .await
-            .json()["token"]
-            .as_str()
-            .expect("token")
-            .to_owned();
-        let r = app
-            .post(
-                "/api/v1/projects",
-                &Auth::Bearer(t),
-                json!({"name": "Q", "task_type": "cloth"}),
-            )
-            .await;
+        let t =
+            app.post("/api/v1/me/tokens", &Auth::Cookie(cookie.clone()), json!({"label": "ci"})).await.json()["token"]
+                .as_str()
+                .expect("token")
+                .to_owned();
+        let r = app.post("/api/v1/projects", &Auth::Bearer(t), json!({"name": "Q", "task_type": "cloth"})).await;
         assert_eq!(r.status, StatusCode::CREATED);
         // Safe methods are never blocked.
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::CookieNoOrigin(cookie))
-                .await
-                .status,
-            StatusCode::OK
-        );
+        assert_eq!(app.get("/api/v1/me", &Auth::CookieNoOrigin(cookie)).await.status, StatusCode::OK);
     }
 }
 
@@ -293,61 +176,28 @@ async fn login_is_rate_limited_per_account_and_per_address() {
             app.user(name, Role::Annotator).await;
         }
         for _ in 0..3 {
-            let r = app
-                .post(
-                    "/api/v1/session",
-                    &Auth::None,
-                    login_body("ann", "wrong password!"),
-                )
-                .await;
+            let r = app.post("/api/v1/session", &Auth::None, login_body("ann", "wrong password!")).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED);
             assert_eq!(r.json()["error"]["message"], "invalid username or password");
         }
         // Blocked now, even with the right password, with Retry-After.
-        let r = app
-            .post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD))
-            .await;
-        assert_eq!(
-            (r.status, r.code().as_str()),
-            (StatusCode::TOO_MANY_REQUESTS, "rate_limited")
-        );
+        let r = app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await;
+        assert_eq!((r.status, r.code().as_str()), (StatusCode::TOO_MANY_REQUESTS, "rate_limited"));
         assert_eq!(r.header("retry-after"), Some("900"));
         // Other accounts are unaffected by ann's lock...
-        assert_eq!(
-            app.post("/api/v1/session", &Auth::None, login_body("bob", PASSWORD))
-                .await
-                .status,
-            StatusCode::OK
-        );
+        assert_eq!(app.post("/api/v1/session", &Auth::None, login_body("bob", PASSWORD)).await.status, StatusCode::OK);
         // ...until the address has failed too often (3 for ann + 2 more = 5 from "unknown").
         for name in ["bob", "nobody"] {
             assert_eq!(
-                app.post(
-                    "/api/v1/session",
-                    &Auth::None,
-                    login_body(name, "nope nope nope")
-                )
-                .await
-                .status,
+                app.post("/api/v1/session", &Auth::None, login_body(name, "nope nope nope")).await.status,
                 StatusCode::UNAUTHORIZED
             );
         }
-        let r = app
-            .post("/api/v1/session", &Auth::None, login_body("cat", PASSWORD))
-            .await;
-        assert_eq!(
-            r.status,
-            StatusCode::TOO_MANY_REQUESTS,
-            "the address is blocked"
-        );
+        let r = app.post("/api/v1/session", &Auth::None, login_body("cat", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "the address is blocked");
         // The window passes.
         app.state.clock.advance(15 * 60_000 + 1);
-        assert_eq!(
-            app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD))
-                .await
-                .status,
-            StatusCode::OK
-        );
+        assert_eq!(app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await.status, StatusCode::OK);
     }
 }
 
@@ -357,32 +207,14 @@ async fn disabled_users_lose_sessions_and_tokens() {
         let app = TestApp::new(db).await;
         app.user("ann", Role::Annotator).await;
         let cookie = app.login("ann").await;
-        let token = app
-            .post("/api/v1/me/tokens", &cookie, json!({}))
-            .await
-            .json()["token"]
-            .as_str()
-            .expect("t")
-            .to_owned();
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::Bearer(token.clone()))
-                .await
-                .status,
-            StatusCode::OK
-        );
+        let token =
+            app.post("/api/v1/me/tokens", &cookie, json!({})).await.json()["token"].as_str().expect("t").to_owned();
+        assert_eq!(app.get("/api/v1/me", &Auth::Bearer(token.clone())).await.status, StatusCode::OK);
         app.state.store.disable_user("ann").await.expect("disable");
+        assert_eq!(app.get("/api/v1/me", &cookie).await.status, StatusCode::UNAUTHORIZED);
+        assert_eq!(app.get("/api/v1/me", &Auth::Bearer(token)).await.status, StatusCode::UNAUTHORIZED);
         assert_eq!(
-            app.get("/api/v1/me", &cookie).await.status,
-            StatusCode::UNAUTHORIZED
-        );
-        assert_eq!(
-            app.get("/api/v1/me", &Auth::Bearer(token)).await.status,
-            StatusCode::UNAUTHORIZED
-        );
-        assert_eq!(
-            app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD))
-                .await
-                .status,
+            app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await.status,
             StatusCode::UNAUTHORIZED
         );
     }
@@ -395,17 +227,19 @@ async fn password_change_ends_other_sessions() {
         app.user("ann", Role::Annotator).await;
         let here = app.login("ann").await;
         let elsewhere = app.login("ann").await;
-        let bad = app.post("/api/v1/me/password", &here, json!({"current_password": "not it at all", "new_password": "another good password"})).await;
+        let bad = app
+            .post(
+                "/api/v1/me/password",
+                &here,
+                json!({"current_password": "not it at all", "new_password": "another good password"}),
+            )
+            .await;
         assert_eq!(
             (bad.status, bad.json()["error"]["field"].as_str()),
             (StatusCode::UNPROCESSABLE_ENTITY, Some("current_password"))
         );
         let weak = app
-            .post(
-                "/api/v1/me/password",
-                &here,
-                json!({"current_password": PASSWORD, "new_password": "short"}),
-            )
+            .post("/api/v1/me/password", &here, json!({"current_password": PASSWORD, "new_password": "short"}))
             .await;
         assert_eq!(weak.json()["error"]["field"], "new_password");
         let ok = app
@@ -417,17 +251,8 @@ async fn password_change_ends_other_sessions() {
             .await;
         assert_eq!(ok.status, StatusCode::NO_CONTENT, "{}", ok.text());
         assert_eq!(app.get("/api/v1/me", &here).await.status, StatusCode::OK);
-        assert_eq!(
-            app.get("/api/v1/me", &elsewhere).await.status,
-            StatusCode::UNAUTHORIZED
-        );
-        let r = app
-            .post(
-                "/api/v1/session",
-                &Auth::None,
-                login_body("ann", "another good password"),
-            )
-            .await;
+        assert_eq!(app.get("/api/v1/me", &elsewhere).await.status, StatusCode::UNAUTHORIZED);
+        let r = app.post("/api/v1/session", &Auth::None, login_body("ann", "another good password")).await;
         assert_eq!(r.status, StatusCode::OK);
     }
 }
@@ -438,48 +263,23 @@ async fn a_session_from_one_instance_is_accepted_by_another() {
     // process memory.
     for db in common::backends().await {
         let a = TestApp::new(db).await;
-        let b_state =
-            cairn::state::AppState::new(a.db.store().await, a.db.config()).expect("state");
-        let b = TestApp {
-            router: cairn::http::router(b_state.clone()),
-            state: b_state,
-            db: common::sqlite(),
-        };
+        let b_state = cairn::state::AppState::new(a.db.store().await, a.db.config()).expect("state");
+        let b = TestApp { router: cairn::http::router(b_state.clone()), state: b_state, db: common::sqlite() };
         a.user("ann", Role::Annotator).await;
         let cookie = a.login("ann").await;
         let me = b.get("/api/v1/me", &cookie).await;
         assert_eq!(me.status, StatusCode::OK, "{}", me.text());
         assert_eq!(me.json()["user"]["username"], "ann");
         // Logging out on B ends the session on A too.
-        assert_eq!(
-            b.call(Method::DELETE, "/api/v1/session", &cookie, None)
-                .await
-                .status,
-            StatusCode::NO_CONTENT
-        );
-        assert_eq!(
-            a.get("/api/v1/me", &cookie).await.status,
-            StatusCode::UNAUTHORIZED
-        );
+        assert_eq!(b.call(Method::DELETE, "/api/v1/session", &cookie, None).await.status, StatusCode::NO_CONTENT);
+        assert_eq!(a.get("/api/v1/me", &cookie).await.status, StatusCode::UNAUTHORIZED);
         // Rate-limit counts are shared as well.
         for _ in 0..5 {
-            a.post(
-                "/api/v1/session",
-                &Auth::None,
-                login_body("ann", "wrong wrong wrong"),
-            )
-            .await;
-            b.post(
-                "/api/v1/session",
-                &Auth::None,
-                login_body("ann", "wrong wrong wrong"),
-            )
-            .await;
+            a.post("/api/v1/session", &Auth::None, login_body("ann", "wrong wrong wrong")).await;
+            b.post("/api/v1/session", &Auth::None, login_body("ann", "wrong wrong wrong")).await;
         }
         assert_eq!(
-            b.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD))
-                .await
-                .status,
+            b.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await.status,
             StatusCode::TOO_MANY_REQUESTS
         );
     }

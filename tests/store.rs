@@ -7,259 +7,91 @@ use cairn::domain::{Role, TaskType};
 
 async fn story(store: &Store, backend: &str) {
     let t0: i64 = 1_797_076_130_874; // an exact unix-ms value must come back unchanged
-    let ann = store
-        .create_user("ann", "hash-a", Role::Annotator, t0)
-        .await
-        .expect("ann");
-    let lee = store
-        .create_user("lee", "hash-l", Role::Lead, t0 + 1)
-        .await
-        .expect("lee");
+    let ann = store.create_user("ann", "hash-a", Role::Annotator, t0).await.expect("ann");
+    let lee = store.create_user("lee", "hash-l", Role::Lead, t0 + 1).await.expect("lee");
     assert_eq!(ann.created_ms, t0, "{backend}: times are exact integers");
     assert_eq!((ann.role, ann.disabled), (Role::Annotator, false));
-    assert!(
-        matches!(
-            store.create_user("ann", "x", Role::Admin, t0).await,
-            Err(StoreError::Conflict(_))
-        ),
-        "{backend}"
-    );
+    assert!(matches!(store.create_user("ann", "x", Role::Admin, t0).await, Err(StoreError::Conflict(_))), "{backend}");
 
-    let (u, hash) = store
-        .user_with_hash("ann")
-        .await
-        .expect("lookup")
-        .expect("some");
+    let (u, hash) = store.user_with_hash("ann").await.expect("lookup").expect("some");
     assert_eq!((u.id, hash.as_str()), (ann.id, "hash-a"));
-    assert!(
-        store
-            .user_with_hash("nobody")
-            .await
-            .expect("lookup")
-            .is_none()
-    );
-    assert!(matches!(
-        store.user_by_name("nobody").await,
-        Err(StoreError::NotFound)
-    ));
-    let names: Vec<_> = store
-        .list_users()
-        .await
-        .expect("list")
-        .into_iter()
-        .map(|u| u.username)
-        .collect();
+    assert!(store.user_with_hash("nobody").await.expect("lookup").is_none());
+    assert!(matches!(store.user_by_name("nobody").await, Err(StoreError::NotFound)));
+    let names: Vec<_> = store.list_users().await.expect("list").into_iter().map(|u| u.username).collect();
     assert_eq!(names, ["ann", "lee"]);
-    assert_eq!(
-        store
-            .set_role("ann", Role::Reviewer)
-            .await
-            .expect("role")
-            .role,
-        Role::Reviewer
-    );
-    store
-        .set_role("ann", Role::Annotator)
-        .await
-        .expect("role back");
+    assert_eq!(store.set_role("ann", Role::Reviewer).await.expect("role").role, Role::Reviewer);
+    store.set_role("ann", Role::Annotator).await.expect("role back");
 
     // Projects and membership; the creator is a member from the start.
-    let p = store
-        .create_project("Kitchen", TaskType::PickPlace, Some(lee.id), t0)
-        .await
-        .expect("project");
+    let p = store.create_project("Kitchen", TaskType::PickPlace, Some(lee.id), t0).await.expect("project");
     assert_eq!((p.task_type, p.created_ms), (TaskType::PickPlace, t0));
-    let q = store
-        .create_project("Bench", TaskType::Insertion, None, t0)
-        .await
-        .expect("project");
-    assert!(matches!(
-        store
-            .create_project("Kitchen", TaskType::Cloth, None, t0)
-            .await,
-        Err(StoreError::Conflict(_))
-    ));
+    let q = store.create_project("Bench", TaskType::Insertion, None, t0).await.expect("project");
+    assert!(matches!(store.create_project("Kitchen", TaskType::Cloth, None, t0).await, Err(StoreError::Conflict(_))));
     assert!(store.is_member(p.id, lee.id).await.expect("member"));
     assert!(!store.is_member(p.id, ann.id).await.expect("member"));
     assert!(store.add_member(p.id, ann.id, t0 + 5).await.expect("add"));
-    assert!(
-        !store
-            .add_member(p.id, ann.id, t0 + 6)
-            .await
-            .expect("add again"),
-        "{backend}: adding twice is a no-op"
-    );
+    assert!(!store.add_member(p.id, ann.id, t0 + 6).await.expect("add again"), "{backend}: adding twice is a no-op");
     let members = store.members(p.id).await.expect("members");
     assert_eq!(
-        members
-            .iter()
-            .map(|m| (m.username.as_str(), m.added_ms))
-            .collect::<Vec<_>>(),
+        members.iter().map(|m| (m.username.as_str(), m.added_ms)).collect::<Vec<_>>(),
         [("ann", t0 + 5), ("lee", t0)]
     );
-    let visible: Vec<_> = store
-        .projects_visible_to(&ann)
-        .await
-        .expect("visible")
-        .into_iter()
-        .map(|p| p.name)
-        .collect();
+    let visible: Vec<_> = store.projects_visible_to(&ann).await.expect("visible").into_iter().map(|p| p.name).collect();
     assert_eq!(visible, ["Kitchen"]);
-    let admin = store
-        .create_user("root", "h", Role::Admin, t0)
-        .await
-        .expect("admin");
-    let all: Vec<_> = store
-        .projects_visible_to(&admin)
-        .await
-        .expect("all")
-        .into_iter()
-        .map(|p| p.name)
-        .collect();
+    let admin = store.create_user("root", "h", Role::Admin, t0).await.expect("admin");
+    let all: Vec<_> = store.projects_visible_to(&admin).await.expect("all").into_iter().map(|p| p.name).collect();
     assert_eq!(all, ["Bench", "Kitchen"]);
     assert_eq!(store.project(q.id).await.expect("by id").name, "Bench");
-    assert!(matches!(
-        store.project(9_999).await,
-        Err(StoreError::NotFound)
-    ));
+    assert!(matches!(store.project(9_999).await, Err(StoreError::NotFound)));
     store.remove_member(p.id, ann.id).await.expect("remove");
-    assert!(matches!(
-        store.remove_member(p.id, ann.id).await,
-        Err(StoreError::NotFound)
-    ));
+    assert!(matches!(store.remove_member(p.id, ann.id).await, Err(StoreError::NotFound)));
 
     // Sessions.
-    store
-        .create_session("h1", ann.id, t0)
-        .await
-        .expect("session");
-    store
-        .create_session("h2", ann.id, t0)
-        .await
-        .expect("session");
+    store.create_session("h1", ann.id, t0).await.expect("session");
+    store.create_session("h2", ann.id, t0).await.expect("session");
     let s = store.session("h1").await.expect("get").expect("some");
     assert_eq!((s.user.id, s.created_ms, s.last_seen_ms), (ann.id, t0, t0));
     store.touch_session("h1", t0 + 90_000).await.expect("touch");
-    assert_eq!(
-        store
-            .session("h1")
-            .await
-            .expect("get")
-            .expect("some")
-            .last_seen_ms,
-        t0 + 90_000
-    );
+    assert_eq!(store.session("h1").await.expect("get").expect("some").last_seen_ms, t0 + 90_000);
     // A password change keeps only the session that made it.
-    store
-        .set_password_hash(ann.id, "hash-b", Some("h1"))
-        .await
-        .expect("password");
+    store.set_password_hash(ann.id, "hash-b", Some("h1")).await.expect("password");
     assert!(store.session("h2").await.expect("get").is_none());
     assert!(store.session("h1").await.expect("get").is_some());
     assert_eq!(store.password_hash(ann.id).await.expect("hash"), "hash-b");
     // Purge by idle and by absolute age.
-    store
-        .create_session("h3", lee.id, t0 + 100_000)
-        .await
-        .expect("session");
-    assert_eq!(
-        store
-            .purge_sessions(t0 + 80_000, t0 - 1)
-            .await
-            .expect("purge"),
-        0
-    );
-    assert_eq!(
-        store
-            .purge_sessions(t0 + 80_000, t0 + 1)
-            .await
-            .expect("purge"),
-        1,
-        "{backend}: h1 is too old"
-    );
+    store.create_session("h3", lee.id, t0 + 100_000).await.expect("session");
+    assert_eq!(store.purge_sessions(t0 + 80_000, t0 - 1).await.expect("purge"), 0);
+    assert_eq!(store.purge_sessions(t0 + 80_000, t0 + 1).await.expect("purge"), 1, "{backend}: h1 is too old");
     assert!(store.session("h3").await.expect("get").is_some());
-    assert_eq!(
-        store.purge_sessions(t0 + 100_001, t0).await.expect("purge"),
-        1,
-        "{backend}: h3 is idle too long"
-    );
-    store
-        .create_session("h3", lee.id, t0 + 100_000)
-        .await
-        .expect("session");
+    assert_eq!(store.purge_sessions(t0 + 100_001, t0).await.expect("purge"), 1, "{backend}: h3 is idle too long");
+    store.create_session("h3", lee.id, t0 + 100_000).await.expect("session");
     store.delete_session("h3").await.expect("delete");
     assert!(store.session("h3").await.expect("get").is_none());
 
     // Disabling ends sessions at once.
-    store
-        .create_session("h4", lee.id, t0)
-        .await
-        .expect("session");
+    store.create_session("h4", lee.id, t0).await.expect("session");
     assert!(store.disable_user("lee").await.expect("disable").disabled);
     assert!(store.session("h4").await.expect("get").is_none());
 
     // Tokens.
-    let tok = store
-        .create_token(ann.id, "th", "pipeline", t0)
-        .await
-        .expect("token");
+    let tok = store.create_token(ann.id, "th", "pipeline", t0).await.expect("token");
     assert_eq!(tok.last_used_ms, None);
     let (u, t) = store.token_user("th").await.expect("lookup").expect("some");
-    assert_eq!(
-        (u.username.as_str(), t.id, t.label.as_str()),
-        ("ann", tok.id, "pipeline")
-    );
+    assert_eq!((u.username.as_str(), t.id, t.label.as_str()), ("ann", tok.id, "pipeline"));
     store.touch_token(tok.id, t0 + 7).await.expect("touch");
-    assert_eq!(
-        store.list_tokens(ann.id).await.expect("list")[0].last_used_ms,
-        Some(t0 + 7)
-    );
-    assert!(
-        matches!(
-            store.delete_token(lee.id, tok.id).await,
-            Err(StoreError::NotFound)
-        ),
-        "only the owner revokes"
-    );
+    assert_eq!(store.list_tokens(ann.id).await.expect("list")[0].last_used_ms, Some(t0 + 7));
+    assert!(matches!(store.delete_token(lee.id, tok.id).await, Err(StoreError::NotFound)), "only the owner revokes");
     store.delete_token(ann.id, tok.id).await.expect("revoke");
     assert!(store.token_user("th").await.expect("lookup").is_none());
 
     // Login failures: counted per account and per address within the window.
-    for (i, (name, addr)) in [
-        ("ann", "10.0.0.1"),
-        ("ann", "10.0.0.2"),
-        ("bob", "10.0.0.1"),
-    ]
-    .iter()
-    .enumerate()
-    {
-        store
-            .record_login_failure(name, addr, t0 + i64::try_from(i).expect("i"))
-            .await
-            .expect("record");
+    for (i, (name, addr)) in [("ann", "10.0.0.1"), ("ann", "10.0.0.2"), ("bob", "10.0.0.1")].iter().enumerate() {
+        store.record_login_failure(name, addr, t0 + i64::try_from(i).expect("i")).await.expect("record");
     }
-    assert_eq!(
-        store
-            .login_failures("ann", "10.0.0.1", t0)
-            .await
-            .expect("count"),
-        (2, 2)
-    );
-    assert_eq!(
-        store
-            .login_failures("ann", "10.0.0.1", t0 + 1)
-            .await
-            .expect("count"),
-        (1, 1)
-    );
+    assert_eq!(store.login_failures("ann", "10.0.0.1", t0).await.expect("count"), (2, 2));
+    assert_eq!(store.login_failures("ann", "10.0.0.1", t0 + 1).await.expect("count"), (1, 1));
     store.clear_login_failures("ann", t0).await.expect("clear");
-    assert_eq!(
-        store
-            .login_failures("ann", "10.0.0.1", 0)
-            .await
-            .expect("count"),
-        (0, 1)
-    );
+    assert_eq!(store.login_failures("ann", "10.0.0.1", 0).await.expect("count"), (0, 1));
 
     store.ping().await.expect("ping");
     assert!(store.pool_stats().max >= 1);
@@ -296,19 +128,12 @@ async fn concurrent_writers_do_not_fail_on_sqlite() {
         for i in 0..40 {
             let store = store.clone();
             tasks.push(tokio::spawn(async move {
-                store
-                    .create_project(&format!("p{i}"), TaskType::Drawer, Some(lead.id), i)
-                    .await
+                store.create_project(&format!("p{i}"), TaskType::Drawer, Some(lead.id), i).await
             }));
         }
         for t in tasks {
             t.await.expect("join").expect("create project");
         }
-        assert_eq!(
-            store.projects_visible_to(&lead).await.expect("list").len(),
-            40,
-            "{}",
-            db.backend
-        );
+        assert_eq!(store.projects_visible_to(&lead).await.expect("list").len(), 40, "{}", db.backend);
     }
 }

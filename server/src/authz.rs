@@ -23,6 +23,8 @@ pub enum ProjectAction {
     View,
     /// Add or remove members.
     ManageMembers,
+    /// Ingest episodes (upload, import from a server folder).
+    Ingest,
 }
 
 impl ProjectAction {
@@ -30,7 +32,7 @@ impl ProjectAction {
     pub fn min_role(self) -> Role {
         match self {
             ProjectAction::View => Role::Annotator,
-            ProjectAction::ManageMembers => Role::Lead,
+            ProjectAction::ManageMembers | ProjectAction::Ingest => Role::Lead,
         }
     }
 }
@@ -68,21 +70,35 @@ pub async fn project(
         return Err(not_found());
     }
     if user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!(
-            "{action:?} needs the {} role",
-            action.min_role()
-        )));
+        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
     Ok(project)
+}
+
+/// Loads episode `id` for `user` if they may perform `action` on its project. An episode of a
+/// project the user is not in is a 404, exactly like a missing one.
+pub async fn episode(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    action: ProjectAction,
+) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, AppError> {
+    let not_found = || AppError::NotFound(format!("episode {id} not found"));
+    let detail = state.episode(id).await.map_err(|e| match e {
+        crate::db::StoreError::NotFound => not_found(),
+        other => other.into(),
+    })?;
+    project(state, user, detail.episode.project_id, action).await.map_err(|e| match e {
+        AppError::NotFound(_) => not_found(),
+        other => other,
+    })?;
+    Ok(detail)
 }
 
 /// Checks that `user` may perform a global `action`.
 pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), AppError> {
     if user.user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!(
-            "{action:?} needs the {} role",
-            action.min_role()
-        )));
+        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
     Ok(())
 }

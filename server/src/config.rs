@@ -139,8 +139,7 @@ pub struct FileConfig {
 impl FileConfig {
     /// Reads and parses a TOML file; errors name the file and the offending key.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading config file {}", path.display()))?;
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading config file {}", path.display()))?;
         toml::from_str(&text).with_context(|| format!("parsing config file {}", path.display()))
     }
 }
@@ -161,10 +160,7 @@ pub struct Overrides {
 impl Config {
     /// Merges overrides, file and defaults, then checks the result.
     pub fn resolve(over: Overrides, file: FileConfig) -> anyhow::Result<Config> {
-        let data_dir = over
-            .data_dir
-            .or(file.data_dir)
-            .unwrap_or_else(|| PathBuf::from("./cairn-data"));
+        let data_dir = over.data_dir.or(file.data_dir).unwrap_or_else(|| PathBuf::from("./cairn-data"));
         let database_url = over
             .database_url
             .or(file.database_url)
@@ -173,21 +169,13 @@ impl Config {
             || database_url.starts_with("postgres://")
             || database_url.starts_with("postgresql://"))
         {
-            bail!(
-                "database URL {:?} must start with sqlite: or postgres://",
-                redact_url(&database_url)
-            );
+            bail!("database URL {:?} must start with sqlite: or postgres://", redact_url(&database_url));
         }
         let secs = |v: Option<u64>, d: u64| Duration::from_secs(v.unwrap_or(d));
         let config = Config {
-            listen: over
-                .listen
-                .or(file.listen)
-                .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+            listen: over.listen.or(file.listen).unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
             secure_cookies: file.secure_cookies.unwrap_or(false),
-            public_origin: file
-                .public_origin
-                .map(|o| o.trim_end_matches('/').to_owned()),
+            public_origin: file.public_origin.map(|o| o.trim_end_matches('/').to_owned()),
             trust_forwarded_for: file.trust_forwarded_for.unwrap_or(false),
             session_idle: secs(file.session_idle_secs, 60 * 60),
             session_absolute: secs(file.session_absolute_secs, 12 * 60 * 60),
@@ -217,11 +205,7 @@ impl Config {
 
     /// Defaults with the given data dir and database; used by tests and tools.
     pub fn for_database(data_dir: PathBuf, database_url: String) -> Config {
-        let over = Overrides {
-            data_dir: Some(data_dir),
-            database_url: Some(database_url),
-            ..Default::default()
-        };
+        let over = Overrides { data_dir: Some(data_dir), database_url: Some(database_url), ..Default::default() };
         // Defaults always resolve; the URL is checked by the caller's connect.
         Config::resolve(over, FileConfig::default()).unwrap_or_else(|e| panic!("{e}"))
     }
@@ -233,10 +217,7 @@ mod tests {
 
     #[test]
     fn defaults_put_sqlite_in_the_data_dir() {
-        let over = Overrides {
-            data_dir: Some("/tmp/x".into()),
-            ..Default::default()
-        };
+        let over = Overrides { data_dir: Some("/tmp/x".into()), ..Default::default() };
         let c = Config::resolve(over, FileConfig::default()).expect("resolve");
         assert_eq!(c.database_url, "sqlite:///tmp/x/cairn.db");
         assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
@@ -244,12 +225,8 @@ mod tests {
 
     #[test]
     fn flags_win_over_file() {
-        let file: FileConfig =
-            toml::from_str("listen = \"127.0.0.1:9000\"\nsecure_cookies = true").expect("toml");
-        let over = Overrides {
-            listen: Some("127.0.0.1:9100".parse().expect("addr")),
-            ..Default::default()
-        };
+        let file: FileConfig = toml::from_str("listen = \"127.0.0.1:9000\"\nsecure_cookies = true").expect("toml");
+        let over = Overrides { listen: Some("127.0.0.1:9100".parse().expect("addr")), ..Default::default() };
         let c = Config::resolve(over, file).expect("resolve");
         assert_eq!(c.listen.port(), 9100);
         assert!(c.secure_cookies);
@@ -258,19 +235,13 @@ mod tests {
     #[test]
     fn unknown_file_keys_and_bad_urls_are_refused() {
         assert!(toml::from_str::<FileConfig>("listne = \"x\"").is_err());
-        let over = Overrides {
-            database_url: Some("mysql://x".into()),
-            ..Default::default()
-        };
+        let over = Overrides { database_url: Some("mysql://x".into()), ..Default::default() };
         assert!(Config::resolve(over, FileConfig::default()).is_err());
     }
 
     #[test]
     fn redacts_passwords() {
-        assert_eq!(
-            redact_url("postgres://u:secret@h/db"),
-            "postgres://u:***@h/db"
-        );
+        assert_eq!(redact_url("postgres://u:secret@h/db"), "postgres://u:***@h/db");
         assert_eq!(redact_url("sqlite:///x.db"), "sqlite:///x.db");
     }
 }
@@ -284,13 +255,9 @@ mod example_file {
         let text = include_str!("../../cairn.example.toml");
         let file: FileConfig = toml::from_str(text).expect("cairn.example.toml parses");
         let from_file = Config::resolve(Overrides::default(), file).expect("resolve");
-        let defaults =
-            Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
+        let defaults = Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
         assert_eq!(format!("{from_file:?}"), format!("{defaults:?}"));
-        assert_eq!(
-            from_file.login_failures_per_account,
-            defaults.login_failures_per_account
-        );
+        assert_eq!(from_file.login_failures_per_account, defaults.login_failures_per_account);
         assert_eq!(from_file.max_body_bytes, defaults.max_body_bytes);
     }
 }

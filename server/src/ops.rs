@@ -4,9 +4,7 @@
 use crate::auth::{AuthMethod, CurrentUser, password, secret};
 use crate::authz::{self, GlobalAction, ProjectAction};
 use crate::db::StoreError;
-use crate::domain::{
-    ApiToken, Member, Project, TaskType, validate_password, validate_project_name,
-};
+use crate::domain::{ApiToken, Member, Project, TaskType, validate_password, validate_project_name};
 use crate::http::error::AppError;
 use crate::state::AppState;
 
@@ -19,18 +17,8 @@ pub async fn create_project(
 ) -> Result<Project, AppError> {
     authz::global(user, GlobalAction::CreateProject)?;
     validate_project_name(name)?;
-    let task_type: TaskType = task_type
-        .parse()
-        .map_err(|m| AppError::invalid("task_type", m))?;
-    let project = state
-        .store
-        .create_project(
-            name.trim(),
-            task_type,
-            Some(user.user.id),
-            state.clock.now_ms(),
-        )
-        .await?;
+    let task_type: TaskType = task_type.parse().map_err(|m| AppError::invalid("task_type", m))?;
+    let project = state.store.create_project(name.trim(), task_type, Some(user.user.id), state.clock.now_ms()).await?;
     tracing::info!(project = project.id, by = %user.user.username, "project created");
     Ok(project)
 }
@@ -43,20 +31,11 @@ pub async fn add_member(
     username: &str,
 ) -> Result<Vec<Member>, AppError> {
     authz::project(state, user, project_id, ProjectAction::ManageMembers).await?;
-    let member = state
-        .store
-        .user_by_name(username.trim())
-        .await
-        .map_err(|e| match e {
-            StoreError::NotFound => {
-                AppError::invalid("username", format!("no user named {:?}", username.trim()))
-            }
-            other => other.into(),
-        })?;
-    state
-        .store
-        .add_member(project_id, member.id, state.clock.now_ms())
-        .await?;
+    let member = state.store.user_by_name(username.trim()).await.map_err(|e| match e {
+        StoreError::NotFound => AppError::invalid("username", format!("no user named {:?}", username.trim())),
+        other => other.into(),
+    })?;
+    state.store.add_member(project_id, member.id, state.clock.now_ms()).await?;
     Ok(state.store.members(project_id).await?)
 }
 
@@ -68,32 +47,18 @@ pub async fn remove_member(
     member_id: i64,
 ) -> Result<(), AppError> {
     authz::project(state, user, project_id, ProjectAction::ManageMembers).await?;
-    state
-        .store
-        .remove_member(project_id, member_id)
-        .await
-        .map_err(|e| match e {
-            StoreError::NotFound => AppError::NotFound(format!(
-                "user {member_id} is not a member of project {project_id}"
-            )),
-            other => other.into(),
-        })
+    state.store.remove_member(project_id, member_id).await.map_err(|e| match e {
+        StoreError::NotFound => AppError::NotFound(format!("user {member_id} is not a member of project {project_id}")),
+        other => other.into(),
+    })
 }
 
 /// Changes the user's own password after checking the current one. Every other session of the
 /// user ends; the one making the change stays.
-pub async fn change_password(
-    state: &AppState,
-    user: &CurrentUser,
-    current: &str,
-    new: &str,
-) -> Result<(), AppError> {
+pub async fn change_password(state: &AppState, user: &CurrentUser, current: &str, new: &str) -> Result<(), AppError> {
     let stored = state.store.password_hash(user.user.id).await?;
     if !password::verify(current.to_owned(), Some(stored)).await {
-        return Err(AppError::invalid(
-            "current_password",
-            "is not your current password",
-        ));
+        return Err(AppError::invalid("current_password", "is not your current password"));
     }
     validate_password(new).map_err(|e| AppError::invalid("new_password", e.message))?;
     let hash = password::hash(new.to_owned()).await?;
@@ -101,36 +66,19 @@ pub async fn change_password(
         AuthMethod::Session { id_hash } => Some(id_hash.as_str()),
         AuthMethod::Token { .. } => None,
     };
-    state
-        .store
-        .set_password_hash(user.user.id, &hash, keep)
-        .await?;
+    state.store.set_password_hash(user.user.id, &hash, keep).await?;
     tracing::info!(user = %user.user.username, "password changed");
     Ok(())
 }
 
 /// Creates an API token for the user; returns its metadata and the secret (shown once).
-pub async fn create_token(
-    state: &AppState,
-    user: &CurrentUser,
-    label: &str,
-) -> Result<(ApiToken, String), AppError> {
+pub async fn create_token(state: &AppState, user: &CurrentUser, label: &str) -> Result<(ApiToken, String), AppError> {
     let label = label.trim();
     if label.chars().count() > 100 || label.chars().any(char::is_control) {
-        return Err(AppError::invalid(
-            "label",
-            "must be at most 100 characters, without control characters",
-        ));
+        return Err(AppError::invalid("label", "must be at most 100 characters, without control characters"));
     }
     let token = secret::new_api_token();
-    let meta = state
-        .store
-        .create_token(
-            user.user.id,
-            &secret::storage_hash(&token),
-            label,
-            state.clock.now_ms(),
-        )
-        .await?;
+    let meta =
+        state.store.create_token(user.user.id, &secret::storage_hash(&token), label, state.clock.now_ms()).await?;
     Ok((meta, token))
 }

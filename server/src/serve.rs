@@ -12,10 +12,7 @@ pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
     let store = Store::connect(&config.database_url, config.db_max_connections)
         .await
         .map_err(|e| anyhow::anyhow!("connecting to {}: {e}", redact_url(&config.database_url)))?;
-    store
-        .migrate()
-        .await
-        .map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
+    store.migrate().await.map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
     tracing::info!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
     Ok(store)
 }
@@ -27,11 +24,8 @@ pub async fn serve_on(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let janitor = tokio::spawn(janitor(state.clone()));
-    let app =
-        crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
-    let result = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await;
+    let app = crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    let result = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
     janitor.abort();
     state.store.close().await;
     result.map_err(Into::into)
@@ -40,18 +34,14 @@ pub async fn serve_on(
 /// `cairn serve`: binds, logs where to go, serves until a signal.
 pub async fn run(config: Config) -> anyhow::Result<()> {
     let store = open_store(&config).await?;
-    let listener = TcpListener::bind(config.listen)
-        .await
-        .map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
+    let listener =
+        TcpListener::bind(config.listen).await.map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, data_dir = %config.data_dir.display(), secure_cookies = config.secure_cookies, "cairn {} listening on http://{addr}", env!("CARGO_PKG_VERSION"));
     let state = AppState::new(store, config)?;
     match state.ingestor.sweep().await {
         Ok(0) => {}
-        Ok(n) => tracing::info!(
-            removed = n,
-            "removed unfinished ingest leftovers from the media store"
-        ),
+        Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
     serve_on(state, listener, shutdown_signal()).await?;
@@ -91,20 +81,12 @@ async fn janitor(state: AppState) {
         let now = state.clock.now_ms();
         let ms = |d: Duration| i64::try_from(d.as_millis()).unwrap_or(i64::MAX);
         let c = &state.config;
-        match state
-            .store
-            .purge_sessions(now - ms(c.session_idle), now - ms(c.session_absolute))
-            .await
-        {
+        match state.store.purge_sessions(now - ms(c.session_idle), now - ms(c.session_absolute)).await {
             Ok(n) if n > 0 => tracing::info!(sessions = n, "purged expired sessions"),
             Ok(_) => {}
             Err(e) => tracing::warn!(error = %e, "session purge failed"),
         }
-        if let Err(e) = state
-            .store
-            .clear_login_failures("", now - ms(c.login_window))
-            .await
-        {
+        if let Err(e) = state.store.clear_login_failures("", now - ms(c.login_window)).await {
             tracing::warn!(error = %e, "login-failure purge failed");
         }
     }

@@ -5,10 +5,13 @@
 use crate::clock::Clock;
 use crate::config::Config;
 use crate::db::Store;
+use crate::db::StoreError;
+use crate::domain::EpisodeDetail;
 use crate::http::metrics::Metrics;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// Shared, cheaply cloned application state.
 #[derive(Clone)]
@@ -25,7 +28,13 @@ pub struct AppState {
     pub media: Arc<LocalMedia>,
     /// Episode ingest.
     pub ingestor: Ingestor,
+    /// Episodes are immutable once ingested, so their descriptions are cached here (a cache
+    /// only: every process fills its own from the database).
+    episodes: Arc<Mutex<HashMap<i64, Arc<EpisodeDetail>>>>,
 }
+
+/// Episode descriptions kept in memory per process.
+const EPISODE_CACHE: usize = 512;
 
 impl AppState {
     /// State over an opened, migrated store; creates the media folders when missing.
@@ -44,6 +53,22 @@ impl AppState {
             metrics: Arc::new(Metrics::default()),
             media,
             ingestor,
+            episodes: Arc::default(),
         })
+    }
+
+    /// An episode with its cameras and streams, from the cache or the database.
+    pub async fn episode(&self, id: i64) -> Result<Arc<EpisodeDetail>, StoreError> {
+        if let Some(e) = self.episodes.lock().ok().and_then(|c| c.get(&id).cloned()) {
+            return Ok(e);
+        }
+        let detail = Arc::new(self.store.episode(id).await?);
+        if let Ok(mut cache) = self.episodes.lock() {
+            if cache.len() >= EPISODE_CACHE {
+                cache.clear();
+            }
+            cache.insert(id, detail.clone());
+        }
+        Ok(detail)
     }
 }

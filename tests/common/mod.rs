@@ -46,32 +46,19 @@ fn pg_base() -> Option<String> {
 pub fn sqlite() -> TestDb {
     let dir = tempfile::tempdir().expect("tempdir");
     let url = format!("sqlite://{}", dir.path().join("cairn.db").display());
-    TestDb {
-        url,
-        backend: "sqlite",
-        dir,
-    }
+    TestDb { url, backend: "sqlite", dir }
 }
 
 /// A fresh PostgreSQL schema, or None when PostgreSQL is not configured (outside CI).
 pub async fn postgres() -> Option<TestDb> {
     let base = pg_base()?;
     let schema = format!("cairn_test_{}", hex_id());
-    let admin = sqlx::PgPool::connect(&base)
-        .await
-        .expect("connect to TEST_POSTGRES_URL");
-    sqlx::query(&format!("create schema {schema}"))
-        .execute(&admin)
-        .await
-        .expect("create schema");
+    let admin = sqlx::PgPool::connect(&base).await.expect("connect to TEST_POSTGRES_URL");
+    sqlx::query(&format!("create schema {schema}")).execute(&admin).await.expect("create schema");
     admin.close().await;
     let sep = if base.contains('?') { '&' } else { '?' };
     let url = format!("{base}{sep}options=-c%20search_path%3D{schema}");
-    Some(TestDb {
-        url,
-        backend: "postgres",
-        dir: tempfile::tempdir().expect("tempdir"),
-    })
+    Some(TestDb { url, backend: "postgres", dir: tempfile::tempdir().expect("tempdir") })
 }
 
 /// Every backend available: SQLite, and PostgreSQL when configured.
@@ -84,16 +71,8 @@ pub async fn backends() -> Vec<TestDb> {
 fn hex_id() -> String {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    format!(
-        "{}_{}_{}",
-        std::process::id(),
-        nanos % 1_000_000_000,
-        N.fetch_add(1, Ordering::Relaxed)
-    )
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    format!("{}_{}_{}", std::process::id(), nanos % 1_000_000_000, N.fetch_add(1, Ordering::Relaxed))
 }
 
 impl TestDb {
@@ -124,10 +103,7 @@ pub fn password_hash() -> &'static str {
 
 /// A user with [`PASSWORD`].
 pub async fn user(store: &Store, name: &str, role: Role) -> User {
-    store
-        .create_user(name, password_hash(), role, cairn::clock::system_ms())
-        .await
-        .expect("create user")
+    store.create_user(name, password_hash(), role, cairn::clock::system_ms()).await.expect("create user")
 }
 
 /// An application under test: state plus router, driven in-process.
@@ -149,8 +125,7 @@ pub struct Resp {
 
 impl Resp {
     pub fn json(&self) -> Value {
-        serde_json::from_slice(&self.body)
-            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+        serde_json::from_slice(&self.body).unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
     }
     pub fn text(&self) -> String {
         String::from_utf8_lossy(&self.body).into_owned()
@@ -160,10 +135,7 @@ impl Resp {
     }
     /// The `code` of an error body.
     pub fn code(&self) -> String {
-        self.json()["error"]["code"]
-            .as_str()
-            .unwrap_or_default()
-            .to_owned()
+        self.json()["error"]["code"].as_str().unwrap_or_default().to_owned()
     }
     /// The session cookie set by this response (`name=value`).
     pub fn session_cookie(&self) -> Option<String> {
@@ -208,8 +180,7 @@ impl TestApp {
     /// Sends a request; `body` is JSON when given.
     pub async fn call(&self, method: Method, path: &str, auth: &Auth, body: Option<Value>) -> Resp {
         let bytes = body.map(|b| b.to_string().into_bytes());
-        self.raw(method, path, auth, bytes, "application/json")
-            .await
+        self.raw(method, path, auth, bytes, "application/json").await
     }
 
     /// Sends a request with a raw body of the given content type.
@@ -221,10 +192,7 @@ impl TestApp {
         body: Option<Vec<u8>>,
         content_type: &str,
     ) -> Resp {
-        let mut req = Request::builder()
-            .method(method)
-            .uri(path)
-            .header(header::HOST, "cairn.test");
+        let mut req = Request::builder().method(method).uri(path).header(header::HOST, "cairn.test");
         match auth {
             Auth::None => req = req.header(header::ORIGIN, ORIGIN),
             Auth::Cookie(c) => req = req.header(header::COOKIE, c).header(header::ORIGIN, ORIGIN),
@@ -233,33 +201,16 @@ impl TestApp {
         }
         let body = match body {
             Some(b) => {
-                req = req
-                    .header(header::CONTENT_TYPE, content_type)
-                    .header(header::CONTENT_LENGTH, b.len());
+                req = req.header(header::CONTENT_TYPE, content_type).header(header::CONTENT_LENGTH, b.len());
                 Body::from(b)
             }
             None => Body::empty(),
         };
-        let resp = self
-            .router
-            .clone()
-            .oneshot(req.body(body).expect("request"))
-            .await
-            .expect("infallible");
+        let resp = self.router.clone().oneshot(req.body(body).expect("request")).await.expect("infallible");
         let status = resp.status();
         let headers = resp.headers().clone();
-        let body = resp
-            .into_body()
-            .collect()
-            .await
-            .expect("body")
-            .to_bytes()
-            .to_vec();
-        Resp {
-            status,
-            headers,
-            body,
-        }
+        let body = resp.into_body().collect().await.expect("body").to_bytes().to_vec();
+        Resp { status, headers, body }
     }
 
     pub async fn get(&self, path: &str, auth: &Auth) -> Resp {
@@ -273,11 +224,7 @@ impl TestApp {
     /// Logs in through the API and returns the cookie credentials.
     pub async fn login(&self, username: &str) -> Auth {
         let r = self
-            .post(
-                "/api/v1/session",
-                &Auth::None,
-                serde_json::json!({"username": username, "password": PASSWORD}),
-            )
+            .post("/api/v1/session", &Auth::None, serde_json::json!({"username": username, "password": PASSWORD}))
             .await;
         assert_eq!(r.status, StatusCode::OK, "login {username}: {}", r.text());
         Auth::Cookie(r.session_cookie().expect("session cookie"))

@@ -34,16 +34,12 @@ fn needs_check(req: &Request, state: &AppState) -> bool {
     if matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS) {
         return false;
     }
-    let bearer = req
-        .headers()
-        .get(AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("Bearer "));
+    let bearer =
+        req.headers().get(AUTHORIZATION).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("Bearer "));
     if bearer {
         return false;
     }
-    LOGIN_PATHS.contains(&req.uri().path())
-        || session::session_id_from(req.headers(), &state.config).is_some()
+    LOGIN_PATHS.contains(&req.uri().path()) || session::session_id_from(req.headers(), &state.config).is_some()
 }
 
 fn origin_matches(headers: &HeaderMap, state: &AppState) -> bool {
@@ -53,11 +49,7 @@ fn origin_matches(headers: &HeaderMap, state: &AppState) -> bool {
             let Some(host) = headers.get(HOST).and_then(|h| h.to_str().ok()) else {
                 return false;
             };
-            let scheme = if state.config.secure_cookies {
-                "https"
-            } else {
-                "http"
-            };
+            let scheme = if state.config.secure_cookies { "https" } else { "http" };
             format!("{scheme}://{host}")
         }
     };

@@ -38,38 +38,22 @@ pub struct CurrentUser {
 pub struct PageUser(pub CurrentUser);
 
 /// Authenticates from the request head. `Ok(None)` means no credentials were presented.
-pub async fn authenticate(
-    parts: &Parts,
-    state: &AppState,
-) -> Result<Option<CurrentUser>, AppError> {
+pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<CurrentUser>, AppError> {
     let now = state.clock.now_ms();
     if let Some(value) = parts.headers.get(AUTHORIZATION) {
         let token = value
             .to_str()
             .ok()
             .and_then(|v| v.strip_prefix("Bearer "))
-            .ok_or_else(|| {
-                AppError::Unauthorized("the Authorization header must be `Bearer <token>`".into())
-            })?;
-        let found = state
-            .store
-            .token_user(&secret::storage_hash(token.trim()))
-            .await?;
+            .ok_or_else(|| AppError::Unauthorized("the Authorization header must be `Bearer <token>`".into()))?;
+        let found = state.store.token_user(&secret::storage_hash(token.trim())).await?;
         let Some((user, tok)) = found.filter(|(u, _)| !u.disabled) else {
-            return Err(AppError::Unauthorized(
-                "invalid or revoked API token".into(),
-            ));
+            return Err(AppError::Unauthorized("invalid or revoked API token".into()));
         };
-        if tok
-            .last_used_ms
-            .is_none_or(|t| now - t > session::TOUCH_AFTER_MS)
-        {
+        if tok.last_used_ms.is_none_or(|t| now - t > session::TOUCH_AFTER_MS) {
             state.store.touch_token(tok.id, now).await?;
         }
-        return Ok(Some(CurrentUser {
-            user,
-            method: AuthMethod::Token { id: tok.id },
-        }));
+        return Ok(Some(CurrentUser { user, method: AuthMethod::Token { id: tok.id } }));
     }
     let Some(id) = session::session_id_from(&parts.headers, &state.config) else {
         return Ok(None);
@@ -78,33 +62,26 @@ pub async fn authenticate(
     let Some(rec) = state.store.session(&id_hash).await? else {
         return Ok(None);
     };
-    if rec.user.disabled || !session::is_live(&state.config, rec.created_ms, rec.last_seen_ms, now)
-    {
+    if rec.user.disabled || !session::is_live(&state.config, rec.created_ms, rec.last_seen_ms, now) {
         state.store.delete_session(&id_hash).await?;
         return Ok(None);
     }
     if now - rec.last_seen_ms > session::TOUCH_AFTER_MS {
         state.store.touch_session(&id_hash, now).await?;
     }
-    Ok(Some(CurrentUser {
-        user: rec.user,
-        method: AuthMethod::Session { id_hash },
-    }))
+    Ok(Some(CurrentUser { user: rec.user, method: AuthMethod::Session { id_hash } }))
 }
 
 impl FromRequestParts<AppState> for CurrentUser {
     type Rejection = AppError;
 
-    async fn from_request_parts(
-        parts: &mut Parts,
-        state: &AppState,
-    ) -> Result<Self, Self::Rejection> {
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
         if let Some(u) = parts.extensions.get::<CurrentUser>() {
             return Ok(u.clone());
         }
-        let user = authenticate(parts, state).await?.ok_or_else(|| {
-            AppError::Unauthorized("log in first: no valid session or token".into())
-        })?;
+        let user = authenticate(parts, state)
+            .await?
+            .ok_or_else(|| AppError::Unauthorized("log in first: no valid session or token".into()))?;
         parts.extensions.insert(user.clone());
         Ok(user)
     }
@@ -113,21 +90,12 @@ impl FromRequestParts<AppState> for CurrentUser {
 impl FromRequestParts<AppState> for PageUser {
     type Rejection = PageError;
 
-    async fn from_request_parts(
-        parts: &mut Parts,
-        state: &AppState,
-    ) -> Result<Self, Self::Rejection> {
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
         match authenticate(parts, state).await {
             Ok(Some(user)) => Ok(PageUser(user)),
             Ok(None) | Err(AppError::Unauthorized(_)) => {
-                let next = parts
-                    .uri
-                    .path_and_query()
-                    .map(|p| p.as_str())
-                    .unwrap_or("/");
-                Err(PageError::Login {
-                    next: next.to_owned(),
-                })
+                let next = parts.uri.path_and_query().map(|p| p.as_str()).unwrap_or("/");
+                Err(PageError::Login { next: next.to_owned() })
             }
             Err(e) => Err(PageError::App(e)),
         }

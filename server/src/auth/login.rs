@@ -21,32 +21,17 @@ pub struct LoggedIn {
 }
 
 /// Checks `username`/`password` from `client_addr` and opens a new session.
-pub async fn login(
-    state: &AppState,
-    username: &str,
-    password: &str,
-    client_addr: &str,
-) -> Result<LoggedIn, AppError> {
+pub async fn login(state: &AppState, username: &str, password: &str, client_addr: &str) -> Result<LoggedIn, AppError> {
     let store = &state.store;
     let config = &state.config;
     let now = state.clock.now_ms();
     let window_ms = i64::try_from(config.login_window.as_millis()).unwrap_or(i64::MAX);
-    let (by_account, by_address) = store
-        .login_failures(username, client_addr, now - window_ms)
-        .await?;
+    let (by_account, by_address) = store.login_failures(username, client_addr, now - window_ms).await?;
     if by_account >= i64::from(config.login_failures_per_account)
         || by_address >= i64::from(config.login_failures_per_address)
     {
-        tracing::warn!(
-            username,
-            client_addr,
-            by_account,
-            by_address,
-            "login rate limit reached"
-        );
-        return Err(AppError::RateLimited {
-            retry_after_secs: config.login_window.as_secs(),
-        });
+        tracing::warn!(username, client_addr, by_account, by_address, "login rate limit reached");
+        return Err(AppError::RateLimited { retry_after_secs: config.login_window.as_secs() });
     }
 
     let found = store.user_with_hash(username).await?;
@@ -58,23 +43,15 @@ pub async fn login(
     let user = match user {
         Some(user) if ok && !user.disabled => user,
         _ => {
-            store
-                .record_login_failure(username, client_addr, now)
-                .await?;
+            store.record_login_failure(username, client_addr, now).await?;
             tracing::info!(username, client_addr, "failed login");
-            return Err(AppError::Unauthorized(
-                "invalid username or password".into(),
-            ));
+            return Err(AppError::Unauthorized("invalid username or password".into()));
         }
     };
 
-    store
-        .clear_login_failures(username, now - window_ms)
-        .await?;
+    store.clear_login_failures(username, now - window_ms).await?;
     let session_id = secret::new_session_id();
-    store
-        .create_session(&secret::storage_hash(&session_id), user.id, now)
-        .await?;
+    store.create_session(&secret::storage_hash(&session_id), user.id, now).await?;
     tracing::info!(user = %user.username, client_addr, "logged in");
     Ok(LoggedIn { user, session_id })
 }

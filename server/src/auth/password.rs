@@ -10,26 +10,21 @@ use std::sync::OnceLock;
 
 fn hasher() -> Argon2<'static> {
     // The parameters are constants that Params::new accepts; a failure here is a build bug.
-    let params =
-        Params::new(19 * 1024, 2, 1, None).unwrap_or_else(|e| panic!("argon2 params: {e}"));
+    let params = Params::new(19 * 1024, 2, 1, None).unwrap_or_else(|e| panic!("argon2 params: {e}"));
     Argon2::new(Algorithm::Argon2id, Version::V0x13, params)
 }
 
 /// Hashes a password to a PHC string (`$argon2id$v=19$m=19456,t=2,p=1$…`). Blocking.
 pub fn hash_blocking(password: &str) -> anyhow::Result<String> {
     let salt = SaltString::generate(&mut OsRng);
-    let hash = hasher()
-        .hash_password(password.as_bytes(), &salt)
-        .map_err(|e| anyhow::anyhow!("hashing: {e}"))?;
+    let hash = hasher().hash_password(password.as_bytes(), &salt).map_err(|e| anyhow::anyhow!("hashing: {e}"))?;
     Ok(hash.to_string())
 }
 
 /// Checks a password against a PHC string. Blocking. A malformed stored hash verifies false.
 pub fn verify_blocking(password: &str, phc: &str) -> bool {
     match PasswordHash::new(phc) {
-        Ok(parsed) => hasher()
-            .verify_password(password.as_bytes(), &parsed)
-            .is_ok(),
+        Ok(parsed) => hasher().verify_password(password.as_bytes(), &parsed).is_ok(),
         Err(_) => false,
     }
 }
@@ -73,9 +68,6 @@ mod tests {
 
     #[test]
     fn salts_differ() {
-        assert_ne!(
-            hash_blocking("same password!").ok(),
-            hash_blocking("same password!").ok()
-        );
+        assert_ne!(hash_blocking("same password!").ok(), hash_blocking("same password!").ok());
     }
 }

@@ -12,20 +12,12 @@ pub const COOKIE_SECURE: &str = "__Host-cairn_session";
 
 /// The cookie name in force for this configuration.
 pub fn cookie_name(config: &Config) -> &'static str {
-    if config.secure_cookies {
-        COOKIE_SECURE
-    } else {
-        COOKIE_PLAIN
-    }
+    if config.secure_cookies { COOKIE_SECURE } else { COOKIE_PLAIN }
 }
 
 /// The `Set-Cookie` value that hands a new session id to the browser.
 pub fn set_cookie(config: &Config, session_id: &str) -> String {
-    let secure = if config.secure_cookies {
-        "; Secure"
-    } else {
-        ""
-    };
+    let secure = if config.secure_cookies { "; Secure" } else { "" };
     format!(
         "{}={session_id}; Path=/; HttpOnly; SameSite=Lax; Max-Age={}{secure}",
         cookie_name(config),
@@ -35,15 +27,8 @@ pub fn set_cookie(config: &Config, session_id: &str) -> String {
 
 /// The `Set-Cookie` value that removes the session cookie.
 pub fn clear_cookie(config: &Config) -> String {
-    let secure = if config.secure_cookies {
-        "; Secure"
-    } else {
-        ""
-    };
-    format!(
-        "{}=; Path=/; HttpOnly; SameSite=Lax; Max-Age=0{secure}",
-        cookie_name(config)
-    )
+    let secure = if config.secure_cookies { "; Secure" } else { "" };
+    format!("{}=; Path=/; HttpOnly; SameSite=Lax; Max-Age=0{secure}", cookie_name(config))
 }
 
 /// The session id carried by the request's `Cookie` headers, if any.
@@ -107,10 +92,7 @@ mod tests {
         let c = config();
         let id = "0123456789abcdef0123456789abcdef";
         let mut h = HeaderMap::new();
-        h.insert(
-            COOKIE,
-            HeaderValue::from_str(&format!("other=1; cairn_session={id}")).expect("hv"),
-        );
+        h.insert(COOKIE, HeaderValue::from_str(&format!("other=1; cairn_session={id}")).expect("hv"));
         assert_eq!(session_id_from(&h, &c).as_deref(), Some(id));
         h.insert(COOKIE, HeaderValue::from_static("cairn_session=' or 1=1"));
         assert_eq!(session_id_from(&h, &c), None);

@@ -5,9 +5,7 @@ use crate::auth::{password, secret};
 use crate::clock::system_ms;
 use crate::config::Config;
 use crate::db::{Store, StoreError};
-use crate::domain::{
-    Project, Role, TaskType, validate_password, validate_project_name, validate_username,
-};
+use crate::domain::{Project, Role, TaskType, validate_password, validate_project_name, validate_username};
 use anyhow::{Context, anyhow};
 use clap::Subcommand;
 use std::io::BufRead;
@@ -94,10 +92,7 @@ fn read_password(from_stdin: bool) -> anyhow::Result<(String, bool)> {
         return Ok((secret::new_password(), true));
     }
     let mut line = String::new();
-    std::io::stdin()
-        .lock()
-        .read_line(&mut line)
-        .context("reading the password from standard input")?;
+    std::io::stdin().lock().read_line(&mut line).context("reading the password from standard input")?;
     let pw = line.trim_end_matches(['\r', '\n']).to_owned();
     validate_password(&pw)?;
     Ok((pw, false))
@@ -114,19 +109,12 @@ fn no_user(name: &str) -> impl FnOnce(StoreError) -> anyhow::Error + '_ {
 pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
     let store = store(config).await?;
     match cmd {
-        UserCommand::Add {
-            name,
-            role,
-            password_stdin,
-        } => {
+        UserCommand::Add { name, role, password_stdin } => {
             validate_username(&name)?;
             let (pw, generated) = read_password(password_stdin)?;
             let hash = password::hash(pw.clone()).await?;
             let user = store.create_user(&name, &hash, role, system_ms()).await?;
-            println!(
-                "created user {} ({}), id {}",
-                user.username, user.role, user.id
-            );
+            println!("created user {} ({}), id {}", user.username, user.role, user.id);
             if generated {
                 println!("password: {pw}\n(shown once; change it on the account page)");
             }
@@ -135,30 +123,19 @@ pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
             println!("{:<6} {:<24} {:<10} status", "id", "username", "role");
             for u in store.list_users().await? {
                 let status = if u.disabled { "disabled" } else { "active" };
-                println!(
-                    "{:<6} {:<24} {:<10} {status}",
-                    u.id,
-                    u.username,
-                    u.role.as_str()
-                );
+                println!("{:<6} {:<24} {:<10} {status}", u.id, u.username, u.role.as_str());
             }
         }
         UserCommand::SetRole { name, role } => {
             let u = store.set_role(&name, role).await.map_err(no_user(&name))?;
             println!("{} is now {}", u.username, u.role);
         }
-        UserCommand::SetPassword {
-            name,
-            password_stdin,
-        } => {
+        UserCommand::SetPassword { name, password_stdin } => {
             let u = store.user_by_name(&name).await.map_err(no_user(&name))?;
             let (pw, generated) = read_password(password_stdin)?;
             let hash = password::hash(pw.clone()).await?;
             store.set_password_hash(u.id, &hash, None).await?;
-            println!(
-                "password of {} changed; their sessions were ended",
-                u.username
-            );
+            println!("password of {} changed; their sessions were ended", u.username);
             if generated {
                 println!("password: {pw}");
             }
@@ -177,18 +154,8 @@ pub async fn token(config: &Config, cmd: TokenCommand) -> anyhow::Result<()> {
     let TokenCommand::Create { name, label } = cmd;
     let u = store.user_by_name(&name).await.map_err(no_user(&name))?;
     let token = secret::new_api_token();
-    let meta = store
-        .create_token(
-            u.id,
-            &secret::storage_hash(&token),
-            label.trim(),
-            system_ms(),
-        )
-        .await?;
-    eprintln!(
-        "token {} for {} ({}); shown once, store it now:",
-        meta.id, u.username, u.role
-    );
+    let meta = store.create_token(u.id, &secret::storage_hash(&token), label.trim(), system_ms()).await?;
+    eprintln!("token {} for {} ({}); shown once, store it now:", meta.id, u.username, u.role);
     println!("{token}");
     Ok(())
 }
@@ -214,9 +181,7 @@ pub async fn project(config: &Config, cmd: ProjectCommand) -> anyhow::Result<()>
     match cmd {
         ProjectCommand::Create { name, task_type } => {
             validate_project_name(&name)?;
-            let p = store
-                .create_project(name.trim(), task_type, None, system_ms())
-                .await?;
+            let p = store.create_project(name.trim(), task_type, None, system_ms()).await?;
             println!("created project {} ({}), id {}", p.name, p.task_type, p.id);
         }
         ProjectCommand::AddMember { project, user } => {

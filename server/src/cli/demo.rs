@@ -45,26 +45,16 @@ pub async fn run(config: Config, serve: bool) -> anyhow::Result<()> {
     }
     let project = match store.project_by_name(DEMO_PROJECT).await {
         Ok(p) => p,
-        Err(StoreError::NotFound) => {
-            store
-                .create_project(DEMO_PROJECT, TaskType::PickPlace, None, now)
-                .await?
-        }
+        Err(StoreError::NotFound) => store.create_project(DEMO_PROJECT, TaskType::PickPlace, None, now).await?,
         Err(e) => return Err(e.into()),
     };
     for id in ids {
         store.add_member(project.id, id, now).await?;
     }
-    println!(
-        "  project {:?} (id {}) with every demo user as a member",
-        project.name, project.id
-    );
+    println!("  project {:?} (id {}) with every demo user as a member", project.name, project.id);
     store.close().await;
     if serve {
-        println!(
-            "Open http://{} and log in with one of the users above.",
-            config.listen
-        );
+        println!("Open http://{} and log in with one of the users above.", config.listen);
         crate::serve::run(config).await?;
     }
     Ok(())

@@ -45,15 +45,14 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     if files.is_empty() {
         bail!("no .hdf5 or .h5 files under the given paths");
     }
-    let sizes: Vec<u64> = files
-        .iter()
-        .map(|f| std::fs::metadata(f).map(|m| m.len()).unwrap_or(0))
-        .collect();
+    let sizes: Vec<u64> = files.iter().map(|f| std::fs::metadata(f).map(|m| m.len()).unwrap_or(0)).collect();
     let total: u64 = sizes.iter().sum();
     let bar = ProgressBar::new(total.max(1));
     bar.set_style(
-        ProgressStyle::with_template("{spinner} {elapsed_precise} [{wide_bar}] {bytes}/{total_bytes} {binary_bytes_per_sec} ETA {eta}\n  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{spinner} {elapsed_precise} [{wide_bar}] {bytes}/{total_bytes} {binary_bytes_per_sec} ETA {eta}\n  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let options = ReadOptions {
         dt_secs: args.dt,
@@ -73,20 +72,14 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
             project_id: project.id,
             batch: args.batch.clone(),
             path: file.clone(),
-            source_name: file
-                .file_name()
-                .map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned()),
+            source_name: file.file_name().map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned()),
             created_by: None,
             options: options.clone(),
         };
         let outcome = state
             .ingestor
             .ingest(req, move |p| {
-                let frac = if p.frames_total > 0 {
-                    p.frames as f64 / p.frames_total as f64
-                } else {
-                    0.0
-                };
+                let frac = if p.frames_total > 0 { p.frames as f64 / p.frames_total as f64 } else { 0.0 };
                 pb.set_position(base + (frac.min(1.0) * size as f64) as u64);
                 frames.store(before + p.frames, Ordering::Relaxed);
             })
@@ -94,9 +87,7 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
         done_bytes += size;
         bar.set_position(done_bytes);
         match outcome {
-            Outcome::Ingested {
-                episode_id, frames, ..
-            } => {
+            Outcome::Ingested { episode_id, frames, .. } => {
                 frames_done.store(before + frames, Ordering::Relaxed);
                 ingested.push((name, episode_id));
             }

@@ -90,41 +90,24 @@ pub enum InternalCommand {
 /// Sets up logging: `RUST_LOG` (default `info`) to stderr, as text or JSON lines.
 pub fn init_logging(json: bool) {
     use tracing_subscriber::EnvFilter;
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr);
-    let _ = if json {
-        builder.json().try_init()
-    } else {
-        builder.try_init()
-    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = if json { builder.json().try_init() } else { builder.try_init() };
 }
 
 /// The process entry point: parse, run, turn an error into a message and exit code 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     // The parser child runs without a tokio runtime or logging of its own.
-    if let Command::Internal(InternalCommand::ParseEpisode {
-        input,
-        output,
-        options,
-        limits,
-    }) = &cli.command
-    {
-        let (Ok(opts), Ok(lim)) = (serde_json::from_str(options), serde_json::from_str(limits))
-        else {
+    if let Command::Internal(InternalCommand::ParseEpisode { input, output, options, limits }) = &cli.command {
+        let (Ok(opts), Ok(lim)) = (serde_json::from_str(options), serde_json::from_str(limits)) else {
             eprintln!("error: bad --options or --limits");
             return ExitCode::from(2);
         };
         return crate::ingest::child::child_main(input, output, &opts, &lim);
     }
     init_logging(cli.log_json);
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-    {
+    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("error: starting the runtime: {e}");

@@ -17,13 +17,7 @@ impl TryFrom<UserRow> for User {
     type Error = StoreError;
     fn try_from(r: UserRow) -> Result<User, StoreError> {
         let role = r.role.parse::<Role>().map_err(StoreError::Corrupt)?;
-        Ok(User {
-            id: r.id,
-            username: r.username,
-            role,
-            disabled: r.disabled,
-            created_ms: r.created_ms,
-        })
+        Ok(User { id: r.id, username: r.username, role, disabled: r.disabled, created_ms: r.created_ms })
     }
 }
 
@@ -77,27 +71,12 @@ impl Store {
     }
 
     /// A user by name, with the stored password hash.
-    pub async fn user_with_hash(
-        &self,
-        username: &str,
-    ) -> Result<Option<(User, String)>, StoreError> {
-        let sql =
-            format!("select {USER_COLUMNS}, u.password_hash from users u where u.username = $1");
-        let row: Option<(i64, String, String, bool, i64, String)> = with_pool!(self, |pool| {
-            sqlx::query_as(&sql)
-                .bind(username)
-                .fetch_optional(pool)
-                .await?
-        });
+    pub async fn user_with_hash(&self, username: &str) -> Result<Option<(User, String)>, StoreError> {
+        let sql = format!("select {USER_COLUMNS}, u.password_hash from users u where u.username = $1");
+        let row: Option<(i64, String, String, bool, i64, String)> =
+            with_pool!(self, |pool| { sqlx::query_as(&sql).bind(username).fetch_optional(pool).await? });
         row.map(|(id, username, role, disabled, created_ms, hash)| {
-            let user = UserRow {
-                id,
-                username,
-                role,
-                disabled,
-                created_ms,
-            }
-            .try_into()?;
+            let user = UserRow { id, username, role, disabled, created_ms }.try_into()?;
             Ok((user, hash))
         })
         .transpose()
@@ -106,39 +85,34 @@ impl Store {
     /// A user by name.
     pub async fn user_by_name(&self, username: &str) -> Result<User, StoreError> {
         let sql = format!("select {USER_COLUMNS} from users u where u.username = $1");
-        let row: UserRow = with_pool!(self, |pool| sqlx::query_as(&sql)
-            .bind(username)
-            .fetch_one(pool)
-            .await?);
+        let row: UserRow = with_pool!(self, |pool| sqlx::query_as(&sql).bind(username).fetch_one(pool).await?);
         row.try_into()
     }
 
     /// A user by id, with the stored password hash.
     pub async fn password_hash(&self, user_id: i64) -> Result<String, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_scalar("select password_hash from users where id = $1")
-                .bind(user_id)
-                .fetch_one(pool)
-                .await?
+            sqlx::query_scalar("select password_hash from users where id = $1").bind(user_id).fetch_one(pool).await?
         }))
     }
 
     /// Every user, by name.
     pub async fn list_users(&self) -> Result<Vec<User>, StoreError> {
         let sql = format!("select {USER_COLUMNS} from users u order by u.username");
-        let rows: Vec<UserRow> =
-            with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
+        let rows: Vec<UserRow> = with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
         rows.into_iter().map(TryInto::try_into).collect()
     }
 
     /// Changes a user's role.
     pub async fn set_role(&self, username: &str, role: Role) -> Result<User, StoreError> {
         let row: UserRow = with_pool!(self, |pool| {
-            sqlx::query_as("update users set role = $1 where username = $2 returning id, username, role, disabled, created_ms")
-                .bind(role.as_str())
-                .bind(username)
-                .fetch_one(pool)
-                .await?
+            sqlx::query_as(
+                "update users set role = $1 where username = $2 returning id, username, role, disabled, created_ms",
+            )
+            .bind(role.as_str())
+            .bind(username)
+            .fetch_one(pool)
+            .await?
         });
         row.try_into()
     }
@@ -154,10 +128,7 @@ impl Store {
             .bind(username)
             .fetch_one(&mut *tx)
             .await?;
-            sqlx::query("delete from sessions where user_id = $1")
-                .bind(row.id)
-                .execute(&mut *tx)
-                .await?;
+            sqlx::query("delete from sessions where user_id = $1").bind(row.id).execute(&mut *tx).await?;
             tx.commit().await?;
             row
         });
@@ -166,12 +137,7 @@ impl Store {
 
     /// Replaces a user's password hash and ends every session of the user except `keep`
     /// (the hash of the session that made the change, if any).
-    pub async fn set_password_hash(
-        &self,
-        user_id: i64,
-        hash: &str,
-        keep: Option<&str>,
-    ) -> Result<(), StoreError> {
+    pub async fn set_password_hash(&self, user_id: i64, hash: &str, keep: Option<&str>) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             let done = sqlx::query("update users set password_hash = $1 where id = $2")
@@ -216,10 +182,7 @@ impl Store {
     }
 
     /// The user a token hash belongs to, with the token's id and last use.
-    pub async fn token_user(
-        &self,
-        token_hash: &str,
-    ) -> Result<Option<(User, ApiToken)>, StoreError> {
+    pub async fn token_user(&self, token_hash: &str) -> Result<Option<(User, ApiToken)>, StoreError> {
         let sql = format!(
             "select {USER_COLUMNS}, t.id as token_id, t.label, t.created_ms as token_created_ms, t.last_used_ms \
              from api_tokens t join users u on u.id = t.user_id where t.token_hash = $1"
@@ -233,10 +196,8 @@ impl Store {
             token_created_ms: i64,
             last_used_ms: Option<i64>,
         }
-        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql)
-            .bind(token_hash)
-            .fetch_optional(pool)
-            .await?);
+        let row: Option<Row> =
+            with_pool!(self, |pool| sqlx::query_as(&sql).bind(token_hash).fetch_optional(pool).await?);
         row.map(|r| {
             let token = ApiToken {
                 id: r.token_id,
@@ -285,10 +246,6 @@ impl Store {
                 .await?
                 .rows_affected()
         });
-        if done == 0 {
-            Err(StoreError::NotFound)
-        } else {
-            Ok(())
-        }
+        if done == 0 { Err(StoreError::NotFound) } else { Ok(()) }
     }
 }

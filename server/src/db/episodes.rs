@@ -98,12 +98,11 @@ impl Store {
                 .bind(e.now_ms)
                 .execute(&mut *tx)
                 .await?;
-            let batch_id: i64 =
-                sqlx::query_scalar("select id from batches where project_id = $1 and name = $2")
-                    .bind(e.project_id)
-                    .bind(e.batch)
-                    .fetch_one(&mut *tx)
-                    .await?;
+            let batch_id: i64 = sqlx::query_scalar("select id from batches where project_id = $1 and name = $2")
+                .bind(e.project_id)
+                .bind(e.batch)
+                .fetch_one(&mut *tx)
+                .await?;
             let id: i64 = sqlx::query_scalar(
                 "insert into episodes (project_id, batch_id, content_hash, media_key, source_name, source_bytes, format, \
                  task, robot, operator, start_ns, duration_ns, reference_camera, frame_count, details, created_by, created_ms) \
@@ -171,19 +170,13 @@ impl Store {
     }
 
     /// The episode of `project_id` with this content hash, if any.
-    pub async fn episode_by_hash(
-        &self,
-        project_id: i64,
-        hash: &str,
-    ) -> Result<Option<i64>, StoreError> {
+    pub async fn episode_by_hash(&self, project_id: i64, hash: &str) -> Result<Option<i64>, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_scalar(
-                "select id from episodes where project_id = $1 and content_hash = $2",
-            )
-            .bind(project_id)
-            .bind(hash)
-            .fetch_optional(pool)
-            .await?
+            sqlx::query_scalar("select id from episodes where project_id = $1 and content_hash = $2")
+                .bind(project_id)
+                .bind(hash)
+                .fetch_optional(pool)
+                .await?
         }))
     }
 
@@ -195,11 +188,7 @@ impl Store {
         limit: i64,
         offset: i64,
     ) -> Result<(Vec<EpisodeSummary>, i64), StoreError> {
-        let filter = if batch.is_some() {
-            "and b.name = $2"
-        } else {
-            "and $2 = $2"
-        };
+        let filter = if batch.is_some() { "and b.name = $2" } else { "and $2 = $2" };
         let sql = format!(
             "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id \
              where e.project_id = $1 {filter} order by e.id limit $3 offset $4"
@@ -209,18 +198,8 @@ impl Store {
         );
         let b = batch.unwrap_or("");
         let (rows, total): (Vec<SummaryRow>, i64) = with_pool!(self, |pool| {
-            let rows = sqlx::query_as(&sql)
-                .bind(project_id)
-                .bind(b)
-                .bind(limit)
-                .bind(offset)
-                .fetch_all(pool)
-                .await?;
-            let total = sqlx::query_scalar(&count_sql)
-                .bind(project_id)
-                .bind(b)
-                .fetch_one(pool)
-                .await?;
+            let rows = sqlx::query_as(&sql).bind(project_id).bind(b).bind(limit).bind(offset).fetch_all(pool).await?;
+            let total = sqlx::query_scalar(&count_sql).bind(project_id).bind(b).fetch_one(pool).await?;
             (rows, total)
         });
         Ok((rows.iter().map(Into::into).collect(), total))
@@ -252,90 +231,60 @@ impl Store {
 
     /// One episode with its cameras and streams.
     pub async fn episode(&self, id: i64) -> Result<EpisodeDetail, StoreError> {
-        let sql = format!(
-            "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where e.id = $1"
-        );
+        let sql =
+            format!("select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where e.id = $1");
         type CamRow = (i64, String, i64, i64, i64, f64, String, String, String);
-        type StreamRow = (
-            i64,
-            String,
-            String,
-            String,
-            i64,
-            f64,
-            String,
-            Option<String>,
-            Option<String>,
-            String,
-        );
-        let (row, cams, streams): (SummaryRow, Vec<CamRow>, Vec<StreamRow>) = with_pool!(
-            self,
-            |pool| {
-                let row = sqlx::query_as(&sql).bind(id).fetch_one(pool).await?;
-                let cams = sqlx::query_as(
+        type StreamRow = (i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String);
+        let (row, cams, streams): (SummaryRow, Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
+            let row = sqlx::query_as(&sql).bind(id).fetch_one(pool).await?;
+            let cams = sqlx::query_as(
                 "select idx, name, frame_count, width, height, fps, source, color_order, timing from episode_cameras \
                  where episode_id = $1 order by idx",
             )
             .bind(id)
             .fetch_all(pool)
             .await?;
-                let streams = sqlx::query_as(
+            let streams = sqlx::query_as(
                 "select idx, name, kind, channel_names, sample_count, rate_hz, value_type, lower_limits, upper_limits, timing \
                  from episode_streams where episode_id = $1 order by idx",
             )
             .bind(id)
             .fetch_all(pool)
             .await?;
-                (row, cams, streams)
-            }
-        );
+            (row, cams, streams)
+        });
         let cameras = cams
             .into_iter()
-            .map(
-                |(index, name, frame_count, width, height, fps, source, color_order, timing)| {
-                    Ok(Camera {
-                        index,
-                        name,
-                        frame_count,
-                        width,
-                        height,
-                        fps,
-                        source,
-                        color_order,
-                        timing: parse(&timing, "camera timing")?,
-                    })
-                },
-            )
+            .map(|(index, name, frame_count, width, height, fps, source, color_order, timing)| {
+                Ok(Camera {
+                    index,
+                    name,
+                    frame_count,
+                    width,
+                    height,
+                    fps,
+                    source,
+                    color_order,
+                    timing: parse(&timing, "camera timing")?,
+                })
+            })
             .collect::<Result<_, StoreError>>()?;
         let streams = streams
             .into_iter()
-            .map(
-                |(
+            .map(|(index, name, kind, channels, sample_count, rate_hz, value_type, lower, upper, timing)| {
+                Ok(Stream {
                     index,
                     name,
                     kind,
-                    channels,
-                    sample_count,
+                    channel_names: parse(&channels, "channel names")?,
                     rate_hz,
+                    sample_count,
                     value_type,
-                    lower,
-                    upper,
-                    timing,
-                )| {
-                    Ok(Stream {
-                        index,
-                        name,
-                        kind,
-                        channel_names: parse(&channels, "channel names")?,
-                        rate_hz,
-                        sample_count,
-                        value_type,
-                        lower: lower.map(|l| parse(&l, "lower limits")).transpose()?,
-                        upper: upper.map(|u| parse(&u, "upper limits")).transpose()?,
-                        timing: parse(&timing, "stream timing")?,
-                    })
-                },
-            )
+                    lower: lower.map(|l| parse(&l, "lower limits")).transpose()?,
+                    upper: upper.map(|u| parse(&u, "upper limits")).transpose()?,
+                    timing: parse(&timing, "stream timing")?,
+                })
+            })
             .collect::<Result<_, StoreError>>()?;
         let details: serde_json::Value = parse(&row.details, "episode details")?;
         Ok(EpisodeDetail {
@@ -349,20 +298,16 @@ impl Store {
 
     /// The project an episode belongs to.
     pub async fn episode_project(&self, id: i64) -> Result<i64, StoreError> {
-        Ok(with_pool!(self, |pool| sqlx::query_scalar(
-            "select project_id from episodes where id = $1"
-        )
-        .bind(id)
-        .fetch_one(pool)
-        .await?))
+        Ok(with_pool!(self, |pool| sqlx::query_scalar("select project_id from episodes where id = $1")
+            .bind(id)
+            .fetch_one(pool)
+            .await?))
     }
 
     /// Every media key in use (for sweeping orphaned media folders).
     pub async fn media_keys(&self) -> Result<Vec<String>, StoreError> {
-        Ok(with_pool!(self, |pool| sqlx::query_scalar(
-            "select distinct media_key from episodes"
-        )
-        .fetch_all(pool)
-        .await?))
+        Ok(with_pool!(self, |pool| sqlx::query_scalar("select distinct media_key from episodes")
+            .fetch_all(pool)
+            .await?))
     }
 }

@@ -18,9 +18,7 @@ pub use error::StoreError;
 pub use sessions::SessionRecord;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
-use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
-};
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Postgres, Sqlite, Transaction};
 use std::str::FromStr;
 use std::time::Duration;
@@ -67,9 +65,7 @@ pub struct PoolStats {
 /// for each other instead of failing.
 pub(crate) trait BeginWrite {
     type Db: sqlx::Database;
-    fn begin_write(
-        &self,
-    ) -> impl Future<Output = Result<Transaction<'static, Self::Db>, sqlx::Error>> + Send;
+    fn begin_write(&self) -> impl Future<Output = Result<Transaction<'static, Self::Db>, sqlx::Error>> + Send;
 }
 
 impl BeginWrite for SqlitePool {
@@ -101,31 +97,21 @@ impl Store {
             if let Some(parent) = opts.get_filename().parent() {
                 std::fs::create_dir_all(parent).map_err(|e| StoreError::Other(e.into()))?;
             }
-            let pool = SqlitePoolOptions::new()
-                .max_connections(max_connections.max(1))
-                .connect_with(opts)
-                .await?;
-            Ok(Store {
-                backend: Backend::Sqlite(pool),
-            })
+            let pool = SqlitePoolOptions::new().max_connections(max_connections.max(1)).connect_with(opts).await?;
+            Ok(Store { backend: Backend::Sqlite(pool) })
         } else {
             Self::connect_postgres(PgConnectOptions::from_str(url)?, max_connections).await
         }
     }
 
     /// Connects to PostgreSQL with explicit options (tests use this to pin a schema).
-    pub async fn connect_postgres(
-        opts: PgConnectOptions,
-        max_connections: u32,
-    ) -> Result<Store, StoreError> {
+    pub async fn connect_postgres(opts: PgConnectOptions, max_connections: u32) -> Result<Store, StoreError> {
         let pool = PgPoolOptions::new()
             .max_connections(max_connections.max(1))
             .acquire_timeout(Duration::from_secs(10))
             .connect_with(opts)
             .await?;
-        Ok(Store {
-            backend: Backend::Postgres(pool),
-        })
+        Ok(Store { backend: Backend::Postgres(pool) })
     }
 
     /// Applies the embedded migrations of this backend that have not run yet.
@@ -169,15 +155,9 @@ impl Store {
             return Err(StoreError::NotFound);
         };
         let mut conn = pool.acquire().await?;
-        let journal: String = sqlx::query_scalar("pragma journal_mode")
-            .fetch_one(&mut *conn)
-            .await?;
-        let sync: i64 = sqlx::query_scalar("pragma synchronous")
-            .fetch_one(&mut *conn)
-            .await?;
-        let fk: i64 = sqlx::query_scalar("pragma foreign_keys")
-            .fetch_one(&mut *conn)
-            .await?;
+        let journal: String = sqlx::query_scalar("pragma journal_mode").fetch_one(&mut *conn).await?;
+        let sync: i64 = sqlx::query_scalar("pragma synchronous").fetch_one(&mut *conn).await?;
+        let fk: i64 = sqlx::query_scalar("pragma foreign_keys").fetch_one(&mut *conn).await?;
         Ok((journal, sync, fk))
     }
 

@@ -15,16 +15,8 @@ struct ProjectRow {
 impl TryFrom<ProjectRow> for Project {
     type Error = StoreError;
     fn try_from(r: ProjectRow) -> Result<Project, StoreError> {
-        let task_type = r
-            .task_type
-            .parse::<TaskType>()
-            .map_err(StoreError::Corrupt)?;
-        Ok(Project {
-            id: r.id,
-            name: r.name,
-            task_type,
-            created_ms: r.created_ms,
-        })
+        let task_type = r.task_type.parse::<TaskType>().map_err(StoreError::Corrupt)?;
+        Ok(Project { id: r.id, name: r.name, task_type, created_ms: r.created_ms })
     }
 }
 
@@ -70,20 +62,14 @@ impl Store {
     /// A project by id.
     pub async fn project(&self, id: i64) -> Result<Project, StoreError> {
         let sql = format!("select {PROJECT_COLUMNS} from projects p where p.id = $1");
-        let row: ProjectRow = with_pool!(self, |pool| sqlx::query_as(&sql)
-            .bind(id)
-            .fetch_one(pool)
-            .await?);
+        let row: ProjectRow = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).fetch_one(pool).await?);
         row.try_into()
     }
 
     /// A project by name.
     pub async fn project_by_name(&self, name: &str) -> Result<Project, StoreError> {
         let sql = format!("select {PROJECT_COLUMNS} from projects p where p.name = $1");
-        let row: ProjectRow = with_pool!(self, |pool| sqlx::query_as(&sql)
-            .bind(name)
-            .fetch_one(pool)
-            .await?);
+        let row: ProjectRow = with_pool!(self, |pool| sqlx::query_as(&sql).bind(name).fetch_one(pool).await?);
         row.try_into()
     }
 
@@ -97,10 +83,7 @@ impl Store {
                 "select {PROJECT_COLUMNS} from projects p join project_members m on m.project_id = p.id \
                  where m.user_id = $1 order by p.name"
             );
-            with_pool!(self, |pool| sqlx::query_as(&sql)
-                .bind(user.id)
-                .fetch_all(pool)
-                .await?)
+            with_pool!(self, |pool| sqlx::query_as(&sql).bind(user.id).fetch_all(pool).await?)
         };
         rows.into_iter().map(TryInto::try_into).collect()
     }
@@ -108,32 +91,24 @@ impl Store {
     /// Every project, by name.
     pub async fn list_projects(&self) -> Result<Vec<Project>, StoreError> {
         let sql = format!("select {PROJECT_COLUMNS} from projects p order by p.name");
-        let rows: Vec<ProjectRow> =
-            with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
+        let rows: Vec<ProjectRow> = with_pool!(self, |pool| sqlx::query_as(&sql).fetch_all(pool).await?);
         rows.into_iter().map(TryInto::try_into).collect()
     }
 
     /// Whether `user_id` is a member of `project_id`.
     pub async fn is_member(&self, project_id: i64, user_id: i64) -> Result<bool, StoreError> {
         let n: i64 = with_pool!(self, |pool| {
-            sqlx::query_scalar(
-                "select count(*) from project_members where project_id = $1 and user_id = $2",
-            )
-            .bind(project_id)
-            .bind(user_id)
-            .fetch_one(pool)
-            .await?
+            sqlx::query_scalar("select count(*) from project_members where project_id = $1 and user_id = $2")
+                .bind(project_id)
+                .bind(user_id)
+                .fetch_one(pool)
+                .await?
         });
         Ok(n > 0)
     }
 
     /// Adds a member; returns false when they already were one.
-    pub async fn add_member(
-        &self,
-        project_id: i64,
-        user_id: i64,
-        now_ms: i64,
-    ) -> Result<bool, StoreError> {
+    pub async fn add_member(&self, project_id: i64, user_id: i64, now_ms: i64) -> Result<bool, StoreError> {
         let n = with_pool!(self, |pool| {
             sqlx::query(
                 "insert into project_members (project_id, user_id, added_ms) values ($1, $2, $3) \
@@ -159,11 +134,7 @@ impl Store {
                 .await?
                 .rows_affected()
         });
-        if n == 0 {
-            Err(StoreError::NotFound)
-        } else {
-            Ok(())
-        }
+        if n == 0 { Err(StoreError::NotFound) } else { Ok(()) }
     }
 
     /// A project's members, by name.
@@ -180,12 +151,7 @@ impl Store {
         rows.into_iter()
             .map(|(user_id, username, role, added_ms)| {
                 let role = role.parse::<Role>().map_err(StoreError::Corrupt)?;
-                Ok(Member {
-                    user_id,
-                    username,
-                    role,
-                    added_ms,
-                })
+                Ok(Member { user_id, username, role, added_ms })
             })
             .collect()
     }

@@ -17,12 +17,7 @@ pub struct SessionRecord {
 
 impl Store {
     /// Stores a new session under the hash of its id.
-    pub async fn create_session(
-        &self,
-        id_hash: &str,
-        user_id: i64,
-        now_ms: i64,
-    ) -> Result<(), StoreError> {
+    pub async fn create_session(&self, id_hash: &str, user_id: i64, now_ms: i64) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
             sqlx::query("insert into sessions (id_hash, user_id, created_ms, last_seen_ms) values ($1, $2, $3, $3)")
                 .bind(id_hash)
@@ -47,10 +42,7 @@ impl Store {
             session_created_ms: i64,
             last_seen_ms: i64,
         }
-        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql)
-            .bind(id_hash)
-            .fetch_optional(pool)
-            .await?);
+        let row: Option<Row> = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id_hash).fetch_optional(pool).await?);
         row.map(|r| {
             Ok(SessionRecord {
                 user: r.user.try_into()?,
@@ -76,21 +68,14 @@ impl Store {
     /// Deletes one session (logout, expiry).
     pub async fn delete_session(&self, id_hash: &str) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
-            sqlx::query("delete from sessions where id_hash = $1")
-                .bind(id_hash)
-                .execute(pool)
-                .await?;
+            sqlx::query("delete from sessions where id_hash = $1").bind(id_hash).execute(pool).await?;
         });
         Ok(())
     }
 
     /// Deletes sessions idle since `idle_before` or created before `created_before`; returns
     /// how many went.
-    pub async fn purge_sessions(
-        &self,
-        idle_before: i64,
-        created_before: i64,
-    ) -> Result<u64, StoreError> {
+    pub async fn purge_sessions(&self, idle_before: i64, created_before: i64) -> Result<u64, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query("delete from sessions where last_seen_ms < $1 or created_ms < $2")
                 .bind(idle_before)
@@ -102,21 +87,14 @@ impl Store {
     }
 
     /// Records a failed login for `username` from `client_addr`.
-    pub async fn record_login_failure(
-        &self,
-        username: &str,
-        client_addr: &str,
-        now_ms: i64,
-    ) -> Result<(), StoreError> {
+    pub async fn record_login_failure(&self, username: &str, client_addr: &str, now_ms: i64) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
-            sqlx::query(
-                "insert into login_failures (username, client_addr, at_ms) values ($1, $2, $3)",
-            )
-            .bind(username)
-            .bind(client_addr)
-            .bind(now_ms)
-            .execute(pool)
-            .await?;
+            sqlx::query("insert into login_failures (username, client_addr, at_ms) values ($1, $2, $3)")
+                .bind(username)
+                .bind(client_addr)
+                .bind(now_ms)
+                .execute(pool)
+                .await?;
         });
         Ok(())
     }
@@ -144,11 +122,7 @@ impl Store {
 
     /// Forgets an account's failures after a successful login, and every record older than
     /// `before_ms`.
-    pub async fn clear_login_failures(
-        &self,
-        username: &str,
-        before_ms: i64,
-    ) -> Result<(), StoreError> {
+    pub async fn clear_login_failures(&self, username: &str, before_ms: i64) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
             sqlx::query("delete from login_failures where username = $1 or at_ms < $2")
                 .bind(username)

@@ -7,9 +7,7 @@ use utoipa::ToSchema;
 
 /// A user's role. The order of the variants is the order of privilege, so `role >= Role::Lead`
 /// reads as "lead or more".
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, ToSchema,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Role {
     /// Labels episodes.
@@ -50,9 +48,7 @@ impl FromStr for Role {
         Role::ALL
             .into_iter()
             .find(|r| r.as_str() == s)
-            .ok_or_else(|| {
-                format!("unknown role {s:?}: expected annotator, reviewer, lead or admin")
-            })
+            .ok_or_else(|| format!("unknown role {s:?}: expected annotator, reviewer, lead or admin"))
     }
 }
 

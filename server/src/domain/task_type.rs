@@ -69,15 +69,12 @@ impl FromStr for TaskType {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        TaskType::ALL
-            .into_iter()
-            .find(|t| t.as_str() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown task type {s:?}: expected one of pick-place, assembly, insertion, \
+        TaskType::ALL.into_iter().find(|t| t.as_str() == s).ok_or_else(|| {
+            format!(
+                "unknown task type {s:?}: expected one of pick-place, assembly, insertion, \
                  drawer, cloth, bimanual"
-                )
-            })
+            )
+        })
     }
 }
 

@@ -14,10 +14,7 @@ pub struct FieldError {
 impl FieldError {
     /// A new error for `field`.
     pub fn new(field: &'static str, message: impl Into<String>) -> Self {
-        FieldError {
-            field,
-            message: message.into(),
-        }
+        FieldError { field, message: message.into() }
     }
 }
 
@@ -48,10 +45,7 @@ pub fn validate_username(name: &str) -> Result<(), FieldError> {
 /// Passwords: at least 12 characters (ASVS 2.1.1), at most 1024 bytes so hashing stays bounded.
 pub fn validate_password(password: &str) -> Result<(), FieldError> {
     if password.chars().count() < 12 {
-        return Err(FieldError::new(
-            "password",
-            "must be at least 12 characters",
-        ));
+        return Err(FieldError::new("password", "must be at least 12 characters"));
     }
     if password.len() > 1024 {
         return Err(FieldError::new("password", "must be at most 1024 bytes"));
@@ -66,10 +60,7 @@ pub fn validate_project_name(name: &str) -> Result<(), FieldError> {
         return Err(FieldError::new("name", "must be 1 to 100 characters"));
     }
     if trimmed.chars().any(char::is_control) {
-        return Err(FieldError::new(
-            "name",
-            "must not contain control characters",
-        ));
+        return Err(FieldError::new("name", "must not contain control characters"));
     }
     Ok(())
 }
@@ -91,10 +82,7 @@ mod tests {
     #[test]
     fn passwords() {
         assert!(validate_password("correct horse").is_ok());
-        assert_eq!(
-            validate_password("short").map_err(|e| e.field),
-            Err("password")
-        );
+        assert_eq!(validate_password("short").map_err(|e| e.field), Err("password"));
         assert!(validate_password(&"x".repeat(1025)).is_err());
     }
 

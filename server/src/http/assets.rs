@@ -25,14 +25,7 @@ fn table() -> &'static HashMap<&'static str, Asset> {
             .iter()
             .map(|(path, body)| {
                 let etag = format!("\"{}\"", &hex::encode(Sha256::digest(body))[..32]);
-                (
-                    *path,
-                    Asset {
-                        body,
-                        etag,
-                        mime: mime_for(path),
-                    },
-                )
+                (*path, Asset { body, etag, mime: mime_for(path) })
             })
             .collect()
     })

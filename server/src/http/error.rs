@@ -85,10 +85,7 @@ pub struct ErrorDetail {
 impl AppError {
     /// A 422 for `field`.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> AppError {
-        AppError::Invalid {
-            field: field.into(),
-            message: message.into(),
-        }
+        AppError::Invalid { field: field.into(), message: message.into() }
     }
 
     /// The status and stable code of this error.
@@ -102,9 +99,7 @@ impl AppError {
             AppError::MethodNotAllowed => (StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed"),
             AppError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
             AppError::PayloadTooLarge(_) => (StatusCode::PAYLOAD_TOO_LARGE, "payload_too_large"),
-            AppError::UnsupportedMediaType(_) => {
-                (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type")
-            }
+            AppError::UnsupportedMediaType(_) => (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type"),
             AppError::Invalid { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid_field"),
             AppError::RateLimited { .. } => (StatusCode::TOO_MANY_REQUESTS, "rate_limited"),
             AppError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable"),
@@ -132,14 +127,10 @@ impl AppError {
             StatusCode::FORBIDDEN => AppError::Forbidden(reason),
             StatusCode::NOT_FOUND => AppError::NotFound("no such route".into()),
             StatusCode::METHOD_NOT_ALLOWED => AppError::MethodNotAllowed,
-            StatusCode::PAYLOAD_TOO_LARGE => {
-                AppError::PayloadTooLarge("request body too large".into())
-            }
+            StatusCode::PAYLOAD_TOO_LARGE => AppError::PayloadTooLarge("request body too large".into()),
             StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType(reason),
             StatusCode::UNPROCESSABLE_ENTITY => AppError::invalid("body", reason),
-            StatusCode::TOO_MANY_REQUESTS => AppError::RateLimited {
-                retry_after_secs: 60,
-            },
+            StatusCode::TOO_MANY_REQUESTS => AppError::RateLimited { retry_after_secs: 60 },
             _ => AppError::Internal(anyhow::anyhow!("unmapped status {status}")),
         }
     }
@@ -153,17 +144,7 @@ impl IntoResponse for AppError {
             _ => None,
         };
         let message = self.public_message();
-        let mut resp = (
-            status,
-            Json(ErrorBody {
-                error: ErrorDetail {
-                    code,
-                    message,
-                    field,
-                },
-            }),
-        )
-            .into_response();
+        let mut resp = (status, Json(ErrorBody { error: ErrorDetail { code, message, field } })).into_response();
         if let AppError::RateLimited { retry_after_secs } = self
             && let Ok(v) = HeaderValue::from_str(&retry_after_secs.to_string())
         {

@@ -30,20 +30,16 @@ fn json_rejection(r: JsonRejection) -> AppError {
         JsonRejection::JsonDataError(_) => {
             // axum formats it as "Failed to deserialize …: <path>: <serde message>"; the path
             // is the field at fault.
-            let detail = text
-                .split_once("target type: ")
-                .map_or(text.as_str(), |(_, d)| d);
+            let detail = text.split_once("target type: ").map_or(text.as_str(), |(_, d)| d);
             match detail.split_once(": ") {
                 Some((field, message)) if !field.contains(' ') => AppError::invalid(field, message),
                 _ => AppError::invalid("body", detail),
             }
         }
-        JsonRejection::JsonSyntaxError(_) => {
-            AppError::BadRequest(format!("malformed JSON: {text}"))
+        JsonRejection::JsonSyntaxError(_) => AppError::BadRequest(format!("malformed JSON: {text}")),
+        JsonRejection::MissingJsonContentType(_) => {
+            AppError::UnsupportedMediaType("expected a body with Content-Type: application/json".into())
         }
-        JsonRejection::MissingJsonContentType(_) => AppError::UnsupportedMediaType(
-            "expected a body with Content-Type: application/json".into(),
-        ),
         other if other.status() == StatusCode::PAYLOAD_TOO_LARGE => {
             AppError::PayloadTooLarge("request body too large".into())
         }

@@ -13,9 +13,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Upper bounds of the latency histogram buckets, in seconds.
-const BUCKETS: [f64; 14] = [
-    0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0,
-];
+const BUCKETS: [f64; 14] = [0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0];
 
 #[derive(Default)]
 struct Histogram {
@@ -35,8 +33,7 @@ impl Metrics {
     /// Records one finished request.
     pub fn observe(&self, method: &str, route: &str, status: u16, seconds: f64) {
         if let Ok(mut m) = self.requests.lock() {
-            *m.entry((method.to_owned(), route.to_owned(), status))
-                .or_default() += 1;
+            *m.entry((method.to_owned(), route.to_owned(), status)).or_default() += 1;
         }
         if let Ok(mut m) = self.latency.lock() {
             let h = m.entry((method.to_owned(), route.to_owned())).or_default();
@@ -54,23 +51,13 @@ impl Metrics {
     pub fn render(&self, pool: crate::db::PoolStats, backend: &str) -> String {
         let mut out = String::new();
         out.push_str("# HELP cairn_build_info Build and backend of this process.\n# TYPE cairn_build_info gauge\n");
-        let _ = writeln!(
-            out,
-            "cairn_build_info{{version=\"{}\",backend=\"{backend}\"}} 1",
-            env!("CARGO_PKG_VERSION")
-        );
+        let _ = writeln!(out, "cairn_build_info{{version=\"{}\",backend=\"{backend}\"}} 1", env!("CARGO_PKG_VERSION"));
         out.push_str("# HELP cairn_db_pool_connections Database pool connections by state.\n# TYPE cairn_db_pool_connections gauge\n");
-        let _ = writeln!(
-            out,
-            "cairn_db_pool_connections{{state=\"idle\"}} {}",
-            pool.idle
+        let _ = writeln!(out, "cairn_db_pool_connections{{state=\"idle\"}} {}", pool.idle);
+        let _ = writeln!(out, "cairn_db_pool_connections{{state=\"in_use\"}} {}", pool.size.saturating_sub(pool.idle));
+        out.push_str(
+            "# HELP cairn_db_pool_max_connections Configured pool size.\n# TYPE cairn_db_pool_max_connections gauge\n",
         );
-        let _ = writeln!(
-            out,
-            "cairn_db_pool_connections{{state=\"in_use\"}} {}",
-            pool.size.saturating_sub(pool.idle)
-        );
-        out.push_str("# HELP cairn_db_pool_max_connections Configured pool size.\n# TYPE cairn_db_pool_max_connections gauge\n");
         let _ = writeln!(out, "cairn_db_pool_max_connections {}", pool.max);
         out.push_str("# HELP cairn_http_requests_total HTTP requests by method, route and status.\n# TYPE cairn_http_requests_total counter\n");
         if let Ok(m) = self.requests.lock() {
@@ -94,21 +81,9 @@ impl Metrics {
                         h.counts[i]
                     );
                 }
-                let _ = writeln!(
-                    out,
-                    "cairn_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}",
-                    h.count
-                );
-                let _ = writeln!(
-                    out,
-                    "cairn_http_request_duration_seconds_sum{{{labels}}} {}",
-                    h.sum
-                );
-                let _ = writeln!(
-                    out,
-                    "cairn_http_request_duration_seconds_count{{{labels}}} {}",
-                    h.count
-                );
+                let _ = writeln!(out, "cairn_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}", h.count);
+                let _ = writeln!(out, "cairn_http_request_duration_seconds_sum{{{labels}}} {}", h.sum);
+                let _ = writeln!(out, "cairn_http_request_duration_seconds_count{{{labels}}} {}", h.count);
             }
         }
         out
@@ -117,40 +92,24 @@ impl Metrics {
 
 /// Escapes a label value (backslash, quote, newline).
 fn esc(v: &str) -> String {
-    v.replace('\\', "\\\\")
-        .replace('"', "\\\"")
-        .replace('\n', "\\n")
+    v.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
 }
 
 /// Middleware: times every request and records it under its matched route (never the raw
 /// path, which would make one series per id).
 pub async fn track(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map_or_else(|| "unmatched".to_owned(), |p| p.as_str().to_owned());
+    let route = req.extensions().get::<MatchedPath>().map_or_else(|| "unmatched".to_owned(), |p| p.as_str().to_owned());
     let method = req.method().as_str().to_owned();
     let start = Instant::now();
     let resp = next.run(req).await;
-    state.metrics.observe(
-        &method,
-        &route,
-        resp.status().as_u16(),
-        start.elapsed().as_secs_f64(),
-    );
+    state.metrics.observe(&method, &route, resp.status().as_u16(), start.elapsed().as_secs_f64());
     resp
 }
 
 /// `GET /metrics`.
 pub async fn endpoint(State(state): State<AppState>) -> Response {
-    let body = state
-        .metrics
-        .render(state.store.pool_stats(), state.store.backend_name());
-    (
-        [(CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")],
-        body,
-    )
-        .into_response()
+    let body = state.metrics.render(state.store.pool_stats(), state.store.backend_name());
+    ([(CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], body).into_response()
 }
 
 #[cfg(test)]
@@ -163,19 +122,8 @@ mod tests {
         m.observe("GET", "/x", 200, 0.003);
         m.observe("GET", "/x", 200, 0.2);
         m.observe("GET", "/x", 404, 20.0);
-        let text = m.render(
-            crate::db::PoolStats {
-                size: 3,
-                idle: 1,
-                max: 8,
-            },
-            "sqlite",
-        );
-        assert!(
-            text.contains(
-                "cairn_http_requests_total{method=\"GET\",route=\"/x\",status=\"200\"} 2"
-            )
-        );
+        let text = m.render(crate::db::PoolStats { size: 3, idle: 1, max: 8 }, "sqlite");
+        assert!(text.contains("cairn_http_requests_total{method=\"GET\",route=\"/x\",status=\"200\"} 2"));
         assert!(text.contains("route=\"/x\",le=\"0.0025\"} 0"));
         assert!(text.contains("route=\"/x\",le=\"0.005\"} 1"));
         assert!(text.contains("route=\"/x\",le=\"0.25\"} 2"));

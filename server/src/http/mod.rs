@@ -29,7 +29,10 @@ use tower_http::trace::TraceLayer;
 /// The whole application.
 pub fn router(state: AppState) -> Router {
     let limit = state.config.max_body_bytes;
-    Router::new()
+    let upload_limit = usize::try_from(state.config.max_upload_bytes).unwrap_or(usize::MAX);
+    // Body limits per sub-router: the upload route streams large files to disk, every other
+    // route takes at most `max_body_bytes`.
+    let small = Router::new()
         .merge(api::router())
         .merge(pages::router())
         .route("/healthz", get(health::healthz))
@@ -37,9 +40,14 @@ pub fn router(state: AppState) -> Router {
         .route("/metrics", get(metrics::endpoint))
         .route("/static/{*path}", get(assets::serve))
         .fallback(fallback)
-        .layer(middleware::from_fn_with_state(state.clone(), csrf::check))
         .layer(DefaultBodyLimit::max(limit))
-        .layer(RequestBodyLimitLayer::new(limit))
+        .layer(RequestBodyLimitLayer::new(limit));
+    let upload =
+        api::upload_router().layer(DefaultBodyLimit::max(upload_limit)).layer(RequestBodyLimitLayer::new(upload_limit));
+    Router::new()
+        .merge(upload)
+        .merge(small)
+        .layer(middleware::from_fn_with_state(state.clone(), csrf::check))
         .layer(middleware::from_fn_with_state(state.clone(), metrics::track))
         .layer(
             TraceLayer::new_for_http()
@@ -58,16 +66,9 @@ pub fn router(state: AppState) -> Router {
 
 async fn fallback(req: Request) -> Response {
     if req.uri().path().starts_with("/api/") {
-        AppError::NotFound(format!(
-            "no route for {} {}",
-            req.method(),
-            req.uri().path()
-        ))
-        .into_response()
+        AppError::NotFound(format!("no route for {} {}", req.method(), req.uri().path())).into_response()
     } else {
-        pages::error_page(AppError::NotFound(
-            "There is no page at this address.".into(),
-        ))
+        pages::error_page(AppError::NotFound("There is no page at this address.".into()))
     }
 }
 
@@ -77,10 +78,7 @@ pub struct ClientAddr(pub String);
 impl FromRequestParts<AppState> for ClientAddr {
     type Rejection = AppError;
 
-    async fn from_request_parts(
-        parts: &mut Parts,
-        state: &AppState,
-    ) -> Result<Self, Self::Rejection> {
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
         Ok(ClientAddr(crate::auth::login::client_addr(parts, state)))
     }
 }
@@ -94,9 +92,7 @@ impl<S: Send + Sync> FromRequestParts<S> for IdPath {
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
         match Path::<i64>::from_request_parts(parts, state).await {
             Ok(Path(id)) => Ok(IdPath(id)),
-            Err(_) => Err(AppError::BadRequest(
-                "the id in the path must be an integer".into(),
-            )),
+            Err(_) => Err(AppError::BadRequest("the id in the path must be an integer".into())),
         }
     }
 }

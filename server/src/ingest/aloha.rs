@@ -10,23 +10,12 @@ use super::source::{EpisodeFacts, EpisodeSink, EpisodeSource, Input, ReadOptions
 /// The ALOHA reader.
 pub struct Aloha;
 
-const JOINTS: [&str; 7] = [
-    "waist",
-    "shoulder",
-    "elbow",
-    "forearm_roll",
-    "wrist_angle",
-    "wrist_rotate",
-    "gripper",
-];
+const JOINTS: [&str; 7] = ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper"];
 
 /// Channel names for ALOHA's 14-column layout (left arm then right arm), else `j0…`.
 fn joint_names(cols: usize) -> Vec<String> {
     if cols == 14 {
-        ["left", "right"]
-            .iter()
-            .flat_map(|arm| JOINTS.iter().map(move |j| format!("{arm}_{j}")))
-            .collect()
+        ["left", "right"].iter().flat_map(|arm| JOINTS.iter().map(move |j| format!("{arm}_{j}"))).collect()
     } else {
         (0..cols).map(|i| format!("j{i}")).collect()
     }
@@ -62,21 +51,12 @@ impl EpisodeSource for Aloha {
             }
         };
         if rows == 0 {
-            return Err(IngestError::invalid(format!(
-                "{qpos_path} is empty (shape {})",
-                h5::fmt_shape(&shape)
-            )));
+            return Err(IngestError::invalid(format!("{qpos_path} is empty (shape {})", h5::fmt_shape(&shape))));
         }
         if !(opts.dt_secs.is_finite() && opts.dt_secs > 0.0) {
-            return Err(IngestError::invalid(format!(
-                "the row interval DT must be positive, got {}",
-                opts.dt_secs
-            )));
+            return Err(IngestError::invalid(format!("the row interval DT must be positive, got {}", opts.dt_secs)));
         }
-        #[expect(
-            clippy::cast_possible_truncation,
-            reason = "a positive DT in seconds fits i64 ns"
-        )]
+        #[expect(clippy::cast_possible_truncation, reason = "a positive DT in seconds fits i64 ns")]
         let dt_ns = (opts.dt_secs * 1e9).round() as i64;
         let timeline: Vec<i64> = (0..rows as i64).map(|i| i * dt_ns).collect();
 
@@ -122,14 +102,10 @@ impl EpisodeSource for Aloha {
                 "{images} is missing: an ALOHA episode needs at least one camera"
             )));
         }
-        let group = file
-            .group(images)
-            .map_err(|e| IngestError::invalid(format!("{images}: {e}")))?;
+        let group = file.group(images).map_err(|e| IngestError::invalid(format!("{images}: {e}")))?;
         // Alphabetical, as h5py lists them; /compress_len's rows follow the recorder's own
         // camera list instead, which is why frames are cut from the padded rows themselves.
-        let mut cameras = group
-            .member_names()
-            .map_err(|e| IngestError::invalid(format!("{images}: {e}")))?;
+        let mut cameras = group.member_names().map_err(|e| IngestError::invalid(format!("{images}: {e}")))?;
         cameras.sort();
         cameras.retain(|c| !c.ends_with("_depth"));
         if cameras.is_empty() {
@@ -152,11 +128,7 @@ impl EpisodeSource for Aloha {
         Ok(EpisodeFacts {
             format: self.format().into(),
             task: h5::str_attr(file, "task"),
-            robot: Some(if h5::bool_attr(file, "sim") == Some(true) {
-                "aloha (sim)".into()
-            } else {
-                "aloha".into()
-            }),
+            robot: Some(if h5::bool_attr(file, "sim") == Some(true) { "aloha (sim)".into() } else { "aloha".into() }),
             operator: None,
             attrs,
             reference_camera: cameras[0].clone(),

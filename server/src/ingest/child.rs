@@ -35,11 +35,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits {
-            memory_bytes: 4 << 30,
-            cpu_secs: 1200,
-            wall_secs: 900,
-        }
+        Limits { memory_bytes: 4 << 30, cpu_secs: 1200, wall_secs: 900 }
     }
 }
 
@@ -64,20 +60,12 @@ pub fn parse(
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
     if n < 8 || &head != HDF5_MAGIC {
-        return Err(IngestError::invalid(
-            "is not an HDF5 file (no HDF5 signature at its start)",
-        ));
+        return Err(IngestError::invalid("is not an HDF5 file (no HDF5 signature at its start)"));
     }
-    let file = hdf5::File::open(input).map_err(|e| {
-        IngestError::invalid(format!(
-            "cannot be opened as HDF5 (truncated or corrupt file): {e}"
-        ))
-    })?;
+    let file = hdf5::File::open(input)
+        .map_err(|e| IngestError::invalid(format!("cannot be opened as HDF5 (truncated or corrupt file): {e}")))?;
     h5::audit(&file, opts.max_dataset_bytes)?;
-    let src = Input::Hdf5 {
-        path: input,
-        file: &file,
-    };
+    let src = Input::Hdf5 { path: input, file: &file };
     let source = sources()
         .into_iter()
         .find(|s| s.accepts(&src))
@@ -88,12 +76,7 @@ pub fn parse(
 }
 
 /// Entry point of `cairn internal parse-episode`: applies the limits, parses, reports.
-pub fn child_main(
-    input: &Path,
-    output: &Path,
-    opts: &ReadOptions,
-    limits: &Limits,
-) -> std::process::ExitCode {
+pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limits) -> std::process::ExitCode {
     use rlimit::Resource;
     let _ = Resource::AS.set(limits.memory_bytes, limits.memory_bytes);
     let _ = Resource::CPU.set(limits.cpu_secs, limits.cpu_secs);
@@ -149,12 +132,7 @@ pub fn parse_in_child(
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| {
-            IngestError::Io(format!(
-                "cannot start the parser process {}: {e}",
-                exe.display()
-            ))
-        })?;
+        .map_err(|e| IngestError::Io(format!("cannot start the parser process {}: {e}", exe.display())))?;
     let pid = child.id();
     let done = Arc::new(AtomicBool::new(false));
     let killed = Arc::new(AtomicBool::new(false));
@@ -165,9 +143,7 @@ pub fn parse_in_child(
             while !done.load(Ordering::Relaxed) {
                 if Instant::now() > deadline {
                     killed.store(true, Ordering::Relaxed);
-                    let _ = Command::new("kill")
-                        .args(["-KILL", &pid.to_string()])
-                        .status();
+                    let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
                     return;
                 }
                 std::thread::sleep(Duration::from_millis(50));
@@ -204,10 +180,7 @@ pub fn parse_in_child(
     let _ = watchdog.join();
     let stderr_tail = stderr_thread.join().unwrap_or_default();
     if killed.load(Ordering::Relaxed) {
-        return Err(IngestError::Limit(format!(
-            "parsing took longer than {} s and was stopped",
-            limits.wall_secs
-        )));
+        return Err(IngestError::Limit(format!("parsing took longer than {} s and was stopped", limits.wall_secs)));
     }
     match (outcome, status) {
         (Some(Ok(m)), Ok(s)) if s.success() => Ok(m),
@@ -224,23 +197,14 @@ pub fn parse_in_child(
                 Some(sig) => format!("the parser crashed (signal {sig})"),
                 None => format!("the parser failed ({s})"),
             };
-            let detail = stderr_tail
-                .lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("")
-                .to_owned();
+            let detail = stderr_tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_owned();
             if detail.contains("memory allocation") || detail.contains("out of memory") {
                 return Err(IngestError::Limit(format!(
                     "the parser ran out of its memory limit of {} MiB",
                     limits.memory_bytes >> 20
                 )));
             }
-            Err(IngestError::Limit(if detail.is_empty() {
-                why
-            } else {
-                format!("{why}: {detail}")
-            }))
+            Err(IngestError::Limit(if detail.is_empty() { why } else { format!("{why}: {detail}") }))
         }
         (_, Err(e)) => Err(IngestError::Io(format!("waiting for the parser: {e}"))),
     }
@@ -249,8 +213,5 @@ pub fn parse_in_child(
 /// Where the `cairn` binary is, for spawning the parser: the configured path, else this
 /// process's own executable.
 pub fn exe_path(configured: Option<&PathBuf>) -> PathBuf {
-    configured
-        .cloned()
-        .or_else(|| std::env::current_exe().ok())
-        .unwrap_or_else(|| PathBuf::from("cairn"))
+    configured.cloned().or_else(|| std::env::current_exe().ok()).unwrap_or_else(|| PathBuf::from("cairn"))
 }

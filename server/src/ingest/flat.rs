@@ -19,9 +19,7 @@ const SIGNALS: [(&str, &str); 4] = [
 
 fn channel_names(name: &str, cols: usize) -> Vec<String> {
     match name {
-        "wrench" if cols == 6 => ["fx", "fy", "fz", "tx", "ty", "tz"]
-            .map(String::from)
-            .to_vec(),
+        "wrench" if cols == 6 => ["fx", "fy", "fz", "tx", "ty", "tz"].map(String::from).to_vec(),
         "gripper" if cols == 1 => vec!["gripper".into()],
         _ => (0..cols).map(|i| format!("j{i}")).collect(),
     }
@@ -56,16 +54,10 @@ impl EpisodeSource for Flat {
                 .and_then(|g| g.member_names())
                 .map_err(|e| IngestError::invalid(format!("/images: {e}")))?;
             names.sort();
-            cameras.extend(
-                names
-                    .into_iter()
-                    .map(|n| (n.clone(), format!("/images/{n}"))),
-            );
+            cameras.extend(names.into_iter().map(|n| (n.clone(), format!("/images/{n}"))));
         }
         if cameras.is_empty() {
-            return Err(IngestError::invalid(
-                "no camera: expected /image or /images/<camera>",
-            ));
+            return Err(IngestError::invalid("no camera: expected /image or /images/<camera>"));
         }
         for (name, path) in &cameras {
             let ds = dataset(file, path)?;

@@ -26,32 +26,19 @@ pub enum Layout {
 
 /// Works out the layout of a camera dataset and its frame count, or says what is wrong.
 pub fn layout(ds: &Dataset, path: &str) -> Result<(Layout, usize), IngestError> {
-    let desc = ds
-        .dtype()
-        .and_then(|t| t.to_descriptor())
-        .map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
+    let desc = ds.dtype().and_then(|t| t.to_descriptor()).map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
     let shape = ds.shape();
     match (&desc, shape.as_slice()) {
-        (TypeDescriptor::Unsigned(IntSize::U1), [n, h, w, 3]) => Ok((
-            Layout::Raw {
-                height: *h,
-                width: *w,
-            },
-            *n,
-        )),
+        (TypeDescriptor::Unsigned(IntSize::U1), [n, h, w, 3]) => Ok((Layout::Raw { height: *h, width: *w }, *n)),
         (TypeDescriptor::Unsigned(IntSize::U1), [n, _p]) => Ok((Layout::PaddedJpeg, *n)),
-        (TypeDescriptor::VarLenArray(inner), [n])
-            if matches!(**inner, TypeDescriptor::Unsigned(IntSize::U1)) =>
-        {
+        (TypeDescriptor::VarLenArray(inner), [n]) if matches!(**inner, TypeDescriptor::Unsigned(IntSize::U1)) => {
             Ok((Layout::VarLenJpeg, *n))
         }
         (TypeDescriptor::Unsigned(IntSize::U1), _) => Err(IngestError::invalid(format!(
             "{path} has shape {}, expected (N, H, W, 3) RGB frames or (N, P) JPEG rows",
             fmt_shape(&shape)
         ))),
-        _ => Err(IngestError::invalid(format!(
-            "{path} has type {desc}, expected uint8 images"
-        ))),
+        _ => Err(IngestError::invalid(format!("{path} has type {desc}, expected uint8 images"))),
     }
 }
 
@@ -60,14 +47,10 @@ pub fn trim_jpeg<'a>(row: &'a [u8], path: &str, k: usize) -> Result<&'a [u8], In
     let end = row.iter().rposition(|b| *b != 0).map_or(0, |i| i + 1);
     let jpeg = &row[..end];
     if jpeg.len() < 4 || jpeg[..2] != [0xFF, 0xD8] {
-        return Err(IngestError::invalid(format!(
-            "{path} row {k} is not a JPEG (no start-of-image marker)"
-        )));
+        return Err(IngestError::invalid(format!("{path} row {k} is not a JPEG (no start-of-image marker)")));
     }
     if jpeg[jpeg.len() - 2..] != [0xFF, 0xD9] {
-        return Err(IngestError::invalid(format!(
-            "{path} row {k} is not a complete JPEG (no end-of-image marker)"
-        )));
+        return Err(IngestError::invalid(format!("{path} row {k} is not a complete JPEG (no end-of-image marker)")));
     }
     Ok(jpeg)
 }
@@ -83,20 +66,13 @@ pub fn send_camera(
 ) -> Result<(), IngestError> {
     let (layout, n) = layout(ds, path)?;
     if n != timestamps.len() {
-        return Err(IngestError::invalid(format!(
-            "{path} has {n} frames, expected {}",
-            timestamps.len()
-        )));
+        return Err(IngestError::invalid(format!("{path} has {n} frames, expected {}", timestamps.len())));
     }
-    let read_err = |k: usize, e: hdf5::Error| {
-        IngestError::invalid(format!("{path}: cannot read frame {k}: {e}"))
-    };
+    let read_err = |k: usize, e: hdf5::Error| IngestError::invalid(format!("{path}: cannot read frame {k}: {e}"));
     match layout {
         Layout::Raw { height, width } => {
             if height == 0 || width == 0 {
-                return Err(IngestError::invalid(format!(
-                    "{path} has empty frames ({height}×{width})"
-                )));
+                return Err(IngestError::invalid(format!("{path} has empty frames ({height}×{width})")));
             }
             sink.begin_camera(CameraHeader {
                 name: name.to_owned(),
@@ -106,9 +82,7 @@ pub fn send_camera(
                 size: Some((width, height)),
             })?;
             for k in 0..n {
-                let frame = ds
-                    .read_slice::<u8, _, ndarray::Ix3>(s![k, .., .., ..])
-                    .map_err(|e| read_err(k, e))?;
+                let frame = ds.read_slice::<u8, _, ndarray::Ix3>(s![k, .., .., ..]).map_err(|e| read_err(k, e))?;
                 sink.frame(frame.iter().copied().collect())?;
             }
         }
@@ -121,9 +95,7 @@ pub fn send_camera(
                 size: None,
             })?;
             for k in 0..n {
-                let row = ds
-                    .read_slice_1d::<u8, _>(s![k, ..])
-                    .map_err(|e| read_err(k, e))?;
+                let row = ds.read_slice_1d::<u8, _>(s![k, ..]).map_err(|e| read_err(k, e))?;
                 let row = row.to_vec();
                 sink.frame(trim_jpeg(&row, path, k)?.to_vec())?;
             }
@@ -137,13 +109,8 @@ pub fn send_camera(
                 size: None,
             })?;
             for k in 0..n {
-                let one = ds
-                    .read_slice_1d::<VarLenArray<u8>, _>(s![k..k + 1])
-                    .map_err(|e| read_err(k, e))?;
-                let bytes = one
-                    .first()
-                    .map(|v| v.as_slice().to_vec())
-                    .unwrap_or_default();
+                let one = ds.read_slice_1d::<VarLenArray<u8>, _>(s![k..k + 1]).map_err(|e| read_err(k, e))?;
+                let bytes = one.first().map(|v| v.as_slice().to_vec()).unwrap_or_default();
                 sink.frame(trim_jpeg(&bytes, path, k)?.to_vec())?;
             }
         }

@@ -15,9 +15,7 @@ pub fn audit(file: &File, max_bytes: u64) -> Result<(), IngestError> {
 
 fn audit_group(group: &Group, path: &str, max_bytes: u64, depth: usize) -> Result<(), IngestError> {
     if depth > 32 {
-        return Err(IngestError::invalid(format!(
-            "{path}: groups nested more than 32 deep"
-        )));
+        return Err(IngestError::invalid(format!("{path}: groups nested more than 32 deep")));
     }
     let mut links = Vec::new();
     group
@@ -25,9 +23,7 @@ fn audit_group(group: &Group, path: &str, max_bytes: u64, depth: usize) -> Resul
             links.push((name.to_owned(), info.link_type));
             Ok(())
         })
-        .map_err(|e| {
-            IngestError::invalid(format!("{}: cannot list members: {e}", display(path)))
-        })?;
+        .map_err(|e| IngestError::invalid(format!("{}: cannot list members: {e}", display(path))))?;
     for (name, kind) in links {
         let child = format!("{path}/{name}");
         match kind {
@@ -41,15 +37,11 @@ fn audit_group(group: &Group, path: &str, max_bytes: u64, depth: usize) -> Resul
         }
         match group.loc_type_by_name(&name) {
             Ok(LocationType::Group) => {
-                let g = group
-                    .group(&name)
-                    .map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
+                let g = group.group(&name).map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
                 audit_group(&g, &child, max_bytes, depth + 1)?;
             }
             Ok(LocationType::Dataset) => {
-                let ds = group
-                    .dataset(&name)
-                    .map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
+                let ds = group.dataset(&name).map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
                 audit_dataset(&ds, &child, max_bytes)?;
             }
             Ok(_) => {}
@@ -64,9 +56,7 @@ fn display(path: &str) -> &str {
 }
 
 fn audit_dataset(ds: &Dataset, path: &str, max_bytes: u64) -> Result<(), IngestError> {
-    let dcpl = ds
-        .dcpl()
-        .map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
+    let dcpl = ds.dcpl().map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
     if !dcpl.external().is_empty() {
         return Err(IngestError::invalid(format!(
             "{path} keeps its data in an external file; Cairn refuses external storage"
@@ -89,10 +79,7 @@ fn audit_dataset(ds: &Dataset, path: &str, max_bytes: u64) -> Result<(), IngestE
     }
     let elem = ds.dtype().map(|t| t.size() as u64).unwrap_or(1).max(1);
     let shape = ds.shape();
-    let declared = shape
-        .iter()
-        .try_fold(elem, |acc, d| acc.checked_mul(*d as u64))
-        .unwrap_or(u64::MAX);
+    let declared = shape.iter().try_fold(elem, |acc, d| acc.checked_mul(*d as u64)).unwrap_or(u64::MAX);
     if declared > max_bytes {
         return Err(IngestError::invalid(format!(
             "{path} declares shape {} ({} uncompressed), over the limit of {}",
@@ -109,14 +96,7 @@ pub fn fmt_shape(shape: &[usize]) -> String {
     if shape.len() == 1 {
         return format!("({},)", shape[0]);
     }
-    format!(
-        "({})",
-        shape
-            .iter()
-            .map(ToString::to_string)
-            .collect::<Vec<_>>()
-            .join(", ")
-    )
+    format!("({})", shape.iter().map(ToString::to_string).collect::<Vec<_>>().join(", "))
 }
 
 /// `1.5 GB`.
@@ -128,23 +108,17 @@ pub fn human_bytes(n: u64) -> String {
         v /= 1000.0;
         u += 1;
     }
-    if u == 0 {
-        format!("{n} B")
-    } else {
-        format!("{v:.1} {}", units[u])
-    }
+    if u == 0 { format!("{n} B") } else { format!("{v:.1} {}", units[u]) }
 }
 
 /// Whether `path` names a dataset.
 pub fn has_dataset(file: &File, path: &str) -> bool {
-    file.link_exists(path.trim_start_matches('/'))
-        && matches!(file.loc_type_by_name(path), Ok(LocationType::Dataset))
+    file.link_exists(path.trim_start_matches('/')) && matches!(file.loc_type_by_name(path), Ok(LocationType::Dataset))
 }
 
 /// Whether `path` names a group.
 pub fn has_group(file: &File, path: &str) -> bool {
-    file.link_exists(path.trim_start_matches('/'))
-        && matches!(file.loc_type_by_name(path), Ok(LocationType::Group))
+    file.link_exists(path.trim_start_matches('/')) && matches!(file.loc_type_by_name(path), Ok(LocationType::Group))
 }
 
 /// Opens a dataset that must exist.
@@ -152,30 +126,18 @@ pub fn dataset(file: &File, path: &str) -> Result<Dataset, IngestError> {
     if !has_dataset(file, path) {
         return Err(IngestError::invalid(format!("{path} is missing")));
     }
-    file.dataset(path)
-        .map_err(|e| IngestError::invalid(format!("{path}: {e}")))
+    file.dataset(path).map_err(|e| IngestError::invalid(format!("{path}: {e}")))
 }
 
 /// A numeric dataset read as `(rows, columns)` with every value finite: 1-D datasets are one
 /// column. Returns the columns and whether the source was float64.
-pub fn read_matrix(
-    ds: &Dataset,
-    path: &str,
-    expected: &str,
-) -> Result<(Vec<Vec<f64>>, bool), IngestError> {
-    let desc = ds
-        .dtype()
-        .and_then(|t| t.to_descriptor())
-        .map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
+pub fn read_matrix(ds: &Dataset, path: &str, expected: &str) -> Result<(Vec<Vec<f64>>, bool), IngestError> {
+    let desc = ds.dtype().and_then(|t| t.to_descriptor()).map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
     let is_f64 = match desc {
         TypeDescriptor::Float(FloatSize::U8) => true,
-        TypeDescriptor::Float(_) | TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) => {
-            false
-        }
+        TypeDescriptor::Float(_) | TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) => false,
         other => {
-            return Err(IngestError::invalid(format!(
-                "{path} has type {other}, expected numbers"
-            )));
+            return Err(IngestError::invalid(format!("{path} has type {other}, expected numbers")));
         }
     };
     let shape = ds.shape();
@@ -183,21 +145,13 @@ pub fn read_matrix(
         [r] => (*r, 1),
         [r, c] => (*r, *c),
         _ => {
-            return Err(IngestError::invalid(format!(
-                "{path} has shape {}, expected {expected}",
-                fmt_shape(&shape)
-            )));
+            return Err(IngestError::invalid(format!("{path} has shape {}, expected {expected}", fmt_shape(&shape))));
         }
     };
     if rows == 0 {
-        return Err(IngestError::invalid(format!(
-            "{path} is empty (shape {})",
-            fmt_shape(&shape)
-        )));
+        return Err(IngestError::invalid(format!("{path} is empty (shape {})", fmt_shape(&shape))));
     }
-    let flat: Vec<f64> = ds
-        .read_raw::<f64>()
-        .map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?;
+    let flat: Vec<f64> = ds.read_raw::<f64>().map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?;
     if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
         return Err(IngestError::invalid(format!(
             "{path} contains {} at row {}, column {}",
@@ -206,53 +160,35 @@ pub fn read_matrix(
             i % cols
         )));
     }
-    let columns = (0..cols)
-        .map(|c| (0..rows).map(|r| flat[r * cols + c]).collect())
-        .collect();
+    let columns = (0..cols).map(|c| (0..rows).map(|r| flat[r * cols + c]).collect()).collect();
     Ok((columns, is_f64))
 }
 
 /// A 1-D timestamp dataset in ns: int64 ns, or float seconds (rounded to ns). Must be strictly
 /// increasing.
 pub fn read_timestamps(ds: &Dataset, path: &str) -> Result<Vec<i64>, IngestError> {
-    let desc = ds
-        .dtype()
-        .and_then(|t| t.to_descriptor())
-        .map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
+    let desc = ds.dtype().and_then(|t| t.to_descriptor()).map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
     let shape = ds.shape();
     if shape.len() != 1 {
-        return Err(IngestError::invalid(format!(
-            "{path} has shape {}, expected (N,)",
-            fmt_shape(&shape)
-        )));
+        return Err(IngestError::invalid(format!("{path} has shape {}, expected (N,)", fmt_shape(&shape))));
     }
     if shape[0] == 0 {
         return Err(IngestError::invalid(format!("{path} is empty")));
     }
     let t: Vec<i64> = match desc {
-        TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) => ds
-            .read_raw::<i64>()
-            .map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?,
+        TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) => {
+            ds.read_raw::<i64>().map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?
+        }
         TypeDescriptor::Float(_) => {
-            let secs = ds
-                .read_raw::<f64>()
-                .map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?;
+            let secs = ds.read_raw::<f64>().map_err(|e| IngestError::invalid(format!("{path}: cannot read: {e}")))?;
             if let Some(i) = secs.iter().position(|v| !v.is_finite()) {
-                return Err(IngestError::invalid(format!(
-                    "{path} contains {} at index {i}",
-                    secs[i]
-                )));
+                return Err(IngestError::invalid(format!("{path} contains {} at index {i}", secs[i])));
             }
-            #[expect(
-                clippy::cast_possible_truncation,
-                reason = "seconds since an epoch fit i64 ns until 2262"
-            )]
+            #[expect(clippy::cast_possible_truncation, reason = "seconds since an epoch fit i64 ns until 2262")]
             secs.iter().map(|s| (s * 1e9).round() as i64).collect()
         }
         other => {
-            return Err(IngestError::invalid(format!(
-                "{path} has type {other}, expected int64 ns or float seconds"
-            )));
+            return Err(IngestError::invalid(format!("{path} has type {other}, expected int64 ns or float seconds")));
         }
     };
     check_increasing(&t, path)?;
@@ -263,11 +199,7 @@ pub fn read_timestamps(ds: &Dataset, path: &str) -> Result<Vec<i64>, IngestError
 pub fn check_increasing(t: &[i64], path: &str) -> Result<(), IngestError> {
     for (i, w) in t.windows(2).enumerate() {
         if w[1] == w[0] {
-            return Err(IngestError::invalid(format!(
-                "{path} repeats the timestamp {} at index {}",
-                w[1],
-                i + 1
-            )));
+            return Err(IngestError::invalid(format!("{path} repeats the timestamp {} at index {}", w[1], i + 1)));
         }
         if w[1] < w[0] {
             return Err(IngestError::invalid(format!(
@@ -286,20 +218,10 @@ pub fn str_attr(loc: &Location, name: &str) -> Option<String> {
     let a = loc.attr(name).ok()?;
     let desc = a.dtype().ok()?.to_descriptor().ok()?;
     match desc {
-        TypeDescriptor::VarLenUnicode => a
-            .read_scalar::<VarLenUnicode>()
-            .ok()
-            .map(|s| s.as_str().to_owned()),
-        TypeDescriptor::VarLenAscii => a
-            .read_scalar::<VarLenAscii>()
-            .ok()
-            .map(|s| s.as_str().to_owned()),
+        TypeDescriptor::VarLenUnicode => a.read_scalar::<VarLenUnicode>().ok().map(|s| s.as_str().to_owned()),
+        TypeDescriptor::VarLenAscii => a.read_scalar::<VarLenAscii>().ok().map(|s| s.as_str().to_owned()),
         TypeDescriptor::FixedAscii(_) | TypeDescriptor::FixedUnicode(_) => {
-            a.read_raw::<u8>().ok().map(|b| {
-                String::from_utf8_lossy(&b)
-                    .trim_end_matches('\0')
-                    .to_owned()
-            })
+            a.read_raw::<u8>().ok().map(|b| String::from_utf8_lossy(&b).trim_end_matches('\0').to_owned())
         }
         _ => None,
     }
@@ -309,21 +231,15 @@ pub fn str_attr(loc: &Location, name: &str) -> Option<String> {
 pub fn str_list_attr(loc: &Location, name: &str) -> Option<Vec<String>> {
     let a = loc.attr(name).ok()?;
     match a.dtype().ok()?.to_descriptor().ok()? {
-        TypeDescriptor::VarLenUnicode => a
-            .read_raw::<VarLenUnicode>()
-            .ok()
-            .map(|v| v.iter().map(|s| s.as_str().to_owned()).collect()),
-        TypeDescriptor::VarLenAscii => a
-            .read_raw::<VarLenAscii>()
-            .ok()
-            .map(|v| v.iter().map(|s| s.as_str().to_owned()).collect()),
+        TypeDescriptor::VarLenUnicode => {
+            a.read_raw::<VarLenUnicode>().ok().map(|v| v.iter().map(|s| s.as_str().to_owned()).collect())
+        }
+        TypeDescriptor::VarLenAscii => {
+            a.read_raw::<VarLenAscii>().ok().map(|v| v.iter().map(|s| s.as_str().to_owned()).collect())
+        }
         TypeDescriptor::FixedAscii(n) | TypeDescriptor::FixedUnicode(n) => {
             let raw = a.read_raw::<u8>().ok()?;
-            Some(
-                raw.chunks(n.max(1))
-                    .map(|c| String::from_utf8_lossy(c).trim_end_matches('\0').to_owned())
-                    .collect(),
-            )
+            Some(raw.chunks(n.max(1)).map(|c| String::from_utf8_lossy(c).trim_end_matches('\0').to_owned()).collect())
         }
         _ => None,
     }
@@ -337,9 +253,7 @@ pub fn f64_list_attr(loc: &Location, name: &str) -> Option<Vec<f64>> {
 /// A boolean attribute (h5py writes bools as an enum over int8), if present.
 pub fn bool_attr(loc: &Location, name: &str) -> Option<bool> {
     let a = loc.attr(name).ok()?;
-    a.read_scalar::<bool>()
-        .ok()
-        .or_else(|| a.read_scalar::<i64>().ok().map(|v| v != 0))
+    a.read_scalar::<bool>().ok().or_else(|| a.read_scalar::<i64>().ok().map(|v| v != 0))
 }
 
 /// Every scalar attribute of `loc` rendered as text (for the episode's details).

@@ -36,17 +36,14 @@ pub struct Decoded {
 /// allocating.
 pub fn decode(jpeg: &[u8]) -> Result<Decoded, String> {
     let mut d = jpeg_decoder::Decoder::new(jpeg);
-    d.read_info()
-        .map_err(|e| format!("not a readable JPEG: {e}"))?;
+    d.read_info().map_err(|e| format!("not a readable JPEG: {e}"))?;
     let info = d.info().ok_or("JPEG without a header")?;
     let (width, height) = (usize::from(info.width), usize::from(info.height));
     if width * height > 64 * 1024 * 1024 {
         return Err(format!("JPEG of {width}×{height} pixels is too large"));
     }
     d.set_max_decoding_buffer_size(width * height * 4 + 1024);
-    let pixels = d
-        .decode()
-        .map_err(|e| format!("JPEG decoding failed: {e}"))?;
+    let pixels = d.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
     let rgb = match info.pixel_format {
         jpeg_decoder::PixelFormat::RGB24 => pixels,
         jpeg_decoder::PixelFormat::L8 => pixels.iter().flat_map(|&g| [g, g, g]).collect(),
@@ -58,8 +55,7 @@ pub fn decode(jpeg: &[u8]) -> Result<Decoded, String> {
 /// The JPEG's width and height from its header, without decoding.
 pub fn dimensions(jpeg: &[u8]) -> Result<(usize, usize), String> {
     let mut d = jpeg_decoder::Decoder::new(jpeg);
-    d.read_info()
-        .map_err(|e| format!("not a readable JPEG: {e}"))?;
+    d.read_info().map_err(|e| format!("not a readable JPEG: {e}"))?;
     let info = d.info().ok_or("JPEG without a header")?;
     Ok((usize::from(info.width), usize::from(info.height)))
 }
@@ -77,15 +73,9 @@ pub fn thumbnail(rgb: &[u8], width: usize, height: usize) -> Result<Vec<u8>, Str
     let th = (height * tw / width.max(1)).max(1);
     let mut out = vec![0u8; tw * th * 3];
     for y in 0..th {
-        let (y0, y1) = (
-            y * height / th,
-            ((y + 1) * height / th).max(y * height / th + 1),
-        );
+        let (y0, y1) = (y * height / th, ((y + 1) * height / th).max(y * height / th + 1));
         for x in 0..tw {
-            let (x0, x1) = (
-                x * width / tw,
-                ((x + 1) * width / tw).max(x * width / tw + 1),
-            );
+            let (x0, x1) = (x * width / tw, ((x + 1) * width / tw).max(x * width / tw + 1));
             let mut sum = [0u32; 3];
             for sy in y0..y1 {
                 let row = &rgb[(sy * width + x0) * 3..(sy * width + x1) * 3];
@@ -111,9 +101,7 @@ mod tests {
     #[test]
     fn encode_decode_and_thumbnail() {
         let (w, h) = (64, 48);
-        let rgb: Vec<u8> = (0..w * h)
-            .flat_map(|i| [200u8, (i % 256) as u8, 30])
-            .collect();
+        let rgb: Vec<u8> = (0..w * h).flat_map(|i| [200u8, (i % 256) as u8, 30]).collect();
         let jpeg = encode_rgb(&rgb, w, h, 95).expect("encode");
         assert_eq!(dimensions(&jpeg).expect("dims"), (w, h));
         let d = decode(&jpeg).expect("decode");

@@ -77,12 +77,5 @@ pub struct StreamManifest {
 }
 
 /// The stream kinds the native format names.
-pub const STREAM_KINDS: [&str; 7] = [
-    "joint_position",
-    "joint_velocity",
-    "wrench",
-    "gripper",
-    "ee_pose",
-    "action",
-    "other",
-];
+pub const STREAM_KINDS: [&str; 7] =
+    ["joint_position", "joint_velocity", "wrench", "gripper", "ee_pose", "action", "other"];

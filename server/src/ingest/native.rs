@@ -61,19 +61,14 @@ impl EpisodeSource for Native {
             } else if has_dataset(file, &format!("{base}/jpeg")) {
                 (format!("{base}/jpeg"), false)
             } else {
-                return Err(IngestError::invalid(format!(
-                    "{base} has neither an rgb nor a jpeg dataset"
-                )));
+                return Err(IngestError::invalid(format!("{base} has neither an rgb nor a jpeg dataset")));
             };
             let ds = dataset(file, &path)?;
             send_camera(&ds, &path, cam, timestamps, bgr, sink)?;
         }
         // The reference camera has the most frames; ties go to the alphabetically first name.
-        let reference = counts
-            .iter()
-            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))
-            .map(|c| c.1.clone())
-            .unwrap_or_default();
+        let reference =
+            counts.iter().max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1))).map(|c| c.1.clone()).unwrap_or_default();
 
         if has_group(file, "/streams") {
             let mut names = file
@@ -102,9 +97,7 @@ impl EpisodeSource for Native {
 
 fn read_stream(file: &hdf5::File, name: &str) -> Result<StreamData, IngestError> {
     let base = format!("/streams/{name}");
-    let group = file
-        .group(&base)
-        .map_err(|e| IngestError::invalid(format!("{base} is not a group: {e}")))?;
+    let group = file.group(&base).map_err(|e| IngestError::invalid(format!("{base} is not a group: {e}")))?;
     let ts_path = format!("{base}/timestamps");
     let timestamps = read_timestamps(&dataset(file, &ts_path)?, &ts_path)?;
     let values_path = format!("{base}/values");

@@ -108,28 +108,23 @@ fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
     let ref_frames = m.cameras[m.reference_camera].frame_count;
     for (i, c) in m.cameras.iter().enumerate() {
         let pack = FramePack::open(dir, &format!("cam{i}")).map_err(|e| bad(e.to_string()))?;
-        let thumbs =
-            FramePack::open(dir, &format!("cam{i}.thumb")).map_err(|e| bad(e.to_string()))?;
+        let thumbs = FramePack::open(dir, &format!("cam{i}.thumb")).map_err(|e| bad(e.to_string()))?;
         if pack.len() as u64 != c.frame_count || thumbs.len() as u64 != c.frame_count {
             return Err(bad(format!("camera {} frame count", c.name)));
         }
-        let align = crate::media::read_u32_file(&dir.join(format!("cam{i}.align")))
-            .map_err(|e| bad(e.to_string()))?;
-        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= c.frame_count)
-        {
+        let align = crate::media::read_u32_file(&dir.join(format!("cam{i}.align"))).map_err(|e| bad(e.to_string()))?;
+        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= c.frame_count) {
             return Err(bad(format!("camera {} alignment", c.name)));
         }
     }
     for (i, s) in m.streams.iter().enumerate() {
-        let f = StreamFile::open(&dir.join(format!("stream{i}.bin")))
-            .map_err(|e| bad(e.to_string()))?;
+        let f = StreamFile::open(&dir.join(format!("stream{i}.bin"))).map_err(|e| bad(e.to_string()))?;
         if f.samples() != s.sample_count || f.channels() != s.channel_names.len() {
             return Err(bad(format!("stream {} shape", s.name)));
         }
-        let align = crate::media::read_u32_file(&dir.join(format!("stream{i}.align")))
-            .map_err(|e| bad(e.to_string()))?;
-        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= s.sample_count)
-        {
+        let align =
+            crate::media::read_u32_file(&dir.join(format!("stream{i}.align"))).map_err(|e| bad(e.to_string()))?;
+        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= s.sample_count) {
             return Err(bad(format!("stream {} alignment", s.name)));
         }
     }
@@ -145,35 +140,23 @@ impl Ingestor {
         on_progress: impl FnMut(Progress) + Send + 'static,
     ) -> Result<Outcome, StoreError> {
         let source = req.source_name.clone();
-        let failed = |e: IngestError| Outcome::Failed {
-            source: source.clone(),
-            error: format!("{source}: {e}"),
-        };
+        let failed = |e: IngestError| Outcome::Failed { source: source.clone(), error: format!("{source}: {e}") };
         let path = req.path.clone();
-        let hashed = tokio::task::spawn_blocking(move || hash_file(&path))
-            .await
-            .map_err(|e| StoreError::Other(e.into()))?;
+        let hashed =
+            tokio::task::spawn_blocking(move || hash_file(&path)).await.map_err(|e| StoreError::Other(e.into()))?;
         let (hash, bytes) = match hashed {
             Ok(h) => h,
             Err(e) => return Ok(failed(IngestError::Io(format!("cannot read: {e}")))),
         };
         if let Some(id) = self.store.episode_by_hash(req.project_id, &hash).await? {
-            return Ok(Outcome::AlreadyPresent {
-                source,
-                episode_id: id,
-            });
+            return Ok(Outcome::AlreadyPresent { source, episode_id: id });
         }
         let staging = match self.media.staging_dir() {
             Ok(d) => d,
             Err(e) => return Err(StoreError::Other(e.into())),
         };
-        let (exe, limits, input, out, opts) = (
-            self.exe.clone(),
-            self.limits.clone(),
-            req.path.clone(),
-            staging.clone(),
-            req.options.clone(),
-        );
+        let (exe, limits, input, out, opts) =
+            (self.exe.clone(), self.limits.clone(), req.path.clone(), staging.clone(), req.options.clone());
         let parsed = tokio::task::spawn_blocking(move || {
             let m = parse_in_child(&exe, &input, &out, &opts, &limits, on_progress)?;
             verify(&out, &m)?;
@@ -215,15 +198,8 @@ impl Ingestor {
             }),
             Err(StoreError::Conflict(_)) => {
                 // The same file arrived concurrently; the other ingest won.
-                let id = self
-                    .store
-                    .episode_by_hash(req.project_id, &hash)
-                    .await?
-                    .unwrap_or(0);
-                Ok(Outcome::AlreadyPresent {
-                    source,
-                    episode_id: id,
-                })
+                let id = self.store.episode_by_hash(req.project_id, &hash).await?.unwrap_or(0);
+                Ok(Outcome::AlreadyPresent { source, episode_id: id })
             }
             Err(e) => {
                 if !existed {
@@ -237,9 +213,7 @@ impl Ingestor {
     /// Removes staging leftovers and media folders that no episode refers to.
     pub async fn sweep(&self) -> Result<usize, StoreError> {
         let keep = self.store.media_keys().await?.into_iter().collect();
-        self.media
-            .sweep(&keep)
-            .map_err(|e| StoreError::Other(e.into()))
+        self.media.sweep(&keep).map_err(|e| StoreError::Other(e.into()))
     }
 }
 

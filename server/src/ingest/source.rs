@@ -19,11 +19,7 @@ pub struct ReadOptions {
 
 impl Default for ReadOptions {
     fn default() -> Self {
-        ReadOptions {
-            dt_secs: 0.02,
-            aloha_jpeg_bgr: true,
-            max_dataset_bytes: 64 << 30,
-        }
+        ReadOptions { dt_secs: 0.02, aloha_jpeg_bgr: true, max_dataset_bytes: 64 << 30 }
     }
 }
 
@@ -129,9 +125,5 @@ pub trait EpisodeSource: Sync {
 
 /// Every known source, most specific first.
 pub fn sources() -> [&'static dyn EpisodeSource; 3] {
-    [
-        &super::native::Native,
-        &super::aloha::Aloha,
-        &super::flat::Flat,
-    ]
+    [&super::native::Native, &super::aloha::Aloha, &super::flat::Flat]
 }

@@ -54,9 +54,7 @@ pub struct Staging<'p> {
 impl<'p> Staging<'p> {
     /// A sink writing into `dir` (which must exist and be empty).
     pub fn new(dir: &Path, on_progress: impl FnMut(Progress) + 'p) -> Self {
-        let threads = std::thread::available_parallelism()
-            .map_or(2, |n| n.get())
-            .clamp(1, 16);
+        let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 16);
         Staging {
             dir: dir.to_path_buf(),
             threads,
@@ -83,27 +81,20 @@ impl<'p> Staging<'p> {
         let first = cur.pack.len();
         // Encode in parallel, keep the order: each thread takes a contiguous slice.
         let per = batch.len().div_ceil(self.threads);
-        let results: Vec<Result<Processed, String>> =
-            std::thread::scope(|s| {
-                let handles: Vec<_> = batch
-                    .chunks(per.max(1))
-                    .map(|chunk| {
-                        s.spawn(move || {
-                            chunk
-                                .iter()
-                                .map(|data| process_frame(data, coding, bgr, raw_size))
-                                .collect::<Vec<_>>()
-                        })
+        let results: Vec<Result<Processed, String>> = std::thread::scope(|s| {
+            let handles: Vec<_> = batch
+                .chunks(per.max(1))
+                .map(|chunk| {
+                    s.spawn(move || {
+                        chunk.iter().map(|data| process_frame(data, coding, bgr, raw_size)).collect::<Vec<_>>()
                     })
-                    .collect();
-                handles
-                    .into_iter()
-                    .flat_map(|h| {
-                        h.join()
-                            .unwrap_or_else(|_| vec![Err("encoder thread panicked".into())])
-                    })
-                    .collect()
-            });
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_else(|_| vec![Err("encoder thread panicked".into())]))
+                .collect()
+        });
         for (i, (r, data)) in results.into_iter().zip(&batch).enumerate() {
             let k = first + i;
             let (encoded, thumb, size) =
@@ -139,22 +130,12 @@ impl<'p> Staging<'p> {
             .ok_or_else(|| IngestError::invalid("the episode has no camera"))?;
         let ref_ts = self.cameras[reference].1.clone();
         for (i, (_, ts)) in self.cameras.iter().enumerate() {
-            write_u32_file(
-                &self.dir.join(format!("cam{i}.align")),
-                &nearest(&ref_ts, ts),
-            )?;
+            write_u32_file(&self.dir.join(format!("cam{i}.align")), &nearest(&ref_ts, ts))?;
         }
         for (i, (_, ts)) in self.streams.iter().enumerate() {
-            write_u32_file(
-                &self.dir.join(format!("stream{i}.align")),
-                &nearest(&ref_ts, ts),
-            )?;
+            write_u32_file(&self.dir.join(format!("stream{i}.align")), &nearest(&ref_ts, ts))?;
         }
-        let firsts = self
-            .cameras
-            .iter()
-            .map(|c| &c.1)
-            .chain(self.streams.iter().map(|s| &s.1));
+        let firsts = self.cameras.iter().map(|c| &c.1).chain(self.streams.iter().map(|s| &s.1));
         let (mut start, mut end) = (i64::MAX, i64::MIN);
         for ts in firsts {
             if let (Some(a), Some(b)) = (ts.first(), ts.last()) {
@@ -172,17 +153,10 @@ impl<'p> Staging<'p> {
             start_ns: start,
             duration_ns: end - start,
             reference_camera: reference,
-            cameras: std::mem::take(&mut self.cameras)
-                .into_iter()
-                .map(|c| c.0)
-                .collect(),
-            streams: std::mem::take(&mut self.streams)
-                .into_iter()
-                .map(|s| s.0)
-                .collect(),
+            cameras: std::mem::take(&mut self.cameras).into_iter().map(|c| c.0).collect(),
+            streams: std::mem::take(&mut self.streams).into_iter().map(|s| s.0).collect(),
         };
-        let json =
-            serde_json::to_vec_pretty(&manifest).map_err(|e| IngestError::Io(e.to_string()))?;
+        let json = serde_json::to_vec_pretty(&manifest).map_err(|e| IngestError::Io(e.to_string()))?;
         std::fs::write(self.dir.join("manifest.json"), json)?;
         Ok(manifest)
     }
@@ -209,11 +183,7 @@ fn process_frame(
             if bgr {
                 imaging::swap_rb(&mut d.rgb);
             }
-            Ok((
-                None,
-                imaging::thumbnail(&d.rgb, d.width, d.height)?,
-                (d.width, d.height),
-            ))
+            Ok((None, imaging::thumbnail(&d.rgb, d.width, d.height)?, (d.width, d.height)))
         }
     }
 }
@@ -221,36 +191,21 @@ fn process_frame(
 impl EpisodeSink for Staging<'_> {
     fn begin_camera(&mut self, header: CameraHeader) -> Result<(), IngestError> {
         if self.current.is_some() {
-            return Err(IngestError::Io(
-                "begin_camera while a camera is open".into(),
-            ));
+            return Err(IngestError::Io("begin_camera while a camera is open".into()));
         }
         if self.cameras.iter().any(|(c, _)| c.name == header.name) {
-            return Err(IngestError::invalid(format!(
-                "camera {:?} appears twice",
-                header.name
-            )));
+            return Err(IngestError::invalid(format!("camera {:?} appears twice", header.name)));
         }
         let index = self.cameras.len();
         self.progress.frames_total += header.timestamps.len() as u64;
         let pack = FramePackWriter::create(&self.dir, &format!("cam{index}"))?;
         let thumbs = FramePackWriter::create(&self.dir, &format!("cam{index}.thumb"))?;
-        self.current = Some(Current {
-            index,
-            size: None,
-            header,
-            pack,
-            thumbs,
-            batch: Vec::with_capacity(BATCH),
-        });
+        self.current = Some(Current { index, size: None, header, pack, thumbs, batch: Vec::with_capacity(BATCH) });
         Ok(())
     }
 
     fn frame(&mut self, data: Vec<u8>) -> Result<(), IngestError> {
-        let cur = self
-            .current
-            .as_mut()
-            .ok_or_else(|| IngestError::Io("frame outside a camera".into()))?;
+        let cur = self.current.as_mut().ok_or_else(|| IngestError::Io("frame outside a camera".into()))?;
         cur.batch.push(data);
         if cur.batch.len() >= BATCH {
             self.flush()?;
@@ -260,10 +215,7 @@ impl EpisodeSink for Staging<'_> {
 
     fn end_camera(&mut self) -> Result<(), IngestError> {
         self.flush()?;
-        let cur = self
-            .current
-            .take()
-            .ok_or_else(|| IngestError::Io("end_camera without a camera".into()))?;
+        let cur = self.current.take().ok_or_else(|| IngestError::Io("end_camera without a camera".into()))?;
         let n = cur.pack.len();
         if n != cur.header.timestamps.len() {
             return Err(IngestError::invalid(format!(
@@ -274,10 +226,7 @@ impl EpisodeSink for Staging<'_> {
         }
         cur.pack.finish()?;
         cur.thumbs.finish()?;
-        write_i64_file(
-            &self.dir.join(format!("cam{}.ts", cur.index)),
-            &cur.header.timestamps,
-        )?;
+        write_i64_file(&self.dir.join(format!("cam{}.ts", cur.index)), &cur.header.timestamps)?;
         let (width, height) = cur.size.unwrap_or((0, 0));
         let manifest = CameraManifest {
             name: cur.header.name,
@@ -288,11 +237,7 @@ impl EpisodeSink for Staging<'_> {
                 FrameCoding::Raw => "raw".into(),
                 FrameCoding::Jpeg => "jpeg".into(),
             },
-            color_order: if cur.header.bgr {
-                "bgr".into()
-            } else {
-                "rgb".into()
-            },
+            color_order: if cur.header.bgr { "bgr".into() } else { "rgb".into() },
             timing: timing(&cur.header.timestamps),
         };
         self.cameras.push((manifest, cur.header.timestamps));
@@ -301,27 +246,14 @@ impl EpisodeSink for Staging<'_> {
 
     fn stream(&mut self, s: StreamData) -> Result<(), IngestError> {
         if self.streams.iter().any(|(m, _)| m.name == s.name) {
-            return Err(IngestError::invalid(format!(
-                "stream {:?} appears twice",
-                s.name
-            )));
+            return Err(IngestError::invalid(format!("stream {:?} appears twice", s.name)));
         }
-        if s.channel_names.len() != s.values.len()
-            || s.values.iter().any(|c| c.len() != s.timestamps.len())
-        {
-            return Err(IngestError::invalid(format!(
-                "stream {}: channels and samples do not line up",
-                s.name
-            )));
+        if s.channel_names.len() != s.values.len() || s.values.iter().any(|c| c.len() != s.timestamps.len()) {
+            return Err(IngestError::invalid(format!("stream {}: channels and samples do not line up", s.name)));
         }
         let index = self.streams.len();
         let width = if s.f64 { Width::F64 } else { Width::F32 };
-        streamfile::write(
-            &self.dir.join(format!("stream{index}.bin")),
-            width,
-            &s.timestamps,
-            &s.values,
-        )?;
+        streamfile::write(&self.dir.join(format!("stream{index}.bin")), width, &s.timestamps, &s.values)?;
         let manifest = StreamManifest {
             name: s.name,
             kind: s.kind,

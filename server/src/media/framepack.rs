@@ -19,10 +19,7 @@ pub struct FramePackWriter {
 }
 
 fn paths(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
-    (
-        dir.join(format!("{name}.jpg")),
-        dir.join(format!("{name}.idx")),
-    )
+    (dir.join(format!("{name}.jpg")), dir.join(format!("{name}.idx")))
 }
 
 impl FramePackWriter {
@@ -30,12 +27,7 @@ impl FramePackWriter {
     pub fn create(dir: &Path, name: &str) -> io::Result<Self> {
         let (data_path, idx_path) = paths(dir, name);
         let data = BufWriter::with_capacity(1 << 20, File::create(&data_path)?);
-        Ok(FramePackWriter {
-            data,
-            data_path,
-            idx_path,
-            offsets: vec![0],
-        })
+        Ok(FramePackWriter { data, data_path, idx_path, offsets: vec![0] })
     }
 
     /// Appends the next frame.
@@ -84,19 +76,12 @@ impl FramePack {
     pub fn open(dir: &Path, name: &str) -> io::Result<Self> {
         let (data_path, idx_path) = paths(dir, name);
         let raw = std::fs::read(&idx_path)?;
-        let bad = |m: &str| {
-            io::Error::new(
-                io::ErrorKind::InvalidData,
-                format!("{}: {m}", idx_path.display()),
-            )
-        };
+        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", idx_path.display()));
         if raw.len() < 8 || raw.len() % 8 != 0 {
             return Err(bad("index length is not a multiple of 8"));
         }
-        let offsets: Vec<u64> = raw
-            .chunks_exact(8)
-            .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-            .collect();
+        let offsets: Vec<u64> =
+            raw.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
         let data = File::open(&data_path)?;
         let len = data.metadata()?.len();
         if offsets.windows(2).any(|w| w[1] < w[0]) || offsets.last() != Some(&len) {

@@ -26,35 +26,23 @@ use streamfile::StreamFile;
 /// Reads a little-endian `i64` array file.
 pub fn read_i64_file(path: &Path) -> io::Result<Vec<i64>> {
     let raw = std::fs::read(path)?;
-    Ok(raw
-        .chunks_exact(8)
-        .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-        .collect())
+    Ok(raw.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect())
 }
 
 /// Reads a little-endian `u32` array file.
 pub fn read_u32_file(path: &Path) -> io::Result<Vec<u32>> {
     let raw = std::fs::read(path)?;
-    Ok(raw
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes(c.try_into().unwrap_or([0; 4])))
-        .collect())
+    Ok(raw.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap_or([0; 4]))).collect())
 }
 
 /// Writes a little-endian `i64` array file.
 pub fn write_i64_file(path: &Path, v: &[i64]) -> io::Result<()> {
-    std::fs::write(
-        path,
-        v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(),
-    )
+    std::fs::write(path, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())
 }
 
 /// Writes a little-endian `u32` array file.
 pub fn write_u32_file(path: &Path, v: &[u32]) -> io::Result<()> {
-    std::fs::write(
-        path,
-        v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(),
-    )
+    std::fs::write(path, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())
 }
 
 /// Opened media of one episode, cached so hot paths do no `open` or index parsing.
@@ -68,6 +56,8 @@ pub struct EpisodeMedia {
     pub thumbs: Vec<FramePack>,
     /// Reference frame → camera frame, by camera index.
     pub camera_align: Vec<Vec<u32>>,
+    /// Frame times (ns, the file's clock), by camera index.
+    pub frame_times: Vec<Vec<i64>>,
     /// Stream files by stream index.
     pub streams: Vec<StreamFile>,
     /// Reference frame → sample index, by stream index.
@@ -92,18 +82,12 @@ impl LocalMedia {
     pub fn new(data_dir: &Path) -> io::Result<LocalMedia> {
         let root = data_dir.join("media");
         std::fs::create_dir_all(root.join(".staging"))?;
-        Ok(LocalMedia {
-            root,
-            cache: Mutex::new((HashMap::new(), VecDeque::new())),
-        })
+        Ok(LocalMedia { root, cache: Mutex::new((HashMap::new(), VecDeque::new())) })
     }
 
     /// A fresh, empty staging folder.
     pub fn staging_dir(&self) -> io::Result<PathBuf> {
-        let dir = self
-            .root
-            .join(".staging")
-            .join(crate::auth::secret::new_session_id());
+        let dir = self.root.join(".staging").join(crate::auth::secret::new_session_id());
         std::fs::create_dir_all(&dir)?;
         Ok(dir)
     }
@@ -160,21 +144,19 @@ impl LocalMedia {
             frames: Vec::new(),
             thumbs: Vec::new(),
             camera_align: Vec::new(),
+            frame_times: Vec::new(),
             streams: Vec::new(),
             stream_align: Vec::new(),
         };
         for i in 0..cameras {
             m.frames.push(FramePack::open(&dir, &format!("cam{i}"))?);
-            m.thumbs
-                .push(FramePack::open(&dir, &format!("cam{i}.thumb"))?);
-            m.camera_align
-                .push(read_u32_file(&dir.join(format!("cam{i}.align")))?);
+            m.thumbs.push(FramePack::open(&dir, &format!("cam{i}.thumb"))?);
+            m.camera_align.push(read_u32_file(&dir.join(format!("cam{i}.align")))?);
+            m.frame_times.push(read_i64_file(&dir.join(format!("cam{i}.ts")))?);
         }
         for i in 0..streams {
-            m.streams
-                .push(StreamFile::open(&dir.join(format!("stream{i}.bin")))?);
-            m.stream_align
-                .push(read_u32_file(&dir.join(format!("stream{i}.align")))?);
+            m.streams.push(StreamFile::open(&dir.join(format!("stream{i}.bin")))?);
+            m.stream_align.push(read_u32_file(&dir.join(format!("stream{i}.align")))?);
         }
         let m = Arc::new(m);
         if let Ok(mut cache) = self.cache.lock() {

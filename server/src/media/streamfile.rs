@@ -79,18 +79,10 @@ pub fn write(path: &Path, width: Width, timestamps: &[i64], values: &[Vec<f64>])
         }
         for ch in values {
             for chunk in ch.chunks(size) {
-                put(
-                    &mut out,
-                    width,
-                    chunk.iter().copied().fold(f64::INFINITY, f64::min),
-                )?;
+                put(&mut out, width, chunk.iter().copied().fold(f64::INFINITY, f64::min))?;
             }
             for chunk in ch.chunks(size) {
-                put(
-                    &mut out,
-                    width,
-                    chunk.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                )?;
+                put(&mut out, width, chunk.iter().copied().fold(f64::NEG_INFINITY, f64::max))?;
             }
         }
     }
@@ -139,12 +131,7 @@ impl StreamFile {
         let file = File::open(path)?;
         let mut h = [0u8; HEADER as usize];
         file.read_exact_at(&mut h, 0)?;
-        let bad = |m: &str| {
-            io::Error::new(
-                io::ErrorKind::InvalidData,
-                format!("{}: {m}", path.display()),
-            )
-        };
+        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", path.display()));
         if &h[..8] != MAGIC {
             return Err(bad("not a Cairn stream file"));
         }
@@ -171,13 +158,7 @@ impl StreamFile {
         if file.metadata()?.len() != offset {
             return Err(bad("file length does not match its header"));
         }
-        Ok(StreamFile {
-            file,
-            width,
-            channels,
-            samples,
-            levels,
-        })
+        Ok(StreamFile { file, width, channels, samples, levels })
     }
 
     /// Number of samples.
@@ -193,10 +174,7 @@ impl StreamFile {
     fn read_i64s(&self, offset: u64, n: u64) -> io::Result<Vec<i64>> {
         let mut buf = vec![0u8; usize::try_from(n * 8).map_err(io::Error::other)?];
         self.file.read_exact_at(&mut buf, offset)?;
-        Ok(buf
-            .chunks_exact(8)
-            .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-            .collect())
+        Ok(buf.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect())
     }
 
     fn read_values(&self, offset: u64, n: u64) -> io::Result<Vec<f64>> {
@@ -204,14 +182,10 @@ impl StreamFile {
         let mut buf = vec![0u8; usize::try_from(n * w).map_err(io::Error::other)?];
         self.file.read_exact_at(&mut buf, offset)?;
         Ok(match self.width {
-            Width::F32 => buf
-                .chunks_exact(4)
-                .map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap_or([0; 4]))))
-                .collect(),
-            Width::F64 => buf
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-                .collect(),
+            Width::F32 => {
+                buf.chunks_exact(4).map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap_or([0; 4])))).collect()
+            }
+            Width::F64 => buf.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect(),
         })
     }
 
@@ -223,17 +197,12 @@ impl StreamFile {
     /// Channel `c` of samples `start..start+n`.
     pub fn channel(&self, c: usize, start: u64, n: u64) -> io::Result<Vec<f64>> {
         let w = self.width.bytes();
-        self.read_values(
-            HEADER + self.samples * 8 + (c as u64 * self.samples + start) * w,
-            n,
-        )
+        self.read_values(HEADER + self.samples * 8 + (c as u64 * self.samples + start) * w, n)
     }
 
     /// Every channel's value at sample `i`.
     pub fn values_at(&self, i: u64) -> io::Result<Vec<f64>> {
-        (0..self.channels)
-            .map(|c| Ok(self.channel(c, i, 1)?[0]))
-            .collect()
+        (0..self.channels).map(|c| Ok(self.channel(c, i, 1)?[0])).collect()
     }
 
     /// The first sample index whose time is `>= t` (binary search by positioned reads).
@@ -254,38 +223,22 @@ impl StreamFile {
     /// `max_points`, else at most `max_points` min/max buckets built from the pyramid.
     pub fn window(&self, start_ns: i64, end_ns: i64, max_points: u64) -> io::Result<Window> {
         let i0 = self.lower_bound(start_ns)?;
-        let i1 = if end_ns == i64::MAX {
-            self.samples
-        } else {
-            self.lower_bound(end_ns.saturating_add(1))?
-        };
+        let i1 = if end_ns == i64::MAX { self.samples } else { self.lower_bound(end_ns.saturating_add(1))? };
         let n = i1.saturating_sub(i0);
         let max_points = max_points.max(4);
         if n <= max_points {
             let t = self.timestamps(i0, n)?;
-            let values = (0..self.channels)
-                .map(|c| self.channel(c, i0, n))
-                .collect::<io::Result<_>>()?;
-            return Ok(Window::Exact {
-                first_index: i0,
-                t,
-                values,
-            });
+            let values = (0..self.channels).map(|c| self.channel(c, i0, n)).collect::<io::Result<_>>()?;
+            return Ok(Window::Exact { first_index: i0, t, values });
         }
         // Output buckets of `s` samples, aligned to multiples of `s`; `s` is a multiple of the
         // chosen level's bucket size so that interior buckets are whole level buckets.
         let per = n.div_ceil(max_points - 2);
-        let (size, level_offset) = self
-            .levels
-            .iter()
-            .copied()
-            .take_while(|(sz, _)| *sz <= per)
-            .last()
-            .unwrap_or((1, 0));
+        let (size, level_offset) =
+            self.levels.iter().copied().take_while(|(sz, _)| *sz <= per).last().unwrap_or((1, 0));
         let s = per.div_ceil(size) * size;
         let first_bucket = i0 / s;
-        let nbuckets =
-            usize::try_from((i1 - 1) / s - first_bucket + 1).map_err(io::Error::other)?;
+        let nbuckets = usize::try_from((i1 - 1) / s - first_bucket + 1).map_err(io::Error::other)?;
         let mut t = vec![i64::MAX; nbuckets];
         let mut min = vec![vec![f64::INFINITY; nbuckets]; self.channels];
         let mut max = vec![vec![f64::NEG_INFINITY; nbuckets]; self.channels];
@@ -297,19 +250,18 @@ impl StreamFile {
             min[c][b] = min[c][b].min(lo);
             max[c][b] = max[c][b].max(hi);
         };
-        let raw =
-            |a: u64, b: u64, fold: &mut dyn FnMut(u64, i64, usize, f64, f64)| -> io::Result<()> {
-                if b <= a {
-                    return Ok(());
+        let raw = |a: u64, b: u64, fold: &mut dyn FnMut(u64, i64, usize, f64, f64)| -> io::Result<()> {
+            if b <= a {
+                return Ok(());
+            }
+            let ts = self.timestamps(a, b - a)?;
+            for c in 0..self.channels {
+                for (k, v) in self.channel(c, a, b - a)?.into_iter().enumerate() {
+                    fold(a + k as u64, ts[k], c, v, v);
                 }
-                let ts = self.timestamps(a, b - a)?;
-                for c in 0..self.channels {
-                    for (k, v) in self.channel(c, a, b - a)?.into_iter().enumerate() {
-                        fold(a + k as u64, ts[k], c, v, v);
-                    }
-                }
-                Ok(())
-            };
+            }
+            Ok(())
+        };
         let (lb0, lb1) = (i0.div_ceil(size), i1 / size);
         if size == 1 || lb0 >= lb1 {
             raw(i0, i1, &mut fold)?;
@@ -330,12 +282,7 @@ impl StreamFile {
                 }
             }
         }
-        Ok(Window::MinMax {
-            bucket_samples: s,
-            t,
-            min,
-            max,
-        })
+        Ok(Window::MinMax { bucket_samples: s, t, min, max })
     }
 }
 
@@ -358,12 +305,7 @@ mod tests {
         write(&path, Width::F64, &t, &v).expect("write");
         let f = StreamFile::open(&path).expect("open");
         assert_eq!((f.samples(), f.channels()), (1000, 2));
-        let Window::Exact {
-            first_index,
-            t: wt,
-            values,
-        } = f.window(t[10], t[19], 100).expect("window")
-        else {
+        let Window::Exact { first_index, t: wt, values } = f.window(t[10], t[19], 100).expect("window") else {
             panic!("exact expected")
         };
         assert_eq!((first_index, wt.as_slice()), (10, &t[10..20]));
@@ -379,19 +321,8 @@ mod tests {
         let (t, v) = sample(100_003);
         write(&path, Width::F32, &t, &v).expect("write");
         let f = StreamFile::open(&path).expect("open");
-        for (a, b, p) in [
-            (0usize, 100_002usize, 2000u64),
-            (17, 99_001, 500),
-            (12_345, 23_456, 100),
-            (5, 4_000, 64),
-        ] {
-            let Window::MinMax {
-                bucket_samples,
-                t: bt,
-                min,
-                max,
-            } = f.window(t[a], t[b], p).expect("window")
-            else {
+        for (a, b, p) in [(0usize, 100_002usize, 2000u64), (17, 99_001, 500), (12_345, 23_456, 100), (5, 4_000, 64)] {
+            let Window::MinMax { bucket_samples, t: bt, min, max } = f.window(t[a], t[b], p).expect("window") else {
                 panic!("minmax expected")
             };
             assert!(bt.len() as u64 <= p, "{} buckets for max {p}", bt.len());
@@ -403,19 +334,9 @@ mod tests {
                 assert_eq!(bt[k], t[lo], "bucket {k} time");
                 for c in 0..2 {
                     let slice = &v[c][lo..hi];
-                    let want_min = slice
-                        .iter()
-                        .map(|x| f64::from(*x as f32))
-                        .fold(f64::INFINITY, f64::min);
-                    let want_max = slice
-                        .iter()
-                        .map(|x| f64::from(*x as f32))
-                        .fold(f64::NEG_INFINITY, f64::max);
-                    assert_eq!(
-                        (min[c][k], max[c][k]),
-                        (want_min, want_max),
-                        "window {a}..{b} bucket {k} channel {c}"
-                    );
+                    let want_min = slice.iter().map(|x| f64::from(*x as f32)).fold(f64::INFINITY, f64::min);
+                    let want_max = slice.iter().map(|x| f64::from(*x as f32)).fold(f64::NEG_INFINITY, f64::max);
+                    assert_eq!((min[c][k], max[c][k]), (want_min, want_max), "window {a}..{b} bucket {k} channel {c}");
                 }
             }
         }

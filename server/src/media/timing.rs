@@ -49,11 +49,7 @@ pub fn timing(t: &[i64]) -> Timing {
     let mut sorted = dts.clone();
     sorted.sort_unstable();
     let median = sorted[sorted.len() / 2].max(1);
-    let var = dts
-        .iter()
-        .map(|d| ((d - median) as f64).powi(2))
-        .sum::<f64>()
-        / dts.len() as f64;
+    let var = dts.iter().map(|d| ((d - median) as f64).powi(2)).sum::<f64>() / dts.len() as f64;
     let mut gaps = Vec::new();
     let mut gap_count = 0;
     let mut dropped = 0;
@@ -62,10 +58,7 @@ pub fn timing(t: &[i64]) -> Timing {
             gap_count += 1;
             dropped += u64::try_from(d / median - 1).unwrap_or(0);
             if gaps.len() < 100 {
-                gaps.push(Gap {
-                    after_ns: t[i],
-                    length_ns: *d,
-                });
+                gaps.push(Gap { after_ns: t[i], length_ns: *d });
             }
         }
     }
@@ -95,11 +88,7 @@ pub fn nearest(frames: &[i64], samples: &[i64]) -> Vec<u32> {
             while j < last && samples[j + 1] <= f {
                 j += 1;
             }
-            let pick = if j < last && samples[j] < f && (samples[j + 1] - f) < (f - samples[j]) {
-                j + 1
-            } else {
-                j
-            };
+            let pick = if j < last && samples[j] < f && (samples[j + 1] - f) < (f - samples[j]) { j + 1 } else { j };
             u32::try_from(pick).unwrap_or(u32::MAX)
         })
         .collect()
@@ -117,13 +106,7 @@ mod tests {
         let s = timing(&t);
         assert!((s.rate_hz - 100.0).abs() < 1e-9);
         assert_eq!((s.gap_count, s.dropped_estimate), (1, 4));
-        assert_eq!(
-            s.gaps[0],
-            Gap {
-                after_ns: 490_000_000,
-                length_ns: 50_000_000
-            }
-        );
+        assert_eq!(s.gaps[0], Gap { after_ns: 490_000_000, length_ns: 50_000_000 });
         assert_eq!(s.max_interval_ns, 50_000_000);
         assert!(s.jitter_ns > 0.0);
         let regular: Vec<i64> = (0..10).map(|i| i * 4_000_000).collect();
@@ -137,18 +120,10 @@ mod tests {
         let frames: Vec<i64> = (-5..900).step_by(7).collect();
         let got = nearest(&frames, &samples);
         for (f, g) in frames.iter().zip(&got) {
-            let best = samples
-                .iter()
-                .enumerate()
-                .min_by_key(|(i, s)| ((*s - f).abs(), *i))
-                .map(|(i, _)| i)
-                .expect("some");
+            let best =
+                samples.iter().enumerate().min_by_key(|(i, s)| ((*s - f).abs(), *i)).map(|(i, _)| i).expect("some");
             assert_eq!(*g as usize, best, "frame at {f}");
         }
-        assert_eq!(
-            nearest(&[10], &[0, 20]),
-            vec![0],
-            "a tie goes to the earlier sample"
-        );
+        assert_eq!(nearest(&[10], &[0, 20]), vec![0], "a tie goes to the earlier sample");
     }
 }

@@ -24,15 +24,9 @@ pub struct MeResponse {
 /// Who am I.
 #[utoipa::path(get, path = "/api/v1/me", tag = "me",
     responses((status = 200, body = MeResponse), (status = 401, body = ErrorBody)))]
-pub async fn me(
-    State(state): State<AppState>,
-    user: CurrentUser,
-) -> Result<Json<MeResponse>, AppError> {
+pub async fn me(State(state): State<AppState>, user: CurrentUser) -> Result<Json<MeResponse>, AppError> {
     let projects = state.store.projects_visible_to(&user.user).await?;
-    Ok(Json(MeResponse {
-        user: user.user,
-        projects,
-    }))
+    Ok(Json(MeResponse { user: user.user, projects }))
 }
 
 /// A password change.
@@ -80,10 +74,7 @@ pub struct NewToken {
 /// The user's API tokens (metadata only).
 #[utoipa::path(get, path = "/api/v1/me/tokens", tag = "me",
     responses((status = 200, body = [ApiToken]), (status = 401, body = ErrorBody)))]
-pub async fn list_tokens(
-    State(state): State<AppState>,
-    user: CurrentUser,
-) -> Result<Json<Vec<ApiToken>>, AppError> {
+pub async fn list_tokens(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<ApiToken>>, AppError> {
     Ok(Json(state.store.list_tokens(user.user.id).await?))
 }
 
@@ -107,13 +98,9 @@ pub async fn delete_token(
     user: CurrentUser,
     Path(id): Path<i64>,
 ) -> Result<StatusCode, AppError> {
-    state
-        .store
-        .delete_token(user.user.id, id)
-        .await
-        .map_err(|e| match e {
-            crate::db::StoreError::NotFound => AppError::NotFound(format!("token {id} not found")),
-            other => other.into(),
-        })?;
+    state.store.delete_token(user.user.id, id).await.map_err(|e| match e {
+        crate::db::StoreError::NotFound => AppError::NotFound(format!("token {id} not found")),
+        other => other.into(),
+    })?;
     Ok(StatusCode::NO_CONTENT)
 }

@@ -1,7 +1,9 @@
 //! The JSON API under `/api/v1`, and its OpenAPI document (generated from the handlers'
 //! annotations, served at `/api/v1/openapi.json`).
 
+mod episodes;
 mod me;
+mod media;
 mod openapi;
 mod projects;
 mod session;
@@ -15,29 +17,30 @@ pub use openapi::ApiDoc;
 /// The routes of `/api/v1`.
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route(
-            "/api/v1/session",
-            post(session::login).delete(session::logout),
-        )
+        .route("/api/v1/session", post(session::login).delete(session::logout))
         .route("/api/v1/me", get(me::me))
         .route("/api/v1/me/password", post(me::change_password))
-        .route(
-            "/api/v1/me/tokens",
-            get(me::list_tokens).post(me::create_token),
-        )
+        .route("/api/v1/me/tokens", get(me::list_tokens).post(me::create_token))
         .route("/api/v1/me/tokens/{id}", delete(me::delete_token))
-        .route(
-            "/api/v1/projects",
-            get(projects::list).post(projects::create),
-        )
+        .route("/api/v1/projects", get(projects::list).post(projects::create))
         .route("/api/v1/projects/{id}", get(projects::show))
-        .route(
-            "/api/v1/projects/{id}/members",
-            get(projects::members).post(projects::add_member),
-        )
-        .route(
-            "/api/v1/projects/{id}/members/{user_id}",
-            delete(projects::remove_member),
-        )
+        .route("/api/v1/projects/{id}/members", get(projects::members).post(projects::add_member))
+        .route("/api/v1/projects/{id}/members/{user_id}", delete(projects::remove_member))
+        .route("/api/v1/projects/{id}/episodes", get(episodes::list))
+        .route("/api/v1/projects/{id}/batches", get(episodes::batches))
+        .route("/api/v1/projects/{id}/import", post(episodes::import))
+        .route("/api/v1/episodes/{id}", get(episodes::show))
+        .route("/api/v1/episodes/{id}/alignment", get(media::alignment))
+        .route("/api/v1/episodes/{id}/cameras/{camera}/frames", get(media::frames))
+        .route("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", get(media::frame))
+        .route("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", get(media::thumbnails))
+        .route("/api/v1/episodes/{id}/streams/{name}", get(media::stream))
+        .route("/api/v1/episodes/{id}/frames/{index}/values", get(media::values_at))
         .route("/api/v1/openapi.json", get(openapi::document))
+}
+
+/// The upload route, which takes bodies up to `max_upload_bytes` (streamed to disk), unlike
+/// every other route.
+pub fn upload_router() -> Router<AppState> {
+    Router::new().route("/api/v1/projects/{id}/episodes", post(episodes::upload))
 }

@@ -1,8 +1,10 @@
 //! The OpenAPI 3 document, assembled by utoipa from the handlers' `#[utoipa::path]`
 //! annotations and the schema derives, so it cannot fall behind the code.
 
-use super::{me, projects, session};
-use crate::domain::{ApiToken, Member, Project, Role, TaskType, User};
+use super::{episodes, me, media, projects, session};
+use crate::domain::{
+    ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
+};
 use crate::http::error::{ErrorBody, ErrorDetail};
 use axum::Json;
 use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
@@ -20,9 +22,12 @@ use utoipa::{Modify, OpenApi};
         me::me, me::change_password, me::list_tokens, me::create_token, me::delete_token,
         projects::list, projects::create, projects::show, projects::members, projects::add_member,
         projects::remove_member,
+        episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
+        media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,
         crate::http::health::healthz, crate::http::health::readyz,
     ),
-    components(schemas(User, Project, Member, ApiToken, Role, TaskType, ErrorBody, ErrorDetail)),
+    components(schemas(User, Project, Member, ApiToken, Role, TaskType, ErrorBody, ErrorDetail,
+        Batch, EpisodeSummary, EpisodeDetail, Camera, Stream)),
     modifiers(&Security),
     security(("session" = []), ("token" = [])),
 )]
@@ -35,9 +40,7 @@ impl Modify for Security {
         let components = doc.components.get_or_insert_with(Default::default);
         components.add_security_scheme(
             "session",
-            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(
-                crate::auth::session::COOKIE_PLAIN,
-            ))),
+            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::session::COOKIE_PLAIN))),
         );
         components.add_security_scheme(
             "token",

@@ -17,10 +17,7 @@ use utoipa::ToSchema;
 /// The projects the caller can see.
 #[utoipa::path(get, path = "/api/v1/projects", tag = "projects",
     responses((status = 200, body = [Project]), (status = 401, body = ErrorBody)))]
-pub async fn list(
-    State(state): State<AppState>,
-    user: CurrentUser,
-) -> Result<Json<Vec<Project>>, AppError> {
+pub async fn list(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<Project>>, AppError> {
     Ok(Json(state.store.projects_visible_to(&user.user).await?))
 }
 
@@ -102,9 +99,7 @@ pub async fn add_member(
     IdPath(id): IdPath,
     ApiJson(req): ApiJson<NewMember>,
 ) -> Result<Json<Vec<Member>>, AppError> {
-    Ok(Json(
-        ops::add_member(&state, &user, id, &req.username).await?,
-    ))
+    Ok(Json(ops::add_member(&state, &user, id, &req.username).await?))
 }
 
 /// Removes a member (lead or admin).

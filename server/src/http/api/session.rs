@@ -48,32 +48,18 @@ pub async fn login(
 ) -> Result<Response, AppError> {
     let done = login::login(&state, &req.username, &req.password, &addr).await?;
     if let Some(old) = session::session_id_from(&headers, &state.config) {
-        state
-            .store
-            .delete_session(&secret::storage_hash(&old))
-            .await?;
+        state.store.delete_session(&secret::storage_hash(&old)).await?;
     }
     let cookie = session::set_cookie(&state.config, &done.session_id);
-    Ok((
-        [(SET_COOKIE, cookie)],
-        Json(SessionResponse { user: done.user }),
-    )
-        .into_response())
+    Ok(([(SET_COOKIE, cookie)], Json(SessionResponse { user: done.user })).into_response())
 }
 
 /// Logs out: deletes the session and clears the cookie.
 #[utoipa::path(delete, path = "/api/v1/session", tag = "session",
     responses((status = 204, description = "Logged out"), (status = 401, body = ErrorBody)))]
-pub async fn logout(
-    State(state): State<AppState>,
-    user: CurrentUser,
-) -> Result<Response, AppError> {
+pub async fn logout(State(state): State<AppState>, user: CurrentUser) -> Result<Response, AppError> {
     if let crate::auth::AuthMethod::Session { id_hash } = &user.method {
         state.store.delete_session(id_hash).await?;
     }
-    Ok((
-        StatusCode::NO_CONTENT,
-        [(SET_COOKIE, session::clear_cookie(&state.config))],
-    )
-        .into_response())
+    Ok((StatusCode::NO_CONTENT, [(SET_COOKIE, session::clear_cookie(&state.config))]).into_response())
 }

@@ -58,9 +58,7 @@ async fn account_page(
             id: t.id,
             label: t.label,
             created: super::fmt_ms(t.created_ms),
-            last_used: t
-                .last_used_ms
-                .map_or_else(|| "never".to_owned(), super::fmt_ms),
+            last_used: t.last_used_ms.map_or_else(|| "never".to_owned(), super::fmt_ms),
         })
         .collect();
     let page = AccountPage {
@@ -95,16 +93,7 @@ pub async fn show(
         "revoked" => Some("Token revoked."),
         _ => None,
     };
-    account_page(
-        &state,
-        &user,
-        StatusCode::OK,
-        Extras {
-            notice,
-            ..Default::default()
-        },
-    )
-    .await
+    account_page(&state, &user, StatusCode::OK, Extras { notice, ..Default::default() }).await
 }
 
 /// The password form.
@@ -127,10 +116,7 @@ pub async fn change_password(
                 &state,
                 &user,
                 StatusCode::UNPROCESSABLE_ENTITY,
-                Extras {
-                    error: Some(e),
-                    ..Default::default()
-                },
+                Extras { error: Some(e), ..Default::default() },
             )
             .await
         }
@@ -154,26 +140,15 @@ pub async fn create_token(
 ) -> Result<Response, PageError> {
     match ops::create_token(&state, &user, &f.label).await {
         Ok((_, token)) => {
-            account_page(
-                &state,
-                &user,
-                StatusCode::CREATED,
-                Extras {
-                    new_token: Some(token),
-                    ..Default::default()
-                },
-            )
-            .await
+            account_page(&state, &user, StatusCode::CREATED, Extras { new_token: Some(token), ..Default::default() })
+                .await
         }
         Err(e @ AppError::Invalid { .. }) => {
             account_page(
                 &state,
                 &user,
                 StatusCode::UNPROCESSABLE_ENTITY,
-                Extras {
-                    error: Some(e),
-                    ..Default::default()
-                },
+                Extras { error: Some(e), ..Default::default() },
             )
             .await
         }

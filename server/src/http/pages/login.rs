@@ -32,24 +32,13 @@ pub struct NextQuery {
 }
 
 /// `GET /login`: the form, or straight on when already logged in.
-pub async fn form(
-    State(state): State<AppState>,
-    Query(q): Query<NextQuery>,
-    req: Request,
-) -> Response {
+pub async fn form(State(state): State<AppState>, Query(q): Query<NextQuery>, req: Request) -> Response {
     let next = safe_next(&q.next).to_owned();
     let (parts, _) = req.into_parts();
     if let Ok(Some(_)) = extract::authenticate(&parts, &state).await {
         return see_other(&next);
     }
-    let page = LoginPage {
-        nav: None,
-        section: "",
-        version: VERSION,
-        next,
-        username: String::new(),
-        error: None,
-    };
+    let page = LoginPage { nav: None, section: "", version: VERSION, next, username: String::new(), error: None };
     render(StatusCode::OK, &page)
 }
 
@@ -73,10 +62,7 @@ pub async fn submit(
     match login::login(&state, &f.username, &f.password, &addr).await {
         Ok(done) => {
             if let Some(old) = session::session_id_from(&headers, &state.config) {
-                let _ = state
-                    .store
-                    .delete_session(&secret::storage_hash(&old))
-                    .await;
+                let _ = state.store.delete_session(&secret::storage_hash(&old)).await;
             }
             let mut resp = see_other(&next);
             if let Ok(v) = session::set_cookie(&state.config, &done.session_id).parse() {

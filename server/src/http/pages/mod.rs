@@ -26,10 +26,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects", get(projects::list).post(projects::create))
         .route("/projects/{id}", get(projects::show))
         .route("/projects/{id}/members", post(projects::add_member))
-        .route(
-            "/projects/{id}/members/{user_id}/remove",
-            post(projects::remove_member),
-        )
+        .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
         .route("/account", get(account::show))
         .route("/account/password", post(account::change_password))
         .route("/account/tokens", post(account::create_token))
@@ -47,10 +44,7 @@ pub struct Nav {
 impl Nav {
     /// The top bar for `user`.
     pub fn of(user: &CurrentUser) -> Option<Nav> {
-        Some(Nav {
-            username: user.user.username.clone(),
-            role: user.user.role.as_str(),
-        })
+        Some(Nav { username: user.user.username.clone(), role: user.user.role.as_str() })
     }
 }
 
@@ -82,21 +76,8 @@ struct ErrorPage {
 pub fn error_page(e: AppError) -> Response {
     let (status, _) = e.status_and_code();
     let message = e.public_message();
-    let title = format!(
-        "{} {}",
-        status.as_u16(),
-        status.canonical_reason().unwrap_or("")
-    );
-    render(
-        status,
-        &ErrorPage {
-            nav: None,
-            section: "",
-            version: VERSION,
-            status: title,
-            message,
-        },
-    )
+    let title = format!("{} {}", status.as_u16(), status.canonical_reason().unwrap_or(""));
+    render(status, &ErrorPage { nav: None, section: "", version: VERSION, status: title, message })
 }
 
 /// A 303 to the login page that returns to `next` afterwards.
@@ -108,24 +89,15 @@ pub fn login_redirect(next: &str) -> Response {
 /// `next` if it is a path on this site, else `/projects`: an open redirect would let a
 /// phishing link bounce users to another site after they log in.
 pub fn safe_next(next: &str) -> &str {
-    let local = next.starts_with('/')
-        && !next.starts_with("//")
-        && !next.contains('\\')
-        && !next.contains("://");
-    if local && next != "/login" && !next.starts_with("/login?") {
-        next
-    } else {
-        "/projects"
-    }
+    let local = next.starts_with('/') && !next.starts_with("//") && !next.contains('\\') && !next.contains("://");
+    if local && next != "/login" && !next.starts_with("/login?") { next } else { "/projects" }
 }
 
 /// Percent-encodes everything but unreserved characters and `/`.
 pub fn encode_component(s: &str) -> String {
     s.bytes()
         .map(|b| match b {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => {
-                (b as char).to_string()
-            }
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => (b as char).to_string(),
             _ => format!("%{b:02X}"),
         })
         .collect()
@@ -154,11 +126,7 @@ pub fn fmt_ms(ms: i64) -> String {
     let day = doy - (153 * mp + 2) / 5 + 1;
     let month = if mp < 10 { mp + 3 } else { mp - 9 };
     let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02} {:02}:{:02} UTC",
-        rem / 3600,
-        rem % 3600 / 60
-    )
+    format!("{year:04}-{month:02}-{day:02} {:02}:{:02} UTC", rem / 3600, rem % 3600 / 60)
 }
 
 #[cfg(test)]

@@ -67,10 +67,7 @@ async fn projects_page(
 }
 
 /// `GET /projects`.
-pub async fn list(
-    State(state): State<AppState>,
-    PageUser(user): PageUser,
-) -> Result<Response, PageError> {
+pub async fn list(State(state): State<AppState>, PageUser(user): PageUser) -> Result<Response, PageError> {
     projects_page(&state, &user, StatusCode::OK, None, String::new()).await
 }
 

@@ -1,0 +1,301 @@
+//! Episodes of a project: listing, batches, one episode, upload and server-side import.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::domain::{Batch, EpisodeDetail, EpisodeSummary};
+use crate::http::IdPath;
+use crate::http::error::{AppError, ErrorBody};
+use crate::http::json::ApiJson;
+use crate::ingest::pipeline::{Outcome, Request, collect_files};
+use crate::ingest::source::ReadOptions;
+use crate::state::AppState;
+use axum::Json;
+use axum::extract::{Multipart, Query, State};
+use axum::http::StatusCode;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tokio::io::AsyncWriteExt;
+use utoipa::{IntoParams, ToSchema};
+
+/// Paging and filtering of the episode list.
+#[derive(Deserialize, IntoParams)]
+pub struct ListQuery {
+    /// Only this batch.
+    pub batch: Option<String>,
+    /// Page, from 1.
+    #[serde(default = "one")]
+    pub page: i64,
+    /// Episodes per page (1–500).
+    #[serde(default = "fifty")]
+    pub per_page: i64,
+}
+
+fn one() -> i64 {
+    1
+}
+fn fifty() -> i64 {
+    50
+}
+
+/// One page of episodes.
+#[derive(Serialize, ToSchema)]
+pub struct EpisodePage {
+    /// The episodes.
+    pub episodes: Vec<EpisodeSummary>,
+    /// Episodes matching the filter.
+    pub total: i64,
+    /// This page.
+    pub page: i64,
+    /// Page size.
+    pub per_page: i64,
+}
+
+/// A project's episodes, paged, optionally of one batch.
+#[utoipa::path(get, path = "/api/v1/projects/{id}/episodes", tag = "episodes",
+    params(("id" = i64, Path, description = "Project id"), ListQuery),
+    responses((status = 200, body = EpisodePage), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn list(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    Query(q): Query<ListQuery>,
+) -> Result<Json<EpisodePage>, AppError> {
+    authz::project(&state, &user, id, ProjectAction::View).await?;
+    if q.page < 1 {
+        return Err(AppError::invalid("page", "must be at least 1"));
+    }
+    if !(1..=500).contains(&q.per_page) {
+        return Err(AppError::invalid("per_page", "must be between 1 and 500"));
+    }
+    let (episodes, total) =
+        state.store.list_episodes(id, q.batch.as_deref(), q.per_page, (q.page - 1) * q.per_page).await?;
+    Ok(Json(EpisodePage { episodes, total, page: q.page, per_page: q.per_page }))
+}
+
+/// A project's batches.
+#[utoipa::path(get, path = "/api/v1/projects/{id}/batches", tag = "episodes",
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = [Batch]), (status = 404, body = ErrorBody)))]
+pub async fn batches(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<Vec<Batch>>, AppError> {
+    authz::project(&state, &user, id, ProjectAction::View).await?;
+    Ok(Json(state.store.batches(id).await?))
+}
+
+/// One episode: cameras, streams, timing.
+#[utoipa::path(get, path = "/api/v1/episodes/{id}", tag = "episodes",
+    params(("id" = i64, Path, description = "Episode id")),
+    responses((status = 200, body = EpisodeDetail), (status = 404, body = ErrorBody)))]
+pub async fn show(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<EpisodeDetail>, AppError> {
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
+    Ok(Json((*e).clone()))
+}
+
+/// The result of an ingest request.
+#[derive(Serialize, ToSchema)]
+pub struct IngestReport {
+    /// Files that became new episodes.
+    pub ingested: usize,
+    /// Files whose content the project already had.
+    pub already_present: usize,
+    /// Files refused.
+    pub failed: usize,
+    /// Per file.
+    pub results: Vec<Outcome>,
+}
+
+impl IngestReport {
+    fn of(results: Vec<Outcome>) -> Self {
+        let count = |f: fn(&Outcome) -> bool| results.iter().filter(|o| f(o)).count();
+        IngestReport {
+            ingested: count(|o| matches!(o, Outcome::Ingested { .. })),
+            already_present: count(|o| matches!(o, Outcome::AlreadyPresent { .. })),
+            failed: count(|o| matches!(o, Outcome::Failed { .. })),
+            results,
+        }
+    }
+}
+
+fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, AppError> {
+    let dt_secs = dt.unwrap_or(0.02);
+    if !(dt_secs.is_finite() && dt_secs > 0.0 && dt_secs < 10.0) {
+        return Err(AppError::invalid("dt", "must be a number of seconds between 0 and 10"));
+    }
+    Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, ..ReadOptions::default() })
+}
+
+fn check_batch(batch: &str) -> Result<(), AppError> {
+    if batch.trim().is_empty() || batch.chars().count() > 100 || batch.chars().any(char::is_control) {
+        return Err(AppError::invalid("batch", "must be 1 to 100 characters without control characters"));
+    }
+    Ok(())
+}
+
+/// Uploads one episode file (multipart: an optional `batch` text field and a `file` field;
+/// `dt` for ALOHA's row interval). The file is streamed to disk, then parsed out of process.
+/// 201 for a new episode, 200 when the project already has this content, 422 when the file
+/// is refused (the message names the dataset at fault).
+#[utoipa::path(post, path = "/api/v1/projects/{id}/episodes", tag = "episodes",
+    params(("id" = i64, Path, description = "Project id")),
+    request_body(content_type = "multipart/form-data", description = "Fields `batch` (text, default `default`), `dt` (seconds, ALOHA), `file` (the episode)"),
+    responses((status = 201, body = Outcome), (status = 200, description = "Already present", body = Outcome),
+        (status = 403, body = ErrorBody), (status = 404, body = ErrorBody), (status = 413, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn upload(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    mut form: Multipart,
+) -> Result<(StatusCode, Json<Outcome>), AppError> {
+    authz::project(&state, &user, id, ProjectAction::Ingest).await?;
+    let uploads = state.config.data_dir.join("uploads");
+    tokio::fs::create_dir_all(&uploads).await.map_err(|e| AppError::Internal(e.into()))?;
+    let temp = uploads.join(format!("{}.upload", crate::auth::secret::new_session_id()));
+    let result = receive_and_ingest(&state, &user, id, &mut form, &temp).await;
+    let _ = tokio::fs::remove_file(&temp).await;
+    let outcome = result?;
+    match outcome {
+        Outcome::Ingested { .. } => Ok((StatusCode::CREATED, Json(outcome))),
+        Outcome::AlreadyPresent { .. } => Ok((StatusCode::OK, Json(outcome))),
+        Outcome::Failed { error, .. } => Err(AppError::invalid("file", error)),
+    }
+}
+
+async fn receive_and_ingest(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    form: &mut Multipart,
+    temp: &Path,
+) -> Result<Outcome, AppError> {
+    let too_large =
+        || AppError::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
+    let (mut batch, mut dt, mut name) = ("default".to_owned(), None, None);
+    while let Some(mut field) = form.next_field().await.map_err(|e| multipart_error(&e))? {
+        match field.name() {
+            Some("batch") => batch = field.text().await.map_err(|e| multipart_error(&e))?,
+            Some("dt") => {
+                let text = field.text().await.map_err(|e| multipart_error(&e))?;
+                dt = Some(
+                    text.trim()
+                        .parse::<f64>()
+                        .map_err(|_| AppError::invalid("dt", format!("{text:?} is not a number")))?,
+                );
+            }
+            Some("file") => {
+                let file_name = field
+                    .file_name()
+                    .unwrap_or("upload.hdf5")
+                    .chars()
+                    .filter(|c| !c.is_control())
+                    .take(200)
+                    .collect::<String>();
+                let mut out = tokio::fs::File::create(temp).await.map_err(|e| AppError::Internal(e.into()))?;
+                let mut written = 0u64;
+                while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
+                    written += chunk.len() as u64;
+                    if written > state.config.max_upload_bytes {
+                        return Err(too_large());
+                    }
+                    out.write_all(&chunk).await.map_err(|e| AppError::Internal(e.into()))?;
+                }
+                out.sync_all().await.map_err(|e| AppError::Internal(e.into()))?;
+                name = Some(file_name);
+            }
+            Some(other) => {
+                return Err(AppError::invalid(other.to_owned(), "unknown form field; expected batch, dt or file"));
+            }
+            None => return Err(AppError::BadRequest("a multipart field without a name".into())),
+        }
+    }
+    let name = name.ok_or_else(|| AppError::invalid("file", "the form has no file field"))?;
+    check_batch(&batch)?;
+    let req = Request {
+        project_id,
+        batch: batch.trim().to_owned(),
+        path: temp.to_path_buf(),
+        source_name: name,
+        created_by: Some(user.user.id),
+        options: read_options(state, dt)?,
+    };
+    Ok(state.ingestor.ingest(req, |_| {}).await?)
+}
+
+fn multipart_error(e: &axum::extract::multipart::MultipartError) -> AppError {
+    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        AppError::PayloadTooLarge("upload too large".into())
+    } else {
+        AppError::BadRequest(format!("malformed multipart body: {}", e.body_text()))
+    }
+}
+
+/// An import from a folder on the server.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ImportRequest {
+    /// A file or folder inside one of the configured `import_roots`.
+    pub path: String,
+    /// Batch (default "default").
+    #[serde(default)]
+    pub batch: Option<String>,
+    /// Row interval for ALOHA files, seconds (default 0.02).
+    #[serde(default)]
+    pub dt: Option<f64>,
+}
+
+/// Resolves `path` and checks that it lies inside an allowed root, after resolving `..` and
+/// symbolic links.
+pub fn resolve_import(roots: &[PathBuf], path: &str) -> Result<PathBuf, AppError> {
+    if roots.is_empty() {
+        return Err(AppError::Forbidden("import from server folders is disabled (no import_roots configured)".into()));
+    }
+    if path.contains('\0') {
+        return Err(AppError::invalid("path", "contains a NUL byte"));
+    }
+    let outside = || AppError::invalid("path", format!("{path:?} is not inside an allowed import folder"));
+    let resolved = std::fs::canonicalize(path).map_err(|_| outside())?;
+    let inside = roots.iter().filter_map(|r| std::fs::canonicalize(r).ok()).any(|r| resolved.starts_with(&r));
+    if inside { Ok(resolved) } else { Err(outside()) }
+}
+
+/// Imports episode files from a folder on the server (recursively). Only paths inside the
+/// configured `import_roots` are read; `..` and symbolic links cannot escape them.
+#[utoipa::path(post, path = "/api/v1/projects/{id}/import", tag = "episodes", request_body = ImportRequest,
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = IngestReport), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn import(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(req): ApiJson<ImportRequest>,
+) -> Result<Json<IngestReport>, AppError> {
+    authz::project(&state, &user, id, ProjectAction::Ingest).await?;
+    let batch = req.batch.unwrap_or_else(|| "default".into());
+    check_batch(&batch)?;
+    let options = read_options(&state, req.dt)?;
+    let root = resolve_import(&state.config.import_roots, &req.path)?;
+    let files = collect_files(&root).map_err(|e| AppError::invalid("path", e.to_string()))?;
+    let mut results = Vec::new();
+    for file in files {
+        let source_name =
+            file.strip_prefix(&root).ok().filter(|p| !p.as_os_str().is_empty()).unwrap_or(&file).display().to_string();
+        let req = Request {
+            project_id: id,
+            batch: batch.trim().to_owned(),
+            path: file,
+            source_name,
+            created_by: Some(user.user.id),
+            options: options.clone(),
+        };
+        results.push(state.ingestor.ingest(req, |_| {}).await?);
+    }
+    Ok(Json(IngestReport::of(results)))
+}

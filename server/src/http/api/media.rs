@@ -1,0 +1,426 @@
+//! Frames, thumbnails and sensor data of an episode. All times here are **episode time**: ns
+//! since the episode's `start_ns`, so that they fit a JavaScript number exactly.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::domain::EpisodeDetail;
+use crate::http::error::{AppError, ErrorBody};
+use crate::media::EpisodeMedia;
+use crate::media::streamfile::Window;
+use crate::state::AppState;
+use axum::Json;
+use axum::body::Body;
+use axum::extract::{Path, Query, State};
+use axum::http::header::{CACHE_CONTROL, CONTENT_TYPE, ETAG, IF_NONE_MATCH};
+use axum::http::{HeaderMap, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use utoipa::{IntoParams, ToSchema};
+
+/// Media type of several frames in one response: for each frame a little-endian `u32` byte
+/// length, then the JPEG bytes.
+pub const FRAMES_MEDIA_TYPE: &str = "application/x-cairn-frames";
+/// Episode media never changes, so responses may be cached for good (privately: they are
+/// behind authentication).
+const IMMUTABLE: &str = "private, max-age=31536000, immutable";
+
+async fn open(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+) -> Result<(Arc<EpisodeDetail>, Arc<EpisodeMedia>), AppError> {
+    let e = authz::episode(state, user, id, ProjectAction::View).await?;
+    let media = state.media.clone();
+    let (key, nc, ns) = (e.media_key.clone(), e.cameras.len(), e.streams.len());
+    let m = tokio::task::spawn_blocking(move || media.open(&key, nc, ns))
+        .await
+        .map_err(|e| AppError::Internal(e.into()))?
+        .map_err(|e| AppError::Internal(anyhow::anyhow!("media of episode {id}: {e}")))?;
+    Ok((e, m))
+}
+
+fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, AppError> {
+    e.cameras
+        .iter()
+        .position(|c| c.name == name)
+        .ok_or_else(|| AppError::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
+}
+
+fn etag_for(e: &EpisodeDetail, what: &str) -> String {
+    format!("\"{}-{what}\"", &e.media_key[..16.min(e.media_key.len())])
+}
+
+fn not_modified(headers: &HeaderMap, etag: &str) -> bool {
+    headers.get(IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.split(',').any(|t| t.trim() == etag))
+}
+
+fn cached(etag: &str, content_type: &str, body: Vec<u8>, extra: &[(&'static str, String)]) -> Response {
+    let mut resp = (StatusCode::OK, Body::from(body)).into_response();
+    let h = resp.headers_mut();
+    h.insert(
+        CONTENT_TYPE,
+        HeaderValue::from_str(content_type).unwrap_or(HeaderValue::from_static("application/octet-stream")),
+    );
+    h.insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
+    if let Ok(v) = HeaderValue::from_str(etag) {
+        h.insert(ETAG, v);
+    }
+    for (k, v) in extra {
+        if let Ok(v) = HeaderValue::from_str(v) {
+            h.insert(*k, v);
+        }
+    }
+    resp
+}
+
+fn not_modified_response(etag: &str) -> Response {
+    let mut resp = StatusCode::NOT_MODIFIED.into_response();
+    if let Ok(v) = HeaderValue::from_str(etag) {
+        resp.headers_mut().insert(ETAG, v);
+    }
+    resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
+    resp
+}
+
+/// Frame `index` of a camera (the camera's own frame numbering) as `image/jpeg`.
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", tag = "media",
+    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"),
+        ("index" = u64, Path, description = "Frame index, from 0")),
+    responses((status = 200, description = "JPEG", content_type = "image/jpeg"), (status = 304, description = "Not modified"),
+        (status = 404, body = ErrorBody)))]
+pub async fn frame(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, camera, index)): Path<(i64, String, u64)>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let (e, m) = open(&state, &user, id).await?;
+    let c = camera_index(&e, &camera)?;
+    let etag = etag_for(&e, &format!("c{c}-f{index}"));
+    if not_modified(&headers, &etag) {
+        return Ok(not_modified_response(&etag));
+    }
+    let k = usize::try_from(index).unwrap_or(usize::MAX);
+    let bytes = tokio::task::spawn_blocking(move || m.frames[c].read(k))
+        .await
+        .map_err(|e| AppError::Internal(e.into()))?
+        .map_err(|e| AppError::Internal(e.into()))?
+        .ok_or_else(|| {
+            AppError::NotFound(format!(
+                "camera {camera:?} has {} frames; there is no frame {index}",
+                e.cameras[c].frame_count
+            ))
+        })?;
+    Ok(cached(&etag, "image/jpeg", bytes, &[]))
+}
+
+/// A run of frames or thumbnails.
+#[derive(Deserialize, IntoParams)]
+pub struct RangeQuery {
+    /// First frame.
+    pub start: u64,
+    /// How many (frames: at most 64; thumbnails: at most 1024).
+    pub count: u64,
+    /// Take every `step`-th frame (thumbnails only; default 1).
+    #[serde(default)]
+    pub step: Option<u64>,
+}
+
+fn framed(frames: &[Vec<u8>]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(frames.iter().map(|f| f.len() + 4).sum());
+    for f in frames {
+        out.extend_from_slice(&u32::try_from(f.len()).unwrap_or(u32::MAX).to_le_bytes());
+        out.extend_from_slice(f);
+    }
+    out
+}
+
+async fn range(
+    state: AppState,
+    user: CurrentUser,
+    id: i64,
+    camera: String,
+    q: RangeQuery,
+    headers: HeaderMap,
+    thumbs: bool,
+) -> Result<Response, AppError> {
+    let (e, m) = open(&state, &user, id).await?;
+    let c = camera_index(&e, &camera)?;
+    let (max, step) = if thumbs { (1024, q.step.unwrap_or(1)) } else { (64, 1) };
+    if q.step.is_some() && !thumbs {
+        return Err(AppError::invalid("step", "only thumbnails take a step"));
+    }
+    if q.count == 0 || q.count > max {
+        return Err(AppError::invalid("count", format!("must be between 1 and {max}")));
+    }
+    if step == 0 || step > 100_000 {
+        return Err(AppError::invalid("step", "must be between 1 and 100000"));
+    }
+    let kind = if thumbs { "t" } else { "r" };
+    let etag = etag_for(&e, &format!("c{c}-{kind}{}-{}-{step}", q.start, q.count));
+    if not_modified(&headers, &etag) {
+        return Ok(not_modified_response(&etag));
+    }
+    let (start, count) = (usize::try_from(q.start).unwrap_or(usize::MAX), usize::try_from(q.count).unwrap_or(0));
+    let frames = tokio::task::spawn_blocking(move || {
+        let pack = if thumbs { &m.thumbs[c] } else { &m.frames[c] };
+        if step == 1 {
+            pack.read_range(start, count)
+        } else {
+            let step = usize::try_from(step).unwrap_or(1);
+            (0..count)
+                .map(|i| start.saturating_add(i.saturating_mul(step)))
+                .take_while(|k| *k < pack.len())
+                .map(|k| pack.read(k).map(Option::unwrap_or_default))
+                .collect()
+        }
+    })
+    .await
+    .map_err(|e| AppError::Internal(e.into()))?
+    .map_err(|e| AppError::Internal(e.into()))?;
+    let n = frames.len().to_string();
+    Ok(cached(
+        &etag,
+        FRAMES_MEDIA_TYPE,
+        framed(&frames),
+        &[("x-cairn-start", q.start.to_string()), ("x-cairn-count", n)],
+    ))
+}
+
+/// Several consecutive frames in one response, for prefetching (`application/x-cairn-frames`:
+/// per frame a little-endian u32 length and the JPEG). `X-Cairn-Count` says how many came
+/// (fewer at the end of the camera).
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/frames", tag = "media",
+    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), RangeQuery),
+    responses((status = 200, description = "Length-prefixed JPEGs", content_type = "application/x-cairn-frames"),
+        (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn frames(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, camera)): Path<(i64, String)>,
+    Query(q): Query<RangeQuery>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    range(state, user, id, camera, q, headers, false).await
+}
+
+/// Thumbnails (160 px wide, colours corrected) for the filmstrip, same framing as `frames`;
+/// `step` picks every n-th frame.
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/thumbnails", tag = "media",
+    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), RangeQuery),
+    responses((status = 200, description = "Length-prefixed JPEGs", content_type = "application/x-cairn-frames"),
+        (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn thumbnails(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, camera)): Path<(i64, String)>,
+    Query(q): Query<RangeQuery>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    range(state, user, id, camera, q, headers, true).await
+}
+
+/// A time window of a stream.
+#[derive(Deserialize, IntoParams)]
+pub struct WindowQuery {
+    /// Window start, episode time ns (default: the start).
+    pub start_ns: Option<i64>,
+    /// Window end, inclusive, episode time ns (default: the end).
+    pub end_ns: Option<i64>,
+    /// Most points per channel (4–20000, default 2000). Fewer samples than this come back
+    /// exactly; more come back as min/max buckets.
+    pub max_points: Option<u64>,
+}
+
+/// A stream window: exact samples or min/max buckets, columnar per channel.
+#[derive(Serialize, ToSchema)]
+pub struct StreamWindow {
+    /// Stream name.
+    pub stream: String,
+    /// Channel names, in the order of `values` / `min` / `max`.
+    pub channel_names: Vec<String>,
+    /// `exact` or `minmax`.
+    pub mode: &'static str,
+    /// Episode time of each sample (exact) or of each bucket's first sample (minmax), ns.
+    pub t_ns: Vec<i64>,
+    /// Exact: the index of the first sample returned (sample i is `first_index + i`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_index: Option<u64>,
+    /// Exact: `values[channel][i]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub values: Option<Vec<Vec<f64>>>,
+    /// Minmax: samples per bucket.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_samples: Option<u64>,
+    /// Minmax: `min[channel][bucket]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<Vec<Vec<f64>>>,
+    /// Minmax: `max[channel][bucket]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<Vec<Vec<f64>>>,
+}
+
+/// A window of a stream, downsampled to at most `max_points` min/max buckets, or exact.
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/streams/{name}", tag = "media",
+    params(("id" = i64, Path, description = "Episode id"), ("name" = String, Path, description = "Stream name"), WindowQuery),
+    responses((status = 200, body = StreamWindow), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn stream(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, name)): Path<(i64, String)>,
+    Query(q): Query<WindowQuery>,
+) -> Result<Json<StreamWindow>, AppError> {
+    let (e, m) = open(&state, &user, id).await?;
+    let s = e
+        .streams
+        .iter()
+        .position(|s| s.name == name)
+        .ok_or_else(|| AppError::NotFound(format!("episode {id} has no stream {name:?}")))?;
+    let max_points = q.max_points.unwrap_or(2000);
+    if !(4..=20_000).contains(&max_points) {
+        return Err(AppError::invalid("max_points", "must be between 4 and 20000"));
+    }
+    let t0 = e.episode.start_ns;
+    let start = q.start_ns.map_or(i64::MIN, |v| t0.saturating_add(v));
+    let end = q.end_ns.map_or(i64::MAX, |v| t0.saturating_add(v));
+    if start > end {
+        return Err(AppError::invalid("end_ns", "must not be before start_ns"));
+    }
+    let w = tokio::task::spawn_blocking(move || m.streams[s].window(start, end, max_points))
+        .await
+        .map_err(|e| AppError::Internal(e.into()))?
+        .map_err(|e| AppError::Internal(e.into()))?;
+    let channel_names = e.streams[s].channel_names.clone();
+    let rel = |t: Vec<i64>| t.into_iter().map(|x| x - t0).collect();
+    Ok(Json(match w {
+        Window::Exact { first_index, t, values } => StreamWindow {
+            stream: name,
+            channel_names,
+            mode: "exact",
+            t_ns: rel(t),
+            first_index: Some(first_index),
+            values: Some(values),
+            bucket_samples: None,
+            min: None,
+            max: None,
+        },
+        Window::MinMax { bucket_samples, t, min, max } => StreamWindow {
+            stream: name,
+            channel_names,
+            mode: "minmax",
+            t_ns: rel(t),
+            first_index: None,
+            values: None,
+            bucket_samples: Some(bucket_samples),
+            min: Some(min),
+            max: Some(max),
+        },
+    }))
+}
+
+/// One stream's sample nearest to a frame.
+#[derive(Serialize, ToSchema)]
+pub struct SampleAt {
+    /// Sample index in the stream.
+    pub sample_index: u32,
+    /// The sample's episode time, ns.
+    pub t_ns: i64,
+    /// Channel names.
+    pub channel_names: Vec<String>,
+    /// The sample's values.
+    pub values: Vec<f64>,
+}
+
+/// Everything at one reference-camera frame.
+#[derive(Serialize, ToSchema)]
+pub struct FrameValues {
+    /// Reference-camera frame index.
+    pub frame: u64,
+    /// The frame's episode time, ns.
+    pub t_ns: i64,
+    /// Per camera, its frame nearest to this one.
+    pub cameras: BTreeMap<String, u32>,
+    /// Per stream, its sample nearest to this frame.
+    pub streams: BTreeMap<String, SampleAt>,
+}
+
+/// Every stream's values at reference-camera frame `index` (each stream's nearest sample).
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/frames/{index}/values", tag = "media",
+    params(("id" = i64, Path, description = "Episode id"), ("index" = u64, Path, description = "Reference-camera frame")),
+    responses((status = 200, body = FrameValues), (status = 404, body = ErrorBody)))]
+pub async fn values_at(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, index)): Path<(i64, u64)>,
+) -> Result<Json<FrameValues>, AppError> {
+    let (e, m) = open(&state, &user, id).await?;
+    let reference = camera_index(&e, &e.episode.reference_camera)?;
+    let frames = u64::try_from(e.episode.frame_count).unwrap_or(0);
+    if index >= frames {
+        return Err(AppError::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
+    }
+    let e2 = e.clone();
+    let out = tokio::task::spawn_blocking(move || -> std::io::Result<FrameValues> {
+        let k = usize::try_from(index).unwrap_or(0);
+        let t0 = e2.episode.start_ns;
+        let mut streams = BTreeMap::new();
+        for (i, s) in e2.streams.iter().enumerate() {
+            let si = m.stream_align[i][k];
+            let t = m.streams[i].timestamps(u64::from(si), 1)?[0];
+            streams.insert(
+                s.name.clone(),
+                SampleAt {
+                    sample_index: si,
+                    t_ns: t - t0,
+                    channel_names: s.channel_names.clone(),
+                    values: m.streams[i].values_at(u64::from(si))?,
+                },
+            );
+        }
+        let cameras = e2.cameras.iter().enumerate().map(|(i, c)| (c.name.clone(), m.camera_align[i][k])).collect();
+        Ok(FrameValues { frame: index, t_ns: m.frame_times[reference][k] - t0, cameras, streams })
+    })
+    .await
+    .map_err(|e| AppError::Internal(e.into()))?
+    .map_err(|e| AppError::Internal(e.into()))?;
+    Ok(Json(out))
+}
+
+/// The timeline: reference-frame times and, per camera and stream, the index nearest to each
+/// reference frame.
+#[derive(Serialize, ToSchema)]
+pub struct Alignment {
+    /// The reference camera.
+    pub reference_camera: String,
+    /// Episode time of each reference frame, ns.
+    pub frame_t_ns: Vec<i64>,
+    /// Per camera: its frame nearest to each reference frame.
+    pub cameras: BTreeMap<String, Vec<u32>>,
+    /// Per stream: its sample nearest to each reference frame.
+    pub streams: BTreeMap<String, Vec<u32>>,
+}
+
+/// The frame ↔ sample alignment of the whole episode, computed at ingest.
+#[utoipa::path(get, path = "/api/v1/episodes/{id}/alignment", tag = "media",
+    params(("id" = i64, Path, description = "Episode id")),
+    responses((status = 200, body = Alignment), (status = 404, body = ErrorBody)))]
+pub async fn alignment(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    crate::http::IdPath(id): crate::http::IdPath,
+) -> Result<Response, AppError> {
+    let (e, m) = open(&state, &user, id).await?;
+    let reference = camera_index(&e, &e.episode.reference_camera)?;
+    let t0 = e.episode.start_ns;
+    let body = Alignment {
+        reference_camera: e.episode.reference_camera.clone(),
+        frame_t_ns: m.frame_times[reference].iter().map(|t| t - t0).collect(),
+        cameras: e.cameras.iter().enumerate().map(|(i, c)| (c.name.clone(), m.camera_align[i].clone())).collect(),
+        streams: e.streams.iter().enumerate().map(|(i, s)| (s.name.clone(), m.stream_align[i].clone())).collect(),
+    };
+    let mut resp = Json(body).into_response();
+    resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
+    Ok(resp)
+}
