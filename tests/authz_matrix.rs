@@ -23,21 +23,59 @@ struct Case {
     path: String,
     body: Option<serde_json::Value>,
     form: Option<String>,
+    multipart: bool,
     anonymous: u16,
     /// Expected status per actor, in the order of ACTORS.
     expect: [u16; 5],
 }
 
 fn api(method: Method, path: String, body: Option<serde_json::Value>, expect: [u16; 5]) -> Case {
-    Case { method, path, body, form: None, anonymous: 401, expect }
+    Case { method, path, body, form: None, multipart: false, anonymous: 401, expect }
+}
+
+fn upload(path: String, expect: [u16; 5]) -> Case {
+    Case { method: Method::POST, path, body: None, form: None, multipart: true, anonymous: 401, expect }
 }
 
 fn page(method: Method, path: String, form: Option<&str>, expect: [u16; 5]) -> Case {
-    Case { method, path, body: None, form: form.map(str::to_owned), anonymous: 303, expect }
+    Case { method, path, body: None, form: form.map(str::to_owned), multipart: false, anonymous: 303, expect }
 }
 
-async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64) {
+/// Episodes the matrix reaches for: one in each project.
+struct Episodes {
+    in_p: i64,
+    in_q: i64,
+}
+
+async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64, eps: &Episodes) {
+    let (ep, eq) = (eps.in_p, eps.in_q);
+    let member = [404, 200, 200, 200, 200];
+    let admin_only = [404, 404, 404, 404, 200];
+    let import_body = json!({"path": common::fixtures().join("aloha_raw.hdf5").display().to_string()});
     let cases = vec![
+        api(Method::GET, format!("/api/v1/projects/{p}/episodes"), None, member),
+        api(Method::GET, format!("/api/v1/projects/{q}/episodes"), None, admin_only),
+        api(Method::GET, format!("/api/v1/projects/{p}/batches"), None, member),
+        api(Method::GET, format!("/api/v1/projects/{q}/batches"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/alignment"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/alignment"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/cameras/cam_high/frames/0"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/cameras/image/frames/0"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/cameras/cam_high/frames?start=0&count=4"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/cameras/image/frames?start=0&count=4"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/cameras/cam_high/thumbnails?start=0&count=4"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/cameras/image/thumbnails?start=0&count=4"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/streams/qpos"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/streams/joint_positions"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/frames/0/values"), None, member),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/frames/0/values"), None, admin_only),
+        api(Method::POST, format!("/api/v1/projects/{p}/import"), Some(import_body.clone()), [404, 403, 403, 200, 200]),
+        api(Method::POST, format!("/api/v1/projects/{q}/import"), Some(import_body), [404, 404, 404, 404, 200]),
+        upload(format!("/api/v1/projects/{p}/episodes"), [404, 403, 403, 200, 200]),
+        // The admin's import above already put aloha_raw into Q, so its upload is "present".
+        upload(format!("/api/v1/projects/{q}/episodes"), [404, 404, 404, 404, 200]),
         api(Method::GET, "/api/v1/me".into(), None, [200; 5]),
         api(Method::GET, "/api/v1/projects".into(), None, [200; 5]),
         api(Method::POST, "/api/v1/projects".into(), Some(json!({"task_type": "drawer"})), [201, 403, 403, 201, 201]),
@@ -78,7 +116,12 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
             app.state.store.add_member(p, newbie, 0).await.expect("re-add");
             app.state.store.add_member(q, newbie, 0).await.expect("re-add");
             serial += 1;
-            let resp = if let Some(form) = &case.form {
+            let resp = if case.multipart {
+                // aloha_raw is already in P, so an allowed upload answers 200 "already present".
+                let file = std::fs::read(common::fixtures().join("aloha_raw.hdf5")).expect("fixture");
+                let (body, ct) = common::multipart(&[("batch", "b1")], "aloha_raw.hdf5", &file);
+                app.raw(case.method.clone(), &case.path, auth, Some(body), &ct).await
+            } else if let Some(form) = &case.form {
                 app.raw(
                     case.method.clone(),
                     &case.path,
@@ -106,8 +149,24 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
             );
             if expected == 404 {
                 assert!(!resp.text().contains("Secret lab"), "a 404 must not leak the other project's content");
+                assert!(!resp.text().contains("flat_ns"), "a 404 must not leak an episode's content");
             }
         }
+    }
+}
+
+async fn ingest(app: &TestApp, project: i64, file: &str) -> i64 {
+    let req = cairn::ingest::pipeline::Request {
+        project_id: project,
+        batch: "b1".into(),
+        path: common::fixtures().join(file),
+        source_name: file.into(),
+        created_by: None,
+        options: Default::default(),
+    };
+    match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
+        cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
+        other => panic!("{other:?}"),
     }
 }
 
@@ -115,7 +174,9 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
 async fn every_route_for_every_role_with_cookies_and_tokens() {
     for db in common::backends().await {
         let backend = db.backend;
-        let app = TestApp::new(db).await;
+        let mut config = db.config();
+        config.import_roots = vec![common::fixtures()];
+        let app = TestApp::with_config(db, config).await;
         let store = app.state.store.clone();
         let mut users = Vec::new();
         for (name, role) in ACTORS {
@@ -127,12 +188,16 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         for u in &users[1..4] {
             store.add_member(p.id, u.id, 0).await.expect("member");
         }
+        let eps = Episodes {
+            in_p: ingest(&app, p.id, "aloha_raw.hdf5").await,
+            in_q: ingest(&app, q.id, "flat_ns.hdf5").await,
+        };
 
         let mut cookies = Vec::new();
         for (name, _) in ACTORS {
             cookies.push(app.login(name).await);
         }
-        walk(&app, &cookies, "cookie", p.id, q.id, newbie.id).await;
+        walk(&app, &cookies, "cookie", p.id, q.id, newbie.id, &eps).await;
 
         let mut tokens = Vec::new();
         for u in &users {
@@ -140,7 +205,7 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
             store.create_token(u.id, &cairn::auth::secret::storage_hash(&t), "matrix", 0).await.expect("token");
             tokens.push(Auth::Bearer(t));
         }
-        walk(&app, &tokens, "token", p.id, q.id, newbie.id).await;
+        walk(&app, &tokens, "token", p.id, q.id, newbie.id, &eps).await;
 
         // What each actor sees in the project list is exactly their projects.
         for (auth, (name, _)) in cookies.iter().zip(ACTORS) {
