@@ -91,11 +91,16 @@ async fn admin_commands_on_every_backend() {
 #[tokio::test]
 async fn demo_is_idempotent_and_prints_passwords_once() {
     for db in common::backends().await {
-        let first = ok(&db, &["demo", "--no-serve"]);
+        let first = ok(&db, &["demo", "--no-serve", "--episodes", "2", "--seconds", "1.5"]);
         for name in ["annotator", "annotator2", "reviewer", "lead", "admin"] {
             assert!(first.lines().any(|l| l.contains(&format!("user {name} ")) && l.contains("password ")), "{first}");
         }
-        let second = ok(&db, &["demo", "--no-serve"]);
+        assert!(
+            first.contains("2 demo episodes in batches demo-a, demo-b, demo-c (2 new, 0 already present)"),
+            "{first}"
+        );
+        let second = ok(&db, &["demo", "--no-serve", "--episodes", "2", "--seconds", "1.5"]);
+        assert!(second.contains("(0 new, 2 already present)"), "demo episodes are not ingested twice: {second}");
         assert!(
             !second.lines().any(|l| l.contains(" password ") && !l.contains("exists")),
             "passwords are printed only when created: {second}"
@@ -105,6 +110,21 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
         let project = store.project_by_name("Demo pick-place").await.expect("demo project");
         assert_eq!(store.members(project.id).await.expect("members").len(), 5);
         assert_eq!(store.list_projects().await.expect("list").len(), 1);
+        let (episodes, total) = store.list_episodes(project.id, None, 10, 0).await.expect("episodes");
+        assert_eq!(total, 2);
+        let e = store.episode(episodes[0].id).await.expect("episode");
+        let cams: Vec<_> = e.cameras.iter().map(|c| (c.name.as_str(), c.frame_count, c.width)).collect();
+        assert_eq!(cams, [("front", 45, 480), ("wrist", 45, 240)], "30 fps for 1.5 s");
+        let names: Vec<_> = e.streams.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["gripper", "joint_positions", "joint_velocities", "wrench"]);
+        for (s, nominal) in e.streams.iter().zip([100.0, 250.0, 250.0, 500.0]) {
+            assert!(
+                (s.rate_hz - nominal).abs() / nominal < 0.02,
+                "{}: {} Hz (jittered {nominal} Hz)",
+                s.name,
+                s.rate_hz
+            );
+        }
     }
 }
 

@@ -16,7 +16,9 @@ async fn lead_app(config: impl FnOnce(&mut cairn::config::Config)) -> (TestApp, 
     let app = TestApp::with_config(db, c).await;
     app.user("lee", Role::Lead).await;
     let auth = app.login("lee").await;
-    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"].as_i64().expect("id");
+    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"]
+        .as_i64()
+        .expect("id");
     (app, auth, p)
 }
 
@@ -39,15 +41,30 @@ async fn upload_creates_then_recognises_then_refuses_bad_files() {
     let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
     assert_eq!(r.status, 422);
     let msg = r.json()["error"]["message"].as_str().expect("msg").to_owned();
-    assert!(msg.contains("qpos_1d.hdf5") && msg.contains("/observations/qpos has shape (24,), expected (T, J)"), "{msg}");
-    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 1, "nothing stored for the bad file");
+    assert!(
+        msg.contains("qpos_1d.hdf5") && msg.contains("/observations/qpos has shape (24,), expected (T, J)"),
+        "{msg}"
+    );
+    assert_eq!(
+        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1,
+        1,
+        "nothing stored for the bad file"
+    );
     let uploads: Vec<_> = std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").collect();
     assert!(uploads.is_empty(), "temporary uploads are removed");
 
     let (body, ct) = multipart(&[("colour", "red")], "x.hdf5", b"x");
     let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
     assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("colour")));
-    let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(b"--nope".to_vec()), "multipart/form-data; boundary=zz").await;
+    let r = app
+        .raw(
+            Method::POST,
+            &format!("/api/v1/projects/{p}/episodes"),
+            &auth,
+            Some(b"--nope".to_vec()),
+            "multipart/form-data; boundary=zz",
+        )
+        .await;
     assert_eq!(r.status, 400, "{}", r.text());
 }
 
@@ -72,16 +89,22 @@ async fn import_reads_only_inside_the_allowed_roots() {
     std::fs::write(root.path().join("day1/notes.txt"), "not an episode").expect("write");
     std::fs::copy(fixtures().join("native.hdf5"), outside.path().join("secret.hdf5")).expect("copy");
     std::os::unix::fs::symlink(outside.path(), root.path().join("day1/escape")).expect("symlink");
-    std::os::unix::fs::symlink(outside.path().join("secret.hdf5"), root.path().join("day1/linked.hdf5")).expect("symlink");
+    std::os::unix::fs::symlink(outside.path().join("secret.hdf5"), root.path().join("day1/linked.hdf5"))
+        .expect("symlink");
     let roots = vec![root.path().to_path_buf()];
     let (app, auth, p) = lead_app(move |c| c.import_roots = roots).await;
     let url = format!("/api/v1/projects/{p}/import");
 
-    let r = app.post(&url, &auth, json!({"path": root.path().join("day1").display().to_string(), "batch": "day1"})).await;
+    let r =
+        app.post(&url, &auth, json!({"path": root.path().join("day1").display().to_string(), "batch": "day1"})).await;
     assert_eq!(r.status, 200, "{}", r.text());
     let report = r.json();
-    assert_eq!((report["ingested"].as_u64(), report["already_present"].as_u64(), report["failed"].as_u64()), (Some(2), Some(0), Some(1)));
-    let names: Vec<&str> = report["results"].as_array().expect("results").iter().filter_map(|o| o["source"].as_str()).collect();
+    assert_eq!(
+        (report["ingested"].as_u64(), report["already_present"].as_u64(), report["failed"].as_u64()),
+        (Some(2), Some(0), Some(1))
+    );
+    let names: Vec<&str> =
+        report["results"].as_array().expect("results").iter().filter_map(|o| o["source"].as_str()).collect();
     assert_eq!(names, ["ep0.hdf5", "sub/broken.hdf5", "sub/ep1.h5"], "symbolic links inside the root are not followed");
     assert!(report["results"][1]["error"].as_str().is_some_and(|e| e.contains("/streams/joints/values contains NaN")));
 
@@ -93,9 +116,18 @@ async fn import_reads_only_inside_the_allowed_roots() {
         "/etc/passwd".to_owned(),
     ] {
         let r = app.post(&url, &auth, json!({"path": escape})).await;
-        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("path")), "{escape}: {}", r.text());
+        assert_eq!(
+            (r.status.as_u16(), r.json()["error"]["field"].as_str()),
+            (422, Some("path")),
+            "{escape}: {}",
+            r.text()
+        );
     }
-    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 2, "nothing from outside the root");
+    assert_eq!(
+        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1,
+        2,
+        "nothing from outside the root"
+    );
 
     // Without configured roots the import route is closed.
     let (closed, auth2, p2) = lead_app(|_| {}).await;
@@ -142,7 +174,14 @@ async fn a_crash_mid_ingest_leaves_nothing_visible_after_restart() {
         .state
         .ingestor
         .ingest(
-            Request { project_id: p, batch: "b".into(), path: fixtures().join("flat.hdf5"), source_name: "flat.hdf5".into(), created_by: None, options: Default::default() },
+            Request {
+                project_id: p,
+                batch: "b".into(),
+                path: fixtures().join("flat.hdf5"),
+                source_name: "flat.hdf5".into(),
+                created_by: None,
+                options: Default::default(),
+            },
             |_| {},
         )
         .await
@@ -150,7 +189,11 @@ async fn a_crash_mid_ingest_leaves_nothing_visible_after_restart() {
     let Outcome::Ingested { episode_id, .. } = out else { panic!("{out:?}") };
     // "Restart": the start-up sweep.
     assert_eq!(app.state.ingestor.sweep().await.expect("sweep"), 2);
-    let left: Vec<String> = std::fs::read_dir(&media).expect("media").flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+    let left: Vec<String> = std::fs::read_dir(&media)
+        .expect("media")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
     assert_eq!(left.len(), 2, "{left:?}: .staging and the committed episode");
     assert_eq!(app.get(&format!("/api/v1/episodes/{episode_id}/cameras/left/frames/0"), &auth).await.status, 200);
     assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 1);

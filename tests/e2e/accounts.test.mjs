@@ -65,7 +65,7 @@ test("an annotator logs in with the keyboard, sees the demo project, and logs ou
 
   await page.click("text=Demo pick-place");
   await page.waitForURL(/\/projects\/\d+$/);
-  const members = await page.locator("table.list tbody tr td:first-child").allTextContents();
+  const members = await page.locator("#members table.list tbody tr td:first-child").allTextContents();
   assert.deepEqual(members.sort(), ["admin", "annotator", "annotator2", "lead", "reviewer"]);
   assert.equal(await page.locator("button", { hasText: "Remove" }).count(), 0, "no member management");
 

@@ -15,7 +15,8 @@ const bin = process.env.CAIRN_BIN ?? join(root, "target", "debug", "cairn");
  */
 export async function startServer() {
   const dataDir = mkdtempSync(join(tmpdir(), "cairn-e2e-"));
-  const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve"], {
+  // A small demo: the debug binary renders demo frames slowly.
+  const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve", "--episodes", "3", "--seconds", "3"], {
     encoding: "utf8",
     env: { ...process.env, RUST_LOG: "warn" },
   });

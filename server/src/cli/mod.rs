@@ -50,6 +50,12 @@ pub enum Command {
         /// Set everything up, then exit instead of serving.
         #[arg(long)]
         no_serve: bool,
+        /// Demo episodes to generate (over three batches).
+        #[arg(long, default_value_t = 12)]
+        episodes: usize,
+        /// Length of each demo episode, seconds.
+        #[arg(long, default_value_t = 8.0)]
+        seconds: f64,
     },
     /// Manage users.
     #[command(subcommand)]
@@ -147,7 +153,12 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             println!("migrations applied");
             Ok(())
         }
-        Command::Demo { no_serve, .. } => demo::run(config, !no_serve).await,
+        Command::Demo { no_serve, episodes, seconds, .. } => {
+            if !(seconds.is_finite() && (1.0..=600.0).contains(&seconds)) {
+                anyhow::bail!("--seconds must be between 1 and 600");
+            }
+            demo::run(config, !no_serve, demo::DemoSize { episodes: episodes.min(300), seconds }).await
+        }
         Command::User(cmd) => admin::user(&config, cmd).await,
         Command::Token(cmd) => admin::token(&config, cmd).await,
         Command::Project(cmd) => admin::project(&config, cmd).await,

@@ -94,9 +94,23 @@ pub async fn create(
     }
 }
 
+/// An episode row on the project page.
+struct EpisodeRow {
+    id: i64,
+    batch: String,
+    source_name: String,
+    format: String,
+    frame_count: i64,
+    length: String,
+    task: String,
+}
+
 #[derive(Template)]
 #[template(path = "project.html")]
 struct ProjectPage {
+    batches: Vec<crate::domain::Batch>,
+    episodes: Vec<EpisodeRow>,
+    episode_total: i64,
     nav: Option<Nav>,
     section: &'static str,
     version: &'static str,
@@ -115,7 +129,24 @@ async fn project_page(
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
+    let batches = state.store.batches(id).await?;
+    let (list, episode_total) = state.store.list_episodes(id, None, 100, 0).await?;
+    let episodes = list
+        .into_iter()
+        .map(|e| EpisodeRow {
+            id: e.id,
+            batch: e.batch,
+            source_name: e.source_name,
+            format: e.format,
+            frame_count: e.frame_count,
+            length: format!("{:.1} s", e.duration_ns as f64 / 1e9),
+            task: e.task.unwrap_or_default(),
+        })
+        .collect();
     let page = ProjectPage {
+        batches,
+        episodes,
+        episode_total,
         nav: Nav::of(user),
         section: "projects",
         version: VERSION,
