@@ -140,10 +140,36 @@ async fn check_round_trip(app: &TestApp, auth: &Auth, id: i64, exp: &Value, back
         assert_eq!(t.first().and_then(Value::as_i64).map(|v| v + start), s["timestamps_ns"][0].as_i64());
         assert_eq!(t.last().and_then(Value::as_i64).map(|v| v + start), s["timestamps_ns"][1].as_i64());
         let values = w["values"].as_array().expect("values");
+        // Exact at the source's precision: a float32 stream is printed as float32.
+        let f32 = got["value_type"] == "f32";
+        let same = |a: Option<&Value>, b: Option<&Value>| {
+            let (a, b) = (a.and_then(Value::as_f64).expect("a"), b.and_then(Value::as_f64).expect("b"));
+            if f32 { a as f32 == b as f32 } else { a == b }
+        };
+        // The downsampled window agrees with the exact samples, bucket by bucket.
+        let mm = app.get(&format!("/api/v1/episodes/{id}/streams/{name}?max_points=8"), auth).await.json();
+        assert_eq!(mm["mode"], "minmax", "{name}");
+        let per = mm["bucket_samples"].as_u64().expect("bucket") as usize;
+        assert!(mm["t_ns"].as_array().expect("t").len() <= 8);
+        for (c, ch) in values.iter().enumerate() {
+            let exact: Vec<f64> = ch.as_array().expect("ch").iter().filter_map(Value::as_f64).collect();
+            for (b, chunk) in exact.chunks(per).enumerate() {
+                let lo = chunk.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = chunk.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(mm["min"][c][b].as_f64(), Some(lo), "{name} channel {c} bucket {b} min");
+                assert_eq!(mm["max"][c][b].as_f64(), Some(hi), "{name} channel {c} bucket {b} max");
+                assert_eq!(mm["t_ns"][b], w["t_ns"][b * per], "{name} bucket {b} time");
+            }
+        }
         for (c, ch) in values.iter().enumerate() {
             let ch = ch.as_array().expect("ch");
-            assert_eq!(ch.first(), s["values_first"].get(c), "{name} channel {c} first value exact");
-            assert_eq!(ch.last(), s["values_last"].get(c), "{name} channel {c} last value exact");
+            assert!(
+                same(ch.first(), s["values_first"].get(c)),
+                "{name} channel {c} first value exact: {:?} vs {:?}",
+                ch.first(),
+                s["values_first"].get(c)
+            );
+            assert!(same(ch.last(), s["values_last"].get(c)), "{name} channel {c} last value exact");
         }
     }
     // Values at each reference frame are each stream's nearest sample.

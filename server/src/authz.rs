@@ -61,12 +61,12 @@ pub async fn project(
     action: ProjectAction,
 ) -> Result<Project, AppError> {
     let not_found = || AppError::NotFound(format!("project {id} not found"));
-    let project = state.store.project(id).await.map_err(|e| match e {
+    let (project, member) = state.store.project_for(id, user.user.id).await.map_err(|e| match e {
         crate::db::StoreError::NotFound => not_found(),
         other => other.into(),
     })?;
     let user = &user.user;
-    if user.role != Role::Admin && !state.store.is_member(id, user.id).await? {
+    if user.role != Role::Admin && !member {
         return Err(not_found());
     }
     if user.role < action.min_role() {

@@ -17,6 +17,7 @@
 
 pub mod auth;
 pub mod authz;
+pub mod bench;
 pub mod cli;
 pub mod clock;
 pub mod config;

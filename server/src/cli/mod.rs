@@ -68,6 +68,18 @@ pub enum Command {
     Project(admin::ProjectCommand),
     /// Ingest episode files (or folders of them, recursively) into a project.
     Ingest(ingest::IngestArgs),
+    /// Measure ingest, frame-fetch and stream-window performance (see docs/benchmarks.md).
+    Bench {
+        /// Which figures.
+        #[arg(value_enum, default_value = "all")]
+        which: crate::bench::Which,
+        /// Requests per load run.
+        #[arg(long, default_value_t = 20_000)]
+        requests: usize,
+        /// Scratch folder for the generated inputs (a few GB for `ingest`).
+        #[arg(long, default_value = "./cairn-bench")]
+        work: PathBuf,
+    },
     /// Internal commands the server runs itself.
     #[command(subcommand, hide = true)]
     Internal(InternalCommand),
@@ -163,6 +175,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Token(cmd) => admin::token(&config, cmd).await,
         Command::Project(cmd) => admin::project(&config, cmd).await,
         Command::Ingest(args) => ingest::run(config, args).await,
+        Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
         Command::Internal(_) => Ok(()),
     }
 }

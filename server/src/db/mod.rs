@@ -97,7 +97,11 @@ impl Store {
             if let Some(parent) = opts.get_filename().parent() {
                 std::fs::create_dir_all(parent).map_err(|e| StoreError::Other(e.into()))?;
             }
-            let pool = SqlitePoolOptions::new().max_connections(max_connections.max(1)).connect_with(opts).await?;
+            // SQLite runs each connection on a thread of its own; more connections than about
+            // twice the cores only adds context switches (measured in docs/benchmarks.md).
+            let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+            let max = max_connections.clamp(1, u32::try_from(2 * cores).unwrap_or(4).max(2));
+            let pool = SqlitePoolOptions::new().max_connections(max).connect_with(opts).await?;
             Ok(Store { backend: Backend::Sqlite(pool) })
         } else {
             Self::connect_postgres(PgConnectOptions::from_str(url)?, max_connections).await

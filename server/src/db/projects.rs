@@ -95,6 +95,23 @@ impl Store {
         rows.into_iter().map(TryInto::try_into).collect()
     }
 
+    /// A project and whether `user_id` is a member of it, in one query (the authorization
+    /// check on every project-scoped request).
+    pub async fn project_for(&self, id: i64, user_id: i64) -> Result<(Project, bool), StoreError> {
+        let sql = format!(
+            "select {PROJECT_COLUMNS}, exists(select 1 from project_members m where m.project_id = p.id and m.user_id = $2) as member \
+             from projects p where p.id = $1"
+        );
+        #[derive(sqlx::FromRow)]
+        struct Row {
+            #[sqlx(flatten)]
+            project: ProjectRow,
+            member: bool,
+        }
+        let row: Row = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).bind(user_id).fetch_one(pool).await?);
+        Ok((row.project.try_into()?, row.member))
+    }
+
     /// Whether `user_id` is a member of `project_id`.
     pub async fn is_member(&self, project_id: i64, user_id: i64) -> Result<bool, StoreError> {
         let n: i64 = with_pool!(self, |pool| {

@@ -101,8 +101,13 @@ pub async fn track(State(state): State<AppState>, req: Request, next: Next) -> R
     let route = req.extensions().get::<MatchedPath>().map_or_else(|| "unmatched".to_owned(), |p| p.as_str().to_owned());
     let method = req.method().as_str().to_owned();
     let start = Instant::now();
-    let resp = next.run(req).await;
-    state.metrics.observe(&method, &route, resp.status().as_u16(), start.elapsed().as_secs_f64());
+    let mut resp = next.run(req).await;
+    let secs = start.elapsed().as_secs_f64();
+    state.metrics.observe(&method, &route, resp.status().as_u16(), secs);
+    // Server time, for browsers' dev tools and the benchmarks (W3C Server-Timing).
+    if let Ok(v) = axum::http::HeaderValue::from_str(&format!("app;dur={:.3}", secs * 1e3)) {
+        resp.headers_mut().insert("server-timing", v);
+    }
     resp
 }
 

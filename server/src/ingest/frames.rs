@@ -83,7 +83,9 @@ pub fn send_camera(
             })?;
             for k in 0..n {
                 let frame = ds.read_slice::<u8, _, ndarray::Ix3>(s![k, .., .., ..]).map_err(|e| read_err(k, e))?;
-                sink.frame(frame.iter().copied().collect())?;
+                // Standard layout from a fresh read: the raw vector is the frame, no copy.
+                let (raw, _) = frame.into_raw_vec_and_offset();
+                sink.frame(raw)?;
             }
         }
         Layout::PaddedJpeg => {

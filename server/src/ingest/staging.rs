@@ -37,6 +37,7 @@ struct Current {
     pack: FramePackWriter,
     thumbs: FramePackWriter,
     batch: Vec<Vec<u8>>,
+    pending: Option<Job>,
     size: Option<(usize, usize)>,
 }
 
@@ -66,37 +67,42 @@ impl<'p> Staging<'p> {
         }
     }
 
+    /// Hands the current batch to the encoder threads and writes out the batch before it, so
+    /// that reading the source (this thread) overlaps with encoding (the others).
     fn flush(&mut self) -> Result<(), IngestError> {
+        let threads = self.threads;
         let Some(cur) = self.current.as_mut() else {
             return Ok(());
         };
-        if cur.batch.is_empty() {
-            return Ok(());
+        let previous = cur.pending.take();
+        if !cur.batch.is_empty() {
+            let batch = std::mem::take(&mut cur.batch);
+            let (coding, bgr, raw_size) = (cur.header.coding, cur.header.bgr, cur.header.size);
+            cur.pending = Some(std::thread::spawn(move || encode_batch(batch, coding, bgr, raw_size, threads)));
         }
-        let batch = std::mem::take(&mut cur.batch);
-        let coding = cur.header.coding;
-        let bgr = cur.header.bgr;
-        let raw_size = cur.header.size;
+        if let Some(job) = previous {
+            self.write_batch(job)?;
+        }
+        Ok(())
+    }
+
+    /// Waits for every batch in flight and writes it.
+    fn drain(&mut self) -> Result<(), IngestError> {
+        self.flush()?;
+        if let Some(job) = self.current.as_mut().and_then(|c| c.pending.take()) {
+            self.write_batch(job)?;
+        }
+        Ok(())
+    }
+
+    fn write_batch(&mut self, job: Job) -> Result<(), IngestError> {
+        let Some(cur) = self.current.as_mut() else {
+            return Ok(());
+        };
+        let results = job.join().map_err(|_| IngestError::Io("an encoder thread panicked".into()))?;
         let name = cur.header.name.clone();
-        let first = cur.pack.len();
-        // Encode in parallel, keep the order: each thread takes a contiguous slice.
-        let per = batch.len().div_ceil(self.threads);
-        let results: Vec<Result<Processed, String>> = std::thread::scope(|s| {
-            let handles: Vec<_> = batch
-                .chunks(per.max(1))
-                .map(|chunk| {
-                    s.spawn(move || {
-                        chunk.iter().map(|data| process_frame(data, coding, bgr, raw_size)).collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().unwrap_or_else(|_| vec![Err("encoder thread panicked".into())]))
-                .collect()
-        });
-        for (i, (r, data)) in results.into_iter().zip(&batch).enumerate() {
-            let k = first + i;
+        for (data, r) in results {
+            let k = cur.pack.len();
             let (encoded, thumb, size) =
                 r.map_err(|e| IngestError::invalid(format!("camera {name} frame {k}: {e}")))?;
             match cur.size {
@@ -109,7 +115,7 @@ impl<'p> Staging<'p> {
                 }
                 Some(_) => {}
             }
-            cur.pack.push(encoded.as_deref().unwrap_or(data))?;
+            cur.pack.push(encoded.as_deref().unwrap_or(&data))?;
             cur.thumbs.push(&thumb)?;
             self.progress.frames += 1;
             self.progress.bytes += data.len() as u64;
@@ -162,6 +168,33 @@ impl<'p> Staging<'p> {
     }
 }
 
+/// A batch being encoded: each frame's source bytes with its result, in order.
+type Job = std::thread::JoinHandle<Vec<(Vec<u8>, Result<Processed, String>)>>;
+
+/// Encodes a batch on `threads` threads (each takes a contiguous slice, so order is kept).
+fn encode_batch(
+    batch: Vec<Vec<u8>>,
+    coding: FrameCoding,
+    bgr: bool,
+    raw_size: Option<(usize, usize)>,
+    threads: usize,
+) -> Vec<(Vec<u8>, Result<Processed, String>)> {
+    let per = batch.len().div_ceil(threads).max(1);
+    let results: Vec<Result<Processed, String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = batch
+            .chunks(per)
+            .map(|chunk| {
+                s.spawn(move || chunk.iter().map(|d| process_frame(d, coding, bgr, raw_size)).collect::<Vec<_>>())
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|_| vec![Err("encoder thread panicked".into())]))
+            .collect()
+    });
+    batch.into_iter().zip(results).collect()
+}
+
 /// One frame: the JPEG to store (None = keep the source bytes), its thumbnail, its size.
 fn process_frame(
     data: &[u8],
@@ -200,7 +233,8 @@ impl EpisodeSink for Staging<'_> {
         self.progress.frames_total += header.timestamps.len() as u64;
         let pack = FramePackWriter::create(&self.dir, &format!("cam{index}"))?;
         let thumbs = FramePackWriter::create(&self.dir, &format!("cam{index}.thumb"))?;
-        self.current = Some(Current { index, size: None, header, pack, thumbs, batch: Vec::with_capacity(BATCH) });
+        self.current =
+            Some(Current { index, size: None, header, pack, thumbs, batch: Vec::with_capacity(BATCH), pending: None });
         Ok(())
     }
 
@@ -214,7 +248,7 @@ impl EpisodeSink for Staging<'_> {
     }
 
     fn end_camera(&mut self) -> Result<(), IngestError> {
-        self.flush()?;
+        self.drain()?;
         let cur = self.current.take().ok_or_else(|| IngestError::Io("end_camera without a camera".into()))?;
         let n = cur.pack.len();
         if n != cur.header.timestamps.len() {

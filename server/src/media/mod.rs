@@ -130,6 +130,11 @@ impl LocalMedia {
         Ok(removed)
     }
 
+    /// The media of an episode if it is already open.
+    pub fn cached(&self, key: &str) -> Option<Arc<EpisodeMedia>> {
+        self.cache.lock().ok().and_then(|c| c.0.get(key).cloned())
+    }
+
     /// Opens (or returns the cached) media of an episode with `cameras` cameras and `streams`
     /// streams.
     pub fn open(&self, key: &str, cameras: usize, streams: usize) -> io::Result<Arc<EpisodeMedia>> {

@@ -32,6 +32,9 @@ async fn open(
     id: i64,
 ) -> Result<(Arc<EpisodeDetail>, Arc<EpisodeMedia>), AppError> {
     let e = authz::episode(state, user, id, ProjectAction::View).await?;
+    if let Some(m) = state.media.cached(&e.media_key) {
+        return Ok((e, m));
+    }
     let media = state.media.clone();
     let (key, nc, ns) = (e.media_key.clone(), e.cameras.len(), e.streams.len());
     let m = tokio::task::spawn_blocking(move || media.open(&key, nc, ns))
@@ -103,16 +106,14 @@ pub async fn frame(
         return Ok(not_modified_response(&etag));
     }
     let k = usize::try_from(index).unwrap_or(usize::MAX);
-    let bytes = tokio::task::spawn_blocking(move || m.frames[c].read(k))
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(e.into()))?
-        .ok_or_else(|| {
-            AppError::NotFound(format!(
-                "camera {camera:?} has {} frames; there is no frame {index}",
-                e.cameras[c].frame_count
-            ))
-        })?;
+    // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
+    // than a hop to the blocking pool.
+    let bytes = m.frames[c].read(k).map_err(|e| AppError::Internal(e.into()))?.ok_or_else(|| {
+        AppError::NotFound(format!(
+            "camera {camera:?} has {} frames; there is no frame {index}",
+            e.cameras[c].frame_count
+        ))
+    })?;
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
 }
 
@@ -234,6 +235,28 @@ pub struct WindowQuery {
     pub max_points: Option<u64>,
 }
 
+/// Values per channel, serialised at the stream's own precision (a float32 stream prints
+/// shortest float32 digits: half the bytes of float64, and still exact).
+#[derive(Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum Columns {
+    /// float32 streams.
+    F32(Vec<Vec<f32>>),
+    /// float64 streams.
+    F64(Vec<Vec<f64>>),
+}
+
+impl Columns {
+    #[expect(clippy::cast_possible_truncation, reason = "the values were float32 in the source")]
+    fn of(values: Vec<Vec<f64>>, f32: bool) -> Columns {
+        if f32 {
+            Columns::F32(values.into_iter().map(|c| c.into_iter().map(|v| v as f32).collect()).collect())
+        } else {
+            Columns::F64(values)
+        }
+    }
+}
+
 /// A stream window: exact samples or min/max buckets, columnar per channel.
 #[derive(Serialize, ToSchema)]
 pub struct StreamWindow {
@@ -250,16 +273,16 @@ pub struct StreamWindow {
     pub first_index: Option<u64>,
     /// Exact: `values[channel][i]`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub values: Option<Vec<Vec<f64>>>,
+    pub values: Option<Columns>,
     /// Minmax: samples per bucket.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bucket_samples: Option<u64>,
     /// Minmax: `min[channel][bucket]`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub min: Option<Vec<Vec<f64>>>,
+    pub min: Option<Columns>,
     /// Minmax: `max[channel][bucket]`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub max: Option<Vec<Vec<f64>>>,
+    pub max: Option<Columns>,
 }
 
 /// A window of a stream, downsampled to at most `max_points` min/max buckets, or exact.
@@ -293,6 +316,7 @@ pub async fn stream(
         .map_err(|e| AppError::Internal(e.into()))?
         .map_err(|e| AppError::Internal(e.into()))?;
     let channel_names = e.streams[s].channel_names.clone();
+    let f32 = e.streams[s].value_type == "f32";
     let rel = |t: Vec<i64>| t.into_iter().map(|x| x - t0).collect();
     Ok(Json(match w {
         Window::Exact { first_index, t, values } => StreamWindow {
@@ -301,7 +325,7 @@ pub async fn stream(
             mode: "exact",
             t_ns: rel(t),
             first_index: Some(first_index),
-            values: Some(values),
+            values: Some(Columns::of(values, f32)),
             bucket_samples: None,
             min: None,
             max: None,
@@ -314,8 +338,8 @@ pub async fn stream(
             first_index: None,
             values: None,
             bucket_samples: Some(bucket_samples),
-            min: Some(min),
-            max: Some(max),
+            min: Some(Columns::of(min, f32)),
+            max: Some(Columns::of(max, f32)),
         },
     }))
 }

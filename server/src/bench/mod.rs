@@ -1,0 +1,174 @@
+//! `cairn bench`: the performance figures of `docs/benchmarks.md`, measured end to end on
+//! this machine (real parser child, real HTTP over loopback). Not a test: it prints numbers.
+//!
+//! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants.
+//! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients.
+//! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
+
+mod client;
+mod fixtures;
+
+use crate::auth::secret;
+use crate::clock::system_ms;
+use crate::config::Config;
+use crate::domain::{Role, TaskType};
+use crate::ingest::pipeline::{Outcome, Request};
+use crate::state::AppState;
+use clap::ValueEnum;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Which benchmark to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Which {
+    /// All of them.
+    All,
+    /// Ingest throughput.
+    Ingest,
+    /// Frame fetch latency.
+    Frames,
+    /// Stream window latency.
+    Streams,
+}
+
+/// Percentile of sorted data.
+fn pct(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// CPU seconds used by this process's finished children (from /proc/self/stat).
+fn children_cpu_secs() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return f64::NAN };
+    let after = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    // After the command name: state is field 3; cutime and cstime are fields 16 and 17.
+    let tick = 100.0;
+    let get = |i: usize| fields.get(i - 3).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (get(16) + get(17)) / tick
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cpu}, {cores} cores")
+}
+
+/// Runs the chosen benchmarks in a scratch data folder under `work`.
+pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<()> {
+    std::fs::create_dir_all(work)?;
+    let data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
+    let mut config =
+        Config::for_database(data.path().to_path_buf(), format!("sqlite://{}", data.path().join("cairn.db").display()));
+    if let Ok(n) = std::env::var("CAIRN_BENCH_POOL") {
+        config.db_max_connections = n.parse()?;
+    }
+    let store = crate::serve::open_store(&config).await?;
+    let state = AppState::new(store.clone(), config)?;
+    let user = store
+        .create_user("bench", &crate::auth::password::hash("bench password!".into()).await?, Role::Admin, system_ms())
+        .await?;
+    let token = secret::new_api_token();
+    store.create_token(user.id, &secret::storage_hash(&token), "bench", system_ms()).await?;
+    let project = store.create_project("bench", TaskType::Bimanual, Some(user.id), system_ms()).await?;
+    println!("machine: {}", machine());
+    println!("build: {}", if cfg!(debug_assertions) { "debug (numbers are not representative)" } else { "release" });
+
+    let ingest = |file: std::path::PathBuf, batch: &str| Request {
+        project_id: project.id,
+        batch: batch.into(),
+        source_name: file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        path: file,
+        created_by: None,
+        options: Default::default(),
+    };
+
+    let mut aloha_episode = None;
+    if matches!(which, Which::All | Which::Ingest | Which::Frames) {
+        println!("\n== ingest: ALOHA, 400 steps, 4 cameras 480×640 ==");
+        for jpeg in [false, true] {
+            let file = data.path().join(if jpeg { "aloha_jpeg.hdf5" } else { "aloha_raw.hdf5" });
+            let f2 = file.clone();
+            tokio::task::spawn_blocking(move || fixtures::aloha(&f2, 400, 4, 480, 640, jpeg)).await??;
+            let bytes = std::fs::metadata(&file)?.len() as f64;
+            let cpu0 = children_cpu_secs();
+            let t = Instant::now();
+            let out = state.ingestor.ingest(ingest(file, "ingest"), |_| {}).await?;
+            let secs = t.elapsed().as_secs_f64();
+            let cpu = children_cpu_secs() - cpu0;
+            let Outcome::Ingested { episode_id, frames, .. } = out else { anyhow::bail!("ingest failed: {out:?}") };
+            println!(
+                "{:<5} file {:>7.1} MB  {:>6.2} s  {:>7.1} MB/s  {:>6.0} frames/s  parser CPU {:.2} s = {:.2} cores busy",
+                if jpeg { "jpeg" } else { "raw" },
+                bytes / 1e6,
+                secs,
+                bytes / 1e6 / secs,
+                frames as f64 / secs,
+                cpu,
+                cpu / secs
+            );
+            if !jpeg {
+                aloha_episode = Some(episode_id);
+            }
+        }
+    }
+
+    let server = client::Server::start(state.clone()).await?;
+    if matches!(which, Which::All | Which::Frames) {
+        let id = match aloha_episode {
+            Some(id) => id,
+            None => unreachable!("ingest ran"),
+        };
+        println!("\n== frame fetch: GET /api/v1/episodes/{{id}}/cameras/{{cam}}/frames/{{k}}, 480×640 JPEG, warm ==");
+        let paths: Vec<String> =
+            (0..1600).map(|i| format!("/api/v1/episodes/{id}/cameras/cam{}/frames/{}", i % 4, (i * 7) % 400)).collect();
+        // Warm the page cache and the episode caches.
+        client::load(&server, &token, &paths, 4, paths.len()).await?;
+        for conc in [1, 8, 32] {
+            let r = client::load(&server, &token, &paths, conc, requests).await?;
+            r.print(&format!("{conc:>2} clients"));
+        }
+    }
+    if matches!(which, Which::All | Which::Streams) {
+        println!("\n== stream window: 1 h at 1 kHz, 12 channels, random windows, max_points=2000 ==");
+        let file = data.path().join("long_stream.hdf5");
+        let f2 = file.clone();
+        let t = Instant::now();
+        tokio::task::spawn_blocking(move || fixtures::long_stream(&f2, 3600, 1000, 12)).await??;
+        let write_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let out = state.ingestor.ingest(ingest(file, "streams"), |_| {}).await?;
+        let Outcome::Ingested { episode_id, .. } = out else { anyhow::bail!("ingest failed: {out:?}") };
+        println!("(written in {write_s:.1} s, ingested in {:.1} s)", t.elapsed().as_secs_f64());
+        let mut rng = crate::demo::Rng::new(7);
+        let hour_ns = 3_600_000_000_000f64;
+        let paths: Vec<String> = (0..2000)
+            .map(|_| {
+                // Window lengths from 1 s to the whole hour, log-uniform.
+                let len = (1e9 * (3600f64).powf(rng.unit())).min(hour_ns);
+                let start = rng.unit() * (hour_ns - len);
+                format!(
+                    "/api/v1/episodes/{episode_id}/streams/force?start_ns={}&end_ns={}&max_points=2000",
+                    start as i64,
+                    (start + len) as i64
+                )
+            })
+            .collect();
+        client::load(&server, &token, &paths[..200], 4, 200).await?;
+        for conc in [1, 8] {
+            let r = client::load(&server, &token, &paths, conc, requests.min(2000)).await?;
+            r.print(&format!("{conc:>2} clients"));
+        }
+    }
+    server.stop().await;
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    Ok(())
+}
