@@ -11,6 +11,7 @@ test:
 
 ## The static checks CI runs besides the tests.
 lint:
+	bash -c 'source scripts/lib.sh && ensure_build_deps'
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
 

@@ -6,7 +6,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/lib.sh
 ensure_rust
-# HDF5 (episode files) is read through the system library.
-ensure_apt libhdf5-dev pkg-config
+ensure_build_deps
 cargo build --release --locked --bin cairn
 exec ./target/release/cairn demo "$@"

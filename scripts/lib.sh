@@ -23,6 +23,11 @@ ensure_apt() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
 }
 
+# ensure_build_deps: the C libraries the crate links (HDF5 for episode files).
+ensure_build_deps() {
+  ensure_apt libhdf5-dev pkg-config
+}
+
 ensure_rust() {
   if ! command -v cargo >/dev/null 2>&1; then
     echo "cargo not found: install the Rust toolchain (https://rustup.rs) and retry" >&2

@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 source scripts/lib.sh
 
 ensure_rust
-ensure_apt chromium fonts-dejavu-core postgresql-client libhdf5-dev pkg-config
+ensure_build_deps
+ensure_apt chromium fonts-dejavu-core postgresql-client
 
 if ensure_postgres; then
   export TEST_POSTGRES_URL="${TEST_POSTGRES_URL:-postgres://postgres@127.0.0.1:5432/test}"
