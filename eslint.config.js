@@ -20,7 +20,7 @@ export default [
       eqeqeq: "error",
       "no-unused-vars": ["error", { argsIgnorePattern: "^_" }],
       quotes: ["error", "double", { avoidEscape: true }],
-      "max-len": ["error", { code: 110, ignoreUrls: true }],
+      "max-len": ["error", { code: 130, ignoreUrls: true, ignoreStrings: true, ignoreTemplateLiterals: true }],
     },
   },
 ];

@@ -95,6 +95,44 @@ pub async fn episode(
     Ok(detail)
 }
 
+/// What a request wants to do with an assignment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AssignmentAction {
+    /// Save drafts, send heartbeats, submit: the assignee only.
+    Work,
+    /// Read it: the assignee, or a lead of the project (annotators never see each other's).
+    View,
+}
+
+/// Loads assignment `id` with its episode for `user` if they may perform `action`. Anything
+/// else is a 404: an assignment is nobody else's business.
+pub async fn assignment(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    action: AssignmentAction,
+) -> Result<(crate::db::Assignment, std::sync::Arc<crate::domain::EpisodeDetail>, Project), AppError> {
+    let not_found = || AppError::NotFound(format!("assignment {id} not found"));
+    let a = state.store.assignment(id).await.map_err(|e| match e {
+        crate::db::StoreError::NotFound => not_found(),
+        other => other.into(),
+    })?;
+    let own = a.user_id == user.user.id;
+    let allowed = match action {
+        AssignmentAction::Work => own,
+        AssignmentAction::View => own || user.user.role >= Role::Lead,
+    };
+    if !allowed {
+        return Err(not_found());
+    }
+    let project = project(state, user, a.project_id, ProjectAction::View).await.map_err(|e| match e {
+        AppError::NotFound(_) => not_found(),
+        other => other,
+    })?;
+    let episode = state.episode(a.episode_id).await?;
+    Ok((a, episode, project))
+}
+
 /// Checks that `user` may perform a global `action`.
 pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), AppError> {
     if user.user.role < action.min_role() {

@@ -8,11 +8,13 @@
 //! Schemas live in `migrations/sqlite` and `migrations/postgres` and are embedded here.
 
 mod accounts;
+mod assignments;
 mod episodes;
 mod error;
 mod projects;
 mod sessions;
 
+pub use assignments::{Assignment, AssignmentListed};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use sessions::SessionRecord;

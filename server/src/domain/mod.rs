@@ -1,11 +1,14 @@
 //! Domain types and rules with no I/O: roles, task types, names, and the records the store
 //! returns. Everything here is plain data and pure functions, easy to test on its own.
 
+pub mod annotation;
 mod episode;
 mod model;
+pub mod protocol;
 mod role;
 mod task_type;
 mod validate;
+pub mod views;
 
 pub use episode::{Batch, Camera, EpisodeDetail, EpisodeSummary, Stream};
 pub use model::{ApiToken, Member, Project, User};

@@ -5,8 +5,8 @@ use std::fmt;
 /// A field that failed validation, with a message a user can act on.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FieldError {
-    /// The field's name as it appears in the request (`username`, `name`, …).
-    pub field: &'static str,
+    /// The field's name as it appears in the request (`username`, `segments[2].end_frame`, …).
+    pub field: std::borrow::Cow<'static, str>,
     /// What is wrong with it.
     pub message: String,
 }
@@ -14,7 +14,7 @@ pub struct FieldError {
 impl FieldError {
     /// A new error for `field`.
     pub fn new(field: &'static str, message: impl Into<String>) -> Self {
-        FieldError { field, message: message.into() }
+        FieldError { field: field.into(), message: message.into() }
     }
 }
 
@@ -82,7 +82,7 @@ mod tests {
     #[test]
     fn passwords() {
         assert!(validate_password("correct horse").is_ok());
-        assert_eq!(validate_password("short").map_err(|e| e.field), Err("password"));
+        assert_eq!(validate_password("short").map_err(|e| e.field), Err("password".into()));
         assert!(validate_password(&"x".repeat(1025)).is_err());
     }
 

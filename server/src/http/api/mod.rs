@@ -1,6 +1,7 @@
 //! The JSON API under `/api/v1`, and its OpenAPI document (generated from the handlers'
 //! annotations, served at `/api/v1/openapi.json`).
 
+mod assignments;
 mod episodes;
 mod me;
 mod media;
@@ -10,7 +11,7 @@ mod session;
 
 use crate::state::AppState;
 use axum::Router;
-use axum::routing::{delete, get, post};
+use axum::routing::{delete, get, post, put};
 
 pub use openapi::ApiDoc;
 
@@ -36,6 +37,12 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", get(media::thumbnails))
         .route("/api/v1/episodes/{id}/streams/{name}", get(media::stream))
         .route("/api/v1/episodes/{id}/frames/{index}/values", get(media::values_at))
+        .route("/api/v1/projects/{id}/next", post(assignments::next))
+        .route("/api/v1/assignments/{id}", get(assignments::show))
+        .route("/api/v1/assignments/{id}/draft", put(assignments::draft))
+        .route("/api/v1/assignments/{id}/heartbeat", post(assignments::heartbeat))
+        .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
+        .route("/api/v1/me/assignments", get(assignments::mine))
         .route("/api/v1/openapi.json", get(openapi::document))
 }
 

@@ -3,6 +3,7 @@
 //! routes and are protected by the same CSRF Origin check as the API.
 
 mod account;
+mod annotate;
 mod login;
 mod projects;
 
@@ -27,6 +28,9 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}", get(projects::show))
         .route("/projects/{id}/members", post(projects::add_member))
         .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
+        .route("/projects/{id}/queue", get(annotate::queue))
+        .route("/projects/{id}/next", post(annotate::next))
+        .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))
         .route("/account/password", post(account::change_password))
         .route("/account/tokens", post(account::create_token))

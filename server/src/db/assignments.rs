@@ -1,0 +1,224 @@
+//! Assignments, drafts, view analytics and submitted annotations.
+
+use super::{Backend, BeginWrite, Store, StoreError, with_pool};
+use crate::domain::views::{Heartbeat, ViewStats};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// An assignment: one annotator, one episode.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
+pub struct Assignment {
+    /// Database id.
+    pub id: i64,
+    /// Project.
+    pub project_id: i64,
+    /// Episode.
+    pub episode_id: i64,
+    /// Annotator.
+    pub user_id: i64,
+    /// `in_progress` or `submitted`.
+    pub status: String,
+    /// Overlap slot.
+    pub slot: i64,
+    /// Creation time, unix ms.
+    pub created_ms: i64,
+    /// Last change, unix ms.
+    pub updated_ms: i64,
+    /// Last autosave, unix ms.
+    pub draft_ms: Option<i64>,
+    /// Submission time, unix ms.
+    pub submitted_ms: Option<i64>,
+}
+
+/// An assignment as the queue page lists it.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
+pub struct AssignmentListed {
+    /// The assignment.
+    #[sqlx(flatten)]
+    #[serde(flatten)]
+    pub assignment: Assignment,
+    /// The episode's source file name.
+    pub source_name: String,
+    /// The episode's batch.
+    pub batch: String,
+}
+
+const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.slot, a.created_ms, a.updated_ms, a.draft_ms, a.submitted_ms";
+
+impl Store {
+    /// The user's next assignment in a project: the one in progress, or a new one on the
+    /// episode with the fewest assignments that the user has not had yet. `None` when there
+    /// is nothing left.
+    pub async fn next_assignment(&self, project_id: i64, user_id: i64, now_ms: i64) -> Result<Option<Assignment>, StoreError> {
+        let current = format!(
+            "select {COLUMNS} from assignments a where a.project_id = $1 and a.user_id = $2 and a.status = 'in_progress' \
+             order by a.id limit 1"
+        );
+        let pick = "select e.id from episodes e where e.project_id = $1 \
+             and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
+             order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1";
+        let insert = format!(
+            "insert into assignments (project_id, episode_id, user_id, status, slot, created_ms, updated_ms) \
+             values ($1, $2, $3, 'in_progress', (select count(*) from assignments where episode_id = $2), $4, $4) \
+             returning {}",
+            COLUMNS.replace("a.", "")
+        );
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            if let Some(a) = sqlx::query_as::<_, Assignment>(&current).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await? {
+                tx.commit().await?;
+                return Ok(Some(a));
+            }
+            let Some(episode_id) = sqlx::query_scalar::<_, i64>(pick).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await? else {
+                tx.commit().await?;
+                return Ok(None);
+            };
+            let a: Assignment = sqlx::query_as(&insert).bind(project_id).bind(episode_id).bind(user_id).bind(now_ms).fetch_one(&mut *tx).await?;
+            tx.commit().await?;
+            Ok(Some(a))
+        })
+    }
+
+    /// One assignment.
+    pub async fn assignment(&self, id: i64) -> Result<Assignment, StoreError> {
+        let sql = format!("select {COLUMNS} from assignments a where a.id = $1");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).fetch_one(pool).await?))
+    }
+
+    /// The assignment's autosaved draft (JSON text), if any.
+    pub async fn draft(&self, id: i64) -> Result<Option<String>, StoreError> {
+        Ok(with_pool!(self, |pool| sqlx::query_scalar("select draft from assignments where id = $1").bind(id).fetch_one(pool).await?))
+    }
+
+    /// Replaces the draft.
+    pub async fn save_draft(&self, id: i64, draft: &str, now_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query("update assignments set draft = $1, draft_ms = $2, updated_ms = $2 where id = $3")
+                .bind(draft)
+                .bind(now_ms)
+                .bind(id)
+                .execute(pool)
+                .await?;
+        });
+        Ok(())
+    }
+
+    /// Adds a heartbeat to the assignment's view analytics and returns the totals. The read
+    /// and the write are one transaction (row-locked on PostgreSQL), so concurrent heartbeats
+    /// do not lose each other's ranges.
+    pub async fn add_heartbeat(&self, id: i64, hb: &Heartbeat, now_ms: i64) -> Result<ViewStats, StoreError> {
+        let lock = match self.backend {
+            Backend::Sqlite(_) => "",
+            Backend::Postgres(_) => " for update",
+        };
+        let select = format!("select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1{lock}");
+        let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            // Lock the assignment row first so that the first two heartbeats cannot both insert.
+            sqlx::query(&format!("select id from assignments where id = $1{lock}")).bind(id).fetch_one(&mut *tx).await?;
+            let row: Option<(String, i64, String, i64, Option<i64>, i64)> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
+            let mut stats = match row {
+                Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
+                    displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
+                    active_ms,
+                    speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
+                    seeks,
+                    first_input_ms,
+                    heartbeats,
+                },
+                None => ViewStats::default(),
+            };
+            stats.add(hb);
+            let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
+            let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
+            sqlx::query(
+                "insert into assignment_views (assignment_id, displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms) \
+                 values ($1, $2, $3, $4, $5, $6, $7, $8) on conflict (assignment_id) do update set displayed = excluded.displayed, \
+                 active_ms = excluded.active_ms, speeds = excluded.speeds, seeks = excluded.seeks, \
+                 first_input_ms = excluded.first_input_ms, heartbeats = excluded.heartbeats, updated_ms = excluded.updated_ms",
+            )
+            .bind(id)
+            .bind(&displayed)
+            .bind(stats.active_ms)
+            .bind(&speeds)
+            .bind(stats.seeks)
+            .bind(stats.first_input_ms)
+            .bind(stats.heartbeats)
+            .bind(now_ms)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            Ok(stats)
+        })
+    }
+
+    /// The assignment's view analytics so far.
+    pub async fn views(&self, id: i64) -> Result<ViewStats, StoreError> {
+        let row: Option<(String, i64, String, i64, Option<i64>, i64)> = with_pool!(self, |pool| {
+            sqlx::query_as("select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1")
+                .bind(id)
+                .fetch_optional(pool)
+                .await?
+        });
+        let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
+        Ok(match row {
+            Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
+                displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
+                active_ms,
+                speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
+                seeks,
+                first_input_ms,
+                heartbeats,
+            },
+            None => ViewStats::default(),
+        })
+    }
+
+    /// Stores the annotation of an assignment and marks it submitted, in one transaction.
+    /// Returns the stored record (JSON text) and whether this call stored it (`false`: it was
+    /// already submitted, and the earlier record is returned unchanged).
+    pub async fn submit(&self, a: &Assignment, record: &str, now_ms: i64) -> Result<(String, bool), StoreError> {
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            if let Some(existing) =
+                sqlx::query_scalar::<_, String>("select record from annotations where assignment_id = $1").bind(a.id).fetch_optional(&mut *tx).await?
+            {
+                tx.commit().await?;
+                return Ok((existing, false));
+            }
+            sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms) values ($1, $2, $3, $4, $5)")
+                .bind(a.id)
+                .bind(a.episode_id)
+                .bind(a.user_id)
+                .bind(record)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+            sqlx::query("update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2")
+                .bind(now_ms)
+                .bind(a.id)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok((record.to_owned(), true))
+        })
+    }
+
+    /// The stored annotation of an assignment (JSON text), if submitted.
+    pub async fn annotation(&self, assignment_id: i64) -> Result<Option<String>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_scalar("select record from annotations where assignment_id = $1").bind(assignment_id).fetch_optional(pool).await?
+        }))
+    }
+
+    /// A user's assignments, newest first, optionally in one project.
+    pub async fn user_assignments(&self, user_id: i64, project_id: Option<i64>) -> Result<Vec<AssignmentListed>, StoreError> {
+        let filter = if project_id.is_some() { "and a.project_id = $2" } else { "and $2 = $2" };
+        let sql = format!(
+            "select {COLUMNS}, e.source_name, b.name as batch from assignments a join episodes e on e.id = a.episode_id \
+             join batches b on b.id = e.batch_id where a.user_id = $1 {filter} order by a.updated_ms desc, a.id desc limit 500"
+        );
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(user_id).bind(project_id.unwrap_or(0)).fetch_all(pool).await?))
+    }
+}

@@ -1,0 +1,113 @@
+//! View analytics of an assignment: which frames the annotate page displayed, how long the
+//! annotator was active, playback speeds, seeks, time to first input. Merged from heartbeats;
+//! the quality gates judge them.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use utoipa::ToSchema;
+
+/// One heartbeat from the annotate page: what happened since the previous one.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Heartbeat {
+    /// Per camera, inclusive frame ranges `[first, last]` displayed since the last heartbeat.
+    #[serde(default)]
+    pub displayed: BTreeMap<String, Vec<[i64; 2]>>,
+    /// Active time since the last heartbeat, ms (idle periods excluded by the page).
+    #[serde(default)]
+    pub active_ms: i64,
+    /// Playback speeds used since the last heartbeat.
+    #[serde(default)]
+    pub speeds: Vec<f64>,
+    /// Seeks (jumps other than single steps and playback) since the last heartbeat.
+    #[serde(default)]
+    pub seeks: i64,
+    /// Time from opening the page to the first input, ms (sent once).
+    #[serde(default)]
+    pub first_input_ms: Option<i64>,
+}
+
+/// Everything recorded for an assignment so far.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ViewStats {
+    /// Per camera, merged inclusive ranges of displayed frames, sorted.
+    pub displayed: BTreeMap<String, Vec<[i64; 2]>>,
+    /// Total active time, ms.
+    pub active_ms: i64,
+    /// Distinct playback speeds used, sorted.
+    pub speeds: Vec<f64>,
+    /// Total seeks.
+    pub seeks: i64,
+    /// Time to first input, ms.
+    pub first_input_ms: Option<i64>,
+    /// Heartbeats received.
+    pub heartbeats: i64,
+}
+
+/// Merges inclusive ranges: overlapping and adjacent ranges become one; the result is sorted.
+pub fn merge_ranges(mut ranges: Vec<[i64; 2]>) -> Vec<[i64; 2]> {
+    ranges.sort_unstable();
+    let mut out: Vec<[i64; 2]> = Vec::with_capacity(ranges.len());
+    for r in ranges {
+        match out.last_mut() {
+            Some(last) if r[0] <= last[1] + 1 => last[1] = last[1].max(r[1]),
+            _ => out.push(r),
+        }
+    }
+    out
+}
+
+impl ViewStats {
+    /// Adds a heartbeat.
+    pub fn add(&mut self, hb: &Heartbeat) {
+        for (cam, ranges) in &hb.displayed {
+            let entry = self.displayed.entry(cam.clone()).or_default();
+            entry.extend(ranges.iter().copied());
+            *entry = merge_ranges(std::mem::take(entry));
+        }
+        self.active_ms += hb.active_ms;
+        for s in &hb.speeds {
+            if !self.speeds.iter().any(|x| (x - s).abs() < 1e-9) {
+                self.speeds.push(*s);
+            }
+        }
+        self.speeds.sort_by(f64::total_cmp);
+        self.seeks += hb.seeks;
+        if self.first_input_ms.is_none() {
+            self.first_input_ms = hb.first_input_ms;
+        }
+        self.heartbeats += 1;
+    }
+
+    /// Fraction of `frames` frames of `camera` displayed at least once.
+    pub fn coverage(&self, camera: &str, frames: i64) -> f64 {
+        if frames <= 0 {
+            return 0.0;
+        }
+        let shown: i64 = self.displayed.get(camera).map_or(0, |r| r.iter().map(|[a, b]| b.min(&(frames - 1)) - a.max(&0) + 1).filter(|n| *n > 0).sum());
+        shown as f64 / frames as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_merge_when_they_overlap_or_touch() {
+        assert_eq!(merge_ranges(vec![[5, 9], [0, 3], [4, 4], [20, 30], [25, 26]]), vec![[0, 9], [20, 30]]);
+        assert_eq!(merge_ranges(vec![]), Vec::<[i64; 2]>::new());
+    }
+
+    #[test]
+    fn coverage_counts_each_frame_once() {
+        let mut v = ViewStats::default();
+        let hb = |r: Vec<[i64; 2]>| Heartbeat { displayed: BTreeMap::from([("front".to_owned(), r)]), active_ms: 1000, ..Default::default() };
+        v.add(&hb(vec![[0, 24], [50, 59]]));
+        v.add(&hb(vec![[20, 29], [90, 99]]));
+        // Frames 0–29, 50–59, 90–99: 50 of 100, whatever the repeats.
+        assert_eq!(v.coverage("front", 100), 0.5);
+        assert_eq!(v.coverage("wrist", 100), 0.0);
+        assert_eq!((v.active_ms, v.heartbeats), (2000, 2));
+    }
+}

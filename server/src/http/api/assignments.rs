@@ -1,0 +1,212 @@
+//! Assignments: the next episode to annotate, autosaved drafts, view-analytics heartbeats,
+//! and submission of the annotation record.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, AssignmentAction, ProjectAction};
+use crate::db::{Assignment, AssignmentListed, StoreError};
+use crate::domain::annotation::{self, Record};
+use crate::domain::protocol::{self, ProtocolDefaults};
+use crate::domain::views::{Heartbeat, ViewStats};
+use crate::http::IdPath;
+use crate::http::error::{AppError, ErrorBody};
+use crate::http::json::ApiJson;
+use crate::state::AppState;
+use axum::Json;
+use axum::extract::{Query, State};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+/// An assignment with what the annotate page needs to resume it.
+#[derive(Serialize, ToSchema)]
+pub struct AssignmentView {
+    /// The assignment.
+    pub assignment: Assignment,
+    /// The last autosaved draft, exactly as saved (null before the first save).
+    pub draft: Option<serde_json::Value>,
+    /// The submitted record, once submitted.
+    pub annotation: Option<serde_json::Value>,
+    /// The protocol the record is checked against.
+    pub protocol: ProtocolDefaults,
+    /// View analytics so far.
+    pub views: ViewStats,
+    /// Fraction of reference-camera frames displayed so far.
+    pub coverage: f64,
+}
+
+fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, AppError> {
+    text.map(|t| serde_json::from_str(&t).map_err(|e| AppError::Internal(anyhow::anyhow!("stored JSON: {e}")))).transpose()
+}
+
+async fn view_of(state: &AppState, a: Assignment, frames: i64, reference: &str, task: crate::domain::TaskType) -> Result<AssignmentView, AppError> {
+    let draft = parse_json(state.store.draft(a.id).await?)?;
+    let annotation = parse_json(state.store.annotation(a.id).await?)?;
+    let views = state.store.views(a.id).await?;
+    let coverage = views.coverage(reference, frames);
+    Ok(AssignmentView { assignment: a, draft, annotation, protocol: protocol::defaults(task), views, coverage })
+}
+
+/// Hands the caller their next assignment in the project: the one in progress, else a new
+/// one on an episode they have not annotated. 204 when there is none.
+#[utoipa::path(post, path = "/api/v1/projects/{id}/next", tag = "assignments",
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = AssignmentView), (status = 204, description = "The queue is empty"),
+        (status = 404, body = ErrorBody)))]
+pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
+    let Some(a) = state.store.next_assignment(id, user.user.id, state.clock.now_ms()).await? else {
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    };
+    let e = state.episode(a.episode_id).await?;
+    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, project.task_type).await?).into_response())
+}
+
+/// One assignment (the assignee, or a lead of the project).
+#[utoipa::path(get, path = "/api/v1/assignments/{id}", tag = "assignments",
+    params(("id" = i64, Path, description = "Assignment id")),
+    responses((status = 200, body = AssignmentView), (status = 404, body = ErrorBody)))]
+pub async fn show(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Json<AssignmentView>, AppError> {
+    let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::View).await?;
+    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, p.task_type).await?))
+}
+
+/// When a draft was saved.
+#[derive(Serialize, ToSchema)]
+pub struct Saved {
+    /// Unix ms.
+    pub saved_ms: i64,
+}
+
+/// Autosaves the record in progress (any JSON object; checked only on submit). A reload
+/// restores exactly this.
+#[utoipa::path(put, path = "/api/v1/assignments/{id}/draft", tag = "assignments", request_body = Object,
+    params(("id" = i64, Path, description = "Assignment id")),
+    responses((status = 200, body = Saved), (status = 404, body = ErrorBody), (status = 409, description = "Already submitted", body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn draft(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(body): ApiJson<serde_json::Value>,
+) -> Result<Json<Saved>, AppError> {
+    let (a, _, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
+    if !body.is_object() {
+        return Err(AppError::invalid("body", "a draft is a JSON object"));
+    }
+    if a.status == "submitted" {
+        return Err(AppError::Conflict("this assignment is already submitted".into()));
+    }
+    let now = state.clock.now_ms();
+    state.store.save_draft(id, &body.to_string(), now).await?;
+    Ok(Json(Saved { saved_ms: now }))
+}
+
+/// Coverage so far, after a heartbeat.
+#[derive(Serialize, ToSchema)]
+pub struct HeartbeatReply {
+    /// Fraction of reference-camera frames displayed so far.
+    pub coverage: f64,
+    /// Active time so far, ms.
+    pub active_ms: i64,
+}
+
+fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(), AppError> {
+    for (cam, ranges) in &hb.displayed {
+        let c = e.cameras.iter().find(|c| &c.name == cam).ok_or_else(|| AppError::invalid(format!("displayed.{cam}"), "no such camera"))?;
+        if ranges.len() > 10_000 {
+            return Err(AppError::invalid(format!("displayed.{cam}"), "too many ranges in one heartbeat"));
+        }
+        for (i, [a, b]) in ranges.iter().enumerate() {
+            if *a < 0 || a > b || *b >= c.frame_count {
+                return Err(AppError::invalid(format!("displayed.{cam}[{i}]"), format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count)));
+            }
+        }
+    }
+    if !(0..=600_000).contains(&hb.active_ms) {
+        return Err(AppError::invalid("active_ms", "must be between 0 and 600000 per heartbeat"));
+    }
+    if hb.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || hb.speeds.len() > 32 {
+        return Err(AppError::invalid("speeds", "playback speeds are between 0 and 16"));
+    }
+    if hb.seeks < 0 || hb.first_input_ms.is_some_and(|t| t < 0) {
+        return Err(AppError::invalid("seeks", "counts and times cannot be negative"));
+    }
+    Ok(())
+}
+
+/// View analytics from the annotate page: displayed frame ranges per camera, active time,
+/// playback speeds, seeks, time to first input.
+#[utoipa::path(post, path = "/api/v1/assignments/{id}/heartbeat", tag = "assignments", request_body = Heartbeat,
+    params(("id" = i64, Path, description = "Assignment id")),
+    responses((status = 200, body = HeartbeatReply), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn heartbeat(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(hb): ApiJson<Heartbeat>,
+) -> Result<Json<HeartbeatReply>, AppError> {
+    let (_, e, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
+    check_heartbeat(&hb, &e)?;
+    let stats = state.store.add_heartbeat(id, &hb, state.clock.now_ms()).await?;
+    Ok(Json(HeartbeatReply { coverage: stats.coverage(&e.episode.reference_camera, e.episode.frame_count), active_ms: stats.active_ms }))
+}
+
+/// The outcome of a submit.
+#[derive(Serialize, ToSchema)]
+pub struct Submitted {
+    /// `accepted`.
+    pub status: &'static str,
+    /// The assignment, now submitted.
+    pub assignment: Assignment,
+    /// The record as stored.
+    pub record: serde_json::Value,
+    /// Quality-gate results (none are configured yet).
+    pub gates: Vec<serde_json::Value>,
+}
+
+/// Submits the annotation record. It is validated against the episode and the protocol (422
+/// naming the field) and stored durably before the response. Submitting the same record again
+/// answers 200 with the stored one; a different record after a submit is a 409.
+#[utoipa::path(post, path = "/api/v1/assignments/{id}/submit", tag = "assignments", request_body = Record,
+    params(("id" = i64, Path, description = "Assignment id")),
+    responses((status = 201, body = Submitted), (status = 200, description = "Already submitted (same record)", body = Submitted),
+        (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn submit(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(record): ApiJson<Record>,
+) -> Result<(StatusCode, Json<Submitted>), AppError> {
+    let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
+    annotation::validate(&record, e.episode.frame_count, &protocol::defaults(p.task_type))?;
+    let text = serde_json::to_string(&record).map_err(|e| AppError::Internal(e.into()))?;
+    let (stored, created) = state.store.submit(&a, &text, state.clock.now_ms()).await?;
+    if !created && stored != text {
+        return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
+    }
+    let a = state.store.assignment(id).await?;
+    let record: serde_json::Value = serde_json::from_str(&stored).map_err(|e| AppError::Internal(e.into()))?;
+    let status = if created { StatusCode::CREATED } else { StatusCode::OK };
+    Ok((status, Json(Submitted { status: "accepted", assignment: a, record, gates: Vec::new() })))
+}
+
+/// Filter for the caller's assignments.
+#[derive(Deserialize, IntoParams)]
+pub struct MineQuery {
+    /// Only this project.
+    pub project: Option<i64>,
+}
+
+/// The caller's assignments (history and drafts in progress), newest first.
+#[utoipa::path(get, path = "/api/v1/me/assignments", tag = "assignments", params(MineQuery),
+    responses((status = 200, body = [AssignmentListed]), (status = 401, body = ErrorBody)))]
+pub async fn mine(State(state): State<AppState>, user: CurrentUser, Query(q): Query<MineQuery>) -> Result<Json<Vec<AssignmentListed>>, AppError> {
+    if let Some(p) = q.project {
+        authz::project(&state, &user, p, ProjectAction::View).await?;
+    }
+    Ok(Json(state.store.user_assignments(user.user.id, q.project).await.map_err(|e| match e {
+        StoreError::NotFound => AppError::NotFound("no assignments".into()),
+        other => other.into(),
+    })?))
+}

@@ -1,0 +1,108 @@
+//! The annotator's queue page and the annotate page (a shell; the timeline is an ES module
+//! that talks to the API).
+
+use super::{Nav, VERSION, render, see_other};
+use crate::auth::{CurrentUser, PageUser};
+use crate::authz::{self, AssignmentAction, ProjectAction};
+use crate::domain::Project;
+use crate::http::IdPath;
+use crate::http::error::PageError;
+use crate::state::AppState;
+use askama::Template;
+use axum::extract::{Query, State};
+use axum::http::StatusCode;
+use axum::response::Response;
+use serde::Deserialize;
+
+struct Row {
+    id: i64,
+    source: String,
+    batch: String,
+    when: String,
+}
+
+#[derive(Template)]
+#[template(path = "queue.html")]
+struct QueuePage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    project: Project,
+    drafts: Vec<Row>,
+    done: Vec<Row>,
+    notice: Option<&'static str>,
+}
+
+/// `?notice=` after a redirect (fixed texts only).
+#[derive(Deserialize)]
+pub struct NoticeQuery {
+    #[serde(default)]
+    notice: String,
+}
+
+async fn queue_page(state: &AppState, user: &CurrentUser, id: i64, notice: Option<&'static str>) -> Result<Response, PageError> {
+    let project = authz::project(state, user, id, ProjectAction::View).await?;
+    let mine = state.store.user_assignments(user.user.id, Some(id)).await?;
+    let row = |a: &crate::db::AssignmentListed, ms: i64| Row {
+        id: a.assignment.id,
+        source: a.source_name.clone(),
+        batch: a.batch.clone(),
+        when: super::fmt_ms(ms),
+    };
+    let drafts = mine
+        .iter()
+        .filter(|a| a.assignment.status == "in_progress")
+        .map(|a| row(a, a.assignment.draft_ms.unwrap_or(a.assignment.created_ms)))
+        .collect();
+    let done = mine
+        .iter()
+        .filter(|a| a.assignment.status == "submitted")
+        .map(|a| row(a, a.assignment.submitted_ms.unwrap_or(a.assignment.updated_ms)))
+        .collect();
+    let page = QueuePage { nav: Nav::of(user), section: "projects", version: VERSION, project, drafts, done, notice };
+    Ok(render(StatusCode::OK, &page))
+}
+
+/// `GET /projects/{id}/queue`.
+pub async fn queue(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath, Query(q): Query<NoticeQuery>) -> Result<Response, PageError> {
+    let notice = (q.notice == "empty").then_some("Nothing left to annotate in this project for you. Well done.");
+    queue_page(&state, &user, id, notice).await
+}
+
+/// `POST /projects/{id}/next`: the next assignment, then its annotate page.
+pub async fn next(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+    authz::project(&state, &user, id, ProjectAction::View).await?;
+    match state.store.next_assignment(id, user.user.id, state.clock.now_ms()).await? {
+        Some(a) => Ok(see_other(&format!("/annotate/{}", a.id))),
+        None => Ok(see_other(&format!("/projects/{id}/queue?notice=empty"))),
+    }
+}
+
+#[derive(Template)]
+#[template(path = "annotate.html")]
+struct AnnotatePage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    assignment_id: i64,
+    episode_id: i64,
+    project_id: i64,
+    source: String,
+    batch: String,
+}
+
+/// `GET /annotate/{assignment}`: the annotate page of one of the caller's assignments.
+pub async fn annotate(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+    let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
+    let page = AnnotatePage {
+        nav: Nav::of(&user),
+        section: "projects",
+        version: VERSION,
+        assignment_id: a.id,
+        episode_id: e.episode.id,
+        project_id: p.id,
+        source: e.episode.source_name.clone(),
+        batch: e.episode.batch.clone(),
+    };
+    Ok(render(StatusCode::OK, &page))
+}

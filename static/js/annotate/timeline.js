@@ -1,0 +1,321 @@
+// @ts-check
+/**
+ * The timeline: filmstrip thumbnails, a frame ruler, segment lanes (one per arm for bimanual
+ * protocols), event markers and the playhead, on one canvas. Wheel zooms from the whole episode
+ * down to single frames; dragging a boundary or a marker moves it with frame snapping; a click
+ * or drag elsewhere scrubs.
+ */
+
+import { fetchFrames } from "./api.js";
+
+const PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f"];
+const THUMB_H = 44;
+const RULER_H = 18;
+const LANE_H = 28;
+const EVENTS_H = 24;
+
+export class Timeline {
+  /**
+   * @param {HTMLCanvasElement} canvas
+   * @param {import("./store.js").Store} store
+   * @param {any} episode
+   */
+  constructor(canvas, store, episode) {
+    this.canvas = canvas;
+    this.store = store;
+    this.episode = episode;
+    this.frames = store.frames;
+    this.v0 = 0;
+    this.v1 = this.frames;
+    this.lanes = store.protocol.bimanual ? ["left", "right"] : [null];
+    /** @type {Map<number, ImageBitmap>} */
+    this.thumbs = new Map();
+    /** @type {Set<string>} */
+    this.thumbRequests = new Set();
+    /** @type {null | {kind: "scrub"} | {kind: "boundary", seg: any, edge: "start" | "end", moved: boolean}
+     *   | {kind: "event", ev: any, moved: boolean}} */
+    this.drag = null;
+    this.pending = false;
+    const ctx = canvas.getContext("2d");
+    if (!ctx) throw new Error("no 2D canvas");
+    this.ctx = ctx;
+    this.height = THUMB_H + RULER_H + LANE_H * this.lanes.length + EVENTS_H + 6;
+    canvas.addEventListener("pointerdown", (e) => this.down(e));
+    canvas.addEventListener("pointermove", (e) => this.move(e));
+    canvas.addEventListener("pointerup", (e) => this.up(e));
+    canvas.addEventListener("wheel", (e) => this.wheel(e), { passive: false });
+    new ResizeObserver(() => this.resize()).observe(canvas);
+    store.subscribe(() => this.request());
+    this.resize();
+  }
+
+  resize() {
+    const dpr = window.devicePixelRatio || 1;
+    const w = this.canvas.clientWidth || 800;
+    this.canvas.style.height = `${this.height}px`;
+    this.canvas.width = Math.round(w * dpr);
+    this.canvas.height = Math.round(this.height * dpr);
+    this.ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    this.width = w;
+    this.request();
+  }
+
+  request() {
+    if (this.pending) return;
+    this.pending = true;
+    requestAnimationFrame(() => {
+      this.pending = false;
+      this.draw();
+    });
+  }
+
+  /** @param {number} k */
+  x(k) {
+    return ((k - this.v0) / (this.v1 - this.v0)) * (this.width ?? 1);
+  }
+
+  /** @param {number} x */
+  frameAt(x) {
+    return this.v0 + (x / (this.width ?? 1)) * (this.v1 - this.v0);
+  }
+
+  /** Zooms to the whole episode. */
+  fit() {
+    this.v0 = 0;
+    this.v1 = this.frames;
+    this.request();
+  }
+
+  /**
+   * Zooms by `factor` around frame `at`.
+   * @param {number} factor
+   * @param {number} at
+   */
+  zoom(factor, at) {
+    const span = Math.max(8, Math.min(this.frames, (this.v1 - this.v0) * factor));
+    const frac = (at - this.v0) / (this.v1 - this.v0);
+    let v0 = at - frac * span;
+    v0 = Math.max(0, Math.min(this.frames - span, v0));
+    this.v0 = v0;
+    this.v1 = v0 + span;
+    this.request();
+  }
+
+  /** Keeps the playhead in view. */
+  follow() {
+    const k = this.store.frame;
+    const span = this.v1 - this.v0;
+    if (k < this.v0 || k >= this.v1 - 0.5) {
+      this.v0 = Math.max(0, Math.min(this.frames - span, k - span * 0.2));
+      this.v1 = this.v0 + span;
+    }
+  }
+
+  /** @param {number} i */
+  laneTop(i) {
+    return THUMB_H + RULER_H + i * LANE_H;
+  }
+
+  eventsTop() {
+    return THUMB_H + RULER_H + this.lanes.length * LANE_H;
+  }
+
+  /** @param {PointerEvent} e */
+  down(e) {
+    const { x, y } = this.pos(e);
+    this.canvas.setPointerCapture(e.pointerId);
+    const hit = this.hit(x, y);
+    this.drag = hit ?? { kind: "scrub" };
+    if (!hit) this.store.seek(this.frameAt(x), "seek");
+  }
+
+  /** @param {PointerEvent} e */
+  move(e) {
+    const { x, y } = this.pos(e);
+    if (!this.drag) {
+      this.canvas.style.cursor = this.hit(x, y) ? "ew-resize" : "pointer";
+      return;
+    }
+    const k = this.frameAt(x);
+    if (this.drag.kind === "scrub") this.store.seek(k, "seek");
+    else if (this.drag.kind === "boundary") {
+      this.store.moveBoundary(this.drag.seg, this.drag.edge, k, !this.drag.moved);
+      this.drag.moved = true;
+    } else {
+      this.store.moveEvent(this.drag.ev, k, !this.drag.moved);
+      this.drag.moved = true;
+    }
+  }
+
+  /** @param {PointerEvent} e */
+  up(e) {
+    this.canvas.releasePointerCapture(e.pointerId);
+    this.drag = null;
+  }
+
+  /** @param {WheelEvent} e */
+  wheel(e) {
+    e.preventDefault();
+    const { x } = this.pos(e);
+    if (e.shiftKey) {
+      const shift = (e.deltaY / (this.width ?? 1)) * (this.v1 - this.v0);
+      const span = this.v1 - this.v0;
+      this.v0 = Math.max(0, Math.min(this.frames - span, this.v0 + shift));
+      this.v1 = this.v0 + span;
+      this.request();
+    } else {
+      this.zoom(e.deltaY > 0 ? 1.25 : 0.8, this.frameAt(x));
+    }
+  }
+
+  /** @param {MouseEvent} e */
+  pos(e) {
+    const r = this.canvas.getBoundingClientRect();
+    return { x: e.clientX - r.left, y: e.clientY - r.top };
+  }
+
+  /**
+   * What is under the pointer: a segment boundary or an event marker.
+   * @param {number} x
+   * @param {number} y
+   */
+  hit(x, y) {
+    const et = this.eventsTop();
+    if (y >= et && y < et + EVENTS_H) {
+      const ev = this.store.doc.events.find((ev) => Math.abs(this.x(ev.frame + 0.5) - x) < 7);
+      if (ev) return /** @type {const} */ ({ kind: "event", ev, moved: false });
+    }
+    for (let i = 0; i < this.lanes.length; i++) {
+      const top = this.laneTop(i);
+      if (y < top || y >= top + LANE_H) continue;
+      for (const seg of this.store.doc.segments.filter((s) => s.arm === this.lanes[i])) {
+        if (Math.abs(this.x(seg.start_frame) - x) < 5) return /** @type {const} */ ({ kind: "boundary", seg, edge: "start", moved: false });
+        if (Math.abs(this.x(seg.end_frame) - x) < 5) return /** @type {const} */ ({ kind: "boundary", seg, edge: "end", moved: false });
+      }
+    }
+    return null;
+  }
+
+  /** Loads the filmstrip thumbnails the current view needs. */
+  loadThumbs() {
+    const w = this.width ?? 800;
+    const want = Math.max(1, Math.floor(w / 64));
+    const step = Math.max(1, Math.floor((this.v1 - this.v0) / want));
+    const first = Math.max(0, Math.floor(this.v0 / step) * step);
+    const key = `${first}/${step}`;
+    if (this.thumbRequests.has(key)) return step;
+    const needed = [];
+    for (let k = first; k < Math.min(this.frames, this.v1 + step); k += step) if (!this.thumbs.has(k)) needed.push(k);
+    if (needed.length === 0) return step;
+    this.thumbRequests.add(key);
+    const camera = this.episode.reference_camera;
+    fetchFrames(this.episode.id, camera, first, Math.min(1024, want + 2), "thumbnails", step)
+      .then((blobs) => Promise.all(blobs.map((b) => createImageBitmap(b))))
+      .then((bms) => {
+        bms.forEach((bm, i) => this.thumbs.set(first + i * step, bm));
+        this.request();
+      })
+      .catch(() => this.thumbRequests.delete(key));
+    return step;
+  }
+
+  draw() {
+    const ctx = this.ctx;
+    const w = this.width ?? 800;
+    ctx.clearRect(0, 0, w, this.height);
+    ctx.fillStyle = "#f4f6f8";
+    ctx.fillRect(0, 0, w, this.height);
+    ctx.font = "11px system-ui, sans-serif";
+    // Filmstrip.
+    const step = this.loadThumbs();
+    const ref = this.episode.cameras.find((/** @type {any} */ c) => c.name === this.episode.reference_camera);
+    const bgr = ref?.color_order === "bgr";
+    for (let k = Math.floor(this.v0 / step) * step; k < this.v1; k += step) {
+      const bm = this.thumbs.get(k);
+      if (!bm) continue;
+      const x0 = this.x(k);
+      const tw = Math.max(8, this.x(k + step) - x0 - 1);
+      const th = THUMB_H - 4;
+      ctx.drawImage(bm, x0, 2, Math.min(tw, (bm.width * th) / bm.height), th);
+    }
+    void bgr; // thumbnails are colour-corrected at ingest
+    // Ruler.
+    const rt = THUMB_H;
+    ctx.fillStyle = "#e3e8ed";
+    ctx.fillRect(0, rt, w, RULER_H);
+    const pxPerFrame = w / (this.v1 - this.v0);
+    let tick = 1;
+    for (const t of [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000]) {
+      tick = t;
+      if (t * pxPerFrame >= 60) break;
+    }
+    ctx.fillStyle = "#445";
+    ctx.strokeStyle = "#99a";
+    for (let k = Math.ceil(this.v0 / tick) * tick; k < this.v1; k += tick) {
+      const x = this.x(k);
+      ctx.beginPath();
+      ctx.moveTo(x + 0.5, rt + RULER_H - 6);
+      ctx.lineTo(x + 0.5, rt + RULER_H);
+      ctx.stroke();
+      ctx.fillText(String(k), x + 3, rt + 12);
+    }
+    if (pxPerFrame >= 6) {
+      // Single frames: a cell per frame.
+      ctx.strokeStyle = "#ccd";
+      for (let k = Math.floor(this.v0); k < this.v1; k++) {
+        const x = this.x(k);
+        ctx.beginPath();
+        ctx.moveTo(x + 0.5, rt + RULER_H - 3);
+        ctx.lineTo(x + 0.5, rt + RULER_H);
+        ctx.stroke();
+      }
+    }
+    // Lanes.
+    const phases = this.store.protocol.phases;
+    this.lanes.forEach((arm, i) => {
+      const top = this.laneTop(i);
+      ctx.fillStyle = arm === this.store.arm ? "#fff" : "#eef1f4";
+      ctx.fillRect(0, top + 1, w, LANE_H - 2);
+      for (const seg of this.store.doc.segments.filter((s) => s.arm === arm)) {
+        const x0 = this.x(seg.start_frame);
+        const x1 = this.x(seg.end_frame);
+        if (x1 < 0 || x0 > w) continue;
+        ctx.fillStyle = PALETTE[Math.max(0, phases.indexOf(seg.phase)) % PALETTE.length];
+        ctx.fillRect(x0, top + 3, Math.max(1, x1 - x0), LANE_H - 6);
+        ctx.fillStyle = "#1b1f24";
+        ctx.fillRect(x0, top + 1, 2, LANE_H - 2);
+        ctx.fillStyle = "#fff";
+        const text = `${seg.phase} ${seg.start_frame}–${seg.end_frame}`;
+        if (x1 - x0 > ctx.measureText(text).width + 8) ctx.fillText(text, Math.max(x0, 0) + 5, top + LANE_H / 2 + 4);
+      }
+      if (arm) {
+        ctx.fillStyle = "#667";
+        ctx.fillText(arm, 4, top + 11);
+      }
+    });
+    // Events.
+    const et = this.eventsTop();
+    for (const ev of this.store.doc.events) {
+      const x = this.x(ev.frame + 0.5);
+      if (x < -10 || x > w + 10) continue;
+      ctx.fillStyle = ev.type === "first_contact" ? "#d62728" : ev.type === "stable_grasp" ? "#2ca02c" : "#1f77b4";
+      ctx.beginPath();
+      ctx.moveTo(x, et + 2);
+      ctx.lineTo(x - 6, et + 12);
+      ctx.lineTo(x + 6, et + 12);
+      ctx.closePath();
+      ctx.fill();
+      ctx.fillStyle = "#223";
+      ctx.fillText(`${ev.type.replace("_", " ")} ${ev.frame}${ev.arm ? " " + ev.arm[0] : ""}`, x + 8, et + 12);
+    }
+    // Playhead: the cell of the current frame, and its number.
+    const k = this.store.frame;
+    const px0 = this.x(k);
+    const px1 = this.x(k + 1);
+    ctx.fillStyle = "rgba(214, 39, 40, 0.18)";
+    ctx.fillRect(px0, THUMB_H, Math.max(2, px1 - px0), this.height - THUMB_H);
+    ctx.fillStyle = "#d62728";
+    ctx.fillRect(px0, 0, 2, this.height);
+    ctx.fillText(String(k), px0 + 4, this.height - 4);
+  }
+}
