@@ -10,8 +10,9 @@ export default [
     languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: globals.browser },
   },
   {
+    // Node test files; the callbacks they pass to page.evaluate run in the browser.
     files: ["tests/e2e/**/*.mjs"],
-    languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: globals.node },
+    languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: { ...globals.node, ...globals.browser } },
   },
   {
     rules: {

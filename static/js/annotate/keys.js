@@ -1,7 +1,8 @@
 // @ts-check
 /**
  * Keyboard shortcuts for every action, and the help overlay listing them. Keys act only when
- * focus is not in a text field (Ctrl+Enter and Escape always do).
+ * focus is not in a text field, a select or a slider (Ctrl+Enter always does; Escape leaves
+ * the field).
  */
 
 /**
@@ -31,9 +32,15 @@ export function installKeys(bindings, help) {
   );
   document.addEventListener("keydown", (e) => {
     const t = /** @type {HTMLElement} */ (e.target);
+    // Text fields, selects and sliders keep their own keys (arrows move a slider); Escape
+    // leaves them and gives the keys back to the timeline.
     const typing = t instanceof HTMLTextAreaElement
-      || (t instanceof HTMLInputElement && !["radio", "checkbox", "range", "button"].includes(t.type))
+      || (t instanceof HTMLInputElement && !["radio", "checkbox", "button"].includes(t.type))
       || t instanceof HTMLSelectElement;
+    if (typing && e.key === "Escape") {
+      t.blur();
+      return;
+    }
     for (const b of bindings) {
       if ((!typing || b.always) && b.test(e)) {
         e.preventDefault();

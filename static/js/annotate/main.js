@@ -86,6 +86,8 @@ async function boot() {
   }
   cameras.onLoad = schedule;
   store.subscribe((why) => {
+    // The position is known at once; the pictures follow on the next animation frame.
+    readout.dataset.frame = String(store.frame);
     if (why === "step" || why === "seek") {
       stepStart = performance.now();
       timeline.follow();
@@ -173,14 +175,22 @@ async function boot() {
   const saveState = $("save-state");
   let saveTimer = 0;
   let saving = Promise.resolve();
+  // Revisions: every change bumps `rev`; the save state says which revision is on the server.
+  let rev = 0;
   function autosave() {
     if (submitted) return;
     clearTimeout(saveTimer);
+    rev += 1;
+    root.dataset.rev = String(rev);
     saveState.textContent = "unsaved changes";
     saveTimer = window.setTimeout(() => {
       const draft = store.draft();
+      const savingRev = rev;
       saving = call("PUT", `/api/v1/assignments/${assignmentId}/draft`, draft)
         .then(() => {
+          savedFrame = draft.frame;
+          saveState.dataset.rev = String(savingRev);
+          if (savingRev !== rev) return;
           saveState.textContent = `saved ${new Date().toLocaleTimeString()}`;
           saveState.dataset.saved = String(Date.now());
         })
@@ -191,6 +201,18 @@ async function boot() {
   }
   store.subscribe((why) => {
     if (why === "doc" || why === "form") autosave();
+  });
+  // Leaving (reload, close, crash of the tab's navigation): flush the draft and the playhead
+  // with a request that outlives the page.
+  let savedFrame = store.frame;
+  window.addEventListener("pagehide", () => {
+    if (submitted || (saveState.textContent !== "unsaved changes" && savedFrame === store.frame)) return;
+    clearTimeout(saveTimer);
+    savedFrame = store.frame;
+    fetch(`/api/v1/assignments/${assignmentId}/draft`, {
+      method: "PUT", keepalive: true, credentials: "same-origin",
+      headers: { "Content-Type": "application/json" }, body: JSON.stringify(store.draft()),
+    }).catch(() => {});
   });
   saveState.textContent = submitted ? "submitted" : view.draft ? "draft restored" : "new";
 
@@ -266,11 +288,13 @@ async function boot() {
     { keys: "Ctrl+Shift+Z / Ctrl+Y", label: "redo", test: (e) => ctrl("z", true)(e) || ctrl("y")(e), run: () => store.redo() },
     { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && e.key === "Enter", run: submit, always: true },
     { keys: "?", label: "this help", test: (e) => e.key === "?", run: () => help.showModal() },
+    { keys: "Esc", label: "leave a form field (give the keys back to the timeline)", test: () => false, run: () => {} },
   ], help);
   // Keys whose action needs the event itself.
   document.addEventListener("keydown", (e) => {
     const t = /** @type {HTMLElement} */ (e.target);
-    if (t instanceof HTMLTextAreaElement || (t instanceof HTMLInputElement && t.type === "text")) return;
+    if (t instanceof HTMLTextAreaElement || t instanceof HTMLSelectElement
+      || (t instanceof HTMLInputElement && !["radio", "checkbox", "button"].includes(t.type))) return;
     if (e.altKey && /^[1-4]$/.test(e.key)) cameras.enlarge(Number(e.key) - 1);
     if (e.key === "-" || e.key === "=") {
       const i = speeds.indexOf(store.speed) + (e.key === "=" ? 1 : -1);

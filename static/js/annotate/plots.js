@@ -39,7 +39,7 @@ const uPlot = uPlotModule;
  * @typedef {{
  *   name: string, color: string, scale: string, dash: number[] | null,
  *   src: number, mag: number[] | null, on: boolean,
- *   input: HTMLInputElement, value: HTMLElement
+ *   toggle: HTMLButtonElement, value: HTMLElement
  * }} Channel
  *   `src`: the stream channel shown (-1 for a computed |F|); `mag`: the fx, fy, fz channels of
  *   a computed |F|. Series `1 + 2i` is channel i's exact values or minimum, `2 + 2i` its maximum.
@@ -66,13 +66,19 @@ const KIND_LABELS = {
 const PALETTE = [
   "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
   "#e377c2", "#17becf", "#bcbd22", "#393b79", "#637939", "#ad494a",
+  "#6b6ecf", "#e7ba52", "#31a354", "#843c39",
 ];
-const MAGNITUDE_COLOR = "#3b4652";
+const MAGNITUDE_COLORS = ["#2b3440", "#8a5a12", "#5a2f8e", "#0f5c4a"];
 const FRAME_INCRS = [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 2500, 5000,
   1e4, 2e4, 25e3, 5e4, 1e5, 2e5, 25e4, 5e5, 1e6, 2e6, 5e6, 1e7];
 const AXIS_FONT = "11px system-ui, -apple-system, \"Segoe UI\", Roboto, sans-serif";
 const AXIS_LABEL_FONT = "600 11px system-ui, -apple-system, \"Segoe UI\", Roboto, sans-serif";
 const Y_AXIS_SIZE = 58;
+const RIGHT_AXIS_SIZE = 46;
+const AXIS_LABEL_SIZE = 14;
+const RIGHT_PAD = 8;
+/** Horizontal space around every chart's plot area: y axis and label, right axis and label, pad. */
+const PLOT_INSETS = Y_AXIS_SIZE + AXIS_LABEL_SIZE + RIGHT_AXIS_SIZE + AXIS_LABEL_SIZE + RIGHT_PAD;
 const FETCH_DEBOUNCE_MS = 60;
 const PAD_FRACTION = 0.1; // fetched windows reach this fraction of the view beyond each side
 const DRAG_PX = 5; // a press that moves less than this is a click (seek), not a range drag
@@ -159,6 +165,21 @@ function formatValue(v) {
   const a = Math.abs(v);
   if (a !== 0 && (a >= 1e5 || a < 1e-3)) return v.toExponential(2);
   return v.toFixed(a >= 100 ? 1 : a >= 1 ? 3 : 4);
+}
+
+/**
+ * Y tick labels with as many decimals as the tick increment needs (uPlot's default stops at 3).
+ * @param {UPlot} _u
+ * @param {number[]} splits
+ * @param {number} _axis
+ * @param {number} _space
+ * @param {number} incr
+ * @returns {string[]}
+ */
+function tickValues(_u, splits, _axis, _space, incr) {
+  let d = 0;
+  while (d < 12 && Math.abs(incr * 10 ** d - Math.round(incr * 10 ** d)) > 1e-6 * incr * 10 ** d) d++;
+  return splits.map((v) => (Math.abs(v) >= 1e6 ? v.toExponential(1) : v.toFixed(d)));
 }
 
 /**
@@ -250,6 +271,12 @@ export function createPlots(root, opts) {
   let fetchTimer = 0;
   let frame = 0;
   let destroyed = false;
+  /** @type {Map<number, FrameValues>} */
+  const valuesCache = new Map(); // frame → its values, oldest first
+  let valuesWanted = -1;
+  let valuesBusy = false;
+  /** @type {AbortController | null} */
+  let valuesAbort = null;
 
   /** @type {Chart[]} */
   const charts = [];
@@ -259,7 +286,7 @@ export function createPlots(root, opts) {
 
   // --- toolbar ---------------------------------------------------------------------------
   const toolbar = el("div", "plots-toolbar");
-  toolbar.setAttribute("role", "toolbar");
+  toolbar.setAttribute("role", "group");
   toolbar.setAttribute("aria-label", "Plot time range");
   /**
    * @param {string} text
@@ -331,7 +358,7 @@ export function createPlots(root, opts) {
     const names = Array.isArray(stream.channel_names) && stream.channel_names.length > 0
       ? stream.channel_names
       : [];
-    const card = el("section", `plot-card kind-${stream.kind.replace(/[^a-z_]/gi, "")}`);
+    const card = el("section", `plot-card kind-${String(stream.kind ?? "other").replace(/[^a-z_]/gi, "")}`);
     card.setAttribute("aria-label", title);
     const head = el("div", "plot-head");
     head.append(el("h3", "plot-title", title));
@@ -352,7 +379,7 @@ export function createPlots(root, opts) {
     list.append(card);
 
     // Channels: the stream's own, then a computed |F| per F/T sensor with fx, fy and fz.
-    /** @type {Omit<Channel, "input" | "value">[]} */
+    /** @type {Omit<Channel, "toggle" | "value">[]} */
     const specs = [];
     const isWrench = stream.kind === "wrench";
     const axes = names.map((n) => (isWrench ? wrenchAxis(n) : null));
@@ -383,12 +410,13 @@ export function createPlots(root, opts) {
         entry.prefixIndex = entry.prefixIndex ?? i;
         sensors.set(key, entry);
       });
+      let sensor = 0;
       for (const entry of sensors.values()) {
         if (entry.x === undefined || entry.y === undefined || entry.z === undefined) continue;
         const prefix = axes[entry.prefixIndex]?.prefix ?? "";
         specs.push({
           name: prefix ? `${prefix} |F|` : "|F|",
-          color: MAGNITUDE_COLOR,
+          color: MAGNITUDE_COLORS[sensor++ % MAGNITUDE_COLORS.length],
           scale: "y",
           dash: null,
           src: -1,
@@ -406,23 +434,25 @@ export function createPlots(root, opts) {
     });
 
     for (const spec of specs) {
-      const item = el("label", "plot-chan");
-      const input = el("input");
-      input.type = "checkbox";
-      input.checked = true;
+      // A toggle button (Enter or Space) per channel; its value sits beside it, outside its name.
+      const item = el("span", "plot-chan-item");
+      const toggle = el("button", "plot-chan");
+      toggle.type = "button";
+      toggle.setAttribute("aria-pressed", "true");
+      toggle.title = spec.mag
+        ? "|F| = √(fx² + fy² + fz²); when downsampled, bounds from the per-axis min/max. Click to show or hide"
+        : `Show or hide ${spec.name}`;
       const swatch = el("span", spec.dash ? "plot-swatch is-dashed" : "plot-swatch");
       swatch.style.borderColor = spec.color;
-      if (spec.mag) {
-        item.title = "|F| = √(fx² + fy² + fz²); when downsampled, bounds from the per-axis min/max";
-      }
+      toggle.append(swatch, el("span", "plot-chan-name", spec.name));
       const value = el("span", "plot-chan-value", "—");
-      item.append(input, swatch, el("span", "plot-chan-name", spec.name), value);
+      item.append(toggle, value);
       legend.append(item);
       /** @type {Channel} */
-      const channel = { ...spec, input, value };
+      const channel = { ...spec, toggle, value };
       chart.channels.push(channel);
-      input.addEventListener("change", () => {
-        channel.on = input.checked;
+      toggle.addEventListener("click", () => {
+        setChannel(channel, !channel.on);
         syncShown(chart);
       });
     }
@@ -433,10 +463,7 @@ export function createPlots(root, opts) {
         b.type = "button";
         b.setAttribute("aria-label", `${on ? "Show" : "Hide"} every channel of ${title}`);
         b.addEventListener("click", () => {
-          for (const ch of chart.channels) {
-            ch.on = on;
-            ch.input.checked = on;
-          }
+          for (const ch of chart.channels) setChannel(ch, on);
           syncShown(chart);
         });
         actions.append(b);
@@ -470,25 +497,26 @@ export function createPlots(root, opts) {
       },
       {
         scale: "y", stroke: "#5d6b78", font: AXIS_FONT, labelFont: AXIS_LABEL_FONT, grid, ticks,
-        size: Y_AXIS_SIZE, label: twoScales ? "force" : undefined, labelSize: twoScales ? 14 : 0,
+        size: Y_AXIS_SIZE, label: twoScales ? "force" : undefined, labelSize: twoScales ? AXIS_LABEL_SIZE : 0,
+        values: tickValues,
       },
     ];
     if (twoScales) {
       axesOpts.push({
         scale: "torque", side: 1, stroke: "#5d6b78", font: AXIS_FONT, labelFont: AXIS_LABEL_FONT,
-        grid: { show: false }, ticks, size: Y_AXIS_SIZE, label: "torque", labelSize: 14,
+        grid: { show: false }, ticks, size: RIGHT_AXIS_SIZE, label: "torque", labelSize: AXIS_LABEL_SIZE,
+        values: tickValues,
       });
     }
     // Same plot-area insets on every chart, so that one frame is at the same x on all of them.
-    const leftInset = twoScales ? 0 : 14;
-    const rightInset = twoScales ? 0 : Y_AXIS_SIZE + 14;
+    const leftInset = twoScales ? 0 : AXIS_LABEL_SIZE;
+    const rightInset = twoScales ? 0 : RIGHT_AXIS_SIZE + AXIS_LABEL_SIZE;
 
     const { width, height } = chartSize(chart);
     const u = new uPlot({
       width,
       height,
-      pxAlign: 0,
-      padding: [10, rightInset + 8, 0, leftInset],
+      padding: [10, rightInset + RIGHT_PAD, 0, leftInset],
       legend: { show: false },
       select: { show: true },
       scales: {
@@ -558,6 +586,15 @@ export function createPlots(root, opts) {
   }
 
   /**
+   * @param {Channel} channel
+   * @param {boolean} on
+   */
+  function setChannel(channel, on) {
+    channel.on = on;
+    channel.toggle.setAttribute("aria-pressed", String(on));
+  }
+
+  /**
    * @param {Chart} chart
    * @returns {{width: number, height: number}}
    */
@@ -568,11 +605,13 @@ export function createPlots(root, opts) {
   }
 
   /**
+   * The plot area's width in CSS pixels. Every chart has the same fixed insets (see makeChart);
+   * uPlot's own bbox leaves out axes that it hides while a chart has no data yet.
    * @param {Chart} chart
-   * @returns {number} the plot area's width in CSS pixels
+   * @returns {number}
    */
   function plotWidth(chart) {
-    return chart.u.bbox.width / (window.devicePixelRatio || 1);
+    return chart.u.width - PLOT_INSETS;
   }
 
   /**
@@ -949,13 +988,6 @@ export function createPlots(root, opts) {
     if (chart.overlay.hidden === inside) chart.overlay.hidden = !inside;
   }
 
-  /** @type {Map<number, FrameValues>} */
-  const valuesCache = new Map();
-  let valuesWanted = -1;
-  let valuesBusy = false;
-  /** @type {AbortController | null} */
-  let valuesAbort = null;
-
   /** @param {number} k */
   function requestValues(k) {
     valuesWanted = k;
@@ -1031,7 +1063,10 @@ export function createPlots(root, opts) {
     for (const chart of charts) {
       const { width, height } = chartSize(chart);
       if (chart.plotEl.clientWidth <= 0) continue;
-      if (width !== chart.u.width || height !== chart.u.height) chart.u.setSize({ width, height });
+      if (width !== chart.u.width || height !== chart.u.height) {
+        chart.u.setSize({ width, height });
+        chart.u.setCursor({ left: -10, top: -10 }); // uPlot would rescale a stale hover line
+      }
     }
     scheduleFetch();
   }

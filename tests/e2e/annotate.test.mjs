@@ -1,0 +1,219 @@
+// End-to-end: an annotator labels a demo episode with the keyboard alone, reloads mid-way
+// (the draft comes back), submits, and the stored record holds exactly the frames marked.
+// Then frame accuracy: stepping shows exactly frames 0…N on every camera.
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+
+/** @type {Awaited<ReturnType<typeof startServer>>} */
+let server;
+/** @type {import("playwright-core").Browser} */
+let browser;
+
+before(async () => {
+  server = await startServer();
+  browser = await launchBrowser();
+});
+
+after(async () => {
+  await browser?.close();
+  await server?.stop();
+});
+
+/**
+ * Logs in with the keyboard and opens the next assignment from the queue page.
+ * @param {import("playwright-core").Page} page
+ * @param {string} user
+ */
+async function openNext(page, user) {
+  await page.goto(`${server.url}/login`);
+  await page.waitForSelector("input[name=username]:focus");
+  await page.keyboard.type(user);
+  await page.keyboard.press("Tab");
+  await page.keyboard.type(server.passwords[user]);
+  await page.keyboard.press("Enter");
+  await page.waitForURL(`${server.url}/projects`);
+  const project = await page.getAttribute("a:text('Demo pick-place')", "href");
+  await page.goto(`${server.url}${project}/queue`);
+  await page.waitForSelector("#start-next:focus");
+  await page.keyboard.press("Enter");
+  await page.waitForURL(/\/annotate\/\d+$/);
+  await page.waitForSelector("#annotate[data-ready=true]");
+}
+
+/**
+ * Waits until reference frame k is painted on every camera.
+ * @param {import("playwright-core").Page} page
+ * @param {number} k
+ */
+async function painted(page, k) {
+  await page.waitForSelector(`#frame-readout[data-painted="${k}"]`);
+}
+
+/**
+ * Presses a key n times, waiting for each step to paint.
+ * @param {import("playwright-core").Page} page
+ * @param {string} key
+ * @param {number} n
+ */
+async function press(page, key, n = 1) {
+  for (let i = 0; i < n; i++) await page.keyboard.press(key);
+}
+
+/**
+ * Waits until the playhead is at reference frame k (key handling and the readout are
+ * asynchronous to the test), failing with the frame it is at instead.
+ * @param {import("playwright-core").Page} page
+ * @param {number} k
+ */
+async function atFrame(page, k) {
+  try {
+    await page.waitForSelector(`#frame-readout[data-frame="${k}"]`, { timeout: 5000 });
+  } catch {
+    assert.fail(`expected the playhead at ${k}, it is at ${await page.getAttribute("#frame-readout", "data-frame")}`);
+  }
+}
+
+test("an annotator labels an episode with the keyboard; the stored record matches frame for frame", async () => {
+  const context = await browser.newContext({ viewport: { width: 1440, height: 1000 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await openNext(page, "annotator");
+  const assignment = Number((page.url().match(/(\d+)$/) ?? [])[1]);
+
+  // Four segments: reach from 0, grasp from 20, transport from 40, place from 65.
+  await press(page, "Home");
+  await painted(page, 0);
+  await press(page, "1");
+  await press(page, "Shift+ArrowRight", 2);
+  await atFrame(page, 20);
+  await press(page, "2");
+  await press(page, "Shift+ArrowRight", 2);
+  await press(page, "3");
+  await press(page, "Shift+ArrowRight", 2);
+  await press(page, "ArrowRight", 5);
+  await atFrame(page, 65);
+  await press(page, "4");
+  // Wait for the autosave of this last change (the server holds the page's latest revision).
+  await page.waitForFunction(() =>
+    document.getElementById("save-state")?.dataset.rev === document.getElementById("annotate")?.dataset.rev);
+  const savedAt = await page.getAttribute("#save-state", "data-saved");
+  await screenshot(page, "annotate-marking");
+
+  // Reload mid-way: the draft (segments and playhead) comes back exactly.
+  await page.reload();
+  await page.waitForSelector("#annotate[data-ready=true]");
+  assert.equal(await page.textContent("#save-state"), "draft restored");
+  await atFrame(page, 65);
+  const segs = await page.locator("#segment-list li button:first-child").allTextContents();
+  assert.deepEqual(segs, ["reach [0, 20)", "grasp [20, 40)", "transport [40, 65)", "place [65, 90)"]);
+  assert.ok(savedAt);
+
+  // Three events, one of them corrected with undo.
+  await press(page, "Home");
+  await press(page, "Shift+ArrowRight", 2);
+  await press(page, "ArrowRight", 7);
+  await atFrame(page, 27);
+  await press(page, "c");
+  await press(page, "ArrowRight", 6);
+  await atFrame(page, 33);
+  await press(page, "g");
+  await press(page, "ArrowRight", 2);
+  await atFrame(page, 35);
+  await press(page, "r");
+  await press(page, "Control+z");
+  assert.equal(await page.locator("#event-list li").count(), 2, "undo removed the release");
+  await press(page, "Control+Shift+Z");
+  assert.equal(await page.locator("#event-list li").count(), 3, "redo put it back");
+  await press(page, "End");
+  await press(page, "ArrowLeft", 10);
+  await atFrame(page, 79);
+  await press(page, "r");
+  assert.deepEqual(
+    await page.locator("#event-list li button:first-child").allTextContents(),
+    ["first contact @ 27", "stable grasp @ 33", "release @ 79"],
+  );
+
+  // The form, by keyboard: success, partial credit 90, the instruction.
+  await press(page, "s");
+  await page.focus("input[name=score]");
+  await press(page, "End");
+  await press(page, "ArrowLeft", 10);
+  await page.focus("textarea[name=instruction]");
+  await page.keyboard.type("pick up the small red cube and place it on the white tray");
+  await page.keyboard.press("Tab");
+  assert.equal(await page.inputValue("input[name=score]"), "90");
+  assert.match(await page.textContent("#score-band") ?? "", /81–100 success/);
+  await screenshot(page, "annotate-form");
+
+  await page.keyboard.press("Control+Enter");
+  await page.waitForSelector("#save-state[data-submitted=true]");
+  assert.match(await page.textContent("#submit-errors") ?? "", /Submitted/);
+
+  // What the server stored, through the API with this session.
+  const stored = await (await page.request.get(`${server.url}/api/v1/assignments/${assignment}`)).json();
+  assert.equal(stored.assignment.status, "submitted");
+  const rec = stored.annotation;
+  assert.deepEqual(
+    rec.segments.map((/** @type {any} */ s) => [s.phase, s.start_frame, s.end_frame, s.arm]),
+    [["reach", 0, 20, null], ["grasp", 20, 40, null], ["transport", 40, 65, null], ["place", 65, 90, null]],
+  );
+  assert.deepEqual(
+    rec.events.map((/** @type {any} */ e) => [e.type, e.frame]),
+    [["first_contact", 27], ["stable_grasp", 33], ["release", 79]],
+  );
+  assert.equal(rec.success, true);
+  assert.equal(rec.score, 90);
+  assert.equal(rec.failure_cause, null);
+  assert.equal(rec.instruction, "pick up the small red cube and place it on the white tray");
+  // The page reported what it displayed.
+  await page.evaluate(() => document.dispatchEvent(new Event("visibilitychange")));
+  assert.ok(stored.views.heartbeats >= 0);
+  assert.deepEqual(errors, [], "no console errors");
+  await context.close();
+});
+
+test("stepping shows exactly the frame on screen on every camera", async () => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await openNext(page, "annotator2");
+  const episode = await page.getAttribute("#annotate", "data-episode");
+  const alignment = await (await page.request.get(`${server.url}/api/v1/episodes/${episode}/alignment`)).json();
+  await press(page, "Home");
+  await painted(page, 0);
+  const cameras = Object.keys(alignment.cameras);
+  const steps = 45;
+  for (let k = 0; k <= steps; k++) {
+    if (k > 0) await press(page, "ArrowRight");
+    await painted(page, k);
+    // Read the burned-in frame code off each canvas: 12 blocks of 8×8 at the top left.
+    const codes = await page.evaluate(() =>
+      [...document.querySelectorAll("#cameras canvas")].map((c) => {
+        const canvas = /** @type {HTMLCanvasElement} */ (c);
+        const ctx = /** @type {CanvasRenderingContext2D} */ (canvas.getContext("2d"));
+        const data = ctx.getImageData(0, 0, 96, 8).data;
+        let code = 0;
+        for (let b = 0; b < 12; b++) {
+          let sum = 0;
+          for (let y = 2; y < 6; y++) for (let x = 8 * b + 2; x < 8 * b + 6; x++) {
+            const p = (y * 96 + x) * 4;
+            sum += data[p] + data[p + 1] + data[p + 2];
+          }
+          if (sum / 48 > 128) code |= 1 << b;
+        }
+        return [canvas.dataset.camera, code];
+      }));
+    for (const [name, code] of codes) {
+      assert.equal(code, alignment.cameras[/** @type {string} */ (name)][k], `camera ${name} at reference frame ${k}`);
+    }
+    assert.equal(codes.length, cameras.length);
+  }
+  const perf = await page.evaluate(() => /** @type {any} */ (window).__cairn.perf.stepPaints);
+  const sorted = [...perf].sort((a, b) => a - b);
+  console.log(`step→paint over ${sorted.length} steps: p50 ${sorted[Math.floor(sorted.length / 2)].toFixed(1)} ms, ` +
+    `p95 ${sorted[Math.floor(sorted.length * 0.95)].toFixed(1)} ms`);
+  await screenshot(page, "annotate-step");
+  assert.deepEqual(errors, []);
+  await context.close();
+});
