@@ -3,6 +3,7 @@ import js from "@eslint/js";
 import globals from "globals";
 
 export default [
+  { ignores: ["static/vendor/**", "node_modules/**", "target/**"] },
   js.configs.recommended,
   {
     files: ["static/js/**/*.js"],

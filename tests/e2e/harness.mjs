@@ -11,12 +11,13 @@ const bin = process.env.CAIRN_BIN ?? join(root, "target", "debug", "cairn");
 
 /**
  * Starts `cairn demo` setup and `cairn serve` on a free port.
+ * @param {string[]} [demoArgs]  extra `cairn demo` arguments (the default is a small demo)
  * @returns {Promise<{url: string, passwords: Record<string, string>, stop: () => Promise<void>}>}
  */
-export async function startServer() {
+export async function startServer(demoArgs = ["--episodes", "3", "--seconds", "3"]) {
   const dataDir = mkdtempSync(join(tmpdir(), "cairn-e2e-"));
   // A small demo: the debug binary renders demo frames slowly.
-  const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve", "--episodes", "3", "--seconds", "3"], {
+  const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve", ...demoArgs], {
     encoding: "utf8",
     env: { ...process.env, RUST_LOG: "warn" },
   });

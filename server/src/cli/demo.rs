@@ -28,6 +28,8 @@ pub struct DemoSize {
     pub episodes: usize,
     /// Length of each, seconds.
     pub seconds: f64,
+    /// Cameras per episode (front, wrist, side).
+    pub cameras: usize,
 }
 
 /// The demo episodes: outcomes mixed, colours, positions and phase timings varied.
@@ -121,7 +123,7 @@ pub async fn run(config: Config, serve: bool, size: DemoSize) -> anyhow::Result<
             let tmp = folder.join(format!(".episode_{i}.hdf5.tmp"));
             let p = plan.clone();
             let t = tmp.clone();
-            tokio::task::spawn_blocking(move || crate::demo::write_episode(&t, &p, 480, 360)).await??;
+            tokio::task::spawn_blocking(move || crate::demo::write_episode(&t, &p, 480, 360, size.cameras)).await??;
             std::fs::rename(&tmp, &path)?;
         }
         let req = crate::ingest::pipeline::Request {

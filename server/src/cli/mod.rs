@@ -56,6 +56,9 @@ pub enum Command {
         /// Length of each demo episode, seconds.
         #[arg(long, default_value_t = 8.0)]
         seconds: f64,
+        /// Cameras per demo episode: front, wrist, and a side view (1 to 3).
+        #[arg(long, default_value_t = 2)]
+        cameras: usize,
     },
     /// Manage users.
     #[command(subcommand)]
@@ -165,11 +168,11 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             println!("migrations applied");
             Ok(())
         }
-        Command::Demo { no_serve, episodes, seconds, .. } => {
+        Command::Demo { no_serve, episodes, seconds, cameras, .. } => {
             if !(seconds.is_finite() && (1.0..=600.0).contains(&seconds)) {
                 anyhow::bail!("--seconds must be between 1 and 600");
             }
-            demo::run(config, !no_serve, demo::DemoSize { episodes: episodes.min(300), seconds }).await
+            demo::run(config, !no_serve, demo::DemoSize { episodes: episodes.min(300), seconds, cameras: cameras.clamp(1, 3) }).await
         }
         Command::User(cmd) => admin::user(&config, cmd).await,
         Command::Token(cmd) => admin::token(&config, cmd).await,

@@ -109,6 +109,24 @@ pub fn front(plan: &Plan, s: &State, k: usize, w: usize, h: usize) -> Vec<u8> {
     c.px
 }
 
+/// The side camera: the front view seen from the other side of the table (mirrored), with
+/// its own frame code.
+pub fn side(plan: &Plan, s: &State, k: usize, w: usize, h: usize) -> Vec<u8> {
+    let mirror = |p: (f64, f64)| (1.0 - p.0, p.1);
+    let plan = Plan { start: mirror(plan.start), target: mirror(plan.target), ..plan.clone() };
+    let s = State { gripper: mirror(s.gripper), cube: mirror(s.cube), ..*s };
+    let mut px = front(&plan, &s, k, w, h);
+    // A darker back wall tells the two views apart at a glance.
+    for p in px[..w * (h / 5) * 3].chunks_exact_mut(3).skip(w * 8) {
+        p[0] /= 2;
+        p[1] /= 2;
+    }
+    let mut c = Canvas { w, h, px };
+    c.code(k);
+    c.digits(k);
+    c.px
+}
+
 /// The wrist camera: looking down between the fingers; the cube grows as the gripper nears.
 pub fn wrist(plan: &Plan, s: &State, k: usize, w: usize, h: usize) -> Vec<u8> {
     let mut c = Canvas::new(w, h, [176, 166, 150]);

@@ -48,8 +48,8 @@ fn stream(
     Ok(())
 }
 
-/// Writes one demo episode (two JPEG cameras, four streams) to `path`.
-pub fn write_episode(path: &Path, plan: &Plan, width: usize, height: usize) -> anyhow::Result<()> {
+/// Writes one demo episode (two or three JPEG cameras, four streams) to `path`.
+pub fn write_episode(path: &Path, plan: &Plan, width: usize, height: usize, cameras: usize) -> anyhow::Result<()> {
     let mut rng = Rng::new(plan.seed);
     let t0: i64 = 1_767_225_600_000_000_000 + i64::try_from(plan.seed).unwrap_or(0) * 60_000_000_000;
     let file = hdf5::File::create(path)?;
@@ -60,17 +60,16 @@ pub fn write_episode(path: &Path, plan: &Plan, width: usize, height: usize) -> a
     str_attr(&file, "operator", &format!("operator-{}", plan.seed % 3 + 1))?;
     str_attr(&file, "outcome", plan.outcome.as_str())?;
 
-    for (cam, offset) in [("front", 0i64), ("wrist", 4_000_000)] {
+    for (cam, offset) in [("front", 0i64), ("wrist", 4_000_000), ("side", 2_000_000)].into_iter().take(cameras.clamp(1, 3)) {
         let ts = times(t0 + offset, FPS, plan.seconds, 1_000_000.0, &mut rng);
         let mut frames = Vec::with_capacity(ts.len());
         for (k, t) in ts.iter().enumerate() {
             let s = plan.state((t - t0) as f64 / 1e9);
-            let rgb = if cam == "front" {
-                scene::front(plan, &s, k, width, height)
-            } else {
-                scene::wrist(plan, &s, k, width / 2, height / 2)
+            let (rgb, w, h) = match cam {
+                "front" => (scene::front(plan, &s, k, width, height), width, height),
+                "side" => (scene::side(plan, &s, k, width, height), width, height),
+                _ => (scene::wrist(plan, &s, k, width / 2, height / 2), width / 2, height / 2),
             };
-            let (w, h) = if cam == "front" { (width, height) } else { (width / 2, height / 2) };
             let jpeg = imaging::encode_rgb(&rgb, w, h, 85).map_err(anyhow::Error::msg)?;
             frames.push(VarLenArray::from_slice(&jpeg));
         }

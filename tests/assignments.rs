@@ -1,0 +1,190 @@
+//! The assignment API behind the annotate page: next, draft, heartbeat, submit, on every
+//! backend: validation names the field, submit is idempotent, drafts come back exactly,
+//! heartbeat coverage is the union of displayed frames.
+
+mod common;
+
+use axum::http::Method;
+use cairn::domain::Role;
+use cairn::ingest::pipeline::{Outcome, Request};
+use common::{Auth, TestApp, fixtures};
+use serde_json::{Value, json};
+
+/// A project with two ingested episodes (aloha_raw: 24 frames, flat: 20 frames).
+async fn setup(app: &TestApp) -> (i64, Auth, Auth) {
+    app.user("ann", Role::Annotator).await;
+    app.user("bob", Role::Annotator).await;
+    let lee = app.user("lee", Role::Lead).await;
+    let p = app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+    for name in ["ann", "bob"] {
+        let u = app.state.store.user_by_name(name).await.expect("u");
+        app.state.store.add_member(p.id, u.id, 0).await.expect("member");
+    }
+    for file in ["aloha_raw.hdf5", "flat.hdf5"] {
+        let req = Request { project_id: p.id, batch: "b".into(), path: fixtures().join(file), source_name: file.into(), created_by: None, options: Default::default() };
+        assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
+    }
+    (p.id, app.login("ann").await, app.login("bob").await)
+}
+
+fn record(frames: i64) -> Value {
+    json!({
+        "success": true, "score": 85, "failure_cause": null, "borderline": false,
+        "confidence": 0.9, "difficulty": 0.3, "instruction": "pick up the red cube and place it on the tray",
+        "segments": [
+            {"phase": "reach", "start_frame": 0, "end_frame": 5, "arm": null},
+            {"phase": "grasp", "start_frame": 5, "end_frame": 10, "arm": null},
+            {"phase": "transport", "start_frame": 10, "end_frame": 15, "arm": null},
+            {"phase": "place", "start_frame": 15, "end_frame": frames, "arm": null}
+        ],
+        "events": [{"type": "first_contact", "frame": 6, "arm": null}, {"type": "release", "frame": 16, "arm": null}],
+        "metadata": {}
+    })
+}
+
+#[tokio::test]
+async fn next_hands_out_each_episode_once_per_annotator_then_204() {
+    for db in common::backends().await {
+        let app = TestApp::new(db).await;
+        let (p, ann, bob) = setup(&app).await;
+        let first = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await;
+        assert_eq!(first.status, 200, "{}", first.text());
+        let a1 = first.json()["assignment"].clone();
+        // Asking again resumes the same assignment.
+        let again = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        assert_eq!(again["assignment"]["id"], a1["id"]);
+        // Bob gets the other episode: the one with the fewest assignments comes first.
+        let b1 = app.post(&format!("/api/v1/projects/{p}/next"), &bob, json!({})).await.json();
+        assert_ne!(b1["assignment"]["episode_id"], a1["episode_id"]);
+        assert_eq!((a1["slot"].as_i64(), b1["assignment"]["slot"].as_i64()), (Some(0), Some(0)));
+        // After submitting, ann's next is the other episode, then the queue is empty.
+        let id = a1["id"].as_i64().expect("id");
+        let frames = app.get(&format!("/api/v1/episodes/{}", a1["episode_id"]), &ann).await.json()["frame_count"].as_i64().expect("frames");
+        assert_eq!(app.post(&format!("/api/v1/assignments/{id}/submit"), &ann, record(frames)).await.status, 201);
+        let a2 = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        assert_ne!(a2["assignment"]["episode_id"], a1["episode_id"]);
+        assert_eq!(a2["assignment"]["slot"], 1, "the second annotator of bob's episode");
+        let id2 = a2["assignment"]["id"].as_i64().expect("id");
+        let frames2 = app.get(&format!("/api/v1/episodes/{}", a2["assignment"]["episode_id"]), &ann).await.json()["frame_count"].as_i64().expect("f");
+        assert_eq!(app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, record(frames2)).await.status, 201);
+        assert_eq!(app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.status, 204);
+        let mine = app.get(&format!("/api/v1/me/assignments?project={p}"), &ann).await.json();
+        assert_eq!(mine.as_array().map(Vec::len), Some(2));
+    }
+}
+
+#[tokio::test]
+async fn drafts_come_back_exactly_and_only_to_their_owner() {
+    for db in common::backends().await {
+        let app = TestApp::new(db).await;
+        let (p, ann, bob) = setup(&app).await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        assert_eq!(a["draft"], Value::Null);
+        let draft = json!({"segments": [{"phase": "reach", "start_frame": 0, "end_frame": 3, "arm": null}], "frame": 7,
+            "form": {"instruction": "half typed <b>", "score": 42}, "unicode": "näive ✓"});
+        let r = app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(draft.clone())).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json()["draft"], draft);
+        // Not bob's: 404 for reading and writing; a lead may read it.
+        assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &bob).await.status, 404);
+        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &bob, Some(json!({}))).await.status, 404);
+        let lead = app.login("lee").await;
+        assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &lead).await.status, 200);
+        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &lead, Some(json!({}))).await.status, 404);
+        // Not an object: 422.
+        let r = app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(json!([1, 2]))).await;
+        assert_eq!(r.status, 422);
+    }
+}
+
+#[tokio::test]
+async fn heartbeats_merge_into_coverage() {
+    for db in common::backends().await {
+        let app = TestApp::new(db).await;
+        let (p, ann, _) = setup(&app).await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json();
+        let (reference, frames) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+        assert_eq!(frames, 24);
+        let url = format!("/api/v1/assignments/{id}/heartbeat");
+        let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[0, 5], [10, 11]]}, "active_ms": 4000, "speeds": [1.0], "first_input_ms": 900})).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        // 6 + 2 frames of 24.
+        assert!((r.json()["coverage"].as_f64().expect("c") - 8.0 / 24.0).abs() < 1e-12);
+        // Overlaps are counted once.
+        let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[4, 11], [23, 23]]}, "active_ms": 1000, "seeks": 2, "speeds": [2.0]})).await;
+        assert!((r.json()["coverage"].as_f64().expect("c") - 13.0 / 24.0).abs() < 1e-12, "{}", r.text());
+        let v = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
+        assert_eq!(v["views"]["active_ms"], 5000);
+        assert_eq!(v["views"]["seeks"], 2);
+        assert_eq!(v["views"]["first_input_ms"], 900);
+        assert_eq!(v["views"]["speeds"], json!([1.0, 2.0]));
+        assert_eq!(v["views"]["displayed"][&reference], json!([[0, 11], [23, 23]]));
+        // Bad heartbeats name the field.
+        for (body, field) in [
+            (json!({"displayed": {"nope": [[0, 1]]}}), "displayed.nope"),
+            (json!({"displayed": {reference.clone(): [[5, 2]]}}), &*format!("displayed.{reference}[0]")),
+            (json!({"displayed": {reference.clone(): [[0, 24]]}}), &*format!("displayed.{reference}[0]")),
+            (json!({"active_ms": -1}), "active_ms"),
+            (json!({"speeds": [100.0]}), "speeds"),
+        ] {
+            let r = app.post(&url, &ann, body.clone()).await;
+            assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some(field)), "{body}");
+        }
+    }
+}
+
+#[tokio::test]
+async fn submit_validates_names_the_field_and_is_idempotent() {
+    for db in common::backends().await {
+        let app = TestApp::new(db).await;
+        let (p, ann, bob) = setup(&app).await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let url = format!("/api/v1/assignments/{id}/submit");
+        let mut bad = record(24);
+        bad["segments"][3]["end_frame"] = json!(25);
+        let r = app.post(&url, &ann, bad).await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("segments[3].end_frame")), "{}", r.text());
+        let mut bad = record(24);
+        bad["success"] = json!(false);
+        assert_eq!(app.post(&url, &ann, bad).await.json()["error"]["field"], "failure_cause");
+        let mut bad = record(24);
+        bad["score"] = json!("high");
+        assert_eq!(app.post(&url, &ann, bad).await.json()["error"]["field"], "score");
+        assert_eq!(app.post(&url, &bob, record(24)).await.status, 404, "not bob's to submit");
+
+        let first = app.post(&url, &ann, record(24)).await;
+        assert_eq!(first.status, 201, "{}", first.text());
+        assert_eq!(first.json()["status"], "accepted");
+        assert_eq!(first.json()["record"]["segments"], record(24)["segments"]);
+        let again = app.post(&url, &ann, record(24)).await;
+        assert_eq!(again.status, 200, "submitting the same record twice is fine");
+        let mut other = record(24);
+        other["score"] = json!(10);
+        assert_eq!(app.post(&url, &ann, other).await.status, 409);
+        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(json!({}))).await.status, 409);
+        // Exactly one annotation row, stored before the response.
+        let stored = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
+        assert_eq!(stored["assignment"]["status"], "submitted");
+        assert_eq!(stored["annotation"]["events"], record(24)["events"]);
+    }
+}
+
+#[tokio::test]
+async fn the_pages_are_there_for_their_users() {
+    let app = TestApp::new(common::sqlite()).await;
+    let (p, ann, bob) = setup(&app).await;
+    let r = app.raw(Method::POST, &format!("/projects/{p}/next"), &ann, Some(Vec::new()), "application/x-www-form-urlencoded").await;
+    assert_eq!(r.status, 303);
+    let page = r.header("location").expect("location").to_owned();
+    assert!(page.starts_with("/annotate/"));
+    let html = app.get(&page, &ann).await;
+    assert_eq!(html.status, 200);
+    assert!(html.text().contains("/static/js/annotate/main.js") && html.text().contains("id=\"timeline\""));
+    assert_eq!(app.get(&page, &bob).await.status, 404, "someone else's annotate page");
+    let queue = app.get(&format!("/projects/{p}/queue"), &ann).await.text();
+    assert!(queue.contains("In progress") && queue.contains(&format!("href=\"{page}\"")), "{queue}");
+}
