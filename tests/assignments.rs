@@ -21,7 +21,14 @@ async fn setup(app: &TestApp) -> (i64, Auth, Auth) {
         app.state.store.add_member(p.id, u.id, 0).await.expect("member");
     }
     for file in ["aloha_raw.hdf5", "flat.hdf5"] {
-        let req = Request { project_id: p.id, batch: "b".into(), path: fixtures().join(file), source_name: file.into(), created_by: None, options: Default::default() };
+        let req = Request {
+            project_id: p.id,
+            batch: "b".into(),
+            path: fixtures().join(file),
+            source_name: file.into(),
+            created_by: None,
+            options: Default::default(),
+        };
         assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
     }
     (p.id, app.login("ann").await, app.login("bob").await)
@@ -59,13 +66,18 @@ async fn next_hands_out_each_episode_once_per_annotator_then_204() {
         assert_eq!((a1["slot"].as_i64(), b1["assignment"]["slot"].as_i64()), (Some(0), Some(0)));
         // After submitting, ann's next is the other episode, then the queue is empty.
         let id = a1["id"].as_i64().expect("id");
-        let frames = app.get(&format!("/api/v1/episodes/{}", a1["episode_id"]), &ann).await.json()["frame_count"].as_i64().expect("frames");
+        let frames = app.get(&format!("/api/v1/episodes/{}", a1["episode_id"]), &ann).await.json()["frame_count"]
+            .as_i64()
+            .expect("frames");
         assert_eq!(app.post(&format!("/api/v1/assignments/{id}/submit"), &ann, record(frames)).await.status, 201);
         let a2 = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
         assert_ne!(a2["assignment"]["episode_id"], a1["episode_id"]);
         assert_eq!(a2["assignment"]["slot"], 1, "the second annotator of bob's episode");
         let id2 = a2["assignment"]["id"].as_i64().expect("id");
-        let frames2 = app.get(&format!("/api/v1/episodes/{}", a2["assignment"]["episode_id"]), &ann).await.json()["frame_count"].as_i64().expect("f");
+        let frames2 =
+            app.get(&format!("/api/v1/episodes/{}", a2["assignment"]["episode_id"]), &ann).await.json()["frame_count"]
+                .as_i64()
+                .expect("f");
         assert_eq!(app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, record(frames2)).await.status, 201);
         assert_eq!(app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.status, 204);
         let mine = app.get(&format!("/api/v1/me/assignments?project={p}"), &ann).await.json();
@@ -88,10 +100,16 @@ async fn drafts_come_back_exactly_and_only_to_their_owner() {
         assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json()["draft"], draft);
         // Not bob's: 404 for reading and writing; a lead may read it.
         assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &bob).await.status, 404);
-        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &bob, Some(json!({}))).await.status, 404);
+        assert_eq!(
+            app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &bob, Some(json!({}))).await.status,
+            404
+        );
         let lead = app.login("lee").await;
         assert_eq!(app.get(&format!("/api/v1/assignments/{id}"), &lead).await.status, 200);
-        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &lead, Some(json!({}))).await.status, 404);
+        assert_eq!(
+            app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &lead, Some(json!({}))).await.status,
+            404
+        );
         // Not an object: 422.
         let r = app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(json!([1, 2]))).await;
         assert_eq!(r.status, 422);
@@ -106,7 +124,8 @@ async fn heartbeats_merge_into_coverage() {
         let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
         let id = a["assignment"]["id"].as_i64().expect("id");
         let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json();
-        let (reference, frames) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+        let (reference, frames) =
+            (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
         assert_eq!(frames, 24);
         let url = format!("/api/v1/assignments/{id}/heartbeat");
         let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[0, 5], [10, 11]]}, "active_ms": 4000, "speeds": [1.0], "first_input_ms": 900})).await;
@@ -147,7 +166,12 @@ async fn submit_validates_names_the_field_and_is_idempotent() {
         let mut bad = record(24);
         bad["segments"][3]["end_frame"] = json!(25);
         let r = app.post(&url, &ann, bad).await;
-        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("segments[3].end_frame")), "{}", r.text());
+        assert_eq!(
+            (r.status.as_u16(), r.json()["error"]["field"].as_str()),
+            (422, Some("segments[3].end_frame")),
+            "{}",
+            r.text()
+        );
         let mut bad = record(24);
         bad["success"] = json!(false);
         assert_eq!(app.post(&url, &ann, bad).await.json()["error"]["field"], "failure_cause");
@@ -165,7 +189,10 @@ async fn submit_validates_names_the_field_and_is_idempotent() {
         let mut other = record(24);
         other["score"] = json!(10);
         assert_eq!(app.post(&url, &ann, other).await.status, 409);
-        assert_eq!(app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(json!({}))).await.status, 409);
+        assert_eq!(
+            app.call(Method::PUT, &format!("/api/v1/assignments/{id}/draft"), &ann, Some(json!({}))).await.status,
+            409
+        );
         // Exactly one annotation row, stored before the response.
         let stored = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
         assert_eq!(stored["assignment"]["status"], "submitted");
@@ -177,7 +204,9 @@ async fn submit_validates_names_the_field_and_is_idempotent() {
 async fn the_pages_are_there_for_their_users() {
     let app = TestApp::new(common::sqlite()).await;
     let (p, ann, bob) = setup(&app).await;
-    let r = app.raw(Method::POST, &format!("/projects/{p}/next"), &ann, Some(Vec::new()), "application/x-www-form-urlencoded").await;
+    let r = app
+        .raw(Method::POST, &format!("/projects/{p}/next"), &ann, Some(Vec::new()), "application/x-www-form-urlencoded")
+        .await;
     assert_eq!(r.status, 303);
     let page = r.header("location").expect("location").to_owned();
     assert!(page.starts_with("/annotate/"));

@@ -45,10 +45,13 @@ fn page(method: Method, path: String, form: Option<&str>, expect: [u16; 5]) -> C
 struct Episodes {
     in_p: i64,
     in_q: i64,
+    /// The annotator's assignment on the episode in P.
+    assignment: i64,
 }
 
 async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64, eps: &Episodes) {
-    let (ep, eq) = (eps.in_p, eps.in_q);
+    let (ep, eq, a) = (eps.in_p, eps.in_q, eps.assignment);
+    let assignee_only = [404, 200, 404, 404, 404];
     let member = [404, 200, 200, 200, 200];
     let admin_only = [404, 404, 404, 404, 200];
     let import_body = json!({"path": common::fixtures().join("aloha_raw.hdf5").display().to_string()});
@@ -74,6 +77,17 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::POST, format!("/api/v1/projects/{p}/import"), Some(import_body.clone()), [404, 403, 403, 200, 200]),
         api(Method::POST, format!("/api/v1/projects/{q}/import"), Some(import_body), [404, 404, 404, 404, 200]),
         upload(format!("/api/v1/projects/{p}/episodes"), [404, 403, 403, 200, 200]),
+        api(Method::POST, format!("/api/v1/projects/{p}/next"), Some(json!({})), member),
+        api(Method::POST, format!("/api/v1/projects/{q}/next"), Some(json!({})), admin_only),
+        api(Method::GET, "/api/v1/me/assignments".into(), None, [200; 5]),
+        api(Method::GET, format!("/api/v1/me/assignments?project={q}"), None, admin_only),
+        api(Method::GET, format!("/api/v1/assignments/{a}"), None, [404, 200, 404, 200, 200]),
+        api(Method::PUT, format!("/api/v1/assignments/{a}/draft"), Some(json!({"frame": 3})), assignee_only),
+        api(Method::POST, format!("/api/v1/assignments/{a}/heartbeat"), Some(json!({"active_ms": 10})), assignee_only),
+        page(Method::GET, format!("/projects/{p}/queue"), None, member),
+        page(Method::GET, format!("/projects/{q}/queue"), None, admin_only),
+        page(Method::POST, format!("/projects/{p}/next"), Some(""), [404, 303, 303, 303, 303]),
+        page(Method::GET, format!("/annotate/{a}"), None, assignee_only),
         // The admin's import above already put aloha_raw into Q, so its upload is "present".
         upload(format!("/api/v1/projects/{q}/episodes"), [404, 404, 404, 404, 200]),
         api(Method::GET, "/api/v1/me".into(), None, [200; 5]),
@@ -130,7 +144,7 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
                     "application/x-www-form-urlencoded",
                 )
                 .await
-            } else if case.method == Method::POST {
+            } else if case.method == Method::POST || case.method == Method::PUT {
                 let mut body = case.body.clone().unwrap_or(json!({}));
                 if case.path == "/api/v1/projects" {
                     body["name"] = json!(format!("made by {who} {round} {serial}"));
@@ -188,10 +202,10 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         for u in &users[1..4] {
             store.add_member(p.id, u.id, 0).await.expect("member");
         }
-        let eps = Episodes {
-            in_p: ingest(&app, p.id, "aloha_raw.hdf5").await,
-            in_q: ingest(&app, q.id, "flat_ns.hdf5").await,
-        };
+        let in_p = ingest(&app, p.id, "aloha_raw.hdf5").await;
+        let in_q = ingest(&app, q.id, "flat_ns.hdf5").await;
+        let assignment = store.next_assignment(p.id, users[1].id, 0).await.expect("next").expect("an assignment").id;
+        let eps = Episodes { in_p, in_q, assignment };
 
         let mut cookies = Vec::new();
         for (name, _) in ACTORS {

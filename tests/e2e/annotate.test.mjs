@@ -136,12 +136,13 @@ test("an annotator labels an episode with the keyboard; the stored record matche
 
   // The form, by keyboard: success, partial credit 90, the instruction.
   await press(page, "s");
-  await page.focus("input[name=score]");
+  await press(page, "p");
   await press(page, "End");
   await press(page, "ArrowLeft", 10);
-  await page.focus("textarea[name=instruction]");
+  await press(page, "Escape");
+  await press(page, "i");
   await page.keyboard.type("pick up the small red cube and place it on the white tray");
-  await page.keyboard.press("Tab");
+  await press(page, "Escape");
   assert.equal(await page.inputValue("input[name=score]"), "90");
   assert.match(await page.textContent("#score-band") ?? "", /81–100 success/);
   await screenshot(page, "annotate-form");

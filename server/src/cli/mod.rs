@@ -172,7 +172,12 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             if !(seconds.is_finite() && (1.0..=600.0).contains(&seconds)) {
                 anyhow::bail!("--seconds must be between 1 and 600");
             }
-            demo::run(config, !no_serve, demo::DemoSize { episodes: episodes.min(300), seconds, cameras: cameras.clamp(1, 3) }).await
+            demo::run(
+                config,
+                !no_serve,
+                demo::DemoSize { episodes: episodes.min(300), seconds, cameras: cameras.clamp(1, 3) },
+            )
+            .await
         }
         Command::User(cmd) => admin::user(&config, cmd).await,
         Command::Token(cmd) => admin::token(&config, cmd).await,

@@ -49,7 +49,12 @@ impl Store {
     /// The user's next assignment in a project: the one in progress, or a new one on the
     /// episode with the fewest assignments that the user has not had yet. `None` when there
     /// is nothing left.
-    pub async fn next_assignment(&self, project_id: i64, user_id: i64, now_ms: i64) -> Result<Option<Assignment>, StoreError> {
+    pub async fn next_assignment(
+        &self,
+        project_id: i64,
+        user_id: i64,
+        now_ms: i64,
+    ) -> Result<Option<Assignment>, StoreError> {
         let current = format!(
             "select {COLUMNS} from assignments a where a.project_id = $1 and a.user_id = $2 and a.status = 'in_progress' \
              order by a.id limit 1"
@@ -65,15 +70,28 @@ impl Store {
         );
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
-            if let Some(a) = sqlx::query_as::<_, Assignment>(&current).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await? {
+            if let Some(a) = sqlx::query_as::<_, Assignment>(&current)
+                .bind(project_id)
+                .bind(user_id)
+                .fetch_optional(&mut *tx)
+                .await?
+            {
                 tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some(episode_id) = sqlx::query_scalar::<_, i64>(pick).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await? else {
+            let Some(episode_id) =
+                sqlx::query_scalar::<_, i64>(pick).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await?
+            else {
                 tx.commit().await?;
                 return Ok(None);
             };
-            let a: Assignment = sqlx::query_as(&insert).bind(project_id).bind(episode_id).bind(user_id).bind(now_ms).fetch_one(&mut *tx).await?;
+            let a: Assignment = sqlx::query_as(&insert)
+                .bind(project_id)
+                .bind(episode_id)
+                .bind(user_id)
+                .bind(now_ms)
+                .fetch_one(&mut *tx)
+                .await?;
             tx.commit().await?;
             Ok(Some(a))
         })
@@ -87,7 +105,10 @@ impl Store {
 
     /// The assignment's autosaved draft (JSON text), if any.
     pub async fn draft(&self, id: i64) -> Result<Option<String>, StoreError> {
-        Ok(with_pool!(self, |pool| sqlx::query_scalar("select draft from assignments where id = $1").bind(id).fetch_one(pool).await?))
+        Ok(with_pool!(self, |pool| sqlx::query_scalar("select draft from assignments where id = $1")
+            .bind(id)
+            .fetch_one(pool)
+            .await?))
     }
 
     /// Replaces the draft.
@@ -111,13 +132,19 @@ impl Store {
             Backend::Sqlite(_) => "",
             Backend::Postgres(_) => " for update",
         };
-        let select = format!("select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1{lock}");
+        let select = format!(
+            "select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1{lock}"
+        );
         let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             // Lock the assignment row first so that the first two heartbeats cannot both insert.
-            sqlx::query(&format!("select id from assignments where id = $1{lock}")).bind(id).fetch_one(&mut *tx).await?;
-            let row: Option<(String, i64, String, i64, Option<i64>, i64)> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
+            sqlx::query(&format!("select id from assignments where id = $1{lock}"))
+                .bind(id)
+                .fetch_one(&mut *tx)
+                .await?;
+            let row: Option<(String, i64, String, i64, Option<i64>, i64)> =
+                sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
             let mut stats = match row {
                 Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
                     displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
@@ -182,7 +209,10 @@ impl Store {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             if let Some(existing) =
-                sqlx::query_scalar::<_, String>("select record from annotations where assignment_id = $1").bind(a.id).fetch_optional(&mut *tx).await?
+                sqlx::query_scalar::<_, String>("select record from annotations where assignment_id = $1")
+                    .bind(a.id)
+                    .fetch_optional(&mut *tx)
+                    .await?
             {
                 tx.commit().await?;
                 return Ok((existing, false));
@@ -195,11 +225,13 @@ impl Store {
                 .bind(now_ms)
                 .execute(&mut *tx)
                 .await?;
-            sqlx::query("update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2")
-                .bind(now_ms)
-                .bind(a.id)
-                .execute(&mut *tx)
-                .await?;
+            sqlx::query(
+                "update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2",
+            )
+            .bind(now_ms)
+            .bind(a.id)
+            .execute(&mut *tx)
+            .await?;
             tx.commit().await?;
             Ok((record.to_owned(), true))
         })
@@ -208,17 +240,28 @@ impl Store {
     /// The stored annotation of an assignment (JSON text), if submitted.
     pub async fn annotation(&self, assignment_id: i64) -> Result<Option<String>, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_scalar("select record from annotations where assignment_id = $1").bind(assignment_id).fetch_optional(pool).await?
+            sqlx::query_scalar("select record from annotations where assignment_id = $1")
+                .bind(assignment_id)
+                .fetch_optional(pool)
+                .await?
         }))
     }
 
     /// A user's assignments, newest first, optionally in one project.
-    pub async fn user_assignments(&self, user_id: i64, project_id: Option<i64>) -> Result<Vec<AssignmentListed>, StoreError> {
+    pub async fn user_assignments(
+        &self,
+        user_id: i64,
+        project_id: Option<i64>,
+    ) -> Result<Vec<AssignmentListed>, StoreError> {
         let filter = if project_id.is_some() { "and a.project_id = $2" } else { "and $2 = $2" };
         let sql = format!(
             "select {COLUMNS}, e.source_name, b.name as batch from assignments a join episodes e on e.id = a.episode_id \
              join batches b on b.id = e.batch_id where a.user_id = $1 {filter} order by a.updated_ms desc, a.id desc limit 500"
         );
-        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(user_id).bind(project_id.unwrap_or(0)).fetch_all(pool).await?))
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql)
+            .bind(user_id)
+            .bind(project_id.unwrap_or(0))
+            .fetch_all(pool)
+            .await?))
     }
 }

@@ -60,7 +60,9 @@ pub fn write_episode(path: &Path, plan: &Plan, width: usize, height: usize, came
     str_attr(&file, "operator", &format!("operator-{}", plan.seed % 3 + 1))?;
     str_attr(&file, "outcome", plan.outcome.as_str())?;
 
-    for (cam, offset) in [("front", 0i64), ("wrist", 4_000_000), ("side", 2_000_000)].into_iter().take(cameras.clamp(1, 3)) {
+    for (cam, offset) in
+        [("front", 0i64), ("wrist", 4_000_000), ("side", 2_000_000)].into_iter().take(cameras.clamp(1, 3))
+    {
         let ts = times(t0 + offset, FPS, plan.seconds, 1_000_000.0, &mut rng);
         let mut frames = Vec::with_capacity(ts.len());
         for (k, t) in ts.iter().enumerate() {

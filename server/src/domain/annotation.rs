@@ -91,7 +91,9 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
     }
     match (&r.failure_cause, r.success) {
         (Some(_), true) => return Err(err("failure_cause", "only a failed episode has a failure cause")),
-        (None, false) => return Err(err("failure_cause", format!("a failed episode needs one of {}", FAILURE_CAUSES.join(", ")))),
+        (None, false) => {
+            return Err(err("failure_cause", format!("a failed episode needs one of {}", FAILURE_CAUSES.join(", "))));
+        }
         (Some(c), false) if !FAILURE_CAUSES.contains(&c.as_str()) => {
             return Err(err("failure_cause", format!("{c:?} is not one of {}", FAILURE_CAUSES.join(", "))));
         }
@@ -119,7 +121,10 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
     for (i, s) in r.segments.iter().enumerate() {
         let f = |name: &str| format!("segments[{i}].{name}");
         if !protocol.phases.contains(&s.phase.as_str()) {
-            return Err(err(f("phase"), format!("{:?} is not a phase of this protocol ({})", s.phase, protocol.phases.join(", "))));
+            return Err(err(
+                f("phase"),
+                format!("{:?} is not a phase of this protocol ({})", s.phase, protocol.phases.join(", ")),
+            ));
         }
         if s.start_frame < 0 || s.start_frame >= frames {
             return Err(err(f("start_frame"), format!("must be a frame of the episode, 0 to {}", frames - 1)));
@@ -130,23 +135,33 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
         arm_ok(&s.arm, f("arm"))?;
     }
     for arm in [None, Some("left"), Some("right")] {
-        let lane: Vec<(usize, &Segment)> = r.segments.iter().enumerate().filter(|(_, s)| s.arm.as_deref() == arm).collect();
+        let lane: Vec<(usize, &Segment)> =
+            r.segments.iter().enumerate().filter(|(_, s)| s.arm.as_deref() == arm).collect();
         for w in lane.windows(2) {
             let ((_, a), (j, b)) = (w[0], w[1]);
             if b.start_frame < a.start_frame {
                 return Err(err(format!("segments[{j}].start_frame"), "segments must be in order of start_frame"));
             }
             if b.start_frame < a.end_frame {
-                return Err(err(format!("segments[{j}].start_frame"), format!("overlaps the previous segment, which ends at {}", a.end_frame)));
+                return Err(err(
+                    format!("segments[{j}].start_frame"),
+                    format!("overlaps the previous segment, which ends at {}", a.end_frame),
+                ));
             }
         }
     }
     for (i, e) in r.events.iter().enumerate() {
         if !protocol.events.contains(&e.kind.as_str()) {
-            return Err(err(format!("events[{i}].type"), format!("{:?} is not an event type ({})", e.kind, protocol.events.join(", "))));
+            return Err(err(
+                format!("events[{i}].type"),
+                format!("{:?} is not an event type ({})", e.kind, protocol.events.join(", ")),
+            ));
         }
         if e.frame < 0 || e.frame >= frames {
-            return Err(err(format!("events[{i}].frame"), format!("must be a frame of the episode, 0 to {}", frames - 1)));
+            return Err(err(
+                format!("events[{i}].frame"),
+                format!("must be a frame of the episode, 0 to {}", frames - 1),
+            ));
         }
         arm_ok(&e.arm, format!("events[{i}].arm"))?;
     }
@@ -238,7 +253,10 @@ mod tests {
         r.events[0].arm = Some("right".into());
         assert!(validate(&r, 100, &p).is_ok());
         r.segments[1].arm = Some("left".into());
-        assert_eq!(validate(&r, 100, &p).err().map(|e| e.field.into_owned()).as_deref(), Some("segments[1].start_frame"));
+        assert_eq!(
+            validate(&r, 100, &p).err().map(|e| e.field.into_owned()).as_deref(),
+            Some("segments[1].start_frame")
+        );
         r.segments[1].arm = None;
         assert_eq!(validate(&r, 100, &p).err().map(|e| e.field.into_owned()).as_deref(), Some("segments[1].arm"));
     }

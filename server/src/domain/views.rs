@@ -84,7 +84,10 @@ impl ViewStats {
         if frames <= 0 {
             return 0.0;
         }
-        let shown: i64 = self.displayed.get(camera).map_or(0, |r| r.iter().map(|[a, b]| b.min(&(frames - 1)) - a.max(&0) + 1).filter(|n| *n > 0).sum());
+        let shown: i64 = self
+            .displayed
+            .get(camera)
+            .map_or(0, |r| r.iter().map(|[a, b]| b.min(&(frames - 1)) - a.max(&0) + 1).filter(|n| *n > 0).sum());
         shown as f64 / frames as f64
     }
 }
@@ -102,7 +105,11 @@ mod tests {
     #[test]
     fn coverage_counts_each_frame_once() {
         let mut v = ViewStats::default();
-        let hb = |r: Vec<[i64; 2]>| Heartbeat { displayed: BTreeMap::from([("front".to_owned(), r)]), active_ms: 1000, ..Default::default() };
+        let hb = |r: Vec<[i64; 2]>| Heartbeat {
+            displayed: BTreeMap::from([("front".to_owned(), r)]),
+            active_ms: 1000,
+            ..Default::default()
+        };
         v.add(&hb(vec![[0, 24], [50, 59]]));
         v.add(&hb(vec![[20, 29], [90, 99]]));
         // Frames 0–29, 50–59, 90–99: 50 of 100, whatever the repeats.

@@ -281,6 +281,10 @@ async function boot() {
       store.emit("doc");
     } }] : []),
     { keys: "S", label: "outcome: success", test: plain("s"), run: () => store.setForm({ success: true }) },
+    { keys: "P", label: "partial credit slider (arrows, Home/End; Esc back)", test: plain("p"),
+      run: () => /** @type {HTMLElement} */ (root.querySelector("input[name=score]")).focus() },
+    { keys: "I", label: "write the instruction (Esc back)", test: plain("i"),
+      run: () => /** @type {HTMLElement} */ (root.querySelector("textarea[name=instruction]")).focus() },
     { keys: "X", label: "outcome: failure", test: plain("x"), run: () => store.setForm({ success: false }) },
     { keys: "Alt+1…4", label: "enlarge camera 1–4 (again to restore)", test: (e) => e.altKey && /^[1-4]$/.test(e.key),
       run: () => {} },

@@ -36,10 +36,17 @@ pub struct AssignmentView {
 }
 
 fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, AppError> {
-    text.map(|t| serde_json::from_str(&t).map_err(|e| AppError::Internal(anyhow::anyhow!("stored JSON: {e}")))).transpose()
+    text.map(|t| serde_json::from_str(&t).map_err(|e| AppError::Internal(anyhow::anyhow!("stored JSON: {e}"))))
+        .transpose()
 }
 
-async fn view_of(state: &AppState, a: Assignment, frames: i64, reference: &str, task: crate::domain::TaskType) -> Result<AssignmentView, AppError> {
+async fn view_of(
+    state: &AppState,
+    a: Assignment,
+    frames: i64,
+    reference: &str,
+    task: crate::domain::TaskType,
+) -> Result<AssignmentView, AppError> {
     let draft = parse_json(state.store.draft(a.id).await?)?;
     let annotation = parse_json(state.store.annotation(a.id).await?)?;
     let views = state.store.views(a.id).await?;
@@ -59,14 +66,19 @@ pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): 
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let e = state.episode(a.episode_id).await?;
-    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, project.task_type).await?).into_response())
+    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, project.task_type).await?)
+        .into_response())
 }
 
 /// One assignment (the assignee, or a lead of the project).
 #[utoipa::path(get, path = "/api/v1/assignments/{id}", tag = "assignments",
     params(("id" = i64, Path, description = "Assignment id")),
     responses((status = 200, body = AssignmentView), (status = 404, body = ErrorBody)))]
-pub async fn show(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Json<AssignmentView>, AppError> {
+pub async fn show(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<AssignmentView>, AppError> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::View).await?;
     Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, p.task_type).await?))
 }
@@ -113,13 +125,20 @@ pub struct HeartbeatReply {
 
 fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(), AppError> {
     for (cam, ranges) in &hb.displayed {
-        let c = e.cameras.iter().find(|c| &c.name == cam).ok_or_else(|| AppError::invalid(format!("displayed.{cam}"), "no such camera"))?;
+        let c = e
+            .cameras
+            .iter()
+            .find(|c| &c.name == cam)
+            .ok_or_else(|| AppError::invalid(format!("displayed.{cam}"), "no such camera"))?;
         if ranges.len() > 10_000 {
             return Err(AppError::invalid(format!("displayed.{cam}"), "too many ranges in one heartbeat"));
         }
         for (i, [a, b]) in ranges.iter().enumerate() {
             if *a < 0 || a > b || *b >= c.frame_count {
-                return Err(AppError::invalid(format!("displayed.{cam}[{i}]"), format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count)));
+                return Err(AppError::invalid(
+                    format!("displayed.{cam}[{i}]"),
+                    format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count),
+                ));
             }
         }
     }
@@ -149,7 +168,10 @@ pub async fn heartbeat(
     let (_, e, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
     check_heartbeat(&hb, &e)?;
     let stats = state.store.add_heartbeat(id, &hb, state.clock.now_ms()).await?;
-    Ok(Json(HeartbeatReply { coverage: stats.coverage(&e.episode.reference_camera, e.episode.frame_count), active_ms: stats.active_ms }))
+    Ok(Json(HeartbeatReply {
+        coverage: stats.coverage(&e.episode.reference_camera, e.episode.frame_count),
+        active_ms: stats.active_ms,
+    }))
 }
 
 /// The outcome of a submit.
@@ -201,7 +223,11 @@ pub struct MineQuery {
 /// The caller's assignments (history and drafts in progress), newest first.
 #[utoipa::path(get, path = "/api/v1/me/assignments", tag = "assignments", params(MineQuery),
     responses((status = 200, body = [AssignmentListed]), (status = 401, body = ErrorBody)))]
-pub async fn mine(State(state): State<AppState>, user: CurrentUser, Query(q): Query<MineQuery>) -> Result<Json<Vec<AssignmentListed>>, AppError> {
+pub async fn mine(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Query(q): Query<MineQuery>,
+) -> Result<Json<Vec<AssignmentListed>>, AppError> {
     if let Some(p) = q.project {
         authz::project(&state, &user, p, ProjectAction::View).await?;
     }

@@ -40,7 +40,12 @@ pub struct NoticeQuery {
     notice: String,
 }
 
-async fn queue_page(state: &AppState, user: &CurrentUser, id: i64, notice: Option<&'static str>) -> Result<Response, PageError> {
+async fn queue_page(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    notice: Option<&'static str>,
+) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let mine = state.store.user_assignments(user.user.id, Some(id)).await?;
     let row = |a: &crate::db::AssignmentListed, ms: i64| Row {
@@ -64,13 +69,22 @@ async fn queue_page(state: &AppState, user: &CurrentUser, id: i64, notice: Optio
 }
 
 /// `GET /projects/{id}/queue`.
-pub async fn queue(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath, Query(q): Query<NoticeQuery>) -> Result<Response, PageError> {
+pub async fn queue(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    Query(q): Query<NoticeQuery>,
+) -> Result<Response, PageError> {
     let notice = (q.notice == "empty").then_some("Nothing left to annotate in this project for you. Well done.");
     queue_page(&state, &user, id, notice).await
 }
 
 /// `POST /projects/{id}/next`: the next assignment, then its annotate page.
-pub async fn next(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+pub async fn next(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+) -> Result<Response, PageError> {
     authz::project(&state, &user, id, ProjectAction::View).await?;
     match state.store.next_assignment(id, user.user.id, state.clock.now_ms()).await? {
         Some(a) => Ok(see_other(&format!("/annotate/{}", a.id))),
@@ -92,7 +106,11 @@ struct AnnotatePage {
 }
 
 /// `GET /annotate/{assignment}`: the annotate page of one of the caller's assignments.
-pub async fn annotate(State(state): State<AppState>, PageUser(user): PageUser, IdPath(id): IdPath) -> Result<Response, PageError> {
+pub async fn annotate(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+) -> Result<Response, PageError> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
     let page = AnnotatePage {
         nav: Nav::of(&user),
