@@ -217,3 +217,64 @@ async fn the_pages_are_there_for_their_users() {
     let queue = app.get(&format!("/projects/{p}/queue"), &ann).await.text();
     assert!(queue.contains("In progress") && queue.contains(&format!("href=\"{page}\"")), "{queue}");
 }
+
+#[tokio::test]
+async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for file in ["aloha_raw.hdf5", "flat.hdf5", "flat_ns.hdf5"] {
+            let req = Request {
+                project_id: p.id,
+                batch: "b".into(),
+                path: fixtures().join(file),
+                source_name: file.into(),
+                created_by: None,
+                options: Default::default(),
+            };
+            assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
+        }
+        let mut users = Vec::new();
+        for i in 0..10 {
+            let u =
+                store.create_user(&format!("u{i}"), common::password_hash(), Role::Annotator, 0).await.expect("user");
+            store.add_member(p.id, u.id, 0).await.expect("member");
+            users.push(u.id);
+        }
+        // Every user asks twice at once (a double click), all users at the same time.
+        let mut tasks = Vec::new();
+        for &u in users.iter().chain(users.iter()) {
+            let store = store.clone();
+            tasks.push(tokio::spawn(async move { (u, store.next_assignment_with(p.id, u, 2, 1).await) }));
+        }
+        let mut got: Vec<(i64, cairn::db::Assignment)> = Vec::new();
+        for t in tasks {
+            let (u, r) = t.await.expect("join");
+            if let Some(a) = r.unwrap_or_else(|e| panic!("{backend}: {e}")) {
+                got.push((u, a));
+            }
+        }
+        // Distinct assignments: 3 episodes × 2 slots.
+        let mut ids: Vec<i64> = got.iter().map(|(_, a)| a.id).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), 6, "{backend}: 3 episodes × 2 annotators");
+        let mut pairs: Vec<(i64, i64)> = Vec::new();
+        for id in ids {
+            let a = store.assignment(id).await.expect("a");
+            assert!(a.slot == 0 || a.slot == 1, "{backend}: slot {}", a.slot);
+            pairs.push((a.episode_id, a.slot));
+        }
+        pairs.sort_unstable();
+        let before = pairs.len();
+        pairs.dedup();
+        assert_eq!(pairs.len(), before, "{backend}: no (episode, slot) twice");
+        // A user's two concurrent calls agree on one assignment.
+        for &u in &users {
+            let mine: Vec<i64> = got.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.id).collect();
+            assert!(mine.is_empty() || mine.iter().all(|id| *id == mine[0]), "{backend}: user {u} got {mine:?}");
+        }
+    }
+}

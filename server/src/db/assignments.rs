@@ -47,12 +47,41 @@ const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.
 
 impl Store {
     /// The user's next assignment in a project: the one in progress, or a new one on the
-    /// episode with the fewest assignments that the user has not had yet. `None` when there
-    /// is nothing left.
+    /// episode with the fewest assignments that the user has not had yet and that has fewer
+    /// than two annotators (tier-2 double annotation). `None` when there is nothing left.
     pub async fn next_assignment(
         &self,
         project_id: i64,
         user_id: i64,
+        now_ms: i64,
+    ) -> Result<Option<Assignment>, StoreError> {
+        self.next_assignment_with(project_id, user_id, 2, now_ms).await
+    }
+
+    /// [`Store::next_assignment`] with an explicit overlap (annotators per episode). Safe
+    /// under concurrency: a slot or a (user, episode) pair that a concurrent call took first
+    /// violates a unique key, and this call retries with fresh counts.
+    pub async fn next_assignment_with(
+        &self,
+        project_id: i64,
+        user_id: i64,
+        overlap: i64,
+        now_ms: i64,
+    ) -> Result<Option<Assignment>, StoreError> {
+        for _ in 0..50 {
+            match self.try_next_assignment(project_id, user_id, overlap, now_ms).await {
+                Err(StoreError::Conflict(_)) => tokio::task::yield_now().await,
+                other => return other,
+            }
+        }
+        Err(StoreError::Conflict("too much contention for the next assignment; try again".into()))
+    }
+
+    async fn try_next_assignment(
+        &self,
+        project_id: i64,
+        user_id: i64,
+        overlap: i64,
         now_ms: i64,
     ) -> Result<Option<Assignment>, StoreError> {
         let current = format!(
@@ -61,15 +90,26 @@ impl Store {
         );
         let pick = "select e.id from episodes e where e.project_id = $1 \
              and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
+             and (select count(*) from assignments a where a.episode_id = e.id) < $3 \
              order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1";
+        // The slot is the episode's assignment count at insert time, and the row is written only
+        // while that count is below the overlap: a concurrent insert either takes the same slot
+        // (unique violation) or fills the episode (no row), and this call retries either way.
         let insert = format!(
             "insert into assignments (project_id, episode_id, user_id, status, slot, created_ms, updated_ms) \
-             values ($1, $2, $3, 'in_progress', (select count(*) from assignments where episode_id = $2), $4, $4) \
-             returning {}",
+             select $1, $2, $3, 'in_progress', c.n, $4, $4 from (select count(*) as n from assignments where episode_id = $2) c \
+             where c.n < $5 returning {}",
             COLUMNS.replace("a.", "")
         );
+        // One user's concurrent calls (a double click) must agree on one assignment: lock the
+        // user's row on PostgreSQL (SQLite's BEGIN IMMEDIATE already serialises writers).
+        let lock_user = match self.backend {
+            Backend::Sqlite(_) => "select id from users where id = $1",
+            Backend::Postgres(_) => "select id from users where id = $1 for update",
+        };
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
+            sqlx::query(lock_user).bind(user_id).fetch_one(&mut *tx).await?;
             if let Some(a) = sqlx::query_as::<_, Assignment>(&current)
                 .bind(project_id)
                 .bind(user_id)
@@ -79,19 +119,27 @@ impl Store {
                 tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some(episode_id) =
-                sqlx::query_scalar::<_, i64>(pick).bind(project_id).bind(user_id).fetch_optional(&mut *tx).await?
+            let Some(episode_id) = sqlx::query_scalar::<_, i64>(pick)
+                .bind(project_id)
+                .bind(user_id)
+                .bind(overlap)
+                .fetch_optional(&mut *tx)
+                .await?
             else {
                 tx.commit().await?;
                 return Ok(None);
             };
-            let a: Assignment = sqlx::query_as(&insert)
+            let inserted: Option<Assignment> = sqlx::query_as(&insert)
                 .bind(project_id)
                 .bind(episode_id)
                 .bind(user_id)
                 .bind(now_ms)
-                .fetch_one(&mut *tx)
+                .bind(overlap)
+                .fetch_optional(&mut *tx)
                 .await?;
+            let Some(a) = inserted else {
+                return Err(StoreError::Conflict("the episode filled up meanwhile".into()));
+            };
             tx.commit().await?;
             Ok(Some(a))
         })
