@@ -203,6 +203,8 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
             store.add_member(p.id, u.id, 0).await.expect("member");
         }
         let in_p = ingest(&app, p.id, "aloha_raw.hdf5").await;
+        // A second episode, so that every member can be handed one of P's four slots.
+        ingest(&app, p.id, "flat.hdf5").await;
         let in_q = ingest(&app, q.id, "flat_ns.hdf5").await;
         let assignment = store.next_assignment(p.id, users[1].id, 0).await.expect("next").expect("an assignment").id;
         let eps = Episodes { in_p, in_q, assignment };

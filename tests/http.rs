@@ -90,6 +90,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/episodes/{id}/streams/{name}", "get"),
         ("/api/v1/episodes/{id}/frames/{index}/values", "get"),
         ("/api/v1/projects/{id}/next", "post"),
+        ("/api/v1/projects/{id}/agreement", "get"),
         ("/api/v1/assignments/{id}", "get"),
         ("/api/v1/assignments/{id}/draft", "put"),
         ("/api/v1/assignments/{id}/heartbeat", "post"),

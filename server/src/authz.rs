@@ -25,6 +25,8 @@ pub enum ProjectAction {
     ManageMembers,
     /// Ingest episodes (upload, import from a server folder).
     Ingest,
+    /// Read agreement and quality figures (aggregates over annotators).
+    ViewAgreement,
 }
 
 impl ProjectAction {
@@ -32,6 +34,7 @@ impl ProjectAction {
     pub fn min_role(self) -> Role {
         match self {
             ProjectAction::View => Role::Annotator,
+            ProjectAction::ViewAgreement => Role::Reviewer,
             ProjectAction::ManageMembers | ProjectAction::Ingest => Role::Lead,
         }
     }

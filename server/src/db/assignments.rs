@@ -313,3 +313,38 @@ impl Store {
             .await?))
     }
 }
+
+/// One submitted annotation, as agreement sees it.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct BatchAnnotation {
+    /// Batch.
+    pub batch_id: i64,
+    /// Batch name.
+    pub batch: String,
+    /// Episode.
+    pub episode_id: i64,
+    /// The episode's reference-camera frames.
+    pub frame_count: i64,
+    /// Annotator.
+    pub user_id: i64,
+    /// The assignment's overlap slot.
+    pub slot: i64,
+    /// The record, JSON.
+    pub record: String,
+}
+
+impl Store {
+    /// Every submitted annotation of a project, by batch, episode and slot.
+    pub async fn project_annotations(&self, project_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, n.record \
+                 from annotations n join assignments a on a.id = n.assignment_id join episodes e on e.id = n.episode_id \
+                 join batches b on b.id = e.batch_id where e.project_id = $1 order by b.name, e.id, a.slot",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+}

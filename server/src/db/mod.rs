@@ -14,7 +14,7 @@ mod error;
 mod projects;
 mod sessions;
 
-pub use assignments::{Assignment, AssignmentListed};
+pub use assignments::{Assignment, AssignmentListed, BatchAnnotation};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use sessions::SessionRecord;

@@ -3,6 +3,7 @@
 
 pub mod agreement;
 pub mod annotation;
+pub mod batch_agreement;
 mod episode;
 mod model;
 pub mod protocol;

@@ -1,6 +1,7 @@
 //! The JSON API under `/api/v1`, and its OpenAPI document (generated from the handlers'
 //! annotations, served at `/api/v1/openapi.json`).
 
+mod agreement;
 mod assignments;
 mod episodes;
 mod me;
@@ -37,6 +38,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", get(media::thumbnails))
         .route("/api/v1/episodes/{id}/streams/{name}", get(media::stream))
         .route("/api/v1/episodes/{id}/frames/{index}/values", get(media::values_at))
+        .route("/api/v1/projects/{id}/agreement", get(agreement::show))
         .route("/api/v1/projects/{id}/next", post(assignments::next))
         .route("/api/v1/assignments/{id}", get(assignments::show))
         .route("/api/v1/assignments/{id}/draft", put(assignments::draft))

@@ -1,0 +1,194 @@
+//! Agreement of a batch, per annotation type, from its submitted annotations, and the status
+//! the thresholds give it: `ship` (> 0.8), `reconcile` (0.6–0.8), `halt` (< 0.6).
+
+use super::agreement::{self, Metric, Span};
+use super::annotation::Record;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use utoipa::ToSchema;
+
+/// Thresholds (`shared/domain.md`): ship above `ship`, reconcile from `reconcile`, else halt.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, ToSchema)]
+pub struct Thresholds {
+    /// Above this: ship.
+    pub ship: f64,
+    /// From this up to `ship`: reconcile; below: halt.
+    pub reconcile: f64,
+    /// Boundary tolerance, frames.
+    pub boundary_frames: i64,
+    /// Event tolerance, frames.
+    pub event_frames: i64,
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Thresholds { ship: 0.8, reconcile: 0.6, boundary_frames: 3, event_frames: 5 }
+    }
+}
+
+/// One annotation type's agreement in a batch.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
+pub struct TypeAgreement {
+    /// `success`, `failure_cause`, `partial_credit`, `segments`, `segment_boundaries`, `events`, `instruction`.
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    /// The statistic's name.
+    pub statistic: &'static str,
+    /// Its value; null when undefined (all ratings in one class) or too few items.
+    pub value: Option<f64>,
+    /// Raw agreement where it applies.
+    pub raw_agreement: Option<f64>,
+    /// Items (episodes; frames for frame-level kappa) compared.
+    pub items: usize,
+    /// Most annotators on one item.
+    pub raters: usize,
+    /// `ship`, `reconcile`, `halt`, or `insufficient` (fewer than two annotators on any item).
+    pub status: &'static str,
+    /// Why the value is what it is, when that needs saying.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<&'static str>,
+    /// Extra figures (mean absolute frame error of matched events).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_abs_error_frames: Option<f64>,
+}
+
+fn status(value: Option<f64>, raw: Option<f64>, t: &Thresholds, items: usize) -> (&'static str, Option<&'static str>) {
+    if items == 0 {
+        return ("insufficient", Some("no episode has two or more submitted annotations"));
+    }
+    let (v, note) = match (value, raw) {
+        (Some(v), _) => (v, None),
+        (None, Some(r)) => (r, Some("kappa undefined: every rating is in one class; status from raw agreement")),
+        (None, None) => return ("insufficient", Some("not enough variation to compute the statistic")),
+    };
+    let s = if v > t.ship {
+        "ship"
+    } else if v >= t.reconcile {
+        "reconcile"
+    } else {
+        "halt"
+    };
+    (s, note)
+}
+
+/// Agreement of one batch: `items[e]` are the records of episode e (in slot order) with its
+/// frame count.
+pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement> {
+    let multi: Vec<&(i64, Vec<Record>)> = items.iter().filter(|(_, r)| r.len() >= 2).collect();
+    let raters = items.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
+    let two = multi.iter().all(|(_, r)| r.len() == 2);
+    let mut out = Vec::new();
+    let mut push = |kind, statistic, value: Option<f64>, raw: Option<f64>, n: usize, extra: Option<f64>| {
+        let (s, note) = status(value, raw, t, n);
+        out.push(TypeAgreement {
+            kind,
+            statistic,
+            value,
+            raw_agreement: raw,
+            items: n,
+            raters,
+            status: s,
+            note,
+            mean_abs_error_frames: extra,
+        });
+    };
+
+    // Success: Cohen for two raters, Fleiss for more.
+    let success: Vec<Vec<bool>> = multi.iter().map(|(_, r)| r.iter().map(|x| x.success).collect()).collect();
+    let k = nominal(&success, two);
+    push("success", if two { "cohen_kappa" } else { "fleiss_kappa" }, k.value, Some(k.observed), k.items, None);
+
+    // Failure cause, on episodes where at least two annotators gave one.
+    let causes: Vec<Vec<String>> = multi
+        .iter()
+        .map(|(_, r)| r.iter().filter_map(|x| x.failure_cause.clone()).collect::<Vec<_>>())
+        .filter(|c| c.len() >= 2)
+        .collect();
+    let two_causes = causes.iter().all(|c| c.len() == 2);
+    let k = nominal(&causes, two_causes);
+    push(
+        "failure_cause",
+        if two_causes { "cohen_kappa" } else { "fleiss_kappa" },
+        k.value,
+        if k.items > 0 { Some(k.observed) } else { None },
+        k.items,
+        None,
+    );
+
+    // Partial credit: Krippendorff's alpha, interval metric (raters by slot, missing allowed).
+    let data: Vec<Vec<Option<f64>>> =
+        (0..raters).map(|s| items.iter().map(|(_, r)| r.get(s).map(|x| x.score as f64)).collect()).collect();
+    push(
+        "partial_credit",
+        "krippendorff_alpha_interval",
+        if multi.is_empty() { None } else { agreement::krippendorff(&data, Metric::Interval) },
+        None,
+        multi.len(),
+        None,
+    );
+
+    // Segments: frame-level phase kappa over the first two annotators, and boundary matching.
+    let (mut fa, mut fb, mut bshare) = (Vec::new(), Vec::new(), Vec::new());
+    for (frames, r) in &multi {
+        let spans = |x: &Record| {
+            x.segments
+                .iter()
+                .map(|s| Span { phase: s.phase.clone(), start: s.start_frame, end: s.end_frame })
+                .collect::<Vec<_>>()
+        };
+        let (a, b) = (spans(&r[0]), spans(&r[1]));
+        fa.extend(agreement::frame_labels(&a, *frames));
+        fb.extend(agreement::frame_labels(&b, *frames));
+        bshare.push(agreement::boundary_agreement(
+            &agreement::boundaries(&a, *frames),
+            &agreement::boundaries(&b, *frames),
+            t.boundary_frames,
+        ));
+    }
+    let k = agreement::cohen(&fa, &fb);
+    push("segments", "frame_phase_kappa", k.value, if k.items > 0 { Some(k.observed) } else { None }, k.items, None);
+    let mean = |v: &[f64]| if v.is_empty() { None } else { Some(v.iter().sum::<f64>() / v.len() as f64) };
+    push("segment_boundaries", "share_within_tolerance", mean(&bshare), None, bshare.len(), None);
+
+    // Events: per type, matched within tolerance; share of events matched and their error.
+    let (mut matched, mut total, mut errors) = (0usize, 0usize, Vec::new());
+    for (_, r) in &multi {
+        let mut types: BTreeMap<&str, (Vec<i64>, Vec<i64>)> = BTreeMap::new();
+        for e in &r[0].events {
+            types.entry(&e.kind).or_default().0.push(e.frame);
+        }
+        for e in &r[1].events {
+            types.entry(&e.kind).or_default().1.push(e.frame);
+        }
+        for (a, b) in types.values() {
+            let m = agreement::match_within(a, b, t.event_frames);
+            matched += 2 * m.len();
+            total += a.len() + b.len();
+            errors.extend(m.into_iter().map(|e| e as f64));
+        }
+    }
+    let share = if total == 0 { None } else { Some(matched as f64 / total as f64) };
+    push("events", "share_within_tolerance", share, None, if total == 0 { 0 } else { multi.len() }, mean(&errors));
+
+    // Instructions: mean pairwise lexical similarity.
+    let mut sims = Vec::new();
+    for (_, r) in &multi {
+        for i in 0..r.len() {
+            for j in i + 1..r.len() {
+                sims.push(agreement::instruction_similarity(&r[i].instruction, &r[j].instruction));
+            }
+        }
+    }
+    push("instruction", "word_jaccard", mean(&sims), None, multi.len(), None);
+    out
+}
+
+fn nominal<T: Eq + std::hash::Hash + Ord + Clone>(items: &[Vec<T>], two: bool) -> agreement::Kappa {
+    if two {
+        let a: Vec<T> = items.iter().map(|r| r[0].clone()).collect();
+        let b: Vec<T> = items.iter().map(|r| r[1].clone()).collect();
+        agreement::cohen(&a, &b)
+    } else {
+        agreement::fleiss(items)
+    }
+}

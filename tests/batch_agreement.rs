@@ -1,0 +1,150 @@
+//! `GET /api/v1/projects/{id}/agreement` on real stored annotations: three batches whose
+//! labels are reference cases of `tests/fixtures/agreement/reference.json`, so the values the
+//! API reports must equal scikit-learn's and krippendorff's, and their statuses follow the
+//! thresholds (ship > 0.8, reconcile 0.6–0.8, halt < 0.6). Every backend.
+
+mod common;
+
+use cairn::db::{NewEpisode, Store};
+use cairn::domain::Role;
+use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
+use cairn::media::timing::timing;
+use common::TestApp;
+use serde_json::{Value, json};
+
+fn manifest(frames: u64) -> Manifest {
+    let ts: Vec<i64> = (0..frames as i64).map(|i| i * 33_333_333).collect();
+    Manifest {
+        version: MANIFEST_VERSION,
+        format: "test".into(),
+        task: None,
+        robot: None,
+        operator: None,
+        attrs: Default::default(),
+        start_ns: 0,
+        duration_ns: ts.last().copied().unwrap_or(0),
+        reference_camera: 0,
+        cameras: vec![CameraManifest {
+            name: "front".into(),
+            frame_count: frames,
+            width: 64,
+            height: 48,
+            source: "raw".into(),
+            color_order: "rgb".into(),
+            timing: timing(&ts),
+        }],
+        streams: vec![],
+    }
+}
+
+fn record(success: bool, score: i64) -> String {
+    json!({"success": success, "score": score, "failure_cause": if success { Value::Null } else { json!("grasp") },
+        "borderline": false, "confidence": 0.8, "difficulty": 0.4, "instruction": "pick up the red cube",
+        "segments": [], "events": [], "metadata": {}})
+    .to_string()
+}
+
+/// Inserts `labels.len()` episodes into `batch` and two annotators' submitted records.
+async fn batch(store: &Store, project: i64, batch: &str, users: [i64; 2], labels: &[[(bool, i64); 2]]) {
+    let m = manifest(30);
+    let mut ids = Vec::new();
+    for i in 0..labels.len() {
+        let hash = format!("{batch}-{i}");
+        let e = NewEpisode {
+            project_id: project,
+            batch,
+            content_hash: &hash,
+            media_key: &hash,
+            source_name: &hash,
+            source_bytes: 1,
+            created_by: None,
+            manifest: &m,
+            now_ms: 0,
+        };
+        ids.push(store.insert_episode(&e).await.expect("episode"));
+    }
+    for (slot, user) in users.iter().enumerate() {
+        for _ in 0..labels.len() {
+            let a = store.next_assignment_with(project, *user, 2, 0).await.expect("next").expect("an assignment");
+            let i = ids.iter().position(|id| *id == a.episode_id).expect("one of ours");
+            let (s, score) = labels[i][slot];
+            store.submit(&a, &record(s, score), 0).await.expect("submit");
+        }
+    }
+}
+
+fn case(r: &Value, kind: &str, name: &str) -> Value {
+    r[kind].as_array().expect("cases").iter().find(|c| c["name"] == name).unwrap_or_else(|| panic!("{name}")).clone()
+}
+
+#[tokio::test]
+async fn batch_agreement_equals_the_reference_values() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/agreement/reference.json");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let ann = app.user("ann", Role::Annotator).await;
+        let bob = app.user("bob", Role::Annotator).await;
+        let rev = app.user("rev", Role::Reviewer).await;
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for u in [ann.id, bob.id, rev.id] {
+            store.add_member(p.id, u, 0).await.expect("member");
+        }
+        // b-reconcile: success labels of `random_binary_20` (kappa 0.7), identical scores.
+        let c = case(&r, "cohen", "random_binary_20");
+        let labels: Vec<[(bool, i64); 2]> =
+            (0..20).map(|i| [(c["a"][i] == "true", 50), (c["b"][i] == "true", 50)]).collect();
+        batch(&store, p.id, "b-reconcile", [ann.id, bob.id], &labels).await;
+        // b-ship: everyone says success (kappa undefined, raw agreement 1); scores of
+        // `scores_2_raters_30` (alpha 0.95).
+        let k = case(&r, "krippendorff_interval", "scores_2_raters_30");
+        let score = |rater: usize, i: usize| k["ratings"][rater][i].as_i64().expect("score");
+        let labels: Vec<[(bool, i64); 2]> = (0..30).map(|i| [(true, score(0, i)), (true, score(1, i))]).collect();
+        batch(&store, p.id, "b-ship", [ann.id, bob.id], &labels).await;
+        // b-halt: total disagreement (kappa −1).
+        let c2 = case(&r, "cohen", "total_disagreement_balanced");
+        let labels: Vec<[(bool, i64); 2]> =
+            (0..10).map(|i| [(c2["a"][i] == "true", 40), (c2["b"][i] == "true", 60)]).collect();
+        batch(&store, p.id, "b-halt", [ann.id, bob.id], &labels).await;
+
+        let auth = app.login("rev").await;
+        let resp = app.get(&format!("/api/v1/projects/{}/agreement", p.id), &auth).await;
+        assert_eq!(resp.status, 200, "{}", resp.text());
+        let body = resp.json();
+        let get = |batch: &str, kind: &str| -> Value {
+            let b = body["batches"]
+                .as_array()
+                .expect("batches")
+                .iter()
+                .find(|b| b["batch"] == batch)
+                .expect("batch")
+                .clone();
+            b["types"].as_array().expect("types").iter().find(|t| t["type"] == kind).expect("type").clone()
+        };
+        let s = get("b-reconcile", "success");
+        assert_eq!(
+            (s["statistic"].as_str(), s["items"].as_u64(), s["raters"].as_u64()),
+            (Some("cohen_kappa"), Some(20), Some(2))
+        );
+        assert!((s["value"].as_f64().expect("v") - c["kappa"].as_f64().expect("k")).abs() < 1e-9, "{backend}: {s}");
+        assert_eq!(s["status"], "reconcile");
+        let s = get("b-ship", "success");
+        assert_eq!(
+            (s["value"].clone(), s["raw_agreement"].as_f64(), s["status"].as_str()),
+            (Value::Null, Some(1.0), Some("ship")),
+            "{s}"
+        );
+        assert!(s["note"].as_str().is_some_and(|n| n.contains("undefined")));
+        let pc = get("b-ship", "partial_credit");
+        assert_eq!(pc["statistic"], "krippendorff_alpha_interval");
+        assert!((pc["value"].as_f64().expect("v") - k["alpha"].as_f64().expect("a")).abs() < 1e-9, "{backend}: {pc}");
+        assert_eq!(pc["status"], "ship");
+        let h = get("b-halt", "success");
+        assert_eq!((h["value"].as_f64(), h["status"].as_str()), (Some(-1.0), Some("halt")));
+        // Annotators do not read agreement.
+        let ann_auth = app.login("ann").await;
+        assert_eq!(app.get(&format!("/api/v1/projects/{}/agreement", p.id), &ann_auth).await.status, 403);
+    }
+}
