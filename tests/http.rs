@@ -230,3 +230,24 @@ async fn pages_let_leads_manage_members_and_create_projects() {
     assert_eq!(ghost.status, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(ghost.text().contains("no user named"));
 }
+
+#[tokio::test]
+async fn page_titles_are_plain_text() {
+    // A template slip once put a whole table into <title>: titles hold a short text only.
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("lee", Role::Lead).await;
+    let auth = app.login("lee").await;
+    let id = app.post("/api/v1/projects", &auth, json!({"name": "Bench", "task_type": "cloth"})).await.json()["id"]
+        .as_i64()
+        .expect("id");
+    for (path, who) in [
+        ("/projects".to_owned(), &auth),
+        (format!("/projects/{id}"), &auth),
+        ("/account".to_owned(), &auth),
+        ("/login".to_owned(), &Auth::None),
+    ] {
+        let html = app.get(&path, who).await.text();
+        let title = html.split("<title>").nth(1).and_then(|t| t.split("</title>").next()).expect("a title");
+        assert!(!title.contains('<') && title.len() < 120, "{path}: <title>{title}</title>");
+    }
+}
