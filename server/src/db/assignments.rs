@@ -43,6 +43,25 @@ pub struct AssignmentListed {
     pub batch: String,
 }
 
+/// A stored `assignment_views` row: displayed, active_ms, speeds, seeks, first_input_ms, heartbeats.
+type ViewsRow = (String, i64, String, i64, Option<i64>, i64);
+
+/// The totals of a stored `assignment_views` row (none yet: all zero).
+fn stats_of(row: Option<ViewsRow>) -> Result<ViewStats, StoreError> {
+    let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
+    Ok(match row {
+        Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
+            displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
+            active_ms,
+            speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
+            seeks,
+            first_input_ms,
+            heartbeats,
+        },
+        None => ViewStats::default(),
+    })
+}
+
 const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.slot, a.created_ms, a.updated_ms, a.draft_ms, a.submitted_ms";
 
 impl Store {
@@ -191,19 +210,8 @@ impl Store {
                 .bind(id)
                 .fetch_one(&mut *tx)
                 .await?;
-            let row: Option<(String, i64, String, i64, Option<i64>, i64)> =
-                sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
-            let mut stats = match row {
-                Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
-                    displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
-                    active_ms,
-                    speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
-                    seeks,
-                    first_input_ms,
-                    heartbeats,
-                },
-                None => ViewStats::default(),
-            };
+            let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
+            let mut stats = stats_of(row)?;
             stats.add(hb);
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
@@ -230,24 +238,15 @@ impl Store {
 
     /// The assignment's view analytics so far.
     pub async fn views(&self, id: i64) -> Result<ViewStats, StoreError> {
-        let row: Option<(String, i64, String, i64, Option<i64>, i64)> = with_pool!(self, |pool| {
-            sqlx::query_as("select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1")
-                .bind(id)
-                .fetch_optional(pool)
-                .await?
+        let row: Option<ViewsRow> = with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1",
+            )
+            .bind(id)
+            .fetch_optional(pool)
+            .await?
         });
-        let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
-        Ok(match row {
-            Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
-                displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
-                active_ms,
-                speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
-                seeks,
-                first_input_ms,
-                heartbeats,
-            },
-            None => ViewStats::default(),
-        })
+        stats_of(row)
     }
 
     /// Stores the annotation of an assignment and marks it submitted, in one transaction.
