@@ -48,7 +48,10 @@ console.log(`playback 1×, ${cameras} cameras, ${frames} frames (${(frames / 30)
 
 // 3. Plots: wheel-zoom in and out over the force/torque chart.
 await page.evaluate(() => performance.clearMeasures("plot-redraw"));
-const box = await page.locator(".plot-card .u-over").nth(2).boundingBox();
+const ft = page.locator(".plot-card .u-over").nth(2);
+await ft.scrollIntoViewIfNeeded();
+await page.waitForTimeout(1000); // the chart fetches its data once it is in view
+const box = await ft.boundingBox();
 if (box) {
   await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
   for (let i = 0; i < 30; i++) {
