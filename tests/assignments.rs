@@ -34,6 +34,21 @@ async fn setup(app: &TestApp) -> (i64, Auth, Auth) {
     (p.id, app.login("ann").await, app.login("bob").await)
 }
 
+/// What a careful annotator's page reports: every reference frame displayed, 20 s active.
+async fn view_all(app: &TestApp, auth: &Auth, assignment: i64) {
+    let a = app.get(&format!("/api/v1/assignments/{assignment}"), auth).await.json();
+    let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), auth).await.json();
+    let (cam, n) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+    let r = app
+        .post(
+            &format!("/api/v1/assignments/{assignment}/heartbeat"),
+            auth,
+            json!({"displayed": {cam: [[0, n - 1]]}, "active_ms": 20_000}),
+        )
+        .await;
+    assert_eq!(r.status, 200, "{}", r.text());
+}
+
 fn record(frames: i64) -> Value {
     json!({
         "success": true, "score": 85, "failure_cause": null, "borderline": false,
@@ -69,6 +84,7 @@ async fn next_hands_out_each_episode_once_per_annotator_then_204() {
         let frames = app.get(&format!("/api/v1/episodes/{}", a1["episode_id"]), &ann).await.json()["frame_count"]
             .as_i64()
             .expect("frames");
+        view_all(&app, &ann, id).await;
         assert_eq!(app.post(&format!("/api/v1/assignments/{id}/submit"), &ann, record(frames)).await.status, 201);
         let a2 = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
         assert_ne!(a2["assignment"]["episode_id"], a1["episode_id"]);
@@ -78,7 +94,11 @@ async fn next_hands_out_each_episode_once_per_annotator_then_204() {
             app.get(&format!("/api/v1/episodes/{}", a2["assignment"]["episode_id"]), &ann).await.json()["frame_count"]
                 .as_i64()
                 .expect("f");
-        assert_eq!(app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, record(frames2)).await.status, 201);
+        view_all(&app, &ann, id2).await;
+        let mut other = record(frames2);
+        other["instruction"] = json!("pick up the tall green box and put it in the bin");
+        let r = app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, other).await;
+        assert_eq!(r.status, 201, "{}", r.text());
         assert_eq!(app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.status, 204);
         let mine = app.get(&format!("/api/v1/me/assignments?project={p}"), &ann).await.json();
         assert_eq!(mine.as_array().map(Vec::len), Some(2));
@@ -180,6 +200,7 @@ async fn submit_validates_names_the_field_and_is_idempotent() {
         assert_eq!(app.post(&url, &ann, bad).await.json()["error"]["field"], "score");
         assert_eq!(app.post(&url, &bob, record(24)).await.status, 404, "not bob's to submit");
 
+        view_all(&app, &ann, id).await;
         let first = app.post(&url, &ann, record(24)).await;
         assert_eq!(first.status, 201, "{}", first.text());
         assert_eq!(first.json()["status"], "accepted");
@@ -276,5 +297,74 @@ async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
             let mine: Vec<i64> = got.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.id).collect();
             assert!(mine.is_empty() || mine.iter().all(|id| *id == mine[0]), "{backend}: user {u} got {mine:?}");
         }
+    }
+}
+
+#[tokio::test]
+async fn quality_gates_reject_careless_work_and_keep_it() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, ann, _) = setup(&app).await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let url = format!("/api/v1/assignments/{id}/submit");
+        let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json();
+        let (cam, n) =
+            (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+        let failed = |body: &Value| -> Vec<String> {
+            body["gates"]
+                .as_array()
+                .expect("gates")
+                .iter()
+                .filter(|g| g["passed"] == false)
+                .map(|g| g["code"].as_str().expect("code").to_owned())
+                .collect()
+        };
+        // Nothing watched, no time spent, a phase missing: rejected, and every gate reported.
+        let mut rec = record(n);
+        rec["segments"].as_array_mut().expect("segments").pop();
+        let r = app.post(&url, &ann, rec.clone()).await;
+        assert_eq!(
+            (r.status.as_u16(), r.json()["status"].as_str()),
+            (200, Some("rejected")),
+            "{backend}: {}",
+            r.text()
+        );
+        assert_eq!(r.json()["gates"].as_array().map(Vec::len), Some(6));
+        assert_eq!(failed(&r.json()), ["view_coverage", "speed_run", "missing_phase"]);
+        assert_eq!(r.json()["assignment"]["status"], "in_progress", "the work goes back to the annotator");
+        let back = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
+        assert_eq!(failed(&json!({"gates": back["rejection"]})), ["view_coverage", "speed_run", "missing_phase"]);
+        // Watching 80% exactly passes coverage; 59% of the expected minimum time does not pass speed.
+        let seen = (n * 8 + 9) / 10;
+        app.post(
+            &format!("/api/v1/assignments/{id}/heartbeat"),
+            &ann,
+            json!({"displayed": {cam.clone(): [[0, seen - 1]]}, "active_ms": 17_700}),
+        )
+        .await;
+        let r = app.post(&url, &ann, record(n)).await.json();
+        assert_eq!(failed(&r), ["speed_run"], "{backend}: {r}");
+        app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, json!({"active_ms": 400})).await;
+        let r = app.post(&url, &ann, record(n)).await;
+        assert_eq!((r.status.as_u16(), r.json()["status"].as_str()), (201, Some("accepted")), "{}", r.text());
+        assert!(failed(&r.json()).is_empty());
+        // The same instruction on the annotator's next episode of the batch is copy-paste.
+        let a2 = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id2 = a2["assignment"]["id"].as_i64().expect("id");
+        view_all(&app, &ann, id2).await;
+        let n2 =
+            app.get(&format!("/api/v1/episodes/{}", a2["assignment"]["episode_id"]), &ann).await.json()["frame_count"]
+                .as_i64()
+                .expect("n");
+        let r = app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, record(n2)).await.json();
+        assert_eq!(failed(&r), ["instruction_copy_paste"], "{backend}: {r}");
+        let mut own = record(n2);
+        own["instruction"] = json!("grasp the yellow sponge and drop it in the left bin");
+        assert_eq!(
+            app.post(&format!("/api/v1/assignments/{id2}/submit"), &ann, own).await.json()["status"],
+            "accepted"
+        );
     }
 }

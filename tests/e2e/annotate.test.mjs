@@ -147,6 +147,18 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   assert.match(await page.textContent("#score-band") ?? "", /81–100 success/);
   await screenshot(page, "annotate-form");
 
+  // A first submit without having watched the episode is rejected by the view-coverage gate,
+  // with the reason on the page.
+  await page.keyboard.press("Control+Enter");
+  await page.waitForSelector("#save-state[data-rejected]");
+  assert.equal(await page.locator("#submit-errors li[data-gate=view_coverage]").count(), 1);
+  await screenshot(page, "annotate-rejected");
+  // Watch it from the start (every frame of every camera is painted), take the time the
+  // protocol expects (60% of 30 s), and submit again.
+  await press(page, "Home");
+  await press(page, " ");
+  await page.waitForSelector("#frame-readout[data-painted='89']", { timeout: 30_000 });
+  await page.waitForFunction(() => performance.now() > 21_000, undefined, { timeout: 40_000 });
   await page.keyboard.press("Control+Enter");
   await page.waitForSelector("#save-state[data-submitted=true]");
   assert.match(await page.textContent("#submit-errors") ?? "", /Submitted/);

@@ -252,7 +252,13 @@ impl Store {
     /// Stores the annotation of an assignment and marks it submitted, in one transaction.
     /// Returns the stored record (JSON text) and whether this call stored it (`false`: it was
     /// already submitted, and the earlier record is returned unchanged).
-    pub async fn submit(&self, a: &Assignment, record: &str, now_ms: i64) -> Result<(String, bool), StoreError> {
+    pub async fn submit(
+        &self,
+        a: &Assignment,
+        record: &str,
+        gates: &str,
+        now_ms: i64,
+    ) -> Result<(String, bool), StoreError> {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             if let Some(existing) =
@@ -272,6 +278,13 @@ impl Store {
                 .bind(now_ms)
                 .execute(&mut *tx)
                 .await?;
+            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms) values ($1, $2, 'accepted', $3, $4)")
+                .bind(a.id)
+                .bind(record)
+                .bind(gates)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
             sqlx::query(
                 "update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2",
             )
@@ -282,6 +295,56 @@ impl Store {
             tx.commit().await?;
             Ok((record.to_owned(), true))
         })
+    }
+
+    /// Keeps a submit that the quality gates rejected; the assignment stays with its annotator.
+    pub async fn reject(&self, a: &Assignment, record: &str, gates: &str, now_ms: i64) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms) values ($1, $2, 'rejected', $3, $4)")
+                .bind(a.id)
+                .bind(record)
+                .bind(gates)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+            sqlx::query("update assignments set updated_ms = $1 where id = $2")
+                .bind(now_ms)
+                .bind(a.id)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+        });
+        Ok(())
+    }
+
+    /// The status and gates (JSON) of the assignment's latest submit.
+    pub async fn latest_submission(&self, assignment_id: i64) -> Result<Option<(String, String)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as("select status, gates from submissions where assignment_id = $1 order by id desc limit 1")
+                .bind(assignment_id)
+                .fetch_optional(pool)
+                .await?
+        }))
+    }
+
+    /// The instructions an annotator gave the other episodes of a batch (accepted annotations).
+    pub async fn own_batch_instructions(&self, user_id: i64, episode_id: i64) -> Result<Vec<String>, StoreError> {
+        let records: Vec<String> = with_pool!(self, |pool| {
+            sqlx::query_scalar(
+                "select n.record from annotations n join episodes e on e.id = n.episode_id \
+                 where n.user_id = $1 and n.episode_id <> $2 and e.batch_id = (select batch_id from episodes where id = $2)",
+            )
+            .bind(user_id)
+            .bind(episode_id)
+            .fetch_all(pool)
+            .await?
+        });
+        Ok(records
+            .iter()
+            .filter_map(|r| serde_json::from_str::<serde_json::Value>(r).ok())
+            .filter_map(|v| v["instruction"].as_str().map(str::to_owned))
+            .collect())
     }
 
     /// The stored annotation of an assignment (JSON text), if submitted.

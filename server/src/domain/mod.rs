@@ -5,6 +5,7 @@ pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;
 mod episode;
+pub mod gates;
 mod model;
 pub mod protocol;
 mod role;

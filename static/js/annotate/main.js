@@ -218,12 +218,34 @@ async function boot() {
 
   // ----- submit -----
   const errors = $("submit-errors");
+  /** Shows the reasons a submit was rejected by the quality gates. @param {any[]} gates */
+  function showRejection(gates) {
+    errors.hidden = false;
+    errors.className = "alert error";
+    errors.replaceChildren("Not accepted yet — the quality gates found:");
+    const list = document.createElement("ul");
+    for (const g of gates.filter((g) => !g.passed)) {
+      const li = document.createElement("li");
+      li.textContent = `${g.code.replaceAll("_", " ")}: ${g.detail}`;
+      li.dataset.gate = g.code;
+      list.append(li);
+    }
+    errors.append(list);
+  }
   async function submit() {
     clearTimeout(saveTimer);
     await saving;
+    // The gates judge what the page displayed: send the latest analytics first.
+    await analytics.send(false);
     errors.hidden = true;
     try {
       const r = await call("POST", `/api/v1/assignments/${assignmentId}/submit`, store.record());
+      if (r.status === "rejected") {
+        saveState.textContent = "rejected by the quality gates";
+        saveState.dataset.rejected = String(Date.now());
+        showRejection(r.gates);
+        return;
+      }
       saveState.textContent = `submitted (${r.status})`;
       saveState.dataset.submitted = "true";
       errors.hidden = false;
@@ -239,6 +261,7 @@ async function boot() {
       errors.textContent = e instanceof ApiError ? `${e.message}` : String(e);
     }
   }
+  if (view.rejection) showRejection(view.rejection);
   $("submit").addEventListener("click", submit);
   if (submitted) ($("submit")).setAttribute("disabled", "");
 

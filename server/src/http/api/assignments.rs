@@ -5,6 +5,7 @@ use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::db::{Assignment, AssignmentListed, StoreError};
 use crate::domain::annotation::{self, Record};
+use crate::domain::gates::{self, Gate};
 use crate::domain::protocol::{self, ProtocolDefaults};
 use crate::domain::views::{Heartbeat, ViewStats};
 use crate::http::IdPath;
@@ -33,6 +34,8 @@ pub struct AssignmentView {
     pub views: ViewStats,
     /// Fraction of reference-camera frames displayed so far.
     pub coverage: f64,
+    /// The gates of the latest submit when it was rejected (the reasons to show).
+    pub rejection: Option<Vec<Gate>>,
 }
 
 fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, AppError> {
@@ -51,7 +54,21 @@ async fn view_of(
     let annotation = parse_json(state.store.annotation(a.id).await?)?;
     let views = state.store.views(a.id).await?;
     let coverage = views.coverage(reference, frames);
-    Ok(AssignmentView { assignment: a, draft, annotation, protocol: protocol::defaults(task), views, coverage })
+    let rejection = match state.store.latest_submission(a.id).await? {
+        Some((status, gates)) if status == "rejected" && a.status != "submitted" => {
+            Some(serde_json::from_str(&gates).map_err(|e| AppError::Internal(anyhow::anyhow!("stored gates: {e}")))?)
+        }
+        _ => None,
+    };
+    Ok(AssignmentView {
+        assignment: a,
+        draft,
+        annotation,
+        protocol: protocol::defaults(task),
+        views,
+        coverage,
+        rejection,
+    })
 }
 
 /// Hands the caller their next assignment in the project: the one in progress, else a new
@@ -177,22 +194,24 @@ pub async fn heartbeat(
 /// The outcome of a submit.
 #[derive(Serialize, ToSchema)]
 pub struct Submitted {
-    /// `accepted`.
+    /// `accepted`, or `rejected` by a quality gate (the assignment stays with the annotator).
     pub status: &'static str,
-    /// The assignment, now submitted.
+    /// The assignment.
     pub assignment: Assignment,
-    /// The record as stored.
+    /// The record as stored (accepted) or as submitted (rejected).
     pub record: serde_json::Value,
-    /// Quality-gate results (none are configured yet).
-    pub gates: Vec<serde_json::Value>,
+    /// Every gate's verdict.
+    pub gates: Vec<Gate>,
 }
 
 /// Submits the annotation record. It is validated against the episode and the protocol (422
-/// naming the field) and stored durably before the response. Submitting the same record again
-/// answers 200 with the stored one; a different record after a submit is a 409.
+/// naming the field), then judged by the quality gates (`docs/gates.md`). Accepted: stored
+/// durably before the response (201; the same record again answers 200). Rejected: kept for
+/// the rejection rates, and the assignment stays in progress with the reasons (200, `status:
+/// "rejected"`). A different record after an accepted submit is a 409.
 #[utoipa::path(post, path = "/api/v1/assignments/{id}/submit", tag = "assignments", request_body = Record,
     params(("id" = i64, Path, description = "Assignment id")),
-    responses((status = 201, body = Submitted), (status = 200, description = "Already submitted (same record)", body = Submitted),
+    responses((status = 201, body = Submitted), (status = 200, description = "Rejected by a gate, or already accepted with this record", body = Submitted),
         (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn submit(
     State(state): State<AppState>,
@@ -201,16 +220,59 @@ pub async fn submit(
     ApiJson(record): ApiJson<Record>,
 ) -> Result<(StatusCode, Json<Submitted>), AppError> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
-    annotation::validate(&record, e.episode.frame_count, &protocol::defaults(p.task_type))?;
+    let protocol = protocol::defaults(p.task_type);
+    annotation::validate(&record, e.episode.frame_count, &protocol)?;
     let text = serde_json::to_string(&record).map_err(|e| AppError::Internal(e.into()))?;
-    let (stored, created) = state.store.submit(&a, &text, state.clock.now_ms()).await?;
+    let now = state.clock.now_ms();
+    if a.status == "submitted" {
+        // Already accepted: the same record is a no-op, another one a conflict.
+        let (stored, _) = state.store.submit(&a, &text, "[]", now).await?;
+        if stored != text {
+            return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
+        }
+        let record = serde_json::from_str(&stored).map_err(|e| AppError::Internal(e.into()))?;
+        let gates = match state.store.latest_submission(id).await? {
+            Some((_, g)) => serde_json::from_str(&g).unwrap_or_default(),
+            None => Vec::new(),
+        };
+        return Ok((StatusCode::OK, Json(Submitted { status: "accepted", assignment: a, record, gates })));
+    }
+    let views = state.store.views(id).await?;
+    let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
+    let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
+    let ctx = gates::Context {
+        views: &views,
+        coverage,
+        min_coverage: 0.8,
+        expected_min_secs: protocol.expected_secs.0,
+        speed_fraction: 0.6,
+        phases: &protocol.phases,
+        language: protocol.language,
+        vocabulary: &[],
+        own_other_instructions: &others,
+        episodes_differ: true,
+        prelabel_success: None,
+    };
+    let verdicts = gates::check(&record, &ctx);
+    let gates_json = serde_json::to_string(&verdicts).map_err(|e| AppError::Internal(e.into()))?;
+    let record_json: serde_json::Value = serde_json::from_str(&text).map_err(|e| AppError::Internal(e.into()))?;
+    if verdicts.iter().any(|g| !g.passed) {
+        state.store.reject(&a, &text, &gates_json, now).await?;
+        let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
+        tracing::info!(assignment = id, gates = ?failed, "submit rejected by quality gates");
+        let a = state.store.assignment(id).await?;
+        return Ok((
+            StatusCode::OK,
+            Json(Submitted { status: "rejected", assignment: a, record: record_json, gates: verdicts }),
+        ));
+    }
+    let (stored, created) = state.store.submit(&a, &text, &gates_json, now).await?;
     if !created && stored != text {
         return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
     }
     let a = state.store.assignment(id).await?;
-    let record: serde_json::Value = serde_json::from_str(&stored).map_err(|e| AppError::Internal(e.into()))?;
     let status = if created { StatusCode::CREATED } else { StatusCode::OK };
-    Ok((status, Json(Submitted { status: "accepted", assignment: a, record, gates: Vec::new() })))
+    Ok((status, Json(Submitted { status: "accepted", assignment: a, record: record_json, gates: verdicts })))
 }
 
 /// Filter for the caller's assignments.

@@ -1,0 +1,212 @@
+//! Quality gates on a submitted annotation: named checks with stable reason codes. A submit
+//! that fails any gate is rejected: it is kept (for the rejection rates) and the assignment
+//! goes back to the annotator with the reasons.
+
+use super::annotation::Record;
+use super::views::ViewStats;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
+use utoipa::ToSchema;
+
+/// One gate's verdict.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Gate {
+    /// `view_coverage`, `speed_run`, `prelabel_disagreement`, `missing_phase`,
+    /// `instruction_vocabulary` or `instruction_copy_paste`.
+    #[schema(value_type = String)]
+    pub code: Cow<'static, str>,
+    /// Whether the annotation passed it.
+    pub passed: bool,
+    /// What was measured, in words the annotator can act on.
+    pub detail: String,
+}
+
+/// What the gates judge besides the record.
+pub struct Context<'a> {
+    /// View analytics of the assignment.
+    pub views: &'a ViewStats,
+    /// Fraction of reference-camera frames displayed.
+    pub coverage: f64,
+    /// Minimum coverage (0.8).
+    pub min_coverage: f64,
+    /// The protocol's expected minimum annotation time, seconds.
+    pub expected_min_secs: u32,
+    /// Fraction of it below which the work is a speed run (0.6).
+    pub speed_fraction: f64,
+    /// The protocol's phases; a successful episode must have each.
+    pub phases: &'a [&'a str],
+    /// Whether the protocol requires an instruction.
+    pub language: bool,
+    /// The protocol's vocabulary: known words (empty: the vocabulary gate does not apply).
+    pub vocabulary: &'a [&'a str],
+    /// Instructions this annotator gave other episodes of the batch.
+    pub own_other_instructions: &'a [String],
+    /// Whether the protocol says episodes differ (so identical instructions are copy-paste).
+    pub episodes_differ: bool,
+    /// The automated pre-label of success, if any.
+    pub prelabel_success: Option<bool>,
+}
+
+fn normalise(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ").to_lowercase()
+}
+
+/// Runs every gate, in a fixed order.
+pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
+    let mut out = Vec::new();
+    let pct = |x: f64| format!("{:.0}%", x * 100.0);
+    out.push(Gate {
+        code: Cow::Borrowed("view_coverage"),
+        passed: c.coverage >= c.min_coverage,
+        detail: format!(
+            "{} of the frames were displayed; at least {} are needed",
+            pct(c.coverage),
+            pct(c.min_coverage)
+        ),
+    });
+    let need_ms = f64::from(c.expected_min_secs) * 1000.0 * c.speed_fraction;
+    out.push(Gate {
+        code: Cow::Borrowed("speed_run"),
+        passed: c.views.active_ms as f64 >= need_ms,
+        detail: format!(
+            "{:.0} s of active time; at least {:.0} s expected",
+            c.views.active_ms as f64 / 1000.0,
+            need_ms / 1000.0
+        ),
+    });
+    out.push(match c.prelabel_success {
+        Some(p) if p != r.success && !r.borderline => Gate {
+            code: Cow::Borrowed("prelabel_disagreement"),
+            passed: false,
+            detail: format!(
+                "the automated pre-label says {}; flag the episode borderline if you are sure",
+                if p { "success" } else { "failure" }
+            ),
+        },
+        Some(_) => Gate {
+            code: Cow::Borrowed("prelabel_disagreement"),
+            passed: true,
+            detail: "agrees with the pre-label, or flagged borderline".into(),
+        },
+        None => Gate {
+            code: Cow::Borrowed("prelabel_disagreement"),
+            passed: true,
+            detail: "no pre-label for this episode".into(),
+        },
+    });
+    // A successful episode shows every phase; a failed one at least the first.
+    let required: &[&str] = if r.success { c.phases } else { &c.phases[..c.phases.len().min(1)] };
+    let missing: Vec<&str> = required.iter().copied().filter(|p| !r.segments.iter().any(|s| s.phase == *p)).collect();
+    out.push(Gate {
+        code: Cow::Borrowed("missing_phase"),
+        passed: missing.is_empty(),
+        detail: if missing.is_empty() {
+            "every required phase is marked".into()
+        } else {
+            format!("missing phase: {}", missing.join(", "))
+        },
+    });
+    let words = super::agreement::words(&r.instruction);
+    let unknown: Vec<&String> = if c.vocabulary.is_empty() {
+        Vec::new()
+    } else {
+        words.iter().filter(|w| !c.vocabulary.contains(&w.as_str())).collect()
+    };
+    let too_short = c.language && words.len() < 4;
+    out.push(Gate {
+        code: Cow::Borrowed("instruction_vocabulary"),
+        passed: unknown.is_empty() && !too_short,
+        detail: if too_short {
+            "the instruction is too short: name the object with at least two attributes".into()
+        } else if !unknown.is_empty() {
+            format!(
+                "words outside the project vocabulary: {}",
+                unknown.iter().map(|w| w.as_str()).collect::<Vec<_>>().join(", ")
+            )
+        } else {
+            "the instruction uses the project's words".into()
+        },
+    });
+    let mine = normalise(&r.instruction);
+    let copied = c.episodes_differ && !mine.is_empty() && c.own_other_instructions.iter().any(|o| normalise(o) == mine);
+    out.push(Gate {
+        code: Cow::Borrowed("instruction_copy_paste"),
+        passed: !copied,
+        detail: if copied {
+            "the same instruction as on another episode of this batch".into()
+        } else {
+            "the instruction is this episode's own".into()
+        },
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec() -> Record {
+        serde_json::from_value(serde_json::json!({
+            "success": true, "score": 90, "confidence": 0.9, "difficulty": 0.2,
+            "instruction": "pick up the red cube and place it on the white tray",
+            "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 5}, {"phase": "grasp", "start_frame": 5, "end_frame": 9}],
+            "events": []
+        }))
+        .expect("record")
+    }
+
+    fn base<'a>(views: &'a ViewStats, others: &'a [String]) -> Context<'a> {
+        Context {
+            views,
+            coverage: 0.9,
+            min_coverage: 0.8,
+            expected_min_secs: 30,
+            speed_fraction: 0.6,
+            phases: &["reach", "grasp"],
+            language: true,
+            vocabulary: &[],
+            own_other_instructions: others,
+            episodes_differ: true,
+            prelabel_success: None,
+        }
+    }
+
+    fn failing(r: &Record, c: &Context<'_>) -> Vec<Cow<'static, str>> {
+        check(r, c).into_iter().filter(|g| !g.passed).map(|g| g.code).collect()
+    }
+
+    #[test]
+    fn each_gate_trips_and_passes() {
+        let r = rec();
+        let views = ViewStats { active_ms: 30_000, ..Default::default() };
+        let slow = ViewStats { active_ms: 17_999, ..Default::default() };
+        let others = vec!["pick up the blue cube".to_owned()];
+        let copy = vec!["Pick up the red cube and  place it on the white tray".to_owned()];
+        let ok = base(&views, &others);
+        assert!(failing(&r, &ok).is_empty(), "a careful annotation passes every gate");
+        assert_eq!(failing(&r, &Context { coverage: 0.79, ..base(&views, &others) }), ["view_coverage"]);
+        assert_eq!(failing(&r, &base(&slow, &others)), ["speed_run"]);
+        assert_eq!(
+            failing(&r, &Context { prelabel_success: Some(false), ..base(&views, &others) }),
+            ["prelabel_disagreement"]
+        );
+        let mut borderline = rec();
+        borderline.borderline = true;
+        assert!(
+            failing(&borderline, &Context { prelabel_success: Some(false), ..base(&views, &others) }).is_empty(),
+            "borderline excuses it"
+        );
+        let three = Context { phases: &["reach", "grasp", "place"], ..base(&views, &others) };
+        assert_eq!(failing(&r, &three), ["missing_phase"]);
+        let mut failed = rec();
+        failed.success = false;
+        assert!(failing(&failed, &three).is_empty(), "a failure needs only the first phase");
+        let vocab = Context { vocabulary: &["pick", "up", "the", "red", "cube"], ..base(&views, &others) };
+        assert_eq!(failing(&r, &vocab), ["instruction_vocabulary"]);
+        let mut short = rec();
+        short.instruction = "the cube".into();
+        assert_eq!(failing(&short, &ok), ["instruction_vocabulary"]);
+        assert_eq!(failing(&r, &base(&views, &copy)), ["instruction_copy_paste"]);
+        assert!(failing(&r, &Context { episodes_differ: false, ..base(&views, &copy) }).is_empty());
+    }
+}
