@@ -141,6 +141,13 @@ async fn batch_agreement_equals_the_reference_values() {
         assert_eq!(pc["statistic"], "krippendorff_alpha_interval");
         assert!((pc["value"].as_f64().expect("v") - k["alpha"].as_f64().expect("a")).abs() < 1e-9, "{backend}: {pc}");
         assert_eq!(pc["status"], "ship");
+        // Every record of the batches says "pick up the red cube": one distinct instruction.
+        let u = get("b-ship", "instruction_uniqueness");
+        assert_eq!(
+            (u["value"].as_f64(), u["items"].as_u64(), u["status"].as_str()),
+            (Some(1.0 / 60.0), Some(60), Some("halt")),
+            "{u}"
+        );
         let h = get("b-halt", "success");
         assert_eq!((h["value"].as_f64(), h["status"].as_str()), (Some(-1.0), Some("halt")));
         // Annotators do not read agreement.

@@ -180,6 +180,31 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
         }
     }
     push("instruction", "word_jaccard", mean(&sims), None, multi.len(), None);
+
+    // Batch level: the share of distinct instructions (a batch where most episodes carry the
+    // same text was labelled by copy-paste). Flagged (halt) under 20%.
+    let all: Vec<String> = items
+        .iter()
+        .flat_map(|(_, r)| {
+            r.iter().map(|x| x.instruction.split_whitespace().collect::<Vec<_>>().join(" ").to_lowercase())
+        })
+        .collect();
+    if !all.is_empty() {
+        let distinct = all.iter().collect::<std::collections::BTreeSet<_>>().len();
+        let share = distinct as f64 / all.len() as f64;
+        out.push(TypeAgreement {
+            kind: "instruction_uniqueness",
+            statistic: "distinct_share",
+            value: Some(share),
+            raw_agreement: None,
+            items: all.len(),
+            raters,
+            status: if share < 0.2 { "halt" } else { "ship" },
+            note: (share < 0.2)
+                .then_some("fewer than 20% of the instructions are distinct: re-annotate the batch's language"),
+            mean_abs_error_frames: None,
+        });
+    }
     out
 }
 
