@@ -27,6 +27,10 @@ pub enum ProjectAction {
     Ingest,
     /// Read agreement and quality figures (aggregates over annotators).
     ViewAgreement,
+    /// Attach an edge-case note to a protocol version.
+    NoteProtocol,
+    /// Save a new protocol version.
+    ManageProtocol,
 }
 
 impl ProjectAction {
@@ -34,8 +38,8 @@ impl ProjectAction {
     pub fn min_role(self) -> Role {
         match self {
             ProjectAction::View => Role::Annotator,
-            ProjectAction::ViewAgreement => Role::Reviewer,
-            ProjectAction::ManageMembers | ProjectAction::Ingest => Role::Lead,
+            ProjectAction::ViewAgreement | ProjectAction::NoteProtocol => Role::Reviewer,
+            ProjectAction::ManageMembers | ProjectAction::Ingest | ProjectAction::ManageProtocol => Role::Lead,
         }
     }
 }

@@ -105,8 +105,28 @@ pub async fn run(config: Config, serve: bool, size: DemoSize) -> anyhow::Result<
         Err(StoreError::NotFound) => store.create_project(DEMO_PROJECT, TaskType::PickPlace, None, now).await?,
         Err(e) => return Err(e.into()),
     };
-    for id in ids {
+    for id in ids.iter().copied() {
         store.add_member(project.id, id, now).await?;
+    }
+    // Version 2 of the demo protocol: the pick-place defaults plus a vocabulary for the demo
+    // scenes and an optional metadata field (version 1 stays the task type's defaults).
+    let (version, mut protocol) = store.current_protocol(project.id, project.task_type, now).await?;
+    if version == 1 {
+        protocol.vocabulary = serde_json::from_value(serde_json::json!({
+            "objects": [{"name": "cube", "aliases": ["block", "box"]}, {"name": "tray"}],
+            "colours": ["red", "blue", "green", "yellow", "orange", "purple", "white"],
+            "shapes": ["small", "large", "big", "square"],
+            "materials": ["plastic", "wooden"],
+            "spatial": ["on", "in", "onto", "into", "left", "right", "top", "center", "upright"],
+            "verbs": {"pick": ["grasp", "grab", "take", "lift"], "place": ["put", "set", "drop", "move"]},
+            "other": ["the", "a", "an", "and", "it", "up", "of", "from", "then", "to", "side"]
+        }))?;
+        protocol.metadata_fields = serde_json::from_value(serde_json::json!([
+            {"name": "lighting", "type": "choice", "required": false, "allowed": ["good", "dim", "glare"]}
+        ]))?;
+        protocol.validate()?;
+        let lead = ids[3];
+        store.save_protocol(project.id, project.task_type, &protocol, lead, now).await?;
     }
     println!("  project {:?} (id {}) with every demo user as a member", project.name, project.id);
     let state = crate::state::AppState::new(store.clone(), config.clone())?;

@@ -257,6 +257,7 @@ impl Store {
         a: &Assignment,
         record: &str,
         gates: &str,
+        protocol_version: i64,
         now_ms: i64,
     ) -> Result<(String, bool), StoreError> {
         with_pool!(self, |pool| {
@@ -270,19 +271,21 @@ impl Store {
                 tx.commit().await?;
                 return Ok((existing, false));
             }
-            sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms) values ($1, $2, $3, $4, $5)")
+            sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version) values ($1, $2, $3, $4, $5, $6)")
                 .bind(a.id)
                 .bind(a.episode_id)
                 .bind(a.user_id)
                 .bind(record)
                 .bind(now_ms)
+                .bind(protocol_version)
                 .execute(&mut *tx)
                 .await?;
-            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms) values ($1, $2, 'accepted', $3, $4)")
+            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'accepted', $3, $4, $5)")
                 .bind(a.id)
                 .bind(record)
                 .bind(gates)
                 .bind(now_ms)
+                .bind(protocol_version)
                 .execute(&mut *tx)
                 .await?;
             sqlx::query(
@@ -298,14 +301,22 @@ impl Store {
     }
 
     /// Keeps a submit that the quality gates rejected; the assignment stays with its annotator.
-    pub async fn reject(&self, a: &Assignment, record: &str, gates: &str, now_ms: i64) -> Result<(), StoreError> {
+    pub async fn reject(
+        &self,
+        a: &Assignment,
+        record: &str,
+        gates: &str,
+        protocol_version: i64,
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
-            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms) values ($1, $2, 'rejected', $3, $4)")
+            sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'rejected', $3, $4, $5)")
                 .bind(a.id)
                 .bind(record)
                 .bind(gates)
                 .bind(now_ms)
+                .bind(protocol_version)
                 .execute(&mut *tx)
                 .await?;
             sqlx::query("update assignments set updated_ms = $1 where id = $2")
@@ -345,6 +356,17 @@ impl Store {
             .filter_map(|r| serde_json::from_str::<serde_json::Value>(r).ok())
             .filter_map(|v| v["instruction"].as_str().map(str::to_owned))
             .collect())
+    }
+
+    /// The protocol version an assignment's annotation was made under.
+    pub async fn annotation_protocol_version(&self, assignment_id: i64) -> Result<Option<i64>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_scalar("select protocol_version from annotations where assignment_id = $1")
+                .bind(assignment_id)
+                .fetch_optional(pool)
+                .await?
+                .flatten()
+        }))
     }
 
     /// The stored annotation of an assignment (JSON text), if submitted.

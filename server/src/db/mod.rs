@@ -12,11 +12,13 @@ mod assignments;
 mod episodes;
 mod error;
 mod projects;
+mod protocols;
 mod sessions;
 
 pub use assignments::{Assignment, AssignmentListed, BatchAnnotation};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
+pub use protocols::{ProtocolNote, ProtocolVersion};
 pub use sessions::SessionRecord;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};

@@ -2,7 +2,8 @@
 //! gates and export, and its validation. Frames count on the episode's reference camera;
 //! `start_frame` is inclusive, `end_frame` exclusive.
 
-use super::protocol::{FAILURE_CAUSES, ProtocolDefaults};
+use super::protocol::FAILURE_CAUSES;
+use super::protocol_spec::Protocol;
 use super::validate::FieldError;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -85,7 +86,7 @@ fn err(field: impl Into<String>, msg: impl Into<String>) -> FieldError {
 
 /// Checks a record against the episode (its reference-camera frame count) and the protocol.
 /// The first problem found is returned, naming its field (`segments[2].end_frame`).
-pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<(), FieldError> {
+pub fn validate(r: &Record, frames: i64, protocol: &Protocol) -> Result<(), FieldError> {
     if !(0..=100).contains(&r.score) {
         return Err(err("score", "must be between 0 and 100"));
     }
@@ -120,7 +121,7 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
     };
     for (i, s) in r.segments.iter().enumerate() {
         let f = |name: &str| format!("segments[{i}].{name}");
-        if !protocol.phases.contains(&s.phase.as_str()) {
+        if !protocol.phases.contains(&s.phase) {
             return Err(err(
                 f("phase"),
                 format!("{:?} is not a phase of this protocol ({})", s.phase, protocol.phases.join(", ")),
@@ -151,7 +152,7 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
         }
     }
     for (i, e) in r.events.iter().enumerate() {
-        if !protocol.events.contains(&e.kind.as_str()) {
+        if !protocol.events.contains(&e.kind) {
             return Err(err(
                 format!("events[{i}].type"),
                 format!("{:?} is not an event type ({})", e.kind, protocol.events.join(", ")),
@@ -168,14 +169,14 @@ pub fn validate(r: &Record, frames: i64, protocol: &ProtocolDefaults) -> Result<
     if serde_json::to_string(&r.metadata).map_or(0, |s| s.len()) > 16 * 1024 {
         return Err(err("metadata", "must be at most 16 kB"));
     }
-    Ok(())
+    protocol.check_metadata(&r.metadata)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::domain::TaskType;
-    use crate::domain::protocol::defaults;
+    use crate::domain::protocol_spec::Protocol;
 
     fn good() -> Record {
         serde_json::from_value(serde_json::json!({
@@ -190,7 +191,7 @@ mod tests {
     }
 
     fn field(r: &Record) -> Option<String> {
-        validate(r, 100, &defaults(TaskType::PickPlace)).err().map(|e| e.field.into_owned())
+        validate(r, 100, &Protocol::for_task(TaskType::PickPlace)).err().map(|e| e.field.into_owned())
     }
 
     #[test]
@@ -244,7 +245,7 @@ mod tests {
 
     #[test]
     fn bimanual_lanes_overlap_across_arms_only() {
-        let p = defaults(TaskType::Bimanual);
+        let p = Protocol::for_task(TaskType::Bimanual);
         let mut r = good();
         r.segments = vec![
             Segment { phase: "reach".into(), start_frame: 0, end_frame: 50, arm: Some("left".into()) },

@@ -34,11 +34,11 @@ pub struct Context<'a> {
     /// Fraction of it below which the work is a speed run (0.6).
     pub speed_fraction: f64,
     /// The protocol's phases; a successful episode must have each.
-    pub phases: &'a [&'a str],
+    pub phases: &'a [String],
     /// Whether the protocol requires an instruction.
     pub language: bool,
-    /// The protocol's vocabulary: known words (empty: the vocabulary gate does not apply).
-    pub vocabulary: &'a [&'a str],
+    /// The protocol's vocabulary (empty: the vocabulary gate checks length only).
+    pub vocabulary: &'a super::protocol_spec::Vocabulary,
     /// Instructions this annotator gave other episodes of the batch.
     pub own_other_instructions: &'a [String],
     /// Whether the protocol says episodes differ (so identical instructions are copy-paste).
@@ -95,8 +95,9 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
         },
     });
     // A successful episode shows every phase; a failed one at least the first.
-    let required: &[&str] = if r.success { c.phases } else { &c.phases[..c.phases.len().min(1)] };
-    let missing: Vec<&str> = required.iter().copied().filter(|p| !r.segments.iter().any(|s| s.phase == *p)).collect();
+    let required: &[String] = if r.success { c.phases } else { &c.phases[..c.phases.len().min(1)] };
+    let missing: Vec<&str> =
+        required.iter().filter(|p| !r.segments.iter().any(|s| &s.phase == *p)).map(String::as_str).collect();
     out.push(Gate {
         code: Cow::Borrowed("missing_phase"),
         passed: missing.is_empty(),
@@ -106,27 +107,7 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
             format!("missing phase: {}", missing.join(", "))
         },
     });
-    let words = super::agreement::words(&r.instruction);
-    let unknown: Vec<&String> = if c.vocabulary.is_empty() {
-        Vec::new()
-    } else {
-        words.iter().filter(|w| !c.vocabulary.contains(&w.as_str())).collect()
-    };
-    let too_short = c.language && words.len() < 4;
-    out.push(Gate {
-        code: Cow::Borrowed("instruction_vocabulary"),
-        passed: unknown.is_empty() && !too_short,
-        detail: if too_short {
-            "the instruction is too short: name the object with at least two attributes".into()
-        } else if !unknown.is_empty() {
-            format!(
-                "words outside the project vocabulary: {}",
-                unknown.iter().map(|w| w.as_str()).collect::<Vec<_>>().join(", ")
-            )
-        } else {
-            "the instruction uses the project's words".into()
-        },
-    });
+    out.push(vocabulary_gate(r, c));
     let mine = normalise(&r.instruction);
     let copied = c.episodes_differ && !mine.is_empty() && c.own_other_instructions.iter().any(|o| normalise(o) == mine);
     out.push(Gate {
@@ -139,6 +120,44 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
         },
     });
     out
+}
+
+/// The instruction against the vocabulary: long enough, an object with two attributes, only
+/// known words, no alias in place of an object's name.
+fn vocabulary_gate(r: &Record, c: &Context<'_>) -> Gate {
+    let gate = |passed: bool, detail: String| Gate { code: Cow::Borrowed("instruction_vocabulary"), passed, detail };
+    let words = super::agreement::words(&r.instruction);
+    if c.language && words.len() < 4 {
+        return gate(false, "the instruction is too short: name the object with at least two attributes".into());
+    }
+    let v = c.vocabulary;
+    if v.is_empty() {
+        return gate(true, "no vocabulary in the protocol; length checked only".into());
+    }
+    for o in &v.objects {
+        if let Some(a) = o.aliases.iter().find(|a| words.contains(&a.to_lowercase())) {
+            return gate(false, format!("uses {a:?} for the {}; the protocol calls it {:?}", o.name, o.name));
+        }
+    }
+    let known = v.words();
+    let unknown: Vec<&str> = words
+        .iter()
+        .map(String::as_str)
+        .filter(|w| !known.iter().any(|k| k == w) && !w.chars().all(|c| c.is_ascii_digit()))
+        .collect();
+    if !unknown.is_empty() {
+        return gate(false, format!("words outside the project vocabulary: {}", unknown.join(", ")));
+    }
+    let named = v.objects.iter().any(|o| words.contains(&o.name.to_lowercase()));
+    let attributes = v.attributes();
+    let count = words.iter().filter(|w| attributes.contains(w)).count();
+    if named && count < 2 {
+        return gate(
+            false,
+            format!("the object is named with {count} attribute(s); use at least two (colour, material, shape, size)"),
+        );
+    }
+    gate(true, "the instruction uses the project's words".into())
 }
 
 #[cfg(test)]
@@ -155,6 +174,14 @@ mod tests {
         .expect("record")
     }
 
+    fn phases(p: &[&str]) -> &'static [String] {
+        Box::leak(p.iter().map(|x| (*x).to_owned()).collect::<Vec<_>>().into_boxed_slice())
+    }
+
+    fn empty() -> &'static super::super::protocol_spec::Vocabulary {
+        Box::leak(Box::default())
+    }
+
     fn base<'a>(views: &'a ViewStats, others: &'a [String]) -> Context<'a> {
         Context {
             views,
@@ -162,9 +189,9 @@ mod tests {
             min_coverage: 0.8,
             expected_min_secs: 30,
             speed_fraction: 0.6,
-            phases: &["reach", "grasp"],
+            phases: phases(&["reach", "grasp"]),
             language: true,
-            vocabulary: &[],
+            vocabulary: empty(),
             own_other_instructions: others,
             episodes_differ: true,
             prelabel_success: None,
@@ -196,13 +223,27 @@ mod tests {
             failing(&borderline, &Context { prelabel_success: Some(false), ..base(&views, &others) }).is_empty(),
             "borderline excuses it"
         );
-        let three = Context { phases: &["reach", "grasp", "place"], ..base(&views, &others) };
+        let three = Context { phases: phases(&["reach", "grasp", "place"]), ..base(&views, &others) };
         assert_eq!(failing(&r, &three), ["missing_phase"]);
         let mut failed = rec();
         failed.success = false;
         assert!(failing(&failed, &three).is_empty(), "a failure needs only the first phase");
-        let vocab = Context { vocabulary: &["pick", "up", "the", "red", "cube"], ..base(&views, &others) };
-        assert_eq!(failing(&r, &vocab), ["instruction_vocabulary"]);
+        let vocabulary: super::super::protocol_spec::Vocabulary = serde_json::from_value(serde_json::json!({
+            "objects": [{"name": "cube", "aliases": ["block"]}, {"name": "tray"}],
+            "colours": ["red", "white"], "shapes": ["small"],
+            "verbs": {"pick": ["grasp"], "place": ["put"]},
+            "spatial": ["on", "up"], "other": ["the", "and", "it"]
+        }))
+        .expect("vocabulary");
+        let vocab = Context { vocabulary: &vocabulary, ..base(&views, &others) };
+        assert!(failing(&r, &vocab).is_empty(), "red + white: two attributes, every word known");
+        let mut odd = rec();
+        odd.instruction = "pick up the red cube and place it on the wooden tray".into();
+        assert_eq!(failing(&odd, &vocab), ["instruction_vocabulary"], "wooden is not a known word");
+        odd.instruction = "pick up the red block and place it on the tray".into();
+        assert_eq!(failing(&odd, &vocab), ["instruction_vocabulary"], "block is an alias of cube");
+        odd.instruction = "pick up the cube and place it on the tray".into();
+        assert_eq!(failing(&odd, &vocab), ["instruction_vocabulary"], "no attributes");
         let mut short = rec();
         short.instruction = "the cube".into();
         assert_eq!(failing(&short, &ok), ["instruction_vocabulary"]);

@@ -8,6 +8,7 @@ mod episode;
 pub mod gates;
 mod model;
 pub mod protocol;
+pub mod protocol_spec;
 mod role;
 mod task_type;
 mod validate;

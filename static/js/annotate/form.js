@@ -16,6 +16,50 @@ export function scoreBand(/** @type {number} */ s) {
  */
 export function bindForm(form, store) {
   const el = (/** @type {string} */ name) => /** @type {HTMLInputElement} */ (form.elements.namedItem(name));
+  // The protocol's vocabulary (all its words) and its custom metadata fields.
+  const vocab = store.protocol.vocabulary ?? {};
+  /** @type {Set<string>} */
+  const known = new Set();
+  const addWords = (/** @type {unknown} */ list) => {
+    if (Array.isArray(list)) for (const x of list) for (const w of String(x).toLowerCase().split(/\s+/)) known.add(w);
+  };
+  for (const key of ["colours", "materials", "shapes", "spatial", "other"]) addWords(vocab[key]);
+  addWords((vocab.objects ?? []).map((/** @type {any} */ o) => o.name));
+  for (const [verb, syn] of Object.entries(vocab.verbs ?? {})) {
+    addWords([verb]);
+    addWords(syn);
+  }
+  /** @type {(HTMLInputElement | HTMLSelectElement)[]} */
+  const metaInputs = [];
+  const metaRoot = /** @type {HTMLElement} */ (document.getElementById("metadata-fields"));
+  for (const field of store.protocol.metadata_fields ?? []) {
+    const label = document.createElement("label");
+    label.textContent = field.name + (field.required ? " *" : "");
+    /** @type {HTMLInputElement | HTMLSelectElement} */
+    let input;
+    if (field.type === "choice") {
+      const sel = document.createElement("select");
+      sel.append(new Option("—", ""), ...field.allowed.map((/** @type {string} */ a) => new Option(a, a)));
+      input = sel;
+    } else {
+      const i = document.createElement("input");
+      i.type = field.type === "number" ? "number" : field.type === "boolean" ? "checkbox" : "text";
+      input = i;
+    }
+    input.name = field.name;
+    input.dataset.meta = field.type;
+    label.append(input);
+    metaRoot.append(label);
+    metaInputs.push(input);
+    input.addEventListener("change", () => {
+      const m = { ...store.doc.form.metadata };
+      const i = /** @type {HTMLInputElement} */ (input);
+      const v = field.type === "boolean" ? i.checked : field.type === "number" ? (i.value === "" ? null : Number(i.value)) : i.value;
+      if (v === null || v === "") delete m[field.name];
+      else m[field.name] = v;
+      store.setForm({ metadata: m });
+    });
+  }
   const out = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
   let lastTyping = 0;
 
@@ -67,9 +111,16 @@ export function bindForm(form, store) {
     const ins = /** @type {HTMLTextAreaElement} */ (/** @type {unknown} */ (el("instruction")));
     if (document.activeElement !== ins) ins.value = f.instruction;
     const warn = out("instruction-warnings");
-    warn.textContent = f.instruction.trim() && f.instruction.trim().split(/\s+/).length < 4
+    const words = f.instruction.toLowerCase().split(/[^\p{L}\p{N}]+/u).filter(Boolean);
+    const unknown = known.size ? words.filter((w) => !known.has(w) && !/^\d+$/.test(w)) : [];
+    warn.textContent = f.instruction.trim() && words.length < 4
       ? "Very short: name the object with at least two attributes (colour, shape, material, size)."
-      : "";
+      : unknown.length ? `Outside the project vocabulary: ${[...new Set(unknown)].join(", ")}` : "";
+    for (const input of metaInputs) {
+      const v = f.metadata[input.name];
+      if (input instanceof HTMLInputElement && input.type === "checkbox") input.checked = v === true;
+      else if (document.activeElement !== input) input.value = v === undefined || v === null ? "" : String(v);
+    }
   }
 
   const segList = /** @type {HTMLElement} */ (document.getElementById("segment-list"));

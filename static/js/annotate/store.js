@@ -24,7 +24,7 @@ export function emptyForm() {
 export class Store {
   /**
    * @param {number} frames  reference-camera frame count
-   * @param {{phases: string[], events: string[], bimanual: boolean}} protocol
+   * @param {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[]}} protocol
    */
   constructor(frames, protocol) {
     this.frames = frames;

@@ -6,7 +6,7 @@ use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::db::{Assignment, AssignmentListed, StoreError};
 use crate::domain::annotation::{self, Record};
 use crate::domain::gates::{self, Gate};
-use crate::domain::protocol::{self, ProtocolDefaults};
+use crate::domain::protocol_spec::Protocol;
 use crate::domain::views::{Heartbeat, ViewStats};
 use crate::http::IdPath;
 use crate::http::error::{AppError, ErrorBody};
@@ -28,8 +28,10 @@ pub struct AssignmentView {
     pub draft: Option<serde_json::Value>,
     /// The submitted record, once submitted.
     pub annotation: Option<serde_json::Value>,
-    /// The protocol the record is checked against.
-    pub protocol: ProtocolDefaults,
+    /// The protocol the record is checked against (the project's current version).
+    pub protocol: Protocol,
+    /// Its version.
+    pub protocol_version: i64,
     /// View analytics so far.
     pub views: ViewStats,
     /// Fraction of reference-camera frames displayed so far.
@@ -48,8 +50,10 @@ async fn view_of(
     a: Assignment,
     frames: i64,
     reference: &str,
-    task: crate::domain::TaskType,
+    project: &crate::domain::Project,
 ) -> Result<AssignmentView, AppError> {
+    let (protocol_version, protocol) =
+        state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let draft = parse_json(state.store.draft(a.id).await?)?;
     let annotation = parse_json(state.store.annotation(a.id).await?)?;
     let views = state.store.views(a.id).await?;
@@ -60,15 +64,7 @@ async fn view_of(
         }
         _ => None,
     };
-    Ok(AssignmentView {
-        assignment: a,
-        draft,
-        annotation,
-        protocol: protocol::defaults(task),
-        views,
-        coverage,
-        rejection,
-    })
+    Ok(AssignmentView { assignment: a, draft, annotation, protocol, protocol_version, views, coverage, rejection })
 }
 
 /// Hands the caller their next assignment in the project: the one in progress, else a new
@@ -83,8 +79,7 @@ pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): 
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let e = state.episode(a.episode_id).await?;
-    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, project.task_type).await?)
-        .into_response())
+    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, &project).await?).into_response())
 }
 
 /// One assignment (the assignee, or a lead of the project).
@@ -97,7 +92,7 @@ pub async fn show(
     IdPath(id): IdPath,
 ) -> Result<Json<AssignmentView>, AppError> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::View).await?;
-    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, p.task_type).await?))
+    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, &p).await?))
 }
 
 /// When a draft was saved.
@@ -220,13 +215,13 @@ pub async fn submit(
     ApiJson(record): ApiJson<Record>,
 ) -> Result<(StatusCode, Json<Submitted>), AppError> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
-    let protocol = protocol::defaults(p.task_type);
+    let (version, protocol) = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
     annotation::validate(&record, e.episode.frame_count, &protocol)?;
     let text = serde_json::to_string(&record).map_err(|e| AppError::Internal(e.into()))?;
     let now = state.clock.now_ms();
     if a.status == "submitted" {
         // Already accepted: the same record is a no-op, another one a conflict.
-        let (stored, _) = state.store.submit(&a, &text, "[]", now).await?;
+        let (stored, _) = state.store.submit(&a, &text, "[]", version, now).await?;
         if stored != text {
             return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
         }
@@ -243,21 +238,21 @@ pub async fn submit(
     let ctx = gates::Context {
         views: &views,
         coverage,
-        min_coverage: 0.8,
-        expected_min_secs: protocol.expected_secs.0,
-        speed_fraction: 0.6,
+        min_coverage: protocol.thresholds.coverage,
+        expected_min_secs: protocol.expected_secs.min,
+        speed_fraction: protocol.thresholds.speed,
         phases: &protocol.phases,
         language: protocol.language,
-        vocabulary: &[],
+        vocabulary: &protocol.vocabulary,
         own_other_instructions: &others,
-        episodes_differ: true,
+        episodes_differ: protocol.episodes_differ,
         prelabel_success: None,
     };
     let verdicts = gates::check(&record, &ctx);
     let gates_json = serde_json::to_string(&verdicts).map_err(|e| AppError::Internal(e.into()))?;
     let record_json: serde_json::Value = serde_json::from_str(&text).map_err(|e| AppError::Internal(e.into()))?;
     if verdicts.iter().any(|g| !g.passed) {
-        state.store.reject(&a, &text, &gates_json, now).await?;
+        state.store.reject(&a, &text, &gates_json, version, now).await?;
         let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
         tracing::info!(assignment = id, gates = ?failed, "submit rejected by quality gates");
         let a = state.store.assignment(id).await?;
@@ -266,7 +261,7 @@ pub async fn submit(
             Json(Submitted { status: "rejected", assignment: a, record: record_json, gates: verdicts }),
         ));
     }
-    let (stored, created) = state.store.submit(&a, &text, &gates_json, now).await?;
+    let (stored, created) = state.store.submit(&a, &text, &gates_json, version, now).await?;
     if !created && stored != text {
         return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
     }

@@ -8,6 +8,7 @@ mod me;
 mod media;
 mod openapi;
 mod projects;
+mod protocol;
 mod session;
 
 use crate::state::AppState;
@@ -39,6 +40,8 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/episodes/{id}/streams/{name}", get(media::stream))
         .route("/api/v1/episodes/{id}/frames/{index}/values", get(media::values_at))
         .route("/api/v1/projects/{id}/agreement", get(agreement::show))
+        .route("/api/v1/projects/{id}/protocol", get(protocol::show).put(protocol::save))
+        .route("/api/v1/projects/{id}/protocol/notes", post(protocol::note))
         .route("/api/v1/projects/{id}/next", post(assignments::next))
         .route("/api/v1/assignments/{id}", get(assignments::show))
         .route("/api/v1/assignments/{id}/draft", put(assignments::draft))

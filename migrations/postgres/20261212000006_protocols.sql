@@ -1,0 +1,24 @@
+-- Versioned protocols (JSON bodies; version 1 comes from the task type's defaults), the edge-case
+-- notes reviewers attach to a version, and the version each annotation was made under.
+create table protocols (
+    id         bigint generated always as identity primary key,
+    project_id bigint  not null references projects (id) on delete cascade,
+    version    bigint  not null,
+    body       text    not null,
+    created_by bigint references users (id) on delete set null,
+    created_ms bigint  not null,
+    unique (project_id, version)
+);
+
+create table protocol_notes (
+    id         bigint generated always as identity primary key,
+    project_id bigint  not null references projects (id) on delete cascade,
+    version    bigint  not null,
+    text       text    not null,
+    created_by bigint references users (id) on delete set null,
+    created_ms bigint  not null
+);
+create index protocol_notes_project on protocol_notes (project_id, version);
+
+alter table annotations add column protocol_version bigint;
+alter table submissions add column protocol_version bigint;

@@ -1,0 +1,269 @@
+//! A project's protocol: the versioned, editable rules annotators work under. Version 1 of a
+//! project's protocol comes from its task type's defaults ([`super::protocol::defaults`]);
+//! a lead saves new versions; every annotation records the version it was made under.
+
+use super::protocol::{EVENT_TYPES, defaults};
+use super::{FieldError, TaskType};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use utoipa::ToSchema;
+
+/// Expected annotation time per episode, seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct Expected {
+    /// Fewest seconds.
+    pub min: u32,
+    /// Most seconds.
+    pub max: u32,
+}
+
+/// An object of the vocabulary and the attributes that tell it apart.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct VocabObject {
+    /// Its name ("cup").
+    pub name: String,
+    /// Known aliases that must not be used for it ("mug").
+    #[serde(default)]
+    pub aliases: Vec<String>,
+}
+
+/// The language vocabulary instructions are checked against. Empty: only the length rule.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Vocabulary {
+    /// Objects.
+    #[serde(default)]
+    pub objects: Vec<VocabObject>,
+    /// Colour words.
+    #[serde(default)]
+    pub colours: Vec<String>,
+    /// Material words.
+    #[serde(default)]
+    pub materials: Vec<String>,
+    /// Shape and size words.
+    #[serde(default)]
+    pub shapes: Vec<String>,
+    /// Spatial terms ("left", "on", "upright").
+    #[serde(default)]
+    pub spatial: Vec<String>,
+    /// Verbs and their synonyms (`"pick": ["grasp", "grab", "take"]`).
+    #[serde(default)]
+    pub verbs: BTreeMap<String, Vec<String>>,
+    /// Other allowed words (articles, prepositions, particles).
+    #[serde(default)]
+    pub other: Vec<String>,
+}
+
+impl Vocabulary {
+    /// Whether the vocabulary is empty (the vocabulary gate then checks only length).
+    pub fn is_empty(&self) -> bool {
+        self.objects.is_empty() && self.colours.is_empty() && self.verbs.is_empty()
+    }
+
+    /// Every allowed word, lowercase.
+    pub fn words(&self) -> Vec<String> {
+        let mut w: Vec<String> = Vec::new();
+        for o in &self.objects {
+            w.extend(o.name.split_whitespace().map(str::to_lowercase));
+        }
+        for list in [&self.colours, &self.materials, &self.shapes, &self.spatial, &self.other] {
+            w.extend(list.iter().flat_map(|x| x.split_whitespace().map(str::to_lowercase)));
+        }
+        for (verb, syn) in &self.verbs {
+            w.extend(verb.split_whitespace().map(str::to_lowercase));
+            w.extend(syn.iter().flat_map(|x| x.split_whitespace().map(str::to_lowercase)));
+        }
+        w.sort();
+        w.dedup();
+        w
+    }
+
+    /// Attribute words (colours, materials, shapes and sizes).
+    pub fn attributes(&self) -> Vec<String> {
+        self.colours.iter().chain(&self.materials).chain(&self.shapes).map(|x| x.to_lowercase()).collect()
+    }
+}
+
+/// A protocol-defined field of the episode form.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MetadataField {
+    /// Key in the record's `metadata`.
+    pub name: String,
+    /// `text`, `number`, `boolean` or `choice`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Whether a submit needs it.
+    #[serde(default)]
+    pub required: bool,
+    /// For `choice`: the allowed values.
+    #[serde(default)]
+    pub allowed: Vec<String>,
+}
+
+/// Thresholds of the gates and the agreement statuses.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolThresholds {
+    /// Minimum view coverage (0.8).
+    pub coverage: f64,
+    /// Minimum active time as a fraction of the expected minimum (0.6).
+    pub speed: f64,
+    /// Agreement above this ships (0.8).
+    pub ship: f64,
+    /// Agreement from this up to `ship` is reconciled; below halts (0.6).
+    pub reconcile: f64,
+    /// Boundary tolerance, frames (3).
+    pub boundary_frames: i64,
+    /// Event tolerance, frames (5).
+    pub event_frames: i64,
+}
+
+impl Default for ProtocolThresholds {
+    fn default() -> Self {
+        ProtocolThresholds { coverage: 0.8, speed: 0.6, ship: 0.8, reconcile: 0.6, boundary_frames: 3, event_frames: 5 }
+    }
+}
+
+/// A protocol.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Protocol {
+    /// Required annotation types: `success`, `partial_credit`, `language`, `segments`, `events`, `quality`.
+    pub required: Vec<String>,
+    /// The phase vocabulary, in order (number keys pick them).
+    pub phases: Vec<String>,
+    /// Fewest and most segments per lane.
+    pub segment_count: [usize; 2],
+    /// Event types.
+    pub events: Vec<String>,
+    /// Per-arm lanes.
+    pub bimanual: bool,
+    /// Whether a language instruction is required (the `language` type).
+    pub language: bool,
+    /// Expected annotation time per episode.
+    pub expected_secs: Expected,
+    /// The language vocabulary.
+    #[serde(default)]
+    pub vocabulary: Vocabulary,
+    /// Custom fields of the form.
+    #[serde(default)]
+    pub metadata_fields: Vec<MetadataField>,
+    /// Thresholds.
+    #[serde(default)]
+    pub thresholds: ProtocolThresholds,
+    /// Annotators per episode (tier 2).
+    pub overlap: i64,
+    /// Whether episodes differ, so that identical instructions are copy-paste.
+    pub episodes_differ: bool,
+}
+
+const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
+
+impl Protocol {
+    /// Version 1 of a task type's protocol.
+    pub fn for_task(t: TaskType) -> Protocol {
+        let d = defaults(t);
+        let mut required = vec!["success".to_owned()];
+        if d.language {
+            required.push("language".into());
+        }
+        if d.segment_count.0 > 0 {
+            required.push("segments".into());
+        }
+        Protocol {
+            required,
+            phases: d.phases.iter().map(|p| (*p).to_owned()).collect(),
+            segment_count: [d.segment_count.0, d.segment_count.1],
+            events: d.events.iter().map(|e| (*e).to_owned()).collect(),
+            bimanual: d.bimanual,
+            language: d.language,
+            expected_secs: Expected { min: d.expected_secs.0, max: d.expected_secs.1 },
+            vocabulary: Vocabulary::default(),
+            metadata_fields: Vec::new(),
+            thresholds: ProtocolThresholds::default(),
+            overlap: 2,
+            episodes_differ: true,
+        }
+    }
+
+    /// Checks a protocol a lead wants to save; the first problem names its field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let err = |f: &str, m: String| Err(FieldError { field: f.to_owned().into(), message: m });
+        if let Some(t) = self.required.iter().find(|t| !TYPES.contains(&t.as_str())) {
+            return err("required", format!("{t:?} is not an annotation type ({})", TYPES.join(", ")));
+        }
+        if self.phases.is_empty() || self.phases.len() > 20 {
+            return err("phases", "must list 1 to 20 phases".into());
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(p) = self.phases.iter().find(|p| p.trim().is_empty() || !seen.insert(p.as_str())) {
+            return err("phases", format!("{p:?} is empty or listed twice"));
+        }
+        if self.segment_count[0] > self.segment_count[1] {
+            return err("segment_count", "the minimum is above the maximum".into());
+        }
+        if let Some(e) = self.events.iter().find(|e| !EVENT_TYPES.contains(&e.as_str())) {
+            return err("events", format!("{e:?} is not an event type ({})", EVENT_TYPES.join(", ")));
+        }
+        if self.expected_secs.min == 0 || self.expected_secs.min > self.expected_secs.max {
+            return err("expected_secs", "min must be positive and at most max".into());
+        }
+        for (i, f) in self.metadata_fields.iter().enumerate() {
+            if !["text", "number", "boolean", "choice"].contains(&f.kind.as_str()) {
+                return err(
+                    &format!("metadata_fields[{i}].type"),
+                    format!("{:?} is not text, number, boolean or choice", f.kind),
+                );
+            }
+            if f.kind == "choice" && f.allowed.is_empty() {
+                return err(&format!("metadata_fields[{i}].allowed"), "a choice needs allowed values".into());
+            }
+            if f.name.trim().is_empty() {
+                return err(&format!("metadata_fields[{i}].name"), "must not be empty".into());
+            }
+        }
+        let t = &self.thresholds;
+        for (name, v) in [
+            ("thresholds.coverage", t.coverage),
+            ("thresholds.speed", t.speed),
+            ("thresholds.ship", t.ship),
+            ("thresholds.reconcile", t.reconcile),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return err(name, "must be between 0 and 1".into());
+            }
+        }
+        if t.reconcile > t.ship {
+            return err("thresholds.reconcile", "must not be above thresholds.ship".into());
+        }
+        if !(1..=10).contains(&self.overlap) {
+            return err("overlap", "must be between 1 and 10 annotators per episode".into());
+        }
+        Ok(())
+    }
+
+    /// Checks a record's `metadata` against the protocol's fields; names the field.
+    pub fn check_metadata(&self, metadata: &serde_json::Map<String, serde_json::Value>) -> Result<(), FieldError> {
+        let err = |f: &str, m: String| Err(FieldError { field: format!("metadata.{f}").into(), message: m });
+        for f in &self.metadata_fields {
+            match (metadata.get(&f.name), f.kind.as_str()) {
+                (None | Some(serde_json::Value::Null), _) if f.required => {
+                    return err(&f.name, "is required by the protocol".into());
+                }
+                (None | Some(serde_json::Value::Null), _) => {}
+                (Some(v), "text") if !v.is_string() => return err(&f.name, "must be text".into()),
+                (Some(v), "number") if !v.is_number() => return err(&f.name, "must be a number".into()),
+                (Some(v), "boolean") if !v.is_boolean() => return err(&f.name, "must be true or false".into()),
+                (Some(v), "choice") if !v.as_str().is_some_and(|s| f.allowed.iter().any(|a| a == s)) => {
+                    return err(&f.name, format!("must be one of {}", f.allowed.join(", ")));
+                }
+                _ => {}
+            }
+        }
+        if let Some(k) = metadata.keys().find(|k| !self.metadata_fields.iter().any(|f| &f.name == *k)) {
+            return err(k, "is not a field of this protocol".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,109 @@
+//! The project's versioned protocol: read it, save a new version (leads), attach edge-case
+//! notes (reviewers).
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::db::{ProtocolNote, ProtocolVersion};
+use crate::domain::protocol_spec::Protocol;
+use crate::http::IdPath;
+use crate::http::error::{AppError, ErrorBody};
+use crate::http::json::ApiJson;
+use crate::state::AppState;
+use axum::Json;
+use axum::extract::State;
+use axum::http::StatusCode;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// The current protocol with its history.
+#[derive(Serialize, ToSchema)]
+pub struct ProtocolView {
+    /// Current version.
+    pub version: i64,
+    /// Its body.
+    pub protocol: Protocol,
+    /// Every version, newest first.
+    pub versions: Vec<ProtocolVersion>,
+    /// Edge-case notes, newest first.
+    pub notes: Vec<ProtocolNote>,
+}
+
+async fn view(state: &AppState, project: &crate::domain::Project) -> Result<ProtocolView, AppError> {
+    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    Ok(ProtocolView {
+        version,
+        protocol,
+        versions: state.store.protocol_versions(project.id).await?,
+        notes: state.store.protocol_notes(project.id).await?,
+    })
+}
+
+/// The project's current protocol (version 1 is its task type's defaults).
+#[utoipa::path(get, path = "/api/v1/projects/{id}/protocol", tag = "protocol",
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = ProtocolView), (status = 404, body = ErrorBody)))]
+pub async fn show(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<ProtocolView>, AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
+    Ok(Json(view(&state, &project).await?))
+}
+
+/// Saves a new protocol version (leads). New annotations are made under it; earlier ones keep
+/// the version they were made under.
+#[utoipa::path(put, path = "/api/v1/projects/{id}/protocol", tag = "protocol", request_body = Protocol,
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 201, body = ProtocolView), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn save(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(p): ApiJson<Protocol>,
+) -> Result<(StatusCode, Json<ProtocolView>), AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
+    p.validate()?;
+    let v = state.store.save_protocol(id, project.task_type, &p, user.user.id, state.clock.now_ms()).await?;
+    tracing::info!(project = id, version = v, by = %user.user.username, "protocol saved");
+    Ok((StatusCode::CREATED, Json(view(&state, &project).await?)))
+}
+
+/// An edge-case note.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NewNote {
+    /// The version it amends (default: the current one).
+    #[serde(default)]
+    pub version: Option<i64>,
+    /// The note ("a cup knocked over but upright at the end counts as success").
+    pub text: String,
+}
+
+/// Attaches an edge-case note to a protocol version (reviewers, leads).
+#[utoipa::path(post, path = "/api/v1/projects/{id}/protocol/notes", tag = "protocol", request_body = NewNote,
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 201, body = ProtocolNote), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn note(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(n): ApiJson<NewNote>,
+) -> Result<(StatusCode, Json<ProtocolNote>), AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::NoteProtocol).await?;
+    let text = n.text.trim();
+    if text.is_empty() || text.chars().count() > 4000 {
+        return Err(AppError::invalid("text", "must be 1 to 4000 characters"));
+    }
+    let (current, _) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let version = n.version.unwrap_or(current);
+    if !(1..=current).contains(&version) {
+        return Err(AppError::invalid("version", format!("must be a version of this protocol, 1 to {current}")));
+    }
+    Ok((
+        StatusCode::CREATED,
+        Json(state.store.add_protocol_note(id, version, text, user.user.id, state.clock.now_ms()).await?),
+    ))
+}
