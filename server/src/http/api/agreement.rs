@@ -48,7 +48,8 @@ pub async fn show(
     user: CurrentUser,
     IdPath(id): IdPath,
 ) -> Result<Json<ProjectAgreement>, AppError> {
-    authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
+    let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
+    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let rows = state.store.project_annotations(id).await?;
     let mut batches: ByBatch = BTreeMap::new();
     for r in rows {
@@ -62,7 +63,13 @@ pub async fn show(
             .1
             .push(record);
     }
-    let thresholds = Thresholds::default();
+    let t = protocol.thresholds;
+    let thresholds = Thresholds {
+        ship: t.ship,
+        reconcile: t.reconcile,
+        boundary_frames: t.boundary_frames,
+        event_frames: t.event_frames,
+    };
     let batches = batches
         .into_iter()
         .map(|((batch, batch_id), episodes)| {

@@ -75,7 +75,9 @@ async fn view_of(
         (status = 404, body = ErrorBody)))]
 pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, AppError> {
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
-    let Some(a) = state.store.next_assignment(id, user.user.id, state.clock.now_ms()).await? else {
+    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let Some(a) = state.store.next_assignment_with(id, user.user.id, protocol.overlap, state.clock.now_ms()).await?
+    else {
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let e = state.episode(a.episode_id).await?;
