@@ -29,6 +29,8 @@ pub enum ProjectAction {
     ViewAgreement,
     /// Attach an edge-case note to a protocol version.
     NoteProtocol,
+    /// Work the reconciliation queue: see both annotators' labels, decide the final record.
+    Reconcile,
     /// Save a new protocol version.
     ManageProtocol,
 }
@@ -38,7 +40,7 @@ impl ProjectAction {
     pub fn min_role(self) -> Role {
         match self {
             ProjectAction::View => Role::Annotator,
-            ProjectAction::ViewAgreement | ProjectAction::NoteProtocol => Role::Reviewer,
+            ProjectAction::ViewAgreement | ProjectAction::NoteProtocol | ProjectAction::Reconcile => Role::Reviewer,
             ProjectAction::ManageMembers | ProjectAction::Ingest | ProjectAction::ManageProtocol => Role::Lead,
         }
     }

@@ -13,12 +13,14 @@ mod episodes;
 mod error;
 mod projects;
 mod protocols;
+mod reconciliation;
 mod sessions;
 
 pub use assignments::{Assignment, AssignmentListed, BatchAnnotation};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use protocols::{ProtocolNote, ProtocolVersion};
+pub use reconciliation::Reconciliation;
 pub use sessions::SessionRecord;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};

@@ -9,6 +9,7 @@ pub mod gates;
 mod model;
 pub mod protocol;
 pub mod protocol_spec;
+pub mod reconcile;
 mod role;
 mod task_type;
 mod validate;

@@ -9,6 +9,7 @@ mod media;
 mod openapi;
 mod projects;
 mod protocol;
+mod reconciliation;
 mod session;
 
 use crate::state::AppState;
@@ -42,6 +43,8 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/agreement", get(agreement::show))
         .route("/api/v1/projects/{id}/protocol", get(protocol::show).put(protocol::save))
         .route("/api/v1/projects/{id}/protocol/notes", post(protocol::note))
+        .route("/api/v1/reconciliation", get(reconciliation::list))
+        .route("/api/v1/reconciliation/{id}/resolve", post(reconciliation::resolve))
         .route("/api/v1/projects/{id}/next", post(assignments::next))
         .route("/api/v1/assignments/{id}", get(assignments::show))
         .route("/api/v1/assignments/{id}/draft", put(assignments::draft))

@@ -1,0 +1,111 @@
+//! The reconciliation queue.
+
+use super::{Store, StoreError, with_pool};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// A reconciliation item as stored.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
+pub struct Reconciliation {
+    /// Database id.
+    pub id: i64,
+    /// Project.
+    pub project_id: i64,
+    /// Episode.
+    pub episode_id: i64,
+    /// Why (JSON list of `{code, detail}`).
+    #[serde(skip)]
+    pub reasons: String,
+    /// `open` or `resolved`.
+    pub status: String,
+    /// The final record (JSON), once resolved.
+    #[serde(skip)]
+    pub final_record: Option<String>,
+    /// Why the reviewer decided so.
+    pub rationale: Option<String>,
+    /// Who decided.
+    pub resolved_by: Option<i64>,
+    /// When, unix ms.
+    pub resolved_ms: Option<i64>,
+    /// When the item was opened, unix ms.
+    pub created_ms: i64,
+}
+
+const COLUMNS: &str =
+    "id, project_id, episode_id, reasons, status, final_record, rationale, resolved_by, resolved_ms, created_ms";
+
+impl Store {
+    /// Opens an item for an episode unless it has one already.
+    pub async fn open_reconciliation(
+        &self,
+        project_id: i64,
+        episode_id: i64,
+        reasons: &str,
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
+        with_pool!(self, |pool| {
+            sqlx::query(
+                "insert into reconciliations (project_id, episode_id, reasons, created_ms) values ($1, $2, $3, $4) \
+                 on conflict (episode_id) do nothing",
+            )
+            .bind(project_id)
+            .bind(episode_id)
+            .bind(reasons)
+            .bind(now_ms)
+            .execute(pool)
+            .await?;
+        });
+        Ok(())
+    }
+
+    /// A project's items, open ones first.
+    pub async fn reconciliations(&self, project_id: i64) -> Result<Vec<Reconciliation>, StoreError> {
+        let sql = format!("select {COLUMNS} from reconciliations where project_id = $1 order by status, id");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
+    }
+
+    /// One item.
+    pub async fn reconciliation(&self, id: i64) -> Result<Reconciliation, StoreError> {
+        let sql = format!("select {COLUMNS} from reconciliations where id = $1");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).fetch_one(pool).await?))
+    }
+
+    /// Resolves an open item with the final record; `Conflict` when it was already resolved.
+    pub async fn resolve_reconciliation(
+        &self,
+        id: i64,
+        record: &str,
+        rationale: &str,
+        by: i64,
+        now_ms: i64,
+    ) -> Result<Reconciliation, StoreError> {
+        let sql = format!(
+            "update reconciliations set status = 'resolved', final_record = $1, rationale = $2, resolved_by = $3, resolved_ms = $4 \
+             where id = $5 and status = 'open' returning {COLUMNS}"
+        );
+        let row: Option<Reconciliation> = with_pool!(self, |pool| {
+            sqlx::query_as(&sql)
+                .bind(record)
+                .bind(rationale)
+                .bind(by)
+                .bind(now_ms)
+                .bind(id)
+                .fetch_optional(pool)
+                .await?
+        });
+        row.ok_or_else(|| StoreError::Conflict(format!("reconciliation {id} is already resolved")))
+    }
+
+    /// The submitted annotations of an episode: (user id, username, record JSON), by slot.
+    pub async fn episode_annotations(&self, episode_id: i64) -> Result<Vec<(i64, String, String)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select n.user_id, u.username, n.record from annotations n join assignments a on a.id = n.assignment_id \
+                 join users u on u.id = n.user_id where n.episode_id = $1 order by a.slot",
+            )
+            .bind(episode_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+}

@@ -1,0 +1,143 @@
+//! The reconciliation queue: items open where annotators disagree (and only there), reviewers
+//! see both annotations and decide the final record with a rationale, once. Every backend.
+
+mod common;
+
+use cairn::db::NewEpisode;
+use cairn::domain::Role;
+use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
+use cairn::media::timing::timing;
+use common::TestApp;
+use serde_json::{Value, json};
+
+fn record(success: bool, score: i64) -> Value {
+    json!({"success": success, "score": score, "failure_cause": if success { Value::Null } else { json!("grasp") },
+        "borderline": false, "confidence": 0.8, "difficulty": 0.4, "instruction": "pick up the red cube and place it on the tray",
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null}], "events": [], "metadata": {}})
+}
+
+#[tokio::test]
+async fn disagreements_open_items_that_reviewers_resolve_once() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (ann, bob, rev) = (
+            app.user("ann", Role::Annotator).await,
+            app.user("bob", Role::Annotator).await,
+            app.user("rev", Role::Reviewer).await,
+        );
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for u in [ann.id, bob.id, rev.id] {
+            store.add_member(p.id, u, 0).await.expect("member");
+        }
+        let ts: Vec<i64> = (0..30).map(|i| i * 33_333_333).collect();
+        let m = Manifest {
+            version: MANIFEST_VERSION,
+            format: "test".into(),
+            task: None,
+            robot: None,
+            operator: None,
+            attrs: Default::default(),
+            start_ns: 0,
+            duration_ns: ts[29],
+            reference_camera: 0,
+            cameras: vec![CameraManifest {
+                name: "front".into(),
+                frame_count: 30,
+                width: 8,
+                height: 8,
+                source: "raw".into(),
+                color_order: "rgb".into(),
+                timing: timing(&ts),
+            }],
+            streams: vec![],
+        };
+        // Episode 0: agreement. Episode 1: success differs. Episode 2: scores 90 and 30.
+        let labels = [[(true, 90), (true, 85)], [(true, 90), (false, 10)], [(true, 90), (true, 30)]];
+        let mut ids = Vec::new();
+        for i in 0..3 {
+            let key = format!("e{i}");
+            let e = NewEpisode {
+                project_id: p.id,
+                batch: "b",
+                content_hash: &key,
+                media_key: &key,
+                source_name: &key,
+                source_bytes: 1,
+                created_by: None,
+                manifest: &m,
+                now_ms: 0,
+            };
+            ids.push(store.insert_episode(&e).await.expect("episode"));
+        }
+        for (slot, user) in [ann.id, bob.id].iter().enumerate() {
+            for _ in 0..3 {
+                let a = store.next_assignment_with(p.id, *user, 2, 0).await.expect("next").expect("one");
+                let i = ids.iter().position(|id| *id == a.episode_id).expect("ours");
+                let (s, score) = labels[i][slot];
+                store.submit(&a, &record(s, score).to_string(), "[]", 1, 0).await.expect("submit");
+            }
+        }
+        let reviewer = app.login("rev").await;
+        let url = format!("/api/v1/reconciliation?project={}", p.id);
+        assert_eq!(app.get(&url, &app.login("ann").await).await.status, 403, "annotators stay blind");
+        let items = app.get(&url, &reviewer).await;
+        assert_eq!(items.status, 200, "{}", items.text());
+        let items = items.json();
+        let by_episode: Vec<(i64, Vec<String>)> = items
+            .as_array()
+            .expect("items")
+            .iter()
+            .map(|i| {
+                (
+                    i["episode_id"].as_i64().expect("e"),
+                    i["reasons"]
+                        .as_array()
+                        .expect("r")
+                        .iter()
+                        .map(|r| r["code"].as_str().expect("c").to_owned())
+                        .collect(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            by_episode,
+            [
+                (ids[1], vec!["success".to_owned(), "partial_credit".to_owned()]),
+                (ids[2], vec!["partial_credit".to_owned()])
+            ],
+            "{backend}"
+        );
+        let first = &items[0];
+        assert_eq!(first["annotations"].as_array().map(Vec::len), Some(2), "both annotations side by side");
+        assert_eq!(first["annotations"][1]["username"], "bob");
+        assert_eq!(first["status"], "open");
+        // Asking again opens nothing new.
+        assert_eq!(app.get(&url, &reviewer).await.json().as_array().map(Vec::len), Some(2));
+
+        let id = first["id"].as_i64().expect("id");
+        let resolve = format!("/api/v1/reconciliation/{id}/resolve");
+        let mut bad = record(true, 90);
+        bad["score"] = json!(101);
+        let r = app.post(&resolve, &reviewer, json!({"record": bad, "rationale": "x"})).await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("record.score")));
+        let r = app.post(&resolve, &reviewer, json!({"record": record(true, 88), "rationale": "  "})).await;
+        assert_eq!(r.json()["error"]["field"], "rationale");
+        let r = app.post(&resolve, &reviewer, json!({"record": record(true, 88),
+            "rationale": "the cube ends on the tray; bob missed the regrasp", "protocol_note": "a regrasp after a slip still counts as success"})).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        let done = r.json();
+        assert_eq!((done["status"].as_str(), done["resolved_by"].as_i64()), (Some("resolved"), Some(rev.id)));
+        assert_eq!(done["final_record"]["score"], 88);
+        assert_eq!(
+            app.post(&resolve, &reviewer, json!({"record": record(true, 88), "rationale": "again"})).await.status,
+            409
+        );
+        let notes = app.get(&format!("/api/v1/projects/{}/protocol", p.id), &reviewer).await.json();
+        assert_eq!(notes["notes"][0]["text"], "a regrasp after a slip still counts as success");
+        // Open items come first.
+        let after = app.get(&url, &reviewer).await.json();
+        assert_eq!((after[0]["status"].as_str(), after[1]["status"].as_str()), (Some("open"), Some("resolved")));
+    }
+}
