@@ -109,7 +109,14 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
         let store = db.store().await;
         let project = store.project_by_name("Demo pick-place").await.expect("demo project");
         assert_eq!(store.members(project.id).await.expect("members").len(), 5);
-        assert_eq!(store.list_projects().await.expect("list").len(), 1);
+        let names: Vec<String> = store.list_projects().await.expect("list").into_iter().map(|p| p.name).collect();
+        assert_eq!(names, ["Demo agreement (simulated)", "Demo pick-place"]);
+        let sim = store.project_by_name("Demo agreement (simulated)").await.expect("sim");
+        assert_eq!(
+            store.project_annotations(sim.id).await.expect("annotations").len(),
+            4,
+            "2 episodes × 2 simulated annotators"
+        );
         let (episodes, total) = store.list_episodes(project.id, None, 10, 0).await.expect("episodes");
         assert_eq!(total, 2);
         let e = store.episode(episodes[0].id).await.expect("episode");

@@ -136,6 +136,14 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         );
         let notes = app.get(&format!("/api/v1/projects/{}/protocol", p.id), &reviewer).await.json();
         assert_eq!(notes["notes"][0]["text"], "a regrasp after a slip still counts as success");
+        // The dashboard shows the batch (success kappa 0: halt), the gates and the queue.
+        let dash = app.get(&format!("/projects/{}/dashboard", p.id), &reviewer).await;
+        assert_eq!(dash.status, 200);
+        let html = dash.text();
+        assert!(html.contains("Agreement and quality") && html.contains("status-halt"), "{html}");
+        assert!(html.contains("<dt>Awaiting reconciliation</dt><dd>1</dd>"), "one item left open");
+        assert!(html.contains("0 of 6 submits rejected"), "the gates-too-permissive warning");
+        assert_eq!(app.get(&format!("/projects/{}/dashboard", p.id), &app.login("ann").await).await.status, 403);
         // Open items come first.
         let after = app.get(&url, &reviewer).await.json();
         assert_eq!((after[0]["status"].as_str(), after[1]["status"].as_str()), (Some("open"), Some("resolved")));

@@ -166,10 +166,123 @@ pub async fn run(config: Config, serve: bool, size: DemoSize) -> anyhow::Result<
         "  {} demo episodes in batches demo-a, demo-b, demo-c ({new} new, {present} already present)",
         new + present
     );
+    simulated_agreement(&state, &dir, size, &ids, now).await?;
     store.close().await;
     if serve {
         println!("Open http://{} and log in with one of the users above.", config.listen);
         crate::serve::run(config).await?;
     }
     Ok(())
+}
+
+/// Scores of the two simulated annotators per batch: close (ship), noisy (reconcile), and a
+/// batch where they also disagree on success (halt).
+const SIM_SCORES: [([i64; 4], [i64; 4]); 3] =
+    [([90, 85, 15, 88], [92, 80, 20, 86]), ([90, 30, 85, 50], [78, 42, 66, 64]), ([90, 85, 88, 20], [30, 82, 35, 75])];
+
+/// A second demo project, "Demo agreement (simulated)", holding the same episodes annotated by
+/// two simulated annotators, so that the dashboard, the agreement report and the
+/// reconciliation queue have something to show from the first run: one batch that ships, one
+/// to reconcile, one halted. The main demo project stays untouched for real annotators.
+async fn simulated_agreement(
+    state: &crate::state::AppState,
+    dir: &std::path::Path,
+    size: DemoSize,
+    people: &[i64],
+    now: i64,
+) -> anyhow::Result<()> {
+    let store = &state.store;
+    let name = "Demo agreement (simulated)";
+    let project = match store.project_by_name(name).await {
+        Ok(p) => p,
+        Err(StoreError::NotFound) => store.create_project(name, TaskType::PickPlace, None, now).await?,
+        Err(e) => return Err(e.into()),
+    };
+    for id in people.iter().skip(2) {
+        store.add_member(project.id, *id, now).await?; // reviewer, lead, admin
+    }
+    let mut sims = Vec::new();
+    for sim in ["sim-annotator-1", "sim-annotator-2"] {
+        let u = match store.user_by_name(sim).await {
+            Ok(u) => u,
+            Err(StoreError::NotFound) => {
+                let hash = password::hash(secret::new_password()).await?;
+                let u = store.create_user(sim, &hash, Role::Annotator, now).await?;
+                store.disable_user(sim).await?; // simulated: nobody logs in as them
+                u
+            }
+            Err(e) => return Err(e.into()),
+        };
+        store.add_member(project.id, u.id, now).await?;
+        sims.push(u.id);
+    }
+    let plans = plans(size);
+    for (i, (batch, _)) in plans.iter().enumerate() {
+        let req = crate::ingest::pipeline::Request {
+            project_id: project.id,
+            batch: batch.clone(),
+            source_name: format!("{batch}/episode_{i}.hdf5"),
+            path: dir.join(batch).join(format!("episode_{i}.hdf5")),
+            created_by: None,
+            options: Default::default(),
+        };
+        if let crate::ingest::pipeline::Outcome::Failed { error, .. } = state.ingestor.ingest(req, |_| {}).await? {
+            anyhow::bail!("demo episode failed to ingest: {error}");
+        }
+    }
+    let (episodes, _) = store.list_episodes(project.id, None, 1000, 0).await?;
+    for (slot, user) in sims.iter().enumerate() {
+        while let Some(a) = store.next_assignment_with(project.id, *user, 2, now).await? {
+            let Some(e) = episodes.iter().find(|e| e.id == a.episode_id) else { break };
+            let i: usize = e
+                .source_name
+                .split("episode_")
+                .nth(1)
+                .and_then(|r| r.trim_end_matches(".hdf5").parse().ok())
+                .unwrap_or(0);
+            let plan = &plans[i.min(plans.len() - 1)].1;
+            let batch = ["demo-a", "demo-b", "demo-c"].iter().position(|b| *b == e.batch).unwrap_or(0);
+            let score = if slot == 0 { SIM_SCORES[batch].0[i % 4] } else { SIM_SCORES[batch].1[i % 4] };
+            let record = simulated_record(plan, e.frame_count, slot, batch, score);
+            store.submit(&a, &record.to_string(), "[]", 1, now).await?;
+        }
+    }
+    println!(
+        "  project {name:?} (id {}): the same episodes labelled by two simulated annotators (a batch to ship, one to reconcile, one halted)",
+        project.id
+    );
+    Ok(())
+}
+
+/// One simulated annotator's labels of a demo episode: the plan's truth, shifted by a
+/// batch-dependent number of frames for the second annotator.
+fn simulated_record(plan: &Plan, frames: i64, slot: usize, batch: usize, score: i64) -> serde_json::Value {
+    let shift = if slot == 0 { 0 } else { [1, 2, 6][batch] };
+    let at = |f: f64| ((f * frames as f64).round() as i64 + shift).clamp(1, frames - 1);
+    let [g0, t0, p0] = plan.phases;
+    let cuts = [at(g0), at(t0), at(p0)];
+    // The truth, except in the halted batch, where the second annotator calls two episodes the
+    // other way.
+    let truth = plan.outcome == crate::demo::Outcome::Success;
+    let success = if batch == 2 && slot == 1 && plan.seed % 2 == 1 { !truth } else { truth };
+    let phases = ["reach", "grasp", "transport", "place"];
+    let mut segments = Vec::new();
+    let mut start = 0;
+    for (k, end) in cuts.iter().copied().chain(std::iter::once(frames)).enumerate() {
+        segments.push(
+            serde_json::json!({"phase": phases[k], "start_frame": start, "end_frame": end.max(start + 1), "arm": null}),
+        );
+        start = end.max(start + 1);
+    }
+    let contact = at(g0 + (t0 - g0) * 0.55);
+    let verb = if slot == 0 || batch == 0 { "pick up" } else { "grasp" };
+    serde_json::json!({
+        "success": success, "score": score,
+        "failure_cause": if success { serde_json::Value::Null } else { serde_json::json!("grasp") },
+        "borderline": false, "confidence": 0.8, "difficulty": 0.3,
+        "instruction": format!("{verb} the {} cube and place it on the white tray", plan.colour.0),
+        "segments": segments,
+        "events": [{"type": "first_contact", "frame": contact, "arm": null}, {"type": "release", "frame": at(p0 + (1.0 - p0) * 0.3), "arm": null}],
+        "metadata": {}
+    })
 }

@@ -432,3 +432,49 @@ impl Store {
         }))
     }
 }
+
+/// A submit as the dashboard counts it.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct SubmissionRow {
+    /// Annotator.
+    pub user_id: i64,
+    /// Their name.
+    pub username: String,
+    /// `accepted` or `rejected`.
+    pub status: String,
+    /// Gate verdicts (JSON).
+    pub gates: String,
+    /// Active time of the assignment so far, ms.
+    pub active_ms: Option<i64>,
+}
+
+impl Store {
+    /// Every submit of a project, with its annotator and the assignment's active time.
+    pub async fn project_submissions(&self, project_id: i64) -> Result<Vec<SubmissionRow>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select a.user_id, u.username, s.status, s.gates, v.active_ms from submissions s \
+                 join assignments a on a.id = s.assignment_id join users u on u.id = a.user_id \
+                 left join assignment_views v on v.assignment_id = a.id where a.project_id = $1 order by s.id",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+
+    /// Queue sizes: (episodes, assignments in progress, assignments submitted, open reconciliation items).
+    pub async fn queue_sizes(&self, project_id: i64) -> Result<(i64, i64, i64, i64), StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select (select count(*) from episodes where project_id = $1), \
+                 (select count(*) from assignments where project_id = $1 and status = 'in_progress'), \
+                 (select count(*) from assignments where project_id = $1 and status = 'submitted'), \
+                 (select count(*) from reconciliations where project_id = $1 and status = 'open')",
+            )
+            .bind(project_id)
+            .fetch_one(pool)
+            .await?
+        }))
+    }
+}

@@ -16,7 +16,7 @@ mod protocols;
 mod reconciliation;
 mod sessions;
 
-pub use assignments::{Assignment, AssignmentListed, BatchAnnotation};
+pub use assignments::{Assignment, AssignmentListed, BatchAnnotation, SubmissionRow};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use protocols::{ProtocolNote, ProtocolVersion};

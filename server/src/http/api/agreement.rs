@@ -49,6 +49,12 @@ pub async fn show(
     IdPath(id): IdPath,
 ) -> Result<Json<ProjectAgreement>, AppError> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
+    Ok(Json(compute(&state, &project).await?))
+}
+
+/// The agreement report of a project (shared by the API and the dashboard page).
+pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Result<ProjectAgreement, AppError> {
+    let id = project.id;
     let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let rows = state.store.project_annotations(id).await?;
     let mut batches: ByBatch = BTreeMap::new();
@@ -82,5 +88,5 @@ pub async fn show(
             }
         })
         .collect();
-    Ok(Json(ProjectAgreement { thresholds, batches }))
+    Ok(ProjectAgreement { thresholds, batches })
 }

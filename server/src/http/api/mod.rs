@@ -1,7 +1,7 @@
 //! The JSON API under `/api/v1`, and its OpenAPI document (generated from the handlers'
 //! annotations, served at `/api/v1/openapi.json`).
 
-mod agreement;
+pub mod agreement;
 mod assignments;
 mod episodes;
 mod me;
@@ -9,7 +9,7 @@ mod media;
 mod openapi;
 mod projects;
 mod protocol;
-mod reconciliation;
+pub mod reconciliation;
 mod session;
 
 use crate::state::AppState;

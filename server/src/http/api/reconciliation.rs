@@ -71,7 +71,7 @@ async fn item(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
 /// Opens items for every episode that needs one: disagreement on success, partial credit more
 /// than one band apart, a boundary or event beyond the tolerance, or a batch whose success
 /// agreement is in `reconcile`.
-async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<(), AppError> {
+pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<(), AppError> {
     let now = state.clock.now_ms();
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let t = protocol.thresholds;

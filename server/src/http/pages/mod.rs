@@ -4,6 +4,7 @@
 
 mod account;
 mod annotate;
+mod dashboard;
 mod login;
 mod projects;
 
@@ -29,6 +30,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/members", post(projects::add_member))
         .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
         .route("/projects/{id}/queue", get(annotate::queue))
+        .route("/projects/{id}/dashboard", get(dashboard::show))
         .route("/projects/{id}/next", post(annotate::next))
         .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))

@@ -117,6 +117,7 @@ struct ProjectPage {
     project: Project,
     members: Vec<Member>,
     can_manage: bool,
+    can_review: bool,
     error: Option<String>,
 }
 
@@ -153,6 +154,7 @@ async fn project_page(
         project,
         members,
         can_manage: is_lead(user),
+        can_review: user.user.role >= crate::domain::Role::Reviewer,
         error: error.map(|e| e.public_message()),
     };
     Ok(render(status, &page))
