@@ -160,15 +160,35 @@ pub async fn resolve(
     IdPath(id): IdPath,
     ApiJson(res): ApiJson<Resolution>,
 ) -> Result<Json<Item>, AppError> {
+    Ok(Json(resolve_item(&state, &user, id, res).await?))
+}
+
+/// Loads an item for a reviewer of its project (404 for anyone else).
+pub async fn load(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+) -> Result<(Reconciliation, crate::domain::Project), AppError> {
     let not_found = || AppError::NotFound(format!("reconciliation item {id} not found"));
     let r = state.store.reconciliation(id).await.map_err(|e| match e {
         crate::db::StoreError::NotFound => not_found(),
         other => other.into(),
     })?;
-    let project = authz::project(&state, &user, r.project_id, ProjectAction::Reconcile).await.map_err(|e| match e {
+    let project = authz::project(state, user, r.project_id, ProjectAction::Reconcile).await.map_err(|e| match e {
         AppError::NotFound(_) => not_found(),
         other => other,
     })?;
+    Ok((r, project))
+}
+
+/// An item with its annotations, for the reviewer page.
+pub async fn item_of(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
+    item(state, r).await
+}
+
+/// Resolves an item (shared by the API and the reviewer page).
+pub async fn resolve_item(state: &AppState, user: &CurrentUser, id: i64, res: Resolution) -> Result<Item, AppError> {
+    let (r, project) = load(state, user, id).await?;
     let now = state.clock.now_ms();
     let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let episode = state.episode(r.episode_id).await?;
@@ -184,5 +204,5 @@ pub async fn resolve(
         state.store.add_protocol_note(project.id, version, note, user.user.id, now).await?;
     }
     tracing::info!(item = id, episode = r.episode_id, by = %user.user.username, "reconciled");
-    Ok(Json(item(&state, resolved).await?))
+    item(state, resolved).await
 }

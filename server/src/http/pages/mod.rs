@@ -7,6 +7,7 @@ mod annotate;
 mod dashboard;
 mod login;
 mod projects;
+mod reconcile;
 
 use super::error::AppError;
 use crate::auth::CurrentUser;
@@ -31,6 +32,8 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
         .route("/projects/{id}/queue", get(annotate::queue))
         .route("/projects/{id}/dashboard", get(dashboard::show))
+        .route("/projects/{id}/reconcile", get(reconcile::list))
+        .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
         .route("/projects/{id}/next", post(annotate::next))
         .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))

@@ -1,0 +1,332 @@
+//! The reviewer's pages: the reconciliation queue and one item, with both annotators' segments
+//! and events as parallel lanes on one timeline (differences beyond the tolerance in red) and
+//! both forms side by side; the reviewer takes A or B field by field, or edits, and says why.
+
+use super::{Nav, VERSION, render, see_other};
+use crate::auth::{CurrentUser, PageUser};
+use crate::authz::{self, ProjectAction};
+use crate::domain::agreement::{Span, boundaries, match_within};
+use crate::domain::annotation::Record;
+use crate::http::IdPath;
+use crate::http::api::reconciliation::{self, Resolution};
+use crate::http::error::{AppError, PageError};
+use crate::http::json::ApiForm;
+use crate::state::AppState;
+use askama::Template;
+use axum::extract::{Query, State};
+use axum::http::StatusCode;
+use axum::response::Response;
+use serde::Deserialize;
+use std::collections::HashMap;
+
+struct Row {
+    id: i64,
+    source: String,
+    batch: String,
+    reasons: String,
+    status: String,
+}
+
+#[derive(Template)]
+#[template(path = "reconcile_list.html")]
+struct ListPage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    project: crate::domain::Project,
+    items: Vec<Row>,
+    notice: Option<&'static str>,
+}
+
+/// `?notice=`.
+#[derive(Deserialize)]
+pub struct NoticeQuery {
+    #[serde(default)]
+    notice: String,
+}
+
+fn reasons_text(r: &[crate::domain::reconcile::Reason]) -> String {
+    r.iter().map(|x| x.code.replace('_', " ")).collect::<Vec<_>>().join(", ")
+}
+
+/// `GET /projects/{id}/reconcile`.
+pub async fn list(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    Query(q): Query<NoticeQuery>,
+) -> Result<Response, PageError> {
+    let project = authz::project(&state, &user, id, ProjectAction::Reconcile).await?;
+    reconciliation::sync(&state, &project).await?;
+    let mut items = Vec::new();
+    for r in state.store.reconciliations(id).await? {
+        let e = state.episode(r.episode_id).await?;
+        let reasons: Vec<crate::domain::reconcile::Reason> = serde_json::from_str(&r.reasons).unwrap_or_default();
+        items.push(Row {
+            id: r.id,
+            source: e.episode.source_name.clone(),
+            batch: e.episode.batch.clone(),
+            reasons: reasons_text(&reasons),
+            status: r.status,
+        });
+    }
+    let notice = (q.notice == "resolved").then_some("Saved: the final record is kept with your rationale.");
+    Ok(render(
+        StatusCode::OK,
+        &ListPage { nav: Nav::of(&user), section: "projects", version: VERSION, project, items, notice },
+    ))
+}
+
+struct SegView {
+    x: f64,
+    label_x: f64,
+    w: f64,
+    index: usize,
+    phase: String,
+    title: String,
+    diff: bool,
+}
+
+struct EventView {
+    x: f64,
+    title: String,
+    diff: bool,
+}
+
+struct LaneView {
+    y: i64,
+    label: String,
+    segments: Vec<SegView>,
+    events: Vec<EventView>,
+}
+
+struct FieldView {
+    key: &'static str,
+    name: &'static str,
+    a: String,
+    b: String,
+    differs: bool,
+    prefer_b: bool,
+    editable: bool,
+}
+
+#[derive(Template)]
+#[template(path = "reconcile_item.html")]
+struct ItemPage {
+    nav: Option<Nav>,
+    section: &'static str,
+    version: &'static str,
+    id: i64,
+    project_id: i64,
+    source: String,
+    reasons: String,
+    frames: i64,
+    svg_height: i64,
+    lanes: Vec<LaneView>,
+    name_a: String,
+    name_b: String,
+    fields: Vec<FieldView>,
+    error: Option<String>,
+}
+
+fn lanes(a: &Record, b: &Record, names: [&str; 2], frames: i64, phases: &[String], tol: (i64, i64)) -> Vec<LaneView> {
+    let x = |f: i64| 1000.0 * f as f64 / frames.max(1) as f64;
+    let spans = |r: &Record| {
+        r.segments
+            .iter()
+            .map(|s| Span { phase: s.phase.clone(), start: s.start_frame, end: s.end_frame })
+            .collect::<Vec<_>>()
+    };
+    let (ba, bb) = (boundaries(&spans(a), frames), boundaries(&spans(b), frames));
+    let matched = |f: i64, other: &[i64]| f <= 0 || f >= frames || !match_within(&[f], other, tol.0).is_empty();
+    [(a, b, &bb, names[0]), (b, a, &ba, names[1])]
+        .into_iter()
+        .enumerate()
+        .map(|(i, (me, other, other_b, name))| LaneView {
+            y: i as i64 * 70,
+            label: name.to_owned(),
+            segments: me
+                .segments
+                .iter()
+                .map(|s| SegView {
+                    x: x(s.start_frame),
+                    label_x: x(s.start_frame) + 4.0,
+                    w: (x(s.end_frame) - x(s.start_frame)).max(1.0),
+                    index: phases.iter().position(|p| *p == s.phase).unwrap_or(0) % 8,
+                    phase: s.phase.clone(),
+                    title: format!("{} [{}, {})", s.phase, s.start_frame, s.end_frame),
+                    diff: !matched(s.start_frame, other_b) || !matched(s.end_frame, other_b),
+                })
+                .collect(),
+            events: me
+                .events
+                .iter()
+                .map(|e| {
+                    let theirs: Vec<i64> = other.events.iter().filter(|o| o.kind == e.kind).map(|o| o.frame).collect();
+                    EventView {
+                        x: x(e.frame),
+                        title: format!("{} at {}", e.kind, e.frame),
+                        diff: match_within(&[e.frame], &theirs, tol.1).is_empty(),
+                    }
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+fn summary_segments(r: &Record) -> String {
+    r.segments
+        .iter()
+        .map(|s| format!("{} [{}, {})", s.phase, s.start_frame, s.end_frame))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn summary_events(r: &Record) -> String {
+    r.events.iter().map(|e| format!("{} @ {}", e.kind, e.frame)).collect::<Vec<_>>().join("; ")
+}
+
+fn fields(a: &Record, b: &Record) -> Vec<FieldView> {
+    let f = |key, name, a: String, b: String, editable| FieldView {
+        key,
+        name,
+        differs: a != b,
+        a,
+        b,
+        prefer_b: false,
+        editable,
+    };
+    vec![
+        f("success", "Success", a.success.to_string(), b.success.to_string(), false),
+        f("score", "Partial credit", a.score.to_string(), b.score.to_string(), true),
+        f(
+            "failure_cause",
+            "Failure cause",
+            a.failure_cause.clone().unwrap_or_default(),
+            b.failure_cause.clone().unwrap_or_default(),
+            false,
+        ),
+        f("borderline", "Borderline", a.borderline.to_string(), b.borderline.to_string(), false),
+        f("confidence", "Confidence", a.confidence.to_string(), b.confidence.to_string(), false),
+        f("difficulty", "Difficulty", a.difficulty.to_string(), b.difficulty.to_string(), false),
+        f("instruction", "Instruction", a.instruction.clone(), b.instruction.clone(), true),
+        f("segments", "Segments", summary_segments(a), summary_segments(b), false),
+        f("events", "Events", summary_events(a), summary_events(b), false),
+    ]
+}
+
+async fn item_page(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    status: StatusCode,
+    error: Option<String>,
+) -> Result<Response, PageError> {
+    let (r, project) = reconciliation::load(state, user, id).await?;
+    let item = reconciliation::item_of(state, r).await?;
+    if item.annotations.len() < 2 {
+        return Err(AppError::Conflict("this item has fewer than two annotations".into()).into());
+    }
+    let parse =
+        |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(|e| AppError::Internal(e.into()));
+    let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
+    let e = state.episode(item.item.episode_id).await?;
+    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let names = [item.annotations[0].username.as_str(), item.annotations[1].username.as_str()];
+    let t = protocol.thresholds;
+    let page = ItemPage {
+        nav: Nav::of(user),
+        section: "projects",
+        version: VERSION,
+        id,
+        project_id: project.id,
+        source: e.episode.source_name.clone(),
+        reasons: reasons_text(&item.reasons),
+        frames: e.episode.frame_count,
+        svg_height: 140,
+        lanes: lanes(&a, &b, names, e.episode.frame_count, &protocol.phases, (t.boundary_frames, t.event_frames)),
+        name_a: names[0].to_owned(),
+        name_b: names[1].to_owned(),
+        fields: fields(&a, &b),
+        error,
+    };
+    Ok(render(status, &page))
+}
+
+/// `GET /reconcile/{item}`.
+pub async fn show(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+) -> Result<Response, PageError> {
+    item_page(&state, &user, id, StatusCode::OK, None).await
+}
+
+/// `POST /reconcile/{item}`: builds the final record from the choices and resolves.
+pub async fn resolve(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    ApiForm(form): ApiForm<HashMap<String, String>>,
+) -> Result<Response, PageError> {
+    let (r, project) = reconciliation::load(&state, &user, id).await?;
+    let item = reconciliation::item_of(&state, r).await?;
+    if item.annotations.len() < 2 {
+        return Err(AppError::Conflict("this item has fewer than two annotations".into()).into());
+    }
+    let parse =
+        |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(|e| AppError::Internal(e.into()));
+    let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
+    let take = |key: &str| if form.get(&format!("take_{key}")).map(String::as_str) == Some("b") { &b } else { &a };
+    let edit = |key: &str| form.get(&format!("edit_{key}")).map(|s| s.trim().to_owned()).filter(|s| !s.is_empty());
+    let score = match edit("score") {
+        Some(s) => match s.parse::<i64>() {
+            Ok(v) => v,
+            Err(_) => {
+                return item_page(
+                    &state,
+                    &user,
+                    id,
+                    StatusCode::UNPROCESSABLE_ENTITY,
+                    Some(format!("partial credit: {s:?} is not a number")),
+                )
+                .await;
+            }
+        },
+        None => take("score").score,
+    };
+    let success = take("success").success;
+    let record = Record {
+        success,
+        score,
+        failure_cause: if success {
+            None
+        } else {
+            take("failure_cause")
+                .failure_cause
+                .clone()
+                .or_else(|| a.failure_cause.clone())
+                .or_else(|| b.failure_cause.clone())
+        },
+        borderline: take("borderline").borderline,
+        confidence: take("confidence").confidence,
+        difficulty: take("difficulty").difficulty,
+        instruction: edit("instruction").unwrap_or_else(|| take("instruction").instruction.clone()),
+        segments: take("segments").segments.clone(),
+        events: take("events").events.clone(),
+        metadata: take("metadata").metadata.clone(),
+    };
+    let res = Resolution {
+        record,
+        rationale: form.get("rationale").cloned().unwrap_or_default(),
+        protocol_note: form.get("protocol_note").cloned(),
+    };
+    match reconciliation::resolve_item(&state, &user, id, res).await {
+        Ok(_) => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
+        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_))) => {
+            let (status, _) = e.status_and_code();
+            item_page(&state, &user, id, status, Some(e.public_message())).await
+        }
+        Err(e) => Err(e.into()),
+    }
+}
