@@ -368,3 +368,56 @@ async fn quality_gates_reject_careless_work_and_keep_it() {
         );
     }
 }
+
+#[tokio::test]
+async fn prelabels_are_imported_and_gate_disagreeing_success_labels() {
+    for db in common::backends().await {
+        let app = TestApp::new(db).await;
+        let (p, ann, _) = setup(&app).await;
+        let lead = app.login("lee").await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let (id, episode) =
+            (a["assignment"]["id"].as_i64().expect("id"), a["assignment"]["episode_id"].as_i64().expect("e"));
+        let url = format!("/api/v1/projects/{p}/prelabels");
+        let label = json!({"episode_id": episode, "success": false, "confidence": 0.95});
+        assert_eq!(app.post(&url, &ann, json!({"source": "vlm", "labels": [label.clone()]})).await.status, 403);
+        let r = app.post(&url, &lead, json!({"source": "vlm", "labels": [label.clone(), {"episode": "nope.hdf5", "success": true, "confidence": 0.5}]})).await;
+        assert_eq!(
+            (r.status.as_u16(), r.json()["error"]["field"].as_str()),
+            (422, Some("labels[1].episode")),
+            "{}",
+            r.text()
+        );
+        let r = app
+            .post(
+                &url,
+                &lead,
+                json!({"source": "vlm", "labels": [{"episode_id": episode, "success": true, "confidence": 1.5}]}),
+            )
+            .await;
+        assert_eq!(r.json()["error"]["field"], "labels[0].confidence");
+        let r = app.post(&url, &lead, json!({"source": "vlm", "labels": [label, {"episode": "flat.hdf5", "success": true, "confidence": 0.7}]})).await;
+        assert_eq!((r.status.as_u16(), r.json()["stored"].as_u64()), (200, Some(2)), "{}", r.text());
+
+        view_all(&app, &ann, id).await;
+        let frames =
+            app.get(&format!("/api/v1/episodes/{episode}"), &ann).await.json()["frame_count"].as_i64().expect("n");
+        let submit = format!("/api/v1/assignments/{id}/submit");
+        let r = app.post(&submit, &ann, record(frames)).await.json();
+        let failed: Vec<&str> = r["gates"]
+            .as_array()
+            .expect("gates")
+            .iter()
+            .filter(|g| g["passed"] == false)
+            .filter_map(|g| g["code"].as_str())
+            .collect();
+        assert_eq!(failed, ["prelabel_disagreement"], "{r}");
+        let mut sure = record(frames);
+        sure["borderline"] = json!(true);
+        assert_eq!(
+            app.post(&submit, &ann, sure).await.json()["status"],
+            "accepted",
+            "a borderline flag answers the pre-label"
+        );
+    }
+}

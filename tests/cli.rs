@@ -111,6 +111,31 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
         assert_eq!(store.members(project.id).await.expect("members").len(), 5);
         let names: Vec<String> = store.list_projects().await.expect("list").into_iter().map(|p| p.name).collect();
         assert_eq!(names, ["Demo agreement (simulated)", "Demo pick-place"]);
+        let jsonl = db.dir.path().join("pre.jsonl");
+        std::fs::write(&jsonl, "{\"episode\": \"demo-a/episode_0.hdf5\", \"success\": true, \"confidence\": 0.93}\n\n")
+            .expect("write");
+        let out = ok(
+            &db,
+            &["prelabel", "import", &jsonl.display().to_string(), "--project", "Demo pick-place", "--source", "vlm"],
+        );
+        assert!(out.contains("1 pre-labels from \"vlm\" stored"), "{out}");
+        std::fs::write(&jsonl, "{\"episode\": \"missing.hdf5\", \"success\": true, \"confidence\": 0.9}\n")
+            .expect("write");
+        assert!(
+            fails(
+                &db,
+                &[
+                    "prelabel",
+                    "import",
+                    &jsonl.display().to_string(),
+                    "--project",
+                    "Demo pick-place",
+                    "--source",
+                    "vlm"
+                ]
+            )
+            .contains("labels[0].episode")
+        );
         let sim = store.project_by_name("Demo agreement (simulated)").await.expect("sim");
         assert_eq!(
             store.project_annotations(sim.id).await.expect("annotations").len(),

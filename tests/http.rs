@@ -95,6 +95,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/projects/{id}/protocol", "put"),
         ("/api/v1/projects/{id}/protocol/notes", "post"),
         ("/api/v1/reconciliation", "get"),
+        ("/api/v1/projects/{id}/prelabels", "post"),
         ("/api/v1/reconciliation/{id}/resolve", "post"),
         ("/api/v1/assignments/{id}", "get"),
         ("/api/v1/assignments/{id}/draft", "put"),

@@ -82,3 +82,42 @@ pub async fn create_token(state: &AppState, user: &CurrentUser, label: &str) -> 
         state.store.create_token(user.user.id, &secret::storage_hash(&token), label, state.clock.now_ms()).await?;
     Ok((meta, token))
 }
+
+/// Imports automated pre-labels from `source` into a project (leads): each label names its
+/// episode by id or source name; the first problem is a 422 naming `labels[i].<field>`, and
+/// then nothing is stored.
+pub async fn import_prelabels(
+    state: &AppState,
+    project_id: i64,
+    source: &str,
+    labels: &[crate::domain::prelabel::Prelabel],
+) -> Result<usize, AppError> {
+    let source = source.trim();
+    if source.is_empty() || source.chars().count() > 100 {
+        return Err(AppError::invalid("source", "name the automation, 1 to 100 characters"));
+    }
+    let mut resolved = Vec::new();
+    for (i, l) in labels.iter().enumerate() {
+        let at = format!("labels[{i}]");
+        l.check(&at)?;
+        let id = match (l.episode_id, &l.episode) {
+            (Some(id), _) => (state.store.episode_project(id).await.ok() == Some(project_id)).then_some(id),
+            (None, Some(name)) => state.store.episode_by_source(project_id, name.trim()).await?,
+            (None, None) => None,
+        };
+        let Some(id) = id else {
+            return Err(AppError::invalid(format!("{at}.episode"), "no such episode in this project"));
+        };
+        resolved.push((id, l.success, l.confidence, l.extra().to_string()));
+    }
+    let rows: Vec<crate::db::NewPrelabel<'_>> = resolved
+        .iter()
+        .map(|(episode_id, success, confidence, extra)| crate::db::NewPrelabel {
+            episode_id: *episode_id,
+            success: *success,
+            confidence: *confidence,
+            extra,
+        })
+        .collect();
+    Ok(state.store.upsert_prelabels(project_id, source, &rows, state.clock.now_ms()).await?)
+}

@@ -3,6 +3,7 @@
 mod admin;
 mod demo;
 mod ingest;
+mod prelabel;
 
 use crate::config::{Config, FileConfig, Overrides};
 use clap::{Parser, Subcommand};
@@ -71,6 +72,9 @@ pub enum Command {
     Project(admin::ProjectCommand),
     /// Ingest episode files (or folders of them, recursively) into a project.
     Ingest(ingest::IngestArgs),
+    /// Import automated pre-labels.
+    #[command(subcommand)]
+    Prelabel(prelabel::PrelabelCommand),
     /// Measure ingest, frame-fetch and stream-window performance (see docs/benchmarks.md).
     Bench {
         /// Which figures.
@@ -183,6 +187,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Token(cmd) => admin::token(&config, cmd).await,
         Command::Project(cmd) => admin::project(&config, cmd).await,
         Command::Ingest(args) => ingest::run(config, args).await,
+        Command::Prelabel(cmd) => prelabel::run(config, cmd).await,
         Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
         Command::Internal(_) => Ok(()),
     }

@@ -7,6 +7,7 @@ pub mod batch_agreement;
 mod episode;
 pub mod gates;
 mod model;
+pub mod prelabel;
 pub mod protocol;
 pub mod protocol_spec;
 pub mod reconcile;

@@ -248,7 +248,7 @@ pub async fn submit(
         vocabulary: &protocol.vocabulary,
         own_other_instructions: &others,
         episodes_differ: protocol.episodes_differ,
-        prelabel_success: None,
+        prelabel_success: state.store.prelabel(e.episode.id).await?.map(|p| p.0),
     };
     let verdicts = gates::check(&record, &ctx);
     let gates_json = serde_json::to_string(&verdicts).map_err(|e| AppError::Internal(e.into()))?;

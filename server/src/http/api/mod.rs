@@ -7,6 +7,7 @@ mod episodes;
 mod me;
 mod media;
 mod openapi;
+mod prelabels;
 mod projects;
 mod protocol;
 pub mod reconciliation;
@@ -43,6 +44,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/agreement", get(agreement::show))
         .route("/api/v1/projects/{id}/protocol", get(protocol::show).put(protocol::save))
         .route("/api/v1/projects/{id}/protocol/notes", post(protocol::note))
+        .route("/api/v1/projects/{id}/prelabels", post(prelabels::import))
         .route("/api/v1/reconciliation", get(reconciliation::list))
         .route("/api/v1/reconciliation/{id}/resolve", post(reconciliation::resolve))
         .route("/api/v1/projects/{id}/next", post(assignments::next))

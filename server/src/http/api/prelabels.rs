@@ -1,0 +1,46 @@
+//! `POST /api/v1/projects/{id}/prelabels`: automated labels per episode, with their source.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::domain::prelabel::Prelabel;
+use crate::http::IdPath;
+use crate::http::error::{AppError, ErrorBody};
+use crate::http::json::ApiJson;
+use crate::ops;
+use crate::state::AppState;
+use axum::Json;
+use axum::extract::State;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// A batch of pre-labels from one automation.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PrelabelImport {
+    /// The automation's name ("vlm-success-v3").
+    pub source: String,
+    /// The labels.
+    pub labels: Vec<Prelabel>,
+}
+
+/// How many were stored.
+#[derive(Serialize, ToSchema)]
+pub struct Imported {
+    /// Labels stored (replacing this source's earlier label of the same episode).
+    pub stored: usize,
+}
+
+/// Imports pre-labels (leads). The `prelabel_disagreement` gate compares annotators with them.
+#[utoipa::path(post, path = "/api/v1/projects/{id}/prelabels", tag = "prelabels", request_body = PrelabelImport,
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = Imported), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn import(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(body): ApiJson<PrelabelImport>,
+) -> Result<Json<Imported>, AppError> {
+    authz::project(&state, &user, id, ProjectAction::Ingest).await?;
+    Ok(Json(Imported { stored: ops::import_prelabels(&state, id, &body.source, &body.labels).await? }))
+}
