@@ -26,6 +26,17 @@ impl Default for Thresholds {
     }
 }
 
+impl From<super::protocol_spec::ProtocolThresholds> for Thresholds {
+    fn from(t: super::protocol_spec::ProtocolThresholds) -> Self {
+        Thresholds {
+            ship: t.ship,
+            reconcile: t.reconcile,
+            boundary_frames: t.boundary_frames,
+            event_frames: t.event_frames,
+        }
+    }
+}
+
 /// One annotation type's agreement in a batch.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct TypeAgreement {

@@ -70,12 +70,7 @@ pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Resu
             .push(record);
     }
     let t = protocol.thresholds;
-    let thresholds = Thresholds {
-        ship: t.ship,
-        reconcile: t.reconcile,
-        boundary_frames: t.boundary_frames,
-        event_frames: t.event_frames,
-    };
+    let thresholds = Thresholds::from(t);
     let batches = batches
         .into_iter()
         .map(|((batch, batch_id), episodes)| {

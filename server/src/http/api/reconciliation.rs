@@ -75,12 +75,7 @@ pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<
     let now = state.clock.now_ms();
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let t = protocol.thresholds;
-    let thresholds = Thresholds {
-        ship: t.ship,
-        reconcile: t.reconcile,
-        boundary_frames: t.boundary_frames,
-        event_frames: t.event_frames,
-    };
+    let thresholds = Thresholds::from(t);
     let mut batches: BTreeMap<i64, BTreeMap<i64, (i64, Vec<Record>)>> = BTreeMap::new();
     for row in state.store.project_annotations(project.id).await? {
         let rec: Record = serde_json::from_str(&row.record).map_err(json_err)?;
