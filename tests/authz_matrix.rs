@@ -47,10 +47,21 @@ struct Episodes {
     in_q: i64,
     /// The annotator's assignment on the episode in P.
     assignment: i64,
+    /// The batches of those episodes.
+    batch_p: i64,
+    batch_q: i64,
 }
 
 async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64, eps: &Episodes) {
-    let (ep, eq, a) = (eps.in_p, eps.in_q, eps.assignment);
+    let (ep, eq, a, bp, bq) = (eps.in_p, eps.in_q, eps.assignment, eps.batch_p, eps.batch_q);
+    let reviewers = [404, 403, 200, 200, 200];
+    let protocol =
+        serde_json::to_value(cairn::domain::protocol_spec::Protocol::for_task(cairn::domain::TaskType::PickPlace))
+            .expect("protocol");
+    let protocol_form = "required.success=on&phases=reach%0Agrasp&segment_count.min=2&segment_count.max=4&\
+        expected_secs.min=30&expected_secs.max=60&thresholds.coverage=0.8&thresholds.speed=0.6&thresholds.ship=0.8&\
+        thresholds.reconcile=0.6&thresholds.boundary_frames=3&thresholds.event_frames=5&thresholds.min_items=10&\
+        overlap=2&tier1.min_confidence=0.9&tier1.spot_check=0.1";
     let assignee_only = [404, 200, 404, 404, 404];
     let member = [404, 200, 200, 200, 200];
     let admin_only = [404, 404, 404, 404, 200];
@@ -120,6 +131,66 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         page(Method::POST, format!("/projects/{q}/members"), Some("username=newbie"), [404, 404, 404, 404, 303]),
         page(Method::POST, format!("/projects/{p}/members/{newbie}/remove"), None, [404, 403, 403, 303, 303]),
         page(Method::GET, "/account".into(), None, [200; 5]),
+        // Agreement, tier 1, halts and protocols (issue 5).
+        api(Method::GET, format!("/api/v1/projects/{p}/agreement"), None, reviewers),
+        api(Method::GET, format!("/api/v1/projects/{q}/agreement"), None, admin_only),
+        api(Method::GET, format!("/api/v1/projects/{p}/agreement/history"), None, reviewers),
+        api(Method::GET, format!("/api/v1/projects/{q}/agreement/history"), None, admin_only),
+        api(Method::GET, format!("/api/v1/projects/{p}/tier1"), None, reviewers),
+        api(Method::GET, format!("/api/v1/projects/{q}/tier1"), None, admin_only),
+        // Allowed, but the batch is not halted: 409.
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/batches/{bp}/reopen"),
+            Some(json!({"note": "n"})),
+            [404, 403, 403, 409, 409],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{q}/batches/{bq}/reopen"),
+            Some(json!({"note": "n"})),
+            [404, 404, 404, 404, 409],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/batches/{bq}/reopen"),
+            Some(json!({"note": "n"})),
+            [404, 403, 403, 404, 404],
+        ),
+        api(Method::GET, format!("/api/v1/projects/{p}/protocol"), None, member),
+        api(Method::GET, format!("/api/v1/projects/{q}/protocol"), None, admin_only),
+        api(Method::PUT, format!("/api/v1/projects/{p}/protocol"), Some(protocol.clone()), [404, 403, 403, 201, 201]),
+        api(Method::PUT, format!("/api/v1/projects/{q}/protocol"), Some(protocol), [404, 404, 404, 404, 201]),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/protocol/notes"),
+            Some(json!({"text": "n"})),
+            [404, 403, 201, 201, 201],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{q}/protocol/notes"),
+            Some(json!({"text": "n"})),
+            [404, 404, 404, 404, 201],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/prelabels"),
+            Some(json!({"source": "s", "labels": []})),
+            [404, 403, 403, 200, 200],
+        ),
+        api(Method::GET, format!("/api/v1/reconciliation?project={p}"), None, reviewers),
+        api(Method::GET, format!("/api/v1/reconciliation?project={q}"), None, admin_only),
+        page(Method::GET, format!("/projects/{p}/dashboard"), None, reviewers),
+        page(Method::GET, format!("/projects/{q}/dashboard"), None, admin_only),
+        page(Method::GET, format!("/projects/{p}/reconcile"), None, reviewers),
+        page(Method::GET, format!("/projects/{p}/protocol"), None, member),
+        page(Method::GET, format!("/projects/{q}/protocol"), None, admin_only),
+        page(Method::POST, format!("/projects/{p}/protocol"), Some(protocol_form), [404, 403, 403, 200, 200]),
+        page(Method::POST, format!("/projects/{q}/protocol"), Some(protocol_form), [404, 404, 404, 404, 200]),
+        page(Method::POST, format!("/projects/{p}/protocol/notes"), Some("text=n"), [404, 403, 303, 303, 303]),
+        page(Method::POST, format!("/projects/{p}/batches/{bp}/reopen"), Some("note=n"), [404, 403, 403, 409, 409]),
+        page(Method::POST, format!("/projects/{q}/batches/{bq}/reopen"), Some("note=n"), [404, 404, 404, 404, 409]),
     ];
     let mut serial = 0;
     for case in &cases {
@@ -207,7 +278,11 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         ingest(&app, p.id, "flat.hdf5").await;
         let in_q = ingest(&app, q.id, "flat_ns.hdf5").await;
         let assignment = store.next_assignment(p.id, users[1].id, 0).await.expect("next").expect("an assignment").id;
-        let eps = Episodes { in_p, in_q, assignment };
+        let batch_of = |e: i64| {
+            let store = store.clone();
+            async move { store.episode(e).await.expect("episode").episode.batch_id }
+        };
+        let eps = Episodes { in_p, in_q, assignment, batch_p: batch_of(in_p).await, batch_q: batch_of(in_q).await };
 
         let mut cookies = Vec::new();
         for (name, _) in ACTORS {

@@ -68,7 +68,7 @@ async fn batch(store: &Store, project: i64, batch: &str, users: [i64; 2], labels
             let a = store.next_assignment_with(project, *user, 2, 0).await.expect("next").expect("an assignment");
             let i = ids.iter().position(|id| *id == a.episode_id).expect("one of ours");
             let (s, score) = labels[i][slot];
-            store.submit(&a, &record(s, score), "[]", 1, 0).await.expect("submit");
+            store.submit(&a, &record(s, score), s, "[]", 1, 0).await.expect("submit");
         }
     }
 }

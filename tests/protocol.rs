@@ -114,3 +114,143 @@ async fn sqlx_version(app: &TestApp, assignment: i64) -> Option<i64> {
     assert_eq!(v["assignment"]["status"], "submitted");
     app.state.store.annotation_protocol_version(assignment).await.expect("query")
 }
+
+/// Posts a form.
+async fn form(app: &TestApp, path: &str, auth: &common::Auth, body: &str) -> common::Resp {
+    app.raw(Method::POST, path, auth, Some(body.as_bytes().to_vec()), "application/x-www-form-urlencoded").await
+}
+
+/// The pick-place defaults as the protocol form posts them, with `extra` pairs appended
+/// (a later pair of the same name wins).
+fn form_body(extra: &[(&str, &str)]) -> String {
+    let mut pairs: Vec<(String, String)> = vec![
+        ("required.success", "on"),
+        ("required.language", "on"),
+        ("required.segments", "on"),
+        ("phases", "reach\ngrasp\ntransport\nplace"),
+        ("segment_count.min", "4"),
+        ("segment_count.max", "6"),
+        ("events.first_contact", "on"),
+        ("events.release", "on"),
+        ("language", "on"),
+        ("episodes_differ", "on"),
+        ("expected_secs.min", "30"),
+        ("expected_secs.max", "60"),
+        ("thresholds.coverage", "0.8"),
+        ("thresholds.speed", "0.6"),
+        ("thresholds.ship", "0.8"),
+        ("thresholds.reconcile", "0.6"),
+        ("thresholds.boundary_frames", "3"),
+        ("thresholds.event_frames", "5"),
+        ("thresholds.min_items", "10"),
+        ("overlap", "2"),
+        ("tier1.min_confidence", "0.9"),
+        ("tier1.spot_check", "0.1"),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v.to_owned()))
+    .collect();
+    for (k, v) in extra {
+        pairs.retain(|(x, _)| x != k);
+        pairs.push(((*k).to_owned(), (*v).to_owned()));
+    }
+    pairs.iter().map(|(k, v)| format!("{}={}", enc(k), enc(v))).collect::<Vec<_>>().join("&")
+}
+
+fn enc(s: &str) -> String {
+    s.bytes()
+        .map(|b| match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' => (b as char).to_string(),
+            _ => format!("%{b:02X}"),
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn the_protocol_page_edits_versions_and_notes() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let lee = app.user("lee", Role::Lead).await;
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+        for (name, role) in [("rev", Role::Reviewer), ("ann", Role::Annotator)] {
+            let u = app.user(name, role).await;
+            store.add_member(p.id, u.id, 0).await.expect("member");
+        }
+        let (lead, reviewer, annotator) = (app.login("lee").await, app.login("rev").await, app.login("ann").await);
+        let url = format!("/projects/{}/protocol", p.id);
+
+        // Everyone in the project reads it; only a lead gets an enabled form.
+        let html = app.get(&url, &annotator).await.text();
+        assert!(
+            html.contains("<fieldset disabled>") && html.contains(">reach\ngrasp\ntransport\nplace</textarea>"),
+            "{html}"
+        );
+        assert!(!html.contains("save-protocol") && !html.contains("Add note"));
+        let html = app.get(&url, &lead).await.text();
+        assert!(html.contains("<fieldset>") && html.contains("Save as version 2"), "{backend}");
+        assert_eq!(form(&app, &url, &annotator, &form_body(&[])).await.status, 403);
+        assert_eq!(form(&app, &url, &reviewer, &form_body(&[])).await.status, 403);
+
+        // A refused save keeps what was typed and marks the field.
+        let bad = form_body(&[("thresholds.reconcile", "0.9"), ("phases", "reach\ngrasp\nlift")]);
+        let r = form(&app, &url, &lead, &bad).await;
+        assert_eq!(r.status, 422);
+        let html = r.text();
+        assert!(html.contains("<code>thresholds.reconcile</code>: must not be above thresholds.ship"), "{html}");
+        assert!(
+            html.contains(r#"name="thresholds.reconcile" type="number" step="0.01" value="0.9" aria-invalid="true""#),
+            "{html}"
+        );
+        assert!(html.contains(">reach\ngrasp\nlift</textarea>"), "the typed phases are kept");
+        let r = form(&app, &url, &lead, &form_body(&[("overlap", "two")])).await;
+        assert!(r.text().contains("<code>overlap</code>: &#34;two&#34; is not a valid number"), "{}", r.text());
+        assert_eq!(app.get(&format!("/api/v1/projects/{}/protocol", p.id), &lead).await.json()["version"], 1);
+
+        // A good save is version 2, exactly as the form said, and its vocabulary and custom
+        // field are what the API returns.
+        let good = form_body(&[
+            ("phases", "reach\ngrasp\ntransport\nplace\nretreat"),
+            ("segment_count.max", "7"),
+            ("vocabulary.objects", "cup: mug, beaker\ntray"),
+            ("vocabulary.colours", "red, blue"),
+            ("vocabulary.verbs", "pick: grasp, grab"),
+            ("metadata_fields[0].name", "lighting"),
+            ("metadata_fields[0].type", "choice"),
+            ("metadata_fields[0].required", "on"),
+            ("metadata_fields[0].allowed", "good, dim"),
+            ("tier1.enabled", "on"),
+        ]);
+        let r = form(&app, &url, &lead, &good).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        assert!(r.text().contains("Saved as version 2"));
+        let v = app.get(&format!("/api/v1/projects/{}/protocol", p.id), &annotator).await.json();
+        assert_eq!(v["version"], 2);
+        let body = &v["protocol"];
+        assert_eq!(body["phases"], json!(["reach", "grasp", "transport", "place", "retreat"]));
+        assert_eq!(body["segment_count"], json!([4, 7]));
+        assert_eq!(body["events"], json!(["first_contact", "release"]));
+        assert_eq!(
+            body["vocabulary"]["objects"],
+            json!([{"name": "cup", "aliases": ["mug", "beaker"]}, {"name": "tray", "aliases": []}])
+        );
+        assert_eq!(body["vocabulary"]["verbs"], json!({"pick": ["grasp", "grab"]}));
+        assert_eq!(
+            body["metadata_fields"],
+            json!([{"name": "lighting", "type": "choice", "required": true, "allowed": ["good", "dim"]}])
+        );
+        assert_eq!(body["tier1"], json!({"enabled": true, "min_confidence": 0.9, "spot_check": 0.1}));
+        assert_eq!(body["required"], json!(["success", "language", "segments"]));
+
+        // Reviewers add edge-case notes from the page; they are listed under their version.
+        let notes = format!("{url}/notes");
+        assert_eq!(form(&app, &notes, &annotator, "version=1&text=no").await.status, 403);
+        let r = form(&app, &notes, &reviewer, "version=1&text=a+cup+upright+at+the+end+counts").await;
+        assert_eq!(r.status, 303, "{}", r.text());
+        assert_eq!(form(&app, &notes, &reviewer, "version=1&text=+").await.status, 422);
+        let html = app.get(&url, &annotator).await.text();
+        assert!(html.contains("a cup upright at the end counts <span class=\"muted\">— rev,"), "{html}");
+        assert!(html.contains("<strong>v2</strong> <span class=\"muted\">by lee,"), "{html}");
+    }
+}

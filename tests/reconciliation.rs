@@ -76,7 +76,7 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
                 let a = store.next_assignment_with(p.id, *user, 2, 0).await.expect("next").expect("one");
                 let i = ids.iter().position(|id| *id == a.episode_id).expect("ours");
                 let (s, score) = labels[i][slot];
-                store.submit(&a, &record(s, score).to_string(), "[]", 1, 0).await.expect("submit");
+                store.submit(&a, &record(s, score).to_string(), s, "[]", 1, 0).await.expect("submit");
             }
         }
         let reviewer = app.login("rev").await;

@@ -13,6 +13,7 @@
 //! - [`db`]: the store, one SQL text run on SQLite or PostgreSQL.
 //! - [`ops`]: the operations the API, the pages and the CLI share (create a project, add a
 //!   member, change a password), each checked by [`authz`] and validated by [`domain`].
+//! - [`workflow`]: tier-1 routing, batch halts and agreement history, between handlers and store.
 //! - [`domain`]: plain types and rules (roles, task types, validation) with no I/O.
 
 pub mod auth;
@@ -30,3 +31,4 @@ pub mod media;
 pub mod ops;
 pub mod serve;
 pub mod state;
+pub mod workflow;

@@ -119,5 +119,45 @@ pub async fn import_prelabels(
             extra,
         })
         .collect();
-    Ok(state.store.upsert_prelabels(project_id, source, &rows, state.clock.now_ms()).await?)
+    let stored = state.store.upsert_prelabels(project_id, source, &rows, state.clock.now_ms()).await?;
+    crate::workflow::tier1::route(state, &state.store.project(project_id).await?).await?;
+    Ok(stored)
+}
+
+/// Saves a new protocol version (leads): validated, stored, then tier 1 routes the episodes a
+/// newly enabled tier 1 applies to. Returns the version.
+pub async fn save_protocol(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    p: &crate::domain::protocol_spec::Protocol,
+) -> Result<i64, AppError> {
+    let project = authz::project(state, user, project_id, ProjectAction::ManageProtocol).await?;
+    p.validate()?;
+    let v = state.store.save_protocol(project_id, project.task_type, p, user.user.id, state.clock.now_ms()).await?;
+    tracing::info!(project = project_id, version = v, by = %user.user.username, "protocol saved");
+    crate::workflow::tier1::route(state, &project).await?;
+    Ok(v)
+}
+
+/// Attaches an edge-case note to a protocol version (reviewers, leads); `None`: the current one.
+pub async fn add_protocol_note(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    version: Option<i64>,
+    text: &str,
+) -> Result<crate::db::ProtocolNote, AppError> {
+    let project = authz::project(state, user, project_id, ProjectAction::NoteProtocol).await?;
+    let text = text.trim();
+    if text.is_empty() || text.chars().count() > 4000 {
+        return Err(AppError::invalid("text", "must be 1 to 4000 characters"));
+    }
+    let now = state.clock.now_ms();
+    let (current, _) = state.store.current_protocol(project_id, project.task_type, now).await?;
+    let version = version.unwrap_or(current);
+    if !(1..=current).contains(&version) {
+        return Err(AppError::invalid("version", format!("must be a version of this protocol, 1 to {current}")));
+    }
+    Ok(state.store.add_protocol_note(project_id, version, text, user.user.id, now).await?)
 }

@@ -257,3 +257,54 @@ pub fn multipart(fields: &[(&str, &str)], file_name: &str, file: &[u8]) -> (Vec<
 pub fn fixtures() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures")
 }
+
+/// A manifest of one 30 fps camera (`front`) with `frames` frames and no streams: enough for
+/// episodes whose media the test never reads.
+pub fn manifest(frames: u64) -> cairn::ingest::manifest::Manifest {
+    use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
+    let ts: Vec<i64> = (0..frames as i64).map(|i| i * 33_333_333).collect();
+    Manifest {
+        version: MANIFEST_VERSION,
+        format: "test".into(),
+        task: None,
+        robot: None,
+        operator: None,
+        attrs: Default::default(),
+        start_ns: 0,
+        duration_ns: ts.last().copied().unwrap_or(0),
+        reference_camera: 0,
+        cameras: vec![CameraManifest {
+            name: "front".into(),
+            frame_count: frames,
+            width: 64,
+            height: 48,
+            source: "raw".into(),
+            color_order: "rgb".into(),
+            timing: cairn::media::timing::timing(&ts),
+        }],
+        streams: vec![],
+    }
+}
+
+/// Inserts `n` media-less episodes of `frames` frames into a batch; returns their ids. Their
+/// source names are `{batch}-{i}`.
+pub async fn insert_episodes(store: &Store, project: i64, batch: &str, n: usize, frames: u64) -> Vec<i64> {
+    let m = manifest(frames);
+    let mut ids = Vec::new();
+    for i in 0..n {
+        let key = format!("{batch}-{i}");
+        let e = cairn::db::NewEpisode {
+            project_id: project,
+            batch,
+            content_hash: &key,
+            media_key: &key,
+            source_name: &key,
+            source_bytes: 1,
+            created_by: None,
+            manifest: &m,
+            now_ms: 0,
+        };
+        ids.push(store.insert_episode(&e).await.expect("episode"));
+    }
+    ids
+}

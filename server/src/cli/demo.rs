@@ -216,6 +216,12 @@ async fn simulated_agreement(
         store.add_member(project.id, u.id, now).await?;
         sims.push(u.id);
     }
+    // Version 2: batches of four episodes are enough evidence to halt one (the default is ten).
+    let (version, mut protocol) = store.current_protocol(project.id, project.task_type, now).await?;
+    if version == 1 {
+        protocol.thresholds.min_items = 4;
+        store.save_protocol(project.id, project.task_type, &protocol, people[3], now).await?;
+    }
     let plans = plans(size);
     for (i, (batch, _)) in plans.iter().enumerate() {
         let req = crate::ingest::pipeline::Request {
@@ -231,6 +237,9 @@ async fn simulated_agreement(
         }
     }
     let (episodes, _) = store.list_episodes(project.id, None, 1000, 0).await?;
+    // The simulated work is spread over the last hours (one submit every five minutes), so the
+    // dashboard's agreement-over-time lines have a course to show.
+    let mut at = now - 2 * episodes.len() as i64 * 300_000;
     for (slot, user) in sims.iter().enumerate() {
         while let Some(a) = store.next_assignment_with(project.id, *user, 2, now).await? {
             let Some(e) = episodes.iter().find(|e| e.id == a.episode_id) else { break };
@@ -244,8 +253,14 @@ async fn simulated_agreement(
             let batch = ["demo-a", "demo-b", "demo-c"].iter().position(|b| *b == e.batch).unwrap_or(0);
             let score = if slot == 0 { SIM_SCORES[batch].0[i % 4] } else { SIM_SCORES[batch].1[i % 4] };
             let record = simulated_record(plan, e.frame_count, slot, batch, score);
-            store.submit(&a, &record.to_string(), "[]", 1, now).await?;
+            let success = record["success"].as_bool().unwrap_or(true);
+            at += 300_000;
+            store.submit(&a, &record.to_string(), success, "[]", 2, at).await?;
         }
+    }
+    // As the submit handler does: the batch whose agreement is too low halts.
+    for b in store.batches(project.id).await? {
+        crate::workflow::holds::check_batch(state, &project, b.id).await?;
     }
     println!(
         "  project {name:?} (id {}): the same episodes labelled by two simulated annotators (a batch to ship, one to reconcile, one halted)",

@@ -107,9 +107,15 @@ impl Store {
             "select {COLUMNS} from assignments a where a.project_id = $1 and a.user_id = $2 and a.status = 'in_progress' \
              order by a.id limit 1"
         );
-        let pick = "select e.id from episodes e where e.project_id = $1 \
+        // An episode takes as many annotators as its tier-1 route allows (none once accepted
+        // automatically, one for a spot-check, the overlap otherwise), and none while its batch
+        // is halted.
+        let pick = "select e.id, (case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else $3 end) as cap \
+             from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1 \
              and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
-             and (select count(*) from assignments a where a.episode_id = e.id) < $3 \
+             and (select count(*) from assignments a where a.episode_id = e.id) \
+                 < (case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else $3 end) \
+             and not exists (select 1 from batch_holds h where h.batch_id = e.batch_id and h.reopened_ms is null) \
              order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1";
         // The slot is the episode's assignment count at insert time, and the row is written only
         // while that count is below the overlap: a concurrent insert either takes the same slot
@@ -138,7 +144,7 @@ impl Store {
                 tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some(episode_id) = sqlx::query_scalar::<_, i64>(pick)
+            let Some((episode_id, cap)) = sqlx::query_as::<_, (i64, i64)>(pick)
                 .bind(project_id)
                 .bind(user_id)
                 .bind(overlap)
@@ -153,7 +159,7 @@ impl Store {
                 .bind(episode_id)
                 .bind(user_id)
                 .bind(now_ms)
-                .bind(overlap)
+                .bind(cap)
                 .fetch_optional(&mut *tx)
                 .await?;
             let Some(a) = inserted else {
@@ -251,11 +257,14 @@ impl Store {
 
     /// Stores the annotation of an assignment and marks it submitted, in one transaction.
     /// Returns the stored record (JSON text) and whether this call stored it (`false`: it was
-    /// already submitted, and the earlier record is returned unchanged).
+    /// already submitted, and the earlier record is returned unchanged). On a tier-1
+    /// spot-check, the same transaction records whether `success` agrees with the pre-label
+    /// and escalates the episode to tier 2 when it does not, so no disagreement is lost.
     pub async fn submit(
         &self,
         a: &Assignment,
         record: &str,
+        success: bool,
         gates: &str,
         protocol_version: i64,
         now_ms: i64,
@@ -293,6 +302,16 @@ impl Store {
             )
             .bind(now_ms)
             .bind(a.id)
+            .execute(&mut *tx)
+            .await?;
+            sqlx::query(
+                "update episode_routes set outcome = case when success = $1 then 'agreed' else 'disagreed' end, \
+                 route = case when success = $1 then route else 'escalated' end, outcome_ms = $2 \
+                 where episode_id = $3 and route = 'spot_check' and outcome is null",
+            )
+            .bind(success)
+            .bind(now_ms)
+            .bind(a.episode_id)
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;
@@ -415,21 +434,27 @@ pub struct BatchAnnotation {
     pub slot: i64,
     /// The record, JSON.
     pub record: String,
+    /// The protocol version it was made under.
+    pub protocol_version: Option<i64>,
+    /// When it was submitted, unix ms.
+    pub created_ms: i64,
 }
+
+const ANNOTATIONS: &str = "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, \
+     n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
+     join episodes e on e.id = n.episode_id join batches b on b.id = e.batch_id";
 
 impl Store {
     /// Every submitted annotation of a project, by batch, episode and slot.
     pub async fn project_annotations(&self, project_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
-        Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, n.record \
-                 from annotations n join assignments a on a.id = n.assignment_id join episodes e on e.id = n.episode_id \
-                 join batches b on b.id = e.batch_id where e.project_id = $1 order by b.name, e.id, a.slot",
-            )
-            .bind(project_id)
-            .fetch_all(pool)
-            .await?
-        }))
+        let sql = format!("{ANNOTATIONS} where e.project_id = $1 order by b.name, e.id, a.slot");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
+    }
+
+    /// Every submitted annotation of one batch, by episode and slot.
+    pub async fn batch_annotations(&self, batch_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
+        let sql = format!("{ANNOTATIONS} where e.batch_id = $1 order by e.id, a.slot");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(batch_id).fetch_all(pool).await?))
     }
 }
 

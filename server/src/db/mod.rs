@@ -11,18 +11,22 @@ mod accounts;
 mod assignments;
 mod episodes;
 mod error;
+mod holds;
 mod prelabels;
 mod projects;
 mod protocols;
 mod reconciliation;
+mod routes;
 mod sessions;
 
 pub use assignments::{Assignment, AssignmentListed, BatchAnnotation, SubmissionRow};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
+pub use holds::BatchHold;
 pub use prelabels::NewPrelabel;
 pub use protocols::{ProtocolNote, ProtocolVersion};
 pub use reconciliation::Reconciliation;
+pub use routes::{BatchTier1, EpisodeRoute};
 pub use sessions::SessionRecord;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};

@@ -45,6 +45,10 @@ pub struct Context<'a> {
     pub episodes_differ: bool,
     /// The automated pre-label of success, if any.
     pub prelabel_success: Option<bool>,
+    /// The episode's tier-1 route (`spot_check`, `escalated`), if it has one. A spot-check
+    /// exists to catch the pre-label's mistakes, so disagreeing with it there is not a gate
+    /// failure: it is the finding, and it escalates the episode to tier 2.
+    pub tier1_route: Option<&'a str>,
 }
 
 fn normalise(s: &str) -> String {
@@ -74,8 +78,20 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
             need_ms / 1000.0
         ),
     });
-    out.push(match c.prelabel_success {
-        Some(p) if p != r.success && !r.borderline => Gate {
+    out.push(match (c.prelabel_success, c.tier1_route) {
+        (Some(_), Some("spot_check")) => Gate {
+            code: Cow::Borrowed("prelabel_disagreement"),
+            passed: true,
+            detail:
+                "tier-1 spot-check: label what you see; a disagreement with the pre-label sends the episode to tier 2"
+                    .into(),
+        },
+        (Some(_), Some("escalated")) => Gate {
+            code: Cow::Borrowed("prelabel_disagreement"),
+            passed: true,
+            detail: "a spot-check disputed this episode's pre-label; it is not used as a check".into(),
+        },
+        (Some(p), _) if p != r.success && !r.borderline => Gate {
             code: Cow::Borrowed("prelabel_disagreement"),
             passed: false,
             detail: format!(
@@ -83,12 +99,12 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
                 if p { "success" } else { "failure" }
             ),
         },
-        Some(_) => Gate {
+        (Some(_), _) => Gate {
             code: Cow::Borrowed("prelabel_disagreement"),
             passed: true,
             detail: "agrees with the pre-label, or flagged borderline".into(),
         },
-        None => Gate {
+        (None, _) => Gate {
             code: Cow::Borrowed("prelabel_disagreement"),
             passed: true,
             detail: "no pre-label for this episode".into(),
@@ -195,6 +211,7 @@ mod tests {
             own_other_instructions: others,
             episodes_differ: true,
             prelabel_success: None,
+            tier1_route: None,
         }
     }
 
@@ -223,6 +240,10 @@ mod tests {
             failing(&borderline, &Context { prelabel_success: Some(false), ..base(&views, &others) }).is_empty(),
             "borderline excuses it"
         );
+        for route in ["spot_check", "escalated"] {
+            let c = Context { prelabel_success: Some(false), tier1_route: Some(route), ..base(&views, &others) };
+            assert!(failing(&r, &c).is_empty(), "a {route} disagreement is a finding, not a careless label");
+        }
         let three = Context { phases: phases(&["reach", "grasp", "place"]), ..base(&views, &others) };
         assert_eq!(failing(&r, &three), ["missing_phase"]);
         let mut failed = rec();

@@ -6,6 +6,7 @@ pub mod annotation;
 pub mod batch_agreement;
 mod episode;
 pub mod gates;
+pub mod holds;
 mod model;
 pub mod prelabel;
 pub mod protocol;
@@ -13,6 +14,7 @@ pub mod protocol_spec;
 pub mod reconcile;
 mod role;
 mod task_type;
+pub mod tier1;
 mod validate;
 pub mod views;
 

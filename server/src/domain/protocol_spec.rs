@@ -117,11 +117,46 @@ pub struct ProtocolThresholds {
     pub boundary_frames: i64,
     /// Event tolerance, frames (5).
     pub event_frames: i64,
+    /// Fewest double-annotated episodes before a `halt` status stops a batch (10): a kappa
+    /// over three episodes is noise, not evidence.
+    #[serde(default = "default_min_items")]
+    pub min_items: usize,
+}
+
+fn default_min_items() -> usize {
+    10
 }
 
 impl Default for ProtocolThresholds {
     fn default() -> Self {
-        ProtocolThresholds { coverage: 0.8, speed: 0.6, ship: 0.8, reconcile: 0.6, boundary_frames: 3, event_frames: 5 }
+        ProtocolThresholds {
+            coverage: 0.8,
+            speed: 0.6,
+            ship: 0.8,
+            reconcile: 0.6,
+            boundary_frames: 3,
+            event_frames: 5,
+            min_items: default_min_items(),
+        }
+    }
+}
+
+/// Tier 1: accepting confident pre-labels automatically, with a human spot-check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Tier1 {
+    /// Whether episodes with a confident pre-label skip tier 2 (off by default: turn it on
+    /// only for simple tasks whose automation is known to be more than 90% accurate).
+    pub enabled: bool,
+    /// Lowest pre-label confidence that counts as confident (0.9).
+    pub min_confidence: f64,
+    /// Share of each batch's confident episodes sent to one human as a spot-check (0.1).
+    pub spot_check: f64,
+}
+
+impl Default for Tier1 {
+    fn default() -> Self {
+        Tier1 { enabled: false, min_confidence: 0.9, spot_check: 0.1 }
     }
 }
 
@@ -156,6 +191,9 @@ pub struct Protocol {
     pub overlap: i64,
     /// Whether episodes differ, so that identical instructions are copy-paste.
     pub episodes_differ: bool,
+    /// Tier-1 automatic acceptance.
+    #[serde(default)]
+    pub tier1: Tier1,
 }
 
 const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
@@ -184,6 +222,7 @@ impl Protocol {
             thresholds: ProtocolThresholds::default(),
             overlap: 2,
             episodes_differ: true,
+            tier1: Tier1::default(),
         }
     }
 
@@ -236,6 +275,21 @@ impl Protocol {
         }
         if t.reconcile > t.ship {
             return err("thresholds.reconcile", "must not be above thresholds.ship".into());
+        }
+        if t.boundary_frames < 0 || t.event_frames < 0 {
+            return err("thresholds.boundary_frames", "tolerances cannot be negative".into());
+        }
+        if !(1..=10_000).contains(&t.min_items) {
+            return err("thresholds.min_items", "must be between 1 and 10000 episodes".into());
+        }
+        if !(0.5..=1.0).contains(&self.tier1.min_confidence) {
+            return err("tier1.min_confidence", "must be between 0.5 and 1".into());
+        }
+        if !(self.tier1.spot_check > 0.0 && self.tier1.spot_check <= 1.0) {
+            return err(
+                "tier1.spot_check",
+                "must be above 0 and at most 1 (a tier without a spot-check is unchecked)".into(),
+            );
         }
         if !(1..=10).contains(&self.overlap) {
             return err("overlap", "must be between 1 and 10 annotators per episode".into());

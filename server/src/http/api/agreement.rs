@@ -1,21 +1,20 @@
-//! `GET /api/v1/projects/{id}/agreement`: inter-annotator agreement per batch and annotation
-//! type, recomputed from the submitted annotations on every request.
+//! Inter-annotator agreement per batch and annotation type (recomputed from the submitted
+//! annotations on every request), its history, and re-opening halted batches.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::BatchHold;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
 use crate::http::IdPath;
 use crate::http::error::{AppError, ErrorBody};
+use crate::http::json::ApiJson;
 use crate::state::AppState;
+use crate::workflow::{self, history::BatchHistory};
 use axum::Json;
-use axum::extract::State;
-use serde::Serialize;
-use std::collections::BTreeMap;
+use axum::extract::{Path, State};
+use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
-
-/// (batch name, id) → episode → (frames, records in slot order).
-type ByBatch = BTreeMap<(String, i64), BTreeMap<i64, (i64, Vec<Record>)>>;
 
 /// One batch's agreement.
 #[derive(Serialize, ToSchema)]
@@ -26,8 +25,12 @@ pub struct BatchAgreement {
     pub batch: String,
     /// Episodes with at least one submitted annotation.
     pub episodes: usize,
-    /// Per annotation type.
+    /// Per annotation type, over every annotation of the batch.
     pub types: Vec<TypeAgreement>,
+    /// Whether the batch is halted (no new assignments).
+    pub halted: bool,
+    /// Its halts, oldest first (each with its re-opening, if any).
+    pub holds: Vec<BatchHold>,
 }
 
 /// Agreement of a project.
@@ -39,7 +42,8 @@ pub struct ProjectAgreement {
     pub batches: Vec<BatchAgreement>,
 }
 
-/// Agreement per batch and type: statistic, value, items, raters, status (reviewers, leads).
+/// Agreement per batch and type: statistic, value, items, raters, status, and the batch's
+/// halts (reviewers, leads).
 #[utoipa::path(get, path = "/api/v1/projects/{id}/agreement", tag = "agreement",
     params(("id" = i64, Path, description = "Project id")),
     responses((status = 200, body = ProjectAgreement), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody)))]
@@ -56,32 +60,70 @@ pub async fn show(
 pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Result<ProjectAgreement, AppError> {
     let id = project.id;
     let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    let rows = state.store.project_annotations(id).await?;
-    let mut batches: ByBatch = BTreeMap::new();
-    for r in rows {
-        let record: Record =
-            serde_json::from_str(&r.record).map_err(|e| AppError::Internal(anyhow::anyhow!("stored record: {e}")))?;
-        batches
-            .entry((r.batch, r.batch_id))
-            .or_default()
-            .entry(r.episode_id)
-            .or_insert((r.frame_count, Vec::new()))
-            .1
-            .push(record);
-    }
-    let t = protocol.thresholds;
-    let thresholds = Thresholds::from(t);
-    let batches = batches
+    let grouped = workflow::by_batch(state.store.project_annotations(id).await?, |_| true)?;
+    let thresholds = Thresholds::from(protocol.thresholds);
+    let holds = state.store.project_holds(id).await?;
+    let batches = grouped
         .into_iter()
         .map(|((batch, batch_id), episodes)| {
             let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
+            let holds: Vec<BatchHold> = holds.iter().filter(|h| h.batch_id == batch_id).cloned().collect();
             BatchAgreement {
                 batch_id,
                 batch,
                 episodes: items.len(),
                 types: batch_agreement::batch(&items, &thresholds),
+                halted: holds.iter().any(|h| h.reopened_ms.is_none()),
+                holds,
             }
         })
         .collect();
     Ok(ProjectAgreement { thresholds, batches })
+}
+
+/// Agreement per batch over time: the report recomputed after successive double-annotated
+/// episodes (at most 24 points per batch).
+#[utoipa::path(get, path = "/api/v1/projects/{id}/agreement/history", tag = "agreement",
+    params(("id" = i64, Path, description = "Project id")),
+    responses((status = 200, body = [BatchHistory]), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn history(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+) -> Result<Json<Vec<BatchHistory>>, AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
+    Ok(Json(history_of(&state, &project).await?))
+}
+
+/// The agreement history of a project (shared by the API and the dashboard page).
+pub async fn history_of(state: &AppState, project: &crate::domain::Project) -> Result<Vec<BatchHistory>, AppError> {
+    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let rows = state.store.project_annotations(project.id).await?;
+    workflow::history::compute(&rows, &Thresholds::from(protocol.thresholds))
+}
+
+/// Why a lead re-opens a halted batch.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Reopen {
+    /// What the protocol revision changed ("grasp now starts at first contact").
+    pub note: String,
+}
+
+/// Re-opens a halted batch under the current protocol version, which must be later than the
+/// one it halted under (leads). From then on its halt rule counts only annotations made under
+/// the new version.
+#[utoipa::path(post, path = "/api/v1/projects/{id}/batches/{batch_id}/reopen", tag = "agreement", request_body = Reopen,
+    params(("id" = i64, Path, description = "Project id"), ("batch_id" = i64, Path, description = "Batch id")),
+    responses((status = 200, body = BatchHold), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 409, description = "Not halted, or no protocol revision since the halt", body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn reopen(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    Path((id, batch_id)): Path<(i64, i64)>,
+    ApiJson(body): ApiJson<Reopen>,
+) -> Result<Json<BatchHold>, AppError> {
+    let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
+    Ok(Json(workflow::holds::reopen(&state, &user, &project, batch_id, &body.note).await?))
 }

@@ -223,7 +223,7 @@ pub async fn submit(
     let now = state.clock.now_ms();
     if a.status == "submitted" {
         // Already accepted: the same record is a no-op, another one a conflict.
-        let (stored, _) = state.store.submit(&a, &text, "[]", version, now).await?;
+        let (stored, _) = state.store.submit(&a, &text, record.success, "[]", version, now).await?;
         if stored != text {
             return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
         }
@@ -237,6 +237,7 @@ pub async fn submit(
     let views = state.store.views(id).await?;
     let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
     let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
+    let route = state.store.episode_route(e.episode.id).await?;
     let ctx = gates::Context {
         views: &views,
         coverage,
@@ -249,6 +250,7 @@ pub async fn submit(
         own_other_instructions: &others,
         episodes_differ: protocol.episodes_differ,
         prelabel_success: state.store.prelabel(e.episode.id).await?.map(|p| p.0),
+        tier1_route: route.as_ref().map(|r| r.route.as_str()),
     };
     let verdicts = gates::check(&record, &ctx);
     let gates_json = serde_json::to_string(&verdicts).map_err(|e| AppError::Internal(e.into()))?;
@@ -263,9 +265,13 @@ pub async fn submit(
             Json(Submitted { status: "rejected", assignment: a, record: record_json, gates: verdicts }),
         ));
     }
-    let (stored, created) = state.store.submit(&a, &text, &gates_json, version, now).await?;
+    let (stored, created) = state.store.submit(&a, &text, record.success, &gates_json, version, now).await?;
     if !created && stored != text {
         return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
+    }
+    if created {
+        // Agreement is re-measured as annotations arrive: this may halt the batch.
+        crate::workflow::holds::check_batch(&state, &p, e.episode.batch_id).await?;
     }
     let a = state.store.assignment(id).await?;
     let status = if created { StatusCode::CREATED } else { StatusCode::OK };

@@ -12,6 +12,7 @@ mod projects;
 mod protocol;
 pub mod reconciliation;
 mod session;
+mod tier1;
 
 use crate::state::AppState;
 use axum::Router;
@@ -42,6 +43,9 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/episodes/{id}/streams/{name}", get(media::stream))
         .route("/api/v1/episodes/{id}/frames/{index}/values", get(media::values_at))
         .route("/api/v1/projects/{id}/agreement", get(agreement::show))
+        .route("/api/v1/projects/{id}/agreement/history", get(agreement::history))
+        .route("/api/v1/projects/{id}/tier1", get(tier1::show))
+        .route("/api/v1/projects/{id}/batches/{batch_id}/reopen", post(agreement::reopen))
         .route("/api/v1/projects/{id}/protocol", get(protocol::show).put(protocol::save))
         .route("/api/v1/projects/{id}/protocol/notes", post(protocol::note))
         .route("/api/v1/projects/{id}/prelabels", post(prelabels::import))

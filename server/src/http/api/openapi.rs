@@ -1,7 +1,9 @@
 //! The OpenAPI 3 document, assembled by utoipa from the handlers' `#[utoipa::path]`
 //! annotations and the schema derives, so it cannot fall behind the code.
 
-use super::{agreement, assignments, episodes, me, media, prelabels, projects, protocol, reconciliation, session};
+use super::{
+    agreement, assignments, episodes, me, media, prelabels, projects, protocol, reconciliation, session, tier1,
+};
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
 };
@@ -23,7 +25,7 @@ use utoipa::{Modify, OpenApi};
         projects::list, projects::create, projects::show, projects::members, projects::add_member,
         projects::remove_member,
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
-        agreement::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, prelabels::import,
+        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, prelabels::import,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,

@@ -63,10 +63,8 @@ pub async fn save(
     IdPath(id): IdPath,
     ApiJson(p): ApiJson<Protocol>,
 ) -> Result<(StatusCode, Json<ProtocolView>), AppError> {
-    let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
-    p.validate()?;
-    let v = state.store.save_protocol(id, project.task_type, &p, user.user.id, state.clock.now_ms()).await?;
-    tracing::info!(project = id, version = v, by = %user.user.username, "protocol saved");
+    crate::ops::save_protocol(&state, &user, id, &p).await?;
+    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok((StatusCode::CREATED, Json(view(&state, &project).await?)))
 }
 
@@ -92,18 +90,5 @@ pub async fn note(
     IdPath(id): IdPath,
     ApiJson(n): ApiJson<NewNote>,
 ) -> Result<(StatusCode, Json<ProtocolNote>), AppError> {
-    let project = authz::project(&state, &user, id, ProjectAction::NoteProtocol).await?;
-    let text = n.text.trim();
-    if text.is_empty() || text.chars().count() > 4000 {
-        return Err(AppError::invalid("text", "must be 1 to 4000 characters"));
-    }
-    let (current, _) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    let version = n.version.unwrap_or(current);
-    if !(1..=current).contains(&version) {
-        return Err(AppError::invalid("version", format!("must be a version of this protocol, 1 to {current}")));
-    }
-    Ok((
-        StatusCode::CREATED,
-        Json(state.store.add_protocol_note(id, version, text, user.user.id, state.clock.now_ms()).await?),
-    ))
+    Ok((StatusCode::CREATED, Json(crate::ops::add_protocol_note(&state, &user, id, n.version, &n.text).await?)))
 }

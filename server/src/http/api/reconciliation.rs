@@ -14,7 +14,6 @@ use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Query, State};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
 
 /// Which project's queue.
@@ -76,17 +75,7 @@ pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let t = protocol.thresholds;
     let thresholds = Thresholds::from(t);
-    let mut batches: BTreeMap<i64, BTreeMap<i64, (i64, Vec<Record>)>> = BTreeMap::new();
-    for row in state.store.project_annotations(project.id).await? {
-        let rec: Record = serde_json::from_str(&row.record).map_err(json_err)?;
-        batches
-            .entry(row.batch_id)
-            .or_default()
-            .entry(row.episode_id)
-            .or_insert((row.frame_count, Vec::new()))
-            .1
-            .push(rec);
-    }
+    let batches = crate::workflow::by_batch(state.store.project_annotations(project.id).await?, |_| true)?;
     for episodes in batches.values() {
         let items: Vec<(i64, Vec<Record>)> = episodes.values().cloned().collect();
         let batch_reconcile =

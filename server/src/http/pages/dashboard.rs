@@ -1,18 +1,23 @@
-//! The lead's dashboard: agreement per batch and type with its status, gate rejection rates,
-//! queue sizes, and per-annotator figures.
+//! The lead's dashboard: agreement per batch and type with its status and its course over
+//! time, halted batches and their re-opening, tier 1, gate rejection rates, queue sizes, and
+//! per-annotator figures.
 
-use super::{Nav, VERSION, render};
-use crate::auth::PageUser;
+use super::sparkline::{self, Spark};
+use super::{Nav, VERSION, fmt_ms, render, see_other};
+use crate::auth::{CurrentUser, PageUser};
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
 use crate::http::IdPath;
 use crate::http::api::agreement;
-use crate::http::error::PageError;
+use crate::http::error::{AppError, PageError};
+use crate::http::json::ApiForm;
 use crate::state::AppState;
+use crate::workflow::{self, history::BatchHistory};
 use askama::Template;
-use axum::extract::State;
+use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
+use serde::Deserialize;
 use std::collections::BTreeMap;
 
 /// The annotation types as columns, in order.
@@ -42,12 +47,42 @@ struct Cell {
     value: String,
     status: &'static str,
     title: String,
+    spark: Option<Spark>,
 }
 
 struct BatchRow {
     name: String,
     episodes: usize,
+    /// `open`, `halted`, or `re-opened` (under a later protocol version).
+    state: &'static str,
     cells: Vec<Cell>,
+}
+
+/// A halt of a batch, with what the lead can do about it.
+struct HoldRow {
+    batch_id: i64,
+    batch: String,
+    halted: String,
+    halted_version: i64,
+    reason: String,
+    /// Who re-opened it, when, under which version, and why.
+    reopened: Option<String>,
+    /// Open, the viewer is a lead, and the protocol has a later version: the form is shown.
+    can_reopen: bool,
+    /// Open, the viewer is a lead, but no revision yet: a link to the protocol page instead.
+    needs_revision: bool,
+}
+
+/// Tier-1 figures of a batch.
+struct Tier1Row {
+    batch: String,
+    auto_accepted: i64,
+    pending: i64,
+    agreed: i64,
+    disagreed: i64,
+    rate: String,
+    /// Spot-checks agree less than 90%: the automation is not good enough for tier 1.
+    warn: bool,
 }
 
 struct GateRow {
@@ -87,6 +122,13 @@ struct DashboardPage {
     to_reconcile: i64,
     annotators: Vec<AnnotatorRow>,
     expected_min: u32,
+    holds: Vec<HoldRow>,
+    tier1_enabled: bool,
+    tier1_settings: String,
+    tier1: Vec<Tier1Row>,
+    held_slots: i64,
+    auto_accepted: i64,
+    error: Option<String>,
 }
 
 /// `GET /projects/{id}/dashboard` (reviewers, leads, admin).
@@ -95,37 +137,128 @@ pub async fn show(
     PageUser(user): PageUser,
     IdPath(id): IdPath,
 ) -> Result<Response, PageError> {
-    let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
+    page(&state, &user, id, StatusCode::OK, None).await
+}
+
+/// The re-open form.
+#[derive(Deserialize)]
+pub struct ReopenForm {
+    note: String,
+}
+
+/// `POST /projects/{id}/batches/{batch_id}/reopen` (leads): re-opens a halted batch; a refusal
+/// (no protocol revision yet, an empty note) re-renders the dashboard with the reason.
+pub async fn reopen(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    Path((id, batch_id)): Path<(i64, i64)>,
+    ApiForm(f): ApiForm<ReopenForm>,
+) -> Result<Response, PageError> {
+    let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
+    match workflow::holds::reopen(&state, &user, &project, batch_id, &f.note).await {
+        Ok(_) => Ok(see_other(&format!("/projects/{id}/dashboard"))),
+        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_))) => {
+            let (status, _) = e.status_and_code();
+            page(&state, &user, id, status, Some(e.public_message())).await
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f64, reconcile: f64) -> Vec<Cell> {
+    TYPES
+        .iter()
+        .map(|t| match b.types.iter().find(|x| x.kind == *t) {
+            Some(x) => Cell {
+                value: match (x.value, x.raw_agreement) {
+                    (Some(v), _) => format!("{v:.3}"),
+                    (None, Some(r)) => format!("undefined (raw {r:.2})"),
+                    (None, None) => "–".into(),
+                },
+                status: x.status,
+                title: format!(
+                    "{} over {} items, {} raters{}",
+                    x.statistic,
+                    x.items,
+                    x.raters,
+                    x.note.map(|n| format!(": {n}")).unwrap_or_default()
+                ),
+                spark: history.and_then(|h| sparkline::of(&h.points, t, ship, reconcile)),
+            },
+            None => Cell { value: "–".into(), status: "insufficient", title: String::new(), spark: None },
+        })
+        .collect()
+}
+
+async fn page(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    status: StatusCode,
+    error: Option<String>,
+) -> Result<Response, PageError> {
+    let project = authz::project(state, user, id, ProjectAction::ViewAgreement).await?;
     let (protocol_version, protocol) =
         state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    let report = agreement::compute(&state, &project).await?;
+    let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
+    let report = agreement::compute(state, &project).await?;
+    let history = agreement::history_of(state, &project).await?;
     let batches = report
         .batches
         .iter()
         .map(|b| BatchRow {
             name: b.batch.clone(),
             episodes: b.episodes,
-            cells: TYPES
-                .iter()
-                .map(|t| match b.types.iter().find(|x| x.kind == *t) {
-                    Some(x) => Cell {
-                        value: match (x.value, x.raw_agreement) {
-                            (Some(v), _) => format!("{v:.3}"),
-                            (None, Some(r)) => format!("undefined (raw {r:.2})"),
-                            (None, None) => "–".into(),
-                        },
-                        status: x.status,
-                        title: format!(
-                            "{} over {} items, {} raters{}",
-                            x.statistic,
-                            x.items,
-                            x.raters,
-                            x.note.map(|n| format!(": {n}")).unwrap_or_default()
-                        ),
-                    },
-                    None => Cell { value: "–".into(), status: "insufficient", title: String::new() },
-                })
-                .collect(),
+            state: if b.halted {
+                "halted"
+            } else if b.holds.is_empty() {
+                "open"
+            } else {
+                "re-opened"
+            },
+            cells: cells(b, history.iter().find(|h| h.batch_id == b.batch_id), ship, reconcile),
+        })
+        .collect();
+    let lead = authz::project(state, user, id, ProjectAction::ManageProtocol).await.is_ok();
+    let holds = report
+        .batches
+        .iter()
+        .flat_map(|b| b.holds.iter())
+        .map(|h| HoldRow {
+            batch_id: h.batch_id,
+            batch: h.batch.clone(),
+            halted: fmt_ms(h.halted_ms),
+            halted_version: h.halted_version,
+            reason: h.reason.clone(),
+            reopened: h.reopened_ms.map(|at| {
+                format!(
+                    "re-opened {} under protocol v{}: {}",
+                    fmt_ms(at),
+                    h.reopened_version.unwrap_or(0),
+                    h.reopen_note.as_deref().unwrap_or("")
+                )
+            }),
+            can_reopen: lead && h.reopened_ms.is_none() && protocol_version > h.halted_version,
+            needs_revision: lead && h.reopened_ms.is_none() && protocol_version <= h.halted_version,
+        })
+        .collect();
+    let tier1: Vec<Tier1Row> = state
+        .store
+        .project_tier1(id)
+        .await?
+        .into_iter()
+        .map(|t| {
+            let checked = t.agreed + t.disagreed;
+            let share = if checked == 0 { None } else { Some(t.agreed as f64 / checked as f64) };
+            Tier1Row {
+                batch: t.batch,
+                auto_accepted: t.auto_accepted,
+                pending: t.pending,
+                agreed: t.agreed,
+                disagreed: t.disagreed,
+                rate: share.map(|r| format!("{:.0}%", r * 100.0)).unwrap_or_else(|| "–".into()),
+                warn: share.is_some_and(|r| r < 0.9),
+            }
         })
         .collect();
     let subs = state.store.project_submissions(id).await?;
@@ -163,8 +296,9 @@ pub async fn show(
             !(0.08..=0.12).contains(&rate),
         )
     };
-    crate::http::api::reconciliation::sync(&state, &project).await?;
+    crate::http::api::reconciliation::sync(state, &project).await?;
     let (episodes, in_progress, submitted, to_reconcile) = state.store.queue_sizes(id).await?;
+    let (unassigned, held_slots) = state.store.open_slots(id, protocol.overlap).await?;
     let mut per: BTreeMap<String, Tally> = BTreeMap::new();
     for s in &subs {
         let e = per.entry(s.username.clone()).or_default();
@@ -195,20 +329,23 @@ pub async fn show(
             }
         })
         .collect();
+    let t1 = protocol.tier1;
     let page = DashboardPage {
-        nav: Nav::of(&user),
+        nav: Nav::of(user),
         section: "projects",
         version: VERSION,
         project,
         protocol_version,
-        ship: protocol.thresholds.ship,
-        reconcile: protocol.thresholds.reconcile,
+        ship,
+        reconcile,
         type_names: TYPES.iter().map(|t| t.replace('_', " ")).collect(),
         batches,
         gates,
         rejection_summary,
         rejection_warning,
-        unassigned: (episodes * protocol.overlap - in_progress - submitted).max(0),
+        unassigned,
+        held_slots,
+        auto_accepted: tier1.iter().map(|t| t.auto_accepted).sum(),
         episodes,
         overlap: protocol.overlap,
         in_progress,
@@ -216,6 +353,15 @@ pub async fn show(
         to_reconcile,
         annotators,
         expected_min: protocol.expected_secs.min,
+        holds,
+        tier1_enabled: t1.enabled,
+        tier1_settings: format!(
+            "pre-labels with confidence ≥ {} are accepted automatically; {:.0}% of each batch is spot-checked",
+            t1.min_confidence,
+            t1.spot_check * 100.0
+        ),
+        tier1,
+        error,
     };
-    Ok(render(StatusCode::OK, &page))
+    Ok(render(status, &page))
 }

@@ -7,7 +7,10 @@ mod annotate;
 mod dashboard;
 mod login;
 mod projects;
+mod protocol;
+mod protocol_form;
 mod reconcile;
+mod sparkline;
 
 use super::error::AppError;
 use crate::auth::CurrentUser;
@@ -32,6 +35,9 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
         .route("/projects/{id}/queue", get(annotate::queue))
         .route("/projects/{id}/dashboard", get(dashboard::show))
+        .route("/projects/{id}/protocol", get(protocol::show).post(protocol::save))
+        .route("/projects/{id}/protocol/notes", post(protocol::note))
+        .route("/projects/{id}/batches/{batch_id}/reopen", post(dashboard::reopen))
         .route("/projects/{id}/reconcile", get(reconcile::list))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
         .route("/projects/{id}/next", post(annotate::next))

@@ -1,0 +1,243 @@
+//! The protocol as an HTML form and back. Field names are the protocol's JSON paths
+//! (`thresholds.reconcile`, `metadata_fields[0].type`), so a validation error names the input
+//! it is about. Lists are edited as text: phases one per line, vocabulary words separated by
+//! commas, objects and verbs as `name: alias, alias` lines; metadata fields as table rows.
+
+use crate::domain::FieldError;
+use crate::domain::protocol::EVENT_TYPES;
+use crate::domain::protocol_spec::{
+    Expected, MetadataField, Protocol, ProtocolThresholds, Tier1, VocabObject, Vocabulary,
+};
+use std::collections::{BTreeMap, HashMap};
+
+/// Annotation types a protocol can require, with their labels.
+pub const TYPES: [(&str, &str); 6] = [
+    ("success", "Success"),
+    ("partial_credit", "Partial credit"),
+    ("language", "Language instruction"),
+    ("segments", "Phase segments"),
+    ("events", "Contact events"),
+    ("quality", "Quality scores"),
+];
+
+/// Number fields of the thresholds and tier 1: (name, label, step, hint).
+pub const NUMBERS: [(&str, &str, &str, &str); 10] = [
+    ("thresholds.coverage", "View coverage", "0.01", "share of frames an annotator must display (0.8)"),
+    ("thresholds.speed", "Speed", "0.01", "share of the expected minimum time below which work is a speed run (0.6)"),
+    ("thresholds.ship", "Ship above", "0.01", "agreement above this ships (0.8)"),
+    ("thresholds.reconcile", "Reconcile from", "0.01", "from this up to ship: reconcile; below: halt (0.6)"),
+    ("thresholds.boundary_frames", "Boundary tolerance", "1", "frames (3)"),
+    ("thresholds.event_frames", "Event tolerance", "1", "frames (5)"),
+    ("thresholds.min_items", "Episodes before a halt", "1", "double-annotated episodes a halt needs (10)"),
+    ("overlap", "Annotators per episode", "1", "tier 2 (2)"),
+    ("tier1.min_confidence", "Confident pre-label", "0.01", "lowest confidence accepted automatically (0.9)"),
+    ("tier1.spot_check", "Spot-check share", "0.01", "of each batch's confident episodes, sent to a human (0.1)"),
+];
+
+/// Rows of the metadata table beyond the protocol's fields (for adding new ones).
+pub const BLANK_ROWS: usize = 3;
+
+fn list(v: &[String]) -> String {
+    v.join(", ")
+}
+
+fn named(name: &str, extra: &[String]) -> String {
+    if extra.is_empty() { name.to_owned() } else { format!("{name}: {}", extra.join(", ")) }
+}
+
+/// The form's fields for a protocol.
+pub fn to_pairs(p: &Protocol) -> HashMap<String, String> {
+    let mut f = HashMap::new();
+    let mut put = |k: &str, v: String| {
+        f.insert(k.to_owned(), v);
+    };
+    for (t, _) in TYPES {
+        if p.required.iter().any(|r| r == t) {
+            put(&format!("required.{t}"), "on".into());
+        }
+    }
+    for e in &p.events {
+        put(&format!("events.{e}"), "on".into());
+    }
+    for (k, on) in [
+        ("bimanual", p.bimanual),
+        ("language", p.language),
+        ("episodes_differ", p.episodes_differ),
+        ("tier1.enabled", p.tier1.enabled),
+    ] {
+        if on {
+            put(k, "on".into());
+        }
+    }
+    put("phases", p.phases.join("\n"));
+    put("segment_count.min", p.segment_count[0].to_string());
+    put("segment_count.max", p.segment_count[1].to_string());
+    put("expected_secs.min", p.expected_secs.min.to_string());
+    put("expected_secs.max", p.expected_secs.max.to_string());
+    let t = &p.thresholds;
+    for (k, v) in [
+        ("thresholds.coverage", t.coverage.to_string()),
+        ("thresholds.speed", t.speed.to_string()),
+        ("thresholds.ship", t.ship.to_string()),
+        ("thresholds.reconcile", t.reconcile.to_string()),
+        ("thresholds.boundary_frames", t.boundary_frames.to_string()),
+        ("thresholds.event_frames", t.event_frames.to_string()),
+        ("thresholds.min_items", t.min_items.to_string()),
+        ("overlap", p.overlap.to_string()),
+        ("tier1.min_confidence", p.tier1.min_confidence.to_string()),
+        ("tier1.spot_check", p.tier1.spot_check.to_string()),
+    ] {
+        put(k, v);
+    }
+    let v = &p.vocabulary;
+    put("vocabulary.objects", v.objects.iter().map(|o| named(&o.name, &o.aliases)).collect::<Vec<_>>().join("\n"));
+    put("vocabulary.verbs", v.verbs.iter().map(|(k, s)| named(k, s)).collect::<Vec<_>>().join("\n"));
+    for (k, words) in [
+        ("vocabulary.colours", &v.colours),
+        ("vocabulary.materials", &v.materials),
+        ("vocabulary.shapes", &v.shapes),
+        ("vocabulary.spatial", &v.spatial),
+        ("vocabulary.other", &v.other),
+    ] {
+        put(k, list(words));
+    }
+    for (i, m) in p.metadata_fields.iter().enumerate() {
+        put(&format!("metadata_fields[{i}].name"), m.name.clone());
+        put(&format!("metadata_fields[{i}].type"), m.kind.clone());
+        put(&format!("metadata_fields[{i}].allowed"), list(&m.allowed));
+        if m.required {
+            put(&format!("metadata_fields[{i}].required"), "on".into());
+        }
+    }
+    f
+}
+
+fn words(s: &str) -> Vec<String> {
+    s.split([',', '\n']).map(str::trim).filter(|w| !w.is_empty()).map(str::to_owned).collect()
+}
+
+/// `name: a, b` lines as (name, [a, b]).
+fn named_lines(s: &str) -> Vec<(String, Vec<String>)> {
+    s.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .map(|l| match l.split_once(':') {
+            Some((n, rest)) => (n.trim().to_owned(), words(rest)),
+            None => (l.to_owned(), Vec::new()),
+        })
+        .collect()
+}
+
+fn number<T: std::str::FromStr>(f: &HashMap<String, String>, k: &str) -> Result<T, FieldError> {
+    let raw = f.get(k).map(|s| s.trim()).unwrap_or("");
+    raw.parse()
+        .map_err(|_| FieldError { field: k.to_owned().into(), message: format!("{raw:?} is not a valid number") })
+}
+
+/// The protocol the form describes (not yet validated: [`Protocol::validate`] does that).
+pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
+    let on = |k: &str| f.get(k).is_some_and(|v| !v.is_empty());
+    let text = |k: &str| f.get(k).cloned().unwrap_or_default();
+    let mut metadata_fields = Vec::new();
+    let rows = f.keys().filter(|k| k.starts_with("metadata_fields[") && k.ends_with("].name")).count();
+    for i in 0..rows + BLANK_ROWS {
+        let name = text(&format!("metadata_fields[{i}].name")).trim().to_owned();
+        if name.is_empty() {
+            continue;
+        }
+        metadata_fields.push(MetadataField {
+            name,
+            kind: text(&format!("metadata_fields[{i}].type")),
+            required: on(&format!("metadata_fields[{i}].required")),
+            allowed: words(&text(&format!("metadata_fields[{i}].allowed"))),
+        });
+    }
+    let verbs: BTreeMap<String, Vec<String>> = named_lines(&text("vocabulary.verbs")).into_iter().collect();
+    Ok(Protocol {
+        required: TYPES.iter().filter(|(t, _)| on(&format!("required.{t}"))).map(|(t, _)| (*t).to_owned()).collect(),
+        phases: text("phases").lines().map(str::trim).filter(|l| !l.is_empty()).map(str::to_owned).collect(),
+        segment_count: [number(f, "segment_count.min")?, number(f, "segment_count.max")?],
+        events: EVENT_TYPES.iter().filter(|e| on(&format!("events.{e}"))).map(|e| (*e).to_owned()).collect(),
+        bimanual: on("bimanual"),
+        language: on("language"),
+        expected_secs: Expected { min: number(f, "expected_secs.min")?, max: number(f, "expected_secs.max")? },
+        vocabulary: Vocabulary {
+            objects: named_lines(&text("vocabulary.objects"))
+                .into_iter()
+                .map(|(name, aliases)| VocabObject { name, aliases })
+                .collect(),
+            colours: words(&text("vocabulary.colours")),
+            materials: words(&text("vocabulary.materials")),
+            shapes: words(&text("vocabulary.shapes")),
+            spatial: words(&text("vocabulary.spatial")),
+            verbs,
+            other: words(&text("vocabulary.other")),
+        },
+        metadata_fields,
+        thresholds: ProtocolThresholds {
+            coverage: number(f, "thresholds.coverage")?,
+            speed: number(f, "thresholds.speed")?,
+            ship: number(f, "thresholds.ship")?,
+            reconcile: number(f, "thresholds.reconcile")?,
+            boundary_frames: number(f, "thresholds.boundary_frames")?,
+            event_frames: number(f, "thresholds.event_frames")?,
+            min_items: number(f, "thresholds.min_items")?,
+        },
+        overlap: number(f, "overlap")?,
+        episodes_differ: on("episodes_differ"),
+        tier1: Tier1 {
+            enabled: on("tier1.enabled"),
+            min_confidence: number(f, "tier1.min_confidence")?,
+            spot_check: number(f, "tier1.spot_check")?,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::TaskType;
+
+    #[test]
+    fn every_default_protocol_survives_the_form() {
+        for t in TaskType::ALL {
+            let p = Protocol::for_task(t);
+            assert_eq!(parse(&to_pairs(&p)).expect("parses"), p, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn vocabulary_metadata_and_tier1_survive_the_form() {
+        let mut p = Protocol::for_task(TaskType::PickPlace);
+        p.vocabulary = serde_json::from_value(serde_json::json!({
+            "objects": [{"name": "cup", "aliases": ["mug", "beaker"]}, {"name": "tray"}],
+            "colours": ["red", "light blue"], "shapes": ["small"], "spatial": ["on", "left of"],
+            "verbs": {"pick": ["grasp", "grab"], "place": []}, "other": ["the"]}))
+        .expect("vocabulary");
+        p.metadata_fields = vec![
+            MetadataField {
+                name: "lighting".into(),
+                kind: "choice".into(),
+                required: true,
+                allowed: vec!["good".into(), "dim".into()],
+            },
+            MetadataField { name: "note".into(), kind: "text".into(), required: false, allowed: vec![] },
+        ];
+        p.tier1 = Tier1 { enabled: true, min_confidence: 0.95, spot_check: 0.2 };
+        p.thresholds.min_items = 25;
+        assert_eq!(parse(&to_pairs(&p)).expect("parses"), p);
+    }
+
+    #[test]
+    fn a_bad_number_names_its_field_and_blank_rows_are_ignored() {
+        let p = Protocol::for_task(TaskType::PickPlace);
+        let mut f = to_pairs(&p);
+        f.insert("metadata_fields[0].name".into(), "   ".into());
+        f.insert("metadata_fields[2].name".into(), "operator".into());
+        f.insert("metadata_fields[2].type".into(), "text".into());
+        let q = parse(&f).expect("parses");
+        assert_eq!(q.metadata_fields.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), ["operator"]);
+        f.insert("thresholds.ship".into(), "high".into());
+        assert_eq!(parse(&f).map_err(|e| e.field.into_owned()), Err("thresholds.ship".to_owned()));
+    }
+}

@@ -1,0 +1,90 @@
+//! Halting a batch whose agreement is below the reconcile threshold, and re-opening it. After
+//! every accepted submit the episode's batch is re-measured; a halt stops new assignments
+//! (`Store::next_assignment_with` skips held batches). A lead re-opens a batch only under a
+//! protocol version later than the one it halted under, and from then on the halt rule
+//! measures only annotations made under the re-opening version or later, so the labels that
+//! caused the halt cannot halt it again at once.
+
+use crate::auth::CurrentUser;
+use crate::db::{BatchHold, StoreError};
+use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::{Project, holds};
+use crate::http::error::AppError;
+use crate::state::AppState;
+
+/// The protocol version from which a batch's annotations count for its halt rule.
+pub fn counting_from(holds: &[BatchHold]) -> i64 {
+    holds.iter().filter_map(|h| h.reopened_version).max().unwrap_or(0)
+}
+
+/// Re-measures a batch and halts it when a required type's agreement says so. Returns the
+/// reason when this call halted it.
+pub async fn check_batch(state: &AppState, project: &Project, batch_id: i64) -> Result<Option<String>, AppError> {
+    let past = state.store.batch_holds(batch_id).await?;
+    if past.iter().any(|h| h.reopened_ms.is_none()) {
+        return Ok(None);
+    }
+    let from = counting_from(&past);
+    let now = state.clock.now_ms();
+    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
+    let rows = state.store.batch_annotations(batch_id).await?;
+    let grouped = super::by_batch(rows, |r| r.protocol_version.unwrap_or(0) >= from)?;
+    let Some(episodes) = grouped.into_values().next() else { return Ok(None) };
+    let items: Vec<_> = episodes.into_values().collect();
+    let double = items.iter().filter(|(_, r)| r.len() >= 2).count();
+    let types = batch_agreement::batch(&items, &Thresholds::from(protocol.thresholds));
+    let Some(reason) = holds::halt_reason(
+        &types,
+        &protocol.required,
+        double,
+        protocol.thresholds.min_items,
+        protocol.thresholds.reconcile,
+    ) else {
+        return Ok(None);
+    };
+    if state.store.halt_batch(batch_id, version, &reason, now).await? {
+        tracing::warn!(project = project.id, batch = batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
+        return Ok(Some(reason));
+    }
+    Ok(None)
+}
+
+/// Re-opens a halted batch of the project under the current protocol version, which must be
+/// later than the one it halted under (leads; the caller checked `ManageProtocol`).
+pub async fn reopen(
+    state: &AppState,
+    user: &CurrentUser,
+    project: &Project,
+    batch_id: i64,
+    note: &str,
+) -> Result<BatchHold, AppError> {
+    let note = note.trim();
+    if note.is_empty() || note.chars().count() > 4000 {
+        return Err(AppError::invalid("note", "say what the protocol revision changed, 1 to 4000 characters"));
+    }
+    let batches = state.store.batches(project.id).await?;
+    let Some(batch) = batches.iter().find(|b| b.id == batch_id) else {
+        return Err(AppError::NotFound("no such batch in this project".into()));
+    };
+    let past = state.store.batch_holds(batch_id).await?;
+    let Some(open) = past.iter().find(|h| h.reopened_ms.is_none()) else {
+        return Err(AppError::Conflict(format!("batch {:?} is not halted", batch.name)));
+    };
+    let now = state.clock.now_ms();
+    let (version, _) = state.store.current_protocol(project.id, project.task_type, now).await?;
+    if version <= open.halted_version {
+        return Err(AppError::Conflict(format!(
+            "batch {:?} halted under protocol v{}; save a protocol revision (v{} or later) that addresses the \
+             disagreement before re-opening it",
+            batch.name,
+            open.halted_version,
+            open.halted_version + 1
+        )));
+    }
+    let hold = state.store.reopen_batch(batch_id, user.user.id, version, note, now).await.map_err(|e| match e {
+        StoreError::NotFound => AppError::Conflict(format!("batch {:?} is not halted", batch.name)),
+        other => other.into(),
+    })?;
+    tracing::info!(project = project.id, batch = batch_id, version, by = %user.user.username, "batch re-opened");
+    Ok(hold)
+}
