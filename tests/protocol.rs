@@ -204,6 +204,15 @@ async fn the_protocol_page_edits_versions_and_notes() {
             "{html}"
         );
         assert!(html.contains(">reach\ngrasp\nlift</textarea>"), "the typed phases are kept");
+        // The form posted three blank metadata rows; the page shows three blank rows again.
+        let blank = form_body(&[
+            ("metadata_fields[0].name", ""),
+            ("metadata_fields[1].name", ""),
+            ("metadata_fields[2].name", ""),
+            ("thresholds.ship", "0.5"),
+        ]);
+        let html = form(&app, &url, &lead, &blank).await.text();
+        assert_eq!(html.matches("].name\" value=\"\"").count(), 3, "{html}");
         let r = form(&app, &url, &lead, &form_body(&[("overlap", "two")])).await;
         assert!(r.text().contains("<code>overlap</code>: &#34;two&#34; is not a valid number"), "{}", r.text());
         assert_eq!(app.get(&format!("/api/v1/projects/{}/protocol", p.id), &lead).await.json()["version"], 1);

@@ -102,7 +102,7 @@ async fn page(
     let f = form.unwrap_or_else(|| protocol_form::to_pairs(&protocol));
     let on = |k: &str| f.get(k).is_some_and(|v| !v.is_empty());
     let text = |k: &str| f.get(k).cloned().unwrap_or_default();
-    let rows = f.keys().filter(|k| k.starts_with("metadata_fields[") && k.ends_with("].name")).count();
+    let rows = protocol_form::metadata_rows(&f);
     let members = state.store.members(id).await?;
     let who = |u: Option<i64>| match u {
         None => "defaults".to_owned(),
@@ -154,14 +154,12 @@ async fn page(
             .iter()
             .map(|(name, label, step, hint)| Number { name, label, step, hint, value: text(name) })
             .collect(),
-        metadata: (0..rows + BLANK_ROWS)
-            .map(|i| MetaRow {
-                index: i,
-                name: text(&format!("metadata_fields[{i}].name")),
-                kind: text(&format!("metadata_fields[{i}].type")),
-                required: on(&format!("metadata_fields[{i}].required")),
-                allowed: text(&format!("metadata_fields[{i}].allowed")),
-            })
+        metadata: rows
+            .into_iter()
+            .map(|m| (m.name, m.kind, m.required, m.allowed.join(", ")))
+            .chain(std::iter::repeat_n((String::new(), "text".to_owned(), false, String::new()), BLANK_ROWS))
+            .enumerate()
+            .map(|(index, (name, kind, required, allowed))| MetaRow { index, name, kind, required, allowed })
             .collect(),
         versions,
         invalid,

@@ -134,24 +134,33 @@ fn number<T: std::str::FromStr>(f: &HashMap<String, String>, k: &str) -> Result<
         .map_err(|_| FieldError { field: k.to_owned().into(), message: format!("{raw:?} is not a valid number") })
 }
 
+/// The form's metadata rows with a name, in row order (blank rows dropped). A protocol's
+/// `metadata_fields[i]` is the i-th of these, so the page renumbers them the same way.
+pub fn metadata_rows(f: &HashMap<String, String>) -> Vec<MetadataField> {
+    let mut indices: Vec<usize> =
+        f.keys().filter_map(|k| k.strip_prefix("metadata_fields[")?.split_once(']')?.0.parse().ok()).collect();
+    indices.sort_unstable();
+    indices.dedup();
+    let text = |k: String| f.get(&k).map(|v| v.trim().to_owned()).unwrap_or_default();
+    indices
+        .into_iter()
+        .filter_map(|i| {
+            let name = text(format!("metadata_fields[{i}].name"));
+            (!name.is_empty()).then(|| MetadataField {
+                name,
+                kind: text(format!("metadata_fields[{i}].type")),
+                required: f.get(&format!("metadata_fields[{i}].required")).is_some_and(|v| !v.is_empty()),
+                allowed: words(&text(format!("metadata_fields[{i}].allowed"))),
+            })
+        })
+        .collect()
+}
+
 /// The protocol the form describes (not yet validated: [`Protocol::validate`] does that).
 pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
     let on = |k: &str| f.get(k).is_some_and(|v| !v.is_empty());
     let text = |k: &str| f.get(k).cloned().unwrap_or_default();
-    let mut metadata_fields = Vec::new();
-    let rows = f.keys().filter(|k| k.starts_with("metadata_fields[") && k.ends_with("].name")).count();
-    for i in 0..rows + BLANK_ROWS {
-        let name = text(&format!("metadata_fields[{i}].name")).trim().to_owned();
-        if name.is_empty() {
-            continue;
-        }
-        metadata_fields.push(MetadataField {
-            name,
-            kind: text(&format!("metadata_fields[{i}].type")),
-            required: on(&format!("metadata_fields[{i}].required")),
-            allowed: words(&text(&format!("metadata_fields[{i}].allowed"))),
-        });
-    }
+    let metadata_fields = metadata_rows(f);
     let verbs: BTreeMap<String, Vec<String>> = named_lines(&text("vocabulary.verbs")).into_iter().collect();
     Ok(Protocol {
         required: TYPES.iter().filter(|(t, _)| on(&format!("required.{t}"))).map(|(t, _)| (*t).to_owned()).collect(),
