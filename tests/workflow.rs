@@ -85,7 +85,7 @@ async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
             .collect();
         let import = format!("/api/v1/projects/{}/prelabels", p.id);
         let r = app.post(&import, &lead, json!({"source": "clf-v1", "labels": labels})).await;
-        assert_eq!(r.status, 200, "{}", r.text());
+        assert_eq!(r.json(), json!({"stored": 23, "routed": 0}), "{backend}: tier 1 is off");
         let tier1 = format!("/api/v1/projects/{}/tier1", p.id);
         assert_eq!(app.get(&tier1, &lead).await.json()["episodes"], json!([]), "{backend}: tier 1 is off by default");
 
@@ -105,7 +105,8 @@ async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
                 .all(|r| r["source"] == "clf-v1" && confident.contains(&r["episode_id"].as_i64().unwrap_or(0)))
         );
         // Importing again does not re-draw.
-        assert_eq!(app.post(&import, &lead, json!({"source": "clf-v1", "labels": labels})).await.status, 200);
+        let again = app.post(&import, &lead, json!({"source": "clf-v1", "labels": labels})).await.json();
+        assert_eq!(again, json!({"stored": 23, "routed": 0}));
         assert_eq!(app.get(&tier1, &lead).await.json()["episodes"], json!(routes));
 
         // ann is handed the two spot-checks and the three unsure episodes, never an
@@ -164,6 +165,34 @@ async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
         // Everything is full now: 18 untouched episodes, but all accepted on their pre-label.
         assert!(next(&app, &cat, p.id).await.is_none(), "{backend}");
 
+        // A late episode of the batch with a confident pre-label: the batch now has 21, so it
+        // needs ⌈2.1⌉ = 3 spot-checks and the new one is the third; the import says so.
+        let m = common::manifest(FRAMES);
+        let late = store
+            .insert_episode(&cairn::db::NewEpisode {
+                project_id: p.id,
+                batch: "t1",
+                content_hash: "late",
+                media_key: "late",
+                source_name: "late",
+                source_bytes: 1,
+                created_by: None,
+                manifest: &m,
+                now_ms: 0,
+            })
+            .await
+            .expect("episode");
+        let r = app
+            .post(
+                &import,
+                &lead,
+                json!({"source": "clf-v1", "labels": [{"episode_id": late, "success": false, "confidence": 0.99}]}),
+            )
+            .await;
+        assert_eq!(r.json(), json!({"stored": 1, "routed": 1}), "{backend}");
+        let a = next(&app, &cat, p.id).await.expect("the late spot-check");
+        assert_eq!(episode_of(&a), late, "{backend}");
+
         // An annotator cannot read the routes (they would unblind the pre-label).
         assert_eq!(app.get(&tier1, &ann).await.status, 403);
     }
@@ -220,6 +249,8 @@ async fn a_halted_batch_gets_no_assignments_until_a_lead_reopens_it_under_a_revi
         }
         assert_eq!(got, free, "{backend}");
         assert!(next(&app, &cat, p.id).await.is_none(), "{backend}: the held batch hands out nothing");
+        let queue = app.get(&format!("/projects/{}/queue", p.id), &cat).await.text();
+        assert!(queue.contains("not handed out: <strong>h</strong>."), "{backend}: the annotator is told why: {queue}");
 
         // Re-opening: leads only, with a note, and only under a later protocol version.
         let batch_id = hold["batch_id"].as_i64().expect("batch id");
@@ -240,6 +271,8 @@ async fn a_halted_batch_gets_no_assignments_until_a_lead_reopens_it_under_a_revi
 
         // Open again: cat gets the h episodes; the labels made before the revision no longer
         // count for the halt rule, so cat disagreeing once does not halt it again.
+        let queue = app.get(&format!("/projects/{}/queue", p.id), &cat).await.text();
+        assert!(!queue.contains("halted-batches"), "{backend}");
         let a = next(&app, &cat, p.id).await.expect("h is open");
         assert!(held.contains(&episode_of(&a)), "{backend}");
         label(&app, &cat, &a, false).await;

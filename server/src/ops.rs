@@ -91,7 +91,7 @@ pub async fn import_prelabels(
     project_id: i64,
     source: &str,
     labels: &[crate::domain::prelabel::Prelabel],
-) -> Result<usize, AppError> {
+) -> Result<(usize, usize), AppError> {
     let source = source.trim();
     if source.is_empty() || source.chars().count() > 100 {
         return Err(AppError::invalid("source", "name the automation, 1 to 100 characters"));
@@ -120,8 +120,8 @@ pub async fn import_prelabels(
         })
         .collect();
     let stored = state.store.upsert_prelabels(project_id, source, &rows, state.clock.now_ms()).await?;
-    crate::workflow::tier1::route(state, &state.store.project(project_id).await?).await?;
-    Ok(stored)
+    let routed = crate::workflow::tier1::route(state, &state.store.project(project_id).await?).await?;
+    Ok((stored, routed))
 }
 
 /// Saves a new protocol version (leads): validated, stored, then tier 1 routes the episodes a

@@ -28,6 +28,8 @@ pub struct PrelabelImport {
 pub struct Imported {
     /// Labels stored (replacing this source's earlier label of the same episode).
     pub stored: usize,
+    /// Episodes tier 1 routed as a result (0 unless the protocol enables tier 1).
+    pub routed: usize,
 }
 
 /// Imports pre-labels (leads). The `prelabel_disagreement` gate compares annotators with them.
@@ -42,5 +44,6 @@ pub async fn import(
     ApiJson(body): ApiJson<PrelabelImport>,
 ) -> Result<Json<Imported>, AppError> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
-    Ok(Json(Imported { stored: ops::import_prelabels(&state, id, &body.source, &body.labels).await? }))
+    let (stored, routed) = ops::import_prelabels(&state, id, &body.source, &body.labels).await?;
+    Ok(Json(Imported { stored, routed }))
 }

@@ -31,6 +31,8 @@ struct QueuePage {
     drafts: Vec<Row>,
     done: Vec<Row>,
     notice: Option<&'static str>,
+    /// Batches halted for a protocol revision (their episodes are not handed out).
+    halted: Vec<String>,
 }
 
 /// `?notice=` after a redirect (fixed texts only).
@@ -64,7 +66,10 @@ async fn queue_page(
         .filter(|a| a.assignment.status == "submitted")
         .map(|a| row(a, a.assignment.submitted_ms.unwrap_or(a.assignment.updated_ms)))
         .collect();
-    let page = QueuePage { nav: Nav::of(user), section: "projects", version: VERSION, project, drafts, done, notice };
+    let halted =
+        state.store.project_holds(id).await?.into_iter().filter(|h| h.reopened_ms.is_none()).map(|h| h.batch).collect();
+    let page =
+        QueuePage { nav: Nav::of(user), section: "projects", version: VERSION, project, drafts, done, notice, halted };
     Ok(render(StatusCode::OK, &page))
 }
 
