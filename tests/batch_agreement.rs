@@ -5,37 +5,10 @@
 
 mod common;
 
-use cairn::db::{NewEpisode, Store};
+use cairn::db::Store;
 use cairn::domain::Role;
-use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
-use cairn::media::timing::timing;
 use common::TestApp;
 use serde_json::{Value, json};
-
-fn manifest(frames: u64) -> Manifest {
-    let ts: Vec<i64> = (0..frames as i64).map(|i| i * 33_333_333).collect();
-    Manifest {
-        version: MANIFEST_VERSION,
-        format: "test".into(),
-        task: None,
-        robot: None,
-        operator: None,
-        attrs: Default::default(),
-        start_ns: 0,
-        duration_ns: ts.last().copied().unwrap_or(0),
-        reference_camera: 0,
-        cameras: vec![CameraManifest {
-            name: "front".into(),
-            frame_count: frames,
-            width: 64,
-            height: 48,
-            source: "raw".into(),
-            color_order: "rgb".into(),
-            timing: timing(&ts),
-        }],
-        streams: vec![],
-    }
-}
 
 fn record(success: bool, score: i64) -> String {
     json!({"success": success, "score": score, "failure_cause": if success { Value::Null } else { json!("grasp") },
@@ -46,23 +19,7 @@ fn record(success: bool, score: i64) -> String {
 
 /// Inserts `labels.len()` episodes into `batch` and two annotators' submitted records.
 async fn batch(store: &Store, project: i64, batch: &str, users: [i64; 2], labels: &[[(bool, i64); 2]]) {
-    let m = manifest(30);
-    let mut ids = Vec::new();
-    for i in 0..labels.len() {
-        let hash = format!("{batch}-{i}");
-        let e = NewEpisode {
-            project_id: project,
-            batch,
-            content_hash: &hash,
-            media_key: &hash,
-            source_name: &hash,
-            source_bytes: 1,
-            created_by: None,
-            manifest: &m,
-            now_ms: 0,
-        };
-        ids.push(store.insert_episode(&e).await.expect("episode"));
-    }
+    let ids = common::insert_episodes(store, project, batch, labels.len(), 30).await;
     for (slot, user) in users.iter().enumerate() {
         for _ in 0..labels.len() {
             let a = store.next_assignment_with(project, *user, 2, 0).await.expect("next").expect("an assignment");

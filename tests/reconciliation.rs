@@ -3,10 +3,7 @@
 
 mod common;
 
-use cairn::db::NewEpisode;
 use cairn::domain::Role;
-use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
-use cairn::media::timing::timing;
 use common::TestApp;
 use serde_json::{Value, json};
 
@@ -31,46 +28,9 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         for u in [ann.id, bob.id, rev.id] {
             store.add_member(p.id, u, 0).await.expect("member");
         }
-        let ts: Vec<i64> = (0..30).map(|i| i * 33_333_333).collect();
-        let m = Manifest {
-            version: MANIFEST_VERSION,
-            format: "test".into(),
-            task: None,
-            robot: None,
-            operator: None,
-            attrs: Default::default(),
-            start_ns: 0,
-            duration_ns: ts[29],
-            reference_camera: 0,
-            cameras: vec![CameraManifest {
-                name: "front".into(),
-                frame_count: 30,
-                width: 8,
-                height: 8,
-                source: "raw".into(),
-                color_order: "rgb".into(),
-                timing: timing(&ts),
-            }],
-            streams: vec![],
-        };
         // Episode 0: agreement. Episode 1: success differs. Episode 2: scores 90 and 30.
         let labels = [[(true, 90), (true, 85)], [(true, 90), (false, 10)], [(true, 90), (true, 30)]];
-        let mut ids = Vec::new();
-        for i in 0..3 {
-            let key = format!("e{i}");
-            let e = NewEpisode {
-                project_id: p.id,
-                batch: "b",
-                content_hash: &key,
-                media_key: &key,
-                source_name: &key,
-                source_bytes: 1,
-                created_by: None,
-                manifest: &m,
-                now_ms: 0,
-            };
-            ids.push(store.insert_episode(&e).await.expect("episode"));
-        }
+        let ids = common::insert_episodes(&store, p.id, "b", 3, 30).await;
         for (slot, user) in [ann.id, bob.id].iter().enumerate() {
             for _ in 0..3 {
                 let a = store.next_assignment_with(p.id, *user, 2, 0).await.expect("next").expect("one");

@@ -62,22 +62,27 @@ async fn revise(app: &TestApp, lead: &Auth, project: i64, edit: impl FnOnce(&mut
     r.json()["version"].as_i64().expect("version")
 }
 
+/// A pick-place project led by `lee` with annotators ann, bob and cat; their credentials.
+async fn team(app: &TestApp, name: &str) -> (cairn::domain::Project, [Auth; 4]) {
+    let store = &app.state.store;
+    let lee = app.user("lee", Role::Lead).await;
+    let p = store.create_project(name, TaskType::PickPlace, Some(lee.id), 0).await.expect("project");
+    for name in ["ann", "bob", "cat"] {
+        let u = app.user(name, Role::Annotator).await;
+        store.add_member(p.id, u.id, 0).await.expect("member");
+    }
+    (p, [app.login("lee").await, app.login("ann").await, app.login("bob").await, app.login("cat").await])
+}
+
 #[tokio::test]
 async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
     for db in common::backends().await {
         let backend = db.backend;
         let app = TestApp::new(db).await;
         let store = app.state.store.clone();
-        let lee = app.user("lee", Role::Lead).await;
-        let p = store.create_project("T1", TaskType::PickPlace, Some(lee.id), 0).await.expect("project");
-        for name in ["ann", "bob", "cat"] {
-            let u = app.user(name, Role::Annotator).await;
-            store.add_member(p.id, u.id, 0).await.expect("member");
-        }
+        let (p, [lead, ann, bob, cat]) = team(&app, "T1").await;
         let confident = common::insert_episodes(&store, p.id, "t1", 20, FRAMES).await;
         let unsure = common::insert_episodes(&store, p.id, "t1-unsure", 3, FRAMES).await;
-        let (lead, ann, bob, cat) =
-            (app.login("lee").await, app.login("ann").await, app.login("bob").await, app.login("cat").await);
         let labels: Vec<Value> = confident
             .iter()
             .map(|e| json!({"episode_id": e, "success": true, "confidence": 0.95}))
@@ -167,21 +172,7 @@ async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
 
         // A late episode of the batch with a confident pre-label: the batch now has 21, so it
         // needs ⌈2.1⌉ = 3 spot-checks and the new one is the third; the import says so.
-        let m = common::manifest(FRAMES);
-        let late = store
-            .insert_episode(&cairn::db::NewEpisode {
-                project_id: p.id,
-                batch: "t1",
-                content_hash: "late",
-                media_key: "late",
-                source_name: "late",
-                source_bytes: 1,
-                created_by: None,
-                manifest: &m,
-                now_ms: 0,
-            })
-            .await
-            .expect("episode");
+        let late = common::insert_episode(&store, p.id, "t1", "late", FRAMES).await;
         let r = app
             .post(
                 &import,
@@ -204,17 +195,11 @@ async fn a_halted_batch_gets_no_assignments_until_a_lead_reopens_it_under_a_revi
         let backend = db.backend;
         let app = TestApp::new(db).await;
         let store = app.state.store.clone();
-        let lee = app.user("lee", Role::Lead).await;
-        let p = store.create_project("H", TaskType::PickPlace, Some(lee.id), 0).await.expect("project");
+        let (p, [lead, ann, bob, cat]) = team(&app, "H").await;
+        let lee = store.user_by_name("lee").await.expect("lee");
         let other = store.create_project("Other", TaskType::PickPlace, Some(lee.id), 0).await.expect("project");
-        for name in ["ann", "bob", "cat"] {
-            let u = app.user(name, Role::Annotator).await;
-            store.add_member(p.id, u.id, 0).await.expect("member");
-        }
         let held = common::insert_episodes(&store, p.id, "h", 6, FRAMES).await;
         let free = common::insert_episodes(&store, p.id, "free", 2, FRAMES).await;
-        let (lead, ann, bob, cat) =
-            (app.login("lee").await, app.login("ann").await, app.login("bob").await, app.login("cat").await);
         let v2 = revise(&app, &lead, p.id, |b| b["thresholds"]["min_items"] = json!(4)).await;
         let agreement = format!("/api/v1/projects/{}/agreement", p.id);
         let batch = |body: &Value, name: &str| {

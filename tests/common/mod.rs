@@ -286,25 +286,30 @@ pub fn manifest(frames: u64) -> cairn::ingest::manifest::Manifest {
     }
 }
 
+/// Inserts one media-less episode of `frames` frames whose hash, media key and source name
+/// are `key`; returns its id.
+pub async fn insert_episode(store: &Store, project: i64, batch: &str, key: &str, frames: u64) -> i64 {
+    let m = manifest(frames);
+    let e = cairn::db::NewEpisode {
+        project_id: project,
+        batch,
+        content_hash: key,
+        media_key: key,
+        source_name: key,
+        source_bytes: 1,
+        created_by: None,
+        manifest: &m,
+        now_ms: 0,
+    };
+    store.insert_episode(&e).await.expect("episode")
+}
+
 /// Inserts `n` media-less episodes of `frames` frames into a batch; returns their ids. Their
 /// source names are `{batch}-{i}`.
 pub async fn insert_episodes(store: &Store, project: i64, batch: &str, n: usize, frames: u64) -> Vec<i64> {
-    let m = manifest(frames);
     let mut ids = Vec::new();
     for i in 0..n {
-        let key = format!("{batch}-{i}");
-        let e = cairn::db::NewEpisode {
-            project_id: project,
-            batch,
-            content_hash: &key,
-            media_key: &key,
-            source_name: &key,
-            source_bytes: 1,
-            created_by: None,
-            manifest: &m,
-            now_ms: 0,
-        };
-        ids.push(store.insert_episode(&e).await.expect("episode"));
+        ids.push(insert_episode(store, project, batch, &format!("{batch}-{i}"), frames).await);
     }
     ids
 }

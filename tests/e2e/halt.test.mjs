@@ -5,7 +5,7 @@
 // is checked for console errors (a CSP violation is one).
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+import { startServer, launchBrowser, watchErrors, screenshot, loginPage } from "./harness.mjs";
 
 /** @type {Awaited<ReturnType<typeof startServer>>} */
 let server;
@@ -26,13 +26,7 @@ after(async () => {
 /** @param {string} user */
 async function login(user) {
   const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
-  const page = await context.newPage();
-  await page.goto(`${server.url}/login`);
-  await page.fill("input[name=username]", user);
-  await page.fill("input[name=password]", server.passwords[user]);
-  await page.press("input[name=password]", "Enter");
-  await page.waitForURL(`${server.url}/projects`);
-  return page;
+  return loginPage(server, context, user);
 }
 
 test("a lead re-opens a halted batch under a protocol revision", async () => {

@@ -92,3 +92,19 @@ export async function screenshot(page, name) {
   mkdirSync(dir, { recursive: true });
   await page.screenshot({ path: join(dir, `${name}.png`), fullPage: true });
 }
+
+/**
+ * Opens a page in `context` and logs `user` in with the demo password.
+ * @param {{url: string, passwords: Record<string, string>}} server
+ * @param {import("playwright-core").BrowserContext} context
+ * @param {string} user
+ */
+export async function loginPage(server, context, user) {
+  const page = await context.newPage();
+  await page.goto(`${server.url}/login`);
+  await page.fill("input[name=username]", user);
+  await page.fill("input[name=password]", server.passwords[user]);
+  await page.press("input[name=password]", "Enter");
+  await page.waitForURL(`${server.url}/projects`);
+  return page;
+}

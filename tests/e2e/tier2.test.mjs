@@ -3,7 +3,7 @@
 // final record is then read through the API.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+import { startServer, launchBrowser, watchErrors, screenshot, loginPage } from "./harness.mjs";
 
 /** @type {Awaited<ReturnType<typeof startServer>>} */
 let server;
@@ -22,27 +22,13 @@ after(async () => {
 });
 
 /**
- * @param {string} user
- * @param {import("playwright-core").BrowserContext} context
- */
-async function login(user, context) {
-  const page = await context.newPage();
-  await page.goto(`${server.url}/login`);
-  await page.fill("input[name=username]", user);
-  await page.fill("input[name=password]", server.passwords[user]);
-  await page.press("input[name=password]", "Enter");
-  await page.waitForURL(`${server.url}/projects`);
-  return page;
-}
-
-/**
  * One annotator's whole job, by keyboard: segments, an event, the form, watching, submit.
  * @param {string} user
  * @param {boolean} low  give a low partial credit (the disagreement)
  */
 async function annotate(user, low) {
   const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
-  const page = await login(user, context);
+  const page = await loginPage(server, context, user);
   const errors = watchErrors(page);
   const project = await page.getAttribute("a:text('Demo pick-place')", "href");
   await page.goto(`${server.url}${project}/queue`);
@@ -71,7 +57,7 @@ test("two annotators and a reviewer take an episode through tier 2 to a reconcil
   assert.notEqual(a.assignment, b.assignment, "one assignment each, on the same episode");
 
   const context = await browser.newContext({ viewport: { width: 1300, height: 950 } });
-  const page = await login("reviewer", context);
+  const page = await loginPage(server, context, "reviewer");
   const errors = watchErrors(page);
   await page.goto(`${server.url}${a.project}/reconcile`);
   const rows = page.locator("table.list tbody tr");
