@@ -8,6 +8,7 @@
 //! Schemas live in `migrations/sqlite` and `migrations/postgres` and are embedded here.
 
 mod accounts;
+mod annotations;
 mod assignments;
 mod episodes;
 mod error;
@@ -19,7 +20,8 @@ mod reconciliation;
 mod routes;
 mod sessions;
 
-pub use assignments::{Assignment, AssignmentListed, BatchAnnotation, SubmissionRow};
+pub use annotations::{BatchAnnotation, SubmissionRow};
+pub use assignments::{Assignment, AssignmentListed};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use holds::BatchHold;

@@ -17,6 +17,7 @@ mod task_type;
 pub mod tier1;
 mod validate;
 pub mod views;
+pub mod vocabulary;
 
 pub use episode::{Batch, Camera, EpisodeDetail, EpisodeSummary, Stream};
 pub use model::{ApiToken, Member, Project, User};

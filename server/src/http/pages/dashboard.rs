@@ -2,8 +2,8 @@
 //! time, halted batches and their re-opening, tier 1, gate rejection rates, queue sizes, and
 //! per-annotator figures.
 
-use super::sparkline::{self, Spark};
-use super::{Nav, VERSION, fmt_ms, render, see_other};
+use super::dashboard_rows::{self as rows, AnnotatorRow, BatchRow, GateRow, HoldRow, Tier1Row};
+use super::{Nav, VERSION, render, see_other};
 use crate::auth::{CurrentUser, PageUser};
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
@@ -12,92 +12,12 @@ use crate::http::api::agreement;
 use crate::http::error::{AppError, PageError};
 use crate::http::json::ApiForm;
 use crate::state::AppState;
-use crate::workflow::{self, history::BatchHistory};
+use crate::workflow;
 use askama::Template;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 use serde::Deserialize;
-use std::collections::BTreeMap;
-
-/// The annotation types as columns, in order.
-const TYPES: [&str; 8] = [
-    "success",
-    "failure_cause",
-    "partial_credit",
-    "segments",
-    "segment_boundaries",
-    "events",
-    "instruction",
-    "instruction_uniqueness",
-];
-const GATES: [&str; 6] = [
-    "view_coverage",
-    "speed_run",
-    "prelabel_disagreement",
-    "missing_phase",
-    "instruction_vocabulary",
-    "instruction_copy_paste",
-];
-
-/// Per annotator: submits, rejections, rejections by gate, active times (ms).
-type Tally = (usize, usize, BTreeMap<String, usize>, Vec<i64>);
-
-struct Cell {
-    value: String,
-    status: &'static str,
-    title: String,
-    spark: Option<Spark>,
-}
-
-struct BatchRow {
-    name: String,
-    episodes: usize,
-    /// `open`, `halted`, or `re-opened` (under a later protocol version).
-    state: &'static str,
-    cells: Vec<Cell>,
-}
-
-/// A halt of a batch, with what the lead can do about it.
-struct HoldRow {
-    batch_id: i64,
-    batch: String,
-    halted: String,
-    halted_version: i64,
-    reason: String,
-    /// Who re-opened it, when, under which version, and why.
-    reopened: Option<String>,
-    /// Open, the viewer is a lead, and the protocol has a later version: the form is shown.
-    can_reopen: bool,
-    /// Open, the viewer is a lead, but no revision yet: a link to the protocol page instead.
-    needs_revision: bool,
-}
-
-/// Tier-1 figures of a batch.
-struct Tier1Row {
-    batch: String,
-    auto_accepted: i64,
-    pending: i64,
-    agreed: i64,
-    disagreed: i64,
-    rate: String,
-    /// Spot-checks agree less than 90%: the automation is not good enough for tier 1.
-    warn: bool,
-}
-
-struct GateRow {
-    code: &'static str,
-    count: usize,
-    rate: String,
-}
-
-struct AnnotatorRow {
-    name: String,
-    submits: usize,
-    rejected: usize,
-    by_gate: String,
-    median_active: String,
-}
 
 #[derive(Template)]
 #[template(path = "dashboard.html")]
@@ -165,31 +85,6 @@ pub async fn reopen(
     }
 }
 
-fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f64, reconcile: f64) -> Vec<Cell> {
-    TYPES
-        .iter()
-        .map(|t| match b.types.iter().find(|x| x.kind == *t) {
-            Some(x) => Cell {
-                value: match (x.value, x.raw_agreement) {
-                    (Some(v), _) => format!("{v:.3}"),
-                    (None, Some(r)) => format!("undefined (raw {r:.2})"),
-                    (None, None) => "–".into(),
-                },
-                status: x.status,
-                title: format!(
-                    "{} over {} items, {} raters{}",
-                    x.statistic,
-                    x.items,
-                    x.raters,
-                    x.note.map(|n| format!(": {n}")).unwrap_or_default()
-                ),
-                spark: history.and_then(|h| sparkline::of(&h.points, t, ship, reconcile)),
-            },
-            None => Cell { value: "–".into(), status: "insufficient", title: String::new(), spark: None },
-        })
-        .collect()
-}
-
 async fn page(
     state: &AppState,
     user: &CurrentUser,
@@ -203,132 +98,16 @@ async fn page(
     let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
     let report = agreement::compute(state, &project).await?;
     let history = agreement::history_of(state, &project).await?;
-    let batches = report
-        .batches
-        .iter()
-        .map(|b| BatchRow {
-            name: b.batch.clone(),
-            episodes: b.episodes,
-            state: if b.halted {
-                "halted"
-            } else if b.holds.is_empty() {
-                "open"
-            } else {
-                "re-opened"
-            },
-            cells: cells(b, history.iter().find(|h| h.batch_id == b.batch_id), ship, reconcile),
-        })
-        .collect();
+    let batches = rows::batches(&report, &history, ship, reconcile);
     let lead = authz::project(state, user, id, ProjectAction::ManageProtocol).await.is_ok();
-    let holds = report
-        .batches
-        .iter()
-        .flat_map(|b| b.holds.iter())
-        .map(|h| HoldRow {
-            batch_id: h.batch_id,
-            batch: h.batch.clone(),
-            halted: fmt_ms(h.halted_ms),
-            halted_version: h.halted_version,
-            reason: h.reason.clone(),
-            reopened: h.reopened_ms.map(|at| {
-                format!(
-                    "re-opened {} under protocol v{}: {}",
-                    fmt_ms(at),
-                    h.reopened_version.unwrap_or(0),
-                    h.reopen_note.as_deref().unwrap_or("")
-                )
-            }),
-            can_reopen: lead && h.reopened_ms.is_none() && protocol_version > h.halted_version,
-            needs_revision: lead && h.reopened_ms.is_none() && protocol_version <= h.halted_version,
-        })
-        .collect();
-    let tier1: Vec<Tier1Row> = state
-        .store
-        .project_tier1(id)
-        .await?
-        .into_iter()
-        .map(|t| {
-            let checked = t.agreed + t.disagreed;
-            let share = if checked == 0 { None } else { Some(t.agreed as f64 / checked as f64) };
-            Tier1Row {
-                batch: t.batch,
-                auto_accepted: t.auto_accepted,
-                pending: t.pending,
-                agreed: t.agreed,
-                disagreed: t.disagreed,
-                rate: share.map(|r| format!("{:.0}%", r * 100.0)).unwrap_or_else(|| "–".into()),
-                warn: share.is_some_and(|r| r < 0.9),
-            }
-        })
-        .collect();
+    let holds = rows::holds(&report, lead, protocol_version);
+    let tier1 = rows::tier1(state.store.project_tier1(id).await?);
     let subs = state.store.project_submissions(id).await?;
-    let failed = |gates: &str| -> Vec<String> {
-        serde_json::from_str::<Vec<crate::domain::gates::Gate>>(gates)
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|g| !g.passed)
-            .map(|g| g.code.into_owned())
-            .collect()
-    };
-    let total = subs.len();
-    let rejected = subs.iter().filter(|s| s.status == "rejected").count();
-    let pct = |n: usize| if total == 0 { "–".to_owned() } else { format!("{:.1}%", 100.0 * n as f64 / total as f64) };
-    let gates = GATES
-        .iter()
-        .map(|g| {
-            let count = subs.iter().filter(|s| failed(&s.gates).iter().any(|x| x == g)).count();
-            GateRow { code: g, count, rate: pct(count) }
-        })
-        .collect();
-    let rate = if total == 0 { 0.0 } else { rejected as f64 / total as f64 };
-    let (rejection_summary, rejection_warning) = if total == 0 {
-        ("No submissions yet.".to_owned(), false)
-    } else if rejected == 0 {
-        (
-            format!(
-                "0 of {total} submits rejected: gates that never reject are probably too permissive (healthy: 8–12%)."
-            ),
-            true,
-        )
-    } else {
-        (
-            format!("{rejected} of {total} submits rejected ({:.1}%; healthy: 8–12%).", rate * 100.0),
-            !(0.08..=0.12).contains(&rate),
-        )
-    };
+    let (gates, rejection_summary, rejection_warning) = rows::gates(&subs);
+    let annotators = rows::annotators(&subs);
     crate::http::api::reconciliation::sync(state, &project).await?;
     let (episodes, in_progress, submitted, to_reconcile) = state.store.queue_sizes(id).await?;
     let (unassigned, held_slots) = state.store.open_slots(id, protocol.overlap).await?;
-    let mut per: BTreeMap<String, Tally> = BTreeMap::new();
-    for s in &subs {
-        let e = per.entry(s.username.clone()).or_default();
-        e.0 += 1;
-        if s.status == "rejected" {
-            e.1 += 1;
-            for g in failed(&s.gates) {
-                *e.2.entry(g).or_default() += 1;
-            }
-        }
-        e.3.push(s.active_ms.unwrap_or(0));
-    }
-    let annotators = per
-        .into_iter()
-        .map(|(name, (submits, rejected, by, mut active))| {
-            active.sort_unstable();
-            let median = active.get(active.len() / 2).copied().unwrap_or(0);
-            AnnotatorRow {
-                name,
-                submits,
-                rejected,
-                by_gate: if by.is_empty() {
-                    "–".into()
-                } else {
-                    by.iter().map(|(g, n)| format!("{g} ×{n}")).collect::<Vec<_>>().join(", ")
-                },
-                median_active: format!("{:.0} s", median as f64 / 1000.0),
-            }
-        })
-        .collect();
     let t1 = protocol.tier1;
     let page = DashboardPage {
         nav: Nav::of(user),
@@ -338,7 +117,7 @@ async fn page(
         protocol_version,
         ship,
         reconcile,
-        type_names: TYPES.iter().map(|t| t.replace('_', " ")).collect(),
+        type_names: rows::TYPES.iter().map(|t| t.replace('_', " ")).collect(),
         batches,
         gates,
         rejection_summary,

@@ -5,6 +5,7 @@
 mod account;
 mod annotate;
 mod dashboard;
+mod dashboard_rows;
 mod login;
 mod projects;
 mod protocol;

@@ -1,0 +1,92 @@
+//! Submitted annotations and submits as agreement and the dashboard read them: per project or
+//! batch, with their slot, protocol version and time; the submits with their gate verdicts;
+//! queue sizes.
+
+use super::{Store, StoreError, with_pool};
+
+/// One submitted annotation, as agreement sees it.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct BatchAnnotation {
+    /// Batch.
+    pub batch_id: i64,
+    /// Batch name.
+    pub batch: String,
+    /// Episode.
+    pub episode_id: i64,
+    /// The episode's reference-camera frames.
+    pub frame_count: i64,
+    /// Annotator.
+    pub user_id: i64,
+    /// The assignment's overlap slot.
+    pub slot: i64,
+    /// The record, JSON.
+    pub record: String,
+    /// The protocol version it was made under.
+    pub protocol_version: Option<i64>,
+    /// When it was submitted, unix ms.
+    pub created_ms: i64,
+}
+
+const ANNOTATIONS: &str = "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, \
+     n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
+     join episodes e on e.id = n.episode_id join batches b on b.id = e.batch_id";
+
+impl Store {
+    /// Every submitted annotation of a project, by batch, episode and slot.
+    pub async fn project_annotations(&self, project_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
+        let sql = format!("{ANNOTATIONS} where e.project_id = $1 order by b.name, e.id, a.slot");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
+    }
+
+    /// Every submitted annotation of one batch, by episode and slot.
+    pub async fn batch_annotations(&self, batch_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
+        let sql = format!("{ANNOTATIONS} where e.batch_id = $1 order by e.id, a.slot");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(batch_id).fetch_all(pool).await?))
+    }
+}
+
+/// A submit as the dashboard counts it.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct SubmissionRow {
+    /// Annotator.
+    pub user_id: i64,
+    /// Their name.
+    pub username: String,
+    /// `accepted` or `rejected`.
+    pub status: String,
+    /// Gate verdicts (JSON).
+    pub gates: String,
+    /// Active time of the assignment so far, ms.
+    pub active_ms: Option<i64>,
+}
+
+impl Store {
+    /// Every submit of a project, with its annotator and the assignment's active time.
+    pub async fn project_submissions(&self, project_id: i64) -> Result<Vec<SubmissionRow>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select a.user_id, u.username, s.status, s.gates, v.active_ms from submissions s \
+                 join assignments a on a.id = s.assignment_id join users u on u.id = a.user_id \
+                 left join assignment_views v on v.assignment_id = a.id where a.project_id = $1 order by s.id",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+
+    /// Queue sizes: (episodes, assignments in progress, assignments submitted, open reconciliation items).
+    pub async fn queue_sizes(&self, project_id: i64) -> Result<(i64, i64, i64, i64), StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select (select count(*) from episodes where project_id = $1), \
+                 (select count(*) from assignments where project_id = $1 and status = 'in_progress'), \
+                 (select count(*) from assignments where project_id = $1 and status = 'submitted'), \
+                 (select count(*) from reconciliations where project_id = $1 and status = 'open')",
+            )
+            .bind(project_id)
+            .fetch_one(pool)
+            .await?
+        }))
+    }
+}

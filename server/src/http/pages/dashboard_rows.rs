@@ -1,0 +1,315 @@
+//! The dashboard's rows, built from the agreement report, the holds, tier 1 and the submits:
+//! plain functions of their inputs, so the page handler only loads and renders.
+
+use super::fmt_ms;
+use super::sparkline::{self, Spark};
+use crate::db::{BatchTier1, SubmissionRow};
+use crate::http::api::agreement::{self, ProjectAgreement};
+use crate::workflow::history::BatchHistory;
+use std::collections::BTreeMap;
+
+/// The annotation types as columns, in order.
+pub(super) const TYPES: [&str; 8] = [
+    "success",
+    "failure_cause",
+    "partial_credit",
+    "segments",
+    "segment_boundaries",
+    "events",
+    "instruction",
+    "instruction_uniqueness",
+];
+const GATES: [&str; 6] = [
+    "view_coverage",
+    "speed_run",
+    "prelabel_disagreement",
+    "missing_phase",
+    "instruction_vocabulary",
+    "instruction_copy_paste",
+];
+
+/// Per annotator: submits, rejections, rejections by gate, active times (ms).
+type Tally = (usize, usize, BTreeMap<String, usize>, Vec<i64>);
+
+pub(super) struct Cell {
+    pub(super) value: String,
+    pub(super) status: &'static str,
+    pub(super) title: String,
+    pub(super) spark: Option<Spark>,
+}
+
+pub(super) struct BatchRow {
+    pub(super) name: String,
+    pub(super) episodes: usize,
+    /// `open`, `halted`, or `re-opened` (under a later protocol version).
+    pub(super) state: &'static str,
+    pub(super) cells: Vec<Cell>,
+}
+
+/// A halt of a batch, with what the lead can do about it.
+pub(super) struct HoldRow {
+    pub(super) batch_id: i64,
+    pub(super) batch: String,
+    pub(super) halted: String,
+    pub(super) halted_version: i64,
+    pub(super) reason: String,
+    /// Who re-opened it, when, under which version, and why.
+    pub(super) reopened: Option<String>,
+    /// Open, the viewer is a lead, and the protocol has a later version: the form is shown.
+    pub(super) can_reopen: bool,
+    /// Open, the viewer is a lead, but no revision yet: a link to the protocol page instead.
+    pub(super) needs_revision: bool,
+}
+
+/// Tier-1 figures of a batch.
+pub(super) struct Tier1Row {
+    pub(super) batch: String,
+    pub(super) auto_accepted: i64,
+    pub(super) pending: i64,
+    pub(super) agreed: i64,
+    pub(super) disagreed: i64,
+    pub(super) rate: String,
+    /// Spot-checks agree less than 90%: the automation is not good enough for tier 1.
+    pub(super) warn: bool,
+}
+
+pub(super) struct GateRow {
+    pub(super) code: &'static str,
+    pub(super) count: usize,
+    pub(super) rate: String,
+}
+
+pub(super) struct AnnotatorRow {
+    pub(super) name: String,
+    pub(super) submits: usize,
+    pub(super) rejected: usize,
+    pub(super) by_gate: String,
+    pub(super) median_active: String,
+}
+
+fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f64, reconcile: f64) -> Vec<Cell> {
+    TYPES
+        .iter()
+        .map(|t| match b.types.iter().find(|x| x.kind == *t) {
+            Some(x) => Cell {
+                value: match (x.value, x.raw_agreement) {
+                    (Some(v), _) => format!("{v:.3}"),
+                    (None, Some(r)) => format!("undefined (raw {r:.2})"),
+                    (None, None) => "–".into(),
+                },
+                status: x.status,
+                title: format!(
+                    "{} over {} items, {} raters{}",
+                    x.statistic,
+                    x.items,
+                    x.raters,
+                    x.note.map(|n| format!(": {n}")).unwrap_or_default()
+                ),
+                spark: history.and_then(|h| sparkline::of(&h.points, t, ship, reconcile)),
+            },
+            None => Cell { value: "–".into(), status: "insufficient", title: String::new(), spark: None },
+        })
+        .collect()
+}
+
+/// One row per batch: its state, and per type the value, status and sparkline.
+pub(super) fn batches(report: &ProjectAgreement, history: &[BatchHistory], ship: f64, reconcile: f64) -> Vec<BatchRow> {
+    report
+        .batches
+        .iter()
+        .map(|b| BatchRow {
+            name: b.batch.clone(),
+            episodes: b.episodes,
+            state: if b.halted {
+                "halted"
+            } else if b.holds.is_empty() {
+                "open"
+            } else {
+                "re-opened"
+            },
+            cells: cells(b, history.iter().find(|h| h.batch_id == b.batch_id), ship, reconcile),
+        })
+        .collect()
+}
+
+/// Every halt, with what a lead (`lead`) can do about it under protocol version `current`.
+pub(super) fn holds(report: &ProjectAgreement, lead: bool, current: i64) -> Vec<HoldRow> {
+    report
+        .batches
+        .iter()
+        .flat_map(|b| b.holds.iter())
+        .map(|h| HoldRow {
+            batch_id: h.batch_id,
+            batch: h.batch.clone(),
+            halted: fmt_ms(h.halted_ms),
+            halted_version: h.halted_version,
+            reason: h.reason.clone(),
+            reopened: h.reopened_ms.map(|at| {
+                format!(
+                    "re-opened {} under protocol v{}: {}",
+                    fmt_ms(at),
+                    h.reopened_version.unwrap_or(0),
+                    h.reopen_note.as_deref().unwrap_or("")
+                )
+            }),
+            can_reopen: lead && h.reopened_ms.is_none() && current > h.halted_version,
+            needs_revision: lead && h.reopened_ms.is_none() && current <= h.halted_version,
+        })
+        .collect()
+}
+
+/// Tier-1 figures per batch, with the spot-checks' agreement with the automation.
+pub(super) fn tier1(rows: Vec<BatchTier1>) -> Vec<Tier1Row> {
+    rows.into_iter()
+        .map(|t| {
+            let checked = t.agreed + t.disagreed;
+            let share = if checked == 0 { None } else { Some(t.agreed as f64 / checked as f64) };
+            Tier1Row {
+                batch: t.batch,
+                auto_accepted: t.auto_accepted,
+                pending: t.pending,
+                agreed: t.agreed,
+                disagreed: t.disagreed,
+                rate: share.map(|r| format!("{:.0}%", r * 100.0)).unwrap_or_else(|| "–".into()),
+                warn: share.is_some_and(|r| r < 0.9),
+            }
+        })
+        .collect()
+}
+
+fn failed(gates: &str) -> Vec<String> {
+    serde_json::from_str::<Vec<crate::domain::gates::Gate>>(gates)
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|g| !g.passed)
+        .map(|g| g.code.into_owned())
+        .collect()
+}
+
+/// Rejections per gate, and the overall rate against the healthy band (8–12%; 0% warns that
+/// the gates are too permissive).
+pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
+    let total = subs.len();
+    let rejected = subs.iter().filter(|s| s.status == "rejected").count();
+    let pct = |n: usize| if total == 0 { "–".to_owned() } else { format!("{:.1}%", 100.0 * n as f64 / total as f64) };
+    let gates = GATES
+        .iter()
+        .map(|g| {
+            let count = subs.iter().filter(|s| failed(&s.gates).iter().any(|x| x == g)).count();
+            GateRow { code: g, count, rate: pct(count) }
+        })
+        .collect();
+    let rate = if total == 0 { 0.0 } else { rejected as f64 / total as f64 };
+    let (rejection_summary, rejection_warning) = if total == 0 {
+        ("No submissions yet.".to_owned(), false)
+    } else if rejected == 0 {
+        (
+            format!(
+                "0 of {total} submits rejected: gates that never reject are probably too permissive (healthy: 8–12%)."
+            ),
+            true,
+        )
+    } else {
+        (
+            format!("{rejected} of {total} submits rejected ({:.1}%; healthy: 8–12%).", rate * 100.0),
+            !(0.08..=0.12).contains(&rate),
+        )
+    };
+    (gates, rejection_summary, rejection_warning)
+}
+
+/// Per annotator: submits, rejections by gate, median active time.
+pub(super) fn annotators(subs: &[SubmissionRow]) -> Vec<AnnotatorRow> {
+    let mut per: BTreeMap<String, Tally> = BTreeMap::new();
+    for s in subs {
+        let e = per.entry(s.username.clone()).or_default();
+        e.0 += 1;
+        if s.status == "rejected" {
+            e.1 += 1;
+            for g in failed(&s.gates) {
+                *e.2.entry(g).or_default() += 1;
+            }
+        }
+        e.3.push(s.active_ms.unwrap_or(0));
+    }
+    per.into_iter()
+        .map(|(name, (submits, rejected, by, mut active))| {
+            active.sort_unstable();
+            let median = active.get(active.len() / 2).copied().unwrap_or(0);
+            AnnotatorRow {
+                name,
+                submits,
+                rejected,
+                by_gate: if by.is_empty() {
+                    "–".into()
+                } else {
+                    by.iter().map(|(g, n)| format!("{g} ×{n}")).collect::<Vec<_>>().join(", ")
+                },
+                median_active: format!("{:.0} s", median as f64 / 1000.0),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sub(user: &str, rejected_by: Option<&str>, active_ms: i64) -> SubmissionRow {
+        let gates = match rejected_by {
+            Some(g) => format!(
+                r#"[{{"code": "{g}", "passed": false, "detail": ""}}, {{"code": "speed_run", "passed": true, "detail": ""}}]"#
+            ),
+            None => "[]".into(),
+        };
+        SubmissionRow {
+            user_id: 1,
+            username: user.into(),
+            status: if rejected_by.is_some() { "rejected" } else { "accepted" }.into(),
+            gates,
+            active_ms: Some(active_ms),
+        }
+    }
+
+    #[test]
+    fn gate_rates_and_the_healthy_band() {
+        let mut subs: Vec<SubmissionRow> = (0..9).map(|i| sub("ann", None, i * 1000)).collect();
+        subs.push(sub("bob", Some("view_coverage"), 5000));
+        let (rows, summary, warn) = gates(&subs);
+        assert_eq!(summary, "1 of 10 submits rejected (10.0%; healthy: 8–12%).");
+        assert!(!warn);
+        let cov = rows.iter().find(|g| g.code == "view_coverage").expect("row");
+        assert_eq!((cov.count, cov.rate.as_str()), (1, "10.0%"));
+        assert_eq!(
+            rows.iter().find(|g| g.code == "speed_run").map(|g| g.count),
+            Some(0),
+            "passed gates are not rejections"
+        );
+        let (_, summary, warn) = gates(&subs[..9]);
+        assert!(warn && summary.starts_with("0 of 9 submits rejected: gates that never reject"), "{summary}");
+        subs.push(sub("bob", Some("speed_run"), 0));
+        subs.push(sub("bob", Some("speed_run"), 0));
+        assert!(gates(&subs).2, "3 of 12 (25%) is above the band");
+        let people = annotators(&subs);
+        assert_eq!(people[1].name, "bob");
+        assert_eq!((people[1].submits, people[1].rejected), (3, 3));
+        assert_eq!(people[1].by_gate, "speed_run ×2, view_coverage ×1");
+        assert_eq!(people[0].median_active, "4 s", "median of 0–8 s");
+    }
+
+    #[test]
+    fn tier1_warns_below_ninety_percent_agreement() {
+        let row = |agreed, disagreed| BatchTier1 {
+            batch_id: 1,
+            batch: "b".into(),
+            auto_accepted: 9,
+            pending: 0,
+            agreed,
+            disagreed,
+        };
+        let t = tier1(vec![row(9, 1), row(8, 1), row(0, 0)]);
+        assert_eq!((t[0].rate.as_str(), t[0].warn), ("90%", false));
+        assert_eq!((t[1].rate.as_str(), t[1].warn), ("89%", true));
+        assert_eq!((t[2].rate.as_str(), t[2].warn), ("–", false));
+    }
+}
