@@ -275,3 +275,66 @@ async fn a_halted_batch_gets_no_assignments_until_a_lead_reopens_it_under_a_revi
         assert_eq!(success.map(|s| (s["value"].clone(), s["status"].clone())), Some((json!(0.0), json!("halt"))));
     }
 }
+
+#[tokio::test]
+async fn routing_and_concurrent_next_calls_never_overlap() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (p, _) = team(&app, "Race").await;
+        let mut protocol = cairn::domain::protocol_spec::Protocol::for_task(TaskType::PickPlace);
+        protocol.tier1.enabled = true;
+        store.save_protocol(p.id, p.task_type, &protocol, 1, 0).await.expect("protocol");
+        let mut users = Vec::new();
+        for i in 0..8 {
+            let u = app.user(&format!("racer{i}"), Role::Annotator).await;
+            store.add_member(p.id, u.id, 0).await.expect("member");
+            users.push(u.id);
+        }
+        for round in 0..4 {
+            let ids = common::insert_episodes(&store, p.id, &format!("r{round}"), 12, FRAMES).await;
+            let extra = "{}".to_owned();
+            let labels: Vec<cairn::db::NewPrelabel<'_>> = ids
+                .iter()
+                .map(|e| cairn::db::NewPrelabel { episode_id: *e, success: true, confidence: 0.97, extra: &extra })
+                .collect();
+            store.upsert_prelabels(p.id, "clf", &labels, 0).await.expect("prelabels");
+            // Eight `next` calls and the routing of the new pre-labels, all at once.
+            let mut tasks = tokio::task::JoinSet::new();
+            for u in users.clone() {
+                let store = store.clone();
+                tasks.spawn(
+                    async move { store.next_assignment_with(p.id, u, 2, 0).await.map(|a| a.map(|a| a.episode_id)) },
+                );
+            }
+            let (state, project) = (app.state.clone(), p.clone());
+            tasks.spawn(async move {
+                cairn::workflow::tier1::route(&state, &project)
+                    .await
+                    .map(|_| None)
+                    .map_err(|e| cairn::db::StoreError::Other(anyhow::anyhow!("{e:?}")))
+            });
+            while let Some(r) = tasks.join_next().await {
+                r.expect("task").expect("call");
+            }
+            // Whatever the interleaving: no automatically accepted episode has an annotator.
+            let routes = store.project_routes(p.id).await.expect("routes");
+            for u in &users {
+                for a in store.user_assignments(*u, Some(p.id)).await.expect("assignments") {
+                    let route = routes.iter().find(|r| r.episode_id == a.assignment.episode_id);
+                    assert!(
+                        route.is_none_or(|r| r.route != "auto_accepted"),
+                        "{backend}: round {round}: episode {} was accepted automatically and handed out",
+                        a.assignment.episode_id
+                    );
+                    // Submitted, so that the next round's `next` hands out a new episode.
+                    if a.assignment.status == "in_progress" {
+                        let rec = record(true, a.assignment.episode_id).to_string();
+                        store.submit(&a.assignment, &rec, true, "[]", 1, 0).await.expect("submit");
+                    }
+                }
+            }
+        }
+    }
+}

@@ -127,13 +127,19 @@ impl Store {
             COLUMNS.replace("a.", "")
         );
         // One user's concurrent calls (a double click) must agree on one assignment: lock the
-        // user's row on PostgreSQL (SQLite's BEGIN IMMEDIATE already serialises writers).
-        let lock_user = match self.backend {
-            Backend::Sqlite(_) => "select id from users where id = $1",
-            Backend::Postgres(_) => "select id from users where id = $1 for update",
+        // user's row on PostgreSQL (SQLite's BEGIN IMMEDIATE already serialises writers). The
+        // project row is share-locked so that tier-1 routing (which locks it for update) never
+        // routes an episode that a concurrent `next` is handing out; `next` calls do not block
+        // each other on it.
+        let (lock_user, lock_project) = match self.backend {
+            Backend::Sqlite(_) => ("select id from users where id = $1", "select id from projects where id = $1"),
+            Backend::Postgres(_) => {
+                ("select id from users where id = $1 for update", "select id from projects where id = $1 for share")
+            }
         };
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
+            sqlx::query(lock_project).bind(project_id).fetch_one(&mut *tx).await?;
             sqlx::query(lock_user).bind(user_id).fetch_one(&mut *tx).await?;
             if let Some(a) = sqlx::query_as::<_, Assignment>(&current)
                 .bind(project_id)
