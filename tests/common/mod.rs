@@ -258,32 +258,9 @@ pub fn fixtures() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures")
 }
 
-/// A manifest of one 30 fps camera (`front`) with `frames` frames and no streams: enough for
-/// episodes whose media the test never reads.
+/// A manifest of one 30 fps camera (`front`) with `frames` frames and no streams.
 pub fn manifest(frames: u64) -> cairn::ingest::manifest::Manifest {
-    use cairn::ingest::manifest::{CameraManifest, MANIFEST_VERSION, Manifest};
-    let ts: Vec<i64> = (0..frames as i64).map(|i| i * 33_333_333).collect();
-    Manifest {
-        version: MANIFEST_VERSION,
-        format: "test".into(),
-        task: None,
-        robot: None,
-        operator: None,
-        attrs: Default::default(),
-        start_ns: 0,
-        duration_ns: ts.last().copied().unwrap_or(0),
-        reference_camera: 0,
-        cameras: vec![CameraManifest {
-            name: "front".into(),
-            frame_count: frames,
-            width: 64,
-            height: 48,
-            source: "raw".into(),
-            color_order: "rgb".into(),
-            timing: cairn::media::timing::timing(&ts),
-        }],
-        streams: vec![],
-    }
+    cairn::ingest::manifest::Manifest::synthetic(frames)
 }
 
 /// Inserts one media-less episode of `frames` frames whose hash, media key and source name

@@ -4,9 +4,11 @@
 //! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants.
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients.
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
+//! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
 
 mod client;
 mod fixtures;
+mod workflow;
 
 use crate::auth::secret;
 use crate::clock::system_ms;
@@ -29,6 +31,8 @@ pub enum Which {
     Frames,
     /// Stream window latency.
     Streams,
+    /// The annotation loop: next, heartbeat, submit.
+    Workflow,
 }
 
 /// Percentile of sorted data.
@@ -168,6 +172,11 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
             r.print(&format!("{conc:>2} clients"));
         }
     }
+    if matches!(which, Which::All | Which::Workflow) {
+        println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
+        workflow::run(&state, requests.min(4000)).await?;
+    }
+    // Stopping the server closes the store's pool: last.
     server.stop().await;
     tokio::time::sleep(Duration::from_millis(50)).await;
     Ok(())

@@ -75,7 +75,7 @@ pub enum Command {
     /// Import automated pre-labels.
     #[command(subcommand)]
     Prelabel(prelabel::PrelabelCommand),
-    /// Measure ingest, frame-fetch and stream-window performance (see docs/benchmarks.md).
+    /// Measure ingest, frame fetch, stream windows and the annotation loop (see docs/benchmarks.md).
     Bench {
         /// Which figures.
         #[arg(value_enum, default_value = "all")]

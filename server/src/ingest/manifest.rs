@@ -36,6 +36,35 @@ pub struct Manifest {
     pub streams: Vec<StreamManifest>,
 }
 
+impl Manifest {
+    /// The manifest of an episode with one 30 fps camera (`front`, 64×48) of `frames` frames
+    /// and no streams: for tests and benchmarks that store episodes whose media they never read.
+    pub fn synthetic(frames: u64) -> Manifest {
+        let ts: Vec<i64> = (0..frames as i64).map(|i| i * 33_333_333).collect();
+        Manifest {
+            version: MANIFEST_VERSION,
+            format: "synthetic".into(),
+            task: None,
+            robot: None,
+            operator: None,
+            attrs: BTreeMap::new(),
+            start_ns: 0,
+            duration_ns: ts.last().copied().unwrap_or(0),
+            reference_camera: 0,
+            cameras: vec![CameraManifest {
+                name: "front".into(),
+                frame_count: frames,
+                width: 64,
+                height: 48,
+                source: "raw".into(),
+                color_order: "rgb".into(),
+                timing: crate::media::timing::timing(&ts),
+            }],
+            streams: vec![],
+        }
+    }
+}
+
 /// One camera.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CameraManifest {

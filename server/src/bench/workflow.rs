@@ -1,0 +1,155 @@
+//! `cairn bench workflow`: the annotation loop at project scale. 1, then 8 annotators work
+//! concurrently on a project of media-less episodes (2,000 in 4 batches, 300 frames each): `next`, one
+//! heartbeat, `submit` — through the router in process (authentication, authorization, the
+//! quality gates, and after each accepted submit the batch's agreement re-measured for the halt
+//! rule), on the store the benchmark was given. Prints latency percentiles per call, and the
+//! submit figures of the last tenth separately (the batches are fullest then).
+
+use crate::auth::secret;
+use crate::clock::system_ms;
+use crate::db::NewEpisode;
+use crate::domain::{Role, TaskType};
+use crate::ingest::manifest::Manifest;
+use crate::state::AppState;
+use axum::body::Body;
+use axum::http::{Request, header};
+use http_body_util::BodyExt;
+use std::time::Instant;
+use tower::ServiceExt;
+
+const EPISODES: usize = 2000;
+const BATCHES: usize = 4;
+const FRAMES: u64 = 300;
+
+async fn call(
+    router: &axum::Router,
+    token: &str,
+    path: &str,
+    body: serde_json::Value,
+) -> anyhow::Result<(u16, f64, serde_json::Value)> {
+    let req = Request::post(path)
+        .header(header::AUTHORIZATION, format!("Bearer {token}"))
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(body.to_string()))?;
+    let t = Instant::now();
+    let resp = router.clone().oneshot(req).await?;
+    let status = resp.status().as_u16();
+    let bytes = resp.into_body().collect().await?.to_bytes();
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    let json = if bytes.is_empty() { serde_json::Value::Null } else { serde_json::from_slice(&bytes)? };
+    Ok((status, ms, json))
+}
+
+fn record(episode: i64) -> serde_json::Value {
+    serde_json::json!({"success": true, "score": 90, "confidence": 0.9, "difficulty": 0.3,
+        "instruction": format!("pick up the cube number {episode} and place it on the tray"),
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 80}, {"phase": "grasp", "start_frame": 80, "end_frame": 150},
+                     {"phase": "transport", "start_frame": 150, "end_frame": 230}, {"phase": "place", "start_frame": 230, "end_frame": FRAMES}],
+        "events": [{"type": "first_contact", "frame": 85}, {"type": "release", "frame": 240}], "metadata": {}})
+}
+
+fn line(label: &str, ms: &mut [f64]) {
+    ms.sort_by(f64::total_cmp);
+    println!(
+        "{label:<22} {:>6} calls  p50 {:>7.2} ms  p90 {:>7.2} ms  p99 {:>7.2} ms  max {:>7.2} ms",
+        ms.len(),
+        super::pct(ms, 0.5),
+        super::pct(ms, 0.9),
+        super::pct(ms, 0.99),
+        ms.last().copied().unwrap_or(f64::NAN)
+    );
+}
+
+/// Runs the benchmark on `state`'s store with 1 and with 8 concurrent annotators, each run on a
+/// fresh project; `submits` per run, spread over the annotators.
+pub async fn run(state: &AppState, submits: usize) -> anyhow::Result<()> {
+    for annotators in [1, 8] {
+        run_with(state, annotators, submits).await?;
+    }
+    Ok(())
+}
+
+async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow::Result<()> {
+    let store = &state.store;
+    let now = system_ms();
+    let project = store.create_project(&format!("bench workflow {annotators}"), TaskType::PickPlace, None, now).await?;
+    let m = Manifest::synthetic(FRAMES);
+    let t = Instant::now();
+    for i in 0..EPISODES {
+        let key = format!("wf-{annotators}-{i}");
+        let batch = format!("batch-{}", i % BATCHES);
+        store
+            .insert_episode(&NewEpisode {
+                project_id: project.id,
+                batch: &batch,
+                content_hash: &key,
+                media_key: &key,
+                source_name: &key,
+                source_bytes: 1,
+                created_by: None,
+                manifest: &m,
+                now_ms: now,
+            })
+            .await?;
+    }
+    println!("\n({EPISODES} episodes in {BATCHES} batches stored in {:.1} s)", t.elapsed().as_secs_f64());
+    let hash = crate::auth::password::hash("bench password!".into()).await?;
+    let mut tokens = Vec::new();
+    for i in 0..annotators {
+        let u = store.create_user(&format!("wf-{annotators}-annotator-{i}"), &hash, Role::Annotator, now).await?;
+        store.add_member(project.id, u.id, now).await?;
+        let token = secret::new_api_token();
+        store.create_token(u.id, &secret::storage_hash(&token), "bench", now).await?;
+        tokens.push(token);
+    }
+    let router = crate::http::router(state.clone());
+    let per = submits.div_ceil(annotators);
+    let start = Instant::now();
+    let mut tasks = tokio::task::JoinSet::new();
+    for token in tokens {
+        let (router, pid) = (router.clone(), project.id);
+        tasks.spawn(async move {
+            let (mut next, mut beat, mut submit) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..per {
+                let (s, ms, a) =
+                    call(&router, &token, &format!("/api/v1/projects/{pid}/next"), serde_json::json!({})).await?;
+                anyhow::ensure!(s == 200, "next answered {s}");
+                next.push(ms);
+                let id = a["assignment"]["id"].as_i64().unwrap_or(0);
+                let episode = a["assignment"]["episode_id"].as_i64().unwrap_or(0);
+                let hb = serde_json::json!({"displayed": {"front": [[0, FRAMES - 1]]}, "active_ms": 40_000});
+                let (s, ms, _) = call(&router, &token, &format!("/api/v1/assignments/{id}/heartbeat"), hb).await?;
+                anyhow::ensure!(s == 200, "heartbeat answered {s}");
+                beat.push(ms);
+                let (s, ms, r) =
+                    call(&router, &token, &format!("/api/v1/assignments/{id}/submit"), record(episode)).await?;
+                anyhow::ensure!(s == 201 && r["status"] == "accepted", "submit answered {s}: {r}");
+                submit.push((Instant::now(), ms));
+            }
+            Ok::<_, anyhow::Error>((next, beat, submit))
+        });
+    }
+    let (mut next, mut beat, mut submit) = (Vec::new(), Vec::new(), Vec::new());
+    while let Some(r) = tasks.join_next().await {
+        let (n, b, s) = r??;
+        next.extend(n);
+        beat.extend(b);
+        submit.extend(s);
+    }
+    let secs = start.elapsed().as_secs_f64();
+    submit.sort_by_key(|(at, _)| *at);
+    let mut late: Vec<f64> = submit[submit.len() - submit.len() / 10..].iter().map(|(_, ms)| *ms).collect();
+    let mut all: Vec<f64> = submit.iter().map(|(_, ms)| *ms).collect();
+    println!(
+        "{annotators} annotator(s), {} submits in {secs:.1} s = {:.0} annotations/s",
+        all.len(),
+        all.len() as f64 / secs
+    );
+    line("POST next", &mut next);
+    line("POST heartbeat", &mut beat);
+    line("POST submit", &mut all);
+    line("POST submit, last 10%", &mut late);
+    let (_, _, submitted, _) = store.queue_sizes(project.id).await?;
+    println!("(batches then hold {submitted} annotations, {:.0} per batch)", submitted as f64 / BATCHES as f64);
+    Ok(())
+}
