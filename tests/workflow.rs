@@ -338,3 +338,34 @@ async fn routing_and_concurrent_next_calls_never_overlap() {
         }
     }
 }
+
+#[tokio::test]
+async fn a_protocol_revision_applies_its_thresholds_to_the_batches_at_once() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (p, [lead, ..]) = team(&app, "Revised").await;
+        common::insert_episodes(&store, p.id, "b", 4, FRAMES).await;
+        // Four double-annotated episodes, success agreement 0: below the reconcile threshold,
+        // but fewer than the default ten episodes a halt needs.
+        for (name, success) in [("ann", true), ("bob", false)] {
+            let user = store.user_by_name(name).await.expect("user");
+            while let Some(a) = store.next_assignment_with(p.id, user.id, 2, 0).await.expect("next") {
+                store
+                    .submit(&a, &record(success, a.episode_id).to_string(), success, "[]", 1, 0)
+                    .await
+                    .expect("submit");
+            }
+        }
+        let agreement = format!("/api/v1/projects/{}/agreement", p.id);
+        let halted = |r: Value| r["batches"][0]["halted"].clone();
+        assert_eq!(app.get(&agreement, &lead).await.json()["batches"][0]["types"][0]["status"], "halt");
+        assert_eq!(halted(app.get(&agreement, &lead).await.json()), json!(false), "{backend}");
+        // The lead lowers min_items to 4: the batch halts with the save, not at the next submit.
+        let v = revise(&app, &lead, p.id, |b| b["thresholds"]["min_items"] = json!(4)).await;
+        let r = app.get(&agreement, &lead).await.json();
+        assert_eq!(halted(r.clone()), json!(true), "{backend}");
+        assert_eq!(r["batches"][0]["holds"][0]["halted_version"], v);
+    }
+}

@@ -125,7 +125,8 @@ pub async fn import_prelabels(
 }
 
 /// Saves a new protocol version (leads): validated, stored, then tier 1 routes the episodes a
-/// newly enabled tier 1 applies to. Returns the version.
+/// newly enabled tier 1 applies to and every batch is measured against the new thresholds.
+/// Returns the version.
 pub async fn save_protocol(
     state: &AppState,
     user: &CurrentUser,
@@ -137,6 +138,10 @@ pub async fn save_protocol(
     let v = state.store.save_protocol(project_id, project.task_type, p, user.user.id, state.clock.now_ms()).await?;
     tracing::info!(project = project_id, version = v, by = %user.user.username, "protocol saved");
     crate::workflow::tier1::route(state, &project).await?;
+    // New thresholds apply to the batches' agreement at once, not only from the next submit.
+    for b in state.store.batches(project_id).await? {
+        crate::workflow::holds::check_batch(state, &project, b.id).await?;
+    }
     Ok(v)
 }
 

@@ -270,8 +270,12 @@ pub async fn submit(
         return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
     }
     if created {
-        // Agreement is re-measured as annotations arrive: this may halt the batch.
-        crate::workflow::holds::check_batch(&state, &p, e.episode.batch_id).await?;
+        // Agreement is re-measured as annotations arrive: this may halt the batch. The
+        // annotation is durable already, so a failure here is logged, not returned (the next
+        // accepted submit of the batch measures again).
+        if let Err(err) = crate::workflow::holds::check_batch(&state, &p, e.episode.batch_id).await {
+            tracing::error!(batch = e.episode.batch_id, error = ?err, "re-measuring the batch's agreement failed");
+        }
     }
     let a = state.store.assignment(id).await?;
     let status = if created { StatusCode::CREATED } else { StatusCode::OK };
