@@ -167,6 +167,15 @@ async fn tier1_accepts_confident_prelabels_and_spot_checks_ten_percent() {
         let mut expected: Vec<i64> = std::iter::once(spot[1]).chain(unsure.iter().copied()).collect();
         expected.sort_unstable();
         assert_eq!(bobs, expected, "{backend}");
+        // ann (failure) and bob (success) disagree on the escalated episode: a reconciliation
+        // item, whose page tells the reviewer what the automation said and that it was disputed.
+        let items = app.get(&format!("/api/v1/reconciliation?project={}", p.id), &lead).await.json();
+        let item = items.as_array().and_then(|i| i.iter().find(|x| x["episode_id"] == spot[1]).cloned()).expect("item");
+        let html = app.get(&format!("/reconcile/{}", item["id"]), &lead).await.text();
+        assert!(
+            html.contains("Pre-label: success, confidence 0.95 (clf-v1) — a tier-1 spot-check disputed it"),
+            "{backend}: {html}"
+        );
         // Everything is full now: 18 untouched episodes, but all accepted on their pre-label.
         assert!(next(&app, &cat, p.id).await.is_none(), "{backend}");
 

@@ -127,6 +127,20 @@ struct ItemPage {
     name_b: String,
     fields: Vec<FieldView>,
     error: Option<String>,
+    /// The automation's success call and, for a tier-1 escalation, that the spot-check disputed it.
+    prelabel: Option<String>,
+}
+
+/// The pre-label line of an item: reviewers are not blind, and an escalated episode is one
+/// where the automation and a human already disagreed.
+async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>, AppError> {
+    let Some((success, confidence, source)) = state.store.prelabel(episode).await? else { return Ok(None) };
+    let call = if success { "success" } else { "failure" };
+    let mut line = format!("Pre-label: {call}, confidence {confidence:.2} ({source})");
+    if state.store.episode_route(episode).await?.is_some_and(|r| r.route == "escalated") {
+        line.push_str(" — a tier-1 spot-check disputed it, so the episode went to full tier-2 annotation");
+    }
+    Ok(Some(line))
 }
 
 fn lanes(a: &Record, b: &Record, names: [&str; 2], frames: i64, phases: &[String], tol: (i64, i64)) -> Vec<LaneView> {
@@ -249,6 +263,7 @@ async fn item_page(
         name_b: names[1].to_owned(),
         fields: fields(&a, &b),
         error,
+        prelabel: prelabel_line(state, item.item.episode_id).await?,
     };
     Ok(render(status, &page))
 }
