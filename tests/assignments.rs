@@ -6,8 +6,7 @@ mod common;
 
 use axum::http::Method;
 use cairn::domain::Role;
-use cairn::ingest::pipeline::{Outcome, Request};
-use common::{Auth, TestApp, fixtures};
+use common::{Auth, TestApp};
 use serde_json::{Value, json};
 
 /// A project with two ingested episodes (aloha_raw: 24 frames, flat: 20 frames).
@@ -21,15 +20,7 @@ async fn setup(app: &TestApp) -> (i64, Auth, Auth) {
         app.state.store.add_member(p.id, u.id, 0).await.expect("member");
     }
     for file in ["aloha_raw.hdf5", "flat.hdf5"] {
-        let req = Request {
-            project_id: p.id,
-            batch: "b".into(),
-            path: fixtures().join(file),
-            source_name: file.into(),
-            created_by: None,
-            options: Default::default(),
-        };
-        assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
+        common::ingest_fixture(app, p.id, "b", file).await;
     }
     (p.id, app.login("ann").await, app.login("bob").await)
 }
@@ -247,15 +238,7 @@ async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
         let store = app.state.store.clone();
         let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
         for file in ["aloha_raw.hdf5", "flat.hdf5", "flat_ns.hdf5"] {
-            let req = Request {
-                project_id: p.id,
-                batch: "b".into(),
-                path: fixtures().join(file),
-                source_name: file.into(),
-                created_by: None,
-                options: Default::default(),
-            };
-            assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
+            common::ingest_fixture(&app, p.id, "b", file).await;
         }
         let mut users = Vec::new();
         for i in 0..10 {

@@ -240,21 +240,6 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
     }
 }
 
-async fn ingest(app: &TestApp, project: i64, file: &str) -> i64 {
-    let req = cairn::ingest::pipeline::Request {
-        project_id: project,
-        batch: "b1".into(),
-        path: common::fixtures().join(file),
-        source_name: file.into(),
-        created_by: None,
-        options: Default::default(),
-    };
-    match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
-        cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
-        other => panic!("{other:?}"),
-    }
-}
-
 #[tokio::test]
 async fn every_route_for_every_role_with_cookies_and_tokens() {
     for db in common::backends().await {
@@ -273,10 +258,10 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
         for u in &users[1..4] {
             store.add_member(p.id, u.id, 0).await.expect("member");
         }
-        let in_p = ingest(&app, p.id, "aloha_raw.hdf5").await;
+        let in_p = common::ingest_fixture(&app, p.id, "b1", "aloha_raw.hdf5").await;
         // A second episode, so that every member can be handed one of P's four slots.
-        ingest(&app, p.id, "flat.hdf5").await;
-        let in_q = ingest(&app, q.id, "flat_ns.hdf5").await;
+        common::ingest_fixture(&app, p.id, "b1", "flat.hdf5").await;
+        let in_q = common::ingest_fixture(&app, q.id, "b1", "flat_ns.hdf5").await;
         let assignment = store.next_assignment(p.id, users[1].id, 0).await.expect("next").expect("an assignment").id;
         let batch_of = |e: i64| {
             let store = store.clone();

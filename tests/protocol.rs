@@ -6,8 +6,7 @@ mod common;
 
 use axum::http::Method;
 use cairn::domain::Role;
-use cairn::ingest::pipeline::{Outcome, Request};
-use common::{TestApp, fixtures};
+use common::TestApp;
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -23,15 +22,7 @@ async fn protocols_are_versioned_validated_and_recorded_on_annotations() {
         for u in [rev.id, ann.id] {
             store.add_member(p.id, u, 0).await.expect("member");
         }
-        let req = Request {
-            project_id: p.id,
-            batch: "b".into(),
-            path: fixtures().join("flat.hdf5"),
-            source_name: "flat.hdf5".into(),
-            created_by: None,
-            options: Default::default(),
-        };
-        assert!(matches!(app.state.ingestor.ingest(req, |_| {}).await.expect("ingest"), Outcome::Ingested { .. }));
+        common::ingest_fixture(&app, p.id, "b", "flat.hdf5").await;
         let (lead, reviewer, annotator) = (app.login("lee").await, app.login("rev").await, app.login("ann").await);
         let url = format!("/api/v1/projects/{}/protocol", p.id);
 

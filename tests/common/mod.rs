@@ -290,3 +290,20 @@ pub async fn insert_episodes(store: &Store, project: i64, batch: &str, n: usize,
     }
     ids
 }
+
+/// Ingests a committed fixture into a batch through the real pipeline (parser child included);
+/// returns the episode id, panicking on any other outcome.
+pub async fn ingest_fixture(app: &TestApp, project: i64, batch: &str, file: &str) -> i64 {
+    let req = cairn::ingest::pipeline::Request {
+        project_id: project,
+        batch: batch.into(),
+        path: fixtures().join(file),
+        source_name: file.into(),
+        created_by: None,
+        options: Default::default(),
+    };
+    match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
+        cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
+        other => panic!("{file}: {other:?}"),
+    }
+}

@@ -3,16 +3,11 @@
 //   cargo build --release --bin cairn && CAIRN_BIN=target/release/cairn node tests/e2e/bench-annotate.mjs
 // Measures: step one frame → all three cameras painted (p50/p95 over 300 steps); playback of a
 // 60 s episode at 1× (frames played, skipped, late, stalls); plot redraw times while zooming.
-import { startServer, launchBrowser } from "./harness.mjs";
+import { startServer, launchBrowser, loginPage } from "./harness.mjs";
 
 const server = await startServer(["--episodes", "1", "--seconds", "60", "--cameras", "3"]);
 const browser = await launchBrowser();
-const page = await (await browser.newContext({ viewport: { width: 1600, height: 1000 } })).newPage();
-await page.goto(`${server.url}/login`);
-await page.fill("input[name=username]", "annotator");
-await page.fill("input[name=password]", server.passwords.annotator);
-await page.press("input[name=password]", "Enter");
-await page.waitForURL(`${server.url}/projects`);
+const page = await loginPage(server, await browser.newContext({ viewport: { width: 1600, height: 1000 } }), "annotator");
 const project = await page.getAttribute("a:text('Demo pick-place')", "href");
 await page.goto(`${server.url}${project}/queue`);
 await page.click("#start-next");
