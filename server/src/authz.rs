@@ -84,6 +84,13 @@ pub async fn project(
     Ok(project)
 }
 
+/// Whether `user` may also perform `action` on a project that [`project`] already loaded for
+/// them (membership is checked there; what is left is the role): for pages that show a form
+/// only to those allowed to post it, without another round trip.
+pub fn may(user: &CurrentUser, action: ProjectAction) -> bool {
+    user.user.role >= action.min_role()
+}
+
 /// Loads episode `id` for `user` if they may perform `action` on its project. An episode of a
 /// project the user is not in is a 404, exactly like a missing one.
 pub async fn episode(

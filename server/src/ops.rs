@@ -140,7 +140,7 @@ pub async fn save_protocol(
     crate::workflow::tier1::route(state, &project).await?;
     // New thresholds apply to the batches' agreement at once, not only from the next submit.
     for b in state.store.batches(project_id).await? {
-        crate::workflow::holds::check_batch(state, &project, b.id).await?;
+        crate::workflow::holds::check_batch(state, b.id, v, p).await?;
     }
     Ok(v)
 }

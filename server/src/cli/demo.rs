@@ -259,8 +259,9 @@ async fn simulated_agreement(
         }
     }
     // As the submit handler does: the batch whose agreement is too low halts.
+    let (version, protocol) = store.current_protocol(project.id, project.task_type, now).await?;
     for b in store.batches(project.id).await? {
-        crate::workflow::holds::check_batch(state, &project, b.id).await?;
+        crate::workflow::holds::check_batch(state, b.id, version, &protocol).await?;
     }
     println!(
         "  project {name:?} (id {}): the same episodes labelled by two simulated annotators (a batch to ship, one to reconcile, one halted)",

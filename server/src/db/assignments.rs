@@ -110,13 +110,16 @@ impl Store {
         // An episode takes as many annotators as its tier-1 route allows (none once accepted
         // automatically, one for a spot-check, the overlap otherwise), and none while its batch
         // is halted.
-        let pick = "select e.id, (case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else $3 end) as cap \
-             from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1 \
+        let cap = super::routes::capacity_sql("$3");
+        let pick = format!(
+            "select e.id, {cap} as cap from episodes e left join episode_routes r on r.episode_id = e.id \
+             where e.project_id = $1 \
              and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
-             and (select count(*) from assignments a where a.episode_id = e.id) \
-                 < (case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else $3 end) \
-             and not exists (select 1 from batch_holds h where h.batch_id = e.batch_id and h.reopened_ms is null) \
-             order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1";
+             and (select count(*) from assignments a where a.episode_id = e.id) < {cap} \
+             and not {} \
+             order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1",
+            super::routes::HELD_SQL
+        );
         // The slot is the episode's assignment count at insert time, and the row is written only
         // while that count is below the overlap: a concurrent insert either takes the same slot
         // (unique violation) or fills the episode (no row), and this call retries either way.
@@ -150,7 +153,7 @@ impl Store {
                 tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some((episode_id, cap)) = sqlx::query_as::<_, (i64, i64)>(pick)
+            let Some((episode_id, cap)) = sqlx::query_as::<_, (i64, i64)>(&pick)
                 .bind(project_id)
                 .bind(user_id)
                 .bind(overlap)

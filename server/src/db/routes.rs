@@ -5,6 +5,19 @@ use crate::domain::tier1::{BatchRouted, Candidate, Route};
 use serde::Serialize;
 use utoipa::ToSchema;
 
+/// How many annotators an episode takes (aliases `e` episodes, `r` its left-joined route):
+/// none once accepted automatically, one for a spot-check, the overlap (`overlap`, a bind
+/// parameter) otherwise — an escalated episode included.
+pub(super) fn capacity_sql(overlap: &str) -> String {
+    format!("(case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else {overlap} end)")
+}
+
+/// Whether the episode `e`'s batch is halted.
+pub(super) const HELD_SQL: &str =
+    "exists (select 1 from batch_holds h where h.batch_id = e.batch_id and h.reopened_ms is null)";
+
+const ROUTE_COLUMNS: &str = "episode_id, route, source, success, confidence, protocol_version, decided_ms, outcome";
+
 /// An episode's tier-1 route as stored.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct EpisodeRoute {
@@ -104,49 +117,29 @@ impl Store {
 
     /// An episode's tier-1 route, if it has one.
     pub async fn episode_route(&self, episode_id: i64) -> Result<Option<EpisodeRoute>, StoreError> {
-        Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select episode_id, route, source, success, confidence, protocol_version, decided_ms, outcome \
-                 from episode_routes where episode_id = $1",
-            )
-            .bind(episode_id)
-            .fetch_optional(pool)
-            .await?
-        }))
+        let sql = format!("select {ROUTE_COLUMNS} from episode_routes where episode_id = $1");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(episode_id).fetch_optional(pool).await?))
     }
 
     /// Annotator slots not handed out yet: (open, in halted batches). An episode has as many
     /// slots as its route allows (none accepted automatically, one for a spot-check, the
     /// overlap otherwise).
     pub async fn open_slots(&self, project_id: i64, overlap: i64) -> Result<(i64, i64), StoreError> {
-        Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint), \
-                 cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) \
-                 from (select (case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else $2 end) as cap, \
-                 (select count(*) from assignments a where a.episode_id = e.id) as n, \
-                 (case when exists (select 1 from batch_holds h where h.batch_id = e.batch_id and h.reopened_ms is null) \
-                 then 1 else 0 end) as held \
-                 from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1) x",
-            )
-            .bind(project_id)
-            .bind(overlap)
-            .fetch_one(pool)
-            .await?
-        }))
+        let sql = format!(
+            "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint), \
+             cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) \
+             from (select {} as cap, (select count(*) from assignments a where a.episode_id = e.id) as n, \
+             (case when {HELD_SQL} then 1 else 0 end) as held \
+             from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1) x",
+            capacity_sql("$2")
+        );
+        Ok(with_pool!(self, |pool| { sqlx::query_as(&sql).bind(project_id).bind(overlap).fetch_one(pool).await? }))
     }
 
     /// Every tier-1 route of a project, by episode.
     pub async fn project_routes(&self, project_id: i64) -> Result<Vec<EpisodeRoute>, StoreError> {
-        Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select episode_id, route, source, success, confidence, protocol_version, decided_ms, outcome \
-                 from episode_routes where project_id = $1 order by episode_id",
-            )
-            .bind(project_id)
-            .fetch_all(pool)
-            .await?
-        }))
+        let sql = format!("select {ROUTE_COLUMNS} from episode_routes where project_id = $1 order by episode_id");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
     }
 
     /// Tier-1 figures per batch of a project.

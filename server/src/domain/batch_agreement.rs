@@ -7,6 +7,9 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
 
+/// The share of distinct instructions under which a batch is flagged (`halt`): 20%.
+pub const UNIQUENESS_FLOOR: f64 = 0.2;
+
 /// Thresholds (`shared/domain.md`): ship above `ship`, reconcile from `reconcile`, else halt.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, ToSchema)]
 pub struct Thresholds {
@@ -193,7 +196,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     push("instruction", "word_jaccard", mean(&sims), None, multi.len(), None);
 
     // Batch level: the share of distinct instructions (a batch where most episodes carry the
-    // same text was labelled by copy-paste). Flagged (halt) under 20%.
+    // same text was labelled by copy-paste). Flagged (halt) under UNIQUENESS_FLOOR.
     let all: Vec<String> = items
         .iter()
         .flat_map(|(_, r)| {
@@ -210,8 +213,8 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
             raw_agreement: None,
             items: all.len(),
             raters,
-            status: if share < 0.2 { "halt" } else { "ship" },
-            note: (share < 0.2)
+            status: if share < UNIQUENESS_FLOOR { "halt" } else { "ship" },
+            note: (share < UNIQUENESS_FLOOR)
                 .then_some("fewer than 20% of the instructions are distinct: re-annotate the batch's language"),
             mean_abs_error_frames: None,
         });

@@ -2,7 +2,7 @@
 //! requires has status `halt` over at least `thresholds.min_items` double-annotated episodes;
 //! no new assignments are handed out until a lead re-opens it under a later protocol version.
 
-use super::batch_agreement::TypeAgreement;
+use super::batch_agreement::{TypeAgreement, UNIQUENESS_FLOOR};
 
 /// The protocol annotation type an agreement row measures (`success` for the failure cause,
 /// `segments` for boundaries, `language` for instruction similarity and uniqueness).
@@ -30,8 +30,11 @@ pub fn halt_reason(
         .find(|t| if t.kind == "instruction_uniqueness" { t.items >= min_items } else { double >= min_items })
         .map(|t| {
             let value = t.value.or(t.raw_agreement).map(|v| format!("{v:.3}")).unwrap_or_else(|| "undefined".into());
-            let limit = if t.kind == "instruction_uniqueness" { 0.2 } else { reconcile };
-            format!("{}: {} {} < {} over {} episodes", t.kind, t.statistic, value, limit, double)
+            if t.kind == "instruction_uniqueness" {
+                format!("{}: {} {} < {} over {} instructions", t.kind, t.statistic, value, UNIQUENESS_FLOOR, t.items)
+            } else {
+                format!("{}: {} {} < {} over {} episodes", t.kind, t.statistic, value, reconcile, double)
+            }
         })
 }
 
@@ -74,7 +77,10 @@ mod tests {
     fn uniqueness_counts_instructions() {
         let req = vec!["language".to_owned()];
         // Few double-annotated episodes, but 30 instructions of which under 20% distinct.
-        assert!(halt_reason(&[row("instruction_uniqueness", "halt", 30)], &req, 0, 10, 0.6).is_some());
+        assert_eq!(
+            halt_reason(&[row("instruction_uniqueness", "halt", 30)], &req, 0, 10, 0.6).as_deref(),
+            Some("instruction_uniqueness: cohen_kappa 0.400 < 0.2 over 30 instructions")
+        );
         assert_eq!(halt_reason(&[row("instruction_uniqueness", "halt", 6)], &req, 0, 10, 0.6), None);
     }
 }

@@ -29,17 +29,6 @@ impl Route {
             Route::Escalated => "escalated",
         }
     }
-
-    /// Annotators the episode takes: none, one, or the protocol's overlap. The spot-checker of
-    /// an escalated episode counts as its first tier-2 annotator: they labelled it blind,
-    /// under the full protocol.
-    pub fn capacity(self, overlap: i64) -> i64 {
-        match self {
-            Route::AutoAccepted => 0,
-            Route::SpotCheck => 1,
-            Route::Escalated => overlap,
-        }
-    }
 }
 
 /// An episode tier 1 may route: it has a confident pre-label and no human has started it.
@@ -163,12 +152,5 @@ mod tests {
         }
         assert!(seen.len() > 20, "only {} distinct spot-check sets in 100 draws", seen.len());
         assert!(hits.iter().all(|h| *h > 0), "some episode was never drawn: {hits:?}");
-    }
-
-    #[test]
-    fn capacities() {
-        assert_eq!(Route::AutoAccepted.capacity(2), 0);
-        assert_eq!(Route::SpotCheck.capacity(3), 1);
-        assert_eq!(Route::Escalated.capacity(3), 3);
     }
 }

@@ -8,6 +8,7 @@
 use crate::auth::CurrentUser;
 use crate::db::{BatchHold, StoreError};
 use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::protocol_spec::Protocol;
 use crate::domain::{Project, holds};
 use crate::http::error::AppError;
 use crate::state::AppState;
@@ -17,16 +18,20 @@ pub fn counting_from(holds: &[BatchHold]) -> i64 {
     holds.iter().filter_map(|h| h.reopened_version).max().unwrap_or(0)
 }
 
-/// Re-measures a batch and halts it when a required type's agreement says so. Returns the
+/// Re-measures a batch under the project's current protocol (`version`, `protocol`: the
+/// caller has them at hand) and halts it when a required type's agreement says so. Returns the
 /// reason when this call halted it.
-pub async fn check_batch(state: &AppState, project: &Project, batch_id: i64) -> Result<Option<String>, AppError> {
+pub async fn check_batch(
+    state: &AppState,
+    batch_id: i64,
+    version: i64,
+    protocol: &Protocol,
+) -> Result<Option<String>, AppError> {
     let past = state.store.batch_holds(batch_id).await?;
     if past.iter().any(|h| h.reopened_ms.is_none()) {
         return Ok(None);
     }
     let from = counting_from(&past);
-    let now = state.clock.now_ms();
-    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let rows = state.store.batch_annotations(batch_id).await?;
     let grouped = super::by_batch(rows, |r| r.protocol_version.unwrap_or(0) >= from)?;
     let Some(episodes) = grouped.into_values().next() else { return Ok(None) };
@@ -42,8 +47,8 @@ pub async fn check_batch(state: &AppState, project: &Project, batch_id: i64) -> 
     ) else {
         return Ok(None);
     };
-    if state.store.halt_batch(batch_id, version, &reason, now).await? {
-        tracing::warn!(project = project.id, batch = batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
+    if state.store.halt_batch(batch_id, version, &reason, state.clock.now_ms()).await? {
+        tracing::warn!(batch = batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
         return Ok(Some(reason));
     }
     Ok(None)

@@ -3,7 +3,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::BatchHold;
+use crate::db::{BatchAnnotation, BatchHold};
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
 use crate::http::IdPath;
@@ -56,14 +56,21 @@ pub async fn show(
     Ok(Json(compute(&state, &project).await?))
 }
 
-/// The agreement report of a project (shared by the API and the dashboard page).
+/// The agreement report of a project.
 pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Result<ProjectAgreement, AppError> {
-    let id = project.id;
-    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    let grouped = workflow::by_batch(state.store.project_annotations(id).await?, |_| true)?;
-    let thresholds = Thresholds::from(protocol.thresholds);
-    let holds = state.store.project_holds(id).await?;
-    let batches = grouped
+    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let rows = state.store.project_annotations(project.id).await?;
+    report(rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
+}
+
+/// The report from a project's annotations and holds (the dashboard loads the annotations once
+/// for this and for the history).
+pub fn report(
+    rows: Vec<BatchAnnotation>,
+    thresholds: Thresholds,
+    holds: Vec<BatchHold>,
+) -> Result<ProjectAgreement, AppError> {
+    let batches = workflow::by_batch(rows, |_| true)?
         .into_iter()
         .map(|((batch, batch_id), episodes)| {
             let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
@@ -92,14 +99,9 @@ pub async fn history(
     IdPath(id): IdPath,
 ) -> Result<Json<Vec<BatchHistory>>, AppError> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
-    Ok(Json(history_of(&state, &project).await?))
-}
-
-/// The agreement history of a project (shared by the API and the dashboard page).
-pub async fn history_of(state: &AppState, project: &crate::domain::Project) -> Result<Vec<BatchHistory>, AppError> {
-    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
-    let rows = state.store.project_annotations(project.id).await?;
-    workflow::history::compute(&rows, &Thresholds::from(protocol.thresholds))
+    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let rows = state.store.project_annotations(id).await?;
+    Ok(Json(workflow::history::compute(&rows, &Thresholds::from(protocol.thresholds))?))
 }
 
 /// Why a lead re-opens a halted batch.

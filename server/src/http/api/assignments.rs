@@ -273,7 +273,7 @@ pub async fn submit(
         // Agreement is re-measured as annotations arrive: this may halt the batch. The
         // annotation is durable already, so a failure here is logged, not returned (the next
         // accepted submit of the batch measures again).
-        if let Err(err) = crate::workflow::holds::check_batch(&state, &p, e.episode.batch_id).await {
+        if let Err(err) = crate::workflow::holds::check_batch(&state, e.episode.batch_id, version, &protocol).await {
             tracing::error!(batch = e.episode.batch_id, error = ?err, "re-measuring the batch's agreement failed");
         }
     }

@@ -7,6 +7,7 @@ use super::{Nav, VERSION, render, see_other};
 use crate::auth::{CurrentUser, PageUser};
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
+use crate::domain::batch_agreement::Thresholds;
 use crate::http::IdPath;
 use crate::http::api::agreement;
 use crate::http::error::{AppError, PageError};
@@ -96,10 +97,13 @@ async fn page(
     let (protocol_version, protocol) =
         state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
-    let report = agreement::compute(state, &project).await?;
-    let history = agreement::history_of(state, &project).await?;
+    // One read of the annotations serves the report and its history.
+    let rows = state.store.project_annotations(id).await?;
+    let thresholds = Thresholds::from(protocol.thresholds);
+    let history = workflow::history::compute(&rows, &thresholds)?;
+    let report = agreement::report(rows, thresholds, state.store.project_holds(id).await?)?;
     let batches = rows::batches(&report, &history, ship, reconcile);
-    let lead = authz::project(state, user, id, ProjectAction::ManageProtocol).await.is_ok();
+    let lead = authz::may(user, ProjectAction::ManageProtocol);
     let holds = rows::holds(&report, lead, protocol_version);
     let tier1 = rows::tier1(state.store.project_tier1(id).await?);
     let subs = state.store.project_submissions(id).await?;

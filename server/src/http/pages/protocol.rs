@@ -132,8 +132,8 @@ async fn page(
         section: "projects",
         version: VERSION,
         current,
-        editable: authz::project(state, user, id, ProjectAction::ManageProtocol).await.is_ok(),
-        can_note: authz::project(state, user, id, ProjectAction::NoteProtocol).await.is_ok(),
+        editable: authz::may(user, ProjectAction::ManageProtocol),
+        can_note: authz::may(user, ProjectAction::NoteProtocol),
         required: TYPES
             .iter()
             .map(|(t, l)| Check {
