@@ -91,8 +91,8 @@ pub fn may(user: &CurrentUser, action: ProjectAction) -> bool {
     user.user.role >= action.min_role()
 }
 
-/// Loads episode `id` for `user` if they may perform `action` on its project. An episode of a
-/// project the user is not in is a 404, exactly like a missing one.
+/// Loads episode `id` (from the episode cache) for `user` if they may perform `action` on its
+/// project. An episode of a project the user is not in is a 404, exactly like a missing one.
 pub async fn episode(
     state: &AppState,
     user: &CurrentUser,
@@ -100,7 +100,7 @@ pub async fn episode(
     action: ProjectAction,
 ) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, AppError> {
     let not_found = || AppError::NotFound(format!("episode {id} not found"));
-    let detail = state.episode(id).await.map_err(|e| match e {
+    let detail = state.episodes.detail(id).await.map_err(|e| match e {
         crate::db::StoreError::NotFound => not_found(),
         other => other.into(),
     })?;

@@ -2,6 +2,10 @@
 //! sessions, rate-limit counts and everything else that matters lives in the database, so
 //! several `cairn serve` processes can run behind one load balancer.
 
+mod episodes;
+
+pub use episodes::Episodes;
+
 use crate::clock::Clock;
 use crate::config::Config;
 use crate::db::Store;
@@ -10,8 +14,7 @@ use crate::domain::EpisodeDetail;
 use crate::http::metrics::Metrics;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// Shared, cheaply cloned application state.
 #[derive(Clone)]
@@ -28,13 +31,9 @@ pub struct AppState {
     pub media: Arc<LocalMedia>,
     /// Episode ingest.
     pub ingestor: Ingestor,
-    /// Episodes are immutable once ingested, so their descriptions are cached here (a cache
-    /// only: every process fills its own from the database).
-    episodes: Arc<Mutex<HashMap<i64, Arc<EpisodeDetail>>>>,
+    /// Episodes (descriptions and opened media), cached: the one way to read an episode.
+    pub episodes: Arc<Episodes>,
 }
-
-/// Episode descriptions kept in memory per process.
-const EPISODE_CACHE: usize = 512;
 
 impl AppState {
     /// State over an opened, migrated store; creates the media folders when missing.
@@ -46,29 +45,21 @@ impl AppState {
             exe: crate::ingest::child::exe_path(config.ingest_exe.as_ref()),
             limits: config.ingest_limits.clone(),
         };
+        let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
         Ok(AppState {
             store,
             config: Arc::new(config),
             clock: Clock::default(),
             metrics: Arc::new(Metrics::default()),
+            episodes,
             media,
             ingestor,
-            episodes: Arc::default(),
         })
     }
 
-    /// An episode with its cameras and streams, from the cache or the database.
+    /// An episode with its cameras and streams, from the cache or the database (a shorthand
+    /// for [`Episodes::detail`]).
     pub async fn episode(&self, id: i64) -> Result<Arc<EpisodeDetail>, StoreError> {
-        if let Some(e) = self.episodes.lock().ok().and_then(|c| c.get(&id).cloned()) {
-            return Ok(e);
-        }
-        let detail = Arc::new(self.store.episode(id).await?);
-        if let Ok(mut cache) = self.episodes.lock() {
-            if cache.len() >= EPISODE_CACHE {
-                cache.clear();
-            }
-            cache.insert(id, detail.clone());
-        }
-        Ok(detail)
+        self.episodes.detail(id).await
     }
 }

@@ -7,6 +7,7 @@
 
 pub mod api;
 pub mod assets;
+pub mod blocking;
 pub mod error;
 pub mod health;
 pub mod json;

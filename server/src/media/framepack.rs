@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 /// Writes a frame pack, frame by frame, in order.
 pub struct FramePackWriter {
     data: BufWriter<File>,
-    data_path: PathBuf,
     idx_path: PathBuf,
     offsets: Vec<u64>,
 }
@@ -27,7 +26,7 @@ impl FramePackWriter {
     pub fn create(dir: &Path, name: &str) -> io::Result<Self> {
         let (data_path, idx_path) = paths(dir, name);
         let data = BufWriter::with_capacity(1 << 20, File::create(&data_path)?);
-        Ok(FramePackWriter { data, data_path, idx_path, offsets: vec![0] })
+        Ok(FramePackWriter { data, idx_path, offsets: vec![0] })
     }
 
     /// Appends the next frame.
@@ -59,7 +58,6 @@ impl FramePackWriter {
         }
         let idx = idx.into_inner().map_err(|e| e.into_error())?;
         idx.sync_all()?;
-        let _ = &self.data_path;
         Ok(n)
     }
 }

@@ -10,18 +10,22 @@
 //! episode row points at its folder only after that rename, so a crash never leaves a
 //! half-written episode visible. [`LocalMedia::sweep`] removes leftovers at start-up.
 //! [`LocalMedia`] is the local-folder implementation; an object store can take its place
-//! behind the same methods.
+//! behind the same methods. Readers go through [`EpisodeMedia`], whose answers are the plain
+//! values of [`views`].
 
+mod episode;
 pub mod framepack;
 pub mod streamfile;
 pub mod timing;
+pub mod views;
 
-use framepack::FramePack;
-use std::collections::{HashMap, HashSet, VecDeque};
+use crate::domain::EpisodeDetail;
+pub use episode::EpisodeMedia;
+use rand::RngCore;
+use std::collections::HashSet;
 use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
-use streamfile::StreamFile;
+use std::sync::Arc;
 
 /// Reads a little-endian `i64` array file.
 pub fn read_i64_file(path: &Path) -> io::Result<Vec<i64>> {
@@ -45,49 +49,32 @@ pub fn write_u32_file(path: &Path, v: &[u32]) -> io::Result<()> {
     std::fs::write(path, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())
 }
 
-/// Opened media of one episode, cached so hot paths do no `open` or index parsing.
-#[derive(Debug)]
-pub struct EpisodeMedia {
-    /// Folder.
-    pub dir: PathBuf,
-    /// Frame packs by camera index.
-    pub frames: Vec<FramePack>,
-    /// Thumbnail packs by camera index.
-    pub thumbs: Vec<FramePack>,
-    /// Reference frame → camera frame, by camera index.
-    pub camera_align: Vec<Vec<u32>>,
-    /// Frame times (ns, the file's clock), by camera index.
-    pub frame_times: Vec<Vec<i64>>,
-    /// Stream files by stream index.
-    pub streams: Vec<StreamFile>,
-    /// Reference frame → sample index, by stream index.
-    pub stream_align: Vec<Vec<u32>>,
-}
-
-/// Opened episodes by media key, and their keys in insertion order (oldest evicted first).
-type Cache = (HashMap<String, Arc<EpisodeMedia>>, VecDeque<String>);
-
-/// The local-folder media store with a small cache of opened episodes.
+/// The local-folder media store. It opens episodes but keeps none open: the one cache of
+/// opened episodes is [`crate::state::Episodes`].
 #[derive(Debug)]
 pub struct LocalMedia {
     root: PathBuf,
-    cache: Mutex<Cache>,
 }
 
-/// Opened episodes kept in memory (file handles and indexes, not frame data).
-const CACHE_EPISODES: usize = 64;
+/// A fresh random name for a staging folder or a temporary file (128 random bits, hex), so
+/// concurrent ingests never collide.
+pub fn fresh_name() -> String {
+    let mut bytes = [0u8; 16];
+    rand::rngs::OsRng.fill_bytes(&mut bytes);
+    hex::encode(bytes)
+}
 
 impl LocalMedia {
     /// A store rooted at `<data_dir>/media`.
     pub fn new(data_dir: &Path) -> io::Result<LocalMedia> {
         let root = data_dir.join("media");
         std::fs::create_dir_all(root.join(".staging"))?;
-        Ok(LocalMedia { root, cache: Mutex::new((HashMap::new(), VecDeque::new())) })
+        Ok(LocalMedia { root })
     }
 
     /// A fresh, empty staging folder.
     pub fn staging_dir(&self) -> io::Result<PathBuf> {
-        let dir = self.root.join(".staging").join(crate::auth::secret::new_session_id());
+        let dir = self.root.join(".staging").join(fresh_name());
         std::fs::create_dir_all(&dir)?;
         Ok(dir)
     }
@@ -130,51 +117,10 @@ impl LocalMedia {
         Ok(removed)
     }
 
-    /// The media of an episode if it is already open.
-    pub fn cached(&self, key: &str) -> Option<Arc<EpisodeMedia>> {
-        self.cache.lock().ok().and_then(|c| c.0.get(key).cloned())
-    }
-
-    /// Opens (or returns the cached) media of an episode with `cameras` cameras and `streams`
-    /// streams.
-    pub fn open(&self, key: &str, cameras: usize, streams: usize) -> io::Result<Arc<EpisodeMedia>> {
-        if let Ok(cache) = self.cache.lock()
-            && let Some(m) = cache.0.get(key)
-        {
-            return Ok(m.clone());
-        }
-        let dir = self.dir(key);
-        let mut m = EpisodeMedia {
-            dir: dir.clone(),
-            frames: Vec::new(),
-            thumbs: Vec::new(),
-            camera_align: Vec::new(),
-            frame_times: Vec::new(),
-            streams: Vec::new(),
-            stream_align: Vec::new(),
-        };
-        for i in 0..cameras {
-            m.frames.push(FramePack::open(&dir, &format!("cam{i}"))?);
-            m.thumbs.push(FramePack::open(&dir, &format!("cam{i}.thumb"))?);
-            m.camera_align.push(read_u32_file(&dir.join(format!("cam{i}.align")))?);
-            m.frame_times.push(read_i64_file(&dir.join(format!("cam{i}.ts")))?);
-        }
-        for i in 0..streams {
-            m.streams.push(StreamFile::open(&dir.join(format!("stream{i}.bin")))?);
-            m.stream_align.push(read_u32_file(&dir.join(format!("stream{i}.align")))?);
-        }
-        let m = Arc::new(m);
-        if let Ok(mut cache) = self.cache.lock() {
-            let (map, order) = &mut *cache;
-            if map.insert(key.to_owned(), m.clone()).is_none() {
-                order.push_back(key.to_owned());
-            }
-            while order.len() > CACHE_EPISODES {
-                if let Some(old) = order.pop_front() {
-                    map.remove(&old);
-                }
-            }
-        }
-        Ok(m)
+    /// Opens the media of `detail` (from its folder, `detail.media_key`). Blocking: file opens
+    /// and index reads.
+    pub fn open(&self, detail: Arc<EpisodeDetail>) -> io::Result<EpisodeMedia> {
+        let dir = self.dir(&detail.media_key);
+        EpisodeMedia::open(&dir, detail)
     }
 }

@@ -1,12 +1,15 @@
-//! Frames, thumbnails and sensor data of an episode. All times here are **episode time**: ns
-//! since the episode's `start_ns`, so that they fit a JavaScript number exactly.
+//! Frames, thumbnails and sensor data of an episode over HTTP: access, validation, caching
+//! headers and framing. The reads are [`EpisodeMedia`]'s; its answers ([`crate::media::views`])
+//! are serialised as they are. All times here are **episode time**: ns since the episode's
+//! `start_ns`, so that they fit a JavaScript number exactly.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::EpisodeDetail;
+use crate::http::blocking::blocking;
 use crate::http::error::{AppError, ErrorBody};
 use crate::media::EpisodeMedia;
-use crate::media::streamfile::Window;
+use crate::media::views::{Alignment, FrameValues, StreamWindow};
 use crate::state::AppState;
 use axum::Json;
 use axum::body::Body;
@@ -14,10 +17,9 @@ use axum::extract::{Path, Query, State};
 use axum::http::header::{CACHE_CONTROL, CONTENT_TYPE, ETAG, IF_NONE_MATCH};
 use axum::http::{HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use serde::Deserialize;
 use std::sync::Arc;
-use utoipa::{IntoParams, ToSchema};
+use utoipa::IntoParams;
 
 /// Media type of several frames in one response: for each frame a little-endian `u32` byte
 /// length, then the JPEG bytes.
@@ -26,22 +28,10 @@ pub const FRAMES_MEDIA_TYPE: &str = "application/x-cairn-frames";
 /// behind authentication).
 const IMMUTABLE: &str = "private, max-age=31536000, immutable";
 
-async fn open(
-    state: &AppState,
-    user: &CurrentUser,
-    id: i64,
-) -> Result<(Arc<EpisodeDetail>, Arc<EpisodeMedia>), AppError> {
-    let e = authz::episode(state, user, id, ProjectAction::View).await?;
-    if let Some(m) = state.media.cached(&e.media_key) {
-        return Ok((e, m));
-    }
-    let media = state.media.clone();
-    let (key, nc, ns) = (e.media_key.clone(), e.cameras.len(), e.streams.len());
-    let m = tokio::task::spawn_blocking(move || media.open(&key, nc, ns))
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(anyhow::anyhow!("media of episode {id}: {e}")))?;
-    Ok((e, m))
+/// The opened media of an episode the request already has access to (see [`authz::episode`]).
+async fn media(state: &AppState, e: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, AppError> {
+    let id = e.episode.id;
+    state.episodes.media(e).await.map_err(|err| AppError::Internal(anyhow::anyhow!("media of episode {id}: {err}")))
 }
 
 fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, AppError> {
@@ -99,16 +89,17 @@ pub async fn frame(
     Path((id, camera, index)): Path<(i64, String, u64)>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let (e, m) = open(&state, &user, id).await?;
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
     let etag = etag_for(&e, &format!("c{c}-f{index}"));
     if not_modified(&headers, &etag) {
         return Ok(not_modified_response(&etag));
     }
+    let m = media(&state, &e).await?;
     let k = usize::try_from(index).unwrap_or(usize::MAX);
     // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
     // than a hop to the blocking pool.
-    let bytes = m.frames[c].read(k).map_err(|e| AppError::Internal(e.into()))?.ok_or_else(|| {
+    let bytes = m.frame(c, k).map_err(|e| AppError::Internal(e.into()))?.ok_or_else(|| {
         AppError::NotFound(format!(
             "camera {camera:?} has {} frames; there is no frame {index}",
             e.cameras[c].frame_count
@@ -147,7 +138,7 @@ async fn range(
     headers: HeaderMap,
     thumbs: bool,
 ) -> Result<Response, AppError> {
-    let (e, m) = open(&state, &user, id).await?;
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
     let (max, step) = if thumbs { (1024, q.step.unwrap_or(1)) } else { (64, 1) };
     if q.step.is_some() && !thumbs {
@@ -164,23 +155,12 @@ async fn range(
     if not_modified(&headers, &etag) {
         return Ok(not_modified_response(&etag));
     }
+    // Opened only now: a request refused above costs no file opens.
+    let m = media(&state, &e).await?;
     let (start, count) = (usize::try_from(q.start).unwrap_or(usize::MAX), usize::try_from(q.count).unwrap_or(0));
-    let frames = tokio::task::spawn_blocking(move || {
-        let pack = if thumbs { &m.thumbs[c] } else { &m.frames[c] };
-        if step == 1 {
-            pack.read_range(start, count)
-        } else {
-            let step = usize::try_from(step).unwrap_or(1);
-            (0..count)
-                .map(|i| start.saturating_add(i.saturating_mul(step)))
-                .take_while(|k| *k < pack.len())
-                .map(|k| pack.read(k).map(Option::unwrap_or_default))
-                .collect()
-        }
-    })
-    .await
-    .map_err(|e| AppError::Internal(e.into()))?
-    .map_err(|e| AppError::Internal(e.into()))?;
+    let step = usize::try_from(step).unwrap_or(1);
+    let frames =
+        blocking(move || if thumbs { m.thumbnails(c, start, count, step) } else { m.frames(c, start, count) }).await?;
     let n = frames.len().to_string();
     Ok(cached(
         &etag,
@@ -235,56 +215,6 @@ pub struct WindowQuery {
     pub max_points: Option<u64>,
 }
 
-/// Values per channel, serialised at the stream's own precision (a float32 stream prints
-/// shortest float32 digits: half the bytes of float64, and still exact).
-#[derive(Serialize, ToSchema)]
-#[serde(untagged)]
-pub enum Columns {
-    /// float32 streams.
-    F32(Vec<Vec<f32>>),
-    /// float64 streams.
-    F64(Vec<Vec<f64>>),
-}
-
-impl Columns {
-    #[expect(clippy::cast_possible_truncation, reason = "the values were float32 in the source")]
-    fn of(values: Vec<Vec<f64>>, f32: bool) -> Columns {
-        if f32 {
-            Columns::F32(values.into_iter().map(|c| c.into_iter().map(|v| v as f32).collect()).collect())
-        } else {
-            Columns::F64(values)
-        }
-    }
-}
-
-/// A stream window: exact samples or min/max buckets, columnar per channel.
-#[derive(Serialize, ToSchema)]
-pub struct StreamWindow {
-    /// Stream name.
-    pub stream: String,
-    /// Channel names, in the order of `values` / `min` / `max`.
-    pub channel_names: Vec<String>,
-    /// `exact` or `minmax`.
-    pub mode: &'static str,
-    /// Episode time of each sample (exact) or of each bucket's first sample (minmax), ns.
-    pub t_ns: Vec<i64>,
-    /// Exact: the index of the first sample returned (sample i is `first_index + i`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub first_index: Option<u64>,
-    /// Exact: `values[channel][i]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub values: Option<Columns>,
-    /// Minmax: samples per bucket.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub bucket_samples: Option<u64>,
-    /// Minmax: `min[channel][bucket]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min: Option<Columns>,
-    /// Minmax: `max[channel][bucket]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max: Option<Columns>,
-}
-
 /// A window of a stream, downsampled to at most `max_points` min/max buckets, or exact.
 #[utoipa::path(get, path = "/api/v1/episodes/{id}/streams/{name}", tag = "media",
     params(("id" = i64, Path, description = "Episode id"), ("name" = String, Path, description = "Stream name"), WindowQuery),
@@ -295,7 +225,7 @@ pub async fn stream(
     Path((id, name)): Path<(i64, String)>,
     Query(q): Query<WindowQuery>,
 ) -> Result<Json<StreamWindow>, AppError> {
-    let (e, m) = open(&state, &user, id).await?;
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let s = e
         .streams
         .iter()
@@ -311,63 +241,8 @@ pub async fn stream(
     if start > end {
         return Err(AppError::invalid("end_ns", "must not be before start_ns"));
     }
-    let w = tokio::task::spawn_blocking(move || m.streams[s].window(start, end, max_points))
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(e.into()))?;
-    let channel_names = e.streams[s].channel_names.clone();
-    let f32 = e.streams[s].value_type == "f32";
-    let rel = |t: Vec<i64>| t.into_iter().map(|x| x - t0).collect();
-    Ok(Json(match w {
-        Window::Exact { first_index, t, values } => StreamWindow {
-            stream: name,
-            channel_names,
-            mode: "exact",
-            t_ns: rel(t),
-            first_index: Some(first_index),
-            values: Some(Columns::of(values, f32)),
-            bucket_samples: None,
-            min: None,
-            max: None,
-        },
-        Window::MinMax { bucket_samples, t, min, max } => StreamWindow {
-            stream: name,
-            channel_names,
-            mode: "minmax",
-            t_ns: rel(t),
-            first_index: None,
-            values: None,
-            bucket_samples: Some(bucket_samples),
-            min: Some(Columns::of(min, f32)),
-            max: Some(Columns::of(max, f32)),
-        },
-    }))
-}
-
-/// One stream's sample nearest to a frame.
-#[derive(Serialize, ToSchema)]
-pub struct SampleAt {
-    /// Sample index in the stream.
-    pub sample_index: u32,
-    /// The sample's episode time, ns.
-    pub t_ns: i64,
-    /// Channel names.
-    pub channel_names: Vec<String>,
-    /// The sample's values.
-    pub values: Vec<f64>,
-}
-
-/// Everything at one reference-camera frame.
-#[derive(Serialize, ToSchema)]
-pub struct FrameValues {
-    /// Reference-camera frame index.
-    pub frame: u64,
-    /// The frame's episode time, ns.
-    pub t_ns: i64,
-    /// Per camera, its frame nearest to this one.
-    pub cameras: BTreeMap<String, u32>,
-    /// Per stream, its sample nearest to this frame.
-    pub streams: BTreeMap<String, SampleAt>,
+    let m = media(&state, &e).await?;
+    Ok(Json(blocking(move || m.stream_window(s, start, end, max_points)).await?))
 }
 
 /// Every stream's values at reference-camera frame `index` (each stream's nearest sample).
@@ -379,51 +254,15 @@ pub async fn values_at(
     user: CurrentUser,
     Path((id, index)): Path<(i64, u64)>,
 ) -> Result<Json<FrameValues>, AppError> {
-    let (e, m) = open(&state, &user, id).await?;
-    let reference = camera_index(&e, &e.episode.reference_camera)?;
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
+    camera_index(&e, &e.episode.reference_camera)?;
     let frames = u64::try_from(e.episode.frame_count).unwrap_or(0);
     if index >= frames {
         return Err(AppError::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
     }
-    let e2 = e.clone();
-    let out = tokio::task::spawn_blocking(move || -> std::io::Result<FrameValues> {
-        let k = usize::try_from(index).unwrap_or(0);
-        let t0 = e2.episode.start_ns;
-        let mut streams = BTreeMap::new();
-        for (i, s) in e2.streams.iter().enumerate() {
-            let si = m.stream_align[i][k];
-            let t = m.streams[i].timestamps(u64::from(si), 1)?[0];
-            streams.insert(
-                s.name.clone(),
-                SampleAt {
-                    sample_index: si,
-                    t_ns: t - t0,
-                    channel_names: s.channel_names.clone(),
-                    values: m.streams[i].values_at(u64::from(si))?,
-                },
-            );
-        }
-        let cameras = e2.cameras.iter().enumerate().map(|(i, c)| (c.name.clone(), m.camera_align[i][k])).collect();
-        Ok(FrameValues { frame: index, t_ns: m.frame_times[reference][k] - t0, cameras, streams })
-    })
-    .await
-    .map_err(|e| AppError::Internal(e.into()))?
-    .map_err(|e| AppError::Internal(e.into()))?;
-    Ok(Json(out))
-}
-
-/// The timeline: reference-frame times and, per camera and stream, the index nearest to each
-/// reference frame.
-#[derive(Serialize, ToSchema)]
-pub struct Alignment {
-    /// The reference camera.
-    pub reference_camera: String,
-    /// Episode time of each reference frame, ns.
-    pub frame_t_ns: Vec<i64>,
-    /// Per camera: its frame nearest to each reference frame.
-    pub cameras: BTreeMap<String, Vec<u32>>,
-    /// Per stream: its sample nearest to each reference frame.
-    pub streams: BTreeMap<String, Vec<u32>>,
+    let m = media(&state, &e).await?;
+    let k = usize::try_from(index).unwrap_or(usize::MAX);
+    Ok(Json(blocking(move || m.values_at(k)).await?))
 }
 
 /// The frame ↔ sample alignment of the whole episode, computed at ingest.
@@ -435,16 +274,10 @@ pub async fn alignment(
     user: CurrentUser,
     crate::http::IdPath(id): crate::http::IdPath,
 ) -> Result<Response, AppError> {
-    let (e, m) = open(&state, &user, id).await?;
-    let reference = camera_index(&e, &e.episode.reference_camera)?;
-    let t0 = e.episode.start_ns;
-    let body = Alignment {
-        reference_camera: e.episode.reference_camera.clone(),
-        frame_t_ns: m.frame_times[reference].iter().map(|t| t - t0).collect(),
-        cameras: e.cameras.iter().enumerate().map(|(i, c)| (c.name.clone(), m.camera_align[i].clone())).collect(),
-        streams: e.streams.iter().enumerate().map(|(i, s)| (s.name.clone(), m.stream_align[i].clone())).collect(),
-    };
-    let mut resp = Json(body).into_response();
+    let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
+    camera_index(&e, &e.episode.reference_camera)?;
+    let m = media(&state, &e).await?;
+    let mut resp = Json(m.alignment()).into_response();
     resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
     Ok(resp)
 }

@@ -1,0 +1,17 @@
+//! Blocking work (file reads) off the async runtime, with its failure mapped once.
+
+use crate::http::error::AppError;
+
+/// Runs `f` on the blocking pool. A failure of `f`, or a panic in it, is an internal error
+/// (logged, never shown to the client).
+pub async fn blocking<T, E>(f: impl FnOnce() -> Result<T, E> + Send + 'static) -> Result<T, AppError>
+where
+    T: Send + 'static,
+    E: Into<anyhow::Error> + Send + 'static,
+{
+    match tokio::task::spawn_blocking(f).await {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(AppError::Internal(e.into())),
+        Err(e) => Err(AppError::Internal(e.into())),
+    }
+}
