@@ -65,9 +65,27 @@ pub fn validate_project_name(name: &str) -> Result<(), FieldError> {
     Ok(())
 }
 
+/// Batch names: 1–100 characters, not only whitespace, no control characters. Stored trimmed.
+pub fn validate_batch_name(batch: &str) -> Result<(), FieldError> {
+    if batch.trim().is_empty() || batch.chars().count() > 100 || batch.chars().any(char::is_control) {
+        return Err(FieldError::new("batch", "must be 1 to 100 characters without control characters"));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batch_names() {
+        assert!(validate_batch_name("day 3").is_ok());
+        assert!(validate_batch_name(&"b".repeat(100)).is_ok());
+        assert!(validate_batch_name("   ").is_err());
+        assert!(validate_batch_name(&"b".repeat(101)).is_err());
+        let err = validate_batch_name("a\nb").expect_err("control character");
+        assert_eq!(err.field, "batch");
+    }
 
     #[test]
     fn usernames() {

@@ -20,6 +20,7 @@ pub mod flat;
 pub mod frames;
 pub mod h5;
 pub mod imaging;
+pub mod import;
 pub mod manifest;
 pub mod native;
 pub mod pipeline;

@@ -2,10 +2,11 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::domain::{Batch, EpisodeDetail, EpisodeSummary};
+use crate::domain::{Batch, EpisodeDetail, EpisodeSummary, validate_batch_name};
 use crate::http::IdPath;
 use crate::http::error::{AppError, ErrorBody};
 use crate::http::json::ApiJson;
+use crate::ingest::import::{ImportPathError, resolve_import, source_name};
 use crate::ingest::pipeline::{Outcome, Request, collect_files};
 use crate::ingest::source::ReadOptions;
 use crate::state::AppState;
@@ -13,7 +14,7 @@ use axum::Json;
 use axum::extract::{Multipart, Query, State};
 use axum::http::StatusCode;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use tokio::io::AsyncWriteExt;
 use utoipa::{IntoParams, ToSchema};
 
@@ -131,13 +132,6 @@ fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, AppErr
     Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, ..ReadOptions::default() })
 }
 
-fn check_batch(batch: &str) -> Result<(), AppError> {
-    if batch.trim().is_empty() || batch.chars().count() > 100 || batch.chars().any(char::is_control) {
-        return Err(AppError::invalid("batch", "must be 1 to 100 characters without control characters"));
-    }
-    Ok(())
-}
-
 /// Uploads one episode file (multipart: an optional `batch` text field and a `file` field;
 /// `dt` for ALOHA's row interval). The file is streamed to disk, then parsed out of process.
 /// 201 for a new episode, 200 when the project already has this content, 422 when the file
@@ -157,7 +151,7 @@ pub async fn upload(
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let uploads = state.config.data_dir.join("uploads");
     tokio::fs::create_dir_all(&uploads).await.map_err(|e| AppError::Internal(e.into()))?;
-    let temp = uploads.join(format!("{}.upload", crate::auth::secret::new_session_id()));
+    let temp = uploads.join(format!("{}.upload", crate::media::fresh_name()));
     let result = receive_and_ingest(&state, &user, id, &mut form, &temp).await;
     let _ = tokio::fs::remove_file(&temp).await;
     let outcome = result?;
@@ -216,7 +210,7 @@ async fn receive_and_ingest(
         }
     }
     let name = name.ok_or_else(|| AppError::invalid("file", "the form has no file field"))?;
-    check_batch(&batch)?;
+    validate_batch_name(&batch)?;
     let req = Request {
         project_id,
         batch: batch.trim().to_owned(),
@@ -250,21 +244,6 @@ pub struct ImportRequest {
     pub dt: Option<f64>,
 }
 
-/// Resolves `path` and checks that it lies inside an allowed root, after resolving `..` and
-/// symbolic links.
-pub fn resolve_import(roots: &[PathBuf], path: &str) -> Result<PathBuf, AppError> {
-    if roots.is_empty() {
-        return Err(AppError::Forbidden("import from server folders is disabled (no import_roots configured)".into()));
-    }
-    if path.contains('\0') {
-        return Err(AppError::invalid("path", "contains a NUL byte"));
-    }
-    let outside = || AppError::invalid("path", format!("{path:?} is not inside an allowed import folder"));
-    let resolved = std::fs::canonicalize(path).map_err(|_| outside())?;
-    let inside = roots.iter().filter_map(|r| std::fs::canonicalize(r).ok()).any(|r| resolved.starts_with(&r));
-    if inside { Ok(resolved) } else { Err(outside()) }
-}
-
 /// Imports episode files from a folder on the server (recursively). Only paths inside the
 /// configured `import_roots` are read; `..` and symbolic links cannot escape them.
 #[utoipa::path(post, path = "/api/v1/projects/{id}/import", tag = "episodes", request_body = ImportRequest,
@@ -279,19 +258,20 @@ pub async fn import(
 ) -> Result<Json<IngestReport>, AppError> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let batch = req.batch.unwrap_or_else(|| "default".into());
-    check_batch(&batch)?;
+    validate_batch_name(&batch)?;
     let options = read_options(&state, req.dt)?;
-    let root = resolve_import(&state.config.import_roots, &req.path)?;
+    let root = resolve_import(&state.config.import_roots, &req.path).map_err(|e| match e {
+        ImportPathError::Disabled => AppError::Forbidden(e.to_string()),
+        ImportPathError::Refused(field) => field.into(),
+    })?;
     let files = collect_files(&root).map_err(|e| AppError::invalid("path", e.to_string()))?;
     let mut results = Vec::new();
     for file in files {
-        let source_name =
-            file.strip_prefix(&root).ok().filter(|p| !p.as_os_str().is_empty()).unwrap_or(&file).display().to_string();
         let req = Request {
             project_id: id,
             batch: batch.trim().to_owned(),
+            source_name: source_name(&root, &file),
             path: file,
-            source_name,
             created_by: Some(user.user.id),
             options: options.clone(),
         };
