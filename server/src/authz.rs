@@ -13,7 +13,7 @@
 
 use crate::auth::CurrentUser;
 use crate::domain::{Project, Role};
-use crate::http::error::AppError;
+use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
 
 /// What a request wants to do to a project.
@@ -63,23 +63,15 @@ impl GlobalAction {
 }
 
 /// Loads project `id` for `user` if they may perform `action` on it.
-pub async fn project(
-    state: &AppState,
-    user: &CurrentUser,
-    id: i64,
-    action: ProjectAction,
-) -> Result<Project, AppError> {
-    let not_found = || AppError::NotFound(format!("project {id} not found"));
-    let (project, member) = state.store.project_for(id, user.user.id).await.map_err(|e| match e {
-        crate::db::StoreError::NotFound => not_found(),
-        other => other.into(),
-    })?;
+pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, Error> {
+    let not_found = || Error::NotFound(format!("project {id} not found"));
+    let (project, member) = state.store.project_for(id, user.user.id).await.or_not_found(not_found)?;
     let user = &user.user;
     if user.role != Role::Admin && !member {
         return Err(not_found());
     }
     if user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+        return Err(Error::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
     Ok(project)
 }
@@ -98,16 +90,10 @@ pub async fn episode(
     user: &CurrentUser,
     id: i64,
     action: ProjectAction,
-) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, AppError> {
-    let not_found = || AppError::NotFound(format!("episode {id} not found"));
-    let detail = state.episode(id).await.map_err(|e| match e {
-        crate::db::StoreError::NotFound => not_found(),
-        other => other.into(),
-    })?;
-    project(state, user, detail.episode.project_id, action).await.map_err(|e| match e {
-        AppError::NotFound(_) => not_found(),
-        other => other,
-    })?;
+) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, Error> {
+    let not_found = || Error::NotFound(format!("episode {id} not found"));
+    let detail = state.episode(id).await.or_not_found(not_found)?;
+    project(state, user, detail.episode.project_id, action).await.or_not_found(not_found)?;
     Ok(detail)
 }
 
@@ -127,12 +113,9 @@ pub async fn assignment(
     user: &CurrentUser,
     id: i64,
     action: AssignmentAction,
-) -> Result<(crate::db::Assignment, std::sync::Arc<crate::domain::EpisodeDetail>, Project), AppError> {
-    let not_found = || AppError::NotFound(format!("assignment {id} not found"));
-    let a = state.store.assignment(id).await.map_err(|e| match e {
-        crate::db::StoreError::NotFound => not_found(),
-        other => other.into(),
-    })?;
+) -> Result<(crate::db::Assignment, std::sync::Arc<crate::domain::EpisodeDetail>, Project), Error> {
+    let not_found = || Error::NotFound(format!("assignment {id} not found"));
+    let a = state.store.assignment(id).await.or_not_found(not_found)?;
     let own = a.user_id == user.user.id;
     let allowed = match action {
         AssignmentAction::Work => own,
@@ -141,18 +124,15 @@ pub async fn assignment(
     if !allowed {
         return Err(not_found());
     }
-    let project = project(state, user, a.project_id, ProjectAction::View).await.map_err(|e| match e {
-        AppError::NotFound(_) => not_found(),
-        other => other,
-    })?;
+    let project = project(state, user, a.project_id, ProjectAction::View).await.or_not_found(not_found)?;
     let episode = state.episode(a.episode_id).await?;
     Ok((a, episode, project))
 }
 
 /// Checks that `user` may perform a global `action`.
-pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), AppError> {
+pub fn global(user: &CurrentUser, action: GlobalAction) -> Result<(), Error> {
     if user.user.role < action.min_role() {
-        return Err(AppError::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
+        return Err(Error::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
     Ok(())
 }

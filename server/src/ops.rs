@@ -3,9 +3,8 @@
 
 use crate::auth::{AuthMethod, CurrentUser, password, secret};
 use crate::authz::{self, GlobalAction, ProjectAction};
-use crate::db::StoreError;
 use crate::domain::{ApiToken, Member, Project, TaskType, validate_password, validate_project_name};
-use crate::http::error::AppError;
+use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
 
 /// Creates a project owned by `user` (lead or admin).
@@ -14,10 +13,10 @@ pub async fn create_project(
     user: &CurrentUser,
     name: &str,
     task_type: &str,
-) -> Result<Project, AppError> {
+) -> Result<Project, Error> {
     authz::global(user, GlobalAction::CreateProject)?;
     validate_project_name(name)?;
-    let task_type: TaskType = task_type.parse().map_err(|m| AppError::invalid("task_type", m))?;
+    let task_type: TaskType = task_type.parse().map_err(|m| Error::invalid("task_type", m))?;
     let project = state.store.create_project(name.trim(), task_type, Some(user.user.id), state.clock.now_ms()).await?;
     tracing::info!(project = project.id, by = %user.user.username, "project created");
     Ok(project)
@@ -29,38 +28,35 @@ pub async fn add_member(
     user: &CurrentUser,
     project_id: i64,
     username: &str,
-) -> Result<Vec<Member>, AppError> {
+) -> Result<Vec<Member>, Error> {
     authz::project(state, user, project_id, ProjectAction::ManageMembers).await?;
-    let member = state.store.user_by_name(username.trim()).await.map_err(|e| match e {
-        StoreError::NotFound => AppError::invalid("username", format!("no user named {:?}", username.trim())),
-        other => other.into(),
-    })?;
+    let member = state
+        .store
+        .user_by_name(username.trim())
+        .await
+        .or_not_found(|| Error::invalid("username", format!("no user named {:?}", username.trim())))?;
     state.store.add_member(project_id, member.id, state.clock.now_ms()).await?;
     Ok(state.store.members(project_id).await?)
 }
 
 /// Removes a member from a project (lead or admin).
-pub async fn remove_member(
-    state: &AppState,
-    user: &CurrentUser,
-    project_id: i64,
-    member_id: i64,
-) -> Result<(), AppError> {
+pub async fn remove_member(state: &AppState, user: &CurrentUser, project_id: i64, member_id: i64) -> Result<(), Error> {
     authz::project(state, user, project_id, ProjectAction::ManageMembers).await?;
-    state.store.remove_member(project_id, member_id).await.map_err(|e| match e {
-        StoreError::NotFound => AppError::NotFound(format!("user {member_id} is not a member of project {project_id}")),
-        other => other.into(),
-    })
+    state
+        .store
+        .remove_member(project_id, member_id)
+        .await
+        .or_not_found(|| Error::NotFound(format!("user {member_id} is not a member of project {project_id}")))
 }
 
 /// Changes the user's own password after checking the current one. Every other session of the
 /// user ends; the one making the change stays.
-pub async fn change_password(state: &AppState, user: &CurrentUser, current: &str, new: &str) -> Result<(), AppError> {
+pub async fn change_password(state: &AppState, user: &CurrentUser, current: &str, new: &str) -> Result<(), Error> {
     let stored = state.store.password_hash(user.user.id).await?;
     if !password::verify(current.to_owned(), Some(stored)).await {
-        return Err(AppError::invalid("current_password", "is not your current password"));
+        return Err(Error::invalid("current_password", "is not your current password"));
     }
-    validate_password(new).map_err(|e| AppError::invalid("new_password", e.message))?;
+    validate_password(new).map_err(|e| Error::invalid("new_password", e.message))?;
     let hash = password::hash(new.to_owned()).await?;
     let keep = match &user.method {
         AuthMethod::Session { id_hash } => Some(id_hash.as_str()),
@@ -72,10 +68,10 @@ pub async fn change_password(state: &AppState, user: &CurrentUser, current: &str
 }
 
 /// Creates an API token for the user; returns its metadata and the secret (shown once).
-pub async fn create_token(state: &AppState, user: &CurrentUser, label: &str) -> Result<(ApiToken, String), AppError> {
+pub async fn create_token(state: &AppState, user: &CurrentUser, label: &str) -> Result<(ApiToken, String), Error> {
     let label = label.trim();
     if label.chars().count() > 100 || label.chars().any(char::is_control) {
-        return Err(AppError::invalid("label", "must be at most 100 characters, without control characters"));
+        return Err(Error::invalid("label", "must be at most 100 characters, without control characters"));
     }
     let token = secret::new_api_token();
     let meta =
@@ -91,10 +87,10 @@ pub async fn import_prelabels(
     project_id: i64,
     source: &str,
     labels: &[crate::domain::prelabel::Prelabel],
-) -> Result<(usize, usize), AppError> {
+) -> Result<(usize, usize), Error> {
     let source = source.trim();
     if source.is_empty() || source.chars().count() > 100 {
-        return Err(AppError::invalid("source", "name the automation, 1 to 100 characters"));
+        return Err(Error::invalid("source", "name the automation, 1 to 100 characters"));
     }
     let mut resolved = Vec::new();
     for (i, l) in labels.iter().enumerate() {
@@ -106,7 +102,7 @@ pub async fn import_prelabels(
             (None, None) => None,
         };
         let Some(id) = id else {
-            return Err(AppError::invalid(format!("{at}.episode"), "no such episode in this project"));
+            return Err(Error::invalid(format!("{at}.episode"), "no such episode in this project"));
         };
         resolved.push((id, l.success, l.confidence, l.extra().to_string()));
     }
@@ -132,7 +128,7 @@ pub async fn save_protocol(
     user: &CurrentUser,
     project_id: i64,
     p: &crate::domain::protocol_spec::Protocol,
-) -> Result<i64, AppError> {
+) -> Result<i64, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::ManageProtocol).await?;
     p.validate()?;
     let v = state.store.save_protocol(project_id, project.task_type, p, user.user.id, state.clock.now_ms()).await?;
@@ -152,17 +148,17 @@ pub async fn add_protocol_note(
     project_id: i64,
     version: Option<i64>,
     text: &str,
-) -> Result<crate::db::ProtocolNote, AppError> {
+) -> Result<crate::db::ProtocolNote, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::NoteProtocol).await?;
     let text = text.trim();
     if text.is_empty() || text.chars().count() > 4000 {
-        return Err(AppError::invalid("text", "must be 1 to 4000 characters"));
+        return Err(Error::invalid("text", "must be 1 to 4000 characters"));
     }
     let now = state.clock.now_ms();
     let (current, _) = state.store.current_protocol(project_id, project.task_type, now).await?;
     let version = version.unwrap_or(current);
     if !(1..=current).contains(&version) {
-        return Err(AppError::invalid("version", format!("must be a version of this protocol, 1 to {current}")));
+        return Err(Error::invalid("version", format!("must be a version of this protocol, 1 to {current}")));
     }
     Ok(state.store.add_protocol_note(project_id, version, text, user.user.id, now).await?)
 }

@@ -7,9 +7,9 @@ use crate::config::Config;
 use crate::db::Store;
 use crate::db::StoreError;
 use crate::domain::EpisodeDetail;
-use crate::http::metrics::Metrics;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
+use crate::metrics::Metrics;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 

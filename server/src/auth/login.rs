@@ -6,11 +6,8 @@
 
 use super::{password, secret};
 use crate::domain::User;
-use crate::http::error::AppError;
+use crate::error::Error;
 use crate::state::AppState;
-use axum::http::HeaderMap;
-use axum::http::request::Parts;
-use std::net::SocketAddr;
 
 /// A successful login: the user and the new session id (to put in the cookie).
 pub struct LoggedIn {
@@ -21,7 +18,7 @@ pub struct LoggedIn {
 }
 
 /// Checks `username`/`password` from `client_addr` and opens a new session.
-pub async fn login(state: &AppState, username: &str, password: &str, client_addr: &str) -> Result<LoggedIn, AppError> {
+pub async fn login(state: &AppState, username: &str, password: &str, client_addr: &str) -> Result<LoggedIn, Error> {
     let store = &state.store;
     let config = &state.config;
     let now = state.clock.now_ms();
@@ -31,7 +28,7 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
         || by_address >= i64::from(config.login_failures_per_address)
     {
         tracing::warn!(username, client_addr, by_account, by_address, "login rate limit reached");
-        return Err(AppError::RateLimited { retry_after_secs: config.login_window.as_secs() });
+        return Err(Error::RateLimited { retry_after_secs: config.login_window.as_secs() });
     }
 
     let found = store.user_with_hash(username).await?;
@@ -45,7 +42,7 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
         _ => {
             store.record_login_failure(username, client_addr, now).await?;
             tracing::info!(username, client_addr, "failed login");
-            return Err(AppError::Unauthorized("invalid username or password".into()));
+            return Err(Error::Unauthorized("invalid username or password".into()));
         }
     };
 
@@ -54,25 +51,4 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
     store.create_session(&secret::storage_hash(&session_id), user.id, now).await?;
     tracing::info!(user = %user.username, client_addr, "logged in");
     Ok(LoggedIn { user, session_id })
-}
-
-/// The client's address: the TCP peer, or the last `X-Forwarded-For` hop when the config says
-/// a proxy in front sets it (the last hop is the one the proxy itself appended).
-pub fn client_addr(parts: &Parts, state: &AppState) -> String {
-    if state.config.trust_forwarded_for
-        && let Some(addr) = forwarded_for(&parts.headers)
-    {
-        return addr;
-    }
-    parts
-        .extensions
-        .get::<axum::extract::ConnectInfo<SocketAddr>>()
-        .map(|ci| ci.0.ip().to_string())
-        .unwrap_or_else(|| "unknown".to_owned())
-}
-
-fn forwarded_for(headers: &HeaderMap) -> Option<String> {
-    let value = headers.get("x-forwarded-for")?.to_str().ok()?;
-    let last = value.rsplit(',').next()?.trim();
-    (!last.is_empty()).then(|| last.to_owned())
 }

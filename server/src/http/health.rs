@@ -1,6 +1,7 @@
 //! Liveness and readiness probes.
 
-use crate::http::error::{AppError, ErrorBody};
+use crate::error::Error;
+use crate::http::error::ErrorBody;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
@@ -23,10 +24,10 @@ pub async fn healthz() -> Json<Health> {
 /// Readiness: the database answers.
 #[utoipa::path(get, path = "/readyz", tag = "health", security(()),
     responses((status = 200, body = Health), (status = 503, description = "Database unreachable", body = ErrorBody)))]
-pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, AppError> {
+pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Error> {
     if let Err(e) = state.store.ping().await {
         tracing::error!(error = %e, "readiness check: database unreachable");
-        return Err(AppError::Unavailable("database unavailable".into()));
+        return Err(Error::Unavailable("database unavailable".into()));
     }
     Ok(Json(Health { status: "ok" }))
 }

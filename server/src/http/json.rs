@@ -1,10 +1,10 @@
 //! Request-body extractors that fail in the API's own error shape.
 //!
 //! axum's `Json` and `Form` reject with plain text; these wrappers keep the same parsing and
-//! turn each rejection into an [`AppError`]: malformed JSON → 400 with the line and column,
+//! turn each rejection into an [`Error`]: malformed JSON → 400 with the line and column,
 //! a wrong or missing field → 422 naming the field, an oversized body → 413.
 
-use super::error::AppError;
+use crate::error::Error;
 use axum::extract::rejection::{FormRejection, JsonRejection};
 use axum::extract::{FromRequest, Request};
 use axum::http::StatusCode;
@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 pub struct ApiJson<T>(pub T);
 
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
-    type Rejection = AppError;
+    type Rejection = Error;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         match axum::Json::<T>::from_request(req, state).await {
@@ -24,7 +24,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
     }
 }
 
-fn json_rejection(r: JsonRejection) -> AppError {
+fn json_rejection(r: JsonRejection) -> Error {
     let text = r.body_text();
     match r {
         JsonRejection::JsonDataError(_) => {
@@ -32,18 +32,18 @@ fn json_rejection(r: JsonRejection) -> AppError {
             // is the field at fault.
             let detail = text.split_once("target type: ").map_or(text.as_str(), |(_, d)| d);
             match detail.split_once(": ") {
-                Some((field, message)) if !field.contains(' ') => AppError::invalid(field, message),
-                _ => AppError::invalid("body", detail),
+                Some((field, message)) if !field.contains(' ') => Error::invalid(field, message),
+                _ => Error::invalid("body", detail),
             }
         }
-        JsonRejection::JsonSyntaxError(_) => AppError::BadRequest(format!("malformed JSON: {text}")),
+        JsonRejection::JsonSyntaxError(_) => Error::BadRequest(format!("malformed JSON: {text}")),
         JsonRejection::MissingJsonContentType(_) => {
-            AppError::UnsupportedMediaType("expected a body with Content-Type: application/json".into())
+            Error::UnsupportedMediaType("expected a body with Content-Type: application/json".into())
         }
         other if other.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-            AppError::PayloadTooLarge("request body too large".into())
+            Error::PayloadTooLarge("request body too large".into())
         }
-        other => AppError::BadRequest(other.body_text()),
+        other => Error::BadRequest(other.body_text()),
     }
 }
 
@@ -51,7 +51,7 @@ fn json_rejection(r: JsonRejection) -> AppError {
 pub struct ApiForm<T>(pub T);
 
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiForm<T> {
-    type Rejection = AppError;
+    type Rejection = Error;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         match axum::Form::<T>::from_request(req, state).await {
@@ -61,11 +61,11 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiForm<T> {
     }
 }
 
-fn form_rejection(r: FormRejection) -> AppError {
+fn form_rejection(r: FormRejection) -> Error {
     match r.status() {
-        StatusCode::PAYLOAD_TOO_LARGE => AppError::PayloadTooLarge("request body too large".into()),
-        StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType(r.body_text()),
-        StatusCode::UNPROCESSABLE_ENTITY => AppError::invalid("form", r.body_text()),
-        _ => AppError::BadRequest(r.body_text()),
+        StatusCode::PAYLOAD_TOO_LARGE => Error::PayloadTooLarge("request body too large".into()),
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => Error::UnsupportedMediaType(r.body_text()),
+        StatusCode::UNPROCESSABLE_ENTITY => Error::invalid("form", r.body_text()),
+        _ => Error::BadRequest(r.body_text()),
     }
 }

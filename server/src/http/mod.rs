@@ -7,21 +7,22 @@
 
 pub mod api;
 pub mod assets;
+pub mod csrf;
 pub mod error;
+pub mod extract;
 pub mod health;
 pub mod json;
 pub mod metrics;
 pub mod pages;
 pub mod security;
 
-use crate::auth::csrf;
+use crate::error::Error;
 use crate::state::AppState;
 use axum::extract::{DefaultBodyLimit, FromRequestParts, MatchedPath, Path, Request};
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Router, middleware};
-use error::AppError;
 use std::time::Duration;
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::trace::TraceLayer;
@@ -66,20 +67,20 @@ pub fn router(state: AppState) -> Router {
 
 async fn fallback(req: Request) -> Response {
     if req.uri().path().starts_with("/api/") {
-        AppError::NotFound(format!("no route for {} {}", req.method(), req.uri().path())).into_response()
+        Error::NotFound(format!("no route for {} {}", req.method(), req.uri().path())).into_response()
     } else {
-        pages::error_page(AppError::NotFound("There is no page at this address.".into()))
+        pages::error_page(Error::NotFound("There is no page at this address.".into()))
     }
 }
 
-/// The client's address (see [`crate::auth::login::client_addr`]).
+/// The client's address (see [`crate::http::extract::client_addr`]).
 pub struct ClientAddr(pub String);
 
 impl FromRequestParts<AppState> for ClientAddr {
-    type Rejection = AppError;
+    type Rejection = Error;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
-        Ok(ClientAddr(crate::auth::login::client_addr(parts, state)))
+        Ok(ClientAddr(crate::http::extract::client_addr(parts, state)))
     }
 }
 
@@ -87,12 +88,12 @@ impl FromRequestParts<AppState> for ClientAddr {
 pub struct IdPath(pub i64);
 
 impl<S: Send + Sync> FromRequestParts<S> for IdPath {
-    type Rejection = AppError;
+    type Rejection = Error;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
         match Path::<i64>::from_request_parts(parts, state).await {
             Ok(Path(id)) => Ok(IdPath(id)),
-            Err(_) => Err(AppError::BadRequest("the id in the path must be an integer".into())),
+            Err(_) => Err(Error::BadRequest("the id in the path must be an integer".into())),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Response hardening applied to every response: security headers, and the API error shape
 //! for errors produced outside handlers (unknown routes, wrong methods, layer rejections).
 
-use super::error::AppError;
+use crate::error::Error;
 use axum::extract::Request;
 use axum::http::header::{self, HeaderValue};
 use axum::middleware::Next;
@@ -27,7 +27,7 @@ pub async fn harden(req: Request, next: Next) -> Response {
         .is_some_and(|v| v.starts_with("application/json"));
     if is_api && (status.is_client_error() || status.is_server_error()) && !is_json {
         let allow = resp.headers().get(header::ALLOW).cloned();
-        resp = AppError::from_status(status).into_response();
+        resp = Error::from_status(status).into_response();
         if let Some(allow) = allow {
             resp.headers_mut().insert(header::ALLOW, allow);
         }

@@ -6,7 +6,7 @@
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
-use crate::http::error::AppError;
+use crate::error::Error;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -59,12 +59,12 @@ fn spread(n: usize, k: usize) -> Vec<usize> {
 }
 
 /// The history of every batch of the rows (one project's annotations in slot order).
-pub fn compute(rows: &[BatchAnnotation], t: &Thresholds) -> Result<Vec<BatchHistory>, AppError> {
+pub fn compute(rows: &[BatchAnnotation], t: &Thresholds) -> Result<Vec<BatchHistory>, Error> {
     type Timed = BTreeMap<i64, (i64, Vec<(i64, Record)>)>;
     let mut batches: BTreeMap<(String, i64), Timed> = BTreeMap::new();
     for r in rows {
         let record: Record =
-            serde_json::from_str(&r.record).map_err(|e| AppError::Internal(anyhow::anyhow!("stored record: {e}")))?;
+            serde_json::from_str(&r.record).map_err(|e| Error::Internal(anyhow::anyhow!("stored record: {e}")))?;
         batches
             .entry((r.batch.clone(), r.batch_id))
             .or_default()

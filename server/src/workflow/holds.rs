@@ -6,11 +6,11 @@
 //! caused the halt cannot halt it again at once.
 
 use crate::auth::CurrentUser;
-use crate::db::{BatchHold, StoreError};
+use crate::db::BatchHold;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::{Project, holds};
-use crate::http::error::AppError;
+use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
 
 /// The protocol version from which a batch's annotations count for its halt rule.
@@ -26,7 +26,7 @@ pub async fn check_batch(
     batch_id: i64,
     version: i64,
     protocol: &Protocol,
-) -> Result<Option<String>, AppError> {
+) -> Result<Option<String>, Error> {
     let past = state.store.batch_holds(batch_id).await?;
     if past.iter().any(|h| h.reopened_ms.is_none()) {
         return Ok(None);
@@ -62,23 +62,23 @@ pub async fn reopen(
     project: &Project,
     batch_id: i64,
     note: &str,
-) -> Result<BatchHold, AppError> {
+) -> Result<BatchHold, Error> {
     let note = note.trim();
     if note.is_empty() || note.chars().count() > 4000 {
-        return Err(AppError::invalid("note", "say what the protocol revision changed, 1 to 4000 characters"));
+        return Err(Error::invalid("note", "say what the protocol revision changed, 1 to 4000 characters"));
     }
     let batches = state.store.batches(project.id).await?;
     let Some(batch) = batches.iter().find(|b| b.id == batch_id) else {
-        return Err(AppError::NotFound("no such batch in this project".into()));
+        return Err(Error::NotFound("no such batch in this project".into()));
     };
     let past = state.store.batch_holds(batch_id).await?;
     let Some(open) = past.iter().find(|h| h.reopened_ms.is_none()) else {
-        return Err(AppError::Conflict(format!("batch {:?} is not halted", batch.name)));
+        return Err(Error::Conflict(format!("batch {:?} is not halted", batch.name)));
     };
     let now = state.clock.now_ms();
     let (version, _) = state.store.current_protocol(project.id, project.task_type, now).await?;
     if version <= open.halted_version {
-        return Err(AppError::Conflict(format!(
+        return Err(Error::Conflict(format!(
             "batch {:?} halted under protocol v{}; save a protocol revision (v{} or later) that addresses the \
              disagreement before re-opening it",
             batch.name,
@@ -86,10 +86,11 @@ pub async fn reopen(
             open.halted_version + 1
         )));
     }
-    let hold = state.store.reopen_batch(batch_id, user.user.id, version, note, now).await.map_err(|e| match e {
-        StoreError::NotFound => AppError::Conflict(format!("batch {:?} is not halted", batch.name)),
-        other => other.into(),
-    })?;
+    let hold = state
+        .store
+        .reopen_batch(batch_id, user.user.id, version, note, now)
+        .await
+        .or_not_found(|| Error::Conflict(format!("batch {:?} is not halted", batch.name)))?;
     tracing::info!(project = project.id, batch = batch_id, version, by = %user.user.username, "batch re-opened");
     Ok(hold)
 }

@@ -9,7 +9,7 @@ pub mod tier1;
 
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
-use crate::http::error::AppError;
+use crate::error::Error;
 use std::collections::BTreeMap;
 
 /// One batch's annotations: episode → (reference frames, records in slot order).
@@ -19,11 +19,11 @@ pub type Episodes = BTreeMap<i64, (i64, Vec<Record>)>;
 pub fn by_batch(
     rows: Vec<BatchAnnotation>,
     keep: impl Fn(&BatchAnnotation) -> bool,
-) -> Result<BTreeMap<(String, i64), Episodes>, AppError> {
+) -> Result<BTreeMap<(String, i64), Episodes>, Error> {
     let mut out: BTreeMap<(String, i64), Episodes> = BTreeMap::new();
     for r in rows.into_iter().filter(|r| keep(r)) {
         let record: Record =
-            serde_json::from_str(&r.record).map_err(|e| AppError::Internal(anyhow::anyhow!("stored record: {e}")))?;
+            serde_json::from_str(&r.record).map_err(|e| Error::Internal(anyhow::anyhow!("stored record: {e}")))?;
         out.entry((r.batch, r.batch_id))
             .or_default()
             .entry(r.episode_id)

@@ -5,11 +5,11 @@
 
 use crate::domain::Project;
 use crate::domain::tier1;
-use crate::http::error::AppError;
+use crate::error::Error;
 use crate::state::AppState;
 
 /// Routes every candidate of the project; returns how many episodes were routed.
-pub async fn route(state: &AppState, project: &Project) -> Result<usize, AppError> {
+pub async fn route(state: &AppState, project: &Project) -> Result<usize, Error> {
     let now = state.clock.now_ms();
     let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     if !protocol.tier1.enabled {

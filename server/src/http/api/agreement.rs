@@ -6,8 +6,9 @@ use crate::authz::{self, ProjectAction};
 use crate::db::{BatchAnnotation, BatchHold};
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use crate::workflow::{self, history::BatchHistory};
@@ -51,13 +52,13 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<ProjectAgreement>, AppError> {
+) -> Result<Json<ProjectAgreement>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
     Ok(Json(compute(&state, &project).await?))
 }
 
 /// The agreement report of a project.
-pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Result<ProjectAgreement, AppError> {
+pub async fn compute(state: &AppState, project: &crate::domain::Project) -> Result<ProjectAgreement, Error> {
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let rows = state.store.project_annotations(project.id).await?;
     report(rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
@@ -69,7 +70,7 @@ pub fn report(
     rows: Vec<BatchAnnotation>,
     thresholds: Thresholds,
     holds: Vec<BatchHold>,
-) -> Result<ProjectAgreement, AppError> {
+) -> Result<ProjectAgreement, Error> {
     let batches = workflow::by_batch(rows, |_| true)?
         .into_iter()
         .map(|((batch, batch_id), episodes)| {
@@ -97,7 +98,7 @@ pub async fn history(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<Vec<BatchHistory>>, AppError> {
+) -> Result<Json<Vec<BatchHistory>>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
     let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let rows = state.store.project_annotations(id).await?;
@@ -125,7 +126,7 @@ pub async fn reopen(
     user: CurrentUser,
     Path((id, batch_id)): Path<(i64, i64)>,
     ApiJson(body): ApiJson<Reopen>,
-) -> Result<Json<BatchHold>, AppError> {
+) -> Result<Json<BatchHold>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
     Ok(Json(workflow::holds::reopen(&state, &user, &project, batch_id, &body.note).await?))
 }

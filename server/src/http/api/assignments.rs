@@ -3,13 +3,14 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
-use crate::db::{Assignment, AssignmentListed, StoreError};
+use crate::db::{Assignment, AssignmentListed};
 use crate::domain::annotation::{self, Record};
 use crate::domain::gates::{self, Gate};
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::views::{Heartbeat, ViewStats};
+use crate::error::{Error, OrNotFound};
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use axum::Json;
@@ -40,9 +41,8 @@ pub struct AssignmentView {
     pub rejection: Option<Vec<Gate>>,
 }
 
-fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, AppError> {
-    text.map(|t| serde_json::from_str(&t).map_err(|e| AppError::Internal(anyhow::anyhow!("stored JSON: {e}"))))
-        .transpose()
+fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, Error> {
+    text.map(|t| serde_json::from_str(&t).map_err(|e| Error::Internal(anyhow::anyhow!("stored JSON: {e}")))).transpose()
 }
 
 async fn view_of(
@@ -51,7 +51,7 @@ async fn view_of(
     frames: i64,
     reference: &str,
     project: &crate::domain::Project,
-) -> Result<AssignmentView, AppError> {
+) -> Result<AssignmentView, Error> {
     let (protocol_version, protocol) =
         state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let draft = parse_json(state.store.draft(a.id).await?)?;
@@ -60,7 +60,7 @@ async fn view_of(
     let coverage = views.coverage(reference, frames);
     let rejection = match state.store.latest_submission(a.id).await? {
         Some((status, gates)) if status == "rejected" && a.status != "submitted" => {
-            Some(serde_json::from_str(&gates).map_err(|e| AppError::Internal(anyhow::anyhow!("stored gates: {e}")))?)
+            Some(serde_json::from_str(&gates).map_err(|e| Error::Internal(anyhow::anyhow!("stored gates: {e}")))?)
         }
         _ => None,
     };
@@ -73,7 +73,7 @@ async fn view_of(
     params(("id" = i64, Path, description = "Project id")),
     responses((status = 200, body = AssignmentView), (status = 204, description = "The queue is empty"),
         (status = 404, body = ErrorBody)))]
-pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, AppError> {
+pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let Some(a) = state.store.next_assignment_with(id, user.user.id, protocol.overlap, state.clock.now_ms()).await?
@@ -92,7 +92,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<AssignmentView>, AppError> {
+) -> Result<Json<AssignmentView>, Error> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::View).await?;
     Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, &p).await?))
 }
@@ -115,13 +115,13 @@ pub async fn draft(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(body): ApiJson<serde_json::Value>,
-) -> Result<Json<Saved>, AppError> {
+) -> Result<Json<Saved>, Error> {
     let (a, _, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
     if !body.is_object() {
-        return Err(AppError::invalid("body", "a draft is a JSON object"));
+        return Err(Error::invalid("body", "a draft is a JSON object"));
     }
     if a.status == "submitted" {
-        return Err(AppError::Conflict("this assignment is already submitted".into()));
+        return Err(Error::Conflict("this assignment is already submitted".into()));
     }
     let now = state.clock.now_ms();
     state.store.save_draft(id, &body.to_string(), now).await?;
@@ -137,19 +137,19 @@ pub struct HeartbeatReply {
     pub active_ms: i64,
 }
 
-fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(), AppError> {
+fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(), Error> {
     for (cam, ranges) in &hb.displayed {
         let c = e
             .cameras
             .iter()
             .find(|c| &c.name == cam)
-            .ok_or_else(|| AppError::invalid(format!("displayed.{cam}"), "no such camera"))?;
+            .ok_or_else(|| Error::invalid(format!("displayed.{cam}"), "no such camera"))?;
         if ranges.len() > 10_000 {
-            return Err(AppError::invalid(format!("displayed.{cam}"), "too many ranges in one heartbeat"));
+            return Err(Error::invalid(format!("displayed.{cam}"), "too many ranges in one heartbeat"));
         }
         for (i, [a, b]) in ranges.iter().enumerate() {
             if *a < 0 || a > b || *b >= c.frame_count {
-                return Err(AppError::invalid(
+                return Err(Error::invalid(
                     format!("displayed.{cam}[{i}]"),
                     format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count),
                 ));
@@ -157,13 +157,13 @@ fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(
         }
     }
     if !(0..=600_000).contains(&hb.active_ms) {
-        return Err(AppError::invalid("active_ms", "must be between 0 and 600000 per heartbeat"));
+        return Err(Error::invalid("active_ms", "must be between 0 and 600000 per heartbeat"));
     }
     if hb.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || hb.speeds.len() > 32 {
-        return Err(AppError::invalid("speeds", "playback speeds are between 0 and 16"));
+        return Err(Error::invalid("speeds", "playback speeds are between 0 and 16"));
     }
     if hb.seeks < 0 || hb.first_input_ms.is_some_and(|t| t < 0) {
-        return Err(AppError::invalid("seeks", "counts and times cannot be negative"));
+        return Err(Error::invalid("seeks", "counts and times cannot be negative"));
     }
     Ok(())
 }
@@ -178,7 +178,7 @@ pub async fn heartbeat(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(hb): ApiJson<Heartbeat>,
-) -> Result<Json<HeartbeatReply>, AppError> {
+) -> Result<Json<HeartbeatReply>, Error> {
     let (_, e, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
     check_heartbeat(&hb, &e)?;
     let stats = state.store.add_heartbeat(id, &hb, state.clock.now_ms()).await?;
@@ -215,19 +215,19 @@ pub async fn submit(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(record): ApiJson<Record>,
-) -> Result<(StatusCode, Json<Submitted>), AppError> {
+) -> Result<(StatusCode, Json<Submitted>), Error> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
     let (version, protocol) = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
     annotation::validate(&record, e.episode.frame_count, &protocol)?;
-    let text = serde_json::to_string(&record).map_err(|e| AppError::Internal(e.into()))?;
+    let text = serde_json::to_string(&record).map_err(Error::internal)?;
     let now = state.clock.now_ms();
     if a.status == "submitted" {
         // Already accepted: the same record is a no-op, another one a conflict.
         let (stored, _) = state.store.submit(&a, &text, record.success, "[]", version, now).await?;
         if stored != text {
-            return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
+            return Err(Error::Conflict("this assignment was already submitted with a different record".into()));
         }
-        let record = serde_json::from_str(&stored).map_err(|e| AppError::Internal(e.into()))?;
+        let record = serde_json::from_str(&stored).map_err(Error::internal)?;
         let gates = match state.store.latest_submission(id).await? {
             Some((_, g)) => serde_json::from_str(&g).unwrap_or_default(),
             None => Vec::new(),
@@ -253,8 +253,8 @@ pub async fn submit(
         tier1_route: route.as_ref().map(|r| r.route.as_str()),
     };
     let verdicts = gates::check(&record, &ctx);
-    let gates_json = serde_json::to_string(&verdicts).map_err(|e| AppError::Internal(e.into()))?;
-    let record_json: serde_json::Value = serde_json::from_str(&text).map_err(|e| AppError::Internal(e.into()))?;
+    let gates_json = serde_json::to_string(&verdicts).map_err(Error::internal)?;
+    let record_json: serde_json::Value = serde_json::from_str(&text).map_err(Error::internal)?;
     if verdicts.iter().any(|g| !g.passed) {
         state.store.reject(&a, &text, &gates_json, version, now).await?;
         let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
@@ -267,7 +267,7 @@ pub async fn submit(
     }
     let (stored, created) = state.store.submit(&a, &text, record.success, &gates_json, version, now).await?;
     if !created && stored != text {
-        return Err(AppError::Conflict("this assignment was already submitted with a different record".into()));
+        return Err(Error::Conflict("this assignment was already submitted with a different record".into()));
     }
     if created {
         // Agreement is re-measured as annotations arrive: this may halt the batch. The
@@ -296,12 +296,15 @@ pub async fn mine(
     State(state): State<AppState>,
     user: CurrentUser,
     Query(q): Query<MineQuery>,
-) -> Result<Json<Vec<AssignmentListed>>, AppError> {
+) -> Result<Json<Vec<AssignmentListed>>, Error> {
     if let Some(p) = q.project {
         authz::project(&state, &user, p, ProjectAction::View).await?;
     }
-    Ok(Json(state.store.user_assignments(user.user.id, q.project).await.map_err(|e| match e {
-        StoreError::NotFound => AppError::NotFound("no assignments".into()),
-        other => other.into(),
-    })?))
+    Ok(Json(
+        state
+            .store
+            .user_assignments(user.user.id, q.project)
+            .await
+            .or_not_found(|| Error::NotFound("no assignments".into()))?,
+    ))
 }

@@ -3,8 +3,9 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Batch, EpisodeDetail, EpisodeSummary};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::ingest::pipeline::{Outcome, Request, collect_files};
 use crate::ingest::source::ReadOptions;
@@ -59,13 +60,13 @@ pub async fn list(
     user: CurrentUser,
     IdPath(id): IdPath,
     Query(q): Query<ListQuery>,
-) -> Result<Json<EpisodePage>, AppError> {
+) -> Result<Json<EpisodePage>, Error> {
     authz::project(&state, &user, id, ProjectAction::View).await?;
     if q.page < 1 {
-        return Err(AppError::invalid("page", "must be at least 1"));
+        return Err(Error::invalid("page", "must be at least 1"));
     }
     if !(1..=500).contains(&q.per_page) {
-        return Err(AppError::invalid("per_page", "must be between 1 and 500"));
+        return Err(Error::invalid("per_page", "must be between 1 and 500"));
     }
     let (episodes, total) =
         state.store.list_episodes(id, q.batch.as_deref(), q.per_page, (q.page - 1) * q.per_page).await?;
@@ -80,7 +81,7 @@ pub async fn batches(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<Vec<Batch>>, AppError> {
+) -> Result<Json<Vec<Batch>>, Error> {
     authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok(Json(state.store.batches(id).await?))
 }
@@ -93,7 +94,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<EpisodeDetail>, AppError> {
+) -> Result<Json<EpisodeDetail>, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     Ok(Json((*e).clone()))
 }
@@ -123,17 +124,17 @@ impl IngestReport {
     }
 }
 
-fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, AppError> {
+fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, Error> {
     let dt_secs = dt.unwrap_or(0.02);
     if !(dt_secs.is_finite() && dt_secs > 0.0 && dt_secs < 10.0) {
-        return Err(AppError::invalid("dt", "must be a number of seconds between 0 and 10"));
+        return Err(Error::invalid("dt", "must be a number of seconds between 0 and 10"));
     }
     Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, ..ReadOptions::default() })
 }
 
-fn check_batch(batch: &str) -> Result<(), AppError> {
+fn check_batch(batch: &str) -> Result<(), Error> {
     if batch.trim().is_empty() || batch.chars().count() > 100 || batch.chars().any(char::is_control) {
-        return Err(AppError::invalid("batch", "must be 1 to 100 characters without control characters"));
+        return Err(Error::invalid("batch", "must be 1 to 100 characters without control characters"));
     }
     Ok(())
 }
@@ -153,10 +154,10 @@ pub async fn upload(
     user: CurrentUser,
     IdPath(id): IdPath,
     mut form: Multipart,
-) -> Result<(StatusCode, Json<Outcome>), AppError> {
+) -> Result<(StatusCode, Json<Outcome>), Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let uploads = state.config.data_dir.join("uploads");
-    tokio::fs::create_dir_all(&uploads).await.map_err(|e| AppError::Internal(e.into()))?;
+    tokio::fs::create_dir_all(&uploads).await.map_err(Error::internal)?;
     let temp = uploads.join(format!("{}.upload", crate::auth::secret::new_session_id()));
     let result = receive_and_ingest(&state, &user, id, &mut form, &temp).await;
     let _ = tokio::fs::remove_file(&temp).await;
@@ -164,7 +165,7 @@ pub async fn upload(
     match outcome {
         Outcome::Ingested { .. } => Ok((StatusCode::CREATED, Json(outcome))),
         Outcome::AlreadyPresent { .. } => Ok((StatusCode::OK, Json(outcome))),
-        Outcome::Failed { error, .. } => Err(AppError::invalid("file", error)),
+        Outcome::Failed { error, .. } => Err(Error::invalid("file", error)),
     }
 }
 
@@ -174,9 +175,9 @@ async fn receive_and_ingest(
     project_id: i64,
     form: &mut Multipart,
     temp: &Path,
-) -> Result<Outcome, AppError> {
+) -> Result<Outcome, Error> {
     let too_large =
-        || AppError::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
+        || Error::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
     let (mut batch, mut dt, mut name) = ("default".to_owned(), None, None);
     while let Some(mut field) = form.next_field().await.map_err(|e| multipart_error(&e))? {
         match field.name() {
@@ -186,7 +187,7 @@ async fn receive_and_ingest(
                 dt = Some(
                     text.trim()
                         .parse::<f64>()
-                        .map_err(|_| AppError::invalid("dt", format!("{text:?} is not a number")))?,
+                        .map_err(|_| Error::invalid("dt", format!("{text:?} is not a number")))?,
                 );
             }
             Some("file") => {
@@ -197,25 +198,25 @@ async fn receive_and_ingest(
                     .filter(|c| !c.is_control())
                     .take(200)
                     .collect::<String>();
-                let mut out = tokio::fs::File::create(temp).await.map_err(|e| AppError::Internal(e.into()))?;
+                let mut out = tokio::fs::File::create(temp).await.map_err(Error::internal)?;
                 let mut written = 0u64;
                 while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
                     written += chunk.len() as u64;
                     if written > state.config.max_upload_bytes {
                         return Err(too_large());
                     }
-                    out.write_all(&chunk).await.map_err(|e| AppError::Internal(e.into()))?;
+                    out.write_all(&chunk).await.map_err(Error::internal)?;
                 }
-                out.sync_all().await.map_err(|e| AppError::Internal(e.into()))?;
+                out.sync_all().await.map_err(Error::internal)?;
                 name = Some(file_name);
             }
             Some(other) => {
-                return Err(AppError::invalid(other.to_owned(), "unknown form field; expected batch, dt or file"));
+                return Err(Error::invalid(other.to_owned(), "unknown form field; expected batch, dt or file"));
             }
-            None => return Err(AppError::BadRequest("a multipart field without a name".into())),
+            None => return Err(Error::BadRequest("a multipart field without a name".into())),
         }
     }
-    let name = name.ok_or_else(|| AppError::invalid("file", "the form has no file field"))?;
+    let name = name.ok_or_else(|| Error::invalid("file", "the form has no file field"))?;
     check_batch(&batch)?;
     let req = Request {
         project_id,
@@ -228,11 +229,11 @@ async fn receive_and_ingest(
     Ok(state.ingestor.ingest(req, |_| {}).await?)
 }
 
-fn multipart_error(e: &axum::extract::multipart::MultipartError) -> AppError {
+fn multipart_error(e: &axum::extract::multipart::MultipartError) -> Error {
     if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        AppError::PayloadTooLarge("upload too large".into())
+        Error::PayloadTooLarge("upload too large".into())
     } else {
-        AppError::BadRequest(format!("malformed multipart body: {}", e.body_text()))
+        Error::BadRequest(format!("malformed multipart body: {}", e.body_text()))
     }
 }
 
@@ -252,14 +253,14 @@ pub struct ImportRequest {
 
 /// Resolves `path` and checks that it lies inside an allowed root, after resolving `..` and
 /// symbolic links.
-pub fn resolve_import(roots: &[PathBuf], path: &str) -> Result<PathBuf, AppError> {
+pub fn resolve_import(roots: &[PathBuf], path: &str) -> Result<PathBuf, Error> {
     if roots.is_empty() {
-        return Err(AppError::Forbidden("import from server folders is disabled (no import_roots configured)".into()));
+        return Err(Error::Forbidden("import from server folders is disabled (no import_roots configured)".into()));
     }
     if path.contains('\0') {
-        return Err(AppError::invalid("path", "contains a NUL byte"));
+        return Err(Error::invalid("path", "contains a NUL byte"));
     }
-    let outside = || AppError::invalid("path", format!("{path:?} is not inside an allowed import folder"));
+    let outside = || Error::invalid("path", format!("{path:?} is not inside an allowed import folder"));
     let resolved = std::fs::canonicalize(path).map_err(|_| outside())?;
     let inside = roots.iter().filter_map(|r| std::fs::canonicalize(r).ok()).any(|r| resolved.starts_with(&r));
     if inside { Ok(resolved) } else { Err(outside()) }
@@ -276,13 +277,13 @@ pub async fn import(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(req): ApiJson<ImportRequest>,
-) -> Result<Json<IngestReport>, AppError> {
+) -> Result<Json<IngestReport>, Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let batch = req.batch.unwrap_or_else(|| "default".into());
     check_batch(&batch)?;
     let options = read_options(&state, req.dt)?;
     let root = resolve_import(&state.config.import_roots, &req.path)?;
-    let files = collect_files(&root).map_err(|e| AppError::invalid("path", e.to_string()))?;
+    let files = collect_files(&root).map_err(|e| Error::invalid("path", e.to_string()))?;
     let mut results = Vec::new();
     for file in files {
         let source_name =

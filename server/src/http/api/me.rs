@@ -2,7 +2,8 @@
 
 use crate::auth::CurrentUser;
 use crate::domain::{ApiToken, Project, User};
-use crate::http::error::{AppError, ErrorBody};
+use crate::error::{Error, OrNotFound};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::ops;
 use crate::state::AppState;
@@ -24,7 +25,7 @@ pub struct MeResponse {
 /// Who am I.
 #[utoipa::path(get, path = "/api/v1/me", tag = "me",
     responses((status = 200, body = MeResponse), (status = 401, body = ErrorBody)))]
-pub async fn me(State(state): State<AppState>, user: CurrentUser) -> Result<Json<MeResponse>, AppError> {
+pub async fn me(State(state): State<AppState>, user: CurrentUser) -> Result<Json<MeResponse>, Error> {
     let projects = state.store.projects_visible_to(&user.user).await?;
     Ok(Json(MeResponse { user: user.user, projects }))
 }
@@ -47,7 +48,7 @@ pub async fn change_password(
     State(state): State<AppState>,
     user: CurrentUser,
     ApiJson(req): ApiJson<PasswordChange>,
-) -> Result<StatusCode, AppError> {
+) -> Result<StatusCode, Error> {
     ops::change_password(&state, &user, &req.current_password, &req.new_password).await?;
     Ok(StatusCode::NO_CONTENT)
 }
@@ -74,7 +75,7 @@ pub struct NewToken {
 /// The user's API tokens (metadata only).
 #[utoipa::path(get, path = "/api/v1/me/tokens", tag = "me",
     responses((status = 200, body = [ApiToken]), (status = 401, body = ErrorBody)))]
-pub async fn list_tokens(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<ApiToken>>, AppError> {
+pub async fn list_tokens(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<ApiToken>>, Error> {
     Ok(Json(state.store.list_tokens(user.user.id).await?))
 }
 
@@ -85,7 +86,7 @@ pub async fn create_token(
     State(state): State<AppState>,
     user: CurrentUser,
     ApiJson(req): ApiJson<TokenRequest>,
-) -> Result<(StatusCode, Json<NewToken>), AppError> {
+) -> Result<(StatusCode, Json<NewToken>), Error> {
     let (meta, token) = ops::create_token(&state, &user, &req.label).await?;
     Ok((StatusCode::CREATED, Json(NewToken { meta, token })))
 }
@@ -97,10 +98,11 @@ pub async fn delete_token(
     State(state): State<AppState>,
     user: CurrentUser,
     Path(id): Path<i64>,
-) -> Result<StatusCode, AppError> {
-    state.store.delete_token(user.user.id, id).await.map_err(|e| match e {
-        crate::db::StoreError::NotFound => AppError::NotFound(format!("token {id} not found")),
-        other => other.into(),
-    })?;
+) -> Result<StatusCode, Error> {
+    state
+        .store
+        .delete_token(user.user.id, id)
+        .await
+        .or_not_found(|| Error::NotFound(format!("token {id} not found")))?;
     Ok(StatusCode::NO_CONTENT)
 }

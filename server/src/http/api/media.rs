@@ -4,7 +4,8 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::EpisodeDetail;
-use crate::http::error::{AppError, ErrorBody};
+use crate::error::Error;
+use crate::http::error::ErrorBody;
 use crate::media::EpisodeMedia;
 use crate::media::streamfile::Window;
 use crate::state::AppState;
@@ -26,11 +27,7 @@ pub const FRAMES_MEDIA_TYPE: &str = "application/x-cairn-frames";
 /// behind authentication).
 const IMMUTABLE: &str = "private, max-age=31536000, immutable";
 
-async fn open(
-    state: &AppState,
-    user: &CurrentUser,
-    id: i64,
-) -> Result<(Arc<EpisodeDetail>, Arc<EpisodeMedia>), AppError> {
+async fn open(state: &AppState, user: &CurrentUser, id: i64) -> Result<(Arc<EpisodeDetail>, Arc<EpisodeMedia>), Error> {
     let e = authz::episode(state, user, id, ProjectAction::View).await?;
     if let Some(m) = state.media.cached(&e.media_key) {
         return Ok((e, m));
@@ -39,16 +36,16 @@ async fn open(
     let (key, nc, ns) = (e.media_key.clone(), e.cameras.len(), e.streams.len());
     let m = tokio::task::spawn_blocking(move || media.open(&key, nc, ns))
         .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(anyhow::anyhow!("media of episode {id}: {e}")))?;
+        .map_err(|e| Error::Internal(e.into()))?
+        .map_err(|e| Error::Internal(anyhow::anyhow!("media of episode {id}: {e}")))?;
     Ok((e, m))
 }
 
-fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, AppError> {
+fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, Error> {
     e.cameras
         .iter()
         .position(|c| c.name == name)
-        .ok_or_else(|| AppError::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
+        .ok_or_else(|| Error::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
 }
 
 fn etag_for(e: &EpisodeDetail, what: &str) -> String {
@@ -98,7 +95,7 @@ pub async fn frame(
     user: CurrentUser,
     Path((id, camera, index)): Path<(i64, String, u64)>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let (e, m) = open(&state, &user, id).await?;
     let c = camera_index(&e, &camera)?;
     let etag = etag_for(&e, &format!("c{c}-f{index}"));
@@ -108,11 +105,8 @@ pub async fn frame(
     let k = usize::try_from(index).unwrap_or(usize::MAX);
     // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
     // than a hop to the blocking pool.
-    let bytes = m.frames[c].read(k).map_err(|e| AppError::Internal(e.into()))?.ok_or_else(|| {
-        AppError::NotFound(format!(
-            "camera {camera:?} has {} frames; there is no frame {index}",
-            e.cameras[c].frame_count
-        ))
+    let bytes = m.frames[c].read(k).map_err(|e| Error::Internal(e.into()))?.ok_or_else(|| {
+        Error::NotFound(format!("camera {camera:?} has {} frames; there is no frame {index}", e.cameras[c].frame_count))
     })?;
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
 }
@@ -146,18 +140,18 @@ async fn range(
     q: RangeQuery,
     headers: HeaderMap,
     thumbs: bool,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let (e, m) = open(&state, &user, id).await?;
     let c = camera_index(&e, &camera)?;
     let (max, step) = if thumbs { (1024, q.step.unwrap_or(1)) } else { (64, 1) };
     if q.step.is_some() && !thumbs {
-        return Err(AppError::invalid("step", "only thumbnails take a step"));
+        return Err(Error::invalid("step", "only thumbnails take a step"));
     }
     if q.count == 0 || q.count > max {
-        return Err(AppError::invalid("count", format!("must be between 1 and {max}")));
+        return Err(Error::invalid("count", format!("must be between 1 and {max}")));
     }
     if step == 0 || step > 100_000 {
-        return Err(AppError::invalid("step", "must be between 1 and 100000"));
+        return Err(Error::invalid("step", "must be between 1 and 100000"));
     }
     let kind = if thumbs { "t" } else { "r" };
     let etag = etag_for(&e, &format!("c{c}-{kind}{}-{}-{step}", q.start, q.count));
@@ -179,8 +173,8 @@ async fn range(
         }
     })
     .await
-    .map_err(|e| AppError::Internal(e.into()))?
-    .map_err(|e| AppError::Internal(e.into()))?;
+    .map_err(|e| Error::Internal(e.into()))?
+    .map_err(|e| Error::Internal(e.into()))?;
     let n = frames.len().to_string();
     Ok(cached(
         &etag,
@@ -203,7 +197,7 @@ pub async fn frames(
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<RangeQuery>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     range(state, user, id, camera, q, headers, false).await
 }
 
@@ -219,7 +213,7 @@ pub async fn thumbnails(
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<RangeQuery>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     range(state, user, id, camera, q, headers, true).await
 }
 
@@ -294,27 +288,27 @@ pub async fn stream(
     user: CurrentUser,
     Path((id, name)): Path<(i64, String)>,
     Query(q): Query<WindowQuery>,
-) -> Result<Json<StreamWindow>, AppError> {
+) -> Result<Json<StreamWindow>, Error> {
     let (e, m) = open(&state, &user, id).await?;
     let s = e
         .streams
         .iter()
         .position(|s| s.name == name)
-        .ok_or_else(|| AppError::NotFound(format!("episode {id} has no stream {name:?}")))?;
+        .ok_or_else(|| Error::NotFound(format!("episode {id} has no stream {name:?}")))?;
     let max_points = q.max_points.unwrap_or(2000);
     if !(4..=20_000).contains(&max_points) {
-        return Err(AppError::invalid("max_points", "must be between 4 and 20000"));
+        return Err(Error::invalid("max_points", "must be between 4 and 20000"));
     }
     let t0 = e.episode.start_ns;
     let start = q.start_ns.map_or(i64::MIN, |v| t0.saturating_add(v));
     let end = q.end_ns.map_or(i64::MAX, |v| t0.saturating_add(v));
     if start > end {
-        return Err(AppError::invalid("end_ns", "must not be before start_ns"));
+        return Err(Error::invalid("end_ns", "must not be before start_ns"));
     }
     let w = tokio::task::spawn_blocking(move || m.streams[s].window(start, end, max_points))
         .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(e.into()))?;
+        .map_err(|e| Error::Internal(e.into()))?
+        .map_err(|e| Error::Internal(e.into()))?;
     let channel_names = e.streams[s].channel_names.clone();
     let f32 = e.streams[s].value_type == "f32";
     let rel = |t: Vec<i64>| t.into_iter().map(|x| x - t0).collect();
@@ -378,12 +372,12 @@ pub async fn values_at(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, index)): Path<(i64, u64)>,
-) -> Result<Json<FrameValues>, AppError> {
+) -> Result<Json<FrameValues>, Error> {
     let (e, m) = open(&state, &user, id).await?;
     let reference = camera_index(&e, &e.episode.reference_camera)?;
     let frames = u64::try_from(e.episode.frame_count).unwrap_or(0);
     if index >= frames {
-        return Err(AppError::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
+        return Err(Error::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
     }
     let e2 = e.clone();
     let out = tokio::task::spawn_blocking(move || -> std::io::Result<FrameValues> {
@@ -407,8 +401,8 @@ pub async fn values_at(
         Ok(FrameValues { frame: index, t_ns: m.frame_times[reference][k] - t0, cameras, streams })
     })
     .await
-    .map_err(|e| AppError::Internal(e.into()))?
-    .map_err(|e| AppError::Internal(e.into()))?;
+    .map_err(|e| Error::Internal(e.into()))?
+    .map_err(|e| Error::Internal(e.into()))?;
     Ok(Json(out))
 }
 
@@ -434,7 +428,7 @@ pub async fn alignment(
     State(state): State<AppState>,
     user: CurrentUser,
     crate::http::IdPath(id): crate::http::IdPath,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let (e, m) = open(&state, &user, id).await?;
     let reference = camera_index(&e, &e.episode.reference_camera)?;
     let t0 = e.episode.start_ns;

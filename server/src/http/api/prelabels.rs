@@ -3,8 +3,9 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::prelabel::Prelabel;
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::ops;
 use crate::state::AppState;
@@ -42,7 +43,7 @@ pub async fn import(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(body): ApiJson<PrelabelImport>,
-) -> Result<Json<Imported>, AppError> {
+) -> Result<Json<Imported>, Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let (stored, routed) = ops::import_prelabels(&state, id, &body.source, &body.labels).await?;
     Ok(Json(Imported { stored, routed }))

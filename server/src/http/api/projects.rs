@@ -3,8 +3,9 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Member, Project};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::ops;
 use crate::state::AppState;
@@ -17,7 +18,7 @@ use utoipa::ToSchema;
 /// The projects the caller can see.
 #[utoipa::path(get, path = "/api/v1/projects", tag = "projects",
     responses((status = 200, body = [Project]), (status = 401, body = ErrorBody)))]
-pub async fn list(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<Project>>, AppError> {
+pub async fn list(State(state): State<AppState>, user: CurrentUser) -> Result<Json<Vec<Project>>, Error> {
     Ok(Json(state.store.projects_visible_to(&user.user).await?))
 }
 
@@ -40,7 +41,7 @@ pub async fn create(
     State(state): State<AppState>,
     user: CurrentUser,
     ApiJson(req): ApiJson<NewProject>,
-) -> Result<(StatusCode, Json<Project>), AppError> {
+) -> Result<(StatusCode, Json<Project>), Error> {
     let project = ops::create_project(&state, &user, &req.name, &req.task_type).await?;
     Ok((StatusCode::CREATED, Json(project)))
 }
@@ -62,7 +63,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<ProjectDetail>, AppError> {
+) -> Result<Json<ProjectDetail>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
     Ok(Json(ProjectDetail { project, members }))
@@ -75,7 +76,7 @@ pub async fn members(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<Vec<Member>>, AppError> {
+) -> Result<Json<Vec<Member>>, Error> {
     authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok(Json(state.store.members(id).await?))
 }
@@ -98,7 +99,7 @@ pub async fn add_member(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(req): ApiJson<NewMember>,
-) -> Result<Json<Vec<Member>>, AppError> {
+) -> Result<Json<Vec<Member>>, Error> {
     Ok(Json(ops::add_member(&state, &user, id, &req.username).await?))
 }
 
@@ -110,7 +111,7 @@ pub async fn remove_member(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, user_id)): Path<(i64, i64)>,
-) -> Result<StatusCode, AppError> {
+) -> Result<StatusCode, Error> {
     ops::remove_member(&state, &user, id, user_id).await?;
     Ok(StatusCode::NO_CONTENT)
 }

@@ -5,8 +5,9 @@ use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::db::{ProtocolNote, ProtocolVersion};
 use crate::domain::protocol_spec::Protocol;
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use axum::Json;
@@ -28,7 +29,7 @@ pub struct ProtocolView {
     pub notes: Vec<ProtocolNote>,
 }
 
-async fn view(state: &AppState, project: &crate::domain::Project) -> Result<ProtocolView, AppError> {
+async fn view(state: &AppState, project: &crate::domain::Project) -> Result<ProtocolView, Error> {
     let (version, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     Ok(ProtocolView {
         version,
@@ -46,7 +47,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<ProtocolView>, AppError> {
+) -> Result<Json<ProtocolView>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok(Json(view(&state, &project).await?))
 }
@@ -62,7 +63,7 @@ pub async fn save(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(p): ApiJson<Protocol>,
-) -> Result<(StatusCode, Json<ProtocolView>), AppError> {
+) -> Result<(StatusCode, Json<ProtocolView>), Error> {
     crate::ops::save_protocol(&state, &user, id, &p).await?;
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok((StatusCode::CREATED, Json(view(&state, &project).await?)))
@@ -89,6 +90,6 @@ pub async fn note(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(n): ApiJson<NewNote>,
-) -> Result<(StatusCode, Json<ProtocolNote>), AppError> {
+) -> Result<(StatusCode, Json<ProtocolNote>), Error> {
     Ok((StatusCode::CREATED, Json(crate::ops::add_protocol_note(&state, &user, id, n.version, &n.text).await?)))
 }

@@ -7,8 +7,9 @@ use crate::db::Reconciliation;
 use crate::domain::annotation::{self, Record};
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::reconcile::{self, Reason};
+use crate::error::{Error, OrNotFound};
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use axum::Json;
@@ -48,11 +49,11 @@ pub struct Item {
     pub final_record: Option<serde_json::Value>,
 }
 
-fn json_err(e: serde_json::Error) -> AppError {
-    AppError::Internal(anyhow::anyhow!("stored JSON: {e}"))
+fn json_err(e: serde_json::Error) -> Error {
+    Error::Internal(anyhow::anyhow!("stored JSON: {e}"))
 }
 
-async fn item(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
+async fn item(state: &AppState, r: Reconciliation) -> Result<Item, Error> {
     let annotations = state
         .store
         .episode_annotations(r.episode_id)
@@ -61,7 +62,7 @@ async fn item(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
         .map(|(user_id, username, rec)| {
             Ok(Side { user_id, username, record: serde_json::from_str(&rec).map_err(json_err)? })
         })
-        .collect::<Result<_, AppError>>()?;
+        .collect::<Result<_, Error>>()?;
     let reasons = serde_json::from_str(&r.reasons).map_err(json_err)?;
     let final_record = r.final_record.as_deref().map(serde_json::from_str).transpose().map_err(json_err)?;
     Ok(Item { item: r, reasons, annotations, final_record })
@@ -70,7 +71,7 @@ async fn item(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
 /// Opens items for every episode that needs one: disagreement on success, partial credit more
 /// than one band apart, a boundary or event beyond the tolerance, or a batch whose success
 /// agreement is in `reconcile`.
-pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<(), AppError> {
+pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<(), Error> {
     let now = state.clock.now_ms();
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let t = protocol.thresholds;
@@ -92,7 +93,7 @@ pub async fn sync(state: &AppState, project: &crate::domain::Project) -> Result<
                 });
             }
             if !why.is_empty() {
-                let text = serde_json::to_string(&why).map_err(|e| AppError::Internal(e.into()))?;
+                let text = serde_json::to_string(&why).map_err(Error::internal)?;
                 state.store.open_reconciliation(project.id, *episode, &text, now).await?;
             }
         }
@@ -108,7 +109,7 @@ pub async fn list(
     State(state): State<AppState>,
     user: CurrentUser,
     Query(q): Query<QueueQuery>,
-) -> Result<Json<Vec<Item>>, AppError> {
+) -> Result<Json<Vec<Item>>, Error> {
     let project = authz::project(&state, &user, q.project, ProjectAction::Reconcile).await?;
     sync(&state, &project).await?;
     let mut out = Vec::new();
@@ -143,7 +144,7 @@ pub async fn resolve(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(res): ApiJson<Resolution>,
-) -> Result<Json<Item>, AppError> {
+) -> Result<Json<Item>, Error> {
     Ok(Json(resolve_item(&state, &user, id, res).await?))
 }
 
@@ -152,37 +153,32 @@ pub async fn load(
     state: &AppState,
     user: &CurrentUser,
     id: i64,
-) -> Result<(Reconciliation, crate::domain::Project), AppError> {
-    let not_found = || AppError::NotFound(format!("reconciliation item {id} not found"));
-    let r = state.store.reconciliation(id).await.map_err(|e| match e {
-        crate::db::StoreError::NotFound => not_found(),
-        other => other.into(),
-    })?;
-    let project = authz::project(state, user, r.project_id, ProjectAction::Reconcile).await.map_err(|e| match e {
-        AppError::NotFound(_) => not_found(),
-        other => other,
-    })?;
+) -> Result<(Reconciliation, crate::domain::Project), Error> {
+    let not_found = || Error::NotFound(format!("reconciliation item {id} not found"));
+    let r = state.store.reconciliation(id).await.or_not_found(not_found)?;
+    let project =
+        authz::project(state, user, r.project_id, ProjectAction::Reconcile).await.or_not_found(not_found)?;
     Ok((r, project))
 }
 
 /// An item with its annotations, for the reviewer page.
-pub async fn item_of(state: &AppState, r: Reconciliation) -> Result<Item, AppError> {
+pub async fn item_of(state: &AppState, r: Reconciliation) -> Result<Item, Error> {
     item(state, r).await
 }
 
 /// Resolves an item (shared by the API and the reviewer page).
-pub async fn resolve_item(state: &AppState, user: &CurrentUser, id: i64, res: Resolution) -> Result<Item, AppError> {
+pub async fn resolve_item(state: &AppState, user: &CurrentUser, id: i64, res: Resolution) -> Result<Item, Error> {
     let (r, project) = load(state, user, id).await?;
     let now = state.clock.now_ms();
     let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
     let episode = state.episode(r.episode_id).await?;
     annotation::validate(&res.record, episode.episode.frame_count, &protocol)
-        .map_err(|e| AppError::invalid(format!("record.{}", e.field), e.message))?;
+        .map_err(|e| Error::invalid(format!("record.{}", e.field), e.message))?;
     let rationale = res.rationale.trim();
     if rationale.is_empty() || rationale.chars().count() > 4000 {
-        return Err(AppError::invalid("rationale", "say why, in 1 to 4000 characters"));
+        return Err(Error::invalid("rationale", "say why, in 1 to 4000 characters"));
     }
-    let text = serde_json::to_string(&res.record).map_err(|e| AppError::Internal(e.into()))?;
+    let text = serde_json::to_string(&res.record).map_err(Error::internal)?;
     let resolved = state.store.resolve_reconciliation(id, &text, rationale, user.user.id, now).await?;
     if let Some(note) = res.protocol_note.as_deref().map(str::trim).filter(|n| !n.is_empty()) {
         state.store.add_protocol_note(project.id, version, note, user.user.id, now).await?;

@@ -2,8 +2,9 @@
 
 use crate::auth::{CurrentUser, login, secret, session};
 use crate::domain::User;
+use crate::error::Error;
 use crate::http::ClientAddr;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use axum::Json;
@@ -45,7 +46,7 @@ pub async fn login(
     ClientAddr(addr): ClientAddr,
     headers: HeaderMap,
     ApiJson(req): ApiJson<LoginRequest>,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let done = login::login(&state, &req.username, &req.password, &addr).await?;
     if let Some(old) = session::session_id_from(&headers, &state.config) {
         state.store.delete_session(&secret::storage_hash(&old)).await?;
@@ -57,7 +58,7 @@ pub async fn login(
 /// Logs out: deletes the session and clears the cookie.
 #[utoipa::path(delete, path = "/api/v1/session", tag = "session",
     responses((status = 204, description = "Logged out"), (status = 401, body = ErrorBody)))]
-pub async fn logout(State(state): State<AppState>, user: CurrentUser) -> Result<Response, AppError> {
+pub async fn logout(State(state): State<AppState>, user: CurrentUser) -> Result<Response, Error> {
     if let crate::auth::AuthMethod::Session { id_hash } = &user.method {
         state.store.delete_session(id_hash).await?;
     }

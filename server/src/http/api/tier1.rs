@@ -7,8 +7,9 @@ use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::db::{BatchTier1, EpisodeRoute};
 use crate::domain::protocol_spec::Tier1;
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
@@ -34,7 +35,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<Tier1View>, AppError> {
+) -> Result<Json<Tier1View>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
     let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     Ok(Json(Tier1View {

@@ -1,11 +1,13 @@
 //! The account page: who you are, password change, API tokens.
 
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::domain::{Project, User};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
+use crate::http::pages::PageError;
 use crate::ops;
 use crate::state::AppState;
 use askama::Template;
@@ -39,7 +41,7 @@ struct AccountPage {
 struct Extras {
     new_token: Option<String>,
     notice: Option<&'static str>,
-    error: Option<AppError>,
+    error: Option<Error>,
 }
 
 async fn account_page(
@@ -111,7 +113,7 @@ pub async fn change_password(
 ) -> Result<Response, PageError> {
     match ops::change_password(&state, &user, &f.current_password, &f.new_password).await {
         Ok(()) => Ok(see_other("/account?notice=password")),
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             account_page(
                 &state,
                 &user,
@@ -143,7 +145,7 @@ pub async fn create_token(
             account_page(&state, &user, StatusCode::CREATED, Extras { new_token: Some(token), ..Default::default() })
                 .await
         }
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             account_page(
                 &state,
                 &user,

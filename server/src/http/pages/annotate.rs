@@ -2,11 +2,12 @@
 //! that talks to the API).
 
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::domain::Project;
 use crate::http::IdPath;
-use crate::http::error::PageError;
+use crate::http::extract::PageUser;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Query, State};

@@ -4,14 +4,16 @@
 
 use super::dashboard_rows::{self as rows, AnnotatorRow, BatchRow, GateRow, HoldRow, Tier1Row};
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
 use crate::domain::batch_agreement::Thresholds;
+use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::api::agreement;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use crate::workflow;
 use askama::Template;
@@ -78,7 +80,7 @@ pub async fn reopen(
     let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
     match workflow::holds::reopen(&state, &user, &project, batch_id, &f.note).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}/dashboard"))),
-        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_))) => {
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
             page(&state, &user, id, status, Some(e.public_message())).await
         }

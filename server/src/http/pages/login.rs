@@ -1,9 +1,10 @@
 //! The login form and logout.
 
 use super::{Nav, VERSION, render, safe_next, see_other};
-use crate::auth::{AuthMethod, extract, login, secret, session};
+use crate::auth::{AuthMethod, login, secret, session};
+use crate::error::Error;
 use crate::http::ClientAddr;
-use crate::http::error::AppError;
+use crate::http::extract;
 use crate::http::json::ApiForm;
 use crate::state::AppState;
 use askama::Template;
@@ -70,7 +71,7 @@ pub async fn submit(
             }
             resp
         }
-        Err(e @ (AppError::Unauthorized(_) | AppError::RateLimited { .. })) => {
+        Err(e @ (Error::Unauthorized(_) | Error::RateLimited { .. })) => {
             let (status, _) = e.status_and_code();
             let page = LoginPage {
                 nav: None,

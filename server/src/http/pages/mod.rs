@@ -13,9 +13,9 @@ mod protocol_form;
 mod reconcile;
 mod sparkline;
 
-use super::error::AppError;
 use crate::auth::CurrentUser;
 use crate::domain::Role;
+use crate::error::Error;
 use crate::state::AppState;
 use askama::Template;
 use axum::Router;
@@ -47,6 +47,33 @@ pub fn router() -> Router<AppState> {
         .route("/account/password", post(account::change_password))
         .route("/account/tokens", post(account::create_token))
         .route("/account/tokens/{id}/delete", post(account::delete_token))
+}
+
+/// A page handler's failure: a login redirect or an error rendered as HTML.
+#[derive(Debug)]
+pub enum PageError {
+    /// Not logged in: go to the login page, then come back to `next`.
+    Login {
+        /// The path to return to.
+        next: String,
+    },
+    /// Any other failure, shown as an error page with its status.
+    App(Error),
+}
+
+impl<E: Into<Error>> From<E> for PageError {
+    fn from(e: E) -> Self {
+        PageError::App(e.into())
+    }
+}
+
+impl IntoResponse for PageError {
+    fn into_response(self) -> Response {
+        match self {
+            PageError::Login { next } => login_redirect(&next),
+            PageError::App(e) => error_page(e),
+        }
+    }
 }
 
 /// The signed-in user as the top bar shows them.
@@ -89,7 +116,7 @@ struct ErrorPage {
 }
 
 /// An error as an HTML page with its status.
-pub fn error_page(e: AppError) -> Response {
+pub fn error_page(e: Error) -> Response {
     let (status, _) = e.status_and_code();
     let message = e.public_message();
     let title = format!("{} {}", status.as_u16(), status.canonical_reason().unwrap_or(""));

@@ -1,12 +1,14 @@
 //! The project list and the project page.
 
 use super::{Nav, VERSION, is_lead, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Member, Project, TaskType};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
+use crate::http::pages::PageError;
 use crate::ops;
 use crate::state::AppState;
 use askama::Template;
@@ -40,7 +42,7 @@ async fn projects_page(
     state: &AppState,
     user: &CurrentUser,
     status: StatusCode,
-    error: Option<AppError>,
+    error: Option<Error>,
     form_name: String,
 ) -> Result<Response, PageError> {
     let projects = state.store.projects_visible_to(&user.user).await?;
@@ -86,7 +88,7 @@ pub async fn create(
 ) -> Result<Response, PageError> {
     match ops::create_project(&state, &user, &f.name, &f.task_type).await {
         Ok(p) => Ok(see_other(&format!("/projects/{}", p.id))),
-        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_) | AppError::Forbidden(_))) => {
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_) | Error::Forbidden(_))) => {
             let (status, _) = e.status_and_code();
             projects_page(&state, &user, status, Some(e), f.name).await
         }
@@ -126,7 +128,7 @@ async fn project_page(
     user: &CurrentUser,
     id: i64,
     status: StatusCode,
-    error: Option<AppError>,
+    error: Option<Error>,
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
@@ -184,7 +186,7 @@ pub async fn add_member(
 ) -> Result<Response, PageError> {
     match ops::add_member(&state, &user, id, &f.username).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await
         }
         Err(e) => Err(e.into()),

@@ -4,13 +4,15 @@
 
 use super::protocol_form::{self, BLANK_ROWS, NUMBERS, TYPES};
 use super::{Nav, VERSION, fmt_ms, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
 use crate::domain::protocol::EVENT_TYPES;
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
+use crate::http::pages::PageError;
 use crate::ops;
 use crate::state::AppState;
 use askama::Template;
@@ -196,7 +198,7 @@ pub async fn save(
             let notice = format!("Saved as version {v}. New annotations are made under it.");
             page(&state, &user, id, StatusCode::OK, None, None, Some(notice)).await
         }
-        Err(AppError::Invalid { field, message }) => {
+        Err(Error::Invalid { field, message }) => {
             let invalid = Some((field.to_string(), message));
             page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(form), invalid, None).await
         }
@@ -214,7 +216,7 @@ pub async fn note(
     let version = form.get("version").and_then(|v| v.parse().ok());
     match ops::add_protocol_note(&state, &user, id, version, form.get("text").map(String::as_str).unwrap_or("")).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}/protocol#versions"))),
-        Err(AppError::Invalid { field, message }) => {
+        Err(Error::Invalid { field, message }) => {
             page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, None, Some((field.to_string(), message)), None)
                 .await
         }

@@ -3,14 +3,16 @@
 //! both forms side by side; the reviewer takes A or B field by field, or edits, and says why.
 
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::agreement::{Span, boundaries, match_within};
 use crate::domain::annotation::Record;
+use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::api::reconciliation::{self, Resolution};
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Query, State};
@@ -133,7 +135,7 @@ struct ItemPage {
 
 /// The pre-label line of an item: reviewers are not blind, and an escalated episode is one
 /// where the automation and a human already disagreed.
-async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>, AppError> {
+async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>, Error> {
     let Some((success, confidence, source)) = state.store.prelabel(episode).await? else { return Ok(None) };
     let call = if success { "success" } else { "failure" };
     let mut line = format!("Pre-label: {call}, confidence {confidence:.2} ({source})");
@@ -239,10 +241,9 @@ async fn item_page(
     let (r, project) = reconciliation::load(state, user, id).await?;
     let item = reconciliation::item_of(state, r).await?;
     if item.annotations.len() < 2 {
-        return Err(AppError::Conflict("this item has fewer than two annotations".into()).into());
+        return Err(Error::Conflict("this item has fewer than two annotations".into()).into());
     }
-    let parse =
-        |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(|e| AppError::Internal(e.into()));
+    let parse = |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(Error::internal);
     let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
     let e = state.episode(item.item.episode_id).await?;
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
@@ -287,10 +288,9 @@ pub async fn resolve(
     let (r, project) = reconciliation::load(&state, &user, id).await?;
     let item = reconciliation::item_of(&state, r).await?;
     if item.annotations.len() < 2 {
-        return Err(AppError::Conflict("this item has fewer than two annotations".into()).into());
+        return Err(Error::Conflict("this item has fewer than two annotations".into()).into());
     }
-    let parse =
-        |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(|e| AppError::Internal(e.into()));
+    let parse = |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(Error::internal);
     let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
     let take = |key: &str| if form.get(&format!("take_{key}")).map(String::as_str) == Some("b") { &b } else { &a };
     let edit = |key: &str| form.get(&format!("edit_{key}")).map(|s| s.trim().to_owned()).filter(|s| !s.is_empty());
@@ -338,7 +338,7 @@ pub async fn resolve(
     };
     match reconciliation::resolve_item(&state, &user, id, res).await {
         Ok(_) => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
-        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_))) => {
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
             item_page(&state, &user, id, status, Some(e.public_message())).await
         }

@@ -9,8 +9,8 @@
 //! `Origin` on cross-site POST, PUT, PATCH and DELETE, so a forged request is refused.
 //! `SameSite=Lax` on the cookie is a second layer, not the only one.
 
-use super::session;
-use crate::http::error::AppError;
+use crate::auth::session;
+use crate::error::Error;
 use crate::state::AppState;
 use axum::extract::{Request, State};
 use axum::http::header::{AUTHORIZATION, HOST, ORIGIN, REFERER};
@@ -25,7 +25,7 @@ const LOGIN_PATHS: [&str; 2] = ["/api/v1/session", "/login"];
 pub async fn check(State(state): State<AppState>, req: Request, next: Next) -> Response {
     if needs_check(&req, &state) && !origin_matches(req.headers(), &state) {
         tracing::warn!(path = %req.uri().path(), "refused a state-changing request from another origin");
-        return AppError::Csrf.into_response();
+        return Error::Csrf.into_response();
     }
     next.run(req).await
 }

@@ -1,54 +1,33 @@
-//! Extractors that authenticate a request: a bearer token or a session cookie.
+//! Extractors that authenticate a request (a bearer token or a session cookie) and find the
+//! client's address. Who the caller is ([`CurrentUser`]) is an `auth` type; reading it from a
+//! request is HTTP's business.
 
-use super::{secret, session};
-use crate::domain::User;
-use crate::http::error::{AppError, PageError};
+use crate::auth::{AuthMethod, CurrentUser, secret, session};
+use crate::error::Error;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use axum::extract::FromRequestParts;
+use axum::http::HeaderMap;
 use axum::http::header::AUTHORIZATION;
 use axum::http::request::Parts;
-
-/// How the request proved who it is.
-#[derive(Clone, Debug)]
-pub enum AuthMethod {
-    /// A browser session; holds the stored hash of its id.
-    Session {
-        /// SHA-256 of the session id.
-        id_hash: String,
-    },
-    /// An API token (`Authorization: Bearer cairn_…`).
-    Token {
-        /// The token's database id.
-        id: i64,
-    },
-}
-
-/// The authenticated user of an API request; a request without valid credentials is refused
-/// with 401 before the handler runs.
-#[derive(Clone, Debug)]
-pub struct CurrentUser {
-    /// The user.
-    pub user: User,
-    /// How they authenticated.
-    pub method: AuthMethod,
-}
+use std::net::SocketAddr;
 
 /// The authenticated user of a page request; without one the browser is sent to the login page.
 #[derive(Clone, Debug)]
 pub struct PageUser(pub CurrentUser);
 
 /// Authenticates from the request head. `Ok(None)` means no credentials were presented.
-pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<CurrentUser>, AppError> {
+pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<CurrentUser>, Error> {
     let now = state.clock.now_ms();
     if let Some(value) = parts.headers.get(AUTHORIZATION) {
         let token = value
             .to_str()
             .ok()
             .and_then(|v| v.strip_prefix("Bearer "))
-            .ok_or_else(|| AppError::Unauthorized("the Authorization header must be `Bearer <token>`".into()))?;
+            .ok_or_else(|| Error::Unauthorized("the Authorization header must be `Bearer <token>`".into()))?;
         let found = state.store.token_user(&secret::storage_hash(token.trim())).await?;
         let Some((user, tok)) = found.filter(|(u, _)| !u.disabled) else {
-            return Err(AppError::Unauthorized("invalid or revoked API token".into()));
+            return Err(Error::Unauthorized("invalid or revoked API token".into()));
         };
         if tok.last_used_ms.is_none_or(|t| now - t > session::TOUCH_AFTER_MS) {
             state.store.touch_token(tok.id, now).await?;
@@ -73,7 +52,7 @@ pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<Curr
 }
 
 impl FromRequestParts<AppState> for CurrentUser {
-    type Rejection = AppError;
+    type Rejection = Error;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
         if let Some(u) = parts.extensions.get::<CurrentUser>() {
@@ -81,7 +60,7 @@ impl FromRequestParts<AppState> for CurrentUser {
         }
         let user = authenticate(parts, state)
             .await?
-            .ok_or_else(|| AppError::Unauthorized("log in first: no valid session or token".into()))?;
+            .ok_or_else(|| Error::Unauthorized("log in first: no valid session or token".into()))?;
         parts.extensions.insert(user.clone());
         Ok(user)
     }
@@ -93,11 +72,32 @@ impl FromRequestParts<AppState> for PageUser {
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
         match authenticate(parts, state).await {
             Ok(Some(user)) => Ok(PageUser(user)),
-            Ok(None) | Err(AppError::Unauthorized(_)) => {
+            Ok(None) | Err(Error::Unauthorized(_)) => {
                 let next = parts.uri.path_and_query().map(|p| p.as_str()).unwrap_or("/");
                 Err(PageError::Login { next: next.to_owned() })
             }
             Err(e) => Err(PageError::App(e)),
         }
     }
+}
+
+/// The client's address: the TCP peer, or the last `X-Forwarded-For` hop when the config says
+/// a proxy in front sets it (the last hop is the one the proxy itself appended).
+pub fn client_addr(parts: &Parts, state: &AppState) -> String {
+    if state.config.trust_forwarded_for
+        && let Some(addr) = forwarded_for(&parts.headers)
+    {
+        return addr;
+    }
+    parts
+        .extensions
+        .get::<axum::extract::ConnectInfo<SocketAddr>>()
+        .map(|ci| ci.0.ip().to_string())
+        .unwrap_or_else(|| "unknown".to_owned())
+}
+
+fn forwarded_for(headers: &HeaderMap) -> Option<String> {
+    let value = headers.get("x-forwarded-for")?.to_str().ok()?;
+    let last = value.rsplit(',').next()?.trim();
+    (!last.is_empty()).then(|| last.to_owned())
 }
