@@ -6,8 +6,9 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::EpisodeDetail;
+use crate::error::Error;
 use crate::http::blocking::blocking;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::media::EpisodeMedia;
 use crate::media::views::{Alignment, FrameValues, StreamWindow};
 use crate::state::AppState;
@@ -29,16 +30,16 @@ pub const FRAMES_MEDIA_TYPE: &str = "application/x-cairn-frames";
 const IMMUTABLE: &str = "private, max-age=31536000, immutable";
 
 /// The opened media of an episode the request already has access to (see [`authz::episode`]).
-async fn media(state: &AppState, e: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, AppError> {
+async fn media(state: &AppState, e: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, Error> {
     let id = e.episode.id;
-    state.episodes.media(e).await.map_err(|err| AppError::Internal(anyhow::anyhow!("media of episode {id}: {err}")))
+    state.episodes.media(e).await.map_err(|err| Error::Internal(anyhow::anyhow!("media of episode {id}: {err}")))
 }
 
-fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, AppError> {
+fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, Error> {
     e.cameras
         .iter()
         .position(|c| c.name == name)
-        .ok_or_else(|| AppError::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
+        .ok_or_else(|| Error::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
 }
 
 fn etag_for(e: &EpisodeDetail, what: &str) -> String {
@@ -88,7 +89,7 @@ pub async fn frame(
     user: CurrentUser,
     Path((id, camera, index)): Path<(i64, String, u64)>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
     let etag = etag_for(&e, &format!("c{c}-f{index}"));
@@ -99,11 +100,8 @@ pub async fn frame(
     let k = usize::try_from(index).unwrap_or(usize::MAX);
     // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
     // than a hop to the blocking pool.
-    let bytes = m.frame(c, k).map_err(|e| AppError::Internal(e.into()))?.ok_or_else(|| {
-        AppError::NotFound(format!(
-            "camera {camera:?} has {} frames; there is no frame {index}",
-            e.cameras[c].frame_count
-        ))
+    let bytes = m.frame(c, k).map_err(|e| Error::Internal(e.into()))?.ok_or_else(|| {
+        Error::NotFound(format!("camera {camera:?} has {} frames; there is no frame {index}", e.cameras[c].frame_count))
     })?;
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
 }
@@ -137,18 +135,18 @@ async fn range(
     q: RangeQuery,
     headers: HeaderMap,
     thumbs: bool,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
     let (max, step) = if thumbs { (1024, q.step.unwrap_or(1)) } else { (64, 1) };
     if q.step.is_some() && !thumbs {
-        return Err(AppError::invalid("step", "only thumbnails take a step"));
+        return Err(Error::invalid("step", "only thumbnails take a step"));
     }
     if q.count == 0 || q.count > max {
-        return Err(AppError::invalid("count", format!("must be between 1 and {max}")));
+        return Err(Error::invalid("count", format!("must be between 1 and {max}")));
     }
     if step == 0 || step > 100_000 {
-        return Err(AppError::invalid("step", "must be between 1 and 100000"));
+        return Err(Error::invalid("step", "must be between 1 and 100000"));
     }
     let kind = if thumbs { "t" } else { "r" };
     let etag = etag_for(&e, &format!("c{c}-{kind}{}-{}-{step}", q.start, q.count));
@@ -183,7 +181,7 @@ pub async fn frames(
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<RangeQuery>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     range(state, user, id, camera, q, headers, false).await
 }
 
@@ -199,7 +197,7 @@ pub async fn thumbnails(
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<RangeQuery>,
     headers: HeaderMap,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     range(state, user, id, camera, q, headers, true).await
 }
 
@@ -224,22 +222,22 @@ pub async fn stream(
     user: CurrentUser,
     Path((id, name)): Path<(i64, String)>,
     Query(q): Query<WindowQuery>,
-) -> Result<Json<StreamWindow>, AppError> {
+) -> Result<Json<StreamWindow>, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let s = e
         .streams
         .iter()
         .position(|s| s.name == name)
-        .ok_or_else(|| AppError::NotFound(format!("episode {id} has no stream {name:?}")))?;
+        .ok_or_else(|| Error::NotFound(format!("episode {id} has no stream {name:?}")))?;
     let max_points = q.max_points.unwrap_or(2000);
     if !(4..=20_000).contains(&max_points) {
-        return Err(AppError::invalid("max_points", "must be between 4 and 20000"));
+        return Err(Error::invalid("max_points", "must be between 4 and 20000"));
     }
     let t0 = e.episode.start_ns;
     let start = q.start_ns.map_or(i64::MIN, |v| t0.saturating_add(v));
     let end = q.end_ns.map_or(i64::MAX, |v| t0.saturating_add(v));
     if start > end {
-        return Err(AppError::invalid("end_ns", "must not be before start_ns"));
+        return Err(Error::invalid("end_ns", "must not be before start_ns"));
     }
     let m = media(&state, &e).await?;
     Ok(Json(blocking(move || m.stream_window(s, start, end, max_points)).await?))
@@ -253,12 +251,12 @@ pub async fn values_at(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, index)): Path<(i64, u64)>,
-) -> Result<Json<FrameValues>, AppError> {
+) -> Result<Json<FrameValues>, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     camera_index(&e, &e.episode.reference_camera)?;
     let frames = u64::try_from(e.episode.frame_count).unwrap_or(0);
     if index >= frames {
-        return Err(AppError::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
+        return Err(Error::NotFound(format!("the reference camera has {frames} frames; there is no frame {index}")));
     }
     let m = media(&state, &e).await?;
     let k = usize::try_from(index).unwrap_or(usize::MAX);
@@ -273,7 +271,7 @@ pub async fn alignment(
     State(state): State<AppState>,
     user: CurrentUser,
     crate::http::IdPath(id): crate::http::IdPath,
-) -> Result<Response, AppError> {
+) -> Result<Response, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     camera_index(&e, &e.episode.reference_camera)?;
     let m = media(&state, &e).await?;
