@@ -39,6 +39,11 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
                 store.submit(&a, &record(s, score).to_string(), s, "[]", 1, 0).await.expect("submit");
             }
         }
+        // What an accepted submit does after storing: re-measure the batch (the queue is synced
+        // there, never on a read).
+        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
+        let (v, protocol) = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+        cairn::workflow::submit::remeasure(&app.state, p.id, batch, v, &protocol).await.expect("re-measure");
         let reviewer = app.login("rev").await;
         let url = format!("/api/v1/reconciliation?project={}", p.id);
         assert_eq!(app.get(&url, &app.login("ann").await).await.status, 403, "annotators stay blind");

@@ -333,7 +333,7 @@ async fn routing_and_concurrent_next_calls_never_overlap() {
                 for a in store.user_assignments(*u, Some(p.id)).await.expect("assignments") {
                     let route = routes.iter().find(|r| r.episode_id == a.assignment.episode_id);
                     assert!(
-                        route.is_none_or(|r| r.route != "auto_accepted"),
+                        route.is_none_or(|r| r.route != cairn::domain::tier1::Route::AutoAccepted),
                         "{backend}: round {round}: episode {} was accepted automatically and handed out",
                         a.assignment.episode_id
                     );

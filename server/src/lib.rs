@@ -11,9 +11,12 @@
 //! - [`auth`]: passwords, sessions, API tokens, login rate limiting.
 //! - [`authz`]: the one place where access to a project is decided.
 //! - [`db`]: the store, one SQL text run on SQLite or PostgreSQL.
-//! - [`ops`]: the operations the API, the pages and the CLI share (create a project, add a
-//!   member, change a password), each checked by [`authz`] and validated by [`domain`].
-//! - [`workflow`]: tier-1 routing, batch halts and agreement history, between handlers and store.
+//! - [`workflow`]: the one service layer. Every state-changing operation (submit, next,
+//!   reconcile, save a protocol, import pre-labels, manage projects and accounts) and every
+//!   cross-table read (the agreement report, the reconciliation queue) is a function here that
+//!   checks [`authz`] itself; the API, the pages and the CLI call it.
+//! - [`error`]: the application's one error type; `http/error.rs` maps it to responses.
+//! - [`metrics`]: this process's request metrics.
 //! - [`domain`]: plain types and rules (roles, task types, validation) with no I/O.
 
 pub mod auth;
@@ -30,7 +33,6 @@ pub mod http;
 pub mod ingest;
 pub mod media;
 pub mod metrics;
-pub mod ops;
 pub mod serve;
 pub mod state;
 pub mod workflow;

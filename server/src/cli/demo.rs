@@ -258,10 +258,11 @@ async fn simulated_agreement(
             store.submit(&a, &record.to_string(), success, "[]", 2, at).await?;
         }
     }
-    // As the submit handler does: the batch whose agreement is too low halts.
+    // As an accepted submit does: the batch whose agreement is too low halts, and the
+    // disagreements open reconciliation items.
     let (version, protocol) = store.current_protocol(project.id, project.task_type, now).await?;
     for b in store.batches(project.id).await? {
-        crate::workflow::holds::check_batch(state, b.id, version, &protocol).await?;
+        crate::workflow::submit::remeasure(state, project.id, b.id, version, &protocol).await?;
     }
     println!(
         "  project {name:?} (id {}): the same episodes labelled by two simulated annotators (a batch to ship, one to reconcile, one halted)",

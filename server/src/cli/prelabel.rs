@@ -37,9 +37,15 @@ pub async fn run(config: Config, cmd: PrelabelCommand) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let p = super::admin::find_project(&store, &project).await?;
     let state = AppState::new(store, config)?;
-    let (stored, routed) = crate::ops::import_prelabels(&state, p.id, &source, &labels)
-        .await
-        .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let (stored, routed) = crate::workflow::prelabels::import_prelabels(
+        &state,
+        crate::workflow::prelabels::Caller::Operator,
+        p.id,
+        &source,
+        &labels,
+    )
+    .await
+    .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     println!("{stored} pre-labels from {source:?} stored in {}", p.name);
     if routed > 0 {
         println!("tier 1 routed {routed} episodes with confident pre-labels (accepted automatically or spot-checked)");

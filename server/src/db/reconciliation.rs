@@ -58,6 +58,19 @@ impl Store {
         Ok(())
     }
 
+    /// The episodes of a batch that have an item (open or resolved): a sync opens items only
+    /// for the others, so re-measuring after every submit costs one read when nothing changed.
+    pub async fn reconciliation_episodes(&self, batch_id: i64) -> Result<Vec<i64>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_scalar(
+                "select r.episode_id from reconciliations r join episodes e on e.id = r.episode_id where e.batch_id = $1",
+            )
+            .bind(batch_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+
     /// A project's items, open ones first.
     pub async fn reconciliations(&self, project_id: i64) -> Result<Vec<Reconciliation>, StoreError> {
         let sql = format!("select {COLUMNS} from reconciliations where project_id = $1 order by status, id");

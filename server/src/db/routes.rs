@@ -23,8 +23,9 @@ const ROUTE_COLUMNS: &str = "episode_id, route, source, success, confidence, pro
 pub struct EpisodeRoute {
     /// Episode.
     pub episode_id: i64,
-    /// `auto_accepted`, `spot_check` or `escalated`.
-    pub route: String,
+    /// Where tier 1 sent it.
+    #[sqlx(try_from = "String")]
+    pub route: crate::domain::tier1::Route,
     /// The pre-label's source.
     pub source: String,
     /// Its success call.

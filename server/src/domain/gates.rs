@@ -3,6 +3,7 @@
 //! goes back to the annotator with the reasons.
 
 use super::annotation::Record;
+use super::tier1::Route;
 use super::views::ViewStats;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
@@ -48,7 +49,7 @@ pub struct Context<'a> {
     /// The episode's tier-1 route (`spot_check`, `escalated`), if it has one. A spot-check
     /// exists to catch the pre-label's mistakes, so disagreeing with it there is not a gate
     /// failure: it is the finding, and it escalates the episode to tier 2.
-    pub tier1_route: Option<&'a str>,
+    pub tier1_route: Option<super::tier1::Route>,
 }
 
 fn normalise(s: &str) -> String {
@@ -79,14 +80,14 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
         ),
     });
     out.push(match (c.prelabel_success, c.tier1_route) {
-        (Some(_), Some("spot_check")) => Gate {
+        (Some(_), Some(Route::SpotCheck)) => Gate {
             code: Cow::Borrowed("prelabel_disagreement"),
             passed: true,
             detail:
                 "tier-1 spot-check: label what you see; a disagreement with the pre-label sends the episode to tier 2"
                     .into(),
         },
-        (Some(_), Some("escalated")) => Gate {
+        (Some(_), Some(Route::Escalated)) => Gate {
             code: Cow::Borrowed("prelabel_disagreement"),
             passed: true,
             detail: "a spot-check disputed this episode's pre-label; it is not used as a check".into(),
@@ -240,9 +241,9 @@ mod tests {
             failing(&borderline, &Context { prelabel_success: Some(false), ..base(&views, &others) }).is_empty(),
             "borderline excuses it"
         );
-        for route in ["spot_check", "escalated"] {
+        for route in [Route::SpotCheck, Route::Escalated] {
             let c = Context { prelabel_success: Some(false), tier1_route: Some(route), ..base(&views, &others) };
-            assert!(failing(&r, &c).is_empty(), "a {route} disagreement is a finding, not a careless label");
+            assert!(failing(&r, &c).is_empty(), "a {route:?} disagreement is a finding, not a careless label");
         }
         let three = Context { phases: phases(&["reach", "grasp", "place"]), ..base(&views, &others) };
         assert_eq!(failing(&r, &three), ["missing_phase"]);

@@ -31,6 +31,20 @@ impl Route {
     }
 }
 
+impl TryFrom<String> for Route {
+    type Error = String;
+
+    /// The stored text back into a route (the store decodes the column with this).
+    fn try_from(s: String) -> Result<Route, String> {
+        match s.as_str() {
+            "auto_accepted" => Ok(Route::AutoAccepted),
+            "spot_check" => Ok(Route::SpotCheck),
+            "escalated" => Ok(Route::Escalated),
+            other => Err(format!("unknown tier-1 route {other:?}")),
+        }
+    }
+}
+
 /// An episode tier 1 may route: it has a confident pre-label and no human has started it.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct Candidate {

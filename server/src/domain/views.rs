@@ -2,6 +2,7 @@
 //! annotator was active, playback speeds, seeks, time to first input. Merged from heartbeats;
 //! the quality gates judge them.
 
+use super::validate::FieldError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -25,6 +26,40 @@ pub struct Heartbeat {
     /// Time from opening the page to the first input, ms (sent once).
     #[serde(default)]
     pub first_input_ms: Option<i64>,
+}
+
+impl Heartbeat {
+    /// Checks a heartbeat against the episode it reports on: cameras it has, frame ranges
+    /// inside them, plausible times, speeds and counts. The first problem names its field.
+    pub fn check(&self, e: &super::EpisodeDetail) -> Result<(), FieldError> {
+        let err = |field: String, message: String| FieldError { field: field.into(), message };
+        for (cam, ranges) in &self.displayed {
+            let Some(c) = e.cameras.iter().find(|c| &c.name == cam) else {
+                return Err(err(format!("displayed.{cam}"), "no such camera".into()));
+            };
+            if ranges.len() > 10_000 {
+                return Err(err(format!("displayed.{cam}"), "too many ranges in one heartbeat".into()));
+            }
+            for (i, [a, b]) in ranges.iter().enumerate() {
+                if *a < 0 || a > b || *b >= c.frame_count {
+                    return Err(err(
+                        format!("displayed.{cam}[{i}]"),
+                        format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count),
+                    ));
+                }
+            }
+        }
+        if !(0..=600_000).contains(&self.active_ms) {
+            return Err(FieldError::new("active_ms", "must be between 0 and 600000 per heartbeat"));
+        }
+        if self.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || self.speeds.len() > 32 {
+            return Err(FieldError::new("speeds", "playback speeds are between 0 and 16"));
+        }
+        if self.seeks < 0 || self.first_input_ms.is_some_and(|t| t < 0) {
+            return Err(FieldError::new("seeks", "counts and times cannot be negative"));
+        }
+        Ok(())
+    }
 }
 
 /// Everything recorded for an assignment so far.

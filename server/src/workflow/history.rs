@@ -3,13 +3,28 @@
 //! recovering after a protocol revision. Computed from the stored annotations (their submit
 //! times), so it needs no snapshots and is the same on every backend.
 
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::error::Error;
+use crate::state::AppState;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
+
+/// Agreement over time of a project, for a caller who may see agreement (reviewers, leads).
+pub async fn project_history(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+) -> Result<Vec<BatchHistory>, Error> {
+    let project = authz::project(state, user, project_id, ProjectAction::ViewAgreement).await?;
+    let (_, protocol) = state.store.current_protocol(project_id, project.task_type, state.clock.now_ms()).await?;
+    let rows = state.store.project_annotations(project_id).await?;
+    compute(&rows, &Thresholds::from(protocol.thresholds))
+}
 
 /// Points per batch at most: the cut-offs are spread evenly over its completed episodes.
 pub const MAX_POINTS: usize = 24;

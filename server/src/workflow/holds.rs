@@ -6,10 +6,11 @@
 //! caused the halt cannot halt it again at once.
 
 use crate::auth::CurrentUser;
-use crate::db::BatchHold;
+use crate::authz::{self, ProjectAction};
+use crate::db::{BatchAnnotation, BatchHold};
 use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::holds;
 use crate::domain::protocol_spec::Protocol;
-use crate::domain::{Project, holds};
 use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
 
@@ -19,20 +20,20 @@ pub fn counting_from(holds: &[BatchHold]) -> i64 {
 }
 
 /// Re-measures a batch under the project's current protocol (`version`, `protocol`: the
-/// caller has them at hand) and halts it when a required type's agreement says so. Returns the
-/// reason when this call halted it.
+/// caller has them at hand) and halts it when a required type's agreement says so. `rows` are
+/// the batch's submitted annotations. Returns the reason when this call halted it.
 pub async fn check_batch(
     state: &AppState,
     batch_id: i64,
     version: i64,
     protocol: &Protocol,
+    rows: Vec<BatchAnnotation>,
 ) -> Result<Option<String>, Error> {
     let past = state.store.batch_holds(batch_id).await?;
     if past.iter().any(|h| h.reopened_ms.is_none()) {
         return Ok(None);
     }
     let from = counting_from(&past);
-    let rows = state.store.batch_annotations(batch_id).await?;
     let grouped = super::by_batch(rows, |r| r.protocol_version.unwrap_or(0) >= from)?;
     let Some(episodes) = grouped.into_values().next() else { return Ok(None) };
     let items: Vec<_> = episodes.into_values().collect();
@@ -55,14 +56,15 @@ pub async fn check_batch(
 }
 
 /// Re-opens a halted batch of the project under the current protocol version, which must be
-/// later than the one it halted under (leads; the caller checked `ManageProtocol`).
+/// later than the one it halted under (leads).
 pub async fn reopen(
     state: &AppState,
     user: &CurrentUser,
-    project: &Project,
+    project_id: i64,
     batch_id: i64,
     note: &str,
 ) -> Result<BatchHold, Error> {
+    let project = &authz::project(state, user, project_id, ProjectAction::ManageProtocol).await?;
     let note = note.trim();
     if note.is_empty() || note.chars().count() > 4000 {
         return Err(Error::invalid("note", "say what the protocol revision changed, 1 to 4000 characters"));

@@ -1,10 +1,29 @@
-//! The annotation workflow between the handlers and the store: tier-1 routing of confident
-//! pre-labels ([`tier1`]), halting batches whose agreement is too low and re-opening them under
-//! a protocol revision ([`holds`]), and agreement over time ([`history`]). The rules are pure
-//! functions in [`crate::domain`]; this layer loads, decides and writes.
+//! The service layer, between the front ends (API handlers, pages, CLI) and the store.
+//!
+//! The rule: every state-changing operation and every cross-table read model lives here, takes
+//! the caller and checks [`crate::authz`] itself, so the API and the pages cannot disagree about
+//! what is allowed. The rules are pure functions in [`crate::domain`]; this layer loads,
+//! decides (by calling them) and writes. It never imports `crate::http` (`tests/layers.rs`).
+//!
+//! - [`submit`]: the submit of an annotation (validation, idempotency, gates, durable write,
+//!   re-measure) and the view-analytics heartbeat; [`next`]: handing out work.
+//! - [`agreement`], [`history`]: the agreement report and its course over time.
+//! - [`holds`]: halting a batch whose agreement is too low, re-opening it under a revision.
+//! - [`reconcile`]: the reconciliation queue, synced where its inputs change.
+//! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them.
+//! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
+//!   user's own password and tokens.
 
+pub mod accounts;
+pub mod agreement;
 pub mod history;
 pub mod holds;
+pub mod next;
+pub mod prelabels;
+pub mod projects;
+pub mod protocols;
+pub mod reconcile;
+pub mod submit;
 pub mod tier1;
 
 use crate::db::BatchAnnotation;

@@ -4,8 +4,8 @@
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::db::{Assignment, AssignmentListed};
-use crate::domain::annotation::{self, Record};
-use crate::domain::gates::{self, Gate};
+use crate::domain::annotation::Record;
+use crate::domain::gates::Gate;
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::views::{Heartbeat, ViewStats};
 use crate::error::{Error, OrNotFound};
@@ -13,6 +13,10 @@ use crate::http::IdPath;
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
+use crate::workflow::{
+    self,
+    submit::{self, SubmitOutcome},
+};
 use axum::Json;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
@@ -74,10 +78,7 @@ async fn view_of(
     responses((status = 200, body = AssignmentView), (status = 204, description = "The queue is empty"),
         (status = 404, body = ErrorBody)))]
 pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, Error> {
-    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
-    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    let Some(a) = state.store.next_assignment_with(id, user.user.id, protocol.overlap, state.clock.now_ms()).await?
-    else {
+    let (project, Some(a)) = workflow::next::next(&state, &user, id).await? else {
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let e = state.episode(a.episode_id).await?;
@@ -137,37 +138,6 @@ pub struct HeartbeatReply {
     pub active_ms: i64,
 }
 
-fn check_heartbeat(hb: &Heartbeat, e: &crate::domain::EpisodeDetail) -> Result<(), Error> {
-    for (cam, ranges) in &hb.displayed {
-        let c = e
-            .cameras
-            .iter()
-            .find(|c| &c.name == cam)
-            .ok_or_else(|| Error::invalid(format!("displayed.{cam}"), "no such camera"))?;
-        if ranges.len() > 10_000 {
-            return Err(Error::invalid(format!("displayed.{cam}"), "too many ranges in one heartbeat"));
-        }
-        for (i, [a, b]) in ranges.iter().enumerate() {
-            if *a < 0 || a > b || *b >= c.frame_count {
-                return Err(Error::invalid(
-                    format!("displayed.{cam}[{i}]"),
-                    format!("must be [first, last] with 0 <= first <= last < {}", c.frame_count),
-                ));
-            }
-        }
-    }
-    if !(0..=600_000).contains(&hb.active_ms) {
-        return Err(Error::invalid("active_ms", "must be between 0 and 600000 per heartbeat"));
-    }
-    if hb.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || hb.speeds.len() > 32 {
-        return Err(Error::invalid("speeds", "playback speeds are between 0 and 16"));
-    }
-    if hb.seeks < 0 || hb.first_input_ms.is_some_and(|t| t < 0) {
-        return Err(Error::invalid("seeks", "counts and times cannot be negative"));
-    }
-    Ok(())
-}
-
 /// View analytics from the annotate page: displayed frame ranges per camera, active time,
 /// playback speeds, seeks, time to first input.
 #[utoipa::path(post, path = "/api/v1/assignments/{id}/heartbeat", tag = "assignments", request_body = Heartbeat,
@@ -179,9 +149,7 @@ pub async fn heartbeat(
     IdPath(id): IdPath,
     ApiJson(hb): ApiJson<Heartbeat>,
 ) -> Result<Json<HeartbeatReply>, Error> {
-    let (_, e, _) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
-    check_heartbeat(&hb, &e)?;
-    let stats = state.store.add_heartbeat(id, &hb, state.clock.now_ms()).await?;
+    let (stats, e) = submit::heartbeat(&state, &user, id, &hb).await?;
     Ok(Json(HeartbeatReply {
         coverage: stats.coverage(&e.episode.reference_camera, e.episode.frame_count),
         active_ms: stats.active_ms,
@@ -216,70 +184,16 @@ pub async fn submit(
     IdPath(id): IdPath,
     ApiJson(record): ApiJson<Record>,
 ) -> Result<(StatusCode, Json<Submitted>), Error> {
-    let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::Work).await?;
-    let (version, protocol) = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
-    annotation::validate(&record, e.episode.frame_count, &protocol)?;
-    let text = serde_json::to_string(&record).map_err(Error::internal)?;
-    let now = state.clock.now_ms();
-    if a.status == "submitted" {
-        // Already accepted: the same record is a no-op, another one a conflict.
-        let (stored, _) = state.store.submit(&a, &text, record.success, "[]", version, now).await?;
-        if stored != text {
-            return Err(Error::Conflict("this assignment was already submitted with a different record".into()));
+    let as_json = |r: &Record| serde_json::to_value(r).map_err(Error::internal);
+    Ok(match submit::submit(&state, &user, id, record).await? {
+        SubmitOutcome::Accepted { created, assignment, record, gates } => {
+            let status = if created { StatusCode::CREATED } else { StatusCode::OK };
+            (status, Json(Submitted { status: "accepted", assignment, record: as_json(&record)?, gates }))
         }
-        let record = serde_json::from_str(&stored).map_err(Error::internal)?;
-        let gates = match state.store.latest_submission(id).await? {
-            Some((_, g)) => serde_json::from_str(&g).unwrap_or_default(),
-            None => Vec::new(),
-        };
-        return Ok((StatusCode::OK, Json(Submitted { status: "accepted", assignment: a, record, gates })));
-    }
-    let views = state.store.views(id).await?;
-    let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
-    let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
-    let route = state.store.episode_route(e.episode.id).await?;
-    let ctx = gates::Context {
-        views: &views,
-        coverage,
-        min_coverage: protocol.thresholds.coverage,
-        expected_min_secs: protocol.expected_secs.min,
-        speed_fraction: protocol.thresholds.speed,
-        phases: &protocol.phases,
-        language: protocol.language,
-        vocabulary: &protocol.vocabulary,
-        own_other_instructions: &others,
-        episodes_differ: protocol.episodes_differ,
-        prelabel_success: state.store.prelabel(e.episode.id).await?.map(|p| p.0),
-        tier1_route: route.as_ref().map(|r| r.route.as_str()),
-    };
-    let verdicts = gates::check(&record, &ctx);
-    let gates_json = serde_json::to_string(&verdicts).map_err(Error::internal)?;
-    let record_json: serde_json::Value = serde_json::from_str(&text).map_err(Error::internal)?;
-    if verdicts.iter().any(|g| !g.passed) {
-        state.store.reject(&a, &text, &gates_json, version, now).await?;
-        let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
-        tracing::info!(assignment = id, gates = ?failed, "submit rejected by quality gates");
-        let a = state.store.assignment(id).await?;
-        return Ok((
-            StatusCode::OK,
-            Json(Submitted { status: "rejected", assignment: a, record: record_json, gates: verdicts }),
-        ));
-    }
-    let (stored, created) = state.store.submit(&a, &text, record.success, &gates_json, version, now).await?;
-    if !created && stored != text {
-        return Err(Error::Conflict("this assignment was already submitted with a different record".into()));
-    }
-    if created {
-        // Agreement is re-measured as annotations arrive: this may halt the batch. The
-        // annotation is durable already, so a failure here is logged, not returned (the next
-        // accepted submit of the batch measures again).
-        if let Err(err) = crate::workflow::holds::check_batch(&state, e.episode.batch_id, version, &protocol).await {
-            tracing::error!(batch = e.episode.batch_id, error = ?err, "re-measuring the batch's agreement failed");
+        SubmitOutcome::Rejected { assignment, record, gates } => {
+            (StatusCode::OK, Json(Submitted { status: "rejected", assignment, record: as_json(&record)?, gates }))
         }
-    }
-    let a = state.store.assignment(id).await?;
-    let status = if created { StatusCode::CREATED } else { StatusCode::OK };
-    Ok((status, Json(Submitted { status: "accepted", assignment: a, record: record_json, gates: verdicts })))
+    })
 }
 
 /// Filter for the caller's assignments.

@@ -5,7 +5,6 @@ use crate::domain::{ApiToken, Project, User};
 use crate::error::{Error, OrNotFound};
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
-use crate::ops;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Path, State};
@@ -49,7 +48,7 @@ pub async fn change_password(
     user: CurrentUser,
     ApiJson(req): ApiJson<PasswordChange>,
 ) -> Result<StatusCode, Error> {
-    ops::change_password(&state, &user, &req.current_password, &req.new_password).await?;
+    crate::workflow::accounts::change_password(&state, &user, &req.current_password, &req.new_password).await?;
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -87,7 +86,7 @@ pub async fn create_token(
     user: CurrentUser,
     ApiJson(req): ApiJson<TokenRequest>,
 ) -> Result<(StatusCode, Json<NewToken>), Error> {
-    let (meta, token) = ops::create_token(&state, &user, &req.label).await?;
+    let (meta, token) = crate::workflow::accounts::create_token(&state, &user, &req.label).await?;
     Ok((StatusCode::CREATED, Json(NewToken { meta, token })))
 }
 

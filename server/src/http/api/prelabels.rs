@@ -1,14 +1,13 @@
 //! `POST /api/v1/projects/{id}/prelabels`: automated labels per episode, with their source.
 
 use crate::auth::CurrentUser;
-use crate::authz::{self, ProjectAction};
 use crate::domain::prelabel::Prelabel;
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
-use crate::ops;
 use crate::state::AppState;
+use crate::workflow::prelabels::Caller;
 use axum::Json;
 use axum::extract::State;
 use serde::{Deserialize, Serialize};
@@ -44,7 +43,8 @@ pub async fn import(
     IdPath(id): IdPath,
     ApiJson(body): ApiJson<PrelabelImport>,
 ) -> Result<Json<Imported>, Error> {
-    authz::project(&state, &user, id, ProjectAction::Ingest).await?;
-    let (stored, routed) = ops::import_prelabels(&state, id, &body.source, &body.labels).await?;
+    let (stored, routed) =
+        crate::workflow::prelabels::import_prelabels(&state, Caller::User(&user), id, &body.source, &body.labels)
+            .await?;
     Ok(Json(Imported { stored, routed }))
 }

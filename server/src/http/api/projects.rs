@@ -7,7 +7,6 @@ use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
-use crate::ops;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Path, State};
@@ -42,7 +41,7 @@ pub async fn create(
     user: CurrentUser,
     ApiJson(req): ApiJson<NewProject>,
 ) -> Result<(StatusCode, Json<Project>), Error> {
-    let project = ops::create_project(&state, &user, &req.name, &req.task_type).await?;
+    let project = crate::workflow::projects::create_project(&state, &user, &req.name, &req.task_type).await?;
     Ok((StatusCode::CREATED, Json(project)))
 }
 
@@ -100,7 +99,7 @@ pub async fn add_member(
     IdPath(id): IdPath,
     ApiJson(req): ApiJson<NewMember>,
 ) -> Result<Json<Vec<Member>>, Error> {
-    Ok(Json(ops::add_member(&state, &user, id, &req.username).await?))
+    Ok(Json(crate::workflow::projects::add_member(&state, &user, id, &req.username).await?))
 }
 
 /// Removes a member (lead or admin).
@@ -112,6 +111,6 @@ pub async fn remove_member(
     user: CurrentUser,
     Path((id, user_id)): Path<(i64, i64)>,
 ) -> Result<StatusCode, Error> {
-    ops::remove_member(&state, &user, id, user_id).await?;
+    crate::workflow::projects::remove_member(&state, &user, id, user_id).await?;
     Ok(StatusCode::NO_CONTENT)
 }

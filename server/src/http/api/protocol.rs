@@ -64,7 +64,7 @@ pub async fn save(
     IdPath(id): IdPath,
     ApiJson(p): ApiJson<Protocol>,
 ) -> Result<(StatusCode, Json<ProtocolView>), Error> {
-    crate::ops::save_protocol(&state, &user, id, &p).await?;
+    crate::workflow::protocols::save_protocol(&state, &user, id, &p).await?;
     let project = authz::project(&state, &user, id, ProjectAction::View).await?;
     Ok((StatusCode::CREATED, Json(view(&state, &project).await?)))
 }
@@ -91,5 +91,8 @@ pub async fn note(
     IdPath(id): IdPath,
     ApiJson(n): ApiJson<NewNote>,
 ) -> Result<(StatusCode, Json<ProtocolNote>), Error> {
-    Ok((StatusCode::CREATED, Json(crate::ops::add_protocol_note(&state, &user, id, n.version, &n.text).await?)))
+    Ok((
+        StatusCode::CREATED,
+        Json(crate::workflow::protocols::add_protocol_note(&state, &user, id, n.version, &n.text).await?),
+    ))
 }

@@ -8,7 +8,6 @@ use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
-use crate::ops;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Query, State};
@@ -111,7 +110,7 @@ pub async fn change_password(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<PasswordForm>,
 ) -> Result<Response, PageError> {
-    match ops::change_password(&state, &user, &f.current_password, &f.new_password).await {
+    match crate::workflow::accounts::change_password(&state, &user, &f.current_password, &f.new_password).await {
         Ok(()) => Ok(see_other("/account?notice=password")),
         Err(e @ Error::Invalid { .. }) => {
             account_page(
@@ -140,7 +139,7 @@ pub async fn create_token(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<TokenForm>,
 ) -> Result<Response, PageError> {
-    match ops::create_token(&state, &user, &f.label).await {
+    match crate::workflow::accounts::create_token(&state, &user, &f.label).await {
         Ok((_, token)) => {
             account_page(&state, &user, StatusCode::CREATED, Extras { new_token: Some(token), ..Default::default() })
                 .await

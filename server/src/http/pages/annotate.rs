@@ -91,9 +91,7 @@ pub async fn next(
     PageUser(user): PageUser,
     IdPath(id): IdPath,
 ) -> Result<Response, PageError> {
-    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
-    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    match state.store.next_assignment_with(id, user.user.id, protocol.overlap, state.clock.now_ms()).await? {
+    match crate::workflow::next::next(&state, &user, id).await?.1 {
         Some(a) => Ok(see_other(&format!("/annotate/{}", a.id))),
         None => Ok(see_other(&format!("/projects/{id}/queue?notice=empty"))),
     }

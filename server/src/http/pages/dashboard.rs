@@ -10,12 +10,12 @@ use crate::domain::Project;
 use crate::domain::batch_agreement::Thresholds;
 use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::api::agreement;
 use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
 use crate::state::AppState;
 use crate::workflow;
+use crate::workflow::agreement;
 use askama::Template;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
@@ -77,8 +77,7 @@ pub async fn reopen(
     Path((id, batch_id)): Path<(i64, i64)>,
     ApiForm(f): ApiForm<ReopenForm>,
 ) -> Result<Response, PageError> {
-    let project = authz::project(&state, &user, id, ProjectAction::ManageProtocol).await?;
-    match workflow::holds::reopen(&state, &user, &project, batch_id, &f.note).await {
+    match workflow::holds::reopen(&state, &user, id, batch_id, &f.note).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}/dashboard"))),
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
@@ -111,7 +110,6 @@ async fn page(
     let subs = state.store.project_submissions(id).await?;
     let (gates, rejection_summary, rejection_warning) = rows::gates(&subs);
     let annotators = rows::annotators(&subs);
-    crate::http::api::reconciliation::sync(state, &project).await?;
     let (episodes, in_progress, submitted, to_reconcile) = state.store.queue_sizes(id).await?;
     let (unassigned, held_slots) = state.store.open_slots(id, protocol.overlap).await?;
     let t1 = protocol.tier1;

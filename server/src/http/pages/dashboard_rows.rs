@@ -4,7 +4,7 @@
 use super::fmt_ms;
 use super::sparkline::{self, Spark};
 use crate::db::{BatchTier1, SubmissionRow};
-use crate::http::api::agreement::{self, ProjectAgreement};
+use crate::workflow::agreement::{self, ProjectAgreement};
 use crate::workflow::history::BatchHistory;
 use std::collections::BTreeMap;
 

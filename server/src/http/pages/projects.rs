@@ -9,7 +9,6 @@ use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
-use crate::ops;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Path, State};
@@ -86,7 +85,7 @@ pub async fn create(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<NewProjectForm>,
 ) -> Result<Response, PageError> {
-    match ops::create_project(&state, &user, &f.name, &f.task_type).await {
+    match crate::workflow::projects::create_project(&state, &user, &f.name, &f.task_type).await {
         Ok(p) => Ok(see_other(&format!("/projects/{}", p.id))),
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_) | Error::Forbidden(_))) => {
             let (status, _) = e.status_and_code();
@@ -184,7 +183,7 @@ pub async fn add_member(
     IdPath(id): IdPath,
     ApiForm(f): ApiForm<MemberForm>,
 ) -> Result<Response, PageError> {
-    match ops::add_member(&state, &user, id, &f.username).await {
+    match crate::workflow::projects::add_member(&state, &user, id, &f.username).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
         Err(e @ Error::Invalid { .. }) => {
             project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await
@@ -199,6 +198,6 @@ pub async fn remove_member(
     PageUser(user): PageUser,
     Path((id, member)): Path<(i64, i64)>,
 ) -> Result<Response, PageError> {
-    ops::remove_member(&state, &user, id, member).await?;
+    crate::workflow::projects::remove_member(&state, &user, id, member).await?;
     Ok(see_other(&format!("/projects/{id}")))
 }

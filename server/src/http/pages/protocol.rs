@@ -13,7 +13,6 @@ use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
-use crate::ops;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::State;
@@ -190,7 +189,7 @@ pub async fn save(
     ApiForm(form): ApiForm<HashMap<String, String>>,
 ) -> Result<Response, PageError> {
     let result = match protocol_form::parse(&form) {
-        Ok(p) => ops::save_protocol(&state, &user, id, &p).await,
+        Ok(p) => crate::workflow::protocols::save_protocol(&state, &user, id, &p).await,
         Err(e) => Err(e.into()),
     };
     match result {
@@ -214,7 +213,15 @@ pub async fn note(
     ApiForm(form): ApiForm<HashMap<String, String>>,
 ) -> Result<Response, PageError> {
     let version = form.get("version").and_then(|v| v.parse().ok());
-    match ops::add_protocol_note(&state, &user, id, version, form.get("text").map(String::as_str).unwrap_or("")).await {
+    match crate::workflow::protocols::add_protocol_note(
+        &state,
+        &user,
+        id,
+        version,
+        form.get("text").map(String::as_str).unwrap_or(""),
+    )
+    .await
+    {
         Ok(_) => Ok(see_other(&format!("/projects/{id}/protocol#versions"))),
         Err(Error::Invalid { field, message }) => {
             page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, None, Some((field.to_string(), message)), None)

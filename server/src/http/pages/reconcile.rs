@@ -9,11 +9,11 @@ use crate::domain::agreement::{Span, boundaries, match_within};
 use crate::domain::annotation::Record;
 use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::api::reconciliation::{self, Resolution};
 use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
 use crate::state::AppState;
+use crate::workflow::reconcile::{self, Resolution};
 use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
@@ -59,7 +59,6 @@ pub async fn list(
     Query(q): Query<NoticeQuery>,
 ) -> Result<Response, PageError> {
     let project = authz::project(&state, &user, id, ProjectAction::Reconcile).await?;
-    reconciliation::sync(&state, &project).await?;
     let mut items = Vec::new();
     for r in state.store.reconciliations(id).await? {
         let e = state.episode(r.episode_id).await?;
@@ -139,7 +138,7 @@ async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>,
     let Some((success, confidence, source)) = state.store.prelabel(episode).await? else { return Ok(None) };
     let call = if success { "success" } else { "failure" };
     let mut line = format!("Pre-label: {call}, confidence {confidence:.2} ({source})");
-    if state.store.episode_route(episode).await?.is_some_and(|r| r.route == "escalated") {
+    if state.store.episode_route(episode).await?.is_some_and(|r| r.route == crate::domain::tier1::Route::Escalated) {
         line.push_str(" — a tier-1 spot-check disputed it, so the episode went to full tier-2 annotation");
     }
     Ok(Some(line))
@@ -238,8 +237,8 @@ async fn item_page(
     status: StatusCode,
     error: Option<String>,
 ) -> Result<Response, PageError> {
-    let (r, project) = reconciliation::load(state, user, id).await?;
-    let item = reconciliation::item_of(state, r).await?;
+    let (r, project) = reconcile::load(state, user, id).await?;
+    let item = reconcile::item(state, r).await?;
     if item.annotations.len() < 2 {
         return Err(Error::Conflict("this item has fewer than two annotations".into()).into());
     }
@@ -285,8 +284,8 @@ pub async fn resolve(
     IdPath(id): IdPath,
     ApiForm(form): ApiForm<HashMap<String, String>>,
 ) -> Result<Response, PageError> {
-    let (r, project) = reconciliation::load(&state, &user, id).await?;
-    let item = reconciliation::item_of(&state, r).await?;
+    let (r, project) = reconcile::load(&state, &user, id).await?;
+    let item = reconcile::item(&state, r).await?;
     if item.annotations.len() < 2 {
         return Err(Error::Conflict("this item has fewer than two annotations".into()).into());
     }
@@ -336,7 +335,7 @@ pub async fn resolve(
         rationale: form.get("rationale").cloned().unwrap_or_default(),
         protocol_note: form.get("protocol_note").cloned(),
     };
-    match reconciliation::resolve_item(&state, &user, id, res).await {
+    match reconcile::resolve(&state, &user, id, res).await {
         Ok(_) => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();

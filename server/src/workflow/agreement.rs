@@ -1,0 +1,74 @@
+//! The agreement report: per batch and annotation type, recomputed from the submitted
+//! annotations, with each batch's halts. The statistics are pure functions in
+//! [`crate::domain::batch_agreement`]; this module loads and groups.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::db::{BatchAnnotation, BatchHold};
+use crate::domain::Project;
+use crate::domain::annotation::Record;
+use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
+use crate::error::Result;
+use crate::state::AppState;
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// One batch's agreement.
+#[derive(Serialize, ToSchema)]
+pub struct BatchAgreement {
+    /// Batch id.
+    pub batch_id: i64,
+    /// Batch name.
+    pub batch: String,
+    /// Episodes with at least one submitted annotation.
+    pub episodes: usize,
+    /// Per annotation type, over every annotation of the batch.
+    pub types: Vec<TypeAgreement>,
+    /// Whether the batch is halted (no new assignments).
+    pub halted: bool,
+    /// Its halts, oldest first (each with its re-opening, if any).
+    pub holds: Vec<BatchHold>,
+}
+
+/// Agreement of a project.
+#[derive(Serialize, ToSchema)]
+pub struct ProjectAgreement {
+    /// The thresholds applied.
+    pub thresholds: Thresholds,
+    /// Per batch, by name.
+    pub batches: Vec<BatchAgreement>,
+}
+
+/// The agreement report of a project, for a caller who may see agreement (reviewers, leads).
+pub async fn project_report(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<ProjectAgreement> {
+    let project = authz::project(state, user, project_id, ProjectAction::ViewAgreement).await?;
+    compute(state, &project).await
+}
+
+/// The agreement report of a project the caller has already been authorized for.
+pub async fn compute(state: &AppState, project: &Project) -> Result<ProjectAgreement> {
+    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let rows = state.store.project_annotations(project.id).await?;
+    report(rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
+}
+
+/// The report from a project's annotations and holds (the dashboard loads the annotations once
+/// for this and for the history).
+pub fn report(rows: Vec<BatchAnnotation>, thresholds: Thresholds, holds: Vec<BatchHold>) -> Result<ProjectAgreement> {
+    let batches = super::by_batch(rows, |_| true)?
+        .into_iter()
+        .map(|((batch, batch_id), episodes)| {
+            let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
+            let holds: Vec<BatchHold> = holds.iter().filter(|h| h.batch_id == batch_id).cloned().collect();
+            BatchAgreement {
+                batch_id,
+                batch,
+                episodes: items.len(),
+                types: batch_agreement::batch(&items, &thresholds),
+                halted: holds.iter().any(|h| h.reopened_ms.is_none()),
+                holds,
+            }
+        })
+        .collect();
+    Ok(ProjectAgreement { thresholds, batches })
+}

@@ -1,0 +1,19 @@
+//! Handing out work: the caller's next assignment in a project, for the API and the queue page.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::db::Assignment;
+use crate::domain::Project;
+use crate::error::Result;
+use crate::state::AppState;
+
+/// The caller's next assignment in the project: the one in progress, else a new one on an
+/// episode they have not annotated (tier-2 overlap, halted batches and tier-1 routes applied
+/// by the store). `None` when there is nothing for them.
+pub async fn next(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<(Project, Option<Assignment>)> {
+    let project = authz::project(state, user, project_id, ProjectAction::View).await?;
+    let now = state.clock.now_ms();
+    let (_, protocol) = state.store.current_protocol(project_id, project.task_type, now).await?;
+    let a = state.store.next_assignment_with(project_id, user.user.id, protocol.overlap, now).await?;
+    Ok((project, a))
+}

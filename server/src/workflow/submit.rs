@@ -1,0 +1,171 @@
+//! Submitting an annotation — the product's core — and the view-analytics heartbeat that feeds
+//! its gates.
+//!
+//! [`submit`] reads top to bottom: authorize, validate against the episode and the protocol,
+//! answer a repeated submit idempotently, load the gates' inputs, judge, then either keep the
+//! rejected work with its reasons or store the record durably and re-measure the batch (halt
+//! rule and reconciliation queue). The rules are pure functions in [`crate::domain`].
+
+use super::{holds, reconcile};
+use crate::auth::CurrentUser;
+use crate::authz::{self, AssignmentAction};
+use crate::db::Assignment;
+use crate::domain::annotation::{self, Record};
+use crate::domain::gates::{self, Gate};
+use crate::domain::protocol_spec::Protocol;
+use crate::domain::views::{Heartbeat, ViewStats};
+use crate::domain::{EpisodeDetail, tier1::Route};
+use crate::error::{Error, Result};
+use crate::state::AppState;
+
+/// What became of a submit.
+#[derive(Debug)]
+pub enum SubmitOutcome {
+    /// Stored (or already stored with this very record).
+    Accepted {
+        /// False when the same record had been accepted before (an idempotent repeat).
+        created: bool,
+        /// The assignment after the submit.
+        assignment: Assignment,
+        /// The record as stored.
+        record: Record,
+        /// Every gate's verdict.
+        gates: Vec<Gate>,
+    },
+    /// Refused by a quality gate: kept for the rejection rates; the assignment stays in
+    /// progress with the reasons.
+    Rejected {
+        /// The assignment, still in progress.
+        assignment: Assignment,
+        /// The record as submitted.
+        record: Record,
+        /// Every gate's verdict (at least one failed).
+        gates: Vec<Gate>,
+    },
+}
+
+/// Submits the caller's record for an assignment (`docs/gates.md`, `docs/annotate.md`).
+pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, record: Record) -> Result<SubmitOutcome> {
+    let (a, e, p) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
+    let (version, protocol) = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
+    annotation::validate(&record, e.episode.frame_count, &protocol)?;
+    let text = serde_json::to_string(&record).map_err(Error::internal)?;
+    let now = state.clock.now_ms();
+    if a.status == "submitted" {
+        return repeated(state, a, &text, record, version, now).await;
+    }
+    let inputs = GateInputs::load(state, &a, &e, user).await?;
+    let verdicts = gates::check(&record, &inputs.context(&protocol));
+    let gates_json = serde_json::to_string(&verdicts).map_err(Error::internal)?;
+    if verdicts.iter().any(|g| !g.passed) {
+        state.store.reject(&a, &text, &gates_json, version, now).await?;
+        let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
+        tracing::info!(assignment = a.id, gates = ?failed, "submit rejected by quality gates");
+        let assignment = state.store.assignment(a.id).await?;
+        return Ok(SubmitOutcome::Rejected { assignment, record, gates: verdicts });
+    }
+    let (stored, created) = state.store.submit(&a, &text, record.success, &gates_json, version, now).await?;
+    if !created && stored != text {
+        return Err(different_record());
+    }
+    if created {
+        // The annotation is durable already, so a failure to re-measure is logged, not
+        // returned: the next accepted submit of the batch measures again.
+        if let Err(err) = remeasure(state, p.id, e.episode.batch_id, version, &protocol).await {
+            tracing::error!(batch = e.episode.batch_id, error = ?err, "re-measuring the batch after a submit failed");
+        }
+    }
+    let assignment = state.store.assignment(a.id).await?;
+    Ok(SubmitOutcome::Accepted { created, assignment, record, gates: verdicts })
+}
+
+/// A submit to an assignment that is already accepted: the same record is a no-op that
+/// answers as the first time did; another record is a conflict.
+async fn repeated(
+    state: &AppState,
+    a: Assignment,
+    text: &str,
+    record: Record,
+    version: i64,
+    now: i64,
+) -> Result<SubmitOutcome> {
+    let (stored, _) = state.store.submit(&a, text, record.success, "[]", version, now).await?;
+    if stored != text {
+        return Err(different_record());
+    }
+    let gates = match state.store.latest_submission(a.id).await? {
+        Some((_, g)) => serde_json::from_str(&g).unwrap_or_default(),
+        None => Vec::new(),
+    };
+    Ok(SubmitOutcome::Accepted { created: false, assignment: a, record, gates })
+}
+
+fn different_record() -> Error {
+    Error::Conflict("this assignment was already submitted with a different record".into())
+}
+
+/// After an accepted submit (or a protocol save): the batch's halt rule and its
+/// reconciliation items, from one read of its annotations.
+pub async fn remeasure(
+    state: &AppState,
+    project_id: i64,
+    batch_id: i64,
+    version: i64,
+    protocol: &Protocol,
+) -> Result<()> {
+    let rows = state.store.batch_annotations(batch_id).await?;
+    holds::check_batch(state, batch_id, version, protocol, rows.clone()).await?;
+    reconcile::sync_batch(state, project_id, rows, protocol).await?;
+    Ok(())
+}
+
+/// What the gates judge besides the record, loaded for one assignment.
+struct GateInputs {
+    views: ViewStats,
+    coverage: f64,
+    others: Vec<String>,
+    prelabel_success: Option<bool>,
+    route: Option<Route>,
+}
+
+impl GateInputs {
+    async fn load(state: &AppState, a: &Assignment, e: &EpisodeDetail, user: &CurrentUser) -> Result<GateInputs> {
+        let views = state.store.views(a.id).await?;
+        let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
+        let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
+        let prelabel_success = state.store.prelabel(e.episode.id).await?.map(|p| p.0);
+        let route = state.store.episode_route(e.episode.id).await?.map(|r| r.route);
+        Ok(GateInputs { views, coverage, others, prelabel_success, route })
+    }
+
+    fn context<'a>(&'a self, protocol: &'a Protocol) -> gates::Context<'a> {
+        gates::Context {
+            views: &self.views,
+            coverage: self.coverage,
+            min_coverage: protocol.thresholds.coverage,
+            expected_min_secs: protocol.expected_secs.min,
+            speed_fraction: protocol.thresholds.speed,
+            phases: &protocol.phases,
+            language: protocol.language,
+            vocabulary: &protocol.vocabulary,
+            own_other_instructions: &self.others,
+            episodes_differ: protocol.episodes_differ,
+            prelabel_success: self.prelabel_success,
+            tier1_route: self.route,
+        }
+    }
+}
+
+/// Records a heartbeat of view analytics for the caller's assignment; returns the merged
+/// figures so far and the episode (for the coverage the page shows).
+pub async fn heartbeat(
+    state: &AppState,
+    user: &CurrentUser,
+    assignment_id: i64,
+    hb: &Heartbeat,
+) -> Result<(ViewStats, std::sync::Arc<EpisodeDetail>)> {
+    let (_, e, _) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
+    hb.check(&e)?;
+    let stats = state.store.add_heartbeat(assignment_id, hb, state.clock.now_ms()).await?;
+    Ok((stats, e))
+}
