@@ -238,3 +238,7 @@ impl EpisodeMedia {
         })
     }
 }
+
+#[cfg(test)]
+#[path = "episode_tests.rs"]
+pub(crate) mod tests;

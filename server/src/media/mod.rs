@@ -21,6 +21,8 @@ pub mod views;
 
 use crate::domain::EpisodeDetail;
 pub use episode::EpisodeMedia;
+#[cfg(test)]
+pub(crate) use episode::tests::detail as test_detail;
 use rand::RngCore;
 use std::collections::HashSet;
 use std::io;

@@ -56,6 +56,23 @@ impl Lru {
         e
     }
 
+    /// Keeps `opened` as the media of `detail`'s episode, now the most recently used, and
+    /// returns the media to use: an earlier one when another request opened it meanwhile.
+    fn put_media(&mut self, detail: &Arc<EpisodeDetail>, opened: EpisodeMedia) -> Arc<EpisodeMedia> {
+        let id = detail.episode.id;
+        let entry = self.insert(id, detail.clone());
+        if let Some(m) = &entry.media {
+            return m.clone();
+        }
+        let m = Arc::new(opened);
+        entry.media = Some(m.clone());
+        self.open += 1;
+        if self.open > OPEN_MEDIA {
+            self.evict(|e| e.media.is_some() && e.detail.episode.id != id, false);
+        }
+        m
+    }
+
     /// Drops the least recently used entry among those `pick` selects: the whole entry
     /// (`whole`), or only its media.
     fn evict(&mut self, pick: impl Fn(&Entry) -> bool, whole: bool) {
@@ -114,19 +131,7 @@ impl Episodes {
         }
         let (media, d) = (self.media.clone(), detail.clone());
         let opened = tokio::task::spawn_blocking(move || media.open(d)).await.map_err(io::Error::other)??;
-        let mut lru = self.lock();
-        let entry = lru.insert(id, detail.clone());
-        if let Some(m) = &entry.media {
-            // Another request opened it meanwhile: keep theirs, drop ours.
-            return Ok(m.clone());
-        }
-        let m = Arc::new(opened);
-        entry.media = Some(m.clone());
-        lru.open += 1;
-        if lru.open > OPEN_MEDIA {
-            lru.evict(|e| e.media.is_some() && e.detail.episode.id != id, false);
-        }
-        Ok(m)
+        Ok(self.lock().put_media(detail, opened))
     }
 
     /// Episode `id`'s description and opened media together, for readers that checked access
@@ -137,5 +142,51 @@ impl Episodes {
         let media =
             self.media(&detail).await.map_err(|e| StoreError::Other(anyhow::anyhow!("media of episode {id}: {e}")))?;
         Ok((detail, media))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::media::test_detail;
+
+    fn detail(id: i64) -> Arc<EpisodeDetail> {
+        Arc::new(test_detail(id, 0, &[], &[]))
+    }
+
+    #[test]
+    fn the_least_recently_used_description_goes_first() {
+        let mut lru = Lru::default();
+        for id in 0..EPISODES as i64 {
+            lru.insert(id, detail(id));
+        }
+        assert!(lru.touch(0).is_some(), "0 is used again: 1 is now the oldest");
+        lru.insert(10_000, detail(10_000));
+        assert_eq!(lru.entries.len(), EPISODES);
+        assert!(lru.entries.contains_key(&0));
+        assert!(!lru.entries.contains_key(&1));
+        assert!(lru.touch(1).is_none());
+    }
+
+    #[test]
+    fn at_most_open_media_entries_keep_their_media() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let open = |d: &Arc<EpisodeDetail>| EpisodeMedia::open(dir.path(), d.clone()).expect("open");
+        let mut lru = Lru::default();
+        let details: Vec<_> = (0..=OPEN_MEDIA as i64).map(detail).collect();
+        for d in &details[..OPEN_MEDIA] {
+            lru.put_media(d, open(d));
+        }
+        assert_eq!(lru.open, OPEN_MEDIA);
+        lru.touch(0);
+        let first = lru.entries[&0].media.clone().expect("open");
+        // A second open of the same episode keeps the first.
+        assert!(Arc::ptr_eq(&lru.put_media(&details[0], open(&details[0])), &first));
+        lru.put_media(&details[OPEN_MEDIA], open(&details[OPEN_MEDIA]));
+        assert_eq!(lru.open, OPEN_MEDIA);
+        assert!(lru.entries[&1].media.is_none(), "the least recently used media are closed");
+        assert!(lru.entries.contains_key(&1), "its description stays");
+        assert!(lru.entries[&0].media.is_some());
+        assert_eq!(lru.entries.values().filter(|e| e.media.is_some()).count(), OPEN_MEDIA);
     }
 }

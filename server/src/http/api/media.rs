@@ -31,8 +31,7 @@ const IMMUTABLE: &str = "private, max-age=31536000, immutable";
 
 /// The opened media of an episode the request already has access to (see [`authz::episode`]).
 async fn media(state: &AppState, e: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, Error> {
-    let id = e.episode.id;
-    state.episodes.media(e).await.map_err(|err| Error::Internal(anyhow::anyhow!("media of episode {id}: {err}")))
+    state.episodes.media(e).await.map_err(|err| Error::internal_msg(&format!("media of episode {}", e.episode.id), err))
 }
 
 fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, Error> {
@@ -100,7 +99,7 @@ pub async fn frame(
     let k = usize::try_from(index).unwrap_or(usize::MAX);
     // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
     // than a hop to the blocking pool.
-    let bytes = m.frame(c, k).map_err(|e| Error::Internal(e.into()))?.ok_or_else(|| {
+    let bytes = m.frame(c, k).map_err(Error::internal)?.ok_or_else(|| {
         Error::NotFound(format!("camera {camera:?} has {} frames; there is no frame {index}", e.cameras[c].frame_count))
     })?;
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
