@@ -149,7 +149,7 @@ async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow
     line("POST heartbeat", &mut beat);
     line("POST submit", &mut all);
     line("POST submit, last 10%", &mut late);
-    let (_, _, submitted, _) = store.queue_sizes(project.id).await?;
+    let submitted = store.queue_sizes(project.id).await?.submitted;
     println!("(batches then hold {submitted} annotations, {:.0} per batch)", submitted as f64 / BATCHES as f64);
     Ok(())
 }

@@ -45,6 +45,19 @@ impl Store {
     }
 }
 
+/// A project's queue sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct QueueSizes {
+    /// Episodes.
+    pub episodes: i64,
+    /// Assignments in progress.
+    pub in_progress: i64,
+    /// Assignments submitted.
+    pub submitted: i64,
+    /// Open reconciliation items.
+    pub to_reconcile: i64,
+}
+
 /// A submit as the dashboard counts it.
 #[derive(Clone, Debug, sqlx::FromRow)]
 pub struct SubmissionRow {
@@ -52,8 +65,9 @@ pub struct SubmissionRow {
     pub user_id: i64,
     /// Their name.
     pub username: String,
-    /// `accepted` or `rejected`.
-    pub status: String,
+    /// Accepted or rejected.
+    #[sqlx(try_from = "String")]
+    pub status: crate::domain::status::SubmitStatus,
     /// Gate verdicts (JSON).
     pub gates: String,
     /// Active time of the assignment so far, ms.
@@ -75,14 +89,14 @@ impl Store {
         }))
     }
 
-    /// Queue sizes: (episodes, assignments in progress, assignments submitted, open reconciliation items).
-    pub async fn queue_sizes(&self, project_id: i64) -> Result<(i64, i64, i64, i64), StoreError> {
+    /// A project's queue sizes.
+    pub async fn queue_sizes(&self, project_id: i64) -> Result<QueueSizes, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
-                "select (select count(*) from episodes where project_id = $1), \
-                 (select count(*) from assignments where project_id = $1 and status = 'in_progress'), \
-                 (select count(*) from assignments where project_id = $1 and status = 'submitted'), \
-                 (select count(*) from reconciliations where project_id = $1 and status = 'open')",
+                "select (select count(*) from episodes where project_id = $1) as episodes, \
+                 (select count(*) from assignments where project_id = $1 and status = 'in_progress') as in_progress, \
+                 (select count(*) from assignments where project_id = $1 and status = 'submitted') as submitted, \
+                 (select count(*) from reconciliations where project_id = $1 and status = 'open') as to_reconcile",
             )
             .bind(project_id)
             .fetch_one(pool)

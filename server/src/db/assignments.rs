@@ -1,9 +1,19 @@
 //! Assignments, drafts, view analytics and submitted annotations.
 
 use super::{Backend, BeginWrite, Store, StoreError, with_pool};
+use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{Heartbeat, ViewStats};
 use serde::Serialize;
 use utoipa::ToSchema;
+
+/// The latest submit of an assignment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatestSubmission {
+    /// Accepted or rejected.
+    pub status: SubmitStatus,
+    /// Every gate's verdict.
+    pub gates: Vec<crate::domain::gates::Gate>,
+}
 
 /// An assignment: one annotator, one episode.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
@@ -16,8 +26,9 @@ pub struct Assignment {
     pub episode_id: i64,
     /// Annotator.
     pub user_id: i64,
-    /// `in_progress` or `submitted`.
-    pub status: String,
+    /// In progress or submitted.
+    #[sqlx(try_from = "String")]
+    pub status: AssignmentStatus,
     /// Overlap slot.
     pub slot: i64,
     /// Creation time, unix ms.
@@ -357,14 +368,22 @@ impl Store {
         Ok(())
     }
 
-    /// The status and gates (JSON) of the assignment's latest submit.
-    pub async fn latest_submission(&self, assignment_id: i64) -> Result<Option<(String, String)>, StoreError> {
-        Ok(with_pool!(self, |pool| {
+    /// The assignment's latest submit: its status and gate verdicts, decoded.
+    pub async fn latest_submission(&self, assignment_id: i64) -> Result<Option<LatestSubmission>, StoreError> {
+        let row: Option<(String, String)> = with_pool!(self, |pool| {
             sqlx::query_as("select status, gates from submissions where assignment_id = $1 order by id desc limit 1")
                 .bind(assignment_id)
                 .fetch_optional(pool)
                 .await?
-        }))
+        });
+        row.map(|(status, gates)| {
+            Ok(LatestSubmission {
+                status: SubmitStatus::try_from(status).map_err(StoreError::Corrupt)?,
+                gates: serde_json::from_str(&gates)
+                    .map_err(|e| StoreError::Corrupt(format!("submission gates of assignment {assignment_id}: {e}")))?,
+            })
+        })
+        .transpose()
     }
 
     /// The instructions an annotator gave the other episodes of a batch (accepted annotations).

@@ -20,15 +20,15 @@ mod reconciliation;
 mod routes;
 mod sessions;
 
-pub use annotations::{BatchAnnotation, SubmissionRow};
-pub use assignments::{Assignment, AssignmentListed};
+pub use annotations::{BatchAnnotation, QueueSizes, SubmissionRow};
+pub use assignments::{Assignment, AssignmentListed, LatestSubmission};
 pub use episodes::NewEpisode;
 pub use error::StoreError;
 pub use holds::BatchHold;
-pub use prelabels::NewPrelabel;
+pub use prelabels::{BestPrelabel, NewPrelabel};
 pub use protocols::{ProtocolNote, ProtocolVersion};
 pub use reconciliation::Reconciliation;
-pub use routes::{BatchTier1, EpisodeRoute};
+pub use routes::{BatchTier1, EpisodeRoute, OpenSlots};
 pub use sessions::SessionRecord;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};

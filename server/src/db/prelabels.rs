@@ -14,6 +14,17 @@ pub struct NewPrelabel<'a> {
     pub extra: &'a str,
 }
 
+/// An episode's most confident pre-label.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct BestPrelabel {
+    /// Its success call.
+    pub success: bool,
+    /// Its confidence, 0–1.
+    pub confidence: f64,
+    /// The automation that made it.
+    pub source: String,
+}
+
 impl Store {
     /// Stores (or replaces, per episode and source) pre-labels, in one transaction.
     pub async fn upsert_prelabels(
@@ -47,7 +58,7 @@ impl Store {
     }
 
     /// The most confident pre-label of an episode's success, if any: (success, confidence, source).
-    pub async fn prelabel(&self, episode_id: i64) -> Result<Option<(bool, f64, String)>, StoreError> {
+    pub async fn prelabel(&self, episode_id: i64) -> Result<Option<BestPrelabel>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as("select success, confidence, source from prelabels where episode_id = $1 order by confidence desc, id limit 1")
                 .bind(episode_id)

@@ -18,6 +18,15 @@ pub(super) const HELD_SQL: &str =
 
 const ROUTE_COLUMNS: &str = "episode_id, route, source, success, confidence, protocol_version, decided_ms, outcome";
 
+/// Annotator slots not handed out yet.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct OpenSlots {
+    /// In open batches.
+    pub unassigned: i64,
+    /// In halted batches (waiting for a re-opening).
+    pub held: i64,
+}
+
 /// An episode's tier-1 route as stored.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct EpisodeRoute {
@@ -122,13 +131,12 @@ impl Store {
         Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(episode_id).fetch_optional(pool).await?))
     }
 
-    /// Annotator slots not handed out yet: (open, in halted batches). An episode has as many
-    /// slots as its route allows (none accepted automatically, one for a spot-check, the
-    /// overlap otherwise).
-    pub async fn open_slots(&self, project_id: i64, overlap: i64) -> Result<(i64, i64), StoreError> {
+    /// Annotator slots not handed out yet. An episode has as many slots as its route allows
+    /// (none accepted automatically, one for a spot-check, the overlap otherwise).
+    pub async fn open_slots(&self, project_id: i64, overlap: i64) -> Result<OpenSlots, StoreError> {
         let sql = format!(
-            "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint), \
-             cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) \
+            "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as unassigned, \
+             cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as held \
              from (select {} as cap, (select count(*) from assignments a where a.episode_id = e.id) as n, \
              (case when {HELD_SQL} then 1 else 0 end) as held \
              from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1) x",

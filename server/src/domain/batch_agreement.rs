@@ -3,6 +3,7 @@
 
 use super::agreement::{self, Metric, Span};
 use super::annotation::Record;
+use super::status::{AgreementKind, AgreementStatus};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -45,7 +46,7 @@ impl From<super::protocol_spec::ProtocolThresholds> for Thresholds {
 pub struct TypeAgreement {
     /// `success`, `failure_cause`, `partial_credit`, `segments`, `segment_boundaries`, `events`, `instruction`.
     #[serde(rename = "type")]
-    pub kind: &'static str,
+    pub kind: AgreementKind,
     /// The statistic's name.
     pub statistic: &'static str,
     /// Its value; null when undefined (all ratings in one class) or too few items.
@@ -57,7 +58,7 @@ pub struct TypeAgreement {
     /// Most annotators on one item.
     pub raters: usize,
     /// `ship`, `reconcile`, `halt`, or `insufficient` (fewer than two annotators on any item).
-    pub status: &'static str,
+    pub status: AgreementStatus,
     /// Why the value is what it is, when that needs saying.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub note: Option<&'static str>,
@@ -66,21 +67,26 @@ pub struct TypeAgreement {
     pub mean_abs_error_frames: Option<f64>,
 }
 
-fn status(value: Option<f64>, raw: Option<f64>, t: &Thresholds, items: usize) -> (&'static str, Option<&'static str>) {
+fn status(
+    value: Option<f64>,
+    raw: Option<f64>,
+    t: &Thresholds,
+    items: usize,
+) -> (AgreementStatus, Option<&'static str>) {
     if items == 0 {
-        return ("insufficient", Some("no episode has two or more submitted annotations"));
+        return (AgreementStatus::Insufficient, Some("no episode has two or more submitted annotations"));
     }
     let (v, note) = match (value, raw) {
         (Some(v), _) => (v, None),
         (None, Some(r)) => (r, Some("kappa undefined: every rating is in one class; status from raw agreement")),
-        (None, None) => return ("insufficient", Some("not enough variation to compute the statistic")),
+        (None, None) => return (AgreementStatus::Insufficient, Some("not enough variation to compute the statistic")),
     };
     let s = if v > t.ship {
-        "ship"
+        AgreementStatus::Ship
     } else if v >= t.reconcile {
-        "reconcile"
+        AgreementStatus::Reconcile
     } else {
-        "halt"
+        AgreementStatus::Halt
     };
     (s, note)
 }
@@ -110,7 +116,14 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     // Success: Cohen for two raters, Fleiss for more.
     let success: Vec<Vec<bool>> = multi.iter().map(|(_, r)| r.iter().map(|x| x.success).collect()).collect();
     let k = nominal(&success, two);
-    push("success", if two { "cohen_kappa" } else { "fleiss_kappa" }, k.value, Some(k.observed), k.items, None);
+    push(
+        AgreementKind::Success,
+        if two { "cohen_kappa" } else { "fleiss_kappa" },
+        k.value,
+        Some(k.observed),
+        k.items,
+        None,
+    );
 
     // Failure cause, on episodes where at least two annotators gave one.
     let causes: Vec<Vec<String>> = multi
@@ -121,7 +134,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     let two_causes = causes.iter().all(|c| c.len() == 2);
     let k = nominal(&causes, two_causes);
     push(
-        "failure_cause",
+        AgreementKind::FailureCause,
         if two_causes { "cohen_kappa" } else { "fleiss_kappa" },
         k.value,
         if k.items > 0 { Some(k.observed) } else { None },
@@ -133,7 +146,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     let data: Vec<Vec<Option<f64>>> =
         (0..raters).map(|s| items.iter().map(|(_, r)| r.get(s).map(|x| x.score as f64)).collect()).collect();
     push(
-        "partial_credit",
+        AgreementKind::PartialCredit,
         "krippendorff_alpha_interval",
         if multi.is_empty() { None } else { agreement::krippendorff(&data, Metric::Interval) },
         None,
@@ -160,9 +173,16 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
         ));
     }
     let k = agreement::cohen(&fa, &fb);
-    push("segments", "frame_phase_kappa", k.value, if k.items > 0 { Some(k.observed) } else { None }, k.items, None);
+    push(
+        AgreementKind::Segments,
+        "frame_phase_kappa",
+        k.value,
+        if k.items > 0 { Some(k.observed) } else { None },
+        k.items,
+        None,
+    );
     let mean = |v: &[f64]| if v.is_empty() { None } else { Some(v.iter().sum::<f64>() / v.len() as f64) };
-    push("segment_boundaries", "share_within_tolerance", mean(&bshare), None, bshare.len(), None);
+    push(AgreementKind::SegmentBoundaries, "share_within_tolerance", mean(&bshare), None, bshare.len(), None);
 
     // Events: per type, matched within tolerance; share of events matched and their error.
     let (mut matched, mut total, mut errors) = (0usize, 0usize, Vec::new());
@@ -182,7 +202,14 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
         }
     }
     let share = if total == 0 { None } else { Some(matched as f64 / total as f64) };
-    push("events", "share_within_tolerance", share, None, if total == 0 { 0 } else { multi.len() }, mean(&errors));
+    push(
+        AgreementKind::Events,
+        "share_within_tolerance",
+        share,
+        None,
+        if total == 0 { 0 } else { multi.len() },
+        mean(&errors),
+    );
 
     // Instructions: mean pairwise lexical similarity.
     let mut sims = Vec::new();
@@ -193,7 +220,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
             }
         }
     }
-    push("instruction", "word_jaccard", mean(&sims), None, multi.len(), None);
+    push(AgreementKind::Instruction, "word_jaccard", mean(&sims), None, multi.len(), None);
 
     // Batch level: the share of distinct instructions (a batch where most episodes carry the
     // same text was labelled by copy-paste). Flagged (halt) under UNIQUENESS_FLOOR.
@@ -207,13 +234,13 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
         let distinct = all.iter().collect::<std::collections::BTreeSet<_>>().len();
         let share = distinct as f64 / all.len() as f64;
         out.push(TypeAgreement {
-            kind: "instruction_uniqueness",
+            kind: AgreementKind::InstructionUniqueness,
             statistic: "distinct_share",
             value: Some(share),
             raw_agreement: None,
             items: all.len(),
             raters,
-            status: if share < UNIQUENESS_FLOOR { "halt" } else { "ship" },
+            status: if share < UNIQUENESS_FLOOR { AgreementStatus::Halt } else { AgreementStatus::Ship },
             note: (share < UNIQUENESS_FLOOR)
                 .then_some("fewer than 20% of the instructions are distinct: re-annotate the batch's language"),
             mean_abs_error_frames: None,

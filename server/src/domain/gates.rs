@@ -3,10 +3,10 @@
 //! goes back to the annotator with the reasons.
 
 use super::annotation::Record;
+use super::status::GateCode;
 use super::tier1::Route;
 use super::views::ViewStats;
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use utoipa::ToSchema;
 
 /// One gate's verdict.
@@ -15,7 +15,7 @@ pub struct Gate {
     /// `view_coverage`, `speed_run`, `prelabel_disagreement`, `missing_phase`,
     /// `instruction_vocabulary` or `instruction_copy_paste`.
     #[schema(value_type = String)]
-    pub code: Cow<'static, str>,
+    pub code: GateCode,
     /// Whether the annotation passed it.
     pub passed: bool,
     /// What was measured, in words the annotator can act on.
@@ -61,7 +61,7 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
     let mut out = Vec::new();
     let pct = |x: f64| format!("{:.0}%", x * 100.0);
     out.push(Gate {
-        code: Cow::Borrowed("view_coverage"),
+        code: GateCode::ViewCoverage,
         passed: c.coverage >= c.min_coverage,
         detail: format!(
             "{} of the frames were displayed; at least {} are needed",
@@ -71,7 +71,7 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
     });
     let need_ms = f64::from(c.expected_min_secs) * 1000.0 * c.speed_fraction;
     out.push(Gate {
-        code: Cow::Borrowed("speed_run"),
+        code: GateCode::SpeedRun,
         passed: c.views.active_ms as f64 >= need_ms,
         detail: format!(
             "{:.0} s of active time; at least {:.0} s expected",
@@ -81,19 +81,19 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
     });
     out.push(match (c.prelabel_success, c.tier1_route) {
         (Some(_), Some(Route::SpotCheck)) => Gate {
-            code: Cow::Borrowed("prelabel_disagreement"),
+            code: GateCode::PrelabelDisagreement,
             passed: true,
             detail:
                 "tier-1 spot-check: label what you see; a disagreement with the pre-label sends the episode to tier 2"
                     .into(),
         },
         (Some(_), Some(Route::Escalated)) => Gate {
-            code: Cow::Borrowed("prelabel_disagreement"),
+            code: GateCode::PrelabelDisagreement,
             passed: true,
             detail: "a spot-check disputed this episode's pre-label; it is not used as a check".into(),
         },
         (Some(p), _) if p != r.success && !r.borderline => Gate {
-            code: Cow::Borrowed("prelabel_disagreement"),
+            code: GateCode::PrelabelDisagreement,
             passed: false,
             detail: format!(
                 "the automated pre-label says {}; flag the episode borderline if you are sure",
@@ -101,22 +101,20 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
             ),
         },
         (Some(_), _) => Gate {
-            code: Cow::Borrowed("prelabel_disagreement"),
+            code: GateCode::PrelabelDisagreement,
             passed: true,
             detail: "agrees with the pre-label, or flagged borderline".into(),
         },
-        (None, _) => Gate {
-            code: Cow::Borrowed("prelabel_disagreement"),
-            passed: true,
-            detail: "no pre-label for this episode".into(),
-        },
+        (None, _) => {
+            Gate { code: GateCode::PrelabelDisagreement, passed: true, detail: "no pre-label for this episode".into() }
+        }
     });
     // A successful episode shows every phase; a failed one at least the first.
     let required: &[String] = if r.success { c.phases } else { &c.phases[..c.phases.len().min(1)] };
     let missing: Vec<&str> =
         required.iter().filter(|p| !r.segments.iter().any(|s| &s.phase == *p)).map(String::as_str).collect();
     out.push(Gate {
-        code: Cow::Borrowed("missing_phase"),
+        code: GateCode::MissingPhase,
         passed: missing.is_empty(),
         detail: if missing.is_empty() {
             "every required phase is marked".into()
@@ -128,7 +126,7 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
     let mine = normalise(&r.instruction);
     let copied = c.episodes_differ && !mine.is_empty() && c.own_other_instructions.iter().any(|o| normalise(o) == mine);
     out.push(Gate {
-        code: Cow::Borrowed("instruction_copy_paste"),
+        code: GateCode::InstructionCopyPaste,
         passed: !copied,
         detail: if copied {
             "the same instruction as on another episode of this batch".into()
@@ -142,7 +140,7 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
 /// The instruction against the vocabulary: long enough, an object with two attributes, only
 /// known words, no alias in place of an object's name.
 fn vocabulary_gate(r: &Record, c: &Context<'_>) -> Gate {
-    let gate = |passed: bool, detail: String| Gate { code: Cow::Borrowed("instruction_vocabulary"), passed, detail };
+    let gate = |passed: bool, detail: String| Gate { code: GateCode::InstructionVocabulary, passed, detail };
     let words = super::agreement::words(&r.instruction);
     if c.language && words.len() < 4 {
         return gate(false, "the instruction is too short: name the object with at least two attributes".into());
@@ -216,8 +214,8 @@ mod tests {
         }
     }
 
-    fn failing(r: &Record, c: &Context<'_>) -> Vec<Cow<'static, str>> {
-        check(r, c).into_iter().filter(|g| !g.passed).map(|g| g.code).collect()
+    fn failing(r: &Record, c: &Context<'_>) -> Vec<&'static str> {
+        check(r, c).into_iter().filter(|g| !g.passed).map(|g| g.code.as_str()).collect()
     }
 
     #[test]

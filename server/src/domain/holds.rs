@@ -3,17 +3,7 @@
 //! no new assignments are handed out until a lead re-opens it under a later protocol version.
 
 use super::batch_agreement::{TypeAgreement, UNIQUENESS_FLOOR};
-
-/// The protocol annotation type an agreement row measures (`success` for the failure cause,
-/// `segments` for boundaries, `language` for instruction similarity and uniqueness).
-pub fn required_type(kind: &str) -> &str {
-    match kind {
-        "success" | "failure_cause" => "success",
-        "segments" | "segment_boundaries" => "segments",
-        "instruction" | "instruction_uniqueness" => "language",
-        other => other,
-    }
-}
+use super::status::{AgreementKind, AgreementStatus};
 
 /// Why the batch must halt, if it must: the first governing type whose status is `halt`, with
 /// enough evidence. `double` is the number of episodes with two or more annotations.
@@ -26,11 +16,13 @@ pub fn halt_reason(
 ) -> Option<String> {
     types
         .iter()
-        .filter(|t| t.status == "halt" && required.iter().any(|r| r == required_type(t.kind)))
-        .find(|t| if t.kind == "instruction_uniqueness" { t.items >= min_items } else { double >= min_items })
+        .filter(|t| t.status == AgreementStatus::Halt && required.iter().any(|r| r == t.kind.required_type()))
+        .find(
+            |t| if t.kind == AgreementKind::InstructionUniqueness { t.items >= min_items } else { double >= min_items },
+        )
         .map(|t| {
             let value = t.value.or(t.raw_agreement).map(|v| format!("{v:.3}")).unwrap_or_else(|| "undefined".into());
-            if t.kind == "instruction_uniqueness" {
+            if t.kind == AgreementKind::InstructionUniqueness {
                 format!("{}: {} {} < {} over {} instructions", t.kind, t.statistic, value, UNIQUENESS_FLOOR, t.items)
             } else {
                 format!("{}: {} {} < {} over {} episodes", t.kind, t.statistic, value, reconcile, double)
@@ -42,15 +34,15 @@ pub fn halt_reason(
 mod tests {
     use super::*;
 
-    fn row(kind: &'static str, status: &'static str, items: usize) -> TypeAgreement {
+    fn row(kind: &str, status: &str, items: usize) -> TypeAgreement {
         TypeAgreement {
-            kind,
+            kind: AgreementKind::try_from(kind.to_owned()).expect("kind"),
             statistic: "cohen_kappa",
             value: Some(0.4),
             raw_agreement: None,
             items,
             raters: 2,
-            status,
+            status: AgreementStatus::try_from(status.to_owned()).expect("status"),
             note: None,
             mean_abs_error_frames: None,
         }

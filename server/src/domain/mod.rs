@@ -13,6 +13,7 @@ pub mod protocol;
 pub mod protocol_spec;
 pub mod reconcile;
 mod role;
+pub mod status;
 mod task_type;
 pub mod tier1;
 mod validate;

@@ -8,6 +8,7 @@ use crate::authz::{self, ProjectAction};
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::status::{AgreementKind, AgreementStatus};
 use crate::error::Error;
 use crate::state::AppState;
 use serde::Serialize;
@@ -34,11 +35,11 @@ pub const MAX_POINTS: usize = 24;
 pub struct PointValue {
     /// Annotation type (as in the agreement report).
     #[serde(rename = "type")]
-    pub kind: &'static str,
+    pub kind: AgreementKind,
     /// The statistic's value (null when undefined).
     pub value: Option<f64>,
     /// Its status then.
-    pub status: &'static str,
+    pub status: AgreementStatus,
 }
 
 /// The batch's agreement as it stood at `at_ms`.

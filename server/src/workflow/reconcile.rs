@@ -12,6 +12,7 @@ use crate::domain::annotation::{self, Record};
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::reconcile::{self, Reason};
+use crate::domain::status::{AgreementKind, AgreementStatus};
 use crate::error::{Error, OrNotFound, Result};
 use crate::state::AppState;
 use serde::{Deserialize, Serialize};
@@ -78,7 +79,7 @@ pub async fn sync_batch(
     let items: Vec<(i64, Vec<Record>)> = episodes.values().cloned().collect();
     let batch_reconcile = batch_agreement::batch(&items, &Thresholds::from(t))
         .iter()
-        .any(|a| a.kind == "success" && a.status == "reconcile");
+        .any(|a| a.kind == AgreementKind::Success && a.status == AgreementStatus::Reconcile);
     let known: HashSet<i64> = state.store.reconciliation_episodes(batch_id).await?.into_iter().collect();
     let now = state.clock.now_ms();
     let mut opened = 0;

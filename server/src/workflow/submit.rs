@@ -13,6 +13,7 @@ use crate::db::Assignment;
 use crate::domain::annotation::{self, Record};
 use crate::domain::gates::{self, Gate};
 use crate::domain::protocol_spec::Protocol;
+use crate::domain::status::AssignmentStatus;
 use crate::domain::views::{Heartbeat, ViewStats};
 use crate::domain::{EpisodeDetail, tier1::Route};
 use crate::error::{Error, Result};
@@ -51,7 +52,7 @@ pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, re
     annotation::validate(&record, e.episode.frame_count, &protocol)?;
     let text = serde_json::to_string(&record).map_err(Error::internal)?;
     let now = state.clock.now_ms();
-    if a.status == "submitted" {
+    if a.status == AssignmentStatus::Submitted {
         return repeated(state, a, &text, record, version, now).await;
     }
     let inputs = GateInputs::load(state, &a, &e, user).await?;
@@ -59,7 +60,7 @@ pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, re
     let gates_json = serde_json::to_string(&verdicts).map_err(Error::internal)?;
     if verdicts.iter().any(|g| !g.passed) {
         state.store.reject(&a, &text, &gates_json, version, now).await?;
-        let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_ref()).collect();
+        let failed: Vec<&str> = verdicts.iter().filter(|g| !g.passed).map(|g| g.code.as_str()).collect();
         tracing::info!(assignment = a.id, gates = ?failed, "submit rejected by quality gates");
         let assignment = state.store.assignment(a.id).await?;
         return Ok(SubmitOutcome::Rejected { assignment, record, gates: verdicts });
@@ -93,10 +94,7 @@ async fn repeated(
     if stored != text {
         return Err(different_record());
     }
-    let gates = match state.store.latest_submission(a.id).await? {
-        Some((_, g)) => serde_json::from_str(&g).unwrap_or_default(),
-        None => Vec::new(),
-    };
+    let gates = state.store.latest_submission(a.id).await?.map(|s| s.gates).unwrap_or_default();
     Ok(SubmitOutcome::Accepted { created: false, assignment: a, record, gates })
 }
 
@@ -133,7 +131,7 @@ impl GateInputs {
         let views = state.store.views(a.id).await?;
         let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
         let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
-        let prelabel_success = state.store.prelabel(e.episode.id).await?.map(|p| p.0);
+        let prelabel_success = state.store.prelabel(e.episode.id).await?.map(|p| p.success);
         let route = state.store.episode_route(e.episode.id).await?.map(|r| r.route);
         Ok(GateInputs { views, coverage, others, prelabel_success, route })
     }

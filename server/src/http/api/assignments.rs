@@ -7,6 +7,7 @@ use crate::db::{Assignment, AssignmentListed};
 use crate::domain::annotation::Record;
 use crate::domain::gates::Gate;
 use crate::domain::protocol_spec::Protocol;
+use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{Heartbeat, ViewStats};
 use crate::error::{Error, OrNotFound};
 use crate::http::IdPath;
@@ -63,9 +64,7 @@ async fn view_of(
     let views = state.store.views(a.id).await?;
     let coverage = views.coverage(reference, frames);
     let rejection = match state.store.latest_submission(a.id).await? {
-        Some((status, gates)) if status == "rejected" && a.status != "submitted" => {
-            Some(serde_json::from_str(&gates).map_err(|e| Error::Internal(anyhow::anyhow!("stored gates: {e}")))?)
-        }
+        Some(s) if s.status == SubmitStatus::Rejected && a.status != AssignmentStatus::Submitted => Some(s.gates),
         _ => None,
     };
     Ok(AssignmentView { assignment: a, draft, annotation, protocol, protocol_version, views, coverage, rejection })
@@ -121,7 +120,7 @@ pub async fn draft(
     if !body.is_object() {
         return Err(Error::invalid("body", "a draft is a JSON object"));
     }
-    if a.status == "submitted" {
+    if a.status == AssignmentStatus::Submitted {
         return Err(Error::Conflict("this assignment is already submitted".into()));
     }
     let now = state.clock.now_ms();
@@ -160,7 +159,7 @@ pub async fn heartbeat(
 #[derive(Serialize, ToSchema)]
 pub struct Submitted {
     /// `accepted`, or `rejected` by a quality gate (the assignment stays with the annotator).
-    pub status: &'static str,
+    pub status: SubmitStatus,
     /// The assignment.
     pub assignment: Assignment,
     /// The record as stored (accepted) or as submitted (rejected).
@@ -188,11 +187,12 @@ pub async fn submit(
     Ok(match submit::submit(&state, &user, id, record).await? {
         SubmitOutcome::Accepted { created, assignment, record, gates } => {
             let status = if created { StatusCode::CREATED } else { StatusCode::OK };
-            (status, Json(Submitted { status: "accepted", assignment, record: as_json(&record)?, gates }))
+            (status, Json(Submitted { status: SubmitStatus::Accepted, assignment, record: as_json(&record)?, gates }))
         }
-        SubmitOutcome::Rejected { assignment, record, gates } => {
-            (StatusCode::OK, Json(Submitted { status: "rejected", assignment, record: as_json(&record)?, gates }))
-        }
+        SubmitOutcome::Rejected { assignment, record, gates } => (
+            StatusCode::OK,
+            Json(Submitted { status: SubmitStatus::Rejected, assignment, record: as_json(&record)?, gates }),
+        ),
     })
 }
 

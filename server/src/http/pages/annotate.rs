@@ -5,6 +5,7 @@ use super::{Nav, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::domain::Project;
+use crate::domain::status::AssignmentStatus;
 use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::pages::PageError;
@@ -59,12 +60,12 @@ async fn queue_page(
     };
     let drafts = mine
         .iter()
-        .filter(|a| a.assignment.status == "in_progress")
+        .filter(|a| a.assignment.status == AssignmentStatus::InProgress)
         .map(|a| row(a, a.assignment.draft_ms.unwrap_or(a.assignment.created_ms)))
         .collect();
     let done = mine
         .iter()
-        .filter(|a| a.assignment.status == "submitted")
+        .filter(|a| a.assignment.status == AssignmentStatus::Submitted)
         .map(|a| row(a, a.assignment.submitted_ms.unwrap_or(a.assignment.updated_ms)))
         .collect();
     let halted =

@@ -8,6 +8,7 @@ use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
 use crate::domain::batch_agreement::Thresholds;
+use crate::domain::status::AgreementKind;
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::extract::PageUser;
@@ -110,8 +111,8 @@ async fn page(
     let subs = state.store.project_submissions(id).await?;
     let (gates, rejection_summary, rejection_warning) = rows::gates(&subs);
     let annotators = rows::annotators(&subs);
-    let (episodes, in_progress, submitted, to_reconcile) = state.store.queue_sizes(id).await?;
-    let (unassigned, held_slots) = state.store.open_slots(id, protocol.overlap).await?;
+    let sizes = state.store.queue_sizes(id).await?;
+    let slots = state.store.open_slots(id, protocol.overlap).await?;
     let t1 = protocol.tier1;
     let page = DashboardPage {
         nav: Nav::of(user),
@@ -121,19 +122,19 @@ async fn page(
         protocol_version,
         ship,
         reconcile,
-        type_names: rows::TYPES.iter().map(|t| t.replace('_', " ")).collect(),
+        type_names: AgreementKind::ALL.iter().map(|t| t.as_str().replace('_', " ")).collect(),
         batches,
         gates,
         rejection_summary,
         rejection_warning,
-        unassigned,
-        held_slots,
+        unassigned: slots.unassigned,
+        held_slots: slots.held,
         auto_accepted: tier1.iter().map(|t| t.auto_accepted).sum(),
-        episodes,
+        episodes: sizes.episodes,
         overlap: protocol.overlap,
-        in_progress,
-        submitted,
-        to_reconcile,
+        in_progress: sizes.in_progress,
+        submitted: sizes.submitted,
+        to_reconcile: sizes.to_reconcile,
         annotators,
         expected_min: protocol.expected_secs.min,
         holds,

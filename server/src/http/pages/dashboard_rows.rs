@@ -4,29 +4,10 @@
 use super::fmt_ms;
 use super::sparkline::{self, Spark};
 use crate::db::{BatchTier1, SubmissionRow};
+use crate::domain::status::{AgreementKind, GateCode, SubmitStatus};
 use crate::workflow::agreement::{self, ProjectAgreement};
 use crate::workflow::history::BatchHistory;
 use std::collections::BTreeMap;
-
-/// The annotation types as columns, in order.
-pub(super) const TYPES: [&str; 8] = [
-    "success",
-    "failure_cause",
-    "partial_credit",
-    "segments",
-    "segment_boundaries",
-    "events",
-    "instruction",
-    "instruction_uniqueness",
-];
-const GATES: [&str; 6] = [
-    "view_coverage",
-    "speed_run",
-    "prelabel_disagreement",
-    "missing_phase",
-    "instruction_vocabulary",
-    "instruction_copy_paste",
-];
 
 /// Per annotator: submits, rejections, rejections by gate, active times (ms).
 type Tally = (usize, usize, BTreeMap<String, usize>, Vec<i64>);
@@ -88,7 +69,7 @@ pub(super) struct AnnotatorRow {
 }
 
 fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f64, reconcile: f64) -> Vec<Cell> {
-    TYPES
+    AgreementKind::ALL
         .iter()
         .map(|t| match b.types.iter().find(|x| x.kind == *t) {
             Some(x) => Cell {
@@ -97,7 +78,7 @@ fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f6
                     (None, Some(r)) => format!("undefined (raw {r:.2})"),
                     (None, None) => "–".into(),
                 },
-                status: x.status,
+                status: x.status.as_str(),
                 title: format!(
                     "{} over {} items, {} raters{}",
                     x.statistic,
@@ -105,7 +86,7 @@ fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f6
                     x.raters,
                     x.note.map(|n| format!(": {n}")).unwrap_or_default()
                 ),
-                spark: history.and_then(|h| sparkline::of(&h.points, t, ship, reconcile)),
+                spark: history.and_then(|h| sparkline::of(&h.points, *t, ship, reconcile)),
             },
             None => Cell { value: "–".into(), status: "insufficient", title: String::new(), spark: None },
         })
@@ -177,12 +158,12 @@ pub(super) fn tier1(rows: Vec<BatchTier1>) -> Vec<Tier1Row> {
         .collect()
 }
 
-fn failed(gates: &str) -> Vec<String> {
+fn failed(gates: &str) -> Vec<GateCode> {
     serde_json::from_str::<Vec<crate::domain::gates::Gate>>(gates)
         .unwrap_or_default()
         .into_iter()
         .filter(|g| !g.passed)
-        .map(|g| g.code.into_owned())
+        .map(|g| g.code)
         .collect()
 }
 
@@ -190,13 +171,13 @@ fn failed(gates: &str) -> Vec<String> {
 /// the gates are too permissive).
 pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
     let total = subs.len();
-    let rejected = subs.iter().filter(|s| s.status == "rejected").count();
+    let rejected = subs.iter().filter(|s| s.status == SubmitStatus::Rejected).count();
     let pct = |n: usize| if total == 0 { "–".to_owned() } else { format!("{:.1}%", 100.0 * n as f64 / total as f64) };
-    let gates = GATES
+    let gates = GateCode::ALL
         .iter()
         .map(|g| {
             let count = subs.iter().filter(|s| failed(&s.gates).iter().any(|x| x == g)).count();
-            GateRow { code: g, count, rate: pct(count) }
+            GateRow { code: g.as_str(), count, rate: pct(count) }
         })
         .collect();
     let rate = if total == 0 { 0.0 } else { rejected as f64 / total as f64 };
@@ -224,10 +205,10 @@ pub(super) fn annotators(subs: &[SubmissionRow]) -> Vec<AnnotatorRow> {
     for s in subs {
         let e = per.entry(s.username.clone()).or_default();
         e.0 += 1;
-        if s.status == "rejected" {
+        if s.status == SubmitStatus::Rejected {
             e.1 += 1;
             for g in failed(&s.gates) {
-                *e.2.entry(g).or_default() += 1;
+                *e.2.entry(g.as_str().to_owned()).or_default() += 1;
             }
         }
         e.3.push(s.active_ms.unwrap_or(0));
@@ -265,7 +246,7 @@ mod tests {
         SubmissionRow {
             user_id: 1,
             username: user.into(),
-            status: if rejected_by.is_some() { "rejected" } else { "accepted" }.into(),
+            status: if rejected_by.is_some() { SubmitStatus::Rejected } else { SubmitStatus::Accepted },
             gates,
             active_ms: Some(active_ms),
         }

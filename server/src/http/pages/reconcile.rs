@@ -135,7 +135,9 @@ struct ItemPage {
 /// The pre-label line of an item: reviewers are not blind, and an escalated episode is one
 /// where the automation and a human already disagreed.
 async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>, Error> {
-    let Some((success, confidence, source)) = state.store.prelabel(episode).await? else { return Ok(None) };
+    let Some(crate::db::BestPrelabel { success, confidence, source }) = state.store.prelabel(episode).await? else {
+        return Ok(None);
+    };
     let call = if success { "success" } else { "failure" };
     let mut line = format!("Pre-label: {call}, confidence {confidence:.2} ({source})");
     if state.store.episode_route(episode).await?.is_some_and(|r| r.route == crate::domain::tier1::Route::Escalated) {

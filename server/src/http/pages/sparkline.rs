@@ -1,6 +1,7 @@
 //! Sparklines for the dashboard: a batch's agreement over time as a tiny inline SVG (no
 //! script, so the strict CSP holds), with the ship and reconcile thresholds as guide lines.
 
+use crate::domain::status::{AgreementKind, AgreementStatus};
 use crate::workflow::history::Point;
 
 /// Width and height of the drawing, in SVG units.
@@ -28,8 +29,8 @@ fn y(v: f64) -> f64 {
 
 /// The sparkline of one annotation type over a batch's history; `None` with fewer than two
 /// defined values (one point is not a trend).
-pub fn of(points: &[Point], kind: &str, ship: f64, reconcile: f64) -> Option<Spark> {
-    let series: Vec<(usize, f64, &str)> = points
+pub fn of(points: &[Point], kind: AgreementKind, ship: f64, reconcile: f64) -> Option<Spark> {
+    let series: Vec<(usize, f64, AgreementStatus)> = points
         .iter()
         .filter_map(|p| {
             p.types.iter().find(|t| t.kind == kind).and_then(|t| t.value.map(|v| (p.episodes, v, t.status)))
@@ -62,18 +63,22 @@ mod tests {
     use crate::workflow::history::PointValue;
 
     fn point(episodes: usize, v: Option<f64>) -> Point {
-        Point { at_ms: 0, episodes, types: vec![PointValue { kind: "success", value: v, status: "ship" }] }
+        Point {
+            at_ms: 0,
+            episodes,
+            types: vec![PointValue { kind: AgreementKind::Success, value: v, status: AgreementStatus::Ship }],
+        }
     }
 
     #[test]
     fn maps_values_into_the_box_and_skips_undefined_ones() {
         let pts = [point(1, Some(1.0)), point(2, None), point(3, Some(0.0)), point(4, Some(-0.5))];
-        let s = of(&pts, "success", 0.8, 0.6).expect("three defined values");
+        let s = of(&pts, AgreementKind::Success, 0.8, 0.6).expect("three defined values");
         assert_eq!(s.points, "1.0,1.0 32.0,19.0 63.0,19.0");
         assert_eq!(s.ship_y, "4.6");
         assert_eq!(s.reconcile_y, "8.2");
         assert!(s.title.starts_with("after 1 episode: 1.000 (ship)\nafter 3 episodes"));
-        assert!(of(&pts[..2], "success", 0.8, 0.6).is_none());
-        assert!(of(&pts, "events", 0.8, 0.6).is_none());
+        assert!(of(&pts[..2], AgreementKind::Success, 0.8, 0.6).is_none());
+        assert!(of(&pts, AgreementKind::Events, 0.8, 0.6).is_none());
     }
 }
