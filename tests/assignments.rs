@@ -6,7 +6,7 @@ mod common;
 
 use axum::http::Method;
 use cairn::domain::Role;
-use common::{Auth, TestApp};
+use common::{Auth, TestApp, flows};
 use serde_json::{Value, json};
 
 /// A project with two ingested episodes (aloha_raw: 24 frames, flat: 20 frames).
@@ -41,8 +41,7 @@ async fn view_all(app: &TestApp, auth: &Auth, assignment: i64) {
 }
 
 fn record(frames: i64) -> Value {
-    json!({
-        "success": true, "score": 85, "failure_cause": null, "borderline": false,
+    flows::record(true, 85, json!({
         "confidence": 0.9, "difficulty": 0.3, "instruction": "pick up the red cube and place it on the tray",
         "segments": [
             {"phase": "reach", "start_frame": 0, "end_frame": 5, "arm": null},
@@ -50,9 +49,8 @@ fn record(frames: i64) -> Value {
             {"phase": "transport", "start_frame": 10, "end_frame": 15, "arm": null},
             {"phase": "place", "start_frame": 15, "end_frame": frames, "arm": null}
         ],
-        "events": [{"type": "first_contact", "frame": 6, "arm": null}, {"type": "release", "frame": 16, "arm": null}],
-        "metadata": {}
-    })
+        "events": [{"type": "first_contact", "frame": 6, "arm": null}, {"type": "release", "frame": 16, "arm": null}]
+    }))
 }
 
 #[tokio::test]
@@ -253,13 +251,13 @@ async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
             let store = store.clone();
             tasks.push(tokio::spawn(async move { (u, store.next_assignment_with(p.id, u, 2, 1).await) }));
         }
-        let mut got: Vec<(i64, cairn::db::Assignment)> = Vec::new();
+        let mut calls: Vec<(i64, Option<cairn::db::Assignment>)> = Vec::new();
         for t in tasks {
             let (u, r) = t.await.expect("join");
-            if let Some(a) = r.unwrap_or_else(|e| panic!("{backend}: {e}")) {
-                got.push((u, a));
-            }
+            calls.push((u, r.unwrap_or_else(|e| panic!("{backend}: {e}"))));
         }
+        let got: Vec<(i64, cairn::db::Assignment)> =
+            calls.iter().filter_map(|(u, a)| a.clone().map(|a| (*u, a))).collect();
         // Distinct assignments: 3 episodes × 2 slots.
         let mut ids: Vec<i64> = got.iter().map(|(_, a)| a.id).collect();
         ids.sort_unstable();
@@ -275,10 +273,12 @@ async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
         let before = pairs.len();
         pairs.dedup();
         assert_eq!(pairs.len(), before, "{backend}: no (episode, slot) twice");
-        // A user's two concurrent calls agree on one assignment.
+        // A user's two concurrent calls agree: both returned nothing, or both the same
+        // assignment (the second resumes what the first took; it never comes back empty).
         for &u in &users {
-            let mine: Vec<i64> = got.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.id).collect();
-            assert!(mine.is_empty() || mine.iter().all(|id| *id == mine[0]), "{backend}: user {u} got {mine:?}");
+            let mine: Vec<Option<i64>> = calls.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.as_ref().map(|a| a.id)).collect();
+            assert_eq!(mine.len(), 2, "{backend}: user {u} asked twice");
+            assert_eq!(mine[0], mine[1], "{backend}: user {u}'s two calls returned {mine:?}");
         }
     }
 }

@@ -7,27 +7,14 @@ mod common;
 
 use cairn::db::Store;
 use cairn::domain::Role;
-use common::TestApp;
+use common::{TestApp, flows};
 use serde_json::{Value, json};
-
-fn record(success: bool, score: i64) -> String {
-    json!({"success": success, "score": score, "failure_cause": if success { Value::Null } else { json!("grasp") },
-        "borderline": false, "confidence": 0.8, "difficulty": 0.4, "instruction": "pick up the red cube",
-        "segments": [], "events": [], "metadata": {}})
-    .to_string()
-}
 
 /// Inserts `labels.len()` episodes into `batch` and two annotators' submitted records.
 async fn batch(store: &Store, project: i64, batch: &str, users: [i64; 2], labels: &[[(bool, i64); 2]]) {
     let ids = common::insert_episodes(store, project, batch, labels.len(), 30).await;
-    for (slot, user) in users.iter().enumerate() {
-        for _ in 0..labels.len() {
-            let a = store.next_assignment_with(project, *user, 2, 0).await.expect("next").expect("an assignment");
-            let i = ids.iter().position(|id| *id == a.episode_id).expect("one of ours");
-            let (s, score) = labels[i][slot];
-            store.submit(&a, &record(s, score), s, "[]", 1, 0).await.expect("submit");
-        }
-    }
+    let make = |s, score| flows::record(s, score, json!({}));
+    flows::double_annotate(store, project, &ids, users, labels, make, 1).await;
 }
 
 fn case(r: &Value, kind: &str, name: &str) -> Value {

@@ -4,13 +4,12 @@
 mod common;
 
 use cairn::domain::Role;
-use common::TestApp;
+use common::{TestApp, flows};
 use serde_json::{Value, json};
 
 fn record(success: bool, score: i64) -> Value {
-    json!({"success": success, "score": score, "failure_cause": if success { Value::Null } else { json!("grasp") },
-        "borderline": false, "confidence": 0.8, "difficulty": 0.4, "instruction": "pick up the red cube and place it on the tray",
-        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null}], "events": [], "metadata": {}})
+    flows::record(success, score, json!({"instruction": "pick up the red cube and place it on the tray",
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null}]}))
 }
 
 #[tokio::test]
@@ -31,14 +30,7 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         // Episode 0: agreement. Episode 1: success differs. Episode 2: scores 90 and 30.
         let labels = [[(true, 90), (true, 85)], [(true, 90), (false, 10)], [(true, 90), (true, 30)]];
         let ids = common::insert_episodes(&store, p.id, "b", 3, 30).await;
-        for (slot, user) in [ann.id, bob.id].iter().enumerate() {
-            for _ in 0..3 {
-                let a = store.next_assignment_with(p.id, *user, 2, 0).await.expect("next").expect("one");
-                let i = ids.iter().position(|id| *id == a.episode_id).expect("ours");
-                let (s, score) = labels[i][slot];
-                store.submit(&a, &record(s, score).to_string(), s, "[]", 1, 0).await.expect("submit");
-            }
-        }
+        flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
         // What an accepted submit does after storing: re-measure the batch (the queue is synced
         // there, never on a read).
         let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;

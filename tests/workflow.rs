@@ -8,7 +8,7 @@ mod common;
 
 use axum::http::Method;
 use cairn::domain::{Role, TaskType};
-use common::{Auth, TestApp};
+use common::{Auth, TestApp, flows};
 use serde_json::{Value, json};
 
 const FRAMES: u64 = 30;
@@ -26,13 +26,10 @@ async fn next(app: &TestApp, auth: &Auth, project: i64) -> Option<Value> {
 /// A record every gate passes (with a full view heartbeat first); `tag` makes the instruction
 /// of each episode different, so the copy-paste gate stays quiet.
 fn record(success: bool, tag: i64) -> Value {
-    json!({"success": success, "score": if success { 90 } else { 20 },
-        "failure_cause": if success { Value::Null } else { json!("grasp") },
-        "borderline": false, "confidence": 0.9, "difficulty": 0.3,
+    flows::record(success, if success { 90 } else { 20 }, json!({"confidence": 0.9, "difficulty": 0.3,
         "instruction": format!("pick up the cube number {tag} and place it on the tray"),
         "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 8}, {"phase": "grasp", "start_frame": 8, "end_frame": 15},
-                     {"phase": "transport", "start_frame": 15, "end_frame": 22}, {"phase": "place", "start_frame": 22, "end_frame": 30}],
-        "events": [], "metadata": {}})
+                     {"phase": "transport", "start_frame": 15, "end_frame": 22}, {"phase": "place", "start_frame": 22, "end_frame": 30}]}))
 }
 
 /// Views the whole episode and submits; returns the submit response body.
@@ -338,7 +335,7 @@ async fn routing_and_concurrent_next_calls_never_overlap() {
                         a.assignment.episode_id
                     );
                     // Submitted, so that the next round's `next` hands out a new episode.
-                    if a.assignment.status == "in_progress" {
+                    if a.assignment.status == cairn::domain::status::AssignmentStatus::InProgress {
                         let rec = record(true, a.assignment.episode_id).to_string();
                         store.submit(&a.assignment, &rec, true, "[]", 1, 0).await.expect("submit");
                     }

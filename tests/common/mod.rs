@@ -7,6 +7,8 @@
 
 #![allow(dead_code, missing_docs)]
 
+pub mod flows;
+
 use axum::Router;
 use axum::body::Body;
 use axum::http::{HeaderMap, Method, Request, StatusCode, header};
