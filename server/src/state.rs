@@ -16,7 +16,6 @@ use std::sync::{Arc, Mutex};
 /// Shared, cheaply cloned application state.
 #[derive(Clone)]
 pub struct AppState {
-    /// The database.
     pub store: Store,
     /// The resolved configuration.
     pub config: Arc<Config>,

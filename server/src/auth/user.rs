@@ -22,7 +22,6 @@ pub enum AuthMethod {
 /// with 401 before the handler runs.
 #[derive(Clone, Debug)]
 pub struct CurrentUser {
-    /// The user.
     pub user: User,
     /// How they authenticated.
     pub method: AuthMethod,

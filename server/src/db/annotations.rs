@@ -7,11 +7,9 @@ use super::{Store, StoreError, with_pool};
 /// One submitted annotation, as agreement sees it.
 #[derive(Clone, Debug, sqlx::FromRow)]
 pub struct BatchAnnotation {
-    /// Batch.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,
-    /// Episode.
     pub episode_id: i64,
     /// The episode's reference-camera frames.
     pub frame_count: i64,
@@ -48,7 +46,6 @@ impl Store {
 /// A project's queue sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, sqlx::FromRow)]
 pub struct QueueSizes {
-    /// Episodes.
     pub episodes: i64,
     /// Assignments in progress.
     pub in_progress: i64,

@@ -18,11 +18,8 @@ pub struct LatestSubmission {
 /// An assignment: one annotator, one episode.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct Assignment {
-    /// Database id.
     pub id: i64,
-    /// Project.
     pub project_id: i64,
-    /// Episode.
     pub episode_id: i64,
     /// Annotator.
     pub user_id: i64,
@@ -44,7 +41,6 @@ pub struct Assignment {
 /// An assignment as the queue page lists it.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct AssignmentListed {
-    /// The assignment.
     #[sqlx(flatten)]
     #[serde(flatten)]
     pub assignment: Assignment,

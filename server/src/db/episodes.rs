@@ -6,7 +6,6 @@ use crate::ingest::manifest::Manifest;
 
 /// What the ingest pipeline inserts for one episode.
 pub struct NewEpisode<'a> {
-    /// Project.
     pub project_id: i64,
     /// Batch name (created when new).
     pub batch: &'a str,

@@ -7,9 +7,7 @@ use utoipa::ToSchema;
 /// A halt of a batch (open while `reopened_ms` is null).
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct BatchHold {
-    /// Database id.
     pub id: i64,
-    /// Batch.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,

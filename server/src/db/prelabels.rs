@@ -4,9 +4,7 @@ use super::{BeginWrite, Store, StoreError, with_pool};
 
 /// One pre-label to store.
 pub struct NewPrelabel<'a> {
-    /// Episode.
     pub episode_id: i64,
-    /// Success.
     pub success: bool,
     /// Confidence, 0–1.
     pub confidence: f64,

@@ -20,7 +20,6 @@ pub struct ProtocolVersion {
 /// An edge-case note on a protocol version.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct ProtocolNote {
-    /// Database id.
     pub id: i64,
     /// The version it amends.
     pub version: i64,

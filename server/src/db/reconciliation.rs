@@ -7,11 +7,8 @@ use utoipa::ToSchema;
 /// A reconciliation item as stored.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct Reconciliation {
-    /// Database id.
     pub id: i64,
-    /// Project.
     pub project_id: i64,
-    /// Episode.
     pub episode_id: i64,
     /// Why (JSON list of `{code, detail}`).
     #[serde(skip)]

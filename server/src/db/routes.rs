@@ -30,7 +30,6 @@ pub struct OpenSlots {
 /// An episode's tier-1 route as stored.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct EpisodeRoute {
-    /// Episode.
     pub episode_id: i64,
     /// Where tier 1 sent it.
     #[sqlx(try_from = "String")]
@@ -39,7 +38,6 @@ pub struct EpisodeRoute {
     pub source: String,
     /// Its success call.
     pub success: bool,
-    /// Its confidence.
     pub confidence: f64,
     /// The protocol version the decision was made under.
     pub protocol_version: i64,
@@ -52,7 +50,6 @@ pub struct EpisodeRoute {
 /// Tier-1 figures of a batch, for the dashboard.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, ToSchema, sqlx::FromRow)]
 pub struct BatchTier1 {
-    /// Batch.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,

@@ -173,7 +173,6 @@ pub fn krippendorff(data: &[Vec<Option<f64>>], metric: Metric) -> Option<f64> {
 /// A segment as the agreement functions see it: phase and frames `[start, end)`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Span {
-    /// Phase.
     pub phase: String,
     /// First frame.
     pub start: i64,

@@ -30,7 +30,6 @@ pub struct Event {
     /// `first_contact`, `stable_grasp` or `release`.
     #[serde(rename = "type")]
     pub kind: String,
-    /// The frame.
     pub frame: i64,
     /// `left` or `right` for bimanual lanes, else null.
     #[serde(default)]

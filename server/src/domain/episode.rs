@@ -7,9 +7,7 @@ use utoipa::ToSchema;
 /// A batch: a set of episodes of one project that agreement is computed over.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct Batch {
-    /// Database id.
     pub id: i64,
-    /// Project.
     pub project_id: i64,
     /// Name, unique in the project.
     pub name: String,
@@ -22,11 +20,8 @@ pub struct Batch {
 /// An episode without its cameras and streams (list views).
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct EpisodeSummary {
-    /// Database id.
     pub id: i64,
-    /// Project.
     pub project_id: i64,
-    /// Batch id.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,
@@ -62,7 +57,6 @@ pub struct Camera {
     /// Position in the episode (media files `cam<index>`).
     #[serde(skip)]
     pub index: i64,
-    /// Name.
     pub name: String,
     /// Frames.
     pub frame_count: i64,
@@ -87,7 +81,6 @@ pub struct Stream {
     /// Position in the episode (media files `stream<index>`).
     #[serde(skip)]
     pub index: i64,
-    /// Name.
     pub name: String,
     /// `joint_position`, `joint_velocity`, `wrench`, `gripper`, `ee_pose`, `action` or `other`.
     pub kind: String,
@@ -110,12 +103,9 @@ pub struct Stream {
 /// An episode with everything the viewer needs.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct EpisodeDetail {
-    /// The episode.
     #[serde(flatten)]
     pub episode: EpisodeSummary,
-    /// Its cameras.
     pub cameras: Vec<Camera>,
-    /// Its streams.
     pub streams: Vec<Stream>,
     /// Format-specific attributes from the file.
     pub attrs: serde_json::Value,

@@ -7,7 +7,6 @@ use utoipa::ToSchema;
 /// An account. The password hash never leaves the store through this type.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
 pub struct User {
-    /// Database id.
     pub id: i64,
     /// Unique login name.
     pub username: String,
@@ -22,7 +21,6 @@ pub struct User {
 /// A project: episodes, members and (later) a protocol.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
 pub struct Project {
-    /// Database id.
     pub id: i64,
     /// Unique name.
     pub name: String,
@@ -48,7 +46,6 @@ pub struct Member {
 /// An API token's metadata; the secret itself is shown once at creation and stored hashed.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
 pub struct ApiToken {
-    /// Database id.
     pub id: i64,
     /// Owner.
     pub user_id: i64,

@@ -117,7 +117,6 @@ pub struct Protocol {
     /// Custom fields of the form.
     #[serde(default)]
     pub metadata_fields: Vec<MetadataField>,
-    /// Thresholds.
     #[serde(default)]
     pub thresholds: ProtocolThresholds,
     /// Annotators per episode (tier 2).

@@ -48,22 +48,17 @@ impl TryFrom<String> for Route {
 /// An episode tier 1 may route: it has a confident pre-label and no human has started it.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct Candidate {
-    /// Episode.
     pub episode_id: i64,
-    /// Its batch.
     pub batch_id: i64,
     /// The most confident pre-label's success call.
     pub success: bool,
-    /// Its confidence.
     pub confidence: f64,
-    /// Its source.
     pub source: String,
 }
 
 /// What a batch already has: episodes routed, and how many of them were spot-checks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, sqlx::FromRow)]
 pub struct BatchRouted {
-    /// Batch.
     pub batch_id: i64,
     /// Episodes routed by tier 1.
     pub routed: i64,

@@ -19,7 +19,6 @@ pub struct VocabObject {
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Vocabulary {
-    /// Objects.
     #[serde(default)]
     pub objects: Vec<VocabObject>,
     /// Colour words.

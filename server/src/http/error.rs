@@ -13,7 +13,6 @@ use utoipa::ToSchema;
 /// The JSON body of every error response.
 #[derive(Serialize, ToSchema)]
 pub struct ErrorBody {
-    /// The error.
     pub error: ErrorDetail,
 }
 

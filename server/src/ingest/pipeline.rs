@@ -20,7 +20,6 @@ use utoipa::ToSchema;
 /// Everything ingest needs, shared by the server and the CLI.
 #[derive(Clone)]
 pub struct Ingestor {
-    /// The database.
     pub store: Store,
     /// The media store.
     pub media: Arc<LocalMedia>,
@@ -33,7 +32,6 @@ pub struct Ingestor {
 /// One file to ingest.
 #[derive(Clone, Debug)]
 pub struct Request {
-    /// Project.
     pub project_id: i64,
     /// Batch name.
     pub batch: String,

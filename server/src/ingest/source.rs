@@ -75,9 +75,7 @@ pub struct EpisodeFacts {
     pub format: String,
     /// Task text.
     pub task: Option<String>,
-    /// Robot.
     pub robot: Option<String>,
-    /// Operator.
     pub operator: Option<String>,
     /// Other scalar root attributes.
     pub attrs: std::collections::BTreeMap<String, String>,

@@ -16,7 +16,6 @@ use utoipa::ToSchema;
 /// One batch's agreement.
 #[derive(Serialize, ToSchema)]
 pub struct BatchAgreement {
-    /// Batch id.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,

@@ -56,11 +56,9 @@ pub struct Point {
 /// One batch's history, oldest point first.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct BatchHistory {
-    /// Batch id.
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,
-    /// Points.
     pub points: Vec<Point>,
 }
 

@@ -33,7 +33,6 @@ pub struct Side {
 /// A queue item with everything the reviewer needs.
 #[derive(Serialize, ToSchema)]
 pub struct Item {
-    /// The item.
     #[serde(flatten)]
     pub item: Reconciliation,
     /// Why it is here.

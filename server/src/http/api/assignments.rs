@@ -28,7 +28,6 @@ use utoipa::{IntoParams, ToSchema};
 /// An assignment with what the annotate page needs to resume it.
 #[derive(Serialize, ToSchema)]
 pub struct AssignmentView {
-    /// The assignment.
     pub assignment: Assignment,
     /// The last autosaved draft, exactly as saved (null before the first save).
     pub draft: Option<serde_json::Value>,
@@ -36,7 +35,6 @@ pub struct AssignmentView {
     pub annotation: Option<serde_json::Value>,
     /// The protocol the record is checked against (the project's current version).
     pub protocol: Protocol,
-    /// Its version.
     pub protocol_version: i64,
     /// View analytics so far.
     pub views: ViewStats,
@@ -160,7 +158,6 @@ pub async fn heartbeat(
 pub struct Submitted {
     /// `accepted`, or `rejected` by a quality gate (the assignment stays with the annotator).
     pub status: SubmitStatus,
-    /// The assignment.
     pub assignment: Assignment,
     /// The record as stored (accepted) or as submitted (rejected).
     pub record: serde_json::Value,

@@ -41,7 +41,6 @@ fn fifty() -> i64 {
 /// One page of episodes.
 #[derive(Serialize, ToSchema)]
 pub struct EpisodePage {
-    /// The episodes.
     pub episodes: Vec<EpisodeSummary>,
     /// Episodes matching the filter.
     pub total: i64,

@@ -15,7 +15,6 @@ use utoipa::ToSchema;
 /// The current user and the projects they can see.
 #[derive(Serialize, ToSchema)]
 pub struct MeResponse {
-    /// The user.
     pub user: User,
     /// Projects visible to the user (all, for an admin).
     pub projects: Vec<Project>,

@@ -345,7 +345,6 @@ pub struct SampleAt {
     pub sample_index: u32,
     /// The sample's episode time, ns.
     pub t_ns: i64,
-    /// Channel names.
     pub channel_names: Vec<String>,
     /// The sample's values.
     pub values: Vec<f64>,
@@ -410,7 +409,6 @@ pub async fn values_at(
 /// reference frame.
 #[derive(Serialize, ToSchema)]
 pub struct Alignment {
-    /// The reference camera.
     pub reference_camera: String,
     /// Episode time of each reference frame, ns.
     pub frame_t_ns: Vec<i64>,

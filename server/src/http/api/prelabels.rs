@@ -19,7 +19,6 @@ use utoipa::ToSchema;
 pub struct PrelabelImport {
     /// The automation's name ("vlm-success-v3").
     pub source: String,
-    /// The labels.
     pub labels: Vec<Prelabel>,
 }
 

@@ -48,10 +48,8 @@ pub async fn create(
 /// A project with its members.
 #[derive(Serialize, ToSchema)]
 pub struct ProjectDetail {
-    /// The project.
     #[serde(flatten)]
     pub project: Project,
-    /// Its members.
     pub members: Vec<Member>,
 }
 

@@ -21,7 +21,6 @@ use utoipa::ToSchema;
 pub struct LoginRequest {
     /// Login name.
     pub username: String,
-    /// Password.
     pub password: String,
 }
 
