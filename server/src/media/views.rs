@@ -64,7 +64,6 @@ pub struct SampleAt {
     pub sample_index: u32,
     /// The sample's episode time, ns.
     pub t_ns: i64,
-    /// Channel names.
     pub channel_names: Vec<String>,
     /// The sample's values.
     pub values: Vec<f64>,
@@ -87,7 +86,6 @@ pub struct FrameValues {
 /// reference frame.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct Alignment {
-    /// The reference camera.
     pub reference_camera: String,
     /// Episode time of each reference frame, ns.
     pub frame_t_ns: Vec<i64>,
