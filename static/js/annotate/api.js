@@ -1,5 +1,8 @@
 // @ts-check
-/** Thin wrappers over Cairn's JSON API for the annotate page. */
+/**
+ * Thin wrappers over Cairn's API for the annotate page: every request the page makes goes
+ * through here (except the `keepalive` flushes on leaving, which must outlive the page).
+ */
 
 /** An API failure with the server's error code and message. */
 export class ApiError extends Error {
@@ -75,4 +78,50 @@ export async function fetchFrames(episode, camera, start, count, kind = "frames"
   });
   if (!resp.ok) throw new ApiError(resp.status, "frames", `frames ${start}+${count}: ${resp.status}`, undefined);
   return splitFrames(await resp.arrayBuffer());
+}
+
+/**
+ * GETs JSON that a newer request may make obsolete (`signal` aborts it). A failure is an
+ * `ApiError` whose message is the server's, or `HTTP <status>` when the body says nothing.
+ * @param {string} path
+ * @param {AbortSignal} signal
+ * @returns {Promise<any>}
+ */
+async function getJson(path, signal) {
+  const resp = await fetch(path, { signal, headers: { Accept: "application/json" } });
+  if (!resp.ok) {
+    const body = await resp.json().catch(() => null);
+    const e = body && typeof body === "object" && body.error ? body.error : {};
+    const message = typeof e.message === "string" ? e.message : `HTTP ${resp.status}`;
+    throw new ApiError(resp.status, e.code ?? "error", message, e.field);
+  }
+  return resp.json();
+}
+
+/**
+ * A window of a sensor stream: samples with episode times in [startNs, endNs], at most
+ * `maxPoints` of them (min/max buckets when there are more).
+ * @param {string | number} episode
+ * @param {string} stream
+ * @param {number} startNs
+ * @param {number} endNs
+ * @param {number} maxPoints
+ * @param {AbortSignal} signal
+ * @returns {Promise<import("./plots/window.js").StreamWindow>}
+ */
+export function streamWindow(episode, stream, startNs, endNs, maxPoints, signal) {
+  const path = `/api/v1/episodes/${encodeURIComponent(String(episode))}/streams/${encodeURIComponent(stream)}`
+    + `?start_ns=${startNs}&end_ns=${endNs}&max_points=${maxPoints}`;
+  return getJson(path, signal);
+}
+
+/**
+ * The values of every stream at reference frame `k` (each stream's sample there).
+ * @param {string | number} episode
+ * @param {number} k
+ * @param {AbortSignal} signal
+ * @returns {Promise<import("./plots/readout.js").FrameValues>}
+ */
+export function frameValues(episode, k, signal) {
+  return getJson(`/api/v1/episodes/${encodeURIComponent(String(episode))}/frames/${k}/values`, signal);
 }

@@ -1,5 +1,9 @@
 // @ts-check
-/** The episode form and the lists of marks, bound to the store both ways. */
+/**
+ * The episode form and the lists of marks, bound to the store both ways: inputs dispatch
+ * commands (`setForm`, `typeInstruction`, `seek`, `removeSegment`, `deleteEvent`), and the
+ * fields are redrawn from the store when a `Change` says the document changed.
+ */
 
 /** Partial-credit bands and training weights (shared/domain.md). */
 export function scoreBand(/** @type {number} */ s) {
@@ -57,33 +61,30 @@ export function bindForm(form, store) {
       const v = field.type === "boolean" ? i.checked : field.type === "number" ? (i.value === "" ? null : Number(i.value)) : i.value;
       if (v === null || v === "") delete m[field.name];
       else m[field.name] = v;
-      store.setForm({ metadata: m });
+      store.dispatch({ type: "setForm", patch: { metadata: m } });
     });
   }
   const out = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
-  let lastTyping = 0;
-
   form.addEventListener("change", (e) => {
     const t = /** @type {HTMLInputElement} */ (e.target);
+    /** @type {Partial<import("./doc.js").Form> | null} */
+    let patch = null;
     switch (t.name) {
-      case "success": store.setForm({ success: t.value === "true" }); break;
-      case "score": store.setForm({ score: Number(t.value) }); break;
-      case "failure_cause": store.setForm({ failure_cause: t.value || null }); break;
-      case "borderline": store.setForm({ borderline: t.checked }); break;
-      case "confidence": store.setForm({ confidence: Number(t.value) }); break;
-      case "difficulty": store.setForm({ difficulty: Number(t.value) }); break;
+      case "success": patch = { success: t.value === "true" }; break;
+      case "score": patch = { score: Number(t.value) }; break;
+      case "failure_cause": patch = { failure_cause: t.value || null }; break;
+      case "borderline": patch = { borderline: t.checked }; break;
+      case "confidence": patch = { confidence: Number(t.value) }; break;
+      case "difficulty": patch = { difficulty: Number(t.value) }; break;
       default: break;
     }
+    if (patch) store.dispatch({ type: "setForm", patch });
   });
   form.addEventListener("input", (e) => {
     const t = /** @type {HTMLInputElement} */ (e.target);
     if (t.name === "instruction") {
-      // One undo step per pause in typing, not per key.
-      const now = performance.now();
-      if (now - lastTyping > 1000) store.snapshot();
-      lastTyping = now;
-      store.doc.form.instruction = t.value;
-      store.emit("form");
+      // The store joins quick typing into one undo step.
+      store.dispatch({ type: "typeInstruction", text: t.value, at: performance.now() });
     } else if (t.name === "score" || t.name === "confidence" || t.name === "difficulty") {
       show();
     }
@@ -137,7 +138,7 @@ export function bindForm(form, store) {
     go.type = "button";
     go.className = "link";
     go.textContent = text;
-    go.addEventListener("click", () => store.seek(frame, "seek"));
+    go.addEventListener("click", () => store.dispatch({ type: "seek", frame }));
     const del = document.createElement("button");
     del.type = "button";
     del.className = "link danger";
@@ -151,17 +152,17 @@ export function bindForm(form, store) {
   function marks() {
     segList.replaceChildren(
       ...store.doc.segments.map((s) =>
-        item(`${s.arm ? s.arm + " " : ""}${s.phase} [${s.start_frame}, ${s.end_frame})`, s.start_frame, () => store.removeSegment(s))),
+        item(`${s.arm ? s.arm + " " : ""}${s.phase} [${s.start_frame}, ${s.end_frame})`, s.start_frame, () => store.dispatch({ type: "removeSegment", segment: s }))),
     );
     evList.replaceChildren(
       ...store.doc.events.map((e) =>
-        item(`${e.type.replace("_", " ")} @ ${e.frame}${e.arm ? " " + e.arm : ""}`, e.frame, () => store.deleteEvent(e))),
+        item(`${e.type.replace("_", " ")} @ ${e.frame}${e.arm ? " " + e.arm : ""}`, e.frame, () => store.dispatch({ type: "deleteEvent", event: e }))),
     );
   }
 
-  store.subscribe((why) => {
-    if (why === "form" || why === "doc") show();
-    if (why === "doc") marks();
+  store.subscribe((c) => {
+    if (c.docChanged) show();
+    if (c.marksChanged) marks();
   });
   show();
   marks();

@@ -1,15 +1,30 @@
 // @ts-check
 /**
- * Keyboard shortcuts for every action, and the help overlay listing them. Keys act only when
- * focus is not in a text field, a select or a slider (Ctrl+Enter always does; Escape leaves
- * the field).
+ * Keyboard shortcuts and the help overlay listing them: one table of bindings, one keydown
+ * listener, and each key is handled by exactly one binding (the first whose test matches).
+ * Keys act only when focus is not in a text field, a select or a slider, except bindings
+ * marked `always` (Ctrl+Enter submits from anywhere; Escape leaves the field).
  */
 
 /**
- * @typedef {{keys: string, label: string, test: (e: KeyboardEvent) => boolean, run: () => void, always?: boolean}} Binding
+ * `keys` and `label` are what the help overlay shows; `keepDefault` leaves the browser's own
+ * handling of the key alone (every other match is `preventDefault`ed).
+ * @typedef {{keys: string, label: string, test: (e: KeyboardEvent) => boolean, run: (e: KeyboardEvent) => void,
+ *   always?: boolean, keepDefault?: boolean}} Binding
  */
 
 /**
+ * Whether `target` keeps its own keys: text fields, selects and sliders (arrows move a slider).
+ * @param {EventTarget | null} target
+ */
+export function isTyping(target) {
+  return target instanceof HTMLTextAreaElement
+    || (target instanceof HTMLInputElement && !["radio", "checkbox", "button"].includes(target.type))
+    || target instanceof HTMLSelectElement;
+}
+
+/**
+ * Fills the help overlay's table and listens for the keys.
  * @param {Binding[]} bindings
  * @param {HTMLDialogElement} help
  */
@@ -31,20 +46,11 @@ export function installKeys(bindings, help) {
     }),
   );
   document.addEventListener("keydown", (e) => {
-    const t = /** @type {HTMLElement} */ (e.target);
-    // Text fields, selects and sliders keep their own keys (arrows move a slider); Escape
-    // leaves them and gives the keys back to the timeline.
-    const typing = t instanceof HTMLTextAreaElement
-      || (t instanceof HTMLInputElement && !["radio", "checkbox", "button"].includes(t.type))
-      || t instanceof HTMLSelectElement;
-    if (typing && e.key === "Escape") {
-      t.blur();
-      return;
-    }
+    const typing = isTyping(e.target);
     for (const b of bindings) {
       if ((!typing || b.always) && b.test(e)) {
-        e.preventDefault();
-        b.run();
+        if (!b.keepDefault) e.preventDefault();
+        b.run(e);
         return;
       }
     }
@@ -58,4 +64,13 @@ export function installKeys(bindings, help) {
  */
 export function plain(key, shift = false) {
   return (/** @type {KeyboardEvent} */ e) => e.key === key && !e.ctrlKey && !e.metaKey && !e.altKey && e.shiftKey === shift;
+}
+
+/**
+ * A Ctrl (or Cmd) key test.
+ * @param {string} key  lower case
+ * @param {boolean} [shift]
+ */
+export function ctrl(key, shift = false) {
+  return (/** @type {KeyboardEvent} */ e) => (e.ctrlKey || e.metaKey) && e.key.toLowerCase() === key && e.shiftKey === shift;
 }

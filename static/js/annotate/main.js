@@ -1,8 +1,10 @@
 // @ts-check
 /**
  * The annotate page: one frame-accurate timeline for every camera and sensor stream.
- * Wires the store (state and commands), the camera panels, the timeline, the plots, the
- * form, the keyboard, autosave, view analytics and submission.
+ * Wires the store (all state; every input is a command to `store.dispatch`) to its views: the
+ * camera panels, the timeline, the plots, the form, the transport bar, playback, the keyboard,
+ * autosave, view analytics and submission. Painting is one `requestAnimationFrame` callback
+ * that draws only when the frame changed or its pictures arrived.
  */
 
 import { call, ApiError } from "./api.js";
@@ -10,7 +12,9 @@ import { Store } from "./store.js";
 import { Cameras } from "./cameras.js";
 import { Timeline } from "./timeline.js";
 import { bindForm } from "./form.js";
-import { installKeys, plain } from "./keys.js";
+import { installKeys } from "./keys.js";
+import { keyBindings, transportCommands } from "./bindings.js";
+import { startPlayback } from "./playback.js";
 import { Analytics } from "./analytics.js";
 
 const root = /** @type {HTMLElement} */ (document.getElementById("annotate"));
@@ -32,11 +36,10 @@ async function boot() {
   const store = new Store(frames, view.protocol);
   const submitted = view.assignment.status === "submitted";
   if (view.annotation) {
-    store.restore({ segments: view.annotation.segments, events: view.annotation.events, form: view.annotation });
+    store.dispatch({ type: "load", draft: { segments: view.annotation.segments, events: view.annotation.events, form: view.annotation } });
   } else if (view.draft) {
-    store.restore(view.draft);
+    store.dispatch({ type: "load", draft: view.draft });
   }
-  store.undoStack = [];
 
   const cameras = new Cameras($("cameras"), episode, alignment);
   const timeline = new Timeline(/** @type {HTMLCanvasElement} */ ($("timeline")), store, episode);
@@ -46,7 +49,7 @@ async function boot() {
   let plots = null;
   import("./plots.js")
     .then((m) => {
-      plots = m.createPlots($("plots"), { episode, alignment, onSeek: (/** @type {number} */ k) => store.seek(k, "seek") });
+      plots = m.createPlots($("plots"), { episode, alignment, store });
       plots?.setFrame(store.frame);
     })
     .catch((e) => {
@@ -85,91 +88,53 @@ async function boot() {
     });
   }
   cameras.onLoad = schedule;
-  store.subscribe((why) => {
+  store.subscribe((c) => {
     // The position is known at once; the pictures follow on the next animation frame.
     readout.dataset.frame = String(store.frame);
-    if (why === "step" || why === "seek") {
+    if (c.frameChanged === "step" || c.frameChanged === "seek") {
       stepStart = performance.now();
-      timeline.follow();
       cameras.prefetch(store.frame - 16, store.frame + 32);
     }
-    if (why === "seek") analytics.seek();
+    if (c.frameChanged === "seek") analytics.seek();
     schedule();
   });
 
-  // ----- playback: every frame in order, in lockstep, never ahead of its pictures -----
+  // ----- playback and the transport bar -----
+  startPlayback({ store, cameras, frameTimes: refTimes, perf });
   const playButton = $("play-button");
-  let due = 0;
-  function setPlaying(/** @type {boolean} */ on) {
-    if (on && store.frame >= frames - 1) store.seek(0, "seek");
-    store.playing = on;
-    playButton.textContent = on ? "⏸" : "▶";
-    analytics.playback(on, store.speed);
-    if (on) {
-      due = performance.now();
-      requestAnimationFrame(playTick);
-    }
-  }
-  function interval(/** @type {number} */ k) {
-    const next = refTimes[Math.min(k + 1, frames - 1)] - refTimes[k];
-    return (next > 0 ? next / 1e6 : 1000 / 30) / store.speed;
-  }
-  function playTick(/** @type {number} */ now) {
-    if (!store.playing) return;
-    cameras.prefetch(store.frame, store.frame + Math.ceil(48 * store.speed));
-    if (now >= due) {
-      const next = store.frame + 1;
-      if (next >= frames) {
-        setPlaying(false);
-        return;
-      }
-      if (cameras.ready(next)) {
-        if (now - due > interval(store.frame)) perf.late += 1;
-        due = Math.max(due + interval(store.frame), now - interval(store.frame));
-        store.seek(next, "play");
-        perf.played += 1;
-      } else {
-        perf.stalls += 1;
-      }
-    }
-    requestAnimationFrame(playTick);
-  }
-
-  // ----- commands -----
-  const step = (/** @type {number} */ d) => store.seek(store.frame + d, "step");
   const speedSel = /** @type {HTMLSelectElement} */ ($("speed"));
-  const speeds = [0.25, 0.5, 1, 1.5, 2];
-  function setSpeed(/** @type {number} */ s) {
-    store.speed = s;
-    speedSel.value = String(s);
-    if (store.playing) analytics.playback(true, s);
-  }
-  speedSel.addEventListener("change", () => setSpeed(Number(speedSel.value)));
+  const laneLabel = $("lane-label");
+  const showLane = () => {
+    laneLabel.textContent = store.arm ? `lane: ${store.arm} arm (Tab switches)` : "lane: single";
+  };
+  store.subscribe((c) => {
+    if (c.playingChanged) {
+      playButton.textContent = store.playing ? "⏸" : "▶";
+      analytics.playback(store.playing, store.speed);
+    }
+    if (c.speedChanged) {
+      speedSel.value = String(store.speed);
+      if (store.playing) analytics.playback(true, store.speed);
+    }
+    if (c.armChanged) showLane();
+  });
+  speedSel.addEventListener("change", () => store.dispatch({ type: "setSpeed", speed: Number(speedSel.value) }));
   const gotoInput = /** @type {HTMLInputElement} */ ($("goto"));
   gotoInput.max = String(frames - 1);
   gotoInput.addEventListener("keydown", (e) => {
     if (e.key === "Enter") {
       e.preventDefault();
-      store.seek(Number(gotoInput.value), "seek");
+      store.dispatch({ type: "seek", frame: Number(gotoInput.value) });
       gotoInput.blur();
     }
   });
-  /** @type {Record<string, () => void>} */
-  const commands = {
-    start: () => store.seek(0, "seek"),
-    end: () => store.seek(frames - 1, "seek"),
-    back1: () => step(-1),
-    back10: () => step(-10),
-    fwd1: () => step(1),
-    fwd10: () => step(10),
-    play: () => setPlaying(!store.playing),
-  };
+  const transport = transportCommands(store);
   for (const b of root.querySelectorAll("[data-cmd]")) {
-    b.addEventListener("click", () => commands[/** @type {HTMLElement} */ (b).dataset.cmd ?? ""]?.());
+    const cmd = transport[/** @type {HTMLElement} */ (b).dataset.cmd ?? ""];
+    if (cmd) b.addEventListener("click", () => store.dispatch(cmd));
   }
   $("zoom-fit").addEventListener("click", () => timeline.fit());
-  const laneLabel = $("lane-label");
-  laneLabel.textContent = store.protocol.bimanual ? "lane: left arm (Tab switches)" : "lane: single";
+  showLane();
 
   // ----- autosave -----
   const saveState = $("save-state");
@@ -199,8 +164,8 @@ async function boot() {
         });
     }, 600);
   }
-  store.subscribe((why) => {
-    if (why === "doc" || why === "form") autosave();
+  store.subscribe((c) => {
+    if (c.docChanged) autosave();
   });
   // Leaving (reload, close, crash of the tab's navigation): flush the draft and the playhead
   // with a request that outlives the page.
@@ -268,66 +233,7 @@ async function boot() {
   // ----- keyboard -----
   const help = /** @type {HTMLDialogElement} */ ($("help"));
   $("help-button").addEventListener("click", () => help.showModal());
-  const phaseKeys = store.protocol.phases.slice(0, 9).map((phase, i) => ({
-    keys: String(i + 1), label: `start phase "${phase}" at the playhead`,
-    test: plain(String(i + 1)), run: () => store.startPhase(phase),
-  }));
-  const eventKeys = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "release"]]
-    .filter(([, t]) => store.protocol.events.includes(t))
-    .map(([key, type]) => ({
-      keys: key.toUpperCase(), label: `mark ${type.replace("_", " ")} at the playhead`,
-      test: plain(key), run: () => store.markEvent(type),
-    }));
-  const ctrl = (/** @type {string} */ k, shift = false) => (/** @type {KeyboardEvent} */ e) =>
-    (e.ctrlKey || e.metaKey) && e.key.toLowerCase() === k && e.shiftKey === shift;
-  installKeys([
-    { keys: "→", label: "next frame", test: plain("ArrowRight"), run: () => step(1) },
-    { keys: "←", label: "previous frame", test: plain("ArrowLeft"), run: () => step(-1) },
-    { keys: "Shift+→", label: "forward 10 frames", test: plain("ArrowRight", true), run: () => step(10) },
-    { keys: "Shift+←", label: "back 10 frames", test: plain("ArrowLeft", true), run: () => step(-10) },
-    { keys: "Home", label: "first frame", test: plain("Home"), run: commands.start },
-    { keys: "End", label: "last frame", test: plain("End"), run: commands.end },
-    { keys: "Space", label: "play / pause", test: plain(" "), run: commands.play },
-    { keys: "- / =", label: "slower / faster (0.25× to 2×)", test: (e) => e.key === "-" || e.key === "=",
-      run: () => {}, },
-    { keys: "F", label: "go to frame…", test: plain("f"), run: () => gotoInput.focus() },
-    ...phaseKeys,
-    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: () => store.split() },
-    { keys: "[", label: "start the segment here", test: plain("["), run: () => store.trim("start") },
-    { keys: "]", label: "end the segment here (this frame is its last)", test: plain("]"), run: () => store.trim("end") },
-    { keys: "Delete", label: "delete the segment at the playhead", test: (e) => e.key === "Delete" || e.key === "Backspace",
-      run: () => store.deleteSegment() },
-    ...eventKeys,
-    ...(store.protocol.bimanual ? [{ keys: "Tab", label: "switch arm lane", test: plain("Tab"), run: () => {
-      store.arm = store.arm === "left" ? "right" : "left";
-      laneLabel.textContent = `lane: ${store.arm} arm (Tab switches)`;
-      store.emit("doc");
-    } }] : []),
-    { keys: "S", label: "outcome: success", test: plain("s"), run: () => store.setForm({ success: true }) },
-    { keys: "P", label: "partial credit slider (arrows, Home/End; Esc back)", test: plain("p"),
-      run: () => /** @type {HTMLElement} */ (root.querySelector("input[name=score]")).focus() },
-    { keys: "I", label: "write the instruction (Esc back)", test: plain("i"),
-      run: () => /** @type {HTMLElement} */ (root.querySelector("textarea[name=instruction]")).focus() },
-    { keys: "X", label: "outcome: failure", test: plain("x"), run: () => store.setForm({ success: false }) },
-    { keys: "Alt+1…4", label: "enlarge camera 1–4 (again to restore)", test: (e) => e.altKey && /^[1-4]$/.test(e.key),
-      run: () => {} },
-    { keys: "Ctrl+Z", label: "undo a mark", test: ctrl("z"), run: () => store.undo() },
-    { keys: "Ctrl+Shift+Z / Ctrl+Y", label: "redo", test: (e) => ctrl("z", true)(e) || ctrl("y")(e), run: () => store.redo() },
-    { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && e.key === "Enter", run: submit, always: true },
-    { keys: "?", label: "this help", test: (e) => e.key === "?", run: () => help.showModal() },
-    { keys: "Esc", label: "leave a form field (give the keys back to the timeline)", test: () => false, run: () => {} },
-  ], help);
-  // Keys whose action needs the event itself.
-  document.addEventListener("keydown", (e) => {
-    const t = /** @type {HTMLElement} */ (e.target);
-    if (t instanceof HTMLTextAreaElement || t instanceof HTMLSelectElement
-      || (t instanceof HTMLInputElement && !["radio", "checkbox", "button"].includes(t.type))) return;
-    if (e.altKey && /^[1-4]$/.test(e.key)) cameras.enlarge(Number(e.key) - 1);
-    if (e.key === "-" || e.key === "=") {
-      const i = speeds.indexOf(store.speed) + (e.key === "=" ? 1 : -1);
-      setSpeed(speeds[Math.max(0, Math.min(speeds.length - 1, i))]);
-    }
-  });
+  installKeys(keyBindings({ store, root, help, gotoInput, enlarge: (i) => cameras.enlarge(i), submit }), help);
 
   cameras.prefetch(0, 48);
   schedule();

@@ -1,57 +1,187 @@
 // @ts-check
 /**
- * The annotate page's state and the one reducer every input goes through. The integer
- * reference-frame index is the canonical position; marks are frame numbers on that camera.
- * Marks and form fields have undo/redo; playback state does not.
+ * The annotate page's state, and the one way to change it: `dispatch(command)`.
+ *
+ * The store owns everything the page's parts share: the playhead (`frame`, the integer
+ * reference-camera frame index, canonical everywhere), playback (`playing`, `speed`), the active
+ * lane (`arm`), the two time windows (`views.timeline`, `views.plots`) and the document (marks and
+ * form, with undo/redo). Modules read its getters and send commands; none writes a field. Every
+ * `dispatch` returns a `Change` saying what moved (`frameChanged`, `docChanged`, `viewChanged`, …),
+ * and the same `Change` goes to every subscriber when anything did, as rerun's
+ * `TimeControlCommand` and its response do. A command that changes nothing returns an empty
+ * `Change`, takes no undo step and notifies no one.
+ *
+ * Two windows, deliberately: the timeline is the editing surface (zoomed to single frames to
+ * place a boundary, and it follows the playhead on a step or seek), while the plots keep the
+ * context the annotator chose (the whole grasp, say) and never scroll under them. Sharing one
+ * window would make every frame-level zoom of the timeline throw away the plots' view.
+ * Each window is clamped by the module that draws it (its limits are its own); the store
+ * only refuses empty or non-finite ones.
+ */
+
+import * as edits from "./doc.js";
+
+/**
+ * @typedef {import("./doc.js").Segment} Segment
+ * @typedef {import("./doc.js").MarkEvent} MarkEvent
+ * @typedef {import("./doc.js").Form} Form
+ * @typedef {import("./doc.js").Doc} Doc
+ * @typedef {{readonly segments: readonly Readonly<Segment>[], readonly events: readonly Readonly<MarkEvent>[],
+ *   readonly form: Readonly<Form>}} DocView  the document as other modules see it: read-only
+ * @typedef {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[]}} Protocol
+ * @typedef {{min: number, max: number}} Window  a time window in fractional reference frames
+ * @typedef {"timeline" | "plots"} WindowName
  */
 
 /**
- * @typedef {{phase: string, start_frame: number, end_frame: number, arm: string | null}} Segment
- * @typedef {{type: string, frame: number, arm: string | null}} MarkEvent
- * @typedef {{success: boolean | null, score: number, failure_cause: string | null, borderline: boolean,
- *   confidence: number, difficulty: number, instruction: string, metadata: Record<string, unknown>}} Form
- * @typedef {{segments: Segment[], events: MarkEvent[], form: Form}} Doc
+ * Every command the page sends. `record` on a move: take an undo step first (the first move of
+ * a drag; the later moves of the same drag join it). `at` on typing: a `performance.now()` time.
+ * @typedef {{type: "seek", frame: number}
+ *   | {type: "step", by: number}
+ *   | {type: "advance"}
+ *   | {type: "play"} | {type: "pause"} | {type: "togglePlay"}
+ *   | {type: "setSpeed", speed: number}
+ *   | {type: "changeSpeed", by: number}
+ *   | {type: "switchArm"}
+ *   | {type: "setView", window: WindowName, min: number, max: number}
+ *   | {type: "startPhase", phase: string}
+ *   | {type: "split"}
+ *   | {type: "deleteSegment"}
+ *   | {type: "removeSegment", segment: Readonly<Segment>}
+ *   | {type: "trim", edge: "start" | "end"}
+ *   | {type: "moveBoundary", segment: Readonly<Segment>, edge: "start" | "end", frame: number, record: boolean}
+ *   | {type: "markEvent", event: string}
+ *   | {type: "moveEvent", event: Readonly<MarkEvent>, frame: number, record: boolean}
+ *   | {type: "deleteEvent", event: Readonly<MarkEvent>}
+ *   | {type: "setForm", patch: Partial<Form>}
+ *   | {type: "typeInstruction", text: string, at: number}
+ *   | {type: "undo"} | {type: "redo"}
+ *   | {type: "load", draft: any}} Command
  */
 
-/** @returns {Form} */
-export function emptyForm() {
+/**
+ * What a command changed. `frameChanged` says how the playhead moved: `"seek"` (a jump: scrub,
+ * Home/End, go-to, a click on a mark; the view analytics count these), `"step"` (±1/±10),
+ * `"play"` (playback advancing), `"load"` (a restored draft). `marksChanged` implies `docChanged`.
+ * @typedef {{
+ *   frameChanged: null | "seek" | "step" | "play" | "load",
+ *   playingChanged: boolean, speedChanged: boolean, armChanged: boolean,
+ *   viewChanged: WindowName[], docChanged: boolean, marksChanged: boolean,
+ * }} Change
+ */
+
+/** Playback speeds, slowest first (`-` and `=` walk this list). */
+export const SPEEDS = [0.25, 0.5, 1, 1.5, 2];
+/** Undo steps kept. */
+const UNDO_DEPTH = 500;
+/** Typing after a pause this long (ms) starts a new undo step; faster typing joins the last one. */
+export const TYPING_PAUSE_MS = 1000;
+
+/**
+ * When an edit takes an undo step: `ifChanged` (a plain edit), `always` (the first move of a
+ * drag), `never` (the later moves of a drag, which join its step).
+ * @typedef {"ifChanged" | "always" | "never"} UndoStep
+ */
+
+/**
+ * @param {boolean} first  the first move of a drag
+ * @returns {UndoStep}
+ */
+function drag(first) {
+  return first ? "always" : "never";
+}
+
+/** @returns {Change} */
+function noChange() {
   return {
-    success: null, score: 50, failure_cause: null, borderline: false,
-    confidence: 0.8, difficulty: 0.5, instruction: "", metadata: {},
+    frameChanged: null, playingChanged: false, speedChanged: false, armChanged: false,
+    viewChanged: [], docChanged: false, marksChanged: false,
   };
 }
 
+/** @param {Change} c */
+function changedAnything(c) {
+  return c.frameChanged !== null || c.playingChanged || c.speedChanged || c.armChanged
+    || c.viewChanged.length > 0 || c.docChanged;
+}
+
+/**
+ * The timeline window after the playhead moved to `k`: unchanged while `k` is inside it,
+ * otherwise the same span with `k` at a fifth of its width.
+ * @param {Window} view
+ * @param {number} k
+ * @param {number} frames
+ * @returns {Window}
+ */
+export function follow(view, k, frames) {
+  const span = view.max - view.min;
+  if (k >= view.min && k < view.max - 0.5) return view;
+  const min = Math.max(0, Math.min(frames - span, k - span * 0.2));
+  return { min, max: min + span };
+}
+
 export class Store {
+  #frame = 0;
+  #playing = false;
+  #speed = 1;
+  /** @type {string | null} */
+  #arm;
+  /** @type {Record<WindowName, Window>} */
+  #views;
+  /** @type {Doc} */
+  #doc = edits.emptyDoc();
+  /** @type {string[]} */
+  #undo = [];
+  /** @type {string[]} */
+  #redo = [];
+  /** When the instruction was last typed into, if typing is the latest undo step. */
+  #typedAt = -Infinity;
+  /** @type {Set<(change: Change) => void>} */
+  #listeners = new Set();
+
   /**
    * @param {number} frames  reference-camera frame count
-   * @param {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[]}} protocol
+   * @param {Protocol} protocol
    */
   constructor(frames, protocol) {
+    /** @readonly */
     this.frames = frames;
+    /** @readonly */
     this.protocol = protocol;
-    this.frame = 0;
-    this.playing = false;
-    this.speed = 1;
-    /** @type {string | null} */
-    this.arm = protocol.bimanual ? "left" : null;
-    /** @type {Doc} */
-    this.doc = { segments: [], events: [], form: emptyForm() };
-    /** @type {string[]} */
-    this.undoStack = [];
-    /** @type {string[]} */
-    this.redoStack = [];
-    /** @type {Set<(why: string) => void>} */
-    this.listeners = new Set();
+    this.#arm = protocol.bimanual ? "left" : null;
+    this.#views = { timeline: { min: 0, max: frames }, plots: { min: 0, max: Math.max(1, frames - 1) } };
   }
 
-  /** @param {(why: string) => void} fn */
+  get frame() { return this.#frame; }
+  get playing() { return this.#playing; }
+  get speed() { return this.#speed; }
+  get arm() { return this.#arm; }
+  /** @returns {Readonly<Record<WindowName, Readonly<Window>>>} */
+  get views() { return this.#views; }
+  /** @returns {DocView} */
+  get doc() { return this.#doc; }
+  get canUndo() { return this.#undo.length > 0; }
+  get canRedo() { return this.#redo.length > 0; }
+
+  /**
+   * Calls `fn` with every `Change` that changed something. Returns the unsubscribe function.
+   * @param {(change: Change) => void} fn
+   */
   subscribe(fn) {
-    this.listeners.add(fn);
+    this.#listeners.add(fn);
+    return () => this.#listeners.delete(fn);
   }
 
-  /** @param {string} why */
-  emit(why) {
-    for (const fn of this.listeners) fn(why);
+  /**
+   * Applies one command, tells the subscribers what changed, and returns it.
+   * @param {Command} cmd
+   * @returns {Change}
+   */
+  dispatch(cmd) {
+    const c = noChange();
+    this.#apply(cmd, c);
+    if (changedAnything(c)) for (const fn of this.#listeners) fn(c);
+    return c;
   }
 
   /** @param {number} k */
@@ -59,218 +189,202 @@ export class Store {
     return Math.max(0, Math.min(this.frames - 1, Math.round(k)));
   }
 
-  /**
-   * Moves the playhead.
-   * @param {number} k
-   * @param {"step" | "seek" | "play"} how
-   */
-  seek(k, how = "seek") {
-    const next = this.clamp(k);
-    if (next === this.frame) return;
-    this.frame = next;
-    this.emit(how === "play" ? "play-frame" : how);
-  }
-
-  /** Records the document before a change, for undo. */
-  snapshot() {
-    this.undoStack.push(JSON.stringify(this.doc));
-    if (this.undoStack.length > 500) this.undoStack.shift();
-    this.redoStack = [];
-  }
-
-  undo() {
-    const prev = this.undoStack.pop();
-    if (prev === undefined) return;
-    this.redoStack.push(JSON.stringify(this.doc));
-    this.doc = JSON.parse(prev);
-    this.emit("doc");
-  }
-
-  redo() {
-    const next = this.redoStack.pop();
-    if (next === undefined) return;
-    this.undoStack.push(JSON.stringify(this.doc));
-    this.doc = JSON.parse(next);
-    this.emit("doc");
-  }
-
-  /** Segments of the active lane, sorted. */
+  /** Segments of the active lane, sorted by start. */
   lane() {
-    return this.doc.segments.filter((s) => s.arm === this.arm).sort((a, b) => a.start_frame - b.start_frame);
+    return edits.lane(this.#doc, this.#arm);
   }
 
-  /** @param {number} k */
+  /** @param {number} k  the active lane's segment holding frame k */
   segmentAt(k) {
-    return this.lane().find((s) => s.start_frame <= k && k < s.end_frame);
-  }
-
-  sortSegments() {
-    this.doc.segments.sort((a, b) => (a.arm ?? "").localeCompare(b.arm ?? "") || a.start_frame - b.start_frame);
-  }
-
-  /**
-   * Starts phase `phase` at the playhead: splits the segment under the playhead (the right part
-   * takes the phase), or opens a new segment up to the next one (or the end).
-   * @param {string} phase
-   */
-  startPhase(phase) {
-    const k = this.frame;
-    this.snapshot();
-    const here = this.segmentAt(k);
-    if (here && here.start_frame === k) {
-      here.phase = phase;
-    } else if (here) {
-      this.doc.segments.push({ phase, start_frame: k, end_frame: here.end_frame, arm: this.arm });
-      here.end_frame = k;
-    } else {
-      const next = this.lane().find((s) => s.start_frame > k);
-      this.doc.segments.push({ phase, start_frame: k, end_frame: next ? next.start_frame : this.frames, arm: this.arm });
-    }
-    this.sortSegments();
-    this.emit("doc");
-  }
-
-  /** Splits the segment under the playhead in two at the playhead (both keep the phase). */
-  split() {
-    const k = this.frame;
-    const here = this.segmentAt(k);
-    if (!here || here.start_frame === k) return;
-    this.snapshot();
-    this.doc.segments.push({ phase: here.phase, start_frame: k, end_frame: here.end_frame, arm: this.arm });
-    here.end_frame = k;
-    this.sortSegments();
-    this.emit("doc");
-  }
-
-  /** Deletes the segment under the playhead. */
-  deleteSegment() {
-    const here = this.segmentAt(this.frame);
-    if (!here) return;
-    this.snapshot();
-    this.doc.segments = this.doc.segments.filter((s) => s !== here);
-    this.emit("doc");
-  }
-
-  /**
-   * Sets the start ("start") or the end ("end", exclusive: the playhead frame is the last one
-   * inside) of the segment under the playhead, within its neighbours.
-   * @param {"start" | "end"} which
-   */
-  trim(which) {
-    const k = this.frame;
-    const lane = this.lane();
-    const here = this.segmentAt(k) ?? (which === "end" ? lane.filter((s) => s.end_frame <= k).pop() : undefined);
-    if (!here) return;
-    this.snapshot();
-    const i = lane.indexOf(here);
-    if (which === "start") {
-      const min = i > 0 ? lane[i - 1].end_frame : 0;
-      here.start_frame = Math.max(min, Math.min(k, here.end_frame - 1));
-    } else {
-      const max = i + 1 < lane.length ? lane[i + 1].start_frame : this.frames;
-      here.end_frame = Math.min(max, Math.max(k + 1, here.start_frame + 1));
-    }
-    this.emit("doc");
-  }
-
-  /**
-   * Moves a boundary of a segment (by drag), snapped to frames and kept within neighbours.
-   * @param {Segment} seg
-   * @param {"start" | "end"} edge
-   * @param {number} k
-   * @param {boolean} record  take an undo snapshot first (the first move of a drag)
-   */
-  moveBoundary(seg, edge, k, record) {
-    const lane = this.doc.segments.filter((s) => s.arm === seg.arm).sort((a, b) => a.start_frame - b.start_frame);
-    const i = lane.indexOf(seg);
-    if (record) this.snapshot();
-    if (edge === "start") {
-      const min = i > 0 ? lane[i - 1].end_frame : 0;
-      seg.start_frame = Math.max(min, Math.min(Math.round(k), seg.end_frame - 1));
-    } else {
-      const max = i + 1 < lane.length ? lane[i + 1].start_frame : this.frames;
-      seg.end_frame = Math.min(max, Math.max(Math.round(k), seg.start_frame + 1));
-    }
-    this.emit("doc");
-  }
-
-  /**
-   * Marks event `type` at the playhead (one per type and arm: an existing one moves here).
-   * @param {string} type
-   */
-  markEvent(type) {
-    this.snapshot();
-    const existing = this.doc.events.find((e) => e.type === type && e.arm === this.arm);
-    if (existing) existing.frame = this.frame;
-    else this.doc.events.push({ type, frame: this.frame, arm: this.arm });
-    this.doc.events.sort((a, b) => a.frame - b.frame);
-    this.emit("doc");
-  }
-
-  /**
-   * @param {MarkEvent} ev
-   * @param {number} k
-   * @param {boolean} record
-   */
-  moveEvent(ev, k, record) {
-    if (record) this.snapshot();
-    ev.frame = this.clamp(k);
-    this.doc.events.sort((a, b) => a.frame - b.frame);
-    this.emit("doc");
-  }
-
-  /** @param {MarkEvent} ev */
-  deleteEvent(ev) {
-    this.snapshot();
-    this.doc.events = this.doc.events.filter((e) => e !== ev);
-    this.emit("doc");
-  }
-
-  /** @param {Segment} seg */
-  removeSegment(seg) {
-    this.snapshot();
-    this.doc.segments = this.doc.segments.filter((s) => s !== seg);
-    this.emit("doc");
-  }
-
-  /**
-   * Changes a form field.
-   * @param {Partial<Form>} patch
-   */
-  setForm(patch) {
-    this.snapshot();
-    Object.assign(this.doc.form, patch);
-    if (this.doc.form.success === true) this.doc.form.failure_cause = null;
-    this.emit("form");
+    return edits.segmentAt(this.#doc, this.#arm, k);
   }
 
   /** The record as the API takes it. */
   record() {
-    const f = this.doc.form;
-    return {
-      success: f.success, score: f.score, failure_cause: f.success ? null : f.failure_cause,
-      borderline: f.borderline, confidence: f.confidence, difficulty: f.difficulty,
-      instruction: f.instruction, segments: this.doc.segments, events: this.doc.events, metadata: f.metadata,
-    };
-  }
-
-  /**
-   * Restores a draft saved by `draft()`.
-   * @param {any} d
-   */
-  restore(d) {
-    if (!d || typeof d !== "object") return;
-    this.doc = {
-      segments: Array.isArray(d.segments) ? d.segments : [],
-      events: Array.isArray(d.events) ? d.events : [],
-      form: { ...emptyForm(), ...(d.form ?? {}) },
-    };
-    if (Number.isInteger(d.frame)) this.frame = this.clamp(d.frame);
-    this.emit("doc");
+    return edits.toRecord(this.#doc);
   }
 
   /** What autosave stores: the document and where the playhead was. */
   draft() {
-    return { ...this.doc, frame: this.frame };
+    return { ...this.#doc, frame: this.#frame };
+  }
+
+  // ----- the reducer -----
+
+  /**
+   * @param {Command} cmd
+   * @param {Change} c  filled in with what changed
+   */
+  #apply(cmd, c) {
+    switch (cmd.type) {
+      case "seek": return this.#seek(cmd.frame, "seek", c);
+      case "step": return this.#seek(this.#frame + cmd.by, "step", c);
+      case "advance":
+        if (this.#frame + 1 >= this.frames) return this.#setPlaying(false, c);
+        return this.#seek(this.#frame + 1, "play", c);
+      case "play": return this.#setPlaying(true, c);
+      case "pause": return this.#setPlaying(false, c);
+      case "togglePlay": return this.#setPlaying(!this.#playing, c);
+      case "setSpeed": return this.#setSpeed(cmd.speed, c);
+      case "changeSpeed": {
+        const i = SPEEDS.indexOf(this.#speed) + cmd.by;
+        return this.#setSpeed(SPEEDS[Math.max(0, Math.min(SPEEDS.length - 1, i))], c);
+      }
+      case "switchArm":
+        if (!this.protocol.bimanual) return;
+        this.#arm = this.#arm === "left" ? "right" : "left";
+        c.armChanged = true;
+        return;
+      case "setView": return this.#setView(cmd.window, { min: cmd.min, max: cmd.max }, c);
+      case "startPhase": return this.#edit(c, (d) => edits.startPhase(d, this.#cursor(), cmd.phase));
+      case "split": return this.#edit(c, (d) => edits.split(d, this.#cursor()));
+      case "deleteSegment": return this.#edit(c, (d) => edits.removeSegment(d, this.segmentAt(this.#frame)));
+      case "removeSegment": return this.#edit(c, (d) => edits.removeSegment(d, cmd.segment));
+      case "trim": return this.#edit(c, (d) => edits.trim(d, this.#cursor(), cmd.edge));
+      // A drag is one undo step: its first move takes it (even when it does not move yet),
+      // the later moves (record: false) join it.
+      case "moveBoundary":
+        return this.#edit(c, (d) => edits.moveBoundary(d, this.frames, cmd.segment, cmd.edge, cmd.frame), drag(cmd.record));
+      case "markEvent": return this.#edit(c, (d) => edits.markEvent(d, this.#cursor(), cmd.event));
+      case "moveEvent":
+        return this.#edit(c, (d) => edits.moveEvent(d, cmd.event, this.clamp(cmd.frame)), drag(cmd.record));
+      case "deleteEvent": return this.#edit(c, (d) => edits.deleteEvent(d, cmd.event));
+      case "setForm": return this.#edit(c, (d) => edits.setForm(d, cmd.patch), "ifChanged", false);
+      case "typeInstruction": return this.#typeInstruction(cmd.text, cmd.at, c);
+      case "undo": return this.#travel(this.#undo, this.#redo, c);
+      case "redo": return this.#travel(this.#redo, this.#undo, c);
+      case "load": return this.#load(cmd.draft, c);
+    }
+  }
+
+  /**
+   * @param {number} k
+   * @param {"seek" | "step" | "play"} how
+   * @param {Change} c
+   */
+  #seek(k, how, c) {
+    const next = this.clamp(k);
+    if (next === this.#frame) return;
+    this.#frame = next;
+    c.frameChanged = how;
+    // The timeline keeps a stepped or sought playhead in view; during playback it stays put.
+    if (how !== "play") this.#setView("timeline", follow(this.#views.timeline, next, this.frames), c);
+  }
+
+  /**
+   * @param {boolean} on
+   * @param {Change} c
+   */
+  #setPlaying(on, c) {
+    if (on === this.#playing) return;
+    // Play at the last frame starts over.
+    if (on && this.#frame >= this.frames - 1) this.#seek(0, "seek", c);
+    this.#playing = on;
+    c.playingChanged = true;
+  }
+
+  /**
+   * @param {number} speed
+   * @param {Change} c
+   */
+  #setSpeed(speed, c) {
+    if (!(speed > 0) || !Number.isFinite(speed) || speed === this.#speed) return;
+    this.#speed = speed;
+    c.speedChanged = true;
+  }
+
+  /**
+   * @param {WindowName} name
+   * @param {Window} w
+   * @param {Change} c
+   */
+  #setView(name, w, c) {
+    if (!Number.isFinite(w.min) || !Number.isFinite(w.max) || !(w.max > w.min)) return;
+    const old = this.#views[name];
+    if (old.min === w.min && old.max === w.max) return;
+    this.#views = { ...this.#views, [name]: { min: w.min, max: w.max } };
+    if (!c.viewChanged.includes(name)) c.viewChanged.push(name);
+  }
+
+  /** @returns {import("./doc.js").Cursor} */
+  #cursor() {
+    return { frame: this.#frame, arm: this.#arm, frames: this.frames };
+  }
+
+  /**
+   * Applies an edit of the document with its undo step.
+   * @param {Change} c
+   * @param {(doc: Doc) => boolean} edit  changes the document, returns whether it did
+   * @param {UndoStep} [undo]  when the edit takes an undo step
+   * @param {boolean} [marks]  the edit is of the marks (segments, events), not only the form
+   */
+  #edit(c, edit, undo = "ifChanged", marks = true) {
+    const before = JSON.stringify(this.#doc);
+    const changed = edit(this.#doc);
+    if (undo === "always" || (undo === "ifChanged" && changed)) this.#pushUndo(before);
+    if (!changed) return;
+    c.docChanged = true;
+    if (marks) c.marksChanged = true;
+  }
+
+  /**
+   * Records the document as it was before a change; a new change forgets the redo steps.
+   * @param {string} before  the document, serialized
+   */
+  #pushUndo(before) {
+    this.#undo.push(before);
+    if (this.#undo.length > UNDO_DEPTH) this.#undo.shift();
+    this.#redo = [];
+    this.#typedAt = -Infinity;
+  }
+
+  /**
+   * @param {string[]} from  the stack to take the document from
+   * @param {string[]} to  the stack the current document goes to
+   * @param {Change} c
+   */
+  #travel(from, to, c) {
+    const doc = from.pop();
+    if (doc === undefined) return;
+    to.push(JSON.stringify(this.#doc));
+    this.#doc = JSON.parse(doc);
+    this.#typedAt = -Infinity;
+    c.docChanged = true;
+    c.marksChanged = true;
+  }
+
+  /**
+   * Typing into the instruction: one undo step per burst of typing, a new one after a pause of
+   * `TYPING_PAUSE_MS` or after any other change.
+   * @param {string} text
+   * @param {number} at
+   * @param {Change} c
+   */
+  #typeInstruction(text, at, c) {
+    if (text === this.#doc.form.instruction) return;
+    if (!(at - this.#typedAt <= TYPING_PAUSE_MS)) this.#pushUndo(JSON.stringify(this.#doc));
+    this.#typedAt = at;
+    this.#doc.form = { ...this.#doc.form, instruction: text };
+    c.docChanged = true;
+  }
+
+  /**
+   * Loads a saved draft (or a submitted record): the document and, when it has one, the
+   * playhead. The history starts here: nothing to undo.
+   * @param {any} d
+   * @param {Change} c
+   */
+  #load(d, c) {
+    if (!d || typeof d !== "object") return;
+    this.#doc = edits.readDoc(d);
+    this.#undo = [];
+    this.#redo = [];
+    this.#typedAt = -Infinity;
+    c.docChanged = true;
+    c.marksChanged = true;
+    if (Number.isInteger(d.frame) && this.clamp(d.frame) !== this.#frame) {
+      this.#frame = this.clamp(d.frame);
+      c.frameChanged = "load";
+    }
   }
 }

@@ -3,7 +3,9 @@
  * The timeline: filmstrip thumbnails, a frame ruler, segment lanes (one per arm for bimanual
  * protocols), event markers and the playhead, on one canvas. Wheel zooms from the whole episode
  * down to single frames; dragging a boundary or a marker moves it with frame snapping; a click
- * or drag elsewhere scrubs.
+ * or drag elsewhere scrubs. The visible window is the store's `views.timeline`: this module
+ * computes a new window from the wheel (`zoomWindow`, `panWindow`) and dispatches it; it keeps
+ * no state of its own beyond the drag in progress and the thumbnail cache.
  */
 
 import { fetchFrames } from "./api.js";
@@ -13,6 +15,38 @@ const THUMB_H = 44;
 const RULER_H = 18;
 const LANE_H = 28;
 const EVENTS_H = 24;
+
+/** The narrowest timeline window, in frames. */
+const MIN_SPAN = 8;
+
+/**
+ * The timeline window zoomed by `factor` around frame `at` (the frame under the pointer stays
+ * under it), between `MIN_SPAN` frames and the whole episode, inside the episode.
+ * @param {import("./store.js").Window} view
+ * @param {number} factor  new span / old span
+ * @param {number} at
+ * @param {number} frames
+ * @returns {import("./store.js").Window}
+ */
+export function zoomWindow(view, factor, at, frames) {
+  const span = Math.max(MIN_SPAN, Math.min(frames, (view.max - view.min) * factor));
+  const frac = (at - view.min) / (view.max - view.min);
+  const min = Math.max(0, Math.min(frames - span, at - frac * span));
+  return { min, max: min + span };
+}
+
+/**
+ * The timeline window moved by `shift` frames, inside the episode.
+ * @param {import("./store.js").Window} view
+ * @param {number} shift
+ * @param {number} frames
+ * @returns {import("./store.js").Window}
+ */
+export function panWindow(view, shift, frames) {
+  const span = view.max - view.min;
+  const min = Math.max(0, Math.min(frames - span, view.min + shift));
+  return { min, max: min + span };
+}
 
 export class Timeline {
   /**
@@ -25,15 +59,14 @@ export class Timeline {
     this.store = store;
     this.episode = episode;
     this.frames = store.frames;
-    this.v0 = 0;
-    this.v1 = this.frames;
     this.lanes = store.protocol.bimanual ? ["left", "right"] : [null];
     /** @type {Map<number, ImageBitmap>} */
     this.thumbs = new Map();
     /** @type {Set<string>} */
     this.thumbRequests = new Set();
-    /** @type {null | {kind: "scrub"} | {kind: "boundary", seg: any, edge: "start" | "end", moved: boolean}
-     *   | {kind: "event", ev: any, moved: boolean}} */
+    /** @type {null | {kind: "scrub"}
+     *   | {kind: "boundary", seg: Readonly<import("./doc.js").Segment>, edge: "start" | "end", moved: boolean}
+     *   | {kind: "event", ev: Readonly<import("./doc.js").MarkEvent>, moved: boolean}} */
     this.drag = null;
     this.pending = false;
     const ctx = canvas.getContext("2d");
@@ -45,7 +78,9 @@ export class Timeline {
     canvas.addEventListener("pointerup", (e) => this.up(e));
     canvas.addEventListener("wheel", (e) => this.wheel(e), { passive: false });
     new ResizeObserver(() => this.resize()).observe(canvas);
-    store.subscribe(() => this.request());
+    store.subscribe((c) => {
+      if (c.frameChanged || c.docChanged || c.armChanged || c.viewChanged.includes("timeline")) this.request();
+    });
     this.resize();
   }
 
@@ -69,6 +104,16 @@ export class Timeline {
     });
   }
 
+  /** The first visible frame (fractional). */
+  get v0() {
+    return this.store.views.timeline.min;
+  }
+
+  /** The end of the visible range (fractional, exclusive). */
+  get v1() {
+    return this.store.views.timeline.max;
+  }
+
   /** @param {number} k */
   x(k) {
     return ((k - this.v0) / (this.v1 - this.v0)) * (this.width ?? 1);
@@ -79,36 +124,14 @@ export class Timeline {
     return this.v0 + (x / (this.width ?? 1)) * (this.v1 - this.v0);
   }
 
+  /** @param {import("./store.js").Window} w */
+  show(w) {
+    this.store.dispatch({ type: "setView", window: "timeline", min: w.min, max: w.max });
+  }
+
   /** Zooms to the whole episode. */
   fit() {
-    this.v0 = 0;
-    this.v1 = this.frames;
-    this.request();
-  }
-
-  /**
-   * Zooms by `factor` around frame `at`.
-   * @param {number} factor
-   * @param {number} at
-   */
-  zoom(factor, at) {
-    const span = Math.max(8, Math.min(this.frames, (this.v1 - this.v0) * factor));
-    const frac = (at - this.v0) / (this.v1 - this.v0);
-    let v0 = at - frac * span;
-    v0 = Math.max(0, Math.min(this.frames - span, v0));
-    this.v0 = v0;
-    this.v1 = v0 + span;
-    this.request();
-  }
-
-  /** Keeps the playhead in view. */
-  follow() {
-    const k = this.store.frame;
-    const span = this.v1 - this.v0;
-    if (k < this.v0 || k >= this.v1 - 0.5) {
-      this.v0 = Math.max(0, Math.min(this.frames - span, k - span * 0.2));
-      this.v1 = this.v0 + span;
-    }
+    this.show({ min: 0, max: this.frames });
   }
 
   /** @param {number} i */
@@ -126,7 +149,7 @@ export class Timeline {
     this.canvas.setPointerCapture(e.pointerId);
     const hit = this.hit(x, y);
     this.drag = hit ?? { kind: "scrub" };
-    if (!hit) this.store.seek(this.frameAt(x), "seek");
+    if (!hit) this.store.dispatch({ type: "seek", frame: this.frameAt(x) });
   }
 
   /** @param {PointerEvent} e */
@@ -137,13 +160,14 @@ export class Timeline {
       return;
     }
     const k = this.frameAt(x);
-    if (this.drag.kind === "scrub") this.store.seek(k, "seek");
-    else if (this.drag.kind === "boundary") {
-      this.store.moveBoundary(this.drag.seg, this.drag.edge, k, !this.drag.moved);
-      this.drag.moved = true;
+    const d = this.drag;
+    if (d.kind === "scrub") this.store.dispatch({ type: "seek", frame: k });
+    else if (d.kind === "boundary") {
+      this.store.dispatch({ type: "moveBoundary", segment: d.seg, edge: d.edge, frame: k, record: !d.moved });
+      d.moved = true;
     } else {
-      this.store.moveEvent(this.drag.ev, k, !this.drag.moved);
-      this.drag.moved = true;
+      this.store.dispatch({ type: "moveEvent", event: d.ev, frame: k, record: !d.moved });
+      d.moved = true;
     }
   }
 
@@ -157,15 +181,9 @@ export class Timeline {
   wheel(e) {
     e.preventDefault();
     const { x } = this.pos(e);
-    if (e.shiftKey) {
-      const shift = (e.deltaY / (this.width ?? 1)) * (this.v1 - this.v0);
-      const span = this.v1 - this.v0;
-      this.v0 = Math.max(0, Math.min(this.frames - span, this.v0 + shift));
-      this.v1 = this.v0 + span;
-      this.request();
-    } else {
-      this.zoom(e.deltaY > 0 ? 1.25 : 0.8, this.frameAt(x));
-    }
+    const view = this.store.views.timeline;
+    if (e.shiftKey) this.show(panWindow(view, (e.deltaY / (this.width ?? 1)) * (view.max - view.min), this.frames));
+    else this.show(zoomWindow(view, e.deltaY > 0 ? 1.25 : 0.8, this.frameAt(x), this.frames));
   }
 
   /** @param {MouseEvent} e */

@@ -1,0 +1,94 @@
+// @ts-check
+/**
+ * The annotate page's inputs as commands: the transport buttons and the key table. Every
+ * binding dispatches to the store, except the few that move focus, enlarge a camera or open
+ * the help (view-only matters the store does not hold).
+ */
+
+import { plain, ctrl, isTyping } from "./keys.js";
+
+/**
+ * The transport buttons' commands, by their `data-cmd`.
+ * @param {import("./store.js").Store} store
+ * @returns {Record<string, import("./store.js").Command>}
+ */
+export function transportCommands(store) {
+  return {
+    start: { type: "seek", frame: 0 },
+    end: { type: "seek", frame: store.frames - 1 },
+    back1: { type: "step", by: -1 },
+    back10: { type: "step", by: -10 },
+    fwd1: { type: "step", by: 1 },
+    fwd10: { type: "step", by: 10 },
+    play: { type: "togglePlay" },
+  };
+}
+
+/** The event keys, by event type. */
+const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "release"]];
+
+/**
+ * Every key of the page, in the order the help overlay lists them.
+ * @param {{
+ *   store: import("./store.js").Store,
+ *   root: HTMLElement,
+ *   help: HTMLDialogElement,
+ *   gotoInput: HTMLInputElement,
+ *   enlarge: (camera: number) => void,
+ *   submit: () => void,
+ * }} page
+ * @returns {import("./keys.js").Binding[]}
+ */
+export function keyBindings({ store, root, help, gotoInput, enlarge, submit }) {
+  const send = (/** @type {import("./store.js").Command} */ cmd) => () => {
+    store.dispatch(cmd);
+  };
+  const t = transportCommands(store);
+  const focus = (/** @type {string} */ selector) => () => /** @type {HTMLElement} */ (root.querySelector(selector)).focus();
+  const phaseKeys = store.protocol.phases.slice(0, 9).map((phase, i) => ({
+    keys: String(i + 1), label: `start phase "${phase}" at the playhead`,
+    test: plain(String(i + 1)), run: send({ type: "startPhase", phase }),
+  }));
+  const eventKeys = EVENT_KEYS
+    .filter(([, type]) => store.protocol.events.includes(type))
+    .map(([key, type]) => ({
+      keys: key.toUpperCase(), label: `mark ${type.replace("_", " ")} at the playhead`,
+      test: plain(key), run: send({ type: "markEvent", event: type }),
+    }));
+  return [
+    { keys: "→", label: "next frame", test: plain("ArrowRight"), run: send(t.fwd1) },
+    { keys: "←", label: "previous frame", test: plain("ArrowLeft"), run: send(t.back1) },
+    { keys: "Shift+→", label: "forward 10 frames", test: plain("ArrowRight", true), run: send(t.fwd10) },
+    { keys: "Shift+←", label: "back 10 frames", test: plain("ArrowLeft", true), run: send(t.back10) },
+    { keys: "Home", label: "first frame", test: plain("Home"), run: send(t.start) },
+    { keys: "End", label: "last frame", test: plain("End"), run: send(t.end) },
+    { keys: "Space", label: "play / pause", test: plain(" "), run: send(t.play) },
+    { keys: "- / =", label: "slower / faster (0.25× to 2×)", test: (e) => e.key === "-" || e.key === "=",
+      run: (e) => store.dispatch({ type: "changeSpeed", by: e.key === "=" ? 1 : -1 }) },
+    { keys: "F", label: "go to frame…", test: plain("f"), run: () => gotoInput.focus() },
+    ...phaseKeys,
+    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: send({ type: "split" }) },
+    { keys: "[", label: "start the segment here", test: plain("["), run: send({ type: "trim", edge: "start" }) },
+    { keys: "]", label: "end the segment here (this frame is its last)", test: plain("]"),
+      run: send({ type: "trim", edge: "end" }) },
+    { keys: "Delete", label: "delete the segment at the playhead", test: (e) => e.key === "Delete" || e.key === "Backspace",
+      run: send({ type: "deleteSegment" }) },
+    ...eventKeys,
+    ...(store.protocol.bimanual
+      ? [{ keys: "Tab", label: "switch arm lane", test: plain("Tab"), run: send({ type: "switchArm" }) }]
+      : []),
+    { keys: "S", label: "outcome: success", test: plain("s"), run: send({ type: "setForm", patch: { success: true } }) },
+    { keys: "P", label: "partial credit slider (arrows, Home/End; Esc back)", test: plain("p"), run: focus("input[name=score]") },
+    { keys: "I", label: "write the instruction (Esc back)", test: plain("i"), run: focus("textarea[name=instruction]") },
+    { keys: "X", label: "outcome: failure", test: plain("x"), run: send({ type: "setForm", patch: { success: false } }) },
+    { keys: "Alt+1…4", label: "enlarge camera 1–4 (again to restore)", test: (e) => e.altKey && /^[1-4]$/.test(e.key),
+      run: (e) => enlarge(Number(e.key) - 1) },
+    { keys: "Ctrl+Z", label: "undo a mark", test: ctrl("z"), run: send({ type: "undo" }) },
+    { keys: "Ctrl+Shift+Z / Ctrl+Y", label: "redo", test: (e) => ctrl("z", true)(e) || ctrl("y")(e), run: send({ type: "redo" }) },
+    { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && e.key === "Enter", run: submit, always: true },
+    { keys: "?", label: "this help", test: (e) => e.key === "?", run: () => help.showModal() },
+    { keys: "Esc", label: "leave a form field (give the keys back to the timeline)",
+      test: (e) => e.key === "Escape" && isTyping(e.target), always: true, keepDefault: true,
+      run: (e) => /** @type {HTMLElement} */ (e.target).blur() },
+  ];
+}
