@@ -1,4 +1,5 @@
-// ESLint for Cairn's browser modules (static/js) and the end-to-end tests (tests/e2e).
+// ESLint for Cairn's browser modules (static/js), the end-to-end tests (tests/e2e) and the unit
+// tests of the page's pure modules (tests/unit, run by node --test).
 import js from "@eslint/js";
 import globals from "globals";
 
@@ -14,6 +15,10 @@ export default [
     // Node test files; the callbacks they pass to page.evaluate run in the browser.
     files: ["tests/e2e/**/*.mjs"],
     languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: { ...globals.node, ...globals.browser } },
+  },
+  {
+    files: ["tests/unit/**/*.mjs"],
+    languageOptions: { ecmaVersion: 2023, sourceType: "module", globals: globals.node },
   },
   {
     rules: {

@@ -31,6 +31,7 @@ say "JavaScript lint and type check"
 ensure_npm_deps
 npx --no-install eslint static/js tests/e2e
 npx --no-install tsc -p jsconfig.json
+npm run -s unit
 
 say "Browser tests (Chromium)"
 cargo build --locked --bin cairn
