@@ -1,7 +1,7 @@
 // End-to-end: logging in with the keyboard, the project pages per role, logging out.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+import { startServer, launchBrowser, watchErrors, screenshot, keyboardLogin as typeLogin } from "./harness.mjs";
 
 /** @type {Awaited<ReturnType<typeof startServer>>} */
 let server;
@@ -26,14 +26,8 @@ after(async () => {
 async function keyboardLogin(page, user) {
   await page.goto(`${server.url}/projects`);
   assert.match(page.url(), /\/login\?next=\/projects$/);
-  // The username field takes focus on arrival (autofocus lands at the first rendering after
-  // load); Tab moves to the password; Enter submits.
-  await page.waitForSelector("input[name=username]:focus");
-  await page.keyboard.type(user);
-  await page.keyboard.press("Tab");
-  await page.keyboard.type(server.passwords[user]);
-  await page.keyboard.press("Enter");
-  await page.waitForURL(`${server.url}/projects`);
+  // The username field has the focus on arrival; Tab moves to the password; Enter submits.
+  await typeLogin(page, server, user);
 }
 
 test("demo printed a password for every demo user", () => {

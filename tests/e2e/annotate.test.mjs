@@ -3,7 +3,7 @@
 // Then frame accuracy: stepping shows exactly frames 0…N on every camera.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { startServer, launchBrowser, watchErrors, screenshot } from "./harness.mjs";
+import { startServer, launchBrowser, watchErrors, screenshot, press, keyboardLogin } from "./harness.mjs";
 
 /** @type {Awaited<ReturnType<typeof startServer>>} */
 let server;
@@ -27,12 +27,7 @@ after(async () => {
  */
 async function openNext(page, user) {
   await page.goto(`${server.url}/login`);
-  await page.waitForSelector("input[name=username]:focus");
-  await page.keyboard.type(user);
-  await page.keyboard.press("Tab");
-  await page.keyboard.type(server.passwords[user]);
-  await page.keyboard.press("Enter");
-  await page.waitForURL(`${server.url}/projects`);
+  await keyboardLogin(page, server, user);
   const project = await page.getAttribute("a:text('Demo pick-place')", "href");
   await page.goto(`${server.url}${project}/queue`);
   await page.waitForSelector("#start-next:focus");
@@ -48,16 +43,6 @@ async function openNext(page, user) {
  */
 async function painted(page, k) {
   await page.waitForSelector(`#frame-readout[data-painted="${k}"]`);
-}
-
-/**
- * Presses a key n times, waiting for each step to paint.
- * @param {import("playwright-core").Page} page
- * @param {string} key
- * @param {number} n
- */
-async function press(page, key, n = 1) {
-  for (let i = 0; i < n; i++) await page.keyboard.press(key);
 }
 
 /**

@@ -108,3 +108,46 @@ export async function loginPage(server, context, user) {
   await page.waitForURL(`${server.url}/projects`);
   return page;
 }
+
+/**
+ * Waits until the page has rendered what happened so far: two animation frames, so that every
+ * `requestAnimationFrame` callback scheduled before the call (the annotate page paints in one)
+ * has run and its frame was presented. Pictures still loading are not waited for; tests that
+ * need them wait for `#frame-readout[data-painted]`.
+ * @param {import("playwright-core").Page} page
+ */
+export async function nextPaint(page) {
+  await page.evaluate(() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() => done(undefined)))));
+}
+
+/**
+ * Presses a key `n` times; after each press, waits for the page's paint of it (`nextPaint`).
+ * Playwright returns from a key press once the browser has delivered the key event to the page,
+ * so its paint is what is left to wait for.
+ * @param {import("playwright-core").Page} page
+ * @param {string} key
+ * @param {number} [n]
+ */
+export async function press(page, key, n = 1) {
+  for (let i = 0; i < n; i++) {
+    await page.keyboard.press(key);
+    await nextPaint(page);
+  }
+}
+
+/**
+ * Logs in through the form with the keyboard alone, from a login page that is open (the
+ * username field takes focus on arrival: autofocus lands at the first rendering after load),
+ * and waits for the projects page.
+ * @param {import("playwright-core").Page} page
+ * @param {{url: string, passwords: Record<string, string>}} server
+ * @param {string} user
+ */
+export async function keyboardLogin(page, server, user) {
+  await page.waitForSelector("input[name=username]:focus");
+  await page.keyboard.type(user);
+  await page.keyboard.press("Tab");
+  await page.keyboard.type(server.passwords[user]);
+  await page.keyboard.press("Enter");
+  await page.waitForURL(`${server.url}/projects`);
+}
