@@ -3,7 +3,8 @@
 // frames an annotator would expect, written out by hand.
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { Store, follow, SPEEDS, TYPING_PAUSE_MS } from "../../static/js/annotate/store.js";
+import { Store } from "../../static/js/annotate/store.js";
+import { follow, SPEEDS, TYPING_PAUSE_MS } from "../../static/js/annotate/commands.js";
 
 const PROTOCOL = { phases: ["reach", "grasp", "transport", "place"], events: ["first_contact", "release"], bimanual: false };
 

@@ -19,7 +19,8 @@ import { orderStreams } from "./plots/channels.js";
 import { clampView, zoomView, panView, wheelView, rangeLabel } from "./plots/view.js";
 import { WindowLoader, windowData } from "./plots/window.js";
 import { Readout } from "./plots/readout.js";
-import { el, createChart, applyScale, placeCursor, showData, chartSize, plotWidth } from "./plots/chart.js";
+import { createChart, applyScale, placeCursor, showData, chartSize, plotWidth } from "./plots/chart.js";
+import { el, buildToolbar } from "./plots/card.js";
 
 /** @typedef {import("./plots/chart.js").Chart} Chart */
 
@@ -48,25 +49,13 @@ export function createPlots(root, { episode, alignment, store }) {
 
   root.classList.add("cairn-plots");
   root.replaceChildren();
-  const toolbar = el("div", "plots-toolbar");
-  toolbar.setAttribute("role", "group");
-  toolbar.setAttribute("aria-label", "Plot time range");
-  for (const [text, label, action] of /** @type {[string, string, () => void][]} */ ([
+  const { toolbar, rangeEl } = buildToolbar([
     ["−", "Zoom out", () => show(zoomView(view(), 2, frame))],
     ["+", "Zoom in", () => show(zoomView(view(), 0.5, frame))],
     ["Fit", "Show the whole episode", () => setView(0, maxX)],
     ["◀", "Pan earlier", () => show(panView(view(), -0.5))],
     ["▶", "Pan later", () => show(panView(view(), 0.5))],
-  ])) {
-    const b = el("button", "plots-btn", text);
-    b.type = "button";
-    b.title = label;
-    b.setAttribute("aria-label", label);
-    b.addEventListener("click", action);
-    toolbar.append(b);
-  }
-  const rangeEl = el("span", "plots-range");
-  toolbar.append(rangeEl);
+  ]);
   const list = el("div", "plots-list");
   root.append(toolbar, list);
 

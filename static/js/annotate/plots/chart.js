@@ -1,23 +1,22 @@
 // @ts-check
 /**
- * One chart: its card (title, meta, status, legend with a toggle and a value per channel) and
- * its uPlot instance. x is the fractional reference-frame index (`time: false`); every chart
+ * One chart: its card (`card.js`) and its uPlot instance. x is the fractional reference-frame index (`time: false`); every chart
  * has the same plot-area insets, so one frame sits at the same x on all of them. The current
  * frame is a vertical line in an overlay moved with a CSS transform (no redraw). Each canvas
  * redraw is recorded as `performance.measure("plot-redraw")`. Inputs go to the callbacks the
  * plots pass in; the chart holds no time window of its own.
- * Text from data is only ever set with `textContent`; nothing inline (the page has a strict CSP).
  */
 // @ts-expect-error -- tsc cannot resolve a site-absolute URL (the browser can); typed just below.
 import uPlotModule from "/static/vendor/uplot/uPlot.esm.js";
 import { channelSpecs } from "./channels.js";
+import { el, buildCard, setChannel } from "./card.js";
 
 /** @typedef {import("../../../vendor/uplot/uPlot.esm.js").default} UPlot */
 /** @type {typeof import("../../../vendor/uplot/uPlot.esm.js").default} */
 const uPlot = uPlotModule;
 
 /**
- * @typedef {import("./channels.js").ChannelSpec & {toggle: HTMLButtonElement, value: HTMLElement}} Channel
+ * @typedef {import("./card.js").Channel} Channel
  * @typedef {{
  *   stream: import("./channels.js").StreamInfo, title: string, card: HTMLElement, plotEl: HTMLElement,
  *   statusEl: HTMLElement, sampleEl: HTMLElement, overlay: HTMLElement, u: UPlot,
@@ -49,20 +48,6 @@ const MEASURE_CAP = 5000;
 let measures = 0;
 
 /**
- * @template {keyof HTMLElementTagNameMap} K
- * @param {K} tag
- * @param {string} [className]
- * @param {string} [text]
- * @returns {HTMLElementTagNameMap[K]}
- */
-export function el(tag, className, text) {
-  const node = document.createElement(tag);
-  if (className) node.className = className;
-  if (text !== undefined) node.textContent = text;
-  return node;
-}
-
-/**
  * @param {string} hex  "#rrggbb"
  * @param {number} alpha
  */
@@ -84,55 +69,6 @@ function tickValues(_u, splits, _axis, _space, incr) {
   let d = 0;
   while (d < 12 && Math.abs(incr * 10 ** d - Math.round(incr * 10 ** d)) > 1e-6 * incr * 10 ** d) d++;
   return splits.map((v) => (Math.abs(v) >= 1e6 ? v.toExponential(1) : v.toFixed(d)));
-}
-
-/**
- * The card's head and legend (a toggle button per channel, its value beside it, and All/None
- * for more than two channels), appended to `ctx.list`.
- * @param {import("./channels.js").StreamInfo} stream
- * @param {string} title
- * @param {import("./channels.js").ChannelSpec[]} specs
- * @param {ChartContext} ctx
- */
-function buildCard(stream, title, specs, ctx) {
-  const names = Array.isArray(stream.channel_names) ? stream.channel_names : [];
-  const card = el("section", `plot-card kind-${String(stream.kind ?? "other").replace(/[^a-z_]/gi, "")}`);
-  card.setAttribute("aria-label", title);
-  const head = el("div", "plot-head");
-  head.append(el("h3", "plot-title", title));
-  const meta = [stream.name];
-  if (stream.rate_hz) meta.push(`${Number(stream.rate_hz).toFixed(stream.rate_hz >= 10 ? 0 : 1)} Hz`);
-  meta.push(`${names.length} channel${names.length === 1 ? "" : "s"}`);
-  head.append(el("span", "plot-meta", meta.join(" · ")));
-  const statusEl = el("span", "plot-status", "loading…");
-  const sampleEl = el("span", "plot-sample", "");
-  head.append(statusEl, sampleEl);
-  const plotEl = el("div", "plot-canvas");
-  plotEl.setAttribute("role", "img");
-  plotEl.setAttribute("aria-label", `${title} over time; the values at the current frame are listed below`);
-  const legend = el("div", "plot-legend");
-  legend.setAttribute("role", "group");
-  legend.setAttribute("aria-label", `Channels of ${title}`);
-  card.append(head, plotEl, legend);
-  ctx.list.append(card);
-  /** @type {Channel[]} */
-  const channels = specs.map((spec) => {
-    const item = el("span", "plot-chan-item");
-    const toggle = el("button", "plot-chan");
-    toggle.type = "button";
-    toggle.setAttribute("aria-pressed", "true");
-    toggle.title = spec.mag
-      ? "|F| = √(fx² + fy² + fz²); when downsampled, bounds from the per-axis min/max. Click to show or hide"
-      : `Show or hide ${spec.name}`;
-    const swatch = el("span", spec.dash ? "plot-swatch is-dashed" : "plot-swatch");
-    swatch.style.borderColor = spec.color;
-    toggle.append(swatch, el("span", "plot-chan-name", spec.name));
-    const value = el("span", "plot-chan-value", "—");
-    item.append(toggle, value);
-    legend.append(item);
-    return { ...spec, toggle, value };
-  });
-  return { card, statusEl, sampleEl, plotEl, legend, channels };
 }
 
 /**
@@ -294,15 +230,6 @@ function onSelect(chart, u, ctx) {
   u.setSelect({ left: 0, top: 0, width: 0, height: 0 }, false);
   if (width < DRAG_PX) return;
   ctx.onRange(u.posToVal(left, "x"), u.posToVal(left + width, "x"));
-}
-
-/**
- * @param {Channel} channel
- * @param {boolean} on
- */
-function setChannel(channel, on) {
-  channel.on = on;
-  channel.toggle.setAttribute("aria-pressed", String(on));
 }
 
 /**
