@@ -89,6 +89,7 @@ async function boot() {
   }
   cameras.onLoad = schedule;
   store.subscribe((c) => {
+    if (!c.frameChanged) return;
     // The position is known at once; the pictures follow on the next animation frame.
     readout.dataset.frame = String(store.frame);
     if (c.frameChanged === "step" || c.frameChanged === "seek") {
