@@ -28,7 +28,8 @@ import { noChange, changedAnything, follow, drag, SPEEDS, UNDO_DEPTH, TYPING_PAU
  * @typedef {import("./doc.js").Form} Form
  * @typedef {import("./doc.js").Doc} Doc
  * @typedef {{readonly segments: readonly Readonly<Segment>[], readonly events: readonly Readonly<MarkEvent>[],
- *   readonly form: Readonly<Form>}} DocView  the document as other modules see it: read-only
+ *   readonly form: Readonly<Omit<Form, "metadata">> & {readonly metadata: Readonly<Record<string, unknown>>}}} DocView
+ *   the document as other modules see it: read-only
  * @typedef {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[]}} Protocol
  * @typedef {import("./commands.js").Window} Window
  * @typedef {import("./commands.js").WindowName} WindowName
