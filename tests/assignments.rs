@@ -41,16 +41,20 @@ async fn view_all(app: &TestApp, auth: &Auth, assignment: i64) {
 }
 
 fn record(frames: i64) -> Value {
-    flows::record(true, 85, json!({
-        "confidence": 0.9, "difficulty": 0.3, "instruction": "pick up the red cube and place it on the tray",
-        "segments": [
-            {"phase": "reach", "start_frame": 0, "end_frame": 5, "arm": null},
-            {"phase": "grasp", "start_frame": 5, "end_frame": 10, "arm": null},
-            {"phase": "transport", "start_frame": 10, "end_frame": 15, "arm": null},
-            {"phase": "place", "start_frame": 15, "end_frame": frames, "arm": null}
-        ],
-        "events": [{"type": "first_contact", "frame": 6, "arm": null}, {"type": "release", "frame": 16, "arm": null}]
-    }))
+    flows::record(
+        true,
+        85,
+        json!({
+            "confidence": 0.9, "difficulty": 0.3, "instruction": "pick up the red cube and place it on the tray",
+            "segments": [
+                {"phase": "reach", "start_frame": 0, "end_frame": 5, "arm": null},
+                {"phase": "grasp", "start_frame": 5, "end_frame": 10, "arm": null},
+                {"phase": "transport", "start_frame": 10, "end_frame": 15, "arm": null},
+                {"phase": "place", "start_frame": 15, "end_frame": frames, "arm": null}
+            ],
+            "events": [{"type": "first_contact", "frame": 6, "arm": null}, {"type": "release", "frame": 16, "arm": null}]
+        }),
+    )
 }
 
 #[tokio::test]
@@ -276,7 +280,8 @@ async fn concurrent_next_calls_never_hand_out_a_slot_twice() {
         // A user's two concurrent calls agree: both returned nothing, or both the same
         // assignment (the second resumes what the first took; it never comes back empty).
         for &u in &users {
-            let mine: Vec<Option<i64>> = calls.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.as_ref().map(|a| a.id)).collect();
+            let mine: Vec<Option<i64>> =
+                calls.iter().filter(|(x, _)| *x == u).map(|(_, a)| a.as_ref().map(|a| a.id)).collect();
             assert_eq!(mine.len(), 2, "{backend}: user {u} asked twice");
             assert_eq!(mine[0], mine[1], "{backend}: user {u}'s two calls returned {mine:?}");
         }

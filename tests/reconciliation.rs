@@ -8,8 +8,12 @@ use common::{TestApp, flows};
 use serde_json::{Value, json};
 
 fn record(success: bool, score: i64) -> Value {
-    flows::record(success, score, json!({"instruction": "pick up the red cube and place it on the tray",
-        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null}]}))
+    flows::record(
+        success,
+        score,
+        json!({"instruction": "pick up the red cube and place it on the tray",
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null}]}),
+    )
 }
 
 #[tokio::test]

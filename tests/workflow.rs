@@ -26,10 +26,14 @@ async fn next(app: &TestApp, auth: &Auth, project: i64) -> Option<Value> {
 /// A record every gate passes (with a full view heartbeat first); `tag` makes the instruction
 /// of each episode different, so the copy-paste gate stays quiet.
 fn record(success: bool, tag: i64) -> Value {
-    flows::record(success, if success { 90 } else { 20 }, json!({"confidence": 0.9, "difficulty": 0.3,
+    flows::record(
+        success,
+        if success { 90 } else { 20 },
+        json!({"confidence": 0.9, "difficulty": 0.3,
         "instruction": format!("pick up the cube number {tag} and place it on the tray"),
         "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 8}, {"phase": "grasp", "start_frame": 8, "end_frame": 15},
-                     {"phase": "transport", "start_frame": 15, "end_frame": 22}, {"phase": "place", "start_frame": 22, "end_frame": 30}]}))
+                     {"phase": "transport", "start_frame": 15, "end_frame": 22}, {"phase": "place", "start_frame": 22, "end_frame": 30}]}),
+    )
 }
 
 /// Views the whole episode and submits; returns the submit response body.
