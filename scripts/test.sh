@@ -29,7 +29,7 @@ cargo test --workspace --locked
 
 say "JavaScript lint and type check"
 ensure_npm_deps
-npx --no-install eslint static/js tests/e2e
+npx --no-install eslint static/js tests/e2e tests/unit
 npx --no-install tsc -p jsconfig.json
 npm run -s unit
 
