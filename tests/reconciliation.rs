@@ -35,13 +35,15 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         let labels = [[(true, 90), (true, 85)], [(true, 90), (false, 10)], [(true, 90), (true, 30)]];
         let ids = common::insert_episodes(&store, p.id, "b", 3, 30).await;
         flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
+        // Reading the queue writes nothing: straight-to-store submits have opened no items yet.
+        let reviewer = app.login("rev").await;
+        let url = format!("/api/v1/reconciliation?project={}", p.id);
+        assert_eq!(app.get(&url, &reviewer).await.json(), json!([]), "{backend}: a GET opened items");
         // What an accepted submit does after storing: re-measure the batch (the queue is synced
         // there, never on a read).
         let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
         let (v, protocol) = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
         cairn::workflow::submit::remeasure(&app.state, p.id, batch, v, &protocol).await.expect("re-measure");
-        let reviewer = app.login("rev").await;
-        let url = format!("/api/v1/reconciliation?project={}", p.id);
         assert_eq!(app.get(&url, &app.login("ann").await).await.status, 403, "annotators stay blind");
         let items = app.get(&url, &reviewer).await;
         assert_eq!(items.status, 200, "{}", items.text());

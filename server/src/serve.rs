@@ -44,6 +44,13 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
+    // The reconciliation queue is synced where its inputs change (a submit, a protocol save);
+    // a database written by an older Cairn, which synced on reads, is brought up to date once.
+    match crate::workflow::reconcile::sync_all(&state).await {
+        Ok(0) => {}
+        Ok(n) => tracing::info!(opened = n, "reconciliation items opened for earlier disagreements"),
+        Err(e) => tracing::warn!(error = ?e, "syncing the reconciliation queues failed"),
+    }
     serve_on(state, listener, shutdown_signal()).await?;
     tracing::info!("shut down cleanly");
     Ok(())

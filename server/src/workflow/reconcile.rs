@@ -111,6 +111,16 @@ pub async fn sync_project(state: &AppState, project: &Project, protocol: &Protoc
     Ok(opened)
 }
 
+/// Syncs every project (at start-up). Returns the items opened.
+pub async fn sync_all(state: &AppState) -> Result<usize> {
+    let mut opened = 0;
+    for project in state.store.list_projects().await? {
+        let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+        opened += sync_project(state, &project, &protocol).await?;
+    }
+    Ok(opened)
+}
+
 /// The project's queue for a reviewer: open items first, each with every annotation.
 pub async fn queue(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<Vec<Item>> {
     let project = authz::project(state, user, project_id, ProjectAction::Reconcile).await?;
