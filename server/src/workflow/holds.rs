@@ -5,9 +5,10 @@
 //! measures only annotations made under the re-opening version or later, so the labels that
 //! caused the halt cannot halt it again at once.
 
+use super::Decoded;
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::{BatchAnnotation, BatchHold};
+use crate::db::BatchHold;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::holds;
 use crate::domain::protocol_spec::Protocol;
@@ -21,20 +22,20 @@ pub fn counting_from(holds: &[BatchHold]) -> i64 {
 
 /// Re-measures a batch under the project's current protocol (`version`, `protocol`: the
 /// caller has them at hand) and halts it when a required type's agreement says so. `rows` are
-/// the batch's submitted annotations. Returns the reason when this call halted it.
+/// the batch's submitted annotations, decoded. Returns the reason when this call halted it.
 pub async fn check_batch(
     state: &AppState,
     batch_id: i64,
     version: i64,
     protocol: &Protocol,
-    rows: Vec<BatchAnnotation>,
+    rows: &[Decoded],
 ) -> Result<Option<String>, Error> {
     let past = state.store.batch_holds(batch_id).await?;
     if past.iter().any(|h| h.reopened_ms.is_none()) {
         return Ok(None);
     }
     let from = counting_from(&past);
-    let grouped = super::by_batch(rows, |r| r.protocol_version.unwrap_or(0) >= from)?;
+    let grouped = super::group(rows, |r| r.protocol_version.unwrap_or(0) >= from);
     let Some(episodes) = grouped.into_values().next() else { return Ok(None) };
     let items: Vec<_> = episodes.into_values().collect();
     let double = items.iter().filter(|(_, r)| r.len() >= 2).count();

@@ -4,9 +4,10 @@
 //! Items are opened where their inputs change — after an accepted submit ([`sync_batch`] for
 //! the episode's batch) and after a protocol save (every batch) — never on a read.
 
+use super::Decoded;
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::{BatchAnnotation, Reconciliation};
+use crate::db::Reconciliation;
 use crate::domain::Project;
 use crate::domain::annotation::{self, Record};
 use crate::domain::batch_agreement::{self, Thresholds};
@@ -68,12 +69,12 @@ fn stored(e: serde_json::Error) -> Error {
 pub async fn sync_batch(
     state: &AppState,
     project_id: i64,
-    rows: Vec<BatchAnnotation>,
+    rows: &[Decoded],
     protocol: &Protocol,
 ) -> Result<usize> {
-    let Some(batch_id) = rows.first().map(|r| r.batch_id) else { return Ok(0) };
+    let Some(batch_id) = rows.first().map(|r| r.row.batch_id) else { return Ok(0) };
     let t = protocol.thresholds;
-    let grouped = super::by_batch(rows, |_| true)?;
+    let grouped = super::group(rows, |_| true);
     let Some(episodes) = grouped.into_values().next() else { return Ok(0) };
     let items: Vec<(i64, Vec<Record>)> = episodes.values().cloned().collect();
     let batch_reconcile = batch_agreement::batch(&items, &Thresholds::from(t))
@@ -106,7 +107,8 @@ pub async fn sync_batch(
 pub async fn sync_project(state: &AppState, project: &Project, protocol: &Protocol) -> Result<usize> {
     let mut opened = 0;
     for b in state.store.batches(project.id).await? {
-        opened += sync_batch(state, project.id, state.store.batch_annotations(b.id).await?, protocol).await?;
+        let rows = super::decode(state.store.batch_annotations(b.id).await?)?;
+        opened += sync_batch(state, project.id, &rows, protocol).await?;
     }
     Ok(opened)
 }

@@ -103,7 +103,7 @@ fn different_record() -> Error {
 }
 
 /// After an accepted submit (or a protocol save): the batch's halt rule and its
-/// reconciliation items, from one read of its annotations.
+/// reconciliation items, from one read (and one decode) of its annotations.
 pub async fn remeasure(
     state: &AppState,
     project_id: i64,
@@ -111,9 +111,9 @@ pub async fn remeasure(
     version: i64,
     protocol: &Protocol,
 ) -> Result<()> {
-    let rows = state.store.batch_annotations(batch_id).await?;
-    holds::check_batch(state, batch_id, version, protocol, rows.clone()).await?;
-    reconcile::sync_batch(state, project_id, rows, protocol).await?;
+    let rows = super::decode(state.store.batch_annotations(batch_id).await?)?;
+    holds::check_batch(state, batch_id, version, protocol, &rows).await?;
+    reconcile::sync_batch(state, project_id, &rows, protocol).await?;
     Ok(())
 }
 
