@@ -25,6 +25,7 @@ pub mod config;
 pub mod db;
 pub mod demo;
 pub mod domain;
+pub mod export;
 pub mod http;
 pub mod ingest;
 pub mod media;
