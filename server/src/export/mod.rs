@@ -6,3 +6,4 @@
 
 pub mod episode;
 pub mod lerobot;
+pub mod writer;

@@ -1,0 +1,45 @@
+//! The interface every export format implements, and the error they share.
+
+use super::episode::{ExportContext, ExportEpisode};
+use std::path::PathBuf;
+
+/// Why writing an export failed. Every variant names what it was writing.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// A file could not be written or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The video encoder (a child process) failed or was killed.
+    #[error("encoding {what}: {message}")]
+    Encoder {
+        /// What was being encoded (`episode 3, camera top`).
+        what: String,
+        /// The encoder's message or the signal that ended it.
+        message: String,
+    },
+    /// The media of an episode is not what its description says.
+    #[error("episode {episode}: {message}")]
+    Media {
+        /// Episode id.
+        episode: i64,
+        /// What is wrong.
+        message: String,
+    },
+    /// Anything else (an HDF5 or Parquet library error), with context.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// A format writer: receives the episodes in export order, then completes the dataset.
+pub trait FormatWriter: Send {
+    /// Writes one episode.
+    fn episode(&mut self, ctx: &ExportContext, ep: &ExportEpisode) -> Result<(), ExportError>;
+    /// Completes the dataset (tables, metadata, statistics) and returns every file written,
+    /// relative to the output directory, in a stable order.
+    fn finish(self: Box<Self>, ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError>;
+}
