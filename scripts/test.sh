@@ -24,6 +24,9 @@ else
   unset TEST_POSTGRES_URL
 fi
 
+source scripts/pyenv.sh
+ensure_pyenv
+
 say "Rust tests (SQLite${TEST_POSTGRES_URL:+ and PostgreSQL})"
 cargo test --workspace --locked
 
