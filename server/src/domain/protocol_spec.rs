@@ -127,6 +127,10 @@ pub struct Protocol {
     /// Tier-1 automatic acceptance.
     #[serde(default)]
     pub tier1: Tier1,
+    /// Training weights from partial credit (versions saved before exports existed read as
+    /// the defaults).
+    #[serde(default)]
+    pub weights: super::weights::Weights,
 }
 
 const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
@@ -156,6 +160,7 @@ impl Protocol {
             overlap: 2,
             episodes_differ: true,
             tier1: Tier1::default(),
+            weights: super::weights::Weights::default(),
         }
     }
 
@@ -227,7 +232,7 @@ impl Protocol {
         if !(1..=10).contains(&self.overlap) {
             return err("overlap", "must be between 1 and 10 annotators per episode".into());
         }
-        Ok(())
+        self.weights.validate()
     }
 
     /// Checks a record's `metadata` against the protocol's fields; names the field.

@@ -82,9 +82,12 @@ impl ProtocolPage {
 
     /// Whether the refused save was about this input (or the group it belongs to).
     fn bad(&self, k: &str) -> bool {
-        self.invalid
-            .as_ref()
-            .is_some_and(|(f, _)| k == f || k.starts_with(&format!("{f}.")) || k.starts_with(&format!("{f}[")))
+        self.invalid.as_ref().is_some_and(|(f, _)| {
+            k == f
+                || k.starts_with(&format!("{f}."))
+                || k.starts_with(&format!("{f}["))
+                || f.starts_with(&format!("{k}["))
+        })
     }
 }
 

@@ -8,6 +8,7 @@ use crate::domain::protocol::EVENT_TYPES;
 use crate::domain::protocol_spec::{
     Expected, MetadataField, Protocol, ProtocolThresholds, Tier1, VocabObject, Vocabulary,
 };
+use crate::domain::weights::{WeightBand, Weights};
 use std::collections::{BTreeMap, HashMap};
 
 /// Annotation types a protocol can require, with their labels.
@@ -70,6 +71,7 @@ pub fn to_pairs(p: &Protocol) -> HashMap<String, String> {
         }
     }
     put("phases", p.phases.join("\n"));
+    put("weights", weights_text(&p.weights));
     put("segment_count.min", p.segment_count[0].to_string());
     put("segment_count.max", p.segment_count[1].to_string());
     put("expected_secs.min", p.expected_secs.min.to_string());
@@ -199,7 +201,47 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
             min_confidence: number(f, "tier1.min_confidence")?,
             spot_check: number(f, "tier1.spot_check")?,
         },
+        weights: parse_weights(&text("weights"))?,
     })
+}
+
+/// Weights as form text: one band per line, `up_to: weight` or `up_to: from-to`.
+pub fn weights_text(w: &Weights) -> String {
+    w.0.iter()
+        .map(|b| {
+            if b.from == b.to { format!("{}: {}", b.up_to, b.to) } else { format!("{}: {}-{}", b.up_to, b.from, b.to) }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The weights of the form's text (see [`weights_text`]); blank means the defaults; a line
+/// that does not parse names `weights[i]`.
+fn parse_weights(s: &str) -> Result<Weights, FieldError> {
+    if s.trim().is_empty() {
+        return Ok(Weights::default());
+    }
+    let lines = s.lines().map(str::trim).filter(|l| !l.is_empty());
+    let bands = lines
+        .enumerate()
+        .map(|(i, l)| {
+            let bad = || FieldError {
+                field: format!("weights[{i}]").into(),
+                message: format!("{l:?} is not `up_to: weight` or `up_to: from-to`"),
+            };
+            let (up_to, w) = l.split_once(':').ok_or_else(bad)?;
+            let up_to = up_to.trim().parse().map_err(|_| bad())?;
+            let (from, to) = match w.trim().split_once('-') {
+                Some((a, b)) => (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?),
+                None => {
+                    let v = w.trim().parse().map_err(|_| bad())?;
+                    (v, v)
+                }
+            };
+            Ok(WeightBand { up_to, from, to })
+        })
+        .collect::<Result<Vec<_>, FieldError>>()?;
+    Ok(Weights(bands))
 }
 
 #[cfg(test)]
@@ -246,6 +288,11 @@ mod tests {
         f.insert("metadata_fields[2].type".into(), "text".into());
         let q = parse(&f).expect("parses");
         assert_eq!(q.metadata_fields.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), ["operator"]);
+        f.insert("weights".into(), "40: 0\n100: 0.5-x".into());
+        assert_eq!(parse(&f).map_err(|e| e.field.into_owned()), Err("weights[1]".to_owned()));
+        f.insert("weights".into(), "40: 0\n70: 0.2-0.6\n100: 1".into());
+        let w = parse(&f).expect("parses").weights;
+        assert_eq!(w.0[1], WeightBand { up_to: 70, from: 0.2, to: 0.6 });
         f.insert("thresholds.ship".into(), "high".into());
         assert_eq!(parse(&f).map_err(|e| e.field.into_owned()), Err("thresholds.ship".to_owned()));
     }

@@ -1,0 +1,246 @@
+//! Which label of an episode is final (`docs/export.md`, "Which label is final"), as a pure
+//! function of what is stored about it. In this order:
+//!
+//! 1. a **reconciled** record (a senior reviewer resolved the episode's queue item);
+//! 2. a **tier-1** label: a confident pre-label accepted automatically, or a spot-check whose
+//!    human agreed with the pre-label (then the human's full record is the label);
+//! 3. the **tier-2 consensus**, when every annotator agrees within the protocol's tolerances:
+//!    success and failure cause equal, partial credit within one band (→ mean, rounded),
+//!    per lane the same phases in the same order with every boundary within ±`boundary_frames`
+//!    (→ mean, rounded), per event type and lane the same count with every event within
+//!    ±`event_frames` (→ mean, rounded); every instruction kept, the first as the main one.
+//!
+//! Anything else (an open queue item, annotators outside the tolerances, too few annotations)
+//! is not exported and says why.
+
+use super::annotation::{Event, Record, Segment};
+use super::reconcile::band;
+use crate::export::episode::Tier;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use utoipa::ToSchema;
+
+/// An episode's tier-1 route, as the rule needs it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Route {
+    /// No tier-1 route: ordinary tier-2 episode.
+    Tier2,
+    /// Accepted automatically on this pre-label record.
+    AutoAccepted(Record),
+    /// Sent to one human; `Some(true)` when they agreed with the pre-label, `None` pending.
+    SpotCheck(Option<bool>),
+}
+
+/// Everything stored about one episode's labels.
+#[derive(Clone, Debug)]
+pub struct Stored {
+    /// The reviewer's record of a resolved queue item.
+    pub reconciled: Option<Record>,
+    /// Whether the episode has an open queue item.
+    pub open_item: bool,
+    /// The tier-1 route.
+    pub route: Route,
+    /// Accepted annotations, in slot order.
+    pub annotations: Vec<Record>,
+    /// Annotators a tier-2 episode needs (the protocol's overlap).
+    pub overlap: usize,
+}
+
+/// Tolerances of the consensus (the protocol's thresholds).
+#[derive(Clone, Copy, Debug)]
+pub struct Tolerances {
+    /// Boundaries, frames (±).
+    pub boundary_frames: i64,
+    /// Events, frames (±).
+    pub event_frames: i64,
+}
+
+/// Why an episode is not exported.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
+pub struct Exclusion {
+    /// `unresolved_disagreement`, `disagreement`, `incomplete`, `not_annotated`,
+    /// `spot_check_pending`, `batch_not_ready` or `below_min_weight`.
+    pub code: &'static str,
+    /// What exactly.
+    pub detail: String,
+}
+
+fn excl(code: &'static str, detail: impl Into<String>) -> Exclusion {
+    Exclusion { code, detail: detail.into() }
+}
+
+/// The final label: record, origin, which annotations it rests on (indices into
+/// `Stored::annotations`), and every accepted instruction (the main one first).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decided {
+    /// The final record.
+    pub record: Record,
+    /// Its origin.
+    pub tier: Tier,
+    /// Indices of the annotations it rests on.
+    pub from: Vec<usize>,
+    /// Every accepted instruction, the main one first.
+    pub instructions: Vec<String>,
+}
+
+/// Applies the rule to one episode.
+pub fn decide(s: &Stored, tol: Tolerances) -> Result<Decided, Exclusion> {
+    let all: Vec<usize> = (0..s.annotations.len()).collect();
+    if let Some(r) = &s.reconciled {
+        let instructions = instructions(std::iter::once(r).chain(&s.annotations));
+        return Ok(Decided { record: r.clone(), tier: Tier::Reconciled, from: all, instructions });
+    }
+    if s.open_item {
+        return Err(excl("unresolved_disagreement", "its reconciliation item is open"));
+    }
+    match &s.route {
+        Route::AutoAccepted(r) => {
+            return Ok(Decided {
+                record: r.clone(),
+                tier: Tier::Tier1,
+                from: Vec::new(),
+                instructions: instructions([r]),
+            });
+        }
+        Route::SpotCheck(None) => return Err(excl("spot_check_pending", "its tier-1 spot-check is not annotated yet")),
+        Route::SpotCheck(Some(true)) if !s.annotations.is_empty() => {
+            let r = &s.annotations[0];
+            return Ok(Decided {
+                record: r.clone(),
+                tier: Tier::Tier1,
+                from: vec![0],
+                instructions: instructions([r]),
+            });
+        }
+        // A spot-check that disagreed escalates to tier 2 (the stored route says `escalated`,
+        // but be safe if only the outcome is known).
+        Route::SpotCheck(_) | Route::Tier2 => {}
+    }
+    match s.annotations.len() {
+        0 => return Err(excl("not_annotated", "no accepted annotation yet")),
+        n if n < s.overlap => {
+            return Err(excl("incomplete", format!("{n} of {} annotations submitted", s.overlap)));
+        }
+        _ => {}
+    }
+    let record = consensus(&s.annotations, tol).map_err(|d| excl("disagreement", d))?;
+    Ok(Decided { record, tier: Tier::Consensus, from: all, instructions: instructions(&s.annotations) })
+}
+
+/// Non-empty instructions in order, each once.
+fn instructions<'a>(records: impl IntoIterator<Item = &'a Record>) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in records {
+        let t = r.instruction.trim();
+        if !t.is_empty() && !out.iter().any(|o| o == t) {
+            out.push(t.to_owned());
+        }
+    }
+    out
+}
+
+fn mean_round(v: impl Iterator<Item = i64>) -> i64 {
+    let v: Vec<i64> = v.collect();
+    // Half away from zero, on exact integers: deterministic whatever the order.
+    (v.iter().sum::<i64>() as f64 / v.len().max(1) as f64).round() as i64
+}
+
+fn spread(v: impl Iterator<Item = i64> + Clone) -> i64 {
+    v.clone().max().unwrap_or(0) - v.min().unwrap_or(0)
+}
+
+/// The consensus of annotations that agree within the tolerances, or what differs.
+pub fn consensus(rs: &[Record], tol: Tolerances) -> Result<Record, String> {
+    let first = rs.first().ok_or("no annotations")?;
+    if rs.iter().any(|r| r.success != first.success) {
+        return Err("success differs".into());
+    }
+    if rs.iter().any(|r| r.failure_cause != first.failure_cause) {
+        return Err("failure cause differs".into());
+    }
+    if spread(rs.iter().map(|r| band(r.score))) > 1 {
+        return Err("partial credit more than one band apart".into());
+    }
+    let n = rs.len() as f64;
+    let mut out = first.clone();
+    out.score = mean_round(rs.iter().map(|r| r.score));
+    out.confidence = rs.iter().map(|r| r.confidence).sum::<f64>() / n;
+    out.difficulty = rs.iter().map(|r| r.difficulty).sum::<f64>() / n;
+    out.borderline = rs.iter().any(|r| r.borderline);
+    out.segments = segments(rs, tol.boundary_frames)?;
+    out.events = events(rs, tol.event_frames)?;
+    Ok(out)
+}
+
+fn lanes<T: Clone>(items: &[T], arm: impl Fn(&T) -> Option<String>) -> BTreeMap<Option<String>, Vec<T>> {
+    let mut m: BTreeMap<Option<String>, Vec<T>> = BTreeMap::new();
+    for i in items {
+        m.entry(arm(i)).or_default().push(i.clone());
+    }
+    m
+}
+
+fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
+    let per: Vec<BTreeMap<Option<String>, Vec<Segment>>> =
+        rs.iter().map(|r| lanes(&r.segments, |s: &Segment| s.arm.clone())).collect();
+    let mut out = Vec::new();
+    for (arm, lane) in &per[0] {
+        let all: Vec<&Vec<Segment>> = per.iter().map(|p| p.get(arm).unwrap_or(&EMPTY_SEGMENTS)).collect();
+        let phases = |l: &Vec<Segment>| l.iter().map(|s| s.phase.clone()).collect::<Vec<_>>();
+        if all.iter().any(|l| phases(l) != phases(lane)) {
+            return Err("phase sequences differ".into());
+        }
+        for (i, s) in lane.iter().enumerate() {
+            let starts = all.iter().map(|l| l[i].start_frame);
+            let ends = all.iter().map(|l| l[i].end_frame);
+            if spread(starts.clone()) > tol || spread(ends.clone()) > tol {
+                return Err(format!("{} boundary more than ±{tol} frames apart", s.phase));
+            }
+            let start = mean_round(starts);
+            let end = mean_round(ends).max(start + 1);
+            out.push(Segment { phase: s.phase.clone(), start_frame: start, end_frame: end, arm: arm.clone() });
+        }
+    }
+    if per.iter().any(|p| p.keys().any(|k| !per[0].contains_key(k))) {
+        return Err("phase sequences differ".into());
+    }
+    Ok(out)
+}
+
+static EMPTY_SEGMENTS: Vec<Segment> = Vec::new();
+static EMPTY_EVENTS: Vec<Event> = Vec::new();
+
+fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
+    let key = |e: &Event| Some(format!("{}\u{0}{}", e.kind, e.arm.as_deref().unwrap_or("")));
+    let per: Vec<BTreeMap<Option<String>, Vec<Event>>> = rs
+        .iter()
+        .map(|r| {
+            let mut m = lanes(&r.events, key);
+            m.values_mut().for_each(|v| v.sort_by_key(|e| e.frame));
+            m
+        })
+        .collect();
+    let keys: std::collections::BTreeSet<&Option<String>> = per.iter().flat_map(|p| p.keys()).collect();
+    let mut out = Vec::new();
+    for k in keys {
+        let all: Vec<&Vec<Event>> = per.iter().map(|p| p.get(k).unwrap_or(&EMPTY_EVENTS)).collect();
+        let proto = all.iter().find(|l| !l.is_empty()).map_or(&EMPTY_EVENTS, |l| *l);
+        if all.iter().any(|l| l.len() != proto.len()) {
+            return Err(format!("{} events differ in number", proto[0].kind));
+        }
+        for (i, e) in proto.iter().enumerate() {
+            let frames = all.iter().map(|l| l[i].frame);
+            if spread(frames.clone()) > tol {
+                return Err(format!("{} more than ±{tol} frames apart", e.kind));
+            }
+            out.push(Event { kind: e.kind.clone(), frame: mean_round(frames), arm: e.arm.clone() });
+        }
+    }
+    // In frame order, as an annotator's record lists them.
+    out.sort_by(|a, b| (a.frame, &a.kind, &a.arm).cmp(&(b.frame, &b.kind, &b.arm)));
+    Ok(out)
+}
+
+#[cfg(test)]
+#[path = "final_label_tests.rs"]
+mod tests;
