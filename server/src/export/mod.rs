@@ -5,5 +5,7 @@
 //! [`lerobot`] (LeRobot v3.0 dataset directory) and the others added beside it.
 
 pub mod episode;
+pub mod hdf5;
+pub mod jsonl;
 pub mod lerobot;
 pub mod writer;

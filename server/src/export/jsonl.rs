@@ -1,0 +1,219 @@
+//! JSONL export (`docs/export-hdf5-jsonl.md`): `episodes.jsonl`, one JSON object per
+//! episode — ids, source file and SHA-256, the final record, weight, tier, annotators,
+//! annotation time, the batch's agreement — and `episodes.csv`, one summary row per episode
+//! (RFC 4180 quoting: instructions hold commas, quotes and line breaks). This is what people
+//! join with a dataset they already hold, by source file name or SHA-256; no media is read.
+//!
+//! Streaming and allocation-light: each line is serialized into one reused buffer and
+//! written whole, so 100 000 episodes take a fraction of a second (`cairn bench export`).
+
+use super::episode::{ExportContext, ExportEpisode, TypeAgreementSummary};
+use super::hdf5::tier_name;
+use super::writer::{ExportError, FormatWriter};
+use crate::domain::annotation::Record;
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The JSONL file's name.
+pub const JSONL: &str = "episodes.jsonl";
+/// The CSV summary's name.
+pub const CSV: &str = "episodes.csv";
+
+/// The CSV summary's columns, in order.
+pub const CSV_COLUMNS: [&str; 19] = [
+    "index",
+    "episode_id",
+    "batch",
+    "source_name",
+    "source_sha256",
+    "tier",
+    "weight",
+    "success",
+    "score",
+    "failure_cause",
+    "borderline",
+    "confidence",
+    "difficulty",
+    "instruction",
+    "segments",
+    "events",
+    "annotators",
+    "annotation_ms",
+    "protocol_version",
+];
+
+/// One line of `episodes.jsonl`, borrowed from the episode (nothing is copied to write it).
+#[derive(Serialize)]
+struct Line<'a> {
+    index: usize,
+    episode_id: i64,
+    project_id: i64,
+    batch_id: i64,
+    batch: &'a str,
+    source_name: &'a str,
+    source_sha256: &'a str,
+    source_format: &'a str,
+    reference_camera: &'a str,
+    frame_count: i64,
+    record: &'a Record,
+    instructions: &'a [String],
+    weight: f64,
+    tier: super::episode::Tier,
+    annotators: &'a [String],
+    annotation_ms: i64,
+    protocol_version: i64,
+    agreement: &'a [TypeAgreementSummary],
+}
+
+/// Writes `episodes.jsonl` and `episodes.csv`.
+pub struct JsonlWriter {
+    jsonl: (PathBuf, BufWriter<File>),
+    csv: (PathBuf, BufWriter<File>),
+    line: Vec<u8>,
+    scratch: String,
+}
+
+fn create(path: PathBuf) -> Result<(PathBuf, BufWriter<File>), ExportError> {
+    let f = File::create(&path).map_err(|source| ExportError::Io { path: path.clone(), source })?;
+    Ok((path, BufWriter::with_capacity(1 << 20, f)))
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
+    move |source| ExportError::Io { path: path.to_path_buf(), source }
+}
+
+impl JsonlWriter {
+    /// A writer of `dir/episodes.jsonl` and `dir/episodes.csv` (`dir` is created if
+    /// missing); the CSV header is written at once.
+    pub fn create(dir: &Path) -> Result<Self, ExportError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let mut w = JsonlWriter {
+            jsonl: create(dir.join(JSONL))?,
+            csv: create(dir.join(CSV))?,
+            line: Vec::with_capacity(4096),
+            scratch: String::new(),
+        };
+        w.line.clear();
+        for (i, c) in CSV_COLUMNS.iter().enumerate() {
+            if i > 0 {
+                w.line.push(b',');
+            }
+            w.line.extend_from_slice(c.as_bytes());
+        }
+        w.line.extend_from_slice(b"\r\n");
+        w.csv.1.write_all(&w.line).map_err(io(&w.csv.0))?;
+        Ok(w)
+    }
+}
+
+impl FormatWriter for JsonlWriter {
+    fn episode(&mut self, _ctx: &ExportContext, ep: &ExportEpisode) -> Result<(), ExportError> {
+        let e = &ep.detail.episode;
+        let l = &ep.label;
+        let r = &l.record;
+        let line = Line {
+            index: ep.index,
+            episode_id: e.id,
+            project_id: e.project_id,
+            batch_id: e.batch_id,
+            batch: &ep.batch,
+            source_name: &e.source_name,
+            source_sha256: &e.content_hash,
+            source_format: &e.format,
+            reference_camera: &e.reference_camera,
+            frame_count: e.frame_count,
+            record: r,
+            instructions: &l.instructions,
+            weight: ep.weight,
+            tier: l.tier,
+            annotators: &l.annotators,
+            annotation_ms: l.annotation_ms,
+            protocol_version: l.protocol_version,
+            agreement: &ep.agreement,
+        };
+        self.line.clear();
+        serde_json::to_writer(&mut self.line, &line)
+            .map_err(|err| ExportError::Other(format!("episode {}: {err}", e.id)))?;
+        self.line.push(b'\n');
+        self.jsonl.1.write_all(&self.line).map_err(io(&self.jsonl.0))?;
+
+        self.line.clear();
+        let b = &mut self.line;
+        let num = |b: &mut Vec<u8>, v: &dyn std::fmt::Display| {
+            let _ = write!(b, "{v},");
+        };
+        num(b, &ep.index);
+        num(b, &e.id);
+        field(b, &ep.batch);
+        field(b, &e.source_name);
+        field(b, &e.content_hash);
+        field(b, tier_name(l.tier));
+        num(b, &ep.weight);
+        num(b, &r.success);
+        num(b, &r.score);
+        field(b, r.failure_cause.as_deref().unwrap_or(""));
+        num(b, &r.borderline);
+        num(b, &r.confidence);
+        num(b, &r.difficulty);
+        field(b, &r.instruction);
+        num(b, &r.segments.len());
+        num(b, &r.events.len());
+        self.scratch.clear();
+        for (i, a) in l.annotators.iter().enumerate() {
+            if i > 0 {
+                self.scratch.push(';');
+            }
+            self.scratch.push_str(a);
+        }
+        field(b, &self.scratch);
+        num(b, &l.annotation_ms);
+        let _ = write!(b, "{}\r\n", l.protocol_version);
+        self.csv.1.write_all(&self.line).map_err(io(&self.csv.0))
+    }
+
+    fn finish(self: Box<Self>, _ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError> {
+        let mut names = Vec::new();
+        for (path, w) in [self.csv, self.jsonl] {
+            let f = w.into_inner().map_err(|e| ExportError::Io { path: path.clone(), source: e.into_error() })?;
+            f.sync_all().map_err(io(&path))?;
+            names.push(PathBuf::from(path.file_name().unwrap_or_default()));
+        }
+        Ok(names)
+    }
+}
+
+/// Appends one CSV field and its comma, quoted when it holds a comma, a quote or a line
+/// break (quotes doubled), as RFC 4180 and Python's `csv` module read it.
+pub fn field(out: &mut Vec<u8>, s: &str) {
+    if s.bytes().any(|c| matches!(c, b',' | b'"' | b'\n' | b'\r')) {
+        out.push(b'"');
+        for c in s.bytes() {
+            if c == b'"' {
+                out.push(b'"');
+            }
+            out.push(c);
+        }
+        out.push(b'"');
+    } else {
+        out.extend_from_slice(s.as_bytes());
+    }
+    out.push(b',');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::field;
+
+    #[test]
+    fn fields_are_quoted_only_when_needed() {
+        let mut b = Vec::new();
+        field(&mut b, "plain text");
+        field(&mut b, "a, b");
+        field(&mut b, "say \"hi\"");
+        field(&mut b, "two\nlines");
+        field(&mut b, "");
+        assert_eq!(String::from_utf8(b).expect("utf8"), "plain text,\"a, b\",\"say \"\"hi\"\"\",\"two\nlines\",,");
+    }
+}
