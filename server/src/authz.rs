@@ -33,6 +33,8 @@ pub enum ProjectAction {
     Reconcile,
     /// Save a new protocol version.
     ManageProtocol,
+    /// Export training datasets, list and download exports (issue 10).
+    Export,
 }
 
 impl ProjectAction {
@@ -41,7 +43,10 @@ impl ProjectAction {
         match self {
             ProjectAction::View => Role::Annotator,
             ProjectAction::ViewAgreement | ProjectAction::NoteProtocol | ProjectAction::Reconcile => Role::Reviewer,
-            ProjectAction::ManageMembers | ProjectAction::Ingest | ProjectAction::ManageProtocol => Role::Lead,
+            ProjectAction::ManageMembers
+            | ProjectAction::Ingest
+            | ProjectAction::ManageProtocol
+            | ProjectAction::Export => Role::Lead,
         }
     }
 }

@@ -44,6 +44,11 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
+    match crate::export::job::recover(&state).await {
+        Ok(0) => {}
+        Ok(n) => tracing::warn!(failed = n, "exports interrupted by the last shutdown marked failed, folders removed"),
+        Err(e) => tracing::warn!(error = %e, "export recovery failed"),
+    }
     serve_on(state, listener, shutdown_signal()).await?;
     tracing::info!("shut down cleanly");
     Ok(())

@@ -2,6 +2,7 @@
 
 mod admin;
 mod demo;
+mod export;
 mod ingest;
 mod prelabel;
 
@@ -72,6 +73,8 @@ pub enum Command {
     Project(admin::ProjectCommand),
     /// Ingest episode files (or folders of them, recursively) into a project.
     Ingest(ingest::IngestArgs),
+    /// Export a training dataset (LeRobot v3.0, ALOHA HDF5 or JSONL) of the ready batches.
+    Export(export::ExportArgs),
     /// Import automated pre-labels.
     #[command(subcommand)]
     Prelabel(prelabel::PrelabelCommand),
@@ -188,6 +191,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Project(cmd) => admin::project(&config, cmd).await,
         Command::Ingest(args) => ingest::run(config, args).await,
         Command::Prelabel(cmd) => prelabel::run(config, cmd).await,
+        Command::Export(args) => export::run(config, args).await,
         Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
         Command::Internal(_) => Ok(()),
     }

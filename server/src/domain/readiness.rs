@@ -2,7 +2,10 @@
 //! every annotation type the protocol requires has agreement status `ship`, or `reconcile`
 //! with every reconciliation item of the batch resolved. A batch whose episodes all went
 //! through tier 1 has no double annotation to measure, so the `insufficient` status does not
-//! hold it back; anywhere else `insufficient` means "not measured yet" and does.
+//! hold it back; anywhere else an `insufficient` success row means "not measured yet" and
+//! does. Other types are `insufficient` when there is nothing of theirs to compare (no
+//! failure cause because nothing failed, no events): that is not a disagreement, and they do
+//! not hold a batch back.
 
 use super::batch_agreement::TypeAgreement;
 use super::holds::required_type;
@@ -52,7 +55,7 @@ pub fn readiness(f: BatchFacts<'_>) -> Readiness {
         match t.status {
             "ship" => {}
             "reconcile" => reconcile = true,
-            "insufficient" if !f.tier2 => {}
+            "insufficient" if !f.tier2 || t.kind != "success" => {}
             "insufficient" => {
                 reasons.push(format!("{}: agreement not measured yet ({})", t.kind, t.note.unwrap_or("too few items")))
             }
@@ -117,5 +120,7 @@ mod tests {
             ("not_ready", "success: agreement not measured yet (too few items)")
         );
         assert!(readiness(BatchFacts { tier2: false, ..facts(&none, &req, 0) }).ready());
+        let nothing_failed = [row("success", "ship"), row("failure_cause", "insufficient")];
+        assert!(readiness(facts(&nothing_failed, &req, 0)).ready());
     }
 }

@@ -4,8 +4,11 @@
 //! label, training weight, batch agreement and opened media. The writers are
 //! [`lerobot`] (LeRobot v3.0 dataset directory) and the others added beside it.
 
+pub mod archive;
 pub mod episode;
 pub mod hdf5;
+pub mod job;
 pub mod jsonl;
 pub mod lerobot;
+pub mod manifest;
 pub mod writer;

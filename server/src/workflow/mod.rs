@@ -3,6 +3,8 @@
 //! a protocol revision ([`holds`]), and agreement over time ([`history`]). The rules are pure
 //! functions in [`crate::domain`]; this layer loads, decides and writes.
 
+pub mod export;
+pub mod export_jobs;
 pub mod history;
 pub mod holds;
 pub mod tier1;

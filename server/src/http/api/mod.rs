@@ -4,6 +4,7 @@
 pub mod agreement;
 mod assignments;
 mod episodes;
+mod exports;
 mod me;
 mod media;
 mod openapi;
@@ -57,6 +58,9 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/heartbeat", post(assignments::heartbeat))
         .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
         .route("/api/v1/me/assignments", get(assignments::mine))
+        .route("/api/v1/projects/{id}/exports", get(exports::list).post(exports::create))
+        .route("/api/v1/exports/{id}", get(exports::show))
+        .route("/api/v1/exports/{id}/download", get(exports::download))
         .route("/api/v1/openapi.json", get(openapi::document))
 }
 

@@ -2,7 +2,7 @@
 //! annotations and the schema derives, so it cannot fall behind the code.
 
 use super::{
-    agreement, assignments, episodes, me, media, prelabels, projects, protocol, reconciliation, session, tier1,
+    agreement, assignments, episodes, exports, me, media, prelabels, projects, protocol, reconciliation, session, tier1,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -28,6 +28,7 @@ use utoipa::{Modify, OpenApi};
         agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, prelabels::import,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine,
+        exports::create, exports::list, exports::show, exports::download,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,
         crate::http::health::healthz, crate::http::health::readyz,
     ),

@@ -1,0 +1,300 @@
+//! Export planning: the options checked, each batch's readiness, and each episode's final
+//! label and training weight (`docs/export.md`). The rules are pure ([`final_label`],
+//! [`readiness`], [`crate::domain::weights`]); this layer reads what they need, one batch at a
+//! time, so memory follows the largest batch and not the project.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::domain::Project;
+use crate::domain::annotation::Record;
+use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::final_label::{self, Exclusion, Route, Stored, Tolerances};
+use crate::domain::protocol_spec::Protocol;
+use crate::domain::readiness::{self, BatchFacts, Readiness};
+use crate::export::episode::{FinalLabel, TypeAgreementSummary};
+use crate::http::error::AppError as Error;
+use crate::state::AppState;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use utoipa::ToSchema;
+
+/// What a lead asks for (`POST /api/v1/projects/{id}/exports`, `cairn export`).
+#[derive(Clone, Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ExportRequest {
+    /// `lerobot`, `hdf5` or `jsonl`.
+    pub format: String,
+    /// Batch names; all batches when absent or empty.
+    #[serde(default)]
+    pub batches: Option<Vec<String>>,
+    /// Also export batches that are not ready (never halted ones); the manifest says so.
+    #[serde(default)]
+    pub include_unready: Option<bool>,
+    /// Drop episodes whose training weight is below this (0–1).
+    #[serde(default)]
+    pub min_weight: Option<f64>,
+    /// LeRobot cameras: `video` (default) or `inline` JPEG images.
+    #[serde(default)]
+    pub images: Option<String>,
+}
+
+/// The checked options, as the manifest records them.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
+pub struct ExportOptions {
+    /// `lerobot`, `hdf5` or `jsonl`.
+    pub format: String,
+    /// Batch names asked for (empty: all).
+    pub batches: Vec<String>,
+    /// Whether unready batches were included.
+    pub include_unready: bool,
+    /// Lowest training weight exported.
+    pub min_weight: f64,
+    /// `video` or `inline`.
+    pub images: String,
+}
+
+/// The formats.
+pub const FORMATS: [&str; 3] = ["lerobot", "hdf5", "jsonl"];
+
+impl ExportRequest {
+    /// Checks the request; a bad value names its field.
+    pub fn check(&self) -> Result<ExportOptions, Error> {
+        if !FORMATS.contains(&self.format.as_str()) {
+            return Err(Error::invalid("format", format!("{:?} is not one of {}", self.format, FORMATS.join(", "))));
+        }
+        let min_weight = self.min_weight.unwrap_or(0.0);
+        if !(min_weight.is_finite() && (0.0..=1.0).contains(&min_weight)) {
+            return Err(Error::invalid("min_weight", "must be between 0 and 1"));
+        }
+        let images = self.images.clone().unwrap_or_else(|| "video".into());
+        if !["video", "inline"].contains(&images.as_str()) {
+            return Err(Error::invalid("images", format!("{images:?} is not video or inline")));
+        }
+        Ok(ExportOptions {
+            format: self.format.clone(),
+            batches: self.batches.clone().unwrap_or_default(),
+            include_unready: self.include_unready.unwrap_or(false),
+            min_weight,
+            images,
+        })
+    }
+}
+
+/// One batch of an export plan.
+#[derive(Clone, Debug, Serialize, ToSchema)]
+pub struct BatchPlan {
+    /// Batch id.
+    pub id: i64,
+    /// Batch name.
+    pub name: String,
+    /// Episodes in it.
+    pub episodes: i64,
+    /// Its readiness.
+    pub readiness: Readiness,
+    /// Its agreement per annotation type.
+    #[schema(value_type = Vec<Object>)]
+    pub agreement: Vec<TypeAgreementSummary>,
+    /// Whether its episodes are exported.
+    pub included: bool,
+}
+
+/// What an export will do.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The project.
+    pub project: Project,
+    /// The current protocol version (weights, tolerances and readiness come from it).
+    pub protocol_version: i64,
+    /// The protocol.
+    pub protocol: Protocol,
+    /// The options.
+    pub options: ExportOptions,
+    /// Selected batches, by name.
+    pub batches: Vec<BatchPlan>,
+}
+
+/// Readiness of every batch of a project (the dashboard's column), no options needed.
+pub async fn batches(state: &AppState, project: &Project) -> Result<(i64, Protocol, Vec<BatchPlan>), Error> {
+    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let holds = state.store.project_holds(project.id).await?;
+    let thresholds = Thresholds::from(protocol.thresholds);
+    let mut out = Vec::new();
+    for b in state.store.batches(project.id).await? {
+        let rows = state.store.batch_annotations(b.id).await?;
+        let items: Vec<(i64, Vec<Record>)> =
+            super::by_batch(rows, |_| true)?.into_values().flat_map(|e| e.into_values()).collect();
+        let types = batch_agreement::batch(&items, &thresholds);
+        let open_items = state.store.batch_items(b.id).await?.iter().filter(|i| i.status == "open").count();
+        let routes = state.store.batch_routes(b.id).await?;
+        let tier1 = routes.iter().filter(|r| r.route != "escalated").count() as i64;
+        let halted = holds.iter().find(|h| h.batch_id == b.id && h.reopened_ms.is_none()).map(|h| h.reason.as_str());
+        let readiness = readiness::readiness(BatchFacts {
+            halted,
+            types: &types,
+            required: &protocol.required,
+            open_items,
+            tier2: b.episode_count > tier1 && protocol.overlap >= 2,
+        });
+        let agreement = types
+            .iter()
+            .map(|t| TypeAgreementSummary {
+                kind: t.kind.to_owned(),
+                statistic: t.statistic.to_owned(),
+                value: t.value,
+                status: t.status.to_owned(),
+            })
+            .collect();
+        out.push(BatchPlan {
+            id: b.id,
+            name: b.name,
+            episodes: b.episode_count,
+            readiness,
+            agreement,
+            included: false,
+        });
+    }
+    Ok((version, protocol, out))
+}
+
+/// Plans an export of `project` (the caller checked access). Unknown batches are a 422 naming
+/// `batches[i]`; nothing to export is a 409 that lists why each batch is not ready.
+pub async fn plan(state: &AppState, project: &Project, options: ExportOptions) -> Result<Plan, Error> {
+    let (protocol_version, protocol, all) = batches(state, project).await?;
+    for (i, name) in options.batches.iter().enumerate() {
+        if !all.iter().any(|b| &b.name == name) {
+            return Err(Error::invalid(
+                format!("batches[{i}]"),
+                format!("no batch {name:?} in project {}", project.name),
+            ));
+        }
+    }
+    let mut selected: Vec<BatchPlan> =
+        all.into_iter().filter(|b| options.batches.is_empty() || options.batches.contains(&b.name)).collect();
+    for b in &mut selected {
+        // A halted batch is never exported, whatever the options.
+        b.included =
+            b.episodes > 0 && (b.readiness.ready() || (options.include_unready && b.readiness.state != "halted"));
+    }
+    if !selected.iter().any(|b| b.included) {
+        let why: Vec<String> = selected
+            .iter()
+            .map(|b| {
+                let reasons = if b.episodes == 0 { "no episodes".to_owned() } else { b.readiness.reasons.join("; ") };
+                format!("batch {}: {reasons}", b.name)
+            })
+            .collect();
+        return Err(Error::Conflict(format!("nothing ready to export: {}", why.join(" · "))));
+    }
+    Ok(Plan { project: project.clone(), protocol_version, protocol, options, batches: selected })
+}
+
+/// Authorizes and plans an export for a lead or admin of the project.
+pub async fn plan_for(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    req: &ExportRequest,
+) -> Result<Plan, Error> {
+    let project = authz::project(state, user, project_id, ProjectAction::Export).await?;
+    plan(state, &project, req.check()?).await
+}
+
+/// One episode's outcome: its final label and weight, or why it is not exported.
+pub type Outcome = Result<(FinalLabel, f64), Exclusion>;
+
+/// Decides every episode of one batch of the plan, in episode id order.
+pub async fn batch_labels(state: &AppState, plan: &Plan, batch_id: i64) -> Result<Vec<(i64, Outcome)>, Error> {
+    let corrupt = |e: serde_json::Error| Error::Internal(anyhow::anyhow!("stored record: {e}"));
+    let mut labels: BTreeMap<i64, Vec<crate::db::LabelRow>> = BTreeMap::new();
+    for l in state.store.batch_labels(batch_id).await? {
+        labels.entry(l.episode_id).or_default().push(l);
+    }
+    let items: BTreeMap<i64, crate::db::ItemRow> =
+        state.store.batch_items(batch_id).await?.into_iter().map(|i| (i.episode_id, i)).collect();
+    let routes: BTreeMap<i64, crate::db::RouteRow> =
+        state.store.batch_routes(batch_id).await?.into_iter().map(|r| (r.episode_id, r)).collect();
+    let p = &plan.protocol;
+    let tol = Tolerances { boundary_frames: p.thresholds.boundary_frames, event_frames: p.thresholds.event_frames };
+    let mut out = Vec::new();
+    for id in state.store.batch_episode_ids(batch_id).await? {
+        let rows = labels.remove(&id).unwrap_or_default();
+        let records: Vec<Record> =
+            rows.iter().map(|r| serde_json::from_str(&r.record)).collect::<Result<_, _>>().map_err(corrupt)?;
+        let item = items.get(&id);
+        let reconciled = match item.and_then(|i| i.final_record.as_deref()) {
+            Some(r) if item.is_some_and(|i| i.status == "resolved") => Some(serde_json::from_str(r).map_err(corrupt)?),
+            _ => None,
+        };
+        let route = routes.get(&id);
+        let stored = Stored {
+            reconciled,
+            open_item: item.is_some_and(|i| i.status == "open"),
+            route: match route {
+                Some(r) if r.route == "auto_accepted" => Route::AutoAccepted(prelabel_record(r)?),
+                Some(r) if r.route == "spot_check" => Route::SpotCheck(r.outcome.as_deref().map(|o| o == "agreed")),
+                _ => Route::Tier2,
+            },
+            annotations: records,
+            overlap: usize::try_from(p.overlap).unwrap_or(2),
+        };
+        let outcome = final_label::decide(&stored, tol).map(|d| {
+            let versions = d.from.iter().filter_map(|&i| rows[i].protocol_version).max();
+            let mut annotators: Vec<String> = d.from.iter().map(|&i| rows[i].username.clone()).collect();
+            if let Some(reviewer) = item.and_then(|i| i.resolver.clone()).filter(|_| stored.reconciled.is_some()) {
+                annotators.push(reviewer);
+            }
+            let weight = p.weights.weight(d.record.score);
+            let label = FinalLabel {
+                annotation_ms: d.from.iter().map(|&i| rows[i].active_ms).sum(),
+                protocol_version: route
+                    .filter(|_| d.from.is_empty())
+                    .map(|r| r.protocol_version)
+                    .or(versions)
+                    .unwrap_or(plan.protocol_version),
+                record: d.record,
+                tier: d.tier,
+                annotators,
+                instructions: d.instructions,
+            };
+            (label, weight)
+        });
+        let outcome = match outcome {
+            Ok((_, w)) if w < plan.options.min_weight => Err(Exclusion {
+                code: "below_min_weight",
+                detail: format!("weight {w} is below {}", plan.options.min_weight),
+            }),
+            other => other,
+        };
+        out.push((id, outcome));
+    }
+    Ok(out)
+}
+
+/// The record of a pre-label accepted automatically: its success call and confidence, the
+/// end of the success or failure band as partial credit (a binary classifier gives no
+/// partial credit), no failure cause or difficulty estimate, and its optional instruction,
+/// segments and events.
+fn prelabel_record(r: &crate::db::RouteRow) -> Result<Record, Error> {
+    #[derive(Deserialize, Default)]
+    struct Extra {
+        instruction: Option<String>,
+        segments: Option<Vec<crate::domain::annotation::Segment>>,
+        events: Option<Vec<crate::domain::annotation::Event>>,
+    }
+    let extra: Extra = match &r.extra {
+        Some(x) => serde_json::from_str(x).map_err(|e| Error::Internal(anyhow::anyhow!("stored pre-label: {e}")))?,
+        None => Extra::default(),
+    };
+    Ok(Record {
+        success: r.success,
+        score: if r.success { 100 } else { 0 },
+        failure_cause: None,
+        borderline: false,
+        confidence: r.confidence,
+        difficulty: 0.0,
+        instruction: extra.instruction.unwrap_or_default(),
+        segments: extra.segments.unwrap_or_default(),
+        events: extra.events.unwrap_or_default(),
+        metadata: serde_json::Map::new(),
+    })
+}
