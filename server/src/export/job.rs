@@ -69,8 +69,15 @@ fn writer_for(plan: &Plan, dir: &Path) -> Result<Box<dyn FormatWriter>, String> 
     Ok(match plan.options.format.as_str() {
         "jsonl" => Box::new(super::jsonl::JsonlWriter::create(dir).map_err(|e| e.to_string())?),
         "hdf5" => Box::new(super::hdf5::AlohaWriter::create(dir).map_err(|e| e.to_string())?),
-        // The LeRobot writer (export::lerobot) is being built beside this commit.
-        "lerobot" => return Err("the LeRobot writer is not in this build yet".into()),
+        "lerobot" => {
+            let images = if plan.options.images == "inline" {
+                super::lerobot::Images::Inline
+            } else {
+                super::lerobot::Images::Video
+            };
+            let opts = super::lerobot::LeRobotOptions { images, encoder: Default::default() };
+            Box::new(super::lerobot::LeRobotWriter::new(dir, opts))
+        }
         other => return Err(format!("format {other:?} has no writer")),
     })
 }
