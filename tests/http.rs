@@ -105,6 +105,10 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/assignments/{id}/heartbeat", "post"),
         ("/api/v1/assignments/{id}/submit", "post"),
         ("/api/v1/me/assignments", "get"),
+        ("/api/v1/projects/{id}/exports", "post"),
+        ("/api/v1/projects/{id}/exports", "get"),
+        ("/api/v1/exports/{id}", "get"),
+        ("/api/v1/exports/{id}/download", "get"),
         ("/healthz", "get"),
         ("/readyz", "get"),
     ];

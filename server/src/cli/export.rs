@@ -59,8 +59,8 @@ pub async fn run(config: Config, args: ExportArgs) -> anyhow::Result<()> {
         min_weight: args.min_weight,
         images: args.images.clone(),
     };
-    let flag = |e: crate::http::error::AppError| match e {
-        crate::http::error::AppError::Invalid { field, message } => {
+    let flag = |e: crate::error::Error| match e {
+        crate::error::Error::Invalid { field, message } => {
             let f = field.split('[').next().unwrap_or(&field).replace('_', "-");
             let f = if f == "batches" { "batch".to_owned() } else { f };
             anyhow::anyhow!("--{f}: {message}")

@@ -1,17 +1,38 @@
-//! The annotation workflow between the handlers and the store: tier-1 routing of confident
-//! pre-labels ([`tier1`]), halting batches whose agreement is too low and re-opening them under
-//! a protocol revision ([`holds`]), and agreement over time ([`history`]). The rules are pure
-//! functions in [`crate::domain`]; this layer loads, decides and writes.
+//! The service layer, between the front ends (API handlers, pages, CLI) and the store.
+//!
+//! The rule: every state-changing operation and every cross-table read model lives here, takes
+//! the caller and checks [`crate::authz`] itself, so the API and the pages cannot disagree about
+//! what is allowed. The rules are pure functions in [`crate::domain`]; this layer loads,
+//! decides (by calling them) and writes. It never imports `crate::http` (`tests/layers.rs`).
+//!
+//! - [`submit`]: the submit of an annotation (validation, idempotency, gates, durable write,
+//!   re-measure) and the view-analytics heartbeat; [`next`]: handing out work.
+//! - [`agreement`], [`history`]: the agreement report and its course over time.
+//! - [`holds`]: halting a batch whose agreement is too low, re-opening it under a revision.
+//! - [`reconcile`]: the reconciliation queue, synced where its inputs change.
+//! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them.
+//! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
+//!   user's own password and tokens.
+//! - [`export`]: export plans (batch readiness, each episode's final label and weight);
+//!   [`export_jobs`]: starting, listing, reading and downloading exports.
 
+pub mod accounts;
+pub mod agreement;
 pub mod export;
 pub mod export_jobs;
 pub mod history;
 pub mod holds;
+pub mod next;
+pub mod prelabels;
+pub mod projects;
+pub mod protocols;
+pub mod reconcile;
+pub mod submit;
 pub mod tier1;
 
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
-use crate::http::error::AppError;
+use crate::error::Error;
 use std::collections::BTreeMap;
 
 /// One batch's annotations: episode → (reference frames, records in slot order).
@@ -21,11 +42,11 @@ pub type Episodes = BTreeMap<i64, (i64, Vec<Record>)>;
 pub fn by_batch(
     rows: Vec<BatchAnnotation>,
     keep: impl Fn(&BatchAnnotation) -> bool,
-) -> Result<BTreeMap<(String, i64), Episodes>, AppError> {
+) -> Result<BTreeMap<(String, i64), Episodes>, Error> {
     let mut out: BTreeMap<(String, i64), Episodes> = BTreeMap::new();
     for r in rows.into_iter().filter(|r| keep(r)) {
         let record: Record =
-            serde_json::from_str(&r.record).map_err(|e| AppError::Internal(anyhow::anyhow!("stored record: {e}")))?;
+            serde_json::from_str(&r.record).map_err(|e| Error::Internal(anyhow::anyhow!("stored record: {e}")))?;
         out.entry((r.batch, r.batch_id))
             .or_default()
             .entry(r.episode_id)

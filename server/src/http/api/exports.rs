@@ -2,9 +2,10 @@
 //! tar archive (leads and admins).
 
 use crate::auth::CurrentUser;
+use crate::error::Error;
 use crate::export::archive;
 use crate::http::IdPath;
-use crate::http::error::{AppError, ErrorBody};
+use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
 use crate::workflow::export::ExportRequest;
@@ -29,7 +30,7 @@ pub async fn create(
     user: CurrentUser,
     IdPath(id): IdPath,
     ApiJson(body): ApiJson<ExportRequest>,
-) -> Result<(StatusCode, Json<ExportView>), AppError> {
+) -> Result<(StatusCode, Json<ExportView>), Error> {
     Ok((StatusCode::ACCEPTED, Json(export_jobs::start(&state, &user, id, &body).await?)))
 }
 
@@ -41,7 +42,7 @@ pub async fn list(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<Vec<ExportView>>, AppError> {
+) -> Result<Json<Vec<ExportView>>, Error> {
     Ok(Json(export_jobs::list(&state, &user, id).await?))
 }
 
@@ -53,7 +54,7 @@ pub async fn show(
     State(state): State<AppState>,
     user: CurrentUser,
     IdPath(id): IdPath,
-) -> Result<Json<ExportView>, AppError> {
+) -> Result<Json<ExportView>, Error> {
     Ok(Json(export_jobs::show(&state, &user, id).await?))
 }
 
@@ -63,17 +64,13 @@ pub async fn show(
     responses((status = 200, description = "application/x-tar", content_type = "application/x-tar"),
         (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
         (status = 409, description = "Still running, or failed", body = ErrorBody)))]
-pub async fn download(
-    State(state): State<AppState>,
-    user: CurrentUser,
-    IdPath(id): IdPath,
-) -> Result<Response, AppError> {
+pub async fn download(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, Error> {
     let (dir, root) = export_jobs::download(&state, &user, id).await?;
     let d = dir.clone();
     let files = tokio::task::spawn_blocking(move || archive::list(&d))
         .await
-        .map_err(|e| AppError::Internal(e.into()))?
-        .map_err(|e| AppError::Internal(anyhow::anyhow!("{}: {e}", dir.display())))?;
+        .map_err(|e| Error::Internal(e.into()))?
+        .map_err(|e| Error::Internal(anyhow::anyhow!("{}: {e}", dir.display())))?;
     let length = archive::size(&files);
     // A few blocks in flight: the reader waits for the client, memory stays flat.
     let (tx, rx) = tokio::sync::mpsc::channel::<Result<Bytes, std::io::Error>>(4);

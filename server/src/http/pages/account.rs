@@ -1,12 +1,13 @@
 //! The account page: who you are, password change, API tokens.
 
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::domain::{Project, User};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
-use crate::ops;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Query, State};
@@ -39,7 +40,7 @@ struct AccountPage {
 struct Extras {
     new_token: Option<String>,
     notice: Option<&'static str>,
-    error: Option<AppError>,
+    error: Option<Error>,
 }
 
 async fn account_page(
@@ -109,9 +110,9 @@ pub async fn change_password(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<PasswordForm>,
 ) -> Result<Response, PageError> {
-    match ops::change_password(&state, &user, &f.current_password, &f.new_password).await {
+    match crate::workflow::accounts::change_password(&state, &user, &f.current_password, &f.new_password).await {
         Ok(()) => Ok(see_other("/account?notice=password")),
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             account_page(
                 &state,
                 &user,
@@ -138,12 +139,12 @@ pub async fn create_token(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<TokenForm>,
 ) -> Result<Response, PageError> {
-    match ops::create_token(&state, &user, &f.label).await {
+    match crate::workflow::accounts::create_token(&state, &user, &f.label).await {
         Ok((_, token)) => {
             account_page(&state, &user, StatusCode::CREATED, Extras { new_token: Some(token), ..Default::default() })
                 .await
         }
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             account_page(
                 &state,
                 &user,

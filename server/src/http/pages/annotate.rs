@@ -2,11 +2,12 @@
 //! that talks to the API).
 
 use super::{Nav, VERSION, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::domain::Project;
 use crate::http::IdPath;
-use crate::http::error::PageError;
+use crate::http::extract::PageUser;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Query, State};
@@ -90,9 +91,7 @@ pub async fn next(
     PageUser(user): PageUser,
     IdPath(id): IdPath,
 ) -> Result<Response, PageError> {
-    let project = authz::project(&state, &user, id, ProjectAction::View).await?;
-    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
-    match state.store.next_assignment_with(id, user.user.id, protocol.overlap, state.clock.now_ms()).await? {
+    match crate::workflow::next::next(&state, &user, id).await?.1 {
         Some(a) => Ok(see_other(&format!("/annotate/{}", a.id))),
         None => Ok(see_other(&format!("/projects/{id}/queue?notice=empty"))),
     }

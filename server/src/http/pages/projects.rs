@@ -1,13 +1,14 @@
 //! The project list and the project page.
 
 use super::{Nav, VERSION, is_lead, render, see_other};
-use crate::auth::{CurrentUser, PageUser};
+use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::{Member, Project, TaskType};
+use crate::error::Error;
 use crate::http::IdPath;
-use crate::http::error::{AppError, PageError};
+use crate::http::extract::PageUser;
 use crate::http::json::ApiForm;
-use crate::ops;
+use crate::http::pages::PageError;
 use crate::state::AppState;
 use askama::Template;
 use axum::extract::{Path, State};
@@ -40,7 +41,7 @@ async fn projects_page(
     state: &AppState,
     user: &CurrentUser,
     status: StatusCode,
-    error: Option<AppError>,
+    error: Option<Error>,
     form_name: String,
 ) -> Result<Response, PageError> {
     let projects = state.store.projects_visible_to(&user.user).await?;
@@ -84,9 +85,9 @@ pub async fn create(
     PageUser(user): PageUser,
     ApiForm(f): ApiForm<NewProjectForm>,
 ) -> Result<Response, PageError> {
-    match ops::create_project(&state, &user, &f.name, &f.task_type).await {
+    match crate::workflow::projects::create_project(&state, &user, &f.name, &f.task_type).await {
         Ok(p) => Ok(see_other(&format!("/projects/{}", p.id))),
-        Err(e @ (AppError::Invalid { .. } | AppError::Conflict(_) | AppError::Forbidden(_))) => {
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_) | Error::Forbidden(_))) => {
             let (status, _) = e.status_and_code();
             projects_page(&state, &user, status, Some(e), f.name).await
         }
@@ -126,7 +127,7 @@ async fn project_page(
     user: &CurrentUser,
     id: i64,
     status: StatusCode,
-    error: Option<AppError>,
+    error: Option<Error>,
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
@@ -182,9 +183,9 @@ pub async fn add_member(
     IdPath(id): IdPath,
     ApiForm(f): ApiForm<MemberForm>,
 ) -> Result<Response, PageError> {
-    match ops::add_member(&state, &user, id, &f.username).await {
+    match crate::workflow::projects::add_member(&state, &user, id, &f.username).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
-        Err(e @ AppError::Invalid { .. }) => {
+        Err(e @ Error::Invalid { .. }) => {
             project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await
         }
         Err(e) => Err(e.into()),
@@ -197,6 +198,6 @@ pub async fn remove_member(
     PageUser(user): PageUser,
     Path((id, member)): Path<(i64, i64)>,
 ) -> Result<Response, PageError> {
-    ops::remove_member(&state, &user, id, member).await?;
+    crate::workflow::projects::remove_member(&state, &user, id, member).await?;
     Ok(see_other(&format!("/projects/{id}")))
 }
