@@ -50,10 +50,15 @@ struct Episodes {
     /// The batches of those episodes.
     batch_p: i64,
     batch_q: i64,
+    /// A (running) export of each project.
+    export_p: i64,
+    export_q: i64,
 }
 
 async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie: i64, eps: &Episodes) {
     let (ep, eq, a, bp, bq) = (eps.in_p, eps.in_q, eps.assignment, eps.batch_p, eps.batch_q);
+    let (xp, xq) = (eps.export_p, eps.export_q);
+    let leads = [404, 403, 403, 200, 200];
     let reviewers = [404, 403, 200, 200, 200];
     let protocol =
         serde_json::to_value(cairn::domain::protocol_spec::Protocol::for_task(cairn::domain::TaskType::PickPlace))
@@ -191,6 +196,26 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         page(Method::POST, format!("/projects/{p}/protocol/notes"), Some("text=n"), [404, 403, 303, 303, 303]),
         page(Method::POST, format!("/projects/{p}/batches/{bp}/reopen"), Some("note=n"), [404, 403, 403, 409, 409]),
         page(Method::POST, format!("/projects/{q}/batches/{bq}/reopen"), Some("note=n"), [404, 404, 404, 404, 409]),
+        // Exports (issue 10): leads and admins. Allowed, but nothing is ready: 409; the
+        // exports are still running, so a download is 409 too.
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/exports"),
+            Some(json!({"format": "jsonl"})),
+            [404, 403, 403, 409, 409],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{q}/exports"),
+            Some(json!({"format": "jsonl"})),
+            [404, 404, 404, 404, 409],
+        ),
+        api(Method::GET, format!("/api/v1/projects/{p}/exports"), None, leads),
+        api(Method::GET, format!("/api/v1/projects/{q}/exports"), None, admin_only),
+        api(Method::GET, format!("/api/v1/exports/{xp}"), None, leads),
+        api(Method::GET, format!("/api/v1/exports/{xq}"), None, admin_only),
+        api(Method::GET, format!("/api/v1/exports/{xp}/download"), None, [404, 403, 403, 409, 409]),
+        api(Method::GET, format!("/api/v1/exports/{xq}/download"), None, [404, 404, 404, 404, 409]),
     ];
     let mut serial = 0;
     for case in &cases {
@@ -267,7 +292,17 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
             let store = store.clone();
             async move { store.episode(e).await.expect("episode").episode.batch_id }
         };
-        let eps = Episodes { in_p, in_q, assignment, batch_p: batch_of(in_p).await, batch_q: batch_of(in_q).await };
+        let export_p = store.create_export(p.id, None, "jsonl", "{}", 0).await.expect("export");
+        let export_q = store.create_export(q.id, None, "jsonl", "{}", 0).await.expect("export");
+        let eps = Episodes {
+            in_p,
+            in_q,
+            assignment,
+            batch_p: batch_of(in_p).await,
+            batch_q: batch_of(in_q).await,
+            export_p,
+            export_q,
+        };
 
         let mut cookies = Vec::new();
         for (name, _) in ACTORS {
