@@ -131,3 +131,6 @@ mod round_trip;
 
 #[path = "export_formats/jsonl.rs"]
 mod jsonl;
+
+#[path = "export_formats/speed.rs"]
+mod speed;

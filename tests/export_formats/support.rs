@@ -165,6 +165,11 @@ pub fn context(bimanual: bool) -> ExportContext {
 /// Ingests `source` and builds its export episode at position `index`.
 pub async fn episode(app: &TestApp, project: i64, index: usize, source: &Source, bimanual: bool) -> ExportEpisode {
     let id = common::ingest_fixture(app, project, "b1", source.file).await;
+    episode_of(app, id, index, bimanual).await
+}
+
+/// The export episode of an ingested episode, at position `index`, with a hand-made label.
+pub async fn episode_of(app: &TestApp, id: i64, index: usize, bimanual: bool) -> ExportEpisode {
     let detail = app.state.episode(id).await.expect("episode");
     let media = app.state.media.open(&detail.media_key, detail.cameras.len(), detail.streams.len()).expect("media");
     let rows = detail.episode.frame_count;
