@@ -6,9 +6,11 @@ EXPECT.json is written by tests/export_formats.rs from the *inputs* of the expor
 fixture files, their numpy-computed `*.expected.json`, and the hand-made final labels), never
 from the exported files. For every exported episode this script
 
-* loads it as ACT's `EpisodicDataset.__getitem__` and `get_norm_stats` do (root attr `sim`,
-  `/action` for the episode length, `/observations/qpos` and `qvel` at a start step, one
-  image per camera stacked channel-last, actions from the start step);
+* loads it with ACT's own dataset code, restated here (`get_norm_stats` over the episodes,
+  then `EpisodicDataset.__getitem__` at the first, middle and last step: root attr `sim`,
+  `/action` for the episode length, `/observations/qpos` and `qvel` at the start step, one
+  image per camera stacked and made channel-first with torch, padded actions, normalisation),
+  for every episode that has `/action` and `qvel`;
 * compares every exported frame with the source file's frame at the aligned index, decoded
   independently here (raw arrays as they are; padded ALOHA JPEG rows with OpenCV as ACT's
   loader does; variable-length JPEGs with PIL), within JPEG tolerance, plus the burned-in
@@ -21,20 +23,21 @@ from the exported files. For every exported episode this script
 Exits non-zero with a message naming the file, dataset and index on the first mismatch.
 """
 
+import io
 import json
 import sys
+import warnings
 
 import cv2
 import h5py
 import numpy as np
 from PIL import Image
-import io
 
-FAILURES = []
+# ACT's normalisation divides torch tensors by numpy arrays, which NumPy 2 warns about.
+warnings.filterwarnings("ignore", category=DeprecationWarning)
 
 
 def fail(msg):
-    FAILURES.append(msg)
     raise SystemExit("FAIL: " + msg)
 
 
@@ -70,30 +73,96 @@ def source_frame(src, cam, j):
     return np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"))
 
 
-def act_way(root, cameras):
-    """What ACT's EpisodicDataset and get_norm_stats read, for a few start steps."""
-    is_sim = bool(root.attrs["sim"])
-    episode_len = root["/action"].shape[0]
-    for start_ts in sorted({0, episode_len // 2, episode_len - 1}):
+def act_get_norm_stats(paths):
+    """ACT's `utils.get_norm_stats`, restated: every episode's qpos and action, stacked."""
+    import torch
+
+    all_qpos_data, all_action_data = [], []
+    for dataset_path in paths:
+        with h5py.File(dataset_path, "r") as root:
+            qpos = root["/observations/qpos"][()]
+            _qvel = root["/observations/qvel"][()]
+            action = root["/action"][()]
+        all_qpos_data.append(torch.from_numpy(qpos))
+        all_action_data.append(torch.from_numpy(action))
+    all_qpos_data = torch.stack(all_qpos_data)
+    all_action_data = torch.stack(all_action_data)
+    action_mean = all_action_data.mean(dim=[0, 1], keepdim=True)
+    action_std = torch.clip(all_action_data.std(dim=[0, 1], keepdim=True), 1e-2, np.inf)
+    qpos_mean = all_qpos_data.mean(dim=[0, 1], keepdim=True)
+    qpos_std = torch.clip(all_qpos_data.std(dim=[0, 1], keepdim=True), 1e-2, np.inf)
+    return {
+        "action_mean": action_mean.numpy().squeeze(),
+        "action_std": action_std.numpy().squeeze(),
+        "qpos_mean": qpos_mean.numpy().squeeze(),
+        "qpos_std": qpos_std.numpy().squeeze(),
+    }
+
+
+def act_getitem(dataset_path, camera_names, norm_stats, start_ts):
+    """ACT's `EpisodicDataset.__getitem__`, restated with a fixed start step."""
+    import torch
+
+    with h5py.File(dataset_path, "r") as root:
+        is_sim = root.attrs["sim"]
+        original_action_shape = root["/action"].shape
+        episode_len = original_action_shape[0]
         qpos = root["/observations/qpos"][start_ts]
-        qvel = root["/observations/qvel"][start_ts]
-        image_dict = {c: root[f"/observations/images/{c}"][start_ts] for c in cameras}
+        _qvel = root["/observations/qvel"][start_ts]
+        image_dict = dict()
+        for cam_name in camera_names:
+            image_dict[cam_name] = root[f"/observations/images/{cam_name}"][start_ts]
         if is_sim:
             action = root["/action"][start_ts:]
+            action_len = episode_len - start_ts
         else:
             action = root["/action"][max(0, start_ts - 1) :]
-        check(qpos.ndim == 1 and qvel.shape == qpos.shape, f"qpos/qvel at {start_ts}: {qpos.shape} {qvel.shape}")
-        check(action.shape[1] == root["/action"].shape[1], "action width")
-        shapes = {img.shape for img in image_dict.values()}
-        if len(shapes) == 1:
-            all_cam_images = np.stack([image_dict[c] for c in cameras], axis=0)
-            check(all_cam_images.dtype == np.uint8, f"images are {all_cam_images.dtype}, ACT expects uint8")
-            chw = np.einsum("k h w c -> k c h w", all_cam_images) / 255.0
-            check(chw.shape[1] == 3, f"channels {chw.shape}")
-    qpos_all = root["/observations/qpos"][()]
-    qvel_all = root["/observations/qvel"][()]
-    action_all = root["/action"][()]
-    check(qpos_all.shape[0] == qvel_all.shape[0] == action_all.shape[0] == episode_len, "norm stats lengths")
+            action_len = episode_len - max(0, start_ts - 1)
+    padded_action = np.zeros(original_action_shape, dtype=np.float32)
+    padded_action[:action_len] = action
+    is_pad = np.zeros(episode_len)
+    is_pad[action_len:] = 1
+    all_cam_images = np.stack([image_dict[c] for c in camera_names], axis=0)
+    image_data = torch.from_numpy(all_cam_images)
+    qpos_data = torch.from_numpy(qpos).float()
+    action_data = torch.from_numpy(padded_action).float()
+    is_pad = torch.from_numpy(is_pad).bool()
+    image_data = torch.einsum("k h w c -> k c h w", image_data)
+    image_data = image_data / 255.0
+    action_data = (action_data - norm_stats["action_mean"]) / norm_stats["action_std"]
+    qpos_data = (qpos_data - norm_stats["qpos_mean"]) / norm_stats["qpos_std"]
+    return image_data, qpos_data, action_data, is_pad
+
+
+def act_way(episodes):
+    """Loads every episode that ACT can train on (it has /action and qvel) with ACT's own
+    dataset code: norm stats over all of them, then items at the first, middle and last step.
+    ACT stacks episodes and cameras, so each group of equal shapes is loaded together."""
+    groups = {}
+    for ep in episodes:
+        with h5py.File(ep["file"], "r") as root:
+            if "/action" not in root or "/observations/qvel" not in root:
+                continue
+            cams = sorted(ep["cameras"])
+            shapes = {root[f"/observations/images/{c}"].shape[1:] for c in cams}
+            if len(shapes) != 1:
+                continue
+            key = (root["/action"].shape, root["/observations/qpos"].shape, tuple(cams), shapes.pop())
+        groups.setdefault(key, []).append(ep)
+    loaded = 0
+    for (action_shape, _, cams, (h, w, _c)), eps in groups.items():
+        stats = act_get_norm_stats([e["file"] for e in eps])
+        for ep in eps:
+            rows = ep["rows"]
+            for start_ts in sorted({0, rows // 2, rows - 1}):
+                image, qpos, action, is_pad = act_getitem(ep["file"], list(cams), stats, start_ts)
+                check(tuple(image.shape) == (len(cams), 3, h, w), f"{ep['file']}: ACT image {tuple(image.shape)}")
+                check(float(image.max()) <= 1.0 and float(image.min()) >= 0.0, f"{ep['file']}: ACT image range")
+                check(tuple(action.shape) == action_shape, f"{ep['file']}: ACT action {tuple(action.shape)}")
+                check(bool(np.isfinite(action.numpy()).all() and np.isfinite(qpos.numpy()).all()), "finite")
+                check(int(is_pad.sum()) == max(0, start_ts - (0 if ep["sim"] else 1)), f"{ep['file']}: is_pad")
+                loaded += 1
+    return loaded
 
 
 def check_episode(path, exp, ctx):
@@ -114,8 +183,6 @@ def check_episode(path, exp, ctx):
             [text(c) for c in root.attrs["camera_names"]] == sorted(cams), f"{where}: camera_names"
         )
         check(list(root["frame_time_ns"][()]) == exp["frame_time_ns"], f"{where}: frame_time_ns")
-        if "/action" in root and "/observations/qvel" in root:
-            act_way(root, sorted(cams))
 
         # Cameras: every row equals the source's aligned frame.
         stats = []
@@ -207,8 +274,10 @@ def main():
     all_stats = []
     for ep in exp["episodes"]:
         all_stats += check_episode(ep["file"], ep, exp)
+    items = act_way(exp["episodes"])
     print(
-        f"check_hdf5: {len(exp['episodes'])} episodes, {len(all_stats)} frames OK "
+        f"check_hdf5: {len(exp['episodes'])} episodes, {len(all_stats)} frames OK, "
+        f"{items} items through ACT's EpisodicDataset code "
         f"(mean |diff| vs source: mean {np.mean(all_stats):.3f}, max {np.max(all_stats):.3f})"
     )
 
