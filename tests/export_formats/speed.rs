@@ -42,6 +42,7 @@ async fn speed_of_the_hdf5_and_jsonl_writers() {
     let ep = support::episode_of(&app, id, 0, false).await;
     let ctx = context(false);
     let out = tempfile::tempdir().expect("tmp");
+    let peak_before = peak_rss_mb();
     let started = Instant::now();
     let mut w = Box::new(AlohaWriter::create(out.path()).expect("writer"));
     w.episode(&ctx, &ep).expect("episode");
@@ -56,6 +57,8 @@ async fn speed_of_the_hdf5_and_jsonl_writers() {
         n.bytes as f64 / 1e6 / secs
     );
     w.finish(&ctx).expect("finish");
+    // The episode is 691 MB of pixels; a writer that held it would raise the peak by that much.
+    eprintln!("peak RSS of the test process: {peak_before:.0} MB before the write, {:.0} MB after", peak_rss_mb());
 
     let started = Instant::now();
     let mut j = Box::new(JsonlWriter::create(out.path()).expect("writer"));
@@ -71,4 +74,14 @@ async fn speed_of_the_hdf5_and_jsonl_writers() {
         bytes as f64 / 1e6,
         started.elapsed().as_secs_f64()
     );
+}
+
+/// The process's peak resident set (VmHWM), MB.
+fn peak_rss_mb() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        .map_or(0.0, |kb| kb / 1024.0)
 }
