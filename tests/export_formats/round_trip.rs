@@ -61,7 +61,7 @@ async fn an_exported_file_ingests_back_to_the_same_frames_and_streams() {
     let (app, project) = super::app().await;
     app.user("ada", Role::Admin).await;
     let auth = app.login("ada").await;
-    for (i, source) in SOURCES.iter().enumerate().take(3) {
+    for (i, source) in SOURCES.iter().enumerate() {
         let ep = support::episode(&app, project, i, source, false).await;
         let out = tempfile::tempdir().expect("tmp");
         let (files, _, _) = super::write_hdf5(out.path(), std::slice::from_ref(&ep), false);
