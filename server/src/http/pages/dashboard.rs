@@ -3,6 +3,7 @@
 //! per-annotator figures.
 
 use super::dashboard_rows::{self as rows, AnnotatorRow, BatchRow, GateRow, HoldRow, Tier1Row};
+use super::exports::{self, ExportForm, ExportLine, ReadinessRow};
 use super::{Nav, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
@@ -52,6 +53,8 @@ struct DashboardPage {
     held_slots: i64,
     auto_accepted: i64,
     error: Option<String>,
+    /// Leads and admins: batch readiness and the project's exports.
+    export: Option<(Vec<ReadinessRow>, Vec<ExportLine>)>,
 }
 
 /// `GET /projects/{id}/dashboard` (reviewers, leads, admin).
@@ -87,6 +90,24 @@ pub async fn reopen(
     }
 }
 
+/// `POST /projects/{id}/exports` (leads): starts an export and returns to the dashboard's
+/// export list; a refusal re-renders the dashboard with the reason.
+pub async fn export(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    ApiForm(f): ApiForm<ExportForm>,
+) -> Result<Response, PageError> {
+    match workflow::export_jobs::start(&state, &user, id, &f.request()).await {
+        Ok(_) => Ok(see_other(&format!("/projects/{id}/dashboard#exports"))),
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
+            let (status, _) = e.status_and_code();
+            page(&state, &user, id, status, Some(e.public_message())).await
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
 async fn page(
     state: &AppState,
     user: &CurrentUser,
@@ -113,6 +134,7 @@ async fn page(
     let (episodes, in_progress, submitted, to_reconcile) = state.store.queue_sizes(id).await?;
     let (unassigned, held_slots) = state.store.open_slots(id, protocol.overlap).await?;
     let t1 = protocol.tier1;
+    let export = exports::section(state, user, &project).await?;
     let page = DashboardPage {
         nav: Nav::of(user),
         section: "projects",
@@ -145,6 +167,7 @@ async fn page(
         ),
         tier1,
         error,
+        export,
     };
     Ok(render(status, &page))
 }

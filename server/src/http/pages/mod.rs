@@ -6,6 +6,7 @@ mod account;
 mod annotate;
 mod dashboard;
 mod dashboard_rows;
+mod exports;
 mod login;
 mod projects;
 mod protocol;
@@ -39,6 +40,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/protocol", get(protocol::show).post(protocol::save))
         .route("/projects/{id}/protocol/notes", post(protocol::note))
         .route("/projects/{id}/batches/{batch_id}/reopen", post(dashboard::reopen))
+        .route("/projects/{id}/exports", post(dashboard::export))
         .route("/projects/{id}/reconcile", get(reconcile::list))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
         .route("/projects/{id}/next", post(annotate::next))
