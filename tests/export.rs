@@ -158,8 +158,20 @@ async fn gating_final_labels_api_manifest_archive_and_determinism() {
         let w = wait_done(&app, r["id"].as_i64().expect("id"), &lead_auth).await;
         assert_eq!(w["exported"], 2, "{w}");
         assert_eq!(w["excluded_by_reason"]["below_min_weight"], 1, "{w}");
+        // A writer failure (here: these test episodes have no media files for HDF5 to read)
+        // fails the job with its reason and leaves no folder, staged or final.
+        let r = app.post(&url, &lead_auth, json!({"format": "hdf5", "batches": ["ready"]})).await.json();
+        let failed_id = r["id"].as_i64().expect("id");
+        let w = wait_done(&app, failed_id, &lead_auth).await;
+        assert_eq!(w["state"], "failed", "{w}");
+        assert!(w["error"].as_str().is_some_and(|e| e.contains("media")), "{w}");
+        let root = cairn::export::job::exports_root(&app.state.config.data_dir);
+        assert!(!cairn::export::job::folder(&app.state.config.data_dir, failed_id).exists());
+        assert!(!root.join(format!(".{failed_id}.partial")).exists());
+        let dl = app.get(&format!("/api/v1/exports/{failed_id}/download"), &lead_auth).await;
+        assert_eq!(dl.status.as_u16(), 409, "{}", dl.text());
         let list = app.get(&url, &lead_auth).await.json();
-        assert_eq!(list.as_array().map(Vec::len), Some(3));
+        assert_eq!(list.as_array().map(Vec::len), Some(4));
         assert_eq!(app.get(&format!("/api/v1/exports/{id}"), &app.login("ann").await).await.status, 403);
         assert_eq!(app.get(&format!("/api/v1/exports/{id}/download"), &app.login("outsider").await).await.status, 404);
         assert_eq!(app.get("/api/v1/exports/999999", &lead_auth).await.status, 404);
