@@ -193,7 +193,8 @@ fn native_features() -> Value {
     })
 }
 
-fn check(python: &str, spec: &[Value]) {
+/// Runs the checker; returns whether it passed and what it said.
+fn run_checker(python: &str, spec: &[Value]) -> (bool, String) {
     let dir = tempfile::tempdir().expect("tmp");
     let path = dir.path().join("expect.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&json!(spec)).expect("json")).expect("write");
@@ -206,8 +207,13 @@ fn check(python: &str, spec: &[Value]) {
         .output()
         .expect("run the checker");
     let text = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "check_lerobot.py failed:\n{text}");
-    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    (out.status.success(), text)
+}
+
+fn check(python: &str, spec: &[Value]) {
+    let (ok, text) = run_checker(python, spec);
+    assert!(ok, "check_lerobot.py failed:\n{text}");
+    eprintln!("{text}");
 }
 
 #[tokio::test]
@@ -242,6 +248,18 @@ async fn lerobot_loads_every_export_and_finds_the_input() {
     }
     if let Some(py) = python() {
         check(&py, &spec);
+        // The checker can fail: wrong expectations for the native inline dataset are caught.
+        let mut wrong = spec[3].clone();
+        wrong["episodes"][0]["task"] = json!("another task");
+        wrong["episodes"][1]["phase"]["annotation.phase"][3] = json!(3);
+        wrong["episodes"][2]["meta"]["annotation/score"] = json!(1);
+        wrong["features"]["observation.state"] =
+            json!([["/streams/gripper/values", "gripper"], ["/streams/joints/values", "joints"]]);
+        let (ok, text) = run_checker(&py, &[wrong]);
+        assert!(!ok, "the checker accepted wrong expectations:\n{text}");
+        for needle in ["tasks", "frame 3: annotation.phase", "annotation/score", "observation.state: values differ"] {
+            assert!(text.contains(needle), "the checker did not report {needle:?}:\n{text}");
+        }
     }
 }
 

@@ -177,6 +177,20 @@ def check_dataset(spec):
                     fail(name, f"episode {e} {key}: inline bytes are not the stored JPEGs")
         start += n
 
+    # Both of lerobot's video decoders read the videos: torchcodec (its default, with the
+    # system FFmpeg libraries) above, PyAV here; they must give the same frames.
+    if mode == "video":
+        if ds.video_backend != "torchcodec":
+            fail(name, f"lerobot chose the {ds.video_backend} decoder, not torchcodec")
+        pyav = LeRobotDataset("cairn/export", root=root, video_backend="pyav")
+        for i in range(len(pyav)):
+            a, b = ds[i], pyav[i]
+            for key in keys:
+                d = float((a[key] - b[key]).abs().max())
+                if d > 3 / 255:
+                    fail(name, f"row {i} {key}: torchcodec and PyAV differ by {d * 255:.1f}/255")
+                    break
+
     # Statistics: lerobot's own functions over the exported columns, aggregated its way.
     check_stats(name, ds, meta, spec, h5, fx)
 
