@@ -249,6 +249,7 @@ def check_episode(path, exp, ctx):
             for seg in rec["segments"]:
                 if seg.get("arm") == arm:
                     want[seg["start_frame"] : seg["end_frame"]] = names.index(seg["phase"])
+            check([text(x) for x in a[dname].attrs["phase_names"]] == names, f"{where}: {dname}@phase_names")
             got = a[dname][()]
             check(got.shape == (rows,), f"{where}: {dname} shape {got.shape}")
             check(np.issubdtype(got.dtype, np.integer), f"{where}: {dname} dtype {got.dtype}")

@@ -99,10 +99,13 @@ pub fn write(
     for (name, arm) in lanes {
         let phase = phase_per_frame(&r.segments, arm, &ctx.phase_names, rows)
             .map_err(|m| ExportError::Other(format!("episode {id}: {m}")))?;
-        g.new_dataset_builder()
+        let ds = g
+            .new_dataset_builder()
             .with_data(&Array1::from(phase))
             .create(name.as_str())
             .map_err(|e| h5err(path, &format!("/annotations/{name}"), e))?;
+        // The names on the dataset too, so a reader holding only `phase` can decode it.
+        attrs::strings(path, &ds, "phase_names", &ctx.phase_names)?;
     }
 
     let segs: Vec<SegmentRow> = r
