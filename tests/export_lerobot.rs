@@ -125,7 +125,11 @@ fn write(
     ctx: &ExportContext,
     opts: LeRobotOptions,
 ) -> Result<Vec<PathBuf>, ExportError> {
-    let mut w: Box<dyn FormatWriter> = Box::new(LeRobotWriter::new(root, opts));
+    write_to(LeRobotWriter::new(root, opts), eps, ctx)
+}
+
+fn write_to(w: LeRobotWriter, eps: &[ExportEpisode], ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError> {
+    let mut w: Box<dyn FormatWriter> = Box::new(w);
     for e in eps {
         w.episode(ctx, e)?;
     }
@@ -226,10 +230,23 @@ async fn lerobot_loads_every_export_and_finds_the_input() {
     for (name, eps, bimanual, features) in
         [("aloha_jpeg", &aloha, true, aloha_features()), ("native", &native, false, native_features())]
     {
-        for (mode, images) in [("video", Images::Video), ("inline", Images::Inline)] {
-            let root = tmp.path().join(format!("{name}-{mode}"));
+        // Split: every episode in its own data and video files (file-size limits of 0 MB).
+        let variants = [
+            ("video", Images::Video, false),
+            ("inline", Images::Inline, false),
+            ("video", Images::Video, true),
+            ("inline", Images::Inline, true),
+        ];
+        for (mode, images, split) in variants.into_iter().filter(|v| !v.2 || name == "native") {
+            let root = tmp.path().join(format!("{name}-{mode}{}", if split { "-split" } else { "" }));
             let started = Instant::now();
-            let files = write(&root, eps, &ctx(bimanual), opts(images)).expect("export");
+            let writer = LeRobotWriter::new(&root, opts(images));
+            let writer = if split { writer.with_file_sizes_mb(0, 0) } else { writer };
+            let files = write_to(writer, eps, &ctx(bimanual)).expect("export");
+            if split {
+                let data = files.iter().filter(|f| f.starts_with("data")).count();
+                assert_eq!(data, eps.len(), "{files:?}");
+            }
             let frames: i64 = eps.iter().map(|e| e.detail.episode.frame_count).sum();
             eprintln!(
                 "{name} {mode}: {frames} frames in {:?}, {:.0} frames/s",
@@ -249,7 +266,7 @@ async fn lerobot_loads_every_export_and_finds_the_input() {
     if let Some(py) = python() {
         check(&py, &spec);
         // The checker can fail: wrong expectations for the native inline dataset are caught.
-        let mut wrong = spec[3].clone();
+        let mut wrong = spec[3].clone(); // native, inline, one file
         wrong["episodes"][0]["task"] = json!("another task");
         wrong["episodes"][1]["phase"]["annotation.phase"][3] = json!(3);
         wrong["episodes"][2]["meta"]["annotation/score"] = json!(1);

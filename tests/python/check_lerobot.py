@@ -170,8 +170,11 @@ def check_dataset(spec):
                 import hashlib
                 import pyarrow.parquet as pq
 
-                data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet", columns=[key, "index"])
-                blobs = data.column(key).to_pylist()[start:start + n]
+                import glob
+
+                files = sorted(glob.glob(f"{root}/data/*/*.parquet"))
+                blobs = [b for f in files for b in pq.read_table(f, columns=[key]).column(key).to_pylist()]
+                blobs = blobs[start:start + n]
                 shas = [hashlib.sha256(b["bytes"]).hexdigest() for b in blobs]
                 if shas != exp["jpeg_sha256"][:n]:
                     fail(name, f"episode {e} {key}: inline bytes are not the stored JPEGs")

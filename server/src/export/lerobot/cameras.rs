@@ -9,7 +9,7 @@ use super::info::{CameraFeature, Layout};
 use super::parquet::{Column, Values};
 use super::stats::{self, FeatureStats};
 use super::video::VideoEncoder;
-use super::{LeRobotWriter, Open, VIDEO_FILE_MB, VIDEO_PATH, next_file, rel_path, source};
+use super::{LeRobotWriter, Open, VIDEO_PATH, next_file, rel_path, source};
 
 impl LeRobotWriter {
     /// Feeds the episode's aligned frames of camera `c` to its encoder.
@@ -27,9 +27,9 @@ impl LeRobotWriter {
             ep.detail.episode.source_name,
             cam.camera
         );
-        let limit = VIDEO_FILE_MB * 1024 * 1024;
+        let limit = self.file_mb.1 * 1024 * 1024;
         let (chunk, file) = match self.videos[c].take() {
-            Some(v) if v.inner.bytes_written() > limit => {
+            Some(v) if v.fed > limit => {
                 v.inner.finish(&what)?;
                 next_file(v.chunk, v.file)
             }
@@ -60,7 +60,7 @@ impl LeRobotWriter {
                 &what,
             )?;
             self.files.push(rel);
-            self.videos[c] = Some(Open { inner, chunk, file, frames: 0, what: what.clone() });
+            self.videos[c] = Some(Open { inner, chunk, file, frames: 0, fed: 0, what: what.clone() });
         }
         let v = self.videos[c].as_mut().ok_or_else(|| ExportError::Other("no encoder".into()))?;
         v.inner.start_episode();
@@ -75,6 +75,7 @@ impl LeRobotWriter {
         for start in (0..rows).step_by(64) {
             for jpeg in source::camera_jpegs(ep, camera, start, 64)? {
                 v.inner.push(&jpeg, &what)?;
+                v.fed += jpeg.len() as u64;
             }
         }
         v.frames += rows;

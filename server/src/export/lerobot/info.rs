@@ -172,6 +172,8 @@ pub struct InfoOptions<'a> {
     pub total_episodes: usize,
     /// Distinct tasks.
     pub total_tasks: usize,
+    /// Data and video file size limits, MB.
+    pub file_mb: (u64, u64),
 }
 
 /// The features in lerobot's order: the dataset's own, then its five default columns.
@@ -237,8 +239,8 @@ pub fn info_json(layout: &Layout, ctx: &ExportContext, opts: &InfoOptions<'_>) -
         ("total_frames".into(), json!(opts.total_frames)),
         ("total_tasks".into(), json!(opts.total_tasks)),
         ("chunks_size".into(), json!(super::CHUNKS_SIZE)),
-        ("data_files_size_in_mb".into(), json!(super::DATA_FILE_MB)),
-        ("video_files_size_in_mb".into(), json!(super::VIDEO_FILE_MB)),
+        ("data_files_size_in_mb".into(), json!(opts.file_mb.0)),
+        ("video_files_size_in_mb".into(), json!(opts.file_mb.1)),
         ("fps".into(), json!(layout.fps)),
         ("splits".into(), json!({"train": format!("0:{}", opts.total_episodes)})),
         ("data_path".into(), json!(super::DATA_PATH)),

@@ -66,6 +66,9 @@ struct Open<T> {
     chunk: i64,
     file: i64,
     frames: usize,
+    /// Input bytes given to it (videos: the JPEGs fed; decides when a file is full, and
+    /// unlike the encoder's progress it does not depend on timing).
+    fed: u64,
     /// The episode and camera it was last given (named in errors).
     what: String,
 }
@@ -95,6 +98,8 @@ pub struct LeRobotWriter {
     tasks: Vec<String>,
     total_frames: usize,
     files: Vec<PathBuf>,
+    /// Data and video file size limits, MB.
+    file_mb: (u64, u64),
 }
 
 impl LeRobotWriter {
@@ -111,7 +116,14 @@ impl LeRobotWriter {
             tasks: Vec::new(),
             total_frames: 0,
             files: Vec::new(),
+            file_mb: (DATA_FILE_MB, VIDEO_FILE_MB),
         }
+    }
+
+    /// Other file-size limits than lerobot's 100 / 200 MB (0: every episode starts new files).
+    pub fn with_file_sizes_mb(mut self, data_mb: u64, video_mb: u64) -> LeRobotWriter {
+        self.file_mb = (data_mb, video_mb);
+        self
     }
 
     fn task_index(&mut self, task: &str) -> i64 {
@@ -125,7 +137,7 @@ impl LeRobotWriter {
     /// Appends the episode's rows to the current data file, starting a new one past the limit.
     fn write_data(&mut self, columns: &[Column], rows: usize) -> Result<(i64, i64), ExportError> {
         if let Some(d) = &self.data
-            && d.inner.bytes_written() as u64 > DATA_FILE_MB * 1024 * 1024
+            && d.inner.bytes_written() as u64 > self.file_mb.0 * 1024 * 1024
             && let Some(full) = self.data.take()
         {
             full.inner.close()?;
@@ -145,7 +157,7 @@ impl LeRobotWriter {
         let rel = rel_path(DATA_PATH, "", chunk, file);
         let inner = TableWriter::create(&self.root.join(&rel), columns, Vec::new())?;
         self.files.push(rel);
-        Ok(Open { inner, chunk, file, frames: 0, what: String::new() })
+        Ok(Open { inner, chunk, file, frames: 0, fed: 0, what: String::new() })
     }
 }
 
@@ -258,6 +270,7 @@ impl FormatWriter for LeRobotWriter {
             total_frames: self.total_frames,
             total_episodes: self.rows.len(),
             total_tasks: self.tasks.len(),
+            file_mb: self.file_mb,
         };
         let (rel, abs) = meta("meta/info.json");
         write_file(&abs, info::info_json(&layout, ctx, &opts).as_bytes())?;

@@ -54,7 +54,6 @@ pub const CODEC: &str = "h264";
 pub struct VideoEncoder {
     child: Child,
     stdin: Option<ChildStdin>,
-    path: PathBuf,
     started: Instant,
     deadline_ms: Arc<AtomicU64>,
     done: Arc<AtomicBool>,
@@ -144,7 +143,6 @@ impl VideoEncoder {
         Ok(VideoEncoder {
             child,
             stdin,
-            path: path.to_path_buf(),
             started,
             deadline_ms,
             done,
@@ -153,11 +151,6 @@ impl VideoEncoder {
             stderr,
             wall_secs: cfg.wall_secs_per_episode,
         })
-    }
-
-    /// Bytes the encoder has written so far.
-    pub fn bytes_written(&self) -> u64 {
-        std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0)
     }
 
     /// Gives the next episode its own wall-clock allowance.
