@@ -38,7 +38,13 @@ ensure_pyenv() {
     cp -a "$seed" "$venv.tmp.$$" && mv "$venv.tmp.$$" "$venv"
   elif [ ! -x "$venv/bin/python" ]; then
     _pyenv_say "Python venv: creating $venv"
-    "${CAIRN_PYTHON_BASE:-python3}" -m venv "$venv"
+    local base="${CAIRN_PYTHON_BASE:-python3}"
+    # Debian's python3 has venv (and ensurepip) in a package of its own.
+    if ! "$base" -c 'import venv, ensurepip' 2>/dev/null && declare -F ensure_apt >/dev/null; then
+      ensure_apt python3-venv
+    fi
+    # Created in place: an interrupted run leaves no stamp, so the next one completes it.
+    "$base" -m venv "$venv"
   fi
   _pyenv_say "Python venv: installing tests/python/requirements.txt"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$req"

@@ -8,7 +8,7 @@ source scripts/lib.sh
 
 ensure_rust
 ensure_build_deps
-ensure_apt chromium fonts-dejavu-core postgresql-client
+ensure_apt chromium fonts-dejavu-core postgresql-client ffmpeg
 
 if ensure_postgres; then
   export TEST_POSTGRES_URL="${TEST_POSTGRES_URL:-postgres://postgres@127.0.0.1:5432/test}"
