@@ -302,11 +302,27 @@ async fn a_missing_or_killed_encoder_names_the_episode_and_camera() {
     let app = TestApp::new(common::sqlite()).await;
     let eps = episodes(&app, "aloha_jpeg.hdf5", 1, true).await;
     let tmp = tempfile::tempdir().expect("tmp");
+    // Stand-ins for an ffmpeg that the kernel kills (as the OOM killer or a CPU limit would)
+    // and for one that hangs, so each path is taken every time, whatever the machine's speed.
+    let script = |name: &str, body: &str| {
+        use std::os::unix::fs::PermissionsExt;
+        let p = tmp.path().join(name);
+        std::fs::write(&p, format!("#!/bin/sh\n{body}\n")).expect("script");
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        p
+    };
     let missing = EncoderConfig { ffmpeg: "/nonexistent/ffmpeg".into(), ..EncoderConfig::default() };
-    let killed = EncoderConfig { wall_secs_per_episode: 0, ..EncoderConfig::default() };
-    for (name, encoder, needle) in
-        [("missing", missing, "cannot start /nonexistent/ffmpeg"), ("killed", killed, "stopped")]
-    {
+    let killed = EncoderConfig { ffmpeg: script("killed.sh", "kill -9 $$"), ..EncoderConfig::default() };
+    let hung = EncoderConfig {
+        ffmpeg: script("hung.sh", "exec /bin/sleep 30"),
+        wall_secs_per_episode: 0,
+        ..EncoderConfig::default()
+    };
+    for (name, encoder, needle) in [
+        ("missing", missing, "cannot start /nonexistent/ffmpeg"),
+        ("killed", killed, "killed (signal 9"),
+        ("hung", hung, "took longer than 0 s"),
+    ] {
         let root = tmp.path().join(name);
         let err = write(&root, &eps, &ctx(true), LeRobotOptions { images: Images::Video, encoder }).expect_err(name);
         let ExportError::Encoder { what, message } = &err else { panic!("{name}: {err:?}") };
