@@ -326,7 +326,9 @@ async fn a_missing_or_killed_encoder_names_the_episode_and_camera() {
         let root = tmp.path().join(name);
         let err = write(&root, &eps, &ctx(true), LeRobotOptions { images: Images::Video, encoder }).expect_err(name);
         let ExportError::Encoder { what, message } = &err else { panic!("{name}: {err:?}") };
-        assert!(what.contains("episode 0") && what.contains("camera cam_high"), "{name}: {what}");
+        // Every camera's encoder fails; the error names the one that was noticed first.
+        let camera = ["cam_high", "cam_left_wrist", "cam_low"].iter().any(|c| what.ends_with(&format!("camera {c}")));
+        assert!(what.contains("episode 0") && camera, "{name}: {what}");
         assert!(what.contains("aloha_jpeg.hdf5"), "{name}: {what}");
         assert!(message.contains(needle), "{name}: {message}");
         // The data written before the failure is left for the caller to remove.
