@@ -5,8 +5,10 @@
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients.
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
 //! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
+//! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
 
 mod client;
+mod export;
 mod fixtures;
 mod workflow;
 
@@ -33,6 +35,8 @@ pub enum Which {
     Streams,
     /// The annotation loop: next, heartbeat, submit.
     Workflow,
+    /// Export: JSONL at 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
+    Export,
 }
 
 /// Percentile of sorted data.
@@ -175,6 +179,10 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
     if matches!(which, Which::All | Which::Workflow) {
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
         workflow::run(&state, requests.min(4000)).await?;
+    }
+    if matches!(which, Which::All | Which::Export) {
+        println!("\n== export: JSONL at two project sizes, LeRobot frames/s ==");
+        export::run(&state, data.path()).await?;
     }
     // Stopping the server closes the store's pool: last.
     server.stop().await;

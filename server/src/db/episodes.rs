@@ -231,69 +231,79 @@ impl Store {
 
     /// One episode with its cameras and streams.
     pub async fn episode(&self, id: i64) -> Result<EpisodeDetail, StoreError> {
-        let sql =
-            format!("select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where e.id = $1");
-        type CamRow = (i64, String, i64, i64, i64, f64, String, String, String);
-        type StreamRow = (i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String);
-        let (row, cams, streams): (SummaryRow, Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
-            let row = sqlx::query_as(&sql).bind(id).fetch_one(pool).await?;
-            let cams = sqlx::query_as(
-                "select idx, name, frame_count, width, height, fps, source, color_order, timing from episode_cameras \
-                 where episode_id = $1 order by idx",
-            )
-            .bind(id)
-            .fetch_all(pool)
-            .await?;
-            let streams = sqlx::query_as(
-                "select idx, name, kind, channel_names, sample_count, rate_hz, value_type, lower_limits, upper_limits, timing \
-                 from episode_streams where episode_id = $1 order by idx",
-            )
-            .bind(id)
-            .fetch_all(pool)
-            .await?;
-            (row, cams, streams)
+        self.details("e.id = $1", id).await?.pop().ok_or(StoreError::NotFound)
+    }
+
+    /// Every episode of a batch with its cameras and streams, in id order: three queries for
+    /// the whole batch (exports read batches this way).
+    pub async fn batch_episodes(&self, batch_id: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
+        self.details("e.batch_id = $1", batch_id).await
+    }
+
+    /// Episodes matching `filter` (on `e`, one bind parameter) with their cameras and streams.
+    async fn details(&self, filter: &str, key: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
+        let sql = format!(
+            "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where {filter} order by e.id"
+        );
+        type CamRow = (i64, i64, String, i64, i64, i64, f64, String, String, String);
+        type StreamRow = (i64, i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String);
+        let cam_sql = format!(
+            "select c.episode_id, c.idx, c.name, c.frame_count, c.width, c.height, c.fps, c.source, c.color_order, c.timing \
+             from episode_cameras c join episodes e on e.id = c.episode_id where {filter} order by c.episode_id, c.idx"
+        );
+        let stream_sql = format!(
+            "select s.episode_id, s.idx, s.name, s.kind, s.channel_names, s.sample_count, s.rate_hz, s.value_type, \
+             s.lower_limits, s.upper_limits, s.timing from episode_streams s join episodes e on e.id = s.episode_id \
+             where {filter} order by s.episode_id, s.idx"
+        );
+        let (rows, cams, streams): (Vec<SummaryRow>, Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
+            let rows = sqlx::query_as(&sql).bind(key).fetch_all(pool).await?;
+            let cams = sqlx::query_as(&cam_sql).bind(key).fetch_all(pool).await?;
+            let streams = sqlx::query_as(&stream_sql).bind(key).fetch_all(pool).await?;
+            (rows, cams, streams)
         });
-        let cameras = cams
-            .into_iter()
-            .map(|(index, name, frame_count, width, height, fps, source, color_order, timing)| {
-                Ok(Camera {
-                    index,
-                    name,
-                    frame_count,
-                    width,
-                    height,
-                    fps,
-                    source,
-                    color_order,
-                    timing: parse(&timing, "camera timing")?,
+        let mut cameras: std::collections::HashMap<i64, Vec<Camera>> = Default::default();
+        for (episode, index, name, frame_count, width, height, fps, source, color_order, timing) in cams {
+            cameras.entry(episode).or_default().push(Camera {
+                index,
+                name,
+                frame_count,
+                width,
+                height,
+                fps,
+                source,
+                color_order,
+                timing: parse(&timing, "camera timing")?,
+            });
+        }
+        let mut by_episode: std::collections::HashMap<i64, Vec<Stream>> = Default::default();
+        for (episode, index, name, kind, channels, sample_count, rate_hz, value_type, lower, upper, timing) in streams {
+            by_episode.entry(episode).or_default().push(Stream {
+                index,
+                name,
+                kind,
+                channel_names: parse(&channels, "channel names")?,
+                rate_hz,
+                sample_count,
+                value_type,
+                lower: lower.map(|l| parse(&l, "lower limits")).transpose()?,
+                upper: upper.map(|u| parse(&u, "upper limits")).transpose()?,
+                timing: parse(&timing, "stream timing")?,
+            });
+        }
+        rows.iter()
+            .map(|row| {
+                let details: serde_json::Value = parse(&row.details, "episode details")?;
+                let episode: EpisodeSummary = row.into();
+                Ok(EpisodeDetail {
+                    cameras: cameras.remove(&episode.id).unwrap_or_default(),
+                    streams: by_episode.remove(&episode.id).unwrap_or_default(),
+                    episode,
+                    attrs: details.get("attrs").cloned().unwrap_or_default(),
+                    media_key: row.media_key.clone(),
                 })
             })
-            .collect::<Result<_, StoreError>>()?;
-        let streams = streams
-            .into_iter()
-            .map(|(index, name, kind, channels, sample_count, rate_hz, value_type, lower, upper, timing)| {
-                Ok(Stream {
-                    index,
-                    name,
-                    kind,
-                    channel_names: parse(&channels, "channel names")?,
-                    rate_hz,
-                    sample_count,
-                    value_type,
-                    lower: lower.map(|l| parse(&l, "lower limits")).transpose()?,
-                    upper: upper.map(|u| parse(&u, "upper limits")).transpose()?,
-                    timing: parse(&timing, "stream timing")?,
-                })
-            })
-            .collect::<Result<_, StoreError>>()?;
-        let details: serde_json::Value = parse(&row.details, "episode details")?;
-        Ok(EpisodeDetail {
-            episode: (&row).into(),
-            cameras,
-            streams,
-            attrs: details.get("attrs").cloned().unwrap_or_default(),
-            media_key: row.media_key.clone(),
-        })
+            .collect()
     }
 
     /// The project an episode belongs to.

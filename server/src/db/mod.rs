@@ -10,6 +10,7 @@
 mod accounts;
 mod annotations;
 mod assignments;
+mod bench_seed;
 mod episodes;
 mod error;
 mod export_reads;

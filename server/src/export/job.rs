@@ -162,6 +162,18 @@ async fn write(
             }
             continue;
         }
+        let mut details: std::collections::HashMap<i64, Arc<EpisodeDetail>> = state
+            .store
+            .batch_episodes(b.id)
+            .await
+            .map_err(|e| format!("batch {}: {e}", b.name))?
+            .into_iter()
+            .map(|d| (d.episode.id, Arc::new(d)))
+            .collect();
+        // Formats that read media get one episode per blocking call (their media is opened
+        // just before); JSONL gets the batch in one call (50 000 thread hops cost a second).
+        let per_episode = plan.options.format != "jsonl";
+        let mut pending = Vec::new();
         for (id, outcome) in plan::batch_labels(state, plan, b.id).await.map_err(|e| e.to_string())? {
             seen += 1;
             let (label, weight) = match outcome {
@@ -173,11 +185,10 @@ async fn write(
                         reason: ex.code,
                         detail: ex.detail,
                     });
-                    progress.report(seen, total).await;
                     continue;
                 }
             };
-            let detail = state.episode(id).await.map_err(|e| format!("episode {id}: {e}"))?;
+            let detail = details.remove(&id).ok_or_else(|| format!("episode {id}: not found"))?;
             let media = media_for(state, plan, &detail)?;
             versions.insert(label.protocol_version);
             included.push(Included {
@@ -189,7 +200,7 @@ async fn write(
                 tier: label.tier,
                 weight,
             });
-            let ep = ExportEpisode {
+            pending.push(ExportEpisode {
                 index: included.len() - 1,
                 detail,
                 media,
@@ -197,18 +208,14 @@ async fn write(
                 weight,
                 batch: b.name.clone(),
                 agreement: b.agreement.clone(),
-            };
-            let c = ctx.clone();
-            let (w, r) = tokio::task::spawn_blocking(move || {
-                let r = writer.episode(&c, &ep);
-                (writer, r)
-            })
-            .await
-            .map_err(|e| format!("writer task: {e}"))?;
-            writer = w;
-            r.map_err(|e| e.to_string())?;
-            progress.report(seen, total).await;
+            });
+            if per_episode {
+                writer = write_episodes(writer, &ctx, std::mem::take(&mut pending)).await?;
+                progress.report(seen, total).await;
+            }
         }
+        writer = write_episodes(writer, &ctx, pending).await?;
+        progress.report(seen, total).await;
     }
     if included.is_empty() {
         let mut by: std::collections::BTreeMap<&str, usize> = Default::default();
@@ -241,6 +248,26 @@ async fn write(
     let body = serde_json::to_vec_pretty(&m).map_err(|e| e.to_string())?;
     std::fs::write(&path, body).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(m)
+}
+
+/// Hands episodes to the writer on the blocking pool; returns the writer.
+async fn write_episodes(
+    mut writer: Box<dyn FormatWriter>,
+    ctx: &ExportContext,
+    episodes: Vec<ExportEpisode>,
+) -> Result<Box<dyn FormatWriter>, String> {
+    if episodes.is_empty() {
+        return Ok(writer);
+    }
+    let c = ctx.clone();
+    let (w, r) = tokio::task::spawn_blocking(move || {
+        let r = episodes.iter().try_for_each(|ep| writer.episode(&c, ep));
+        (writer, r)
+    })
+    .await
+    .map_err(|e| format!("writer task: {e}"))?;
+    r.map_err(|e| e.to_string())?;
+    Ok(w)
 }
 
 /// Starts a server-side export job for a planned export recorded as row `id`.

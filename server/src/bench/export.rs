@@ -1,0 +1,157 @@
+//! `cairn bench export`: the export pipeline's figures (`docs/benchmarks.md`, "Export").
+//!
+//! - JSONL of a project of 10 000 and of 100 000 accepted annotations (media-less episodes,
+//!   two annotators each, batches of 1 000): the whole job (readiness, final labels, writing,
+//!   hashing, manifest), and the process's resident memory sampled every 5 ms during it
+//!   against the idle figure just before, so "flat whatever the project's size" is measured.
+//! - LeRobot v3.0 (videos) of an ingested 400-step, 4-camera 480×640 ALOHA episode, frames/s
+//!   next to the ingest speed of the same file.
+
+use crate::clock::system_ms;
+use crate::domain::{Role, TaskType};
+use crate::export::job::{self, Quiet};
+use crate::ingest::pipeline::{Outcome, Request};
+use crate::state::AppState;
+use crate::workflow::export::{self as plan, ExportRequest};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+fn rss_kib() -> u64 {
+    let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
+/// Samples the resident set every 5 ms until dropped; `peak()` is the largest seen.
+struct Sampler {
+    stop: Arc<AtomicBool>,
+    peak: Arc<AtomicU64>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Sampler {
+    fn start() -> Sampler {
+        let (stop, peak) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(rss_kib())));
+        let (s, p) = (stop.clone(), peak.clone());
+        let thread = std::thread::spawn(move || {
+            while !s.load(Ordering::Relaxed) {
+                p.fetch_max(rss_kib(), Ordering::Relaxed);
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+        });
+        Sampler { stop, peak, thread: Some(thread) }
+    }
+
+    fn peak(mut self) -> u64 {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        self.peak.load(Ordering::Relaxed)
+    }
+}
+
+fn record(i: usize) -> String {
+    serde_json::json!({"success": true, "score": 60 + (i % 41) as i64, "confidence": 0.9, "difficulty": 0.3,
+        "instruction": format!("pick up the red cube number {i} and place it on the tray"),
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 80}, {"phase": "grasp", "start_frame": 80, "end_frame": 150},
+                     {"phase": "transport", "start_frame": 150, "end_frame": 230}, {"phase": "place", "start_frame": 230, "end_frame": 300}],
+        "events": [{"type": "first_contact", "frame": 85}, {"type": "release", "frame": 240}], "metadata": {}})
+    .to_string()
+}
+
+async fn export(
+    state: &AppState,
+    project: &crate::domain::Project,
+    format: &str,
+    out: &Path,
+) -> anyhow::Result<(f64, usize, u64)> {
+    let req = ExportRequest { format: format.into(), include_unready: Some(true), ..Default::default() };
+    let t = Instant::now();
+    let p = plan::plan(state, project, req.check()?).await?;
+    let m = job::run_into(state, &p, out, 0, "bench", &mut Quiet).await.map_err(|e| anyhow::anyhow!(e))?;
+    Ok((t.elapsed().as_secs_f64(), m.episodes.len(), m.files.iter().map(|f| f.bytes).sum()))
+}
+
+/// Runs the export figures on `state` (a fresh store), scratch files under `work`.
+pub async fn run(state: &AppState, work: &Path) -> anyhow::Result<()> {
+    let store = &state.store;
+    let hash = crate::auth::password::hash("bench password!".into()).await?;
+    let a = store.create_user("export-a", &hash, Role::Annotator, system_ms()).await?;
+    let b = store.create_user("export-b", &hash, Role::Annotator, system_ms()).await?;
+    for annotations in [10_000usize, 100_000] {
+        let project =
+            store.create_project(&format!("export {annotations}"), TaskType::PickPlace, None, system_ms()).await?;
+        let t = Instant::now();
+        let batches = annotations / 2000;
+        for k in 0..batches {
+            store.seed_annotated_batch(project.id, &format!("b{k:03}"), 1000, 300, &[a.id, b.id], record).await?;
+        }
+        let seeded = t.elapsed().as_secs_f64();
+        let idle = rss_kib();
+        let sampler = Sampler::start();
+        let out = work.join(format!("jsonl-{annotations}"));
+        let (secs, episodes, bytes) = export(state, &project, "jsonl", &out).await?;
+        let peak = sampler.peak();
+        println!(
+            "jsonl  {annotations:>7} annotations ({episodes} episodes, {:.1} MB)  {secs:>6.3} s  \
+             RSS idle {:.1} MiB, peak {:.1} MiB (+{:.1} MiB)   [seeded in {seeded:.1} s]",
+            bytes as f64 / 1e6,
+            idle as f64 / 1024.0,
+            peak as f64 / 1024.0,
+            peak.saturating_sub(idle) as f64 / 1024.0
+        );
+    }
+
+    // LeRobot from a real ingested episode, next to its ingest speed.
+    let project = store.create_project("export lerobot", TaskType::PickPlace, None, system_ms()).await?;
+    for u in [a.id, b.id] {
+        store.add_member(project.id, u, system_ms()).await?;
+    }
+    let file = work.join("export_aloha_raw.hdf5");
+    let f2 = file.clone();
+    tokio::task::spawn_blocking(move || super::fixtures::aloha(&f2, 400, 4, 480, 640, false)).await??;
+    let t = Instant::now();
+    let req = Request {
+        project_id: project.id,
+        batch: "b".into(),
+        source_name: "aloha_raw.hdf5".into(),
+        path: file,
+        created_by: None,
+        options: Default::default(),
+    };
+    let out = state.ingestor.ingest(req, |_| {}).await?;
+    let ingest_secs = t.elapsed().as_secs_f64();
+    let Outcome::Ingested { frames, .. } = out else { anyhow::bail!("ingest failed: {out:?}") };
+    let r = serde_json::json!({"success": true, "score": 90, "confidence": 0.9, "difficulty": 0.3,
+        "instruction": "pick up the red cube and place it on the tray",
+        "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 100}, {"phase": "grasp", "start_frame": 100, "end_frame": 200},
+                     {"phase": "transport", "start_frame": 200, "end_frame": 300}, {"phase": "place", "start_frame": 300, "end_frame": 400}],
+        "events": [], "metadata": {}})
+    .to_string();
+    for u in [a.id, b.id] {
+        let asg = store
+            .next_assignment_with(project.id, u, 2, system_ms())
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("no work"))?;
+        store.submit(&asg, &r, true, "[]", 1, system_ms()).await?;
+    }
+    let idle = rss_kib();
+    let sampler = Sampler::start();
+    let (secs, _, bytes) = export(state, &project, "lerobot", &work.join("lerobot")).await?;
+    let peak = sampler.peak();
+    println!(
+        "lerobot 1 episode, {frames} frames × 4 cameras 480×640 (videos, {:.1} MB)  {secs:.2} s = {:.0} frames/s  \
+         (ingest of the same file: {ingest_secs:.2} s = {:.0} frames/s)  RSS +{:.1} MiB (ffmpeg runs in its own process)",
+        bytes as f64 / 1e6,
+        frames as f64 / secs,
+        frames as f64 / ingest_secs,
+        peak.saturating_sub(idle) as f64 / 1024.0
+    );
+    Ok(())
+}
