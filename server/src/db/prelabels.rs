@@ -4,14 +4,23 @@ use super::{BeginWrite, Store, StoreError, with_pool};
 
 /// One pre-label to store.
 pub struct NewPrelabel<'a> {
-    /// Episode.
     pub episode_id: i64,
-    /// Success.
     pub success: bool,
     /// Confidence, 0–1.
     pub confidence: f64,
     /// Instruction, segments, events (JSON object).
     pub extra: &'a str,
+}
+
+/// An episode's most confident pre-label.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct BestPrelabel {
+    /// Its success call.
+    pub success: bool,
+    /// Its confidence, 0–1.
+    pub confidence: f64,
+    /// The automation that made it.
+    pub source: String,
 }
 
 impl Store {
@@ -47,7 +56,7 @@ impl Store {
     }
 
     /// The most confident pre-label of an episode's success, if any: (success, confidence, source).
-    pub async fn prelabel(&self, episode_id: i64) -> Result<Option<(bool, f64, String)>, StoreError> {
+    pub async fn prelabel(&self, episode_id: i64) -> Result<Option<BestPrelabel>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as("select success, confidence, source from prelabels where episode_id = $1 order by confidence desc, id limit 1")
                 .bind(episode_id)

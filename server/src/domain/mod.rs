@@ -15,6 +15,7 @@ pub mod protocol_spec;
 pub mod readiness;
 pub mod reconcile;
 mod role;
+pub mod status;
 mod task_type;
 pub mod tier1;
 mod validate;

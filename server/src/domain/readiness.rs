@@ -8,7 +8,7 @@
 //! not hold a batch back.
 
 use super::batch_agreement::TypeAgreement;
-use super::holds::required_type;
+use super::status::{AgreementKind, AgreementStatus};
 use serde::Serialize;
 use utoipa::ToSchema;
 
@@ -50,16 +50,17 @@ pub fn readiness(f: BatchFacts<'_>) -> Readiness {
     }
     let mut reasons = Vec::new();
     let mut reconcile = false;
-    for t in f.types.iter().filter(|t| f.required.iter().any(|r| r == required_type(t.kind))) {
+    for t in f.types.iter().filter(|t| f.required.iter().any(|r| r == t.kind.required_type())) {
         let value = t.value.or(t.raw_agreement).map_or_else(|| "undefined".to_owned(), |v| format!("{v:.3}"));
+        let kind = t.kind.as_str();
         match t.status {
-            "ship" => {}
-            "reconcile" => reconcile = true,
-            "insufficient" if !f.tier2 || t.kind != "success" => {}
-            "insufficient" => {
-                reasons.push(format!("{}: agreement not measured yet ({})", t.kind, t.note.unwrap_or("too few items")))
+            AgreementStatus::Ship => {}
+            AgreementStatus::Reconcile => reconcile = true,
+            AgreementStatus::Insufficient if !f.tier2 || t.kind != AgreementKind::Success => {}
+            AgreementStatus::Insufficient => {
+                reasons.push(format!("{kind}: agreement not measured yet ({})", t.note.unwrap_or("too few items")))
             }
-            other => reasons.push(format!("{}: {} {value} is {other}", t.kind, t.statistic)),
+            other => reasons.push(format!("{kind}: {} {value} is {}", t.statistic, other.as_str())),
         }
     }
     if !reasons.is_empty() {
@@ -77,6 +78,12 @@ mod tests {
     use super::*;
 
     fn row(kind: &'static str, status: &'static str) -> TypeAgreement {
+        let kind = *AgreementKind::ALL.iter().find(|k| k.as_str() == kind).expect("kind");
+        let status =
+            [AgreementStatus::Ship, AgreementStatus::Reconcile, AgreementStatus::Halt, AgreementStatus::Insufficient]
+                .into_iter()
+                .find(|s| s.as_str() == status)
+                .expect("status");
         TypeAgreement {
             kind,
             statistic: "cohen_kappa",

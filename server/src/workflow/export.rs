@@ -138,10 +138,10 @@ pub async fn batches(state: &AppState, project: &Project) -> Result<(i64, Protoc
         let agreement = types
             .iter()
             .map(|t| TypeAgreementSummary {
-                kind: t.kind.to_owned(),
+                kind: t.kind.as_str().to_owned(),
                 statistic: t.statistic.to_owned(),
                 value: t.value,
-                status: t.status.to_owned(),
+                status: t.status.as_str().to_owned(),
             })
             .collect();
         out.push(BatchPlan {
