@@ -146,7 +146,7 @@ pub async fn run(state: &AppState, work: &Path) -> anyhow::Result<()> {
     let (secs, _, bytes) = export(state, &project, "lerobot", &work.join("lerobot")).await?;
     let peak = sampler.peak();
     println!(
-        "lerobot 1 episode, {frames} frames × 4 cameras 480×640 (videos, {:.1} MB)  {secs:.2} s = {:.0} frames/s  \
+        "lerobot 1 episode, 400 steps × 4 cameras 480×640 = {frames} camera frames (videos, {:.1} MB)  {secs:.2} s = {:.0} frames/s  \
          (ingest of the same file: {ingest_secs:.2} s = {:.0} frames/s)  RSS +{:.1} MiB (ffmpeg runs in its own process)",
         bytes as f64 / 1e6,
         frames as f64 / secs,
