@@ -370,7 +370,11 @@ async fn speed_on_a_demo_episode() {
         phases: [0.25, 0.45, 0.75],
     };
     let file = tmp.path().join("demo.hdf5");
-    cairn::demo::write_episode(&file, &plan, 480, 360, 3).expect("demo episode");
+    let written = tmp.path().join("demo.written.hdf5");
+    cairn::demo::write_episode(&written, &plan, 480, 360, 3).expect("demo episode");
+    // A copy is a new inode: HDF5's file lock on the written one (this process's library may
+    // still hold it) does not stop the parser child.
+    std::fs::copy(&written, &file).expect("copy");
     let p = app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
     let req = cairn::ingest::pipeline::Request {
         project_id: p.id,
