@@ -8,7 +8,7 @@ source scripts/lib.sh
 
 ensure_rust
 ensure_build_deps
-ensure_apt chromium fonts-dejavu-core postgresql-client
+ensure_apt chromium fonts-dejavu-core postgresql-client ffmpeg
 
 if ensure_postgres; then
   export TEST_POSTGRES_URL="${TEST_POSTGRES_URL:-postgres://postgres@127.0.0.1:5432/test}"
@@ -23,6 +23,9 @@ else
   say "PostgreSQL unavailable: its tests will be skipped (they are required in CI)"
   unset TEST_POSTGRES_URL
 fi
+
+source scripts/pyenv.sh
+ensure_pyenv
 
 say "Rust tests (SQLite${TEST_POSTGRES_URL:+ and PostgreSQL})"
 cargo test --workspace --locked

@@ -44,6 +44,11 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
+    match crate::export::job::recover(&state).await {
+        Ok(0) => {}
+        Ok(n) => tracing::warn!(failed = n, "exports interrupted by the last shutdown marked failed, folders removed"),
+        Err(e) => tracing::warn!(error = %e, "export recovery failed"),
+    }
     // The reconciliation queue is synced where its inputs change (a submit, a protocol save);
     // a database written by an older Cairn, which synced on reads, is brought up to date once.
     match crate::workflow::reconcile::sync_all(&state).await {

@@ -13,9 +13,13 @@
 //! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
+//! - [`export`]: export plans (batch readiness, each episode's final label and weight);
+//!   [`export_jobs`]: starting, listing, reading and downloading exports.
 
 pub mod accounts;
 pub mod agreement;
+pub mod export;
+pub mod export_jobs;
 pub mod history;
 pub mod holds;
 pub mod next;
