@@ -100,7 +100,7 @@ async fn episodes(app: &TestApp, file: &str, count: usize, bimanual: bool) -> Ve
             .expect("p");
         let id = ingest_fixture(app, p.id, &format!("batch-{n}"), file).await;
         let detail = app.state.episode(id).await.expect("episode");
-        let media = app.state.media.open(&detail.media_key, detail.cameras.len(), detail.streams.len()).expect("media");
+        let media = app.state.episodes.media(&detail).await.expect("media");
         out.push(ExportEpisode {
             index: n,
             detail,
@@ -391,7 +391,7 @@ async fn speed_on_a_demo_episode() {
     };
     let ingest = started.elapsed();
     let detail = app.state.episode(id).await.expect("episode");
-    let media = app.state.media.open(&detail.media_key, detail.cameras.len(), detail.streams.len()).expect("media");
+    let media = app.state.episodes.media(&detail).await.expect("media");
     let frames = detail.episode.frame_count;
     let ep = ExportEpisode {
         index: 0,

@@ -171,7 +171,7 @@ pub async fn episode(app: &TestApp, project: i64, index: usize, source: &Source,
 /// The export episode of an ingested episode, at position `index`, with a hand-made label.
 pub async fn episode_of(app: &TestApp, id: i64, index: usize, bimanual: bool) -> ExportEpisode {
     let detail = app.state.episode(id).await.expect("episode");
-    let media = app.state.media.open(&detail.media_key, detail.cameras.len(), detail.streams.len()).expect("media");
+    let media = app.state.episodes.media(&detail).await.expect("media");
     let rows = detail.episode.frame_count;
     ExportEpisode {
         index,

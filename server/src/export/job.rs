@@ -83,21 +83,15 @@ fn writer_for(plan: &Plan, dir: &Path) -> Result<Box<dyn FormatWriter>, String> 
 }
 
 /// The media adapter: every media read of the pipeline is here. JSONL reads no media, so it
-/// gets an empty description instead of opening every episode's files.
-fn media_for(state: &AppState, plan: &Plan, d: &EpisodeDetail) -> Result<Arc<EpisodeMedia>, String> {
-    let key = &d.media_key;
+/// gets the episode's media without cameras or streams (nothing is opened) instead of opening
+/// every episode's files.
+fn media_for(state: &AppState, plan: &Plan, d: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, String> {
+    let failed = |e: std::io::Error| format!("episode {}: media: {e}", d.episode.id);
     if plan.options.format == "jsonl" {
-        return Ok(Arc::new(EpisodeMedia {
-            dir: state.media.dir(key),
-            frames: Vec::new(),
-            thumbs: Vec::new(),
-            camera_align: Vec::new(),
-            frame_times: Vec::new(),
-            streams: Vec::new(),
-            stream_align: Vec::new(),
-        }));
+        let bare = EpisodeDetail { cameras: Vec::new(), streams: Vec::new(), ..(**d).clone() };
+        return EpisodeMedia::open(&state.media.dir(&d.media_key), Arc::new(bare)).map(Arc::new).map_err(failed);
     }
-    state.media.open(key, d.cameras.len(), d.streams.len()).map_err(|e| format!("episode {}: media: {e}", d.episode.id))
+    state.media.open(d.clone()).map(Arc::new).map_err(failed)
 }
 
 /// Writes the plan's dataset into `dest` (which must not exist) through a staging sibling;

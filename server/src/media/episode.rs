@@ -130,6 +130,11 @@ impl EpisodeMedia {
         self.streams.get(s).ok_or_else(|| out_of_range("stream", s, self.streams.len()))
     }
 
+    /// Channels of stream `s` (0 for no such stream).
+    pub fn channels(&self, s: usize) -> usize {
+        self.streams.get(s).map_or(0, StreamFile::channels)
+    }
+
     /// Samples of stream `s`.
     pub fn sample_count(&self, s: usize) -> u64 {
         self.streams.get(s).map_or(0, StreamFile::samples)

@@ -66,12 +66,7 @@ fn stored(e: serde_json::Error) -> Error {
 /// success, partial credit more than one band apart, a boundary or event beyond the
 /// tolerance, or a batch whose success agreement is in `reconcile`. `rows` are the batch's
 /// submitted annotations (the caller has loaded them for the halt rule already).
-pub async fn sync_batch(
-    state: &AppState,
-    project_id: i64,
-    rows: &[Decoded],
-    protocol: &Protocol,
-) -> Result<usize> {
+pub async fn sync_batch(state: &AppState, project_id: i64, rows: &[Decoded], protocol: &Protocol) -> Result<usize> {
     let Some(batch_id) = rows.first().map(|r| r.row.batch_id) else { return Ok(0) };
     let t = protocol.thresholds;
     let grouped = super::group(rows, |_| true);

@@ -1,7 +1,6 @@
 //! Every read the ALOHA writer makes of an episode's media, in one place: the export's rows
 //! (the reference camera's frames), the camera frame and stream sample aligned to each row,
-//! and frames decoded to RGB. When the media layer's fields become private behind methods
-//! (`frame`, `values_at`, `alignment`, …), this file is the only one that changes.
+//! and frames decoded to RGB. It reads only through `EpisodeMedia`'s methods.
 
 use crate::domain::{Camera, Stream};
 use crate::export::episode::ExportEpisode;
@@ -26,22 +25,22 @@ impl<'a> Rows<'a> {
         })?;
         let reference = index(reference.index);
         let m = &ep.media;
-        let rows = m.camera_align.get(reference).map_or(0, Vec::len);
+        let rows = m.camera_alignment(reference).len();
         if rows == 0 {
             return Err(bad("the reference camera has no frames".into()));
         }
         for c in &d.cameras {
-            let n = m.camera_align.get(index(c.index)).map(Vec::len);
-            if n != Some(rows) || m.frames.get(index(c.index)).is_none() {
+            let n = Some(m.camera_alignment(index(c.index)).len()).filter(|n| *n > 0);
+            if n != Some(rows) || m.frame_count(index(c.index)) == 0 {
                 return Err(bad(format!("camera {}: alignment has {n:?} entries, expected {rows}", c.name)));
             }
         }
         for s in &d.streams {
-            let n = m.stream_align.get(index(s.index)).map(Vec::len);
-            if n != Some(rows) || m.streams.get(index(s.index)).is_none() {
+            let n = Some(m.stream_alignment(index(s.index)).len()).filter(|n| *n > 0);
+            if n != Some(rows) || m.sample_count(index(s.index)) == 0 {
                 return Err(bad(format!("stream {}: alignment has {n:?} entries, expected {rows}", s.name)));
             }
-            let channels = m.streams[index(s.index)].channels();
+            let channels = m.channels(index(s.index));
             if channels != s.channel_names.len() {
                 return Err(bad(format!(
                     "stream {}: the file has {channels} channels, the episode names {}",
@@ -65,20 +64,22 @@ impl<'a> Rows<'a> {
 
     /// Recorded capture time of each row's reference frame, ns (the file's clock).
     pub fn times_ns(&self) -> &[i64] {
-        &self.ep.media.frame_times[self.reference]
+        self.ep.media.frame_times(self.reference)
     }
 
     /// The camera frame shown at row `k`.
     pub fn camera_frame(&self, cam: &Camera, k: usize) -> usize {
-        self.ep.media.camera_align[index(cam.index)][k] as usize
+        self.ep.media.camera_alignment(index(cam.index))[k] as usize
     }
 
     /// Camera frame `j` decoded to RGB (`height × width × 3`), with OpenCV's red/blue swap
     /// undone for `color_order: "bgr"` cameras, so every exported frame is in true colours.
     pub fn rgb(&self, cam: &Camera, j: usize) -> Result<Vec<u8>, ExportError> {
         let bad = |message: String| ExportError::Media { episode: self.ep.detail.episode.id, message };
-        let jpeg = self.ep.media.frames[index(cam.index)]
-            .read(j)
+        let jpeg = self
+            .ep
+            .media
+            .frame(index(cam.index), j)
             .map_err(|e| bad(format!("camera {} frame {j}: {e}", cam.name)))?
             .ok_or_else(|| bad(format!("camera {} has no frame {j}", cam.name)))?;
         let mut d = imaging::decode(&jpeg).map_err(|e| bad(format!("camera {} frame {j}: {e}", cam.name)))?;
@@ -99,22 +100,23 @@ impl<'a> Rows<'a> {
     /// proportional to the block.
     pub fn stream_block(&self, s: &Stream, start: usize, end: usize) -> Result<Vec<f64>, ExportError> {
         let bad = |message: String| ExportError::Media { episode: self.ep.detail.episode.id, message };
-        let align = &self.ep.media.stream_align[index(s.index)][start..end];
-        let file = &self.ep.media.streams[index(s.index)];
+        let m = &self.ep.media;
+        let si = index(s.index);
+        let align = &m.stream_alignment(si)[start..end];
         let (Some(&lo), Some(&hi)) = (align.iter().min(), align.iter().max()) else {
             return Ok(Vec::new());
         };
         let (lo, n) = (u64::from(lo), u64::from(hi - lo) + 1);
-        if lo + n > file.samples() {
+        if lo + n > m.sample_count(si) {
             return Err(bad(format!(
                 "stream {}: aligned sample {} past its {} samples",
                 s.name,
                 lo + n - 1,
-                file.samples()
+                m.sample_count(si)
             )));
         }
-        let channels: Vec<Vec<f64>> = (0..file.channels())
-            .map(|c| file.channel(c, lo, n))
+        let channels: Vec<Vec<f64>> = (0..m.channels(si))
+            .map(|c| m.channel(si, c, lo, n))
             .collect::<Result<_, _>>()
             .map_err(|e| bad(format!("stream {}: {e}", s.name)))?;
         let mut out = Vec::with_capacity(align.len() * channels.len());

@@ -29,7 +29,10 @@ pub fn reference_camera(ep: &ExportEpisode) -> Result<&Camera, ExportError> {
 pub fn capture_times(ep: &ExportEpisode) -> Result<Vec<i64>, ExportError> {
     let cam = reference_camera(ep)?;
     let idx = usize::try_from(cam.index).unwrap_or(usize::MAX);
-    let times = ep.media.frame_times.get(idx).ok_or_else(|| media_err(ep, "reference camera has no frame times"))?;
+    let times = ep.media.frame_times(idx);
+    if times.is_empty() {
+        return Err(media_err(ep, "reference camera has no frame times"));
+    }
     if times.len() < rows(ep) {
         return Err(media_err(ep, format!("camera {}: {} frame times for {} frames", cam.name, times.len(), rows(ep))));
     }
@@ -45,9 +48,10 @@ pub fn camera_jpegs(
     count: usize,
 ) -> Result<Vec<Vec<u8>>, ExportError> {
     let c = usize::try_from(camera.index).unwrap_or(usize::MAX);
-    let (Some(align), Some(pack)) = (ep.media.camera_align.get(c), ep.media.frames.get(c)) else {
+    let align = ep.media.camera_alignment(c);
+    if align.is_empty() || ep.media.frame_count(c) == 0 {
         return Err(media_err(ep, format!("camera {}: no frames in the media folder", camera.name)));
-    };
+    }
     let end = (start + count).min(rows(ep));
     let wanted: Vec<usize> = (start..end)
         .map(|k| {
@@ -59,7 +63,7 @@ pub fn camera_jpegs(
         .collect::<Result<_, _>>()?;
     let (Some(&lo), Some(&hi)) = (wanted.iter().min(), wanted.iter().max()) else { return Ok(Vec::new()) };
     // One contiguous read covers the run; alignment is monotone, so the span is short.
-    let run = pack.read_range(lo, hi - lo + 1).map_err(|e| media_err(ep, format!("camera {}: {e}", camera.name)))?;
+    let run = ep.media.frames(c, lo, hi - lo + 1).map_err(|e| media_err(ep, format!("camera {}: {e}", camera.name)))?;
     wanted
         .iter()
         .map(|&f| {
@@ -74,17 +78,18 @@ pub fn camera_jpegs(
 /// k, exactly as stored (float32 values widened).
 pub fn aligned_channels(ep: &ExportEpisode, stream: &Stream) -> Result<Vec<Vec<f64>>, ExportError> {
     let s = usize::try_from(stream.index).unwrap_or(usize::MAX);
-    let (Some(file), Some(align)) = (ep.media.streams.get(s), ep.media.stream_align.get(s)) else {
+    let (m, align) = (&ep.media, ep.media.stream_alignment(s));
+    if align.is_empty() || m.sample_count(s) == 0 {
         return Err(media_err(ep, format!("stream {}: no samples in the media folder", stream.name)));
-    };
+    }
     let n = rows(ep);
     if align.len() < n {
         return Err(media_err(ep, format!("stream {}: alignment covers {} of {n} frames", stream.name, align.len())));
     }
     let read = |c: usize| {
-        file.channel(c, 0, file.samples()).map_err(|e| media_err(ep, format!("stream {}: {e}", stream.name)))
+        m.channel(s, c, 0, m.sample_count(s)).map_err(|e| media_err(ep, format!("stream {}: {e}", stream.name)))
     };
-    (0..file.channels())
+    (0..m.channels(s))
         .map(|c| {
             let all = read(c)?;
             align[..n]
