@@ -191,6 +191,28 @@ pub fn frame_labels(spans: &[Span], frames: i64) -> Vec<String> {
     out
 }
 
+/// The phase of every frame as a small integer (0 outside segments, else 1 + the phase's
+/// position in `names`, which collects the names as they are met): the same labelling as
+/// [`frame_labels`], without a string per frame, so a batch's frame-level kappa over hundreds
+/// of thousands of frames allocates next to nothing.
+pub fn frame_phase_ids(spans: &[Span], frames: i64, names: &mut Vec<String>) -> Vec<u32> {
+    let mut out = vec![0u32; usize::try_from(frames.max(0)).unwrap_or(0)];
+    for s in spans {
+        let id = match names.iter().position(|n| *n == s.phase) {
+            Some(i) => i,
+            None => {
+                names.push(s.phase.clone());
+                names.len() - 1
+            }
+        };
+        let id = u32::try_from(id + 1).unwrap_or(u32::MAX);
+        for f in s.start.max(0)..s.end.min(frames) {
+            out[usize::try_from(f).unwrap_or(0)] = id;
+        }
+    }
+    out
+}
+
 /// Matches two sorted frame lists one-to-one within `tol` frames, nearest pairs first.
 /// Returns the matched pairs' absolute errors.
 pub fn match_within(a: &[i64], b: &[i64], tol: i64) -> Vec<i64> {
@@ -267,6 +289,20 @@ mod tests {
         assert!((k.value.expect("defined") - 0.4).abs() < 1e-12);
         let same = cohen(&[1, 1, 1], &[1, 1, 1]);
         assert_eq!((same.value, same.observed), (None, 1.0), "one class: undefined, raw agreement 1");
+    }
+
+    #[test]
+    fn phase_ids_label_frames_as_the_phase_names_do() {
+        let span = |phase: &str, start, end| Span { phase: phase.into(), start, end };
+        let a = [span("reach", 0, 4), span("grasp", 4, 7), span("reach", 9, 12)];
+        let b = [span("grasp", 2, 10)];
+        let mut names = Vec::new();
+        let (ia, ib) = (frame_phase_ids(&a, 12, &mut names), frame_phase_ids(&b, 12, &mut names));
+        let name = |i: u32| if i == 0 { String::new() } else { names[i as usize - 1].clone() };
+        assert_eq!(ia.iter().map(|&i| name(i)).collect::<Vec<_>>(), frame_labels(&a, 12));
+        assert_eq!(ib.iter().map(|&i| name(i)).collect::<Vec<_>>(), frame_labels(&b, 12));
+        let (ka, kb) = (cohen(&ia, &ib), cohen(&frame_labels(&a, 12), &frame_labels(&b, 12)));
+        assert!((ka.value.expect("defined") - kb.value.expect("defined")).abs() < 1e-12);
     }
 
     #[test]

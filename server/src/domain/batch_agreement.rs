@@ -155,7 +155,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     );
 
     // Segments: frame-level phase kappa over the first two annotators, and boundary matching.
-    let (mut fa, mut fb, mut bshare) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut fa, mut fb, mut bshare, mut names) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (frames, r) in &multi {
         let spans = |x: &Record| {
             x.segments
@@ -164,8 +164,8 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
                 .collect::<Vec<_>>()
         };
         let (a, b) = (spans(&r[0]), spans(&r[1]));
-        fa.extend(agreement::frame_labels(&a, *frames));
-        fb.extend(agreement::frame_labels(&b, *frames));
+        fa.extend(agreement::frame_phase_ids(&a, *frames, &mut names));
+        fb.extend(agreement::frame_phase_ids(&b, *frames, &mut names));
         bshare.push(agreement::boundary_agreement(
             &agreement::boundaries(&a, *frames),
             &agreement::boundaries(&b, *frames),
