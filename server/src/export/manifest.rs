@@ -5,8 +5,6 @@
 use super::episode::Tier;
 use crate::workflow::export::{BatchPlan, ExportOptions};
 use serde::Serialize;
-use sha2::{Digest, Sha256};
-use std::io::Read;
 use std::path::Path;
 
 /// An included episode.
@@ -100,21 +98,9 @@ pub struct ProtocolVersions {
     pub labels: Vec<i64>,
 }
 
-/// SHA-256 and size of a file, read in 1 MiB blocks.
+/// Size and SHA-256 of a file (the ingest pipeline's hashing, in the manifest's order).
 pub fn hash_file(path: &Path) -> std::io::Result<(u64, String)> {
-    let mut f = std::fs::File::open(path)?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut n = 0u64;
-    loop {
-        let k = f.read(&mut buf)?;
-        if k == 0 {
-            break;
-        }
-        h.update(&buf[..k]);
-        n += k as u64;
-    }
-    Ok((n, hex::encode(h.finalize())))
+    crate::ingest::pipeline::hash_file(path).map(|(hash, n)| (n, hash))
 }
 
 /// Hashes every file the writer reported, sorted by path.

@@ -151,19 +151,7 @@ pub fn parse_in_child(
         })
     };
     let stderr = child.stderr.take();
-    let stderr_thread = std::thread::spawn(move || {
-        let mut tail = String::new();
-        if let Some(e) = stderr {
-            for line in BufReader::new(e).lines().map_while(Result::ok) {
-                tail.push_str(&line);
-                tail.push('\n');
-                if tail.len() > 4096 {
-                    tail.drain(..tail.len() - 2048);
-                }
-            }
-        }
-        tail
-    });
+    let stderr_thread = std::thread::spawn(move || stderr.map(stderr_tail).unwrap_or_default());
     let mut outcome: Option<Result<Manifest, IngestError>> = None;
     if let Some(out) = child.stdout.take() {
         for line in BufReader::new(out).lines().map_while(Result::ok) {
@@ -214,4 +202,18 @@ pub fn parse_in_child(
 /// process's own executable.
 pub fn exe_path(configured: Option<&PathBuf>) -> PathBuf {
     configured.cloned().or_else(|| std::env::current_exe().ok()).unwrap_or_else(|| PathBuf::from("cairn"))
+}
+
+/// The last 2–4 kB of a child's standard error, read to its end (what a failure report
+/// quotes; a chatty child cannot grow it without bound).
+pub fn stderr_tail(e: impl std::io::Read) -> String {
+    let mut tail = String::new();
+    for line in BufReader::new(e).lines().map_while(Result::ok) {
+        tail.push_str(&line);
+        tail.push('\n');
+        if tail.len() > 4096 {
+            tail.drain(..tail.len() - 2048);
+        }
+    }
+    tail
 }

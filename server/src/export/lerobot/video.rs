@@ -10,7 +10,7 @@
 //! `color_order: "bgr"` get their planes swapped in the filter graph: videos are RGB.
 
 use super::super::writer::ExportError;
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::Arc;
@@ -111,19 +111,7 @@ impl VideoEncoder {
             }
         }
         let stdin = child.stdin.take();
-        let stderr = child.stderr.take().map(|e| {
-            std::thread::spawn(move || {
-                let mut tail = String::new();
-                for line in BufReader::new(e).lines().map_while(Result::ok) {
-                    tail.push_str(&line);
-                    tail.push('\n');
-                    if tail.len() > 4096 {
-                        tail.drain(..tail.len() - 2048);
-                    }
-                }
-                tail
-            })
-        });
+        let stderr = child.stderr.take().map(|e| std::thread::spawn(move || crate::ingest::child::stderr_tail(e)));
         let started = Instant::now();
         let deadline_ms = Arc::new(AtomicU64::new(cfg.wall_secs_per_episode * 1000));
         let (done, killed) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
