@@ -51,9 +51,9 @@ async fn admin_commands_on_every_backend() {
         assert!(out.status.success());
         assert!(!String::from_utf8_lossy(&out.stdout).contains("password:"), "a given password is not echoed");
         let store = db.store().await;
-        let (_, hash) = store.user_with_hash("lee").await.expect("q").expect("lee");
+        let hash = store.user_with_hash("lee").await.expect("q").expect("lee").password_hash;
         assert!(cairn::auth::password::verify_blocking("a long enough password", &hash));
-        let (_, hash) = store.user_with_hash("ann").await.expect("q").expect("ann");
+        let hash = store.user_with_hash("ann").await.expect("q").expect("ann").password_hash;
         assert!(cairn::auth::password::verify_blocking(&pw, &hash));
 
         assert!(fails(&db, &["user", "add", "ann", "--role", "lead"]).contains("already exists"));
@@ -66,7 +66,7 @@ async fn admin_commands_on_every_backend() {
 
         let token = ok(&db, &["token", "create", "lee", "--label", "pipeline"]).trim().to_owned();
         assert!(token.starts_with("cairn_"));
-        let (user, meta) = store
+        let cairn::db::TokenOwner { user, token: meta } = store
             .token_user(&cairn::auth::secret::storage_hash(&token))
             .await
             .expect("q")

@@ -13,7 +13,8 @@ async fn story(store: &Store, backend: &str) {
     assert_eq!((ann.role, ann.disabled), (Role::Annotator, false));
     assert!(matches!(store.create_user("ann", "x", Role::Admin, t0).await, Err(StoreError::Conflict(_))), "{backend}");
 
-    let (u, hash) = store.user_with_hash("ann").await.expect("lookup").expect("some");
+    let cairn::db::Credentials { user: u, password_hash: hash } =
+        store.user_with_hash("ann").await.expect("lookup").expect("some");
     assert_eq!((u.id, hash.as_str()), (ann.id, "hash-a"));
     assert!(store.user_with_hash("nobody").await.expect("lookup").is_none());
     assert!(matches!(store.user_by_name("nobody").await, Err(StoreError::NotFound)));
@@ -76,7 +77,7 @@ async fn story(store: &Store, backend: &str) {
     // Tokens.
     let tok = store.create_token(ann.id, "th", "pipeline", t0).await.expect("token");
     assert_eq!(tok.last_used_ms, None);
-    let (u, t) = store.token_user("th").await.expect("lookup").expect("some");
+    let cairn::db::TokenOwner { user: u, token: t } = store.token_user("th").await.expect("lookup").expect("some");
     assert_eq!((u.username.as_str(), t.id, t.label.as_str()), ("ann", tok.id, "pipeline"));
     store.touch_token(tok.id, t0 + 7).await.expect("touch");
     assert_eq!(store.list_tokens(ann.id).await.expect("list")[0].last_used_ms, Some(t0 + 7));
@@ -88,13 +89,17 @@ async fn story(store: &Store, backend: &str) {
     for (i, (name, addr)) in [("ann", "10.0.0.1"), ("ann", "10.0.0.2"), ("bob", "10.0.0.1")].iter().enumerate() {
         store.record_login_failure(name, addr, t0 + i64::try_from(i).expect("i")).await.expect("record");
     }
-    assert_eq!(store.login_failures("ann", "10.0.0.1", t0).await.expect("count"), (2, 2));
-    assert_eq!(store.login_failures("ann", "10.0.0.1", t0 + 1).await.expect("count"), (1, 1));
+    assert_eq!(store.login_failures("ann", "10.0.0.1", t0).await.expect("count"), failures(2, 2));
+    assert_eq!(store.login_failures("ann", "10.0.0.1", t0 + 1).await.expect("count"), failures(1, 1));
     store.clear_login_failures("ann", t0).await.expect("clear");
-    assert_eq!(store.login_failures("ann", "10.0.0.1", 0).await.expect("count"), (0, 1));
+    assert_eq!(store.login_failures("ann", "10.0.0.1", 0).await.expect("count"), failures(0, 1));
 
     store.ping().await.expect("ping");
     assert!(store.pool_stats().max >= 1);
+}
+
+fn failures(by_account: i64, by_address: i64) -> cairn::db::LoginFailures {
+    cairn::db::LoginFailures { by_account, by_address }
 }
 
 #[tokio::test]
@@ -111,7 +116,8 @@ async fn store_contract_on_every_backend() {
 async fn sqlite_is_configured_for_durability() {
     let db = common::sqlite();
     let store = db.store().await;
-    let (journal, sync, fk) = store.sqlite_pragmas().await.expect("pragmas");
+    let cairn::db::SqlitePragmas { journal_mode: journal, synchronous: sync, foreign_keys: fk } =
+        store.sqlite_pragmas().await.expect("pragmas");
     assert_eq!(journal, "wal");
     assert_eq!(sync, 2, "synchronous=FULL");
     assert_eq!(fk, 1, "foreign keys on");

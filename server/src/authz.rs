@@ -70,7 +70,8 @@ impl GlobalAction {
 /// Loads project `id` for `user` if they may perform `action` on it.
 pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, Error> {
     let not_found = || Error::NotFound(format!("project {id} not found"));
-    let (project, member) = state.store.project_for(id, user.user.id).await.or_not_found(not_found)?;
+    let crate::db::ProjectAccess { project, member } =
+        state.store.project_for(id, user.user.id).await.or_not_found(not_found)?;
     let user = &user.user;
     if user.role != Role::Admin && !member {
         return Err(not_found());

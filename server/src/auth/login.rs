@@ -23,7 +23,8 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
     let config = &state.config;
     let now = state.clock.now_ms();
     let window_ms = i64::try_from(config.login_window.as_millis()).unwrap_or(i64::MAX);
-    let (by_account, by_address) = store.login_failures(username, client_addr, now - window_ms).await?;
+    let crate::db::LoginFailures { by_account, by_address } =
+        store.login_failures(username, client_addr, now - window_ms).await?;
     if by_account >= i64::from(config.login_failures_per_account)
         || by_address >= i64::from(config.login_failures_per_address)
     {
@@ -33,7 +34,7 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
 
     let found = store.user_with_hash(username).await?;
     let (user, hash) = match found {
-        Some((user, hash)) => (Some(user), Some(hash)),
+        Some(c) => (Some(c.user), Some(c.password_hash)),
         None => (None, None),
     };
     let ok = password::verify(password.to_owned(), hash).await;

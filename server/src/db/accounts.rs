@@ -44,6 +44,24 @@ impl From<TokenRow> for ApiToken {
 
 pub(crate) const USER_COLUMNS: &str = "u.id, u.username, u.role, u.disabled, u.created_ms";
 
+/// A user with their stored password hash (for checking a login).
+#[derive(Clone, Debug)]
+pub struct Credentials {
+    /// The user.
+    pub user: User,
+    /// Their Argon2id PHC string.
+    pub password_hash: String,
+}
+
+/// The user an API token belongs to, and the token.
+#[derive(Clone, Debug)]
+pub struct TokenOwner {
+    /// Whose token it is.
+    pub user: User,
+    /// The token's metadata.
+    pub token: ApiToken,
+}
+
 impl Store {
     /// Creates a user; `Conflict` when the name is taken.
     pub async fn create_user(
@@ -71,13 +89,13 @@ impl Store {
     }
 
     /// A user by name, with the stored password hash.
-    pub async fn user_with_hash(&self, username: &str) -> Result<Option<(User, String)>, StoreError> {
+    pub async fn user_with_hash(&self, username: &str) -> Result<Option<Credentials>, StoreError> {
         let sql = format!("select {USER_COLUMNS}, u.password_hash from users u where u.username = $1");
         let row: Option<(i64, String, String, bool, i64, String)> =
             with_pool!(self, |pool| { sqlx::query_as(&sql).bind(username).fetch_optional(pool).await? });
         row.map(|(id, username, role, disabled, created_ms, hash)| {
             let user = UserRow { id, username, role, disabled, created_ms }.try_into()?;
-            Ok((user, hash))
+            Ok(Credentials { user, password_hash: hash })
         })
         .transpose()
     }
@@ -182,7 +200,7 @@ impl Store {
     }
 
     /// The user a token hash belongs to, with the token's id and last use.
-    pub async fn token_user(&self, token_hash: &str) -> Result<Option<(User, ApiToken)>, StoreError> {
+    pub async fn token_user(&self, token_hash: &str) -> Result<Option<TokenOwner>, StoreError> {
         let sql = format!(
             "select {USER_COLUMNS}, t.id as token_id, t.label, t.created_ms as token_created_ms, t.last_used_ms \
              from api_tokens t join users u on u.id = t.user_id where t.token_hash = $1"
@@ -206,7 +224,7 @@ impl Store {
                 created_ms: r.token_created_ms,
                 last_used_ms: r.last_used_ms,
             };
-            Ok((r.user.try_into()?, token))
+            Ok(TokenOwner { user: r.user.try_into()?, token })
         })
         .transpose()
     }

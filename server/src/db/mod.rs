@@ -23,6 +23,7 @@ mod reconciliation;
 mod routes;
 mod sessions;
 
+pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, QueueSizes, SubmissionRow};
 pub use assignments::{Assignment, AssignmentListed, LatestSubmission};
 pub use episodes::NewEpisode;
@@ -31,10 +32,11 @@ pub use export_reads::{ItemRow, LabelRow, RouteRow};
 pub use exports::ExportRow;
 pub use holds::BatchHold;
 pub use prelabels::{BestPrelabel, NewPrelabel};
+pub use projects::ProjectAccess;
 pub use protocols::{ProtocolNote, ProtocolVersion};
 pub use reconciliation::Reconciliation;
 pub use routes::{BatchTier1, EpisodeRoute, OpenSlots};
-pub use sessions::SessionRecord;
+pub use sessions::{LoginFailures, SessionRecord};
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
@@ -99,6 +101,17 @@ impl BeginWrite for PgPool {
     async fn begin_write(&self) -> Result<Transaction<'static, Postgres>, sqlx::Error> {
         self.begin().await
     }
+}
+
+/// SQLite's durability settings as a pooled connection sees them.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SqlitePragmas {
+    /// `wal` expected.
+    pub journal_mode: String,
+    /// 2 is `FULL`.
+    pub synchronous: i64,
+    /// 1 is on.
+    pub foreign_keys: i64,
 }
 
 impl Store {
@@ -173,15 +186,15 @@ impl Store {
 
     /// SQLite's `journal_mode`, `synchronous` and `foreign_keys` as a pooled connection sees
     /// them; used to verify the durability settings. `NotFound` on PostgreSQL.
-    pub async fn sqlite_pragmas(&self) -> Result<(String, i64, i64), StoreError> {
+    pub async fn sqlite_pragmas(&self) -> Result<SqlitePragmas, StoreError> {
         let Backend::Sqlite(pool) = &self.backend else {
             return Err(StoreError::NotFound);
         };
         let mut conn = pool.acquire().await?;
-        let journal: String = sqlx::query_scalar("pragma journal_mode").fetch_one(&mut *conn).await?;
-        let sync: i64 = sqlx::query_scalar("pragma synchronous").fetch_one(&mut *conn).await?;
-        let fk: i64 = sqlx::query_scalar("pragma foreign_keys").fetch_one(&mut *conn).await?;
-        Ok((journal, sync, fk))
+        let journal_mode: String = sqlx::query_scalar("pragma journal_mode").fetch_one(&mut *conn).await?;
+        let synchronous: i64 = sqlx::query_scalar("pragma synchronous").fetch_one(&mut *conn).await?;
+        let foreign_keys: i64 = sqlx::query_scalar("pragma foreign_keys").fetch_one(&mut *conn).await?;
+        Ok(SqlitePragmas { journal_mode, synchronous, foreign_keys })
     }
 
     /// Closes every connection (graceful shutdown).

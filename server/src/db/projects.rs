@@ -22,6 +22,15 @@ impl TryFrom<ProjectRow> for Project {
 
 const PROJECT_COLUMNS: &str = "p.id, p.name, p.task_type, p.created_ms";
 
+/// A project and whether a given user is a member of it (what `authz` decides on).
+#[derive(Clone, Debug)]
+pub struct ProjectAccess {
+    /// The project.
+    pub project: Project,
+    /// Whether the user is a member.
+    pub member: bool,
+}
+
 impl Store {
     /// Creates a project; its creator (when given) becomes its first member, in the same
     /// transaction. `Conflict` when the name is taken.
@@ -97,7 +106,7 @@ impl Store {
 
     /// A project and whether `user_id` is a member of it, in one query (the authorization
     /// check on every project-scoped request).
-    pub async fn project_for(&self, id: i64, user_id: i64) -> Result<(Project, bool), StoreError> {
+    pub async fn project_for(&self, id: i64, user_id: i64) -> Result<ProjectAccess, StoreError> {
         let sql = format!(
             "select {PROJECT_COLUMNS}, exists(select 1 from project_members m where m.project_id = p.id and m.user_id = $2) as member \
              from projects p where p.id = $1"
@@ -109,7 +118,7 @@ impl Store {
             member: bool,
         }
         let row: Row = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).bind(user_id).fetch_one(pool).await?);
-        Ok((row.project.try_into()?, row.member))
+        Ok(ProjectAccess { project: row.project.try_into()?, member: row.member })
     }
 
     /// Whether `user_id` is a member of `project_id`.

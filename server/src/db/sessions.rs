@@ -15,6 +15,15 @@ pub struct SessionRecord {
     pub last_seen_ms: i64,
 }
 
+/// Failed logins within a window.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct LoginFailures {
+    /// For the account.
+    pub by_account: i64,
+    /// From the client address.
+    pub by_address: i64,
+}
+
 impl Store {
     /// Stores a new session under the hash of its id.
     pub async fn create_session(&self, id_hash: &str, user_id: i64, now_ms: i64) -> Result<(), StoreError> {
@@ -105,12 +114,12 @@ impl Store {
         username: &str,
         client_addr: &str,
         since_ms: i64,
-    ) -> Result<(i64, i64), StoreError> {
+    ) -> Result<LoginFailures, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
                 "select \
-                   (select count(*) from login_failures where username = $1 and at_ms >= $3), \
-                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3)",
+                   (select count(*) from login_failures where username = $1 and at_ms >= $3) as by_account, \
+                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3) as by_address",
             )
             .bind(username)
             .bind(client_addr)

@@ -26,7 +26,7 @@ pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<Curr
             .and_then(|v| v.strip_prefix("Bearer "))
             .ok_or_else(|| Error::Unauthorized("the Authorization header must be `Bearer <token>`".into()))?;
         let found = state.store.token_user(&secret::storage_hash(token.trim())).await?;
-        let Some((user, tok)) = found.filter(|(u, _)| !u.disabled) else {
+        let Some(crate::db::TokenOwner { user, token: tok }) = found.filter(|o| !o.user.disabled) else {
             return Err(Error::Unauthorized("invalid or revoked API token".into()));
         };
         if tok.last_used_ms.is_none_or(|t| now - t > session::TOUCH_AFTER_MS) {
