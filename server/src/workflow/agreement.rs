@@ -4,7 +4,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::{BatchAnnotation, BatchHold};
+use crate::db::BatchHold;
 use crate::domain::Project;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
@@ -47,14 +47,14 @@ pub async fn project_report(state: &AppState, user: &CurrentUser, project_id: i6
 /// The agreement report of a project the caller has already been authorized for.
 pub async fn compute(state: &AppState, project: &Project) -> Result<ProjectAgreement> {
     let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
-    let rows = state.store.project_annotations(project.id).await?;
-    report(rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
+    let rows = super::decode(state.store.project_annotations(project.id).await?)?;
+    report(&rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
 }
 
 /// The report from a project's annotations and holds (the dashboard loads the annotations once
 /// for this and for the history).
-pub fn report(rows: Vec<BatchAnnotation>, thresholds: Thresholds, holds: Vec<BatchHold>) -> Result<ProjectAgreement> {
-    let batches = super::by_batch(rows, |_| true)?
+pub fn report(rows: &[super::Decoded], thresholds: Thresholds, holds: Vec<BatchHold>) -> Result<ProjectAgreement> {
+    let batches = super::group(rows, |_| true)
         .into_iter()
         .map(|((batch, batch_id), episodes)| {
             let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();

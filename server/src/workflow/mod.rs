@@ -3,7 +3,7 @@
 //! The rule: every state-changing operation and every cross-table read model lives here, takes
 //! the caller and checks [`crate::authz`] itself, so the API and the pages cannot disagree about
 //! what is allowed. The rules are pure functions in [`crate::domain`]; this layer loads,
-//! decides (by calling them) and writes. It never imports `crate::http` (`tests/layers.rs`).
+//! decides (by calling them) and writes. It never reaches up into the HTTP layer (`tests/layers.rs`).
 //!
 //! - [`submit`]: the submit of an annotation (validation, idempotency, gates, durable write,
 //!   re-measure) and the view-analytics heartbeat; [`next`]: handing out work.

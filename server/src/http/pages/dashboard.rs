@@ -121,10 +121,10 @@ async fn page(
         state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
     // One read of the annotations serves the report and its history.
-    let rows = state.store.project_annotations(id).await?;
+    let rows = workflow::decode(state.store.project_annotations(id).await?)?;
     let thresholds = Thresholds::from(protocol.thresholds);
     let history = workflow::history::compute(&rows, &thresholds)?;
-    let report = agreement::report(rows, thresholds, state.store.project_holds(id).await?)?;
+    let report = agreement::report(&rows, thresholds, state.store.project_holds(id).await?)?;
     let batches = rows::batches(&report, &history, ship, reconcile);
     let lead = authz::may(user, ProjectAction::ManageProtocol);
     let holds = rows::holds(&report, lead, protocol_version);
