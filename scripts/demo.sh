@@ -7,5 +7,6 @@ cd "$(dirname "$0")/.."
 source scripts/lib.sh
 ensure_rust
 ensure_build_deps
+ensure_runtime_deps
 cargo build --release --locked --bin cairn
 exec ./target/release/cairn demo "$@"

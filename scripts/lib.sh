@@ -28,6 +28,11 @@ ensure_build_deps() {
   ensure_apt libhdf5-dev pkg-config
 }
 
+# ensure_runtime_deps: what the server runs besides itself (ffmpeg encodes LeRobot export videos).
+ensure_runtime_deps() {
+  ensure_apt ffmpeg
+}
+
 ensure_rust() {
   if ! command -v cargo >/dev/null 2>&1; then
     echo "cargo not found: install the Rust toolchain (https://rustup.rs) and retry" >&2
