@@ -97,7 +97,15 @@ impl FormatWriter for AlohaWriter {
 /// Writes one episode's file; returns the number of camera frames written.
 fn write_episode(path: &Path, ctx: &ExportContext, ep: &ExportEpisode) -> Result<u64, ExportError> {
     let rows = Rows::new(ep)?;
+    // No HDF5 file lock while writing: the lock belongs to the open file descriptor, which
+    // HDF5 opens without close-on-exec, so any child the server spawns meanwhile (a parser
+    // child of a concurrent ingest, an ffmpeg encoder) would inherit the descriptor and keep
+    // the file locked after we close it, and a reader of the finished export (Cairn's own
+    // ingest, training code) would be refused. The file is written once, by this function,
+    // under a staging folder nobody else reads. Strong close degree: closing the file closes
+    // every object still open in it.
     let file = File::with_options()
+        .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
         .with_fcpl(|p| p.obj_track_times(false))
         .create(path)
         .map_err(|e| h5err(path, "create", e))?;
