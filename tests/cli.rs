@@ -142,7 +142,8 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
             4,
             "2 episodes × 2 simulated annotators"
         );
-        let (episodes, total) = store.list_episodes(project.id, None, 10, 0).await.expect("episodes");
+        let cairn::db::EpisodeList { episodes, total } =
+            store.list_episodes(project.id, None, 10, 0).await.expect("episodes");
         assert_eq!(total, 2);
         let e = store.episode(episodes[0].id).await.expect("episode");
         let cams: Vec<_> = e.cameras.iter().map(|c| (c.name.as_str(), c.frame_count, c.width)).collect();

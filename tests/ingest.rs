@@ -233,7 +233,7 @@ async fn the_bad_file_corpus_fails_cleanly_with_nothing_stored() {
             assert!(error.to_lowercase().contains(&needle), "{file}: {error:?} should mention {needle:?}");
             assert!(error.starts_with(file.as_str()), "the message names the file: {error}");
         }
-        assert_eq!(app.state.store.list_episodes(p.id, None, 100, 0).await.expect("list").1, 0);
+        assert_eq!(app.state.store.list_episodes(p.id, None, 100, 0).await.expect("list").total, 0);
         assert!(app.state.store.batches(p.id).await.expect("batches").is_empty());
         let media = app.db.dir.path().join("media");
         let left: Vec<_> = std::fs::read_dir(&media).expect("media").flatten().map(|e| e.file_name()).collect();

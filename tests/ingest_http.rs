@@ -46,7 +46,7 @@ async fn upload_creates_then_recognises_then_refuses_bad_files() {
         "{msg}"
     );
     assert_eq!(
-        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1,
+        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").total,
         1,
         "nothing stored for the bad file"
     );
@@ -75,7 +75,7 @@ async fn uploads_over_the_limit_are_413_and_leave_nothing() {
     let (body, ct) = multipart(&[], "native.hdf5", &file);
     let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
     assert_eq!((r.status.as_u16(), r.json()["error"]["code"].as_str()), (413, Some("payload_too_large")));
-    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 0);
+    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").total, 0);
 }
 
 #[tokio::test]
@@ -124,7 +124,7 @@ async fn import_reads_only_inside_the_allowed_roots() {
         );
     }
     assert_eq!(
-        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1,
+        app.state.store.list_episodes(p, None, 10, 0).await.expect("list").total,
         2,
         "nothing from outside the root"
     );
@@ -154,7 +154,7 @@ async fn parser_limits_stop_a_runaway_parse_and_keep_nothing() {
     ingestor.limits.memory_bytes = 8 << 20;
     let out = ingestor.ingest(req("native.hdf5"), |_| {}).await.expect("store");
     assert!(matches!(&out, Outcome::Failed { error, .. } if error.contains("parser")), "{out:?}");
-    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 0);
+    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").total, 0);
     assert_eq!(std::fs::read_dir(app.db.dir.path().join("media/.staging")).expect("staging").count(), 0);
     // With sane limits the same file goes in.
     ingestor.limits = Default::default();
@@ -196,5 +196,5 @@ async fn a_crash_mid_ingest_leaves_nothing_visible_after_restart() {
         .collect();
     assert_eq!(left.len(), 2, "{left:?}: .staging and the committed episode");
     assert_eq!(app.get(&format!("/api/v1/episodes/{episode_id}/cameras/left/frames/0"), &auth).await.status, 200);
-    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 1);
+    assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").total, 1);
 }

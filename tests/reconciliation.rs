@@ -42,8 +42,10 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         // What an accepted submit does after storing: re-measure the batch (the queue is synced
         // there, never on a read).
         let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
-        let (v, protocol) = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
-        cairn::workflow::submit::remeasure(&app.state, p.id, batch, v, &protocol).await.expect("re-measure");
+        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+        cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
+            .await
+            .expect("re-measure");
         assert_eq!(app.get(&url, &app.login("ann").await).await.status, 403, "annotators stay blind");
         let items = app.get(&url, &reviewer).await;
         assert_eq!(items.status, 200, "{}", items.text());

@@ -287,6 +287,43 @@ async fn a_halted_batch_gets_no_assignments_until_a_lead_reopens_it_under_a_revi
 }
 
 #[tokio::test]
+async fn identical_simultaneous_submits_get_the_same_answer_on_every_backend() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = std::sync::Arc::new(TestApp::new(db).await);
+        let (p, [_, ann, ..]) = team(&app, "Twice").await;
+        common::insert_episodes(&app.state.store, p.id, "b", 1, FRAMES).await;
+        let a = next(&app, &ann, p.id).await.expect("assignment");
+        let (id, episode) = (a["assignment"]["id"].as_i64().expect("id"), episode_of(&a));
+        let hb = json!({"displayed": {"front": [[0, FRAMES - 1]]}, "active_ms": 40_000});
+        assert_eq!(app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, hb).await.status, 200);
+        // A client retrying on a flaky network: 16 copies of one submit at once.
+        let mut tasks = tokio::task::JoinSet::new();
+        for _ in 0..16 {
+            let (app, ann) = (app.clone(), ann.clone());
+            tasks.spawn(async move {
+                let r = app.post(&format!("/api/v1/assignments/{id}/submit"), &ann, record(true, episode)).await;
+                (r.status.as_u16(), r.text())
+            });
+        }
+        let mut statuses = Vec::new();
+        while let Some(r) = tasks.join_next().await {
+            let (status, body) = r.expect("task");
+            assert!(status == 200 || status == 201, "{backend}: {status} {body}");
+            statuses.push(status);
+        }
+        statuses.sort_unstable();
+        assert_eq!(
+            statuses.iter().filter(|s| **s == 201).count(),
+            1,
+            "{backend}: one created, the rest repeats: {statuses:?}"
+        );
+        let rows = app.state.store.project_annotations(p.id).await.expect("annotations");
+        assert_eq!(rows.len(), 1, "{backend}: one annotation stored");
+    }
+}
+
+#[tokio::test]
 async fn routing_and_concurrent_next_calls_never_overlap() {
     for db in common::backends().await {
         let backend = db.backend;

@@ -5,6 +5,7 @@
 use crate::auth::{password, secret};
 use crate::clock::system_ms;
 use crate::config::Config;
+use crate::db::CurrentProtocol;
 use crate::db::StoreError;
 use crate::demo::Plan;
 use crate::domain::{Role, TaskType};
@@ -110,7 +111,7 @@ pub async fn run(config: Config, serve: bool, size: DemoSize) -> anyhow::Result<
     }
     // Version 2 of the demo protocol: the pick-place defaults plus a vocabulary for the demo
     // scenes and an optional metadata field (version 1 stays the task type's defaults).
-    let (version, mut protocol) = store.current_protocol(project.id, project.task_type, now).await?;
+    let CurrentProtocol { version, mut protocol } = store.current_protocol(project.id, project.task_type, now).await?;
     if version == 1 {
         protocol.vocabulary = serde_json::from_value(serde_json::json!({
             "objects": [{"name": "cube", "aliases": ["block", "box"]}, {"name": "tray"}],
@@ -217,7 +218,7 @@ async fn simulated_agreement(
         sims.push(u.id);
     }
     // Version 2: batches of four episodes are enough evidence to halt one (the default is ten).
-    let (version, mut protocol) = store.current_protocol(project.id, project.task_type, now).await?;
+    let CurrentProtocol { version, mut protocol } = store.current_protocol(project.id, project.task_type, now).await?;
     if version == 1 {
         protocol.thresholds.min_items = 4;
         store.save_protocol(project.id, project.task_type, &protocol, people[3], now).await?;
@@ -236,7 +237,7 @@ async fn simulated_agreement(
             anyhow::bail!("demo episode failed to ingest: {error}");
         }
     }
-    let (episodes, _) = store.list_episodes(project.id, None, 1000, 0).await?;
+    let episodes = store.list_episodes(project.id, None, 1000, 0).await?.episodes;
     // The simulated work is spread over the last hours (one submit every five minutes), so the
     // dashboard's agreement-over-time lines have a course to show.
     let mut at = now - 2 * episodes.len() as i64 * 300_000;
@@ -260,7 +261,7 @@ async fn simulated_agreement(
     }
     // As an accepted submit does: the batch whose agreement is too low halts, and the
     // disagreements open reconciliation items.
-    let (version, protocol) = store.current_protocol(project.id, project.task_type, now).await?;
+    let CurrentProtocol { version, protocol } = store.current_protocol(project.id, project.task_type, now).await?;
     for b in store.batches(project.id).await? {
         crate::workflow::submit::remeasure(state, project.id, b.id, version, &protocol).await?;
     }

@@ -2,7 +2,9 @@
 //! batch, with their slot, protocol version and time; the submits with their gate verdicts;
 //! queue sizes.
 
-use super::{Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, with_pool};
+use crate::domain::annotation::Record;
+use crate::domain::gates::Gate;
 
 /// One submitted annotation, as agreement sees it.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -17,8 +19,8 @@ pub struct BatchAnnotation {
     pub user_id: i64,
     /// The assignment's overlap slot.
     pub slot: i64,
-    /// The record, JSON.
-    pub record: String,
+    /// The record.
+    pub record: Json<Record>,
     /// The protocol version it was made under.
     pub protocol_version: Option<i64>,
     /// When it was submitted, unix ms.
@@ -63,10 +65,9 @@ pub struct SubmissionRow {
     /// Their name.
     pub username: String,
     /// Accepted or rejected.
-    #[sqlx(try_from = "String")]
     pub status: crate::domain::status::SubmitStatus,
-    /// Gate verdicts (JSON).
-    pub gates: String,
+    /// Every gate's verdict.
+    pub gates: Json<Vec<Gate>>,
     /// Active time of the assignment so far, ms.
     pub active_ms: Option<i64>,
 }

@@ -1,18 +1,28 @@
 //! Assignments, drafts, view analytics and submitted annotations.
 
-use super::{Backend, BeginWrite, Store, StoreError, with_pool};
+use super::{Backend, BeginWrite, Json, Store, StoreError, with_pool};
+use crate::domain::annotation::Record;
 use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{Heartbeat, ViewStats};
 use serde::Serialize;
 use utoipa::ToSchema;
 
 /// The latest submit of an assignment.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct LatestSubmission {
     /// Accepted or rejected.
     pub status: SubmitStatus,
     /// Every gate's verdict.
-    pub gates: Vec<crate::domain::gates::Gate>,
+    pub gates: Json<Vec<crate::domain::gates::Gate>>,
+}
+
+/// What [`Store::submit`] did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Submitted {
+    /// This call stored the annotation.
+    Created,
+    /// The assignment was submitted already; its stored record (JSON text, unchanged).
+    Existing(String),
 }
 
 /// An assignment: one annotator, one episode.
@@ -24,7 +34,6 @@ pub struct Assignment {
     /// Annotator.
     pub user_id: i64,
     /// In progress or submitted.
-    #[sqlx(try_from = "String")]
     pub status: AssignmentStatus,
     /// Overlap slot.
     pub slot: i64,
@@ -272,8 +281,9 @@ impl Store {
     }
 
     /// Stores the annotation of an assignment and marks it submitted, in one transaction.
-    /// Returns the stored record (JSON text) and whether this call stored it (`false`: it was
-    /// already submitted, and the earlier record is returned unchanged). On a tier-1
+    /// Says whether this call stored it or the assignment was submitted already (with the
+    /// earlier record, unchanged): the same answer on both databases, also when identical
+    /// submits race (the loser's insert does nothing and it reads the winner's). On a tier-1
     /// spot-check, the same transaction records whether `success` agrees with the pre-label
     /// and escalates the episode to tier 2 when it does not, so no disagreement is lost.
     pub async fn submit(
@@ -284,19 +294,17 @@ impl Store {
         gates: &str,
         protocol_version: i64,
         now_ms: i64,
-    ) -> Result<(String, bool), StoreError> {
+    ) -> Result<Submitted, StoreError> {
+        let existing = "select record from annotations where assignment_id = $1";
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
-            if let Some(existing) =
-                sqlx::query_scalar::<_, String>("select record from annotations where assignment_id = $1")
-                    .bind(a.id)
-                    .fetch_optional(&mut *tx)
-                    .await?
-            {
+            if let Some(record) = sqlx::query_scalar(existing).bind(a.id).fetch_optional(&mut *tx).await? {
                 tx.commit().await?;
-                return Ok((existing, false));
+                return Ok(Submitted::Existing(record));
             }
-            sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version) values ($1, $2, $3, $4, $5, $6)")
+            // PostgreSQL: a concurrent identical submit may have inserted since the check; the
+            // insert then waits for it and does nothing, and the winner's record is read.
+            let inserted = sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version) values ($1, $2, $3, $4, $5, $6) on conflict (assignment_id) do nothing")
                 .bind(a.id)
                 .bind(a.episode_id)
                 .bind(a.user_id)
@@ -304,7 +312,13 @@ impl Store {
                 .bind(now_ms)
                 .bind(protocol_version)
                 .execute(&mut *tx)
-                .await?;
+                .await?
+                .rows_affected();
+            if inserted == 0 {
+                tx.rollback().await?;
+                let record = sqlx::query_scalar(existing).bind(a.id).fetch_one(pool).await?;
+                return Ok(Submitted::Existing(record));
+            }
             sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'accepted', $3, $4, $5)")
                 .bind(a.id)
                 .bind(record)
@@ -331,7 +345,7 @@ impl Store {
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;
-            Ok((record.to_owned(), true))
+            Ok(Submitted::Created)
         })
     }
 
@@ -366,25 +380,17 @@ impl Store {
 
     /// The assignment's latest submit: its status and gate verdicts, decoded.
     pub async fn latest_submission(&self, assignment_id: i64) -> Result<Option<LatestSubmission>, StoreError> {
-        let row: Option<(String, String)> = with_pool!(self, |pool| {
+        Ok(with_pool!(self, |pool| {
             sqlx::query_as("select status, gates from submissions where assignment_id = $1 order by id desc limit 1")
                 .bind(assignment_id)
                 .fetch_optional(pool)
                 .await?
-        });
-        row.map(|(status, gates)| {
-            Ok(LatestSubmission {
-                status: SubmitStatus::try_from(status).map_err(StoreError::Corrupt)?,
-                gates: serde_json::from_str(&gates)
-                    .map_err(|e| StoreError::Corrupt(format!("submission gates of assignment {assignment_id}: {e}")))?,
-            })
-        })
-        .transpose()
+        }))
     }
 
     /// The instructions an annotator gave the other episodes of a batch (accepted annotations).
     pub async fn own_batch_instructions(&self, user_id: i64, episode_id: i64) -> Result<Vec<String>, StoreError> {
-        let records: Vec<String> = with_pool!(self, |pool| {
+        let records: Vec<Json<Record>> = with_pool!(self, |pool| {
             sqlx::query_scalar(
                 "select n.record from annotations n join episodes e on e.id = n.episode_id \
                  where n.user_id = $1 and n.episode_id <> $2 and e.batch_id = (select batch_id from episodes where id = $2)",
@@ -394,11 +400,7 @@ impl Store {
             .fetch_all(pool)
             .await?
         });
-        Ok(records
-            .iter()
-            .filter_map(|r| serde_json::from_str::<serde_json::Value>(r).ok())
-            .filter_map(|v| v["instruction"].as_str().map(str::to_owned))
-            .collect())
+        Ok(records.into_iter().map(|r| r.into_inner().instruction).collect())
     }
 
     /// The protocol version an assignment's annotation was made under.

@@ -82,6 +82,15 @@ fn parse<T: serde::de::DeserializeOwned>(s: &str, what: &str) -> Result<T, Store
     serde_json::from_str(s).map_err(|e| StoreError::Corrupt(format!("{what}: {e}")))
 }
 
+/// One page of a project's episodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeList {
+    /// The episodes of the page, by id.
+    pub episodes: Vec<EpisodeSummary>,
+    /// How many match the filter in all.
+    pub total: i64,
+}
+
 impl Store {
     /// Inserts an episode with its cameras and streams (and its batch, when new) in one
     /// transaction. `Conflict` when the project already has this content.
@@ -186,7 +195,7 @@ impl Store {
         batch: Option<&str>,
         limit: i64,
         offset: i64,
-    ) -> Result<(Vec<EpisodeSummary>, i64), StoreError> {
+    ) -> Result<EpisodeList, StoreError> {
         let filter = if batch.is_some() { "and b.name = $2" } else { "and $2 = $2" };
         let sql = format!(
             "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id \
@@ -201,7 +210,7 @@ impl Store {
             let total = sqlx::query_scalar(&count_sql).bind(project_id).bind(b).fetch_one(pool).await?;
             (rows, total)
         });
-        Ok((rows.iter().map(Into::into).collect(), total))
+        Ok(EpisodeList { episodes: rows.iter().map(Into::into).collect(), total })
     }
 
     /// A project's batches with their episode counts.
@@ -230,17 +239,24 @@ impl Store {
 
     /// One episode with its cameras and streams.
     pub async fn episode(&self, id: i64) -> Result<EpisodeDetail, StoreError> {
-        self.details("e.id = $1", id).await?.pop().ok_or(StoreError::NotFound)
+        self.details("e.id = $1", id, true).await?.pop().ok_or(StoreError::NotFound)
     }
 
     /// Every episode of a batch with its cameras and streams, in id order: three queries for
     /// the whole batch (exports read batches this way).
     pub async fn batch_episodes(&self, batch_id: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
-        self.details("e.batch_id = $1", batch_id).await
+        self.details("e.batch_id = $1", batch_id, true).await
     }
 
-    /// Episodes matching `filter` (on `e`, one bind parameter) with their cameras and streams.
-    async fn details(&self, filter: &str, key: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
+    /// A batch's episodes, in id order, without their cameras and streams (left empty): for
+    /// an export that reads no media (JSONL), one read instead of three.
+    pub async fn batch_episodes_without_media(&self, batch_id: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
+        self.details("e.batch_id = $1", batch_id, false).await
+    }
+
+    /// Episodes matching `filter` (on `e`, one bind parameter), with their cameras and streams
+    /// when `media`.
+    async fn details(&self, filter: &str, key: i64, media: bool) -> Result<Vec<EpisodeDetail>, StoreError> {
         let sql = format!(
             "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where {filter} order by e.id"
         );
@@ -257,9 +273,13 @@ impl Store {
         );
         let (rows, cams, streams): (Vec<SummaryRow>, Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
             let rows = sqlx::query_as(&sql).bind(key).fetch_all(pool).await?;
-            let cams = sqlx::query_as(&cam_sql).bind(key).fetch_all(pool).await?;
-            let streams = sqlx::query_as(&stream_sql).bind(key).fetch_all(pool).await?;
-            (rows, cams, streams)
+            if !media {
+                (rows, Vec::new(), Vec::new())
+            } else {
+                let cams = sqlx::query_as(&cam_sql).bind(key).fetch_all(pool).await?;
+                let streams = sqlx::query_as(&stream_sql).bind(key).fetch_all(pool).await?;
+                (rows, cams, streams)
+            }
         });
         let mut cameras: std::collections::HashMap<i64, Vec<Camera>> = Default::default();
         for (episode, index, name, frame_count, width, height, fps, source, color_order, timing) in cams {

@@ -6,7 +6,8 @@ pub enum StoreError {
     /// The row asked for does not exist.
     #[error("not found")]
     NotFound,
-    /// A uniqueness rule was broken; the message says which value clashed.
+    /// A uniqueness rule was broken; the message says which value clashed (callers name it
+    /// with [`ConflictExt::on_conflict`]; the database's own wording is never passed on).
     #[error("conflict: {0}")]
     Conflict(String),
     /// A stored value that the code cannot read (a corrupt or foreign row).
@@ -21,7 +22,11 @@ impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
         match e {
             sqlx::Error::RowNotFound => StoreError::NotFound,
-            sqlx::Error::Database(ref db) if db.is_unique_violation() => StoreError::Conflict(db.message().to_owned()),
+            // The database's wording names constraints and columns: logged, never shown.
+            sqlx::Error::Database(ref db) if db.is_unique_violation() => {
+                tracing::debug!(constraint = db.constraint(), message = db.message(), "unique violation");
+                StoreError::Conflict("a conflicting record exists already".into())
+            }
             other => StoreError::Other(other.into()),
         }
     }

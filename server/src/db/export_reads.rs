@@ -3,7 +3,11 @@
 //! routes with the pre-label they were decided on. One batch at a time, so an export's memory
 //! is bounded by its largest batch, not by the project.
 
-use super::{Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, with_pool};
+use crate::domain::annotation::Record;
+use crate::domain::prelabel::PrelabelExtra;
+use crate::domain::status::{ItemStatus, SpotCheckOutcome};
+use crate::domain::tier1::Route;
 
 /// An accepted annotation as an export reads it.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -14,8 +18,8 @@ pub struct LabelRow {
     pub username: String,
     /// Overlap slot.
     pub slot: i64,
-    /// The record, JSON.
-    pub record: String,
+    /// The record.
+    pub record: Json<Record>,
     /// Protocol version it was made under.
     pub protocol_version: Option<i64>,
     /// Active annotation time of its assignment, ms.
@@ -27,10 +31,10 @@ pub struct LabelRow {
 pub struct ItemRow {
     /// Episode.
     pub episode_id: i64,
-    /// `open` or `resolved`.
-    pub status: String,
-    /// The reviewer's record, JSON, once resolved.
-    pub final_record: Option<String>,
+    /// Open or resolved.
+    pub status: ItemStatus,
+    /// The reviewer's record, once resolved.
+    pub final_record: Option<Json<Record>>,
     /// The reviewer's login name.
     pub resolver: Option<String>,
 }
@@ -40,21 +44,49 @@ pub struct ItemRow {
 pub struct RouteRow {
     /// Episode.
     pub episode_id: i64,
-    /// `auto_accepted`, `spot_check` or `escalated`.
-    pub route: String,
-    /// Spot-checks: `agreed`, `disagreed` or null.
-    pub outcome: Option<String>,
+    /// Where tier 1 sent the episode.
+    pub route: Route,
+    /// Spot-checks: the human's verdict, null while pending.
+    pub outcome: Option<SpotCheckOutcome>,
     /// The pre-label's success call.
     pub success: bool,
     /// Its confidence.
     pub confidence: f64,
     /// The protocol version of the decision.
     pub protocol_version: i64,
-    /// The pre-label's instruction, segments and events (JSON), if it is still stored.
-    pub extra: Option<String>,
+    /// The pre-label's instruction, segments and events, if it is still stored.
+    pub extra: Option<Json<PrelabelExtra>>,
+}
+
+/// What a batch's readiness counts besides agreement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, sqlx::FromRow)]
+pub struct BatchCounts {
+    /// Batch.
+    pub batch_id: i64,
+    /// Its reconciliation items still open.
+    pub open_items: i64,
+    /// Its episodes tier 1 decided (accepted automatically or spot-checked, not escalated).
+    pub tier1_routed: i64,
 }
 
 impl Store {
+    /// Every batch of a project with its open items and tier-1 decisions, in one read.
+    pub async fn batch_counts(&self, project_id: i64) -> Result<Vec<BatchCounts>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select b.id as batch_id, \
+                 (select count(*) from reconciliations r join episodes e on e.id = r.episode_id \
+                  where e.batch_id = b.id and r.status = 'open') as open_items, \
+                 (select count(*) from episode_routes t join episodes e on e.id = t.episode_id \
+                  where e.batch_id = b.id and t.route <> 'escalated') as tier1_routed \
+                 from batches b where b.project_id = $1 order by b.id",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+
     /// A batch's episode ids, in id order (the export order within a batch).
     pub async fn batch_episode_ids(&self, batch_id: i64) -> Result<Vec<i64>, StoreError> {
         Ok(with_pool!(self, |pool| {

@@ -1,7 +1,8 @@
 //! Export jobs: one row per export, from `running` to `done` or `failed`.
 
-use super::{Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, with_pool};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use utoipa::ToSchema;
 
 /// An export as stored.
@@ -17,20 +18,20 @@ pub struct ExportRow {
     pub created_ms: i64,
     /// `lerobot`, `hdf5` or `jsonl`.
     pub format: String,
-    /// The options, JSON.
+    /// The options as checked (`ExportOptions`).
     #[serde(skip)]
-    pub options: String,
-    /// `running`, `done` or `failed`.
-    pub state: String,
+    pub options: Json<serde_json::Value>,
+    /// Running, done or failed.
+    pub state: crate::domain::status::ExportState,
     /// Episodes written so far.
     pub done_episodes: i64,
     /// Episodes to write.
     pub total_episodes: i64,
     /// Episodes exported (once done).
     pub exported: i64,
-    /// Excluded episodes by reason code, JSON.
+    /// Excluded episodes by reason code.
     #[serde(skip)]
-    pub excluded: String,
+    pub excluded: Json<BTreeMap<String, i64>>,
     /// Why it failed.
     pub error: Option<String>,
     /// Size of the data files, bytes (once done).

@@ -31,6 +31,15 @@ pub struct ProtocolNote {
     pub created_ms: i64,
 }
 
+/// A project's current protocol with its version number.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurrentProtocol {
+    /// Version number, from 1.
+    pub version: i64,
+    /// The protocol.
+    pub protocol: Protocol,
+}
+
 fn parse(body: &str) -> Result<Protocol, StoreError> {
     serde_json::from_str(body).map_err(|e| StoreError::Corrupt(format!("protocol: {e}")))
 }
@@ -43,12 +52,12 @@ impl Store {
         project_id: i64,
         task: TaskType,
         now_ms: i64,
-    ) -> Result<(i64, Protocol), StoreError> {
+    ) -> Result<CurrentProtocol, StoreError> {
         let select = "select version, body from protocols where project_id = $1 order by version desc limit 1";
         let found: Option<(i64, String)> =
             with_pool!(self, |pool| sqlx::query_as(select).bind(project_id).fetch_optional(pool).await?);
         if let Some((v, body)) = found {
-            return Ok((v, parse(&body)?));
+            return Ok(CurrentProtocol { version: v, protocol: parse(&body)? });
         }
         let body = serde_json::to_string(&Protocol::for_task(task)).map_err(|e| StoreError::Other(e.into()))?;
         with_pool!(self, |pool| {
@@ -64,7 +73,7 @@ impl Store {
         });
         let (v, body): (i64, String) =
             with_pool!(self, |pool| sqlx::query_as(select).bind(project_id).fetch_one(pool).await?);
-        Ok((v, parse(&body)?))
+        Ok(CurrentProtocol { version: v, protocol: parse(&body)? })
     }
 
     /// Saves a new version (the previous one plus one); returns its number.

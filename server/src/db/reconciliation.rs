@@ -1,6 +1,7 @@
 //! The reconciliation queue.
 
-use super::{Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, with_pool};
+use crate::domain::reconcile::Reason;
 use serde::Serialize;
 use utoipa::ToSchema;
 
@@ -10,14 +11,14 @@ pub struct Reconciliation {
     pub id: i64,
     pub project_id: i64,
     pub episode_id: i64,
-    /// Why (JSON list of `{code, detail}`).
+    /// Why.
     #[serde(skip)]
-    pub reasons: String,
-    /// `open` or `resolved`.
-    pub status: String,
-    /// The final record (JSON), once resolved.
+    pub reasons: Json<Vec<Reason>>,
+    /// Open or resolved.
+    pub status: crate::domain::status::ItemStatus,
+    /// The final record, once resolved (as stored: the API shows it unchanged).
     #[serde(skip)]
-    pub final_record: Option<String>,
+    pub final_record: Option<Json<serde_json::Value>>,
     /// Why the reviewer decided so.
     pub rationale: Option<String>,
     /// Who decided.
@@ -26,6 +27,17 @@ pub struct Reconciliation {
     pub resolved_ms: Option<i64>,
     /// When the item was opened, unix ms.
     pub created_ms: i64,
+}
+
+/// A submitted annotation of an episode, as the reviewer compares them.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct EpisodeAnnotation {
+    /// Annotator.
+    pub user_id: i64,
+    /// Their login name.
+    pub username: String,
+    /// The record as stored (the API shows it unchanged).
+    pub record: Json<serde_json::Value>,
 }
 
 const COLUMNS: &str =
@@ -106,8 +118,8 @@ impl Store {
         row.ok_or_else(|| StoreError::Conflict(format!("reconciliation {id} is already resolved")))
     }
 
-    /// The submitted annotations of an episode: (user id, username, record JSON), by slot.
-    pub async fn episode_annotations(&self, episode_id: i64) -> Result<Vec<(i64, String, String)>, StoreError> {
+    /// The submitted annotations of an episode, by slot.
+    pub async fn episode_annotations(&self, episode_id: i64) -> Result<Vec<EpisodeAnnotation>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
                 "select n.user_id, u.username, n.record from annotations n join assignments a on a.id = n.assignment_id \

@@ -32,7 +32,6 @@ pub struct OpenSlots {
 pub struct EpisodeRoute {
     pub episode_id: i64,
     /// Where tier 1 sent it.
-    #[sqlx(try_from = "String")]
     pub route: crate::domain::tier1::Route,
     /// The pre-label's source.
     pub source: String,
@@ -43,8 +42,8 @@ pub struct EpisodeRoute {
     pub protocol_version: i64,
     /// When, unix ms.
     pub decided_ms: i64,
-    /// Spot-checks: `agreed`, `disagreed`, or null while pending.
-    pub outcome: Option<String>,
+    /// Spot-checks: the human's verdict, null while pending.
+    pub outcome: Option<crate::domain::status::SpotCheckOutcome>,
 }
 
 /// Tier-1 figures of a batch, for the dashboard.

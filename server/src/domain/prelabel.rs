@@ -30,6 +30,17 @@ pub struct Prelabel {
     pub events: Option<Vec<Event>>,
 }
 
+/// A pre-label's optional parts, as stored beside its success call (`extra`).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub struct PrelabelExtra {
+    /// A proposed instruction.
+    pub instruction: Option<String>,
+    /// Proposed segments.
+    pub segments: Option<Vec<Segment>>,
+    /// Proposed events.
+    pub events: Option<Vec<Event>>,
+}
+
 impl Prelabel {
     /// Checks one label; `at` names it in errors (`labels[3]`).
     pub fn check(&self, at: &str) -> Result<(), FieldError> {

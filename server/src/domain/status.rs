@@ -132,6 +132,38 @@ text_enum! {
     }
 }
 
+text_enum! {
+    /// Where a reconciliation item stands.
+    ItemStatus {
+        /// Waiting for a reviewer.
+        Open = "open",
+        /// A reviewer decided the final record.
+        Resolved = "resolved",
+    }
+}
+
+text_enum! {
+    /// Where an export job stands.
+    ExportState {
+        /// Being written.
+        Running = "running",
+        /// Written; its archive can be downloaded.
+        Done = "done",
+        /// Stopped with an error; nothing of it is kept.
+        Failed = "failed",
+    }
+}
+
+text_enum! {
+    /// What the one human of a tier-1 spot-check made of the pre-label.
+    SpotCheckOutcome {
+        /// Their success call equals the pre-label's.
+        Agreed = "agreed",
+        /// It differs: the episode goes to full tier-2 overlap.
+        Disagreed = "disagreed",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

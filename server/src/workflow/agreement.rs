@@ -4,7 +4,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::BatchHold;
+use crate::db::{BatchAnnotation, BatchHold};
 use crate::domain::Project;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
@@ -46,14 +46,14 @@ pub async fn project_report(state: &AppState, user: &CurrentUser, project_id: i6
 
 /// The agreement report of a project the caller has already been authorized for.
 pub async fn compute(state: &AppState, project: &Project) -> Result<ProjectAgreement> {
-    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
-    let rows = super::decode(state.store.project_annotations(project.id).await?)?;
+    let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
+    let rows = state.store.project_annotations(project.id).await?;
     report(&rows, Thresholds::from(protocol.thresholds), state.store.project_holds(project.id).await?)
 }
 
 /// The report from a project's annotations and holds (the dashboard loads the annotations once
 /// for this and for the history).
-pub fn report(rows: &[super::Decoded], thresholds: Thresholds, holds: Vec<BatchHold>) -> Result<ProjectAgreement> {
+pub fn report(rows: &[BatchAnnotation], thresholds: Thresholds, holds: Vec<BatchHold>) -> Result<ProjectAgreement> {
     let batches = super::group(rows, |_| true)
         .into_iter()
         .map(|((batch, batch_id), episodes)| {

@@ -5,15 +5,19 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::{BatchCounts, CurrentProtocol};
 use crate::domain::Project;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::final_label::{self, Exclusion, Route, Stored, Tolerances};
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::readiness::{self, BatchFacts, Readiness};
+use crate::domain::status::{ItemStatus, SpotCheckOutcome};
+use crate::domain::tier1;
 use crate::error::Error;
 use crate::export::episode::{FinalLabel, TypeAgreementSummary};
 use crate::state::AppState;
+use crate::workflow::agreement::ProjectAgreement;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -113,27 +117,39 @@ pub struct Plan {
     pub batches: Vec<BatchPlan>,
 }
 
-/// Readiness of every batch of a project (the dashboard's column), no options needed.
-pub async fn batches(state: &AppState, project: &Project) -> Result<(i64, Protocol, Vec<BatchPlan>), Error> {
-    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+/// Each batch of a project with its readiness and agreement (the dashboard's export column
+/// and the plan's first step). `report`: the project's agreement report when the caller has
+/// measured it already (the dashboard), so agreement is not measured twice; without it each
+/// batch is measured from one read of its annotations, one batch at a time.
+pub async fn readiness(
+    state: &AppState,
+    project: &Project,
+    protocol: &Protocol,
+    report: Option<&ProjectAgreement>,
+) -> Result<Vec<BatchPlan>, Error> {
     let holds = state.store.project_holds(project.id).await?;
     let thresholds = Thresholds::from(protocol.thresholds);
+    let counts: BTreeMap<i64, BatchCounts> =
+        state.store.batch_counts(project.id).await?.into_iter().map(|c| (c.batch_id, c)).collect();
     let mut out = Vec::new();
     for b in state.store.batches(project.id).await? {
-        let rows = state.store.batch_annotations(b.id).await?;
-        let items: Vec<(i64, Vec<Record>)> =
-            super::by_batch(rows, |_| true)?.into_values().flat_map(|e| e.into_values()).collect();
-        let types = batch_agreement::batch(&items, &thresholds);
-        let open_items = state.store.batch_items(b.id).await?.iter().filter(|i| i.status == "open").count();
-        let routes = state.store.batch_routes(b.id).await?;
-        let tier1 = routes.iter().filter(|r| r.route != "escalated").count() as i64;
+        let types = match report {
+            Some(r) => r.batches.iter().find(|x| x.batch_id == b.id).map(|x| x.types.clone()).unwrap_or_default(),
+            None => {
+                let rows = state.store.batch_annotations(b.id).await?;
+                let items: Vec<(i64, Vec<Record>)> =
+                    super::group(&rows, |_| true).into_values().flat_map(|e| e.into_values()).collect();
+                batch_agreement::batch(&items, &thresholds)
+            }
+        };
+        let c = counts.get(&b.id).copied().unwrap_or_default();
         let halted = holds.iter().find(|h| h.batch_id == b.id && h.reopened_ms.is_none()).map(|h| h.reason.as_str());
         let readiness = readiness::readiness(BatchFacts {
             halted,
             types: &types,
             required: &protocol.required,
-            open_items,
-            tier2: b.episode_count > tier1 && protocol.overlap >= 2,
+            open_items: usize::try_from(c.open_items).unwrap_or(0),
+            tier2: b.episode_count > c.tier1_routed && protocol.overlap >= 2,
         });
         let agreement = types
             .iter()
@@ -153,13 +169,15 @@ pub async fn batches(state: &AppState, project: &Project) -> Result<(i64, Protoc
             included: false,
         });
     }
-    Ok((version, protocol, out))
+    Ok(out)
 }
 
 /// Plans an export of `project` (the caller checked access). Unknown batches are a 422 naming
 /// `batches[i]`; nothing to export is a 409 that lists why each batch is not ready.
 pub async fn plan(state: &AppState, project: &Project, options: ExportOptions) -> Result<Plan, Error> {
-    let (protocol_version, protocol, all) = batches(state, project).await?;
+    let CurrentProtocol { version: protocol_version, protocol } =
+        state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let all = readiness(state, project, &protocol, None).await?;
     for (i, name) in options.batches.iter().enumerate() {
         if !all.iter().any(|b| &b.name == name) {
             return Err(Error::invalid(
@@ -188,23 +206,40 @@ pub async fn plan(state: &AppState, project: &Project, options: ExportOptions) -
     Ok(Plan { project: project.clone(), protocol_version, protocol, options, batches: selected })
 }
 
-/// Authorizes and plans an export for a lead or admin of the project.
+/// Authorizes and plans an export for a lead or admin of the project. A project that does
+/// not exist is a 422 naming `project` (the request names it), and so is one the caller is
+/// not a member of: the same answer, so outsiders still learn nothing.
 pub async fn plan_for(
     state: &AppState,
     user: &CurrentUser,
     project_id: i64,
     req: &ExportRequest,
 ) -> Result<Plan, Error> {
-    let project = authz::project(state, user, project_id, ProjectAction::Export).await?;
+    let project = authz::project(state, user, project_id, ProjectAction::Export).await.map_err(|e| match e {
+        Error::NotFound(_) => Error::invalid("project", format!("no project {project_id} (or you are not its member)")),
+        other => other,
+    })?;
     plan(state, &project, req.check()?).await
 }
 
 /// One episode's outcome: its final label and weight, or why it is not exported.
 pub type Outcome = Result<(FinalLabel, f64), Exclusion>;
 
-/// Decides every episode of one batch of the plan, in episode id order.
-pub async fn batch_labels(state: &AppState, plan: &Plan, batch_id: i64) -> Result<Vec<(i64, Outcome)>, Error> {
-    let corrupt = |e: serde_json::Error| Error::Internal(anyhow::anyhow!("stored record: {e}"));
+/// Who made an annotation, under which protocol, in how much active time: what a final label
+/// records besides the record itself.
+struct Provenance {
+    username: String,
+    protocol_version: Option<i64>,
+    active_ms: i64,
+}
+
+/// Decides each of `episodes` (of one batch of the plan), in the order given.
+pub async fn batch_labels(
+    state: &AppState,
+    plan: &Plan,
+    batch_id: i64,
+    episodes: &[i64],
+) -> Result<Vec<(i64, Outcome)>, Error> {
     let mut labels: BTreeMap<i64, Vec<crate::db::LabelRow>> = BTreeMap::new();
     for l in state.store.batch_labels(batch_id).await? {
         labels.entry(l.episode_id).or_default().push(l);
@@ -216,22 +251,32 @@ pub async fn batch_labels(state: &AppState, plan: &Plan, batch_id: i64) -> Resul
     let p = &plan.protocol;
     let tol = Tolerances { boundary_frames: p.thresholds.boundary_frames, event_frames: p.thresholds.event_frames };
     let mut out = Vec::new();
-    for id in state.store.batch_episode_ids(batch_id).await? {
-        let rows = labels.remove(&id).unwrap_or_default();
-        let records: Vec<Record> =
-            rows.iter().map(|r| serde_json::from_str(&r.record)).collect::<Result<_, _>>().map_err(corrupt)?;
+    for &id in episodes {
+        // The records move into the rule; what the label needs besides stays with `rows`.
+        let (records, rows): (Vec<Record>, Vec<Provenance>) = labels
+            .remove(&id)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|r| {
+                let from =
+                    Provenance { username: r.username, protocol_version: r.protocol_version, active_ms: r.active_ms };
+                (r.record.into_inner(), from)
+            })
+            .unzip();
         let item = items.get(&id);
-        let reconciled = match item.and_then(|i| i.final_record.as_deref()) {
-            Some(r) if item.is_some_and(|i| i.status == "resolved") => Some(serde_json::from_str(r).map_err(corrupt)?),
+        let reconciled = match item.and_then(|i| i.final_record.as_ref()) {
+            Some(r) if item.is_some_and(|i| i.status == ItemStatus::Resolved) => Some(r.0.clone()),
             _ => None,
         };
         let route = routes.get(&id);
         let stored = Stored {
             reconciled,
-            open_item: item.is_some_and(|i| i.status == "open"),
+            open_item: item.is_some_and(|i| i.status == ItemStatus::Open),
             route: match route {
-                Some(r) if r.route == "auto_accepted" => Route::AutoAccepted(prelabel_record(r)?),
-                Some(r) if r.route == "spot_check" => Route::SpotCheck(r.outcome.as_deref().map(|o| o == "agreed")),
+                Some(r) if r.route == tier1::Route::AutoAccepted => Route::AutoAccepted(prelabel_record(r)),
+                Some(r) if r.route == tier1::Route::SpotCheck => {
+                    Route::SpotCheck(r.outcome.map(|o| o == SpotCheckOutcome::Agreed))
+                }
                 _ => Route::Tier2,
             },
             annotations: records,
@@ -274,18 +319,9 @@ pub async fn batch_labels(state: &AppState, plan: &Plan, batch_id: i64) -> Resul
 /// end of the success or failure band as partial credit (a binary classifier gives no
 /// partial credit), no failure cause or difficulty estimate, and its optional instruction,
 /// segments and events.
-fn prelabel_record(r: &crate::db::RouteRow) -> Result<Record, Error> {
-    #[derive(Deserialize, Default)]
-    struct Extra {
-        instruction: Option<String>,
-        segments: Option<Vec<crate::domain::annotation::Segment>>,
-        events: Option<Vec<crate::domain::annotation::Event>>,
-    }
-    let extra: Extra = match &r.extra {
-        Some(x) => serde_json::from_str(x).map_err(|e| Error::Internal(anyhow::anyhow!("stored pre-label: {e}")))?,
-        None => Extra::default(),
-    };
-    Ok(Record {
+fn prelabel_record(r: &crate::db::RouteRow) -> Record {
+    let extra = r.extra.clone().map(crate::db::Json::into_inner).unwrap_or_default();
+    Record {
         success: r.success,
         score: if r.success { 100 } else { 0 },
         failure_cause: None,
@@ -296,5 +332,5 @@ fn prelabel_record(r: &crate::db::RouteRow) -> Result<Record, Error> {
         segments: extra.segments.unwrap_or_default(),
         events: extra.events.unwrap_or_default(),
         metadata: serde_json::Map::new(),
-    })
+    }
 }

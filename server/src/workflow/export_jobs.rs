@@ -6,6 +6,7 @@ use super::export::{self as plan, ExportRequest};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::db::{ExportRow, StoreError};
+use crate::domain::status::ExportState;
 use crate::error::Error;
 use crate::export::job;
 use crate::state::AppState;
@@ -34,11 +35,10 @@ pub struct ExportView {
 }
 
 fn view(row: ExportRow) -> ExportView {
-    let parse = |s: &str| serde_json::from_str(s).unwrap_or(serde_json::Value::Null);
     ExportView {
-        options: parse(&row.options),
-        excluded_by_reason: parse(&row.excluded),
-        download: (row.state == "done").then(|| format!("/api/v1/exports/{}/download", row.id)),
+        options: row.options.0.clone(),
+        excluded_by_reason: serde_json::json!(row.excluded.0),
+        download: (row.state == ExportState::Done).then(|| format!("/api/v1/exports/{}/download", row.id)),
         manifest: None,
         row,
     }
@@ -83,7 +83,7 @@ async fn row(state: &AppState, user: &CurrentUser, id: i64) -> Result<ExportRow,
 /// One export, with its manifest once done.
 pub async fn show(state: &AppState, user: &CurrentUser, id: i64) -> Result<ExportView, Error> {
     let row = row(state, user, id).await?;
-    let done = row.state == "done";
+    let done = row.state == ExportState::Done;
     let mut v = view(row);
     if done {
         let path = job::folder(&state.config.data_dir, id).join("manifest.json");
@@ -98,7 +98,7 @@ pub async fn show(state: &AppState, user: &CurrentUser, id: i64) -> Result<Expor
 /// after it failed.
 pub async fn download(state: &AppState, user: &CurrentUser, id: i64) -> Result<(PathBuf, String), Error> {
     let row = row(state, user, id).await?;
-    if row.state != "done" {
+    if row.state != ExportState::Done {
         let why = row.error.map(|e| format!(": {e}")).unwrap_or_default();
         return Err(Error::Conflict(format!(
             "export {id} is {}{why}; only a finished export can be downloaded",

@@ -3,9 +3,9 @@
 //! recovering after a protocol revision. Computed from the stored annotations (their submit
 //! times), so it needs no snapshots and is the same on every backend.
 
-use super::Decoded;
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::status::{AgreementKind, AgreementStatus};
@@ -22,8 +22,8 @@ pub async fn project_history(
     project_id: i64,
 ) -> Result<Vec<BatchHistory>, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::ViewAgreement).await?;
-    let (_, protocol) = state.store.current_protocol(project_id, project.task_type, state.clock.now_ms()).await?;
-    let rows = super::decode(state.store.project_annotations(project_id).await?)?;
+    let protocol = state.store.current_protocol(project_id, project.task_type, state.clock.now_ms()).await?.protocol;
+    let rows = state.store.project_annotations(project_id).await?;
     compute(&rows, &Thresholds::from(protocol.thresholds))
 }
 
@@ -73,17 +73,17 @@ fn spread(n: usize, k: usize) -> Vec<usize> {
 }
 
 /// The history of every batch of the rows (one project's annotations in slot order).
-pub fn compute(rows: &[Decoded], t: &Thresholds) -> Result<Vec<BatchHistory>, Error> {
+pub fn compute(rows: &[BatchAnnotation], t: &Thresholds) -> Result<Vec<BatchHistory>, Error> {
     type Timed = BTreeMap<i64, (i64, Vec<(i64, Record)>)>;
     let mut batches: BTreeMap<(String, i64), Timed> = BTreeMap::new();
-    for Decoded { row: r, record } in rows {
+    for r in rows {
         batches
             .entry((r.batch.clone(), r.batch_id))
             .or_default()
             .entry(r.episode_id)
             .or_insert((r.frame_count, Vec::new()))
             .1
-            .push((r.created_ms, record.clone()));
+            .push((r.created_ms, r.record.0.clone()));
     }
     let mut out = Vec::new();
     for ((batch, batch_id), episodes) in batches {

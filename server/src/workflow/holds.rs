@@ -5,9 +5,9 @@
 //! measures only annotations made under the re-opening version or later, so the labels that
 //! caused the halt cannot halt it again at once.
 
-use super::Decoded;
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::BatchAnnotation;
 use crate::db::BatchHold;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::holds;
@@ -28,7 +28,7 @@ pub async fn check_batch(
     batch_id: i64,
     version: i64,
     protocol: &Protocol,
-    rows: &[Decoded],
+    rows: &[BatchAnnotation],
 ) -> Result<Option<String>, Error> {
     let past = state.store.batch_holds(batch_id).await?;
     if past.iter().any(|h| h.reopened_ms.is_none()) {
@@ -79,7 +79,7 @@ pub async fn reopen(
         return Err(Error::Conflict(format!("batch {:?} is not halted", batch.name)));
     };
     let now = state.clock.now_ms();
-    let (version, _) = state.store.current_protocol(project.id, project.task_type, now).await?;
+    let version = state.store.current_protocol(project.id, project.task_type, now).await?.version;
     if version <= open.halted_version {
         return Err(Error::Conflict(format!(
             "batch {:?} halted under protocol v{}; save a protocol revision (v{} or later) that addresses the \

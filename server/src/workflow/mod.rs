@@ -18,6 +18,7 @@
 
 pub mod accounts;
 pub mod agreement;
+pub mod dashboard;
 pub mod export;
 pub mod export_jobs;
 pub mod history;
@@ -32,48 +33,21 @@ pub mod tier1;
 
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
-use crate::error::Error;
 use std::collections::BTreeMap;
 
 /// One batch's annotations: episode → (reference frames, records in slot order).
 pub type Episodes = BTreeMap<i64, (i64, Vec<Record>)>;
 
-/// A stored annotation with its record decoded once.
-pub struct Decoded {
-    /// The row as stored.
-    pub row: BatchAnnotation,
-    /// Its record.
-    pub record: Record,
-}
-
-/// Decodes stored annotations (a row that does not parse is a 500: the store wrote it).
-pub fn decode(rows: Vec<BatchAnnotation>) -> Result<Vec<Decoded>, Error> {
-    rows.into_iter()
-        .map(|row| {
-            let record = serde_json::from_str(&row.record).map_err(|e| Error::internal_msg("stored record", e))?;
-            Ok(Decoded { row, record })
-        })
-        .collect()
-}
-
-/// Decoded annotations grouped by (batch name, batch id), keeping those `keep` accepts.
-pub fn group(rows: &[Decoded], keep: impl Fn(&BatchAnnotation) -> bool) -> BTreeMap<(String, i64), Episodes> {
+/// Annotations grouped by (batch name, batch id), keeping those `keep` accepts.
+pub fn group(rows: &[BatchAnnotation], keep: impl Fn(&BatchAnnotation) -> bool) -> BTreeMap<(String, i64), Episodes> {
     let mut out: BTreeMap<(String, i64), Episodes> = BTreeMap::new();
-    for d in rows.iter().filter(|d| keep(&d.row)) {
-        out.entry((d.row.batch.clone(), d.row.batch_id))
+    for r in rows.iter().filter(|r| keep(r)) {
+        out.entry((r.batch.clone(), r.batch_id))
             .or_default()
-            .entry(d.row.episode_id)
-            .or_insert((d.row.frame_count, Vec::new()))
+            .entry(r.episode_id)
+            .or_insert((r.frame_count, Vec::new()))
             .1
-            .push(d.record.clone());
+            .push(r.record.0.clone());
     }
     out
-}
-
-/// Annotations grouped by (batch name, batch id), keeping those `keep` accepts.
-pub fn by_batch(
-    rows: Vec<BatchAnnotation>,
-    keep: impl Fn(&BatchAnnotation) -> bool,
-) -> Result<BTreeMap<(String, i64), Episodes>, Error> {
-    Ok(group(&decode(rows)?, keep))
 }

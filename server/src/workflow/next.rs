@@ -13,7 +13,7 @@ use crate::state::AppState;
 pub async fn next(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<(Project, Option<Assignment>)> {
     let project = authz::project(state, user, project_id, ProjectAction::View).await?;
     let now = state.clock.now_ms();
-    let (_, protocol) = state.store.current_protocol(project_id, project.task_type, now).await?;
+    let protocol = state.store.current_protocol(project_id, project.task_type, now).await?.protocol;
     let a = state.store.next_assignment_with(project_id, user.user.id, protocol.overlap, now).await?;
     Ok((project, a))
 }

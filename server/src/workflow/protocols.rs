@@ -41,7 +41,7 @@ pub async fn add_protocol_note(
         return Err(Error::invalid("text", "must be 1 to 4000 characters"));
     }
     let now = state.clock.now_ms();
-    let (current, _) = state.store.current_protocol(project_id, project.task_type, now).await?;
+    let current = state.store.current_protocol(project_id, project.task_type, now).await?.version;
     let version = version.unwrap_or(current);
     if !(1..=current).contains(&version) {
         return Err(Error::invalid("version", format!("must be a version of this protocol, 1 to {current}")));

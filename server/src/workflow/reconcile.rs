@@ -4,10 +4,10 @@
 //! Items are opened where their inputs change — after an accepted submit ([`sync_batch`] for
 //! the episode's batch) and after a protocol save (every batch) — never on a read.
 
-use super::Decoded;
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::Reconciliation;
+use crate::db::CurrentProtocol;
+use crate::db::{BatchAnnotation, Json, Reconciliation};
 use crate::domain::Project;
 use crate::domain::annotation::{self, Record};
 use crate::domain::batch_agreement::{self, Thresholds};
@@ -58,16 +58,17 @@ pub struct Resolution {
     pub protocol_note: Option<String>,
 }
 
-fn stored(e: serde_json::Error) -> Error {
-    Error::internal_msg("stored JSON", e)
-}
-
 /// Opens items for the episodes of one batch that need one and have none: disagreement on
 /// success, partial credit more than one band apart, a boundary or event beyond the
 /// tolerance, or a batch whose success agreement is in `reconcile`. `rows` are the batch's
 /// submitted annotations (the caller has loaded them for the halt rule already).
-pub async fn sync_batch(state: &AppState, project_id: i64, rows: &[Decoded], protocol: &Protocol) -> Result<usize> {
-    let Some(batch_id) = rows.first().map(|r| r.row.batch_id) else { return Ok(0) };
+pub async fn sync_batch(
+    state: &AppState,
+    project_id: i64,
+    rows: &[BatchAnnotation],
+    protocol: &Protocol,
+) -> Result<usize> {
+    let Some(batch_id) = rows.first().map(|r| r.batch_id) else { return Ok(0) };
     let t = protocol.thresholds;
     let grouped = super::group(rows, |_| true);
     let Some(episodes) = grouped.into_values().next() else { return Ok(0) };
@@ -102,7 +103,7 @@ pub async fn sync_batch(state: &AppState, project_id: i64, rows: &[Decoded], pro
 pub async fn sync_project(state: &AppState, project: &Project, protocol: &Protocol) -> Result<usize> {
     let mut opened = 0;
     for b in state.store.batches(project.id).await? {
-        let rows = super::decode(state.store.batch_annotations(b.id).await?)?;
+        let rows = state.store.batch_annotations(b.id).await?;
         opened += sync_batch(state, project.id, &rows, protocol).await?;
     }
     Ok(opened)
@@ -112,7 +113,8 @@ pub async fn sync_project(state: &AppState, project: &Project, protocol: &Protoc
 pub async fn sync_all(state: &AppState) -> Result<usize> {
     let mut opened = 0;
     for project in state.store.list_projects().await? {
-        let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+        let protocol =
+            state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
         opened += sync_project(state, &project, &protocol).await?;
     }
     Ok(opened)
@@ -143,12 +145,10 @@ pub async fn item(state: &AppState, r: Reconciliation) -> Result<Item> {
         .episode_annotations(r.episode_id)
         .await?
         .into_iter()
-        .map(|(user_id, username, rec)| {
-            Ok(Side { user_id, username, record: serde_json::from_str(&rec).map_err(stored)? })
-        })
-        .collect::<Result<_>>()?;
-    let reasons = serde_json::from_str(&r.reasons).map_err(stored)?;
-    let final_record = r.final_record.as_deref().map(serde_json::from_str).transpose().map_err(stored)?;
+        .map(|a| Side { user_id: a.user_id, username: a.username, record: a.record.into_inner() })
+        .collect();
+    let reasons = r.reasons.0.clone();
+    let final_record = r.final_record.clone().map(Json::into_inner);
     Ok(Item { item: r, reasons, annotations, final_record })
 }
 
@@ -157,7 +157,8 @@ pub async fn item(state: &AppState, r: Reconciliation) -> Result<Item> {
 pub async fn resolve(state: &AppState, user: &CurrentUser, id: i64, res: Resolution) -> Result<Item> {
     let (r, project) = load(state, user, id).await?;
     let now = state.clock.now_ms();
-    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
+    let CurrentProtocol { version, protocol } =
+        state.store.current_protocol(project.id, project.task_type, now).await?;
     let episode = state.episode(r.episode_id).await?;
     annotation::validate(&res.record, episode.episode.frame_count, &protocol)
         .map_err(|e| Error::invalid(format!("record.{}", e.field), e.message))?;

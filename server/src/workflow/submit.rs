@@ -9,7 +9,8 @@
 use super::{holds, reconcile};
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction};
-use crate::db::Assignment;
+use crate::db::CurrentProtocol;
+use crate::db::{Assignment, Submitted};
 use crate::domain::annotation::{self, Record};
 use crate::domain::gates::{self, Gate};
 use crate::domain::protocol_spec::Protocol;
@@ -48,7 +49,8 @@ pub enum SubmitOutcome {
 /// Submits the caller's record for an assignment (`docs/gates.md`, `docs/annotate.md`).
 pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, record: Record) -> Result<SubmitOutcome> {
     let (a, e, p) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
-    let (version, protocol) = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
+    let CurrentProtocol { version, protocol } =
+        state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
     annotation::validate(&record, e.episode.frame_count, &protocol)?;
     let text = serde_json::to_string(&record).map_err(Error::internal)?;
     let now = state.clock.now_ms();
@@ -65,10 +67,11 @@ pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, re
         let assignment = state.store.assignment(a.id).await?;
         return Ok(SubmitOutcome::Rejected { assignment, record, gates: verdicts });
     }
-    let (stored, created) = state.store.submit(&a, &text, record.success, &gates_json, version, now).await?;
-    if !created && stored != text {
-        return Err(different_record());
-    }
+    let created = match state.store.submit(&a, &text, record.success, &gates_json, version, now).await? {
+        Submitted::Created => true,
+        Submitted::Existing(stored) if stored == text => false,
+        Submitted::Existing(_) => return Err(different_record()),
+    };
     if created {
         // The annotation is durable already, so a failure to re-measure is logged, not
         // returned: the next accepted submit of the batch measures again.
@@ -90,11 +93,12 @@ async fn repeated(
     version: i64,
     now: i64,
 ) -> Result<SubmitOutcome> {
-    let (stored, _) = state.store.submit(&a, text, record.success, "[]", version, now).await?;
-    if stored != text {
-        return Err(different_record());
+    match state.store.submit(&a, text, record.success, "[]", version, now).await? {
+        Submitted::Existing(stored) if stored != text => return Err(different_record()),
+        // Created cannot happen for a submitted assignment (only the first submit inserts).
+        Submitted::Created | Submitted::Existing(_) => {}
     }
-    let gates = state.store.latest_submission(a.id).await?.map(|s| s.gates).unwrap_or_default();
+    let gates = state.store.latest_submission(a.id).await?.map(|s| s.gates.into_inner()).unwrap_or_default();
     Ok(SubmitOutcome::Accepted { created: false, assignment: a, record, gates })
 }
 
@@ -111,7 +115,7 @@ pub async fn remeasure(
     version: i64,
     protocol: &Protocol,
 ) -> Result<()> {
-    let rows = super::decode(state.store.batch_annotations(batch_id).await?)?;
+    let rows = state.store.batch_annotations(batch_id).await?;
     holds::check_batch(state, batch_id, version, protocol, &rows).await?;
     reconcile::sync_batch(state, project_id, &rows, protocol).await?;
     Ok(())

@@ -3,6 +3,7 @@
 //! once (a later pre-label or protocol does not undo the decision) and never after a human
 //! started it.
 
+use crate::db::CurrentProtocol;
 use crate::domain::Project;
 use crate::domain::tier1;
 use crate::error::Error;
@@ -11,7 +12,8 @@ use crate::state::AppState;
 /// Routes every candidate of the project; returns how many episodes were routed.
 pub async fn route(state: &AppState, project: &Project) -> Result<usize, Error> {
     let now = state.clock.now_ms();
-    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, now).await?;
+    let CurrentProtocol { version, protocol } =
+        state.store.current_protocol(project.id, project.task_type, now).await?;
     if !protocol.tier1.enabled {
         return Ok(0);
     }

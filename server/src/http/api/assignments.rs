@@ -3,6 +3,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
+use crate::db::CurrentProtocol;
 use crate::db::{Assignment, AssignmentListed};
 use crate::domain::annotation::Record;
 use crate::domain::gates::Gate;
@@ -55,14 +56,16 @@ async fn view_of(
     reference: &str,
     project: &crate::domain::Project,
 ) -> Result<AssignmentView, Error> {
-    let (protocol_version, protocol) =
+    let CurrentProtocol { version: protocol_version, protocol } =
         state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let draft = parse_json(state.store.draft(a.id).await?)?;
     let annotation = parse_json(state.store.annotation(a.id).await?)?;
     let views = state.store.views(a.id).await?;
     let coverage = views.coverage(reference, frames);
     let rejection = match state.store.latest_submission(a.id).await? {
-        Some(s) if s.status == SubmitStatus::Rejected && a.status != AssignmentStatus::Submitted => Some(s.gates),
+        Some(s) if s.status == SubmitStatus::Rejected && a.status != AssignmentStatus::Submitted => {
+            Some(s.gates.into_inner())
+        }
         _ => None,
     };
     Ok(AssignmentView { assignment: a, draft, annotation, protocol, protocol_version, views, coverage, rejection })

@@ -68,7 +68,7 @@ pub async fn list(
     if !(1..=500).contains(&q.per_page) {
         return Err(Error::invalid("per_page", "must be between 1 and 500"));
     }
-    let (episodes, total) =
+    let crate::db::EpisodeList { episodes, total } =
         state.store.list_episodes(id, q.batch.as_deref(), q.per_page, (q.page - 1) * q.per_page).await?;
     Ok(Json(EpisodePage { episodes, total, page: q.page, per_page: q.per_page }))
 }

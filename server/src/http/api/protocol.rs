@@ -3,6 +3,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::CurrentProtocol;
 use crate::db::{ProtocolNote, ProtocolVersion};
 use crate::domain::protocol_spec::Protocol;
 use crate::error::Error;
@@ -30,7 +31,8 @@ pub struct ProtocolView {
 }
 
 async fn view(state: &AppState, project: &crate::domain::Project) -> Result<ProtocolView, Error> {
-    let (version, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let CurrentProtocol { version, protocol } =
+        state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     Ok(ProtocolView {
         version,
         protocol,

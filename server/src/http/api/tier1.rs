@@ -37,7 +37,7 @@ pub async fn show(
     IdPath(id): IdPath,
 ) -> Result<Json<Tier1View>, Error> {
     let project = authz::project(&state, &user, id, ProjectAction::ViewAgreement).await?;
-    let (_, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let protocol = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol;
     Ok(Json(Tier1View {
         settings: protocol.tier1,
         batches: state.store.project_tier1(id).await?,

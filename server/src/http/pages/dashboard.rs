@@ -8,7 +8,6 @@ use super::{Nav, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::Project;
-use crate::domain::batch_agreement::Thresholds;
 use crate::domain::status::AgreementKind;
 use crate::error::Error;
 use crate::http::IdPath;
@@ -17,7 +16,6 @@ use crate::http::json::ApiForm;
 use crate::http::pages::PageError;
 use crate::state::AppState;
 use crate::workflow;
-use crate::workflow::agreement;
 use askama::Template;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
@@ -116,32 +114,24 @@ async fn page(
     status: StatusCode,
     error: Option<String>,
 ) -> Result<Response, PageError> {
-    let project = authz::project(state, user, id, ProjectAction::ViewAgreement).await?;
-    let (protocol_version, protocol) =
-        state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let d = workflow::dashboard::load(state, user, id).await?;
+    let protocol = &d.protocol;
     let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
-    // One read of the annotations serves the report and its history.
-    let rows = workflow::decode(state.store.project_annotations(id).await?)?;
-    let thresholds = Thresholds::from(protocol.thresholds);
-    let history = workflow::history::compute(&rows, &thresholds)?;
-    let report = agreement::report(&rows, thresholds, state.store.project_holds(id).await?)?;
-    let batches = rows::batches(&report, &history, ship, reconcile);
+    let batches = rows::batches(&d.report, &d.history, ship, reconcile);
     let lead = authz::may(user, ProjectAction::ManageProtocol);
-    let holds = rows::holds(&report, lead, protocol_version);
-    let tier1 = rows::tier1(state.store.project_tier1(id).await?);
-    let subs = state.store.project_submissions(id).await?;
-    let (gates, rejection_summary, rejection_warning) = rows::gates(&subs);
-    let annotators = rows::annotators(&subs);
-    let sizes = state.store.queue_sizes(id).await?;
-    let slots = state.store.open_slots(id, protocol.overlap).await?;
-    let t1 = protocol.tier1;
-    let export = exports::section(state, user, &project).await?;
+    let holds = rows::holds(&d.report, lead, d.protocol_version);
+    let auto_accepted = d.tier1.iter().map(|t| t.auto_accepted).sum();
+    let tier1 = rows::tier1(d.tier1);
+    let (gates, rejection_summary, rejection_warning) = rows::gates(&d.submissions);
+    let annotators = rows::annotators(&d.submissions);
+    let (sizes, slots, t1) = (d.sizes, d.slots, protocol.tier1);
+    let export = d.export.map(|(batches, exports)| exports::section(batches, exports));
     let page = DashboardPage {
         nav: Nav::of(user),
         section: "projects",
         version: VERSION,
-        project,
-        protocol_version,
+        project: d.project,
+        protocol_version: d.protocol_version,
         ship,
         reconcile,
         type_names: AgreementKind::ALL.iter().map(|t| t.as_str().replace('_', " ")).collect(),
@@ -151,7 +141,7 @@ async fn page(
         rejection_warning,
         unassigned: slots.unassigned,
         held_slots: slots.held,
-        auto_accepted: tier1.iter().map(|t| t.auto_accepted).sum(),
+        auto_accepted,
         episodes: sizes.episodes,
         overlap: protocol.overlap,
         in_progress: sizes.in_progress,

@@ -158,13 +158,8 @@ pub(super) fn tier1(rows: Vec<BatchTier1>) -> Vec<Tier1Row> {
         .collect()
 }
 
-fn failed(gates: &str) -> Vec<GateCode> {
-    serde_json::from_str::<Vec<crate::domain::gates::Gate>>(gates)
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|g| !g.passed)
-        .map(|g| g.code)
-        .collect()
+fn failed(gates: &[crate::domain::gates::Gate]) -> impl Iterator<Item = GateCode> + '_ {
+    gates.iter().filter(|g| !g.passed).map(|g| g.code)
 }
 
 /// Rejections per gate, and the overall rate against the healthy band (8–12%; 0% warns that
@@ -176,7 +171,7 @@ pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
     let gates = GateCode::ALL
         .iter()
         .map(|g| {
-            let count = subs.iter().filter(|s| failed(&s.gates).iter().any(|x| x == g)).count();
+            let count = subs.iter().filter(|s| failed(&s.gates).any(|x| x == *g)).count();
             GateRow { code: g.as_str(), count, rate: pct(count) }
         })
         .collect();
@@ -238,16 +233,17 @@ mod tests {
 
     fn sub(user: &str, rejected_by: Option<&str>, active_ms: i64) -> SubmissionRow {
         let gates = match rejected_by {
-            Some(g) => format!(
+            Some(g) => serde_json::from_str(&format!(
                 r#"[{{"code": "{g}", "passed": false, "detail": ""}}, {{"code": "speed_run", "passed": true, "detail": ""}}]"#
-            ),
-            None => "[]".into(),
+            ))
+            .expect("gates"),
+            None => Vec::new(),
         };
         SubmissionRow {
             user_id: 1,
             username: user.into(),
             status: if rejected_by.is_some() { SubmitStatus::Rejected } else { SubmitStatus::Accepted },
-            gates,
+            gates: crate::db::Json(gates),
             active_ms: Some(active_ms),
         }
     }

@@ -4,13 +4,9 @@
 //! ready, a bad value) re-renders the dashboard with the reason.
 
 use super::fmt_ms;
-use crate::auth::CurrentUser;
-use crate::authz::{self, ProjectAction};
 use crate::db::ExportRow;
-use crate::domain::Project;
-use crate::error::Error;
-use crate::state::AppState;
-use crate::workflow::export::{self as plan, ExportRequest};
+use crate::domain::status::ExportState;
+use crate::workflow::export::{BatchPlan, ExportRequest};
 use serde::Deserialize;
 
 /// A batch's readiness as the dashboard shows it.
@@ -39,16 +35,8 @@ pub struct ExportLine {
     pub when: String,
 }
 
-/// The export section's rows, or `None` for callers who may not export.
-pub async fn section(
-    state: &AppState,
-    user: &CurrentUser,
-    project: &Project,
-) -> Result<Option<(Vec<ReadinessRow>, Vec<ExportLine>)>, Error> {
-    if !authz::may(user, ProjectAction::Export) {
-        return Ok(None);
-    }
-    let (_, _, batches) = plan::batches(state, project).await?;
+/// The export section's rows from the dashboard's readiness and exports.
+pub fn section(batches: Vec<BatchPlan>, exports: Vec<ExportRow>) -> (Vec<ReadinessRow>, Vec<ExportLine>) {
     let readiness = batches
         .into_iter()
         .map(|b| {
@@ -66,22 +54,19 @@ pub async fn section(
             ReadinessRow { batch: b.name, state: b.readiness.state, label, reasons }
         })
         .collect();
-    let exports = crate::workflow::export_jobs::list(state, user, project.id).await?;
-    Ok(Some((readiness, exports.into_iter().map(|v| line(v.row)).collect())))
+    (readiness, exports.into_iter().map(line).collect())
 }
 
 fn line(r: ExportRow) -> ExportLine {
-    let detail = match r.state.as_str() {
-        "running" => format!("{}/{} episodes", r.done_episodes, r.total_episodes),
-        "done" => {
-            let excluded: std::collections::BTreeMap<String, i64> =
-                serde_json::from_str(&r.excluded).unwrap_or_default();
-            let n: i64 = excluded.values().sum();
+    let detail = match r.state {
+        ExportState::Running => format!("{}/{} episodes", r.done_episodes, r.total_episodes),
+        ExportState::Done => {
+            let n: i64 = r.excluded.values().sum();
             format!("{} exported, {n} excluded", r.exported)
         }
-        _ => r.error.clone().unwrap_or_default(),
+        ExportState::Failed => r.error.clone().unwrap_or_default(),
     };
-    ExportLine { id: r.id, format: r.format, state: r.state, detail, when: fmt_ms(r.created_ms) }
+    ExportLine { id: r.id, format: r.format, state: r.state.as_str().to_owned(), detail, when: fmt_ms(r.created_ms) }
 }
 
 /// The Export form.

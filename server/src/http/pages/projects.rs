@@ -132,7 +132,8 @@ async fn project_page(
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let members = state.store.members(id).await?;
     let batches = state.store.batches(id).await?;
-    let (list, episode_total) = state.store.list_episodes(id, None, 100, 0).await?;
+    let crate::db::EpisodeList { episodes: list, total: episode_total } =
+        state.store.list_episodes(id, None, 100, 0).await?;
     let episodes = list
         .into_iter()
         .map(|e| EpisodeRow {

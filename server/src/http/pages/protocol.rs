@@ -6,6 +6,7 @@ use super::protocol_form::{self, BLANK_ROWS, NUMBERS, TYPES};
 use super::{Nav, VERSION, fmt_ms, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::CurrentProtocol;
 use crate::domain::Project;
 use crate::domain::protocol::EVENT_TYPES;
 use crate::error::Error;
@@ -102,7 +103,8 @@ async fn page(
     notice: Option<String>,
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
-    let (current, protocol) = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
+    let CurrentProtocol { version: current, protocol } =
+        state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?;
     let f = form.unwrap_or_else(|| protocol_form::to_pairs(&protocol));
     let on = |k: &str| f.get(k).is_some_and(|v| !v.is_empty());
     let text = |k: &str| f.get(k).cloned().unwrap_or_default();

@@ -62,13 +62,12 @@ pub async fn list(
     let mut items = Vec::new();
     for r in state.store.reconciliations(id).await? {
         let e = state.episode(r.episode_id).await?;
-        let reasons: Vec<crate::domain::reconcile::Reason> = serde_json::from_str(&r.reasons).unwrap_or_default();
         items.push(Row {
             id: r.id,
             source: e.episode.source_name.clone(),
             batch: e.episode.batch.clone(),
-            reasons: reasons_text(&reasons),
-            status: r.status,
+            reasons: reasons_text(&r.reasons),
+            status: r.status.as_str().to_owned(),
         });
     }
     let notice = (q.notice == "resolved").then_some("Saved: the final record is kept with your rationale.");
@@ -247,7 +246,7 @@ async fn item_page(
     let parse = |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(Error::internal);
     let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
     let e = state.episode(item.item.episode_id).await?;
-    let (_, protocol) = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
     let names = [item.annotations[0].username.as_str(), item.annotations[1].username.as_str()];
     let t = protocol.thresholds;
     let page = ItemPage {

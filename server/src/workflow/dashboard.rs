@@ -1,0 +1,70 @@
+//! The lead's dashboard as one read model: everything the page shows, loaded for a caller
+//! who may see agreement. One read of the project's annotations serves the agreement report
+//! and its history; the export section (leads and admins) adds each batch's readiness and the
+//! project's exports. The page only turns this into rows.
+
+use crate::auth::CurrentUser;
+use crate::authz::{self, ProjectAction};
+use crate::db::{BatchTier1, CurrentProtocol, ExportRow, OpenSlots, QueueSizes, SubmissionRow};
+use crate::domain::Project;
+use crate::domain::batch_agreement::Thresholds;
+use crate::domain::protocol_spec::Protocol;
+use crate::error::Result;
+use crate::state::AppState;
+use crate::workflow::agreement::{self, ProjectAgreement};
+use crate::workflow::export::{self, BatchPlan};
+use crate::workflow::history::{self, BatchHistory};
+
+/// What the dashboard shows of a project.
+pub struct Dashboard {
+    /// The project.
+    pub project: Project,
+    /// The current protocol version.
+    pub protocol_version: i64,
+    /// The current protocol.
+    pub protocol: Protocol,
+    /// Agreement per batch and type, with the batches' holds.
+    pub report: ProjectAgreement,
+    /// Agreement over time, per batch.
+    pub history: Vec<BatchHistory>,
+    /// Tier-1 figures per batch.
+    pub tier1: Vec<BatchTier1>,
+    /// Every submit, with its gate verdicts.
+    pub submissions: Vec<SubmissionRow>,
+    /// Queue sizes.
+    pub sizes: QueueSizes,
+    /// Annotation slots still to hand out, and those held by halted batches.
+    pub slots: OpenSlots,
+    /// Leads and admins: each batch's export readiness and the project's exports.
+    pub export: Option<(Vec<BatchPlan>, Vec<ExportRow>)>,
+}
+
+/// Loads the dashboard of `project_id` for `user` (reviewers, leads, admins).
+pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<Dashboard> {
+    let project = authz::project(state, user, project_id, ProjectAction::ViewAgreement).await?;
+    let CurrentProtocol { version: protocol_version, protocol } =
+        state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
+    let store = &state.store;
+    let rows = store.project_annotations(project.id).await?;
+    let thresholds = Thresholds::from(protocol.thresholds);
+    let history = history::compute(&rows, &thresholds)?;
+    let report = agreement::report(&rows, thresholds, store.project_holds(project.id).await?)?;
+    let export = if authz::may(user, ProjectAction::Export) {
+        let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
+        Some((readiness, store.project_exports(project.id).await?))
+    } else {
+        None
+    };
+    Ok(Dashboard {
+        tier1: store.project_tier1(project.id).await?,
+        submissions: store.project_submissions(project.id).await?,
+        sizes: store.queue_sizes(project.id).await?,
+        slots: store.open_slots(project.id, protocol.overlap).await?,
+        project,
+        protocol_version,
+        protocol,
+        report,
+        history,
+        export,
+    })
+}
