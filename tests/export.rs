@@ -43,7 +43,7 @@ async fn gating_final_labels_api_manifest_archive_and_determinism() {
         for u in [ann.id, bob.id, lead.id] {
             store.add_member(p.id, u, 0).await.expect("member");
         }
-        let (_, protocol) = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+        let protocol = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol").protocol;
         // "ready": four episodes both annotators label alike (within tolerances).
         let ready = common::insert_episodes(&store, p.id, "ready", 4, 30).await;
         let scores = [(95, 91), (72, 74), (55, 50), (88, 90)];
@@ -98,7 +98,12 @@ async fn gating_final_labels_api_manifest_archive_and_determinism() {
         );
         // Leads and admins only: an annotator is refused, an outsider learns nothing.
         assert_eq!(app.post(&url, &app.login("ann").await, json!({"format": "jsonl"})).await.status, 403);
-        assert_eq!(app.post(&url, &app.login("outsider").await, json!({"format": "jsonl"})).await.status, 404);
+        // An outsider gets what a project that does not exist gets: 422 naming `project`.
+        let outsider = app.login("outsider").await;
+        for target in [url.clone(), "/api/v1/projects/999999/exports".to_owned()] {
+            let r = app.post(&target, &outsider, json!({"format": "jsonl"})).await;
+            assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("project")), "{target}");
+        }
 
         // The export: only the ready batch; episode 2 excluded, episode 3 reconciled.
         let r = app.post(&url, &lead_auth, json!({"format": "jsonl", "include_unready": true})).await;
@@ -192,7 +197,7 @@ async fn a_restart_fails_running_exports_and_removes_their_folders() {
         std::fs::create_dir_all(&staging).expect("staging");
         assert_eq!(cairn::export::job::recover(&app.state).await, Ok(1));
         let row = store.export(id).await.expect("row");
-        assert_eq!(row.state, "failed");
+        assert_eq!(row.state, cairn::domain::status::ExportState::Failed);
         assert!(row.error.as_deref().is_some_and(|e| e.contains("restarted")));
         assert!(!dir.exists() && !staging.exists());
     }

@@ -33,7 +33,7 @@ fn write_hdf5(dir: &Path, eps: &[ExportEpisode], bimanual: bool) -> (Vec<PathBuf
         w.episode(&ctx, ep).expect("episode");
     }
     let written = w.written();
-    let files = w.finish(&ctx).expect("finish");
+    let files = w.finish(&ctx).expect("finish").into_iter().map(|f| f.path).collect();
     (files, started.elapsed().as_secs_f64(), written)
 }
 

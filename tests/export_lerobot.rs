@@ -133,7 +133,7 @@ fn write_to(w: LeRobotWriter, eps: &[ExportEpisode], ctx: &ExportContext) -> Res
     for e in eps {
         w.episode(ctx, e)?;
     }
-    w.finish(ctx)
+    Ok(w.finish(ctx)?.into_iter().map(|f| f.path).collect())
 }
 
 fn opts(images: Images) -> LeRobotOptions {

@@ -68,7 +68,14 @@ async fn jsonl_and_csv_parse_back_to_the_inputs() {
         w.episode(&ctx, ep).expect("episode");
     }
     let files = w.finish(&ctx).expect("finish");
-    assert_eq!(files, [std::path::PathBuf::from(CSV), JSONL.into()]);
+    let paths: Vec<std::path::PathBuf> = files.iter().map(|f| f.path.clone()).collect();
+    assert_eq!(paths, [std::path::PathBuf::from(CSV), JSONL.into()]);
+    for f in &files {
+        // The writer hashes as it writes; the size it reports is the file's.
+        let (size, sha) = f.hashed.clone().expect("hashed while written");
+        assert_eq!(size, std::fs::metadata(out.path().join(&f.path)).expect("stat").len());
+        assert_eq!(sha.len(), 64);
+    }
 
     let text = std::fs::read_to_string(out.path().join(JSONL)).expect("jsonl");
     let lines: Vec<&str> = text.lines().collect();

@@ -74,12 +74,19 @@ async fn export(
     let req = ExportRequest { format: format.into(), include_unready: Some(true), ..Default::default() };
     let t = Instant::now();
     let p = plan::plan(state, project, req.check()?).await?;
+    let planned = t.elapsed().as_secs_f64();
     let m = job::run_into(state, &p, out, 0, "bench", &mut Quiet).await.map_err(|e| anyhow::anyhow!(e))?;
-    Ok((t.elapsed().as_secs_f64(), m.episodes.len(), m.files.iter().map(|f| f.bytes).sum()))
+    let secs = t.elapsed().as_secs_f64();
+    println!(
+        "         plan (readiness of every batch) {planned:.3} s, job (labels, writing, hashes, manifest) {:.3} s",
+        secs - planned
+    );
+    Ok((secs, m.episodes.len(), m.files.iter().map(|f| f.bytes).sum()))
 }
 
-/// Runs the export figures on `state` (a fresh store), scratch files under `work`.
-pub async fn run(state: &AppState, work: &Path) -> anyhow::Result<()> {
+/// Runs the export figures on `state` (a fresh store), scratch files under `work`; the
+/// LeRobot figure only when `lerobot`.
+pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result<()> {
     let store = &state.store;
     let hash = crate::auth::password::hash("bench password!".into()).await?;
     let a = store.create_user("export-a", &hash, Role::Annotator, system_ms()).await?;
@@ -108,6 +115,9 @@ pub async fn run(state: &AppState, work: &Path) -> anyhow::Result<()> {
         );
     }
 
+    if !lerobot {
+        return Ok(());
+    }
     // LeRobot from a real ingested episode, next to its ingest speed.
     let project = store.create_project("export lerobot", TaskType::PickPlace, None, system_ms()).await?;
     for u in [a.id, b.id] {

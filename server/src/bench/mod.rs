@@ -37,6 +37,8 @@ pub enum Which {
     Workflow,
     /// Export: JSONL at 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
     Export,
+    /// The JSONL half of `export` alone (for profiling it).
+    ExportJsonl,
 }
 
 /// Percentile of sorted data.
@@ -180,9 +182,9 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
         workflow::run(&state, requests.min(4000)).await?;
     }
-    if matches!(which, Which::All | Which::Export) {
+    if matches!(which, Which::All | Which::Export | Which::ExportJsonl) {
         println!("\n== export: JSONL at two project sizes, LeRobot frames/s ==");
-        export::run(&state, data.path()).await?;
+        export::run(&state, data.path(), !matches!(which, Which::ExportJsonl)).await?;
     }
     // Stopping the server closes the store's pool: last.
     server.stop().await;

@@ -53,6 +53,29 @@ pub fn cohen<T: Eq + Hash + Ord + Clone>(a: &[T], b: &[T]) -> Kappa {
     Kappa { value: kappa(po, pe), observed: po, expected: pe, items: n }
 }
 
+/// [`cohen`] over small dense ids (frame phase ids: 0 for no phase, then one per phase name),
+/// counted in arrays instead of maps: a batch of 1 000 episodes of 300 frames is 300 000
+/// pairs, and the per-frame map inserts were most of the batch's agreement time.
+pub fn cohen_ids(a: &[u32], b: &[u32]) -> Kappa {
+    let n = a.len().min(b.len());
+    if n == 0 {
+        return Kappa { value: None, observed: 0.0, expected: 0.0, items: 0 };
+    }
+    let k = a[..n].iter().chain(&b[..n]).copied().max().map_or(0, |m| m as usize + 1);
+    let (mut ca, mut cb) = (vec![0u64; k], vec![0u64; k]);
+    let mut agree = 0u64;
+    for (&x, &y) in a[..n].iter().zip(&b[..n]) {
+        ca[x as usize] += 1;
+        cb[y as usize] += 1;
+        agree += u64::from(x == y);
+    }
+    let nf = n as f64;
+    let po = agree as f64 / nf;
+    // Summed in id order, as `cohen` sums in key order, so both give the same bits.
+    let pe: f64 = ca.iter().zip(&cb).filter(|(x, _)| **x > 0).map(|(x, y)| *x as f64 / nf * *y as f64 / nf).sum();
+    Kappa { value: kappa(po, pe), observed: po, expected: pe, items: n }
+}
+
 fn kappa(po: f64, pe: f64) -> Option<f64> {
     if (1.0 - pe).abs() < 1e-12 { None } else { Some((po - pe) / (1.0 - pe)) }
 }
@@ -303,6 +326,28 @@ mod tests {
         assert_eq!(ib.iter().map(|&i| name(i)).collect::<Vec<_>>(), frame_labels(&b, 12));
         let (ka, kb) = (cohen(&ia, &ib), cohen(&frame_labels(&a, 12), &frame_labels(&b, 12)));
         assert!((ka.value.expect("defined") - kb.value.expect("defined")).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dense_kappa_equals_the_general_one() {
+        // A deterministic pseudo-random walk over five phase ids, with runs like real labels.
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = |m: u64| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % m) as u32
+        };
+        for len in [1usize, 7, 300, 5000] {
+            let a: Vec<u32> = (0..len).map(|i| if i % 40 < 30 { (i / 40 % 5) as u32 } else { next(5) }).collect();
+            let b: Vec<u32> = a.iter().map(|&v| if next(10) < 2 { next(5) } else { v }).collect();
+            let (dense, general) = (cohen_ids(&a, &b), cohen(&a, &b));
+            assert_eq!(dense.items, general.items);
+            assert_eq!(dense.observed.to_bits(), general.observed.to_bits(), "{len}");
+            assert_eq!(dense.expected.to_bits(), general.expected.to_bits(), "{len}");
+            assert_eq!(dense.value.map(f64::to_bits), general.value.map(f64::to_bits), "{len}");
+        }
+        assert_eq!(cohen_ids(&[], &[]).items, 0);
     }
 
     #[test]

@@ -172,7 +172,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
             t.boundary_frames,
         ));
     }
-    let k = agreement::cohen(&fa, &fb);
+    let k = agreement::cohen_ids(&fa, &fb);
     push(
         AgreementKind::Segments,
         "frame_phase_kappa",

@@ -82,14 +82,17 @@ fn writer_for(plan: &Plan, dir: &Path) -> Result<Box<dyn FormatWriter>, String> 
     })
 }
 
-/// The media adapter: every media read of the pipeline is here. JSONL reads no media, so it
-/// gets the episode's media without cameras or streams (nothing is opened) instead of opening
-/// every episode's files.
+/// Whether the format reads media (JSONL does not: its episodes are read without cameras and
+/// streams, and their media opens nothing).
+fn reads_media(plan: &Plan) -> bool {
+    plan.options.format != "jsonl"
+}
+
+/// The media adapter: every media read of the pipeline is here.
 fn media_for(state: &AppState, plan: &Plan, d: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, String> {
     let failed = |e: std::io::Error| format!("episode {}: media: {e}", d.episode.id);
-    if plan.options.format == "jsonl" {
-        let bare = EpisodeDetail { cameras: Vec::new(), streams: Vec::new(), ..(**d).clone() };
-        return EpisodeMedia::open(&state.media.dir(&d.media_key), Arc::new(bare)).map(Arc::new).map_err(failed);
+    if !reads_media(plan) {
+        return EpisodeMedia::open(&state.media.dir(&d.media_key), d.clone()).map(Arc::new).map_err(failed);
     }
     state.media.open(d.clone()).map(Arc::new).map_err(failed)
 }
@@ -156,19 +159,21 @@ async fn write(
             }
             continue;
         }
-        let mut details: std::collections::HashMap<i64, Arc<EpisodeDetail>> = state
-            .store
-            .batch_episodes(b.id)
-            .await
-            .map_err(|e| format!("batch {}: {e}", b.name))?
-            .into_iter()
-            .map(|d| (d.episode.id, Arc::new(d)))
-            .collect();
+        let read = if reads_media(plan) {
+            state.store.batch_episodes(b.id).await
+        } else {
+            state.store.batch_episodes_without_media(b.id).await
+        };
+        let read = read.map_err(|e| format!("batch {}: {e}", b.name))?;
+        // In id order, as the store returns them: the export order within a batch.
+        let ids: Vec<i64> = read.iter().map(|d| d.episode.id).collect();
+        let mut details: std::collections::HashMap<i64, Arc<EpisodeDetail>> =
+            read.into_iter().map(|d| (d.episode.id, Arc::new(d))).collect();
         // Formats that read media get one episode per blocking call (their media is opened
         // just before); JSONL gets the batch in one call (50 000 thread hops cost a second).
-        let per_episode = plan.options.format != "jsonl";
+        let per_episode = reads_media(plan);
         let mut pending = Vec::new();
-        for (id, outcome) in plan::batch_labels(state, plan, b.id).await.map_err(|e| e.to_string())? {
+        for (id, outcome) in plan::batch_labels(state, plan, b.id, &ids).await.map_err(|e| e.to_string())? {
             seen += 1;
             let (label, weight) = match outcome {
                 Ok(x) => x,

@@ -5,15 +5,16 @@
 //! join with a dataset they already hold, by source file name or SHA-256; no media is read.
 //!
 //! Streaming and allocation-light: each line is serialized into one reused buffer and
-//! written whole, so 100 000 episodes take a fraction of a second (`cairn bench export`).
+//! written whole to a [`HashedFile`], which writes and hashes on a second thread
+//! (`cairn bench export`).
 
 use super::episode::{ExportContext, ExportEpisode, TypeAgreementSummary};
+use super::hashed::HashedFile;
 use super::hdf5::tier_name;
-use super::writer::{ExportError, FormatWriter};
+use super::writer::{ExportError, FormatWriter, WrittenFile};
 use crate::domain::annotation::Record;
 use serde::Serialize;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The JSONL file's name.
@@ -69,15 +70,15 @@ struct Line<'a> {
 
 /// Writes `episodes.jsonl` and `episodes.csv`.
 pub struct JsonlWriter {
-    jsonl: (PathBuf, BufWriter<File>),
-    csv: (PathBuf, BufWriter<File>),
+    jsonl: (PathBuf, HashedFile),
+    csv: (PathBuf, HashedFile),
     line: Vec<u8>,
     scratch: String,
 }
 
-fn create(path: PathBuf) -> Result<(PathBuf, BufWriter<File>), ExportError> {
-    let f = File::create(&path).map_err(|source| ExportError::Io { path: path.clone(), source })?;
-    Ok((path, BufWriter::with_capacity(1 << 20, f)))
+fn create(path: PathBuf) -> Result<(PathBuf, HashedFile), ExportError> {
+    let f = HashedFile::create(&path).map_err(|source| ExportError::Io { path: path.clone(), source })?;
+    Ok((path, f))
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
@@ -173,12 +174,11 @@ impl FormatWriter for JsonlWriter {
         self.csv.1.write_all(&self.line).map_err(io(&self.csv.0))
     }
 
-    fn finish(self: Box<Self>, _ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError> {
+    fn finish(self: Box<Self>, _ctx: &ExportContext) -> Result<Vec<WrittenFile>, ExportError> {
         let mut names = Vec::new();
         for (path, w) in [self.csv, self.jsonl] {
-            let f = w.into_inner().map_err(|e| ExportError::Io { path: path.clone(), source: e.into_error() })?;
-            f.sync_all().map_err(io(&path))?;
-            names.push(PathBuf::from(path.file_name().unwrap_or_default()));
+            let hashed = w.finish().map_err(io(&path))?;
+            names.push(WrittenFile { path: PathBuf::from(path.file_name().unwrap_or_default()), hashed: Some(hashed) });
         }
         Ok(names)
     }

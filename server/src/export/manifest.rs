@@ -103,12 +103,17 @@ pub fn hash_file(path: &Path) -> std::io::Result<(u64, String)> {
     crate::ingest::pipeline::hash_file(path).map(|(hash, n)| (n, hash))
 }
 
-/// Hashes every file the writer reported, sorted by path.
-pub fn file_entries(dir: &Path, files: &[std::path::PathBuf]) -> std::io::Result<Vec<FileEntry>> {
+/// The manifest's entry of every file the writer reported, sorted by path; files the writer
+/// did not hash as it wrote them are hashed here.
+pub fn file_entries(dir: &Path, files: &[super::writer::WrittenFile]) -> std::io::Result<Vec<FileEntry>> {
     let mut out = Vec::with_capacity(files.len());
-    for rel in files {
-        let (bytes, sha256) =
-            hash_file(&dir.join(rel)).map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", rel.display())))?;
+    for w in files {
+        let rel = &w.path;
+        let (bytes, sha256) = match &w.hashed {
+            Some(known) => known.clone(),
+            None => hash_file(&dir.join(rel))
+                .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", rel.display())))?,
+        };
         let path = rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/");
         out.push(FileEntry { path, bytes, sha256 });
     }

@@ -6,6 +6,7 @@
 
 pub mod archive;
 pub mod episode;
+pub mod hashed;
 pub mod hdf5;
 pub mod job;
 pub mod jsonl;

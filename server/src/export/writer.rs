@@ -35,11 +35,28 @@ pub enum ExportError {
     Other(String),
 }
 
+/// A file a writer produced: its path relative to the output directory, and its size and
+/// SHA-256 when the writer hashed it as it wrote it ([`super::hashed::HashedFile`]); the
+/// manifest hashes the others.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WrittenFile {
+    /// Relative path.
+    pub path: PathBuf,
+    /// Size and SHA-256 (hex), if known.
+    pub hashed: Option<(u64, String)>,
+}
+
+impl From<PathBuf> for WrittenFile {
+    fn from(path: PathBuf) -> WrittenFile {
+        WrittenFile { path, hashed: None }
+    }
+}
+
 /// A format writer: receives the episodes in export order, then completes the dataset.
 pub trait FormatWriter: Send {
     /// Writes one episode.
     fn episode(&mut self, ctx: &ExportContext, ep: &ExportEpisode) -> Result<(), ExportError>;
     /// Completes the dataset (tables, metadata, statistics) and returns every file written,
-    /// relative to the output directory, in a stable order.
-    fn finish(self: Box<Self>, ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError>;
+    /// in a stable order.
+    fn finish(self: Box<Self>, ctx: &ExportContext) -> Result<Vec<WrittenFile>, ExportError>;
 }

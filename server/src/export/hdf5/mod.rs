@@ -16,7 +16,7 @@ mod media;
 pub use annotations::{phase_per_frame, tier_name};
 
 use super::episode::{ExportContext, ExportEpisode};
-use super::writer::{ExportError, FormatWriter};
+use super::writer::{ExportError, FormatWriter, WrittenFile};
 use attrs::h5err;
 use hdf5::File;
 use media::Rows;
@@ -85,12 +85,12 @@ impl FormatWriter for AlohaWriter {
         }
     }
 
-    fn finish(self: Box<Self>, _ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError> {
+    fn finish(self: Box<Self>, _ctx: &ExportContext) -> Result<Vec<WrittenFile>, ExportError> {
         let mut files = self.files;
         files.sort_by_key(|f| {
             f.to_string_lossy().trim_start_matches("episode_").trim_end_matches(".hdf5").parse::<u64>().ok()
         });
-        Ok(files)
+        Ok(files.into_iter().map(WrittenFile::from).collect())
     }
 }
 

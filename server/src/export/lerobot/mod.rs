@@ -23,7 +23,7 @@ mod video;
 pub use video::EncoderConfig;
 
 use super::episode::{ExportContext, ExportEpisode};
-use super::writer::{ExportError, FormatWriter};
+use super::writer::{ExportError, FormatWriter, WrittenFile};
 use episodes::{Annotation, EpisodeRow};
 use info::{InfoOptions, Layout};
 use parquet::{Column, TableWriter};
@@ -224,7 +224,7 @@ impl FormatWriter for LeRobotWriter {
         Ok(())
     }
 
-    fn finish(mut self: Box<Self>, ctx: &ExportContext) -> Result<Vec<PathBuf>, ExportError> {
+    fn finish(mut self: Box<Self>, ctx: &ExportContext) -> Result<Vec<WrittenFile>, ExportError> {
         let Some(layout) = self.layout.clone() else {
             return Err(ExportError::Other("a LeRobot dataset needs at least one episode".into()));
         };
@@ -276,7 +276,7 @@ impl FormatWriter for LeRobotWriter {
         write_file(&abs, info::info_json(&layout, ctx, &opts).as_bytes())?;
         self.files.push(rel);
         self.files.sort();
-        Ok(self.files)
+        Ok(self.files.into_iter().map(WrittenFile::from).collect())
     }
 }
 
