@@ -6,6 +6,7 @@ use axum::http::{Method, StatusCode};
 use cairn::domain::Role;
 use common::{Auth, PASSWORD, TestApp};
 use serde_json::json;
+use std::sync::Arc;
 
 fn login_body(user: &str, password: &str) -> serde_json::Value {
     json!({"username": user, "password": password})
@@ -198,6 +199,69 @@ async fn login_is_rate_limited_per_account_and_per_address() {
         // The window passes.
         app.state.clock.advance(15 * 60_000 + 1);
         assert_eq!(app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await.status, StatusCode::OK);
+    }
+}
+
+/// Sends all `attempts` (username, password) at once through the API and returns how many
+/// got 401, 429 and 200.
+async fn burst(app: &Arc<TestApp>, attempts: Vec<(String, &'static str)>) -> (usize, usize, usize) {
+    let tasks: Vec<_> = attempts
+        .into_iter()
+        .map(|(user, password)| {
+            let app = Arc::clone(app);
+            tokio::spawn(
+                async move { app.post("/api/v1/session", &Auth::None, login_body(&user, password)).await.status },
+            )
+        })
+        .collect();
+    let (mut unauthorized, mut limited, mut ok) = (0, 0, 0);
+    for task in tasks {
+        match task.await.expect("task") {
+            StatusCode::UNAUTHORIZED => unauthorized += 1,
+            StatusCode::TOO_MANY_REQUESTS => limited += 1,
+            StatusCode::OK => ok += 1,
+            other => panic!("unexpected {other}"),
+        }
+    }
+    (unauthorized, limited, ok)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_burst_of_logins_cannot_pass_the_account_limit() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let mut config = db.config();
+        config.login_failures_per_account = 10;
+        config.login_failures_per_address = 10_000;
+        let app = Arc::new(TestApp::with_config(db, config).await);
+        app.user("ann", Role::Annotator).await;
+        let wrong = (0..100).map(|_| ("ann".to_owned(), "wrong password!")).collect();
+        // Exactly the limit get their password checked (401); the rest are refused unchecked.
+        assert_eq!(burst(&app, wrong).await, (10, 90, 0), "{backend}");
+        // The right password inside a later burst is refused like the wrong ones.
+        let mixed =
+            (0..40).map(|i| ("ann".to_owned(), if i % 4 == 0 { PASSWORD } else { "wrong password!" })).collect();
+        assert_eq!(burst(&app, mixed).await, (0, 40, 0), "{backend}");
+        // The window passes: one login, which clears the account's failures.
+        app.state.clock.advance(15 * 60_000 + 1);
+        assert_eq!(app.post("/api/v1/session", &Auth::None, login_body("ann", PASSWORD)).await.status, StatusCode::OK);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_burst_of_logins_cannot_pass_the_address_limit() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let mut config = db.config();
+        config.login_failures_per_account = 10_000;
+        config.login_failures_per_address = 10;
+        let app = Arc::new(TestApp::with_config(db, config).await);
+        app.user("bob", Role::Annotator).await;
+        // One address (every in-process request comes from "unknown"), 100 accounts.
+        let spray = (0..100).map(|i| (format!("user{i}"), "wrong password!")).collect();
+        assert_eq!(burst(&app, spray).await, (10, 90, 0), "{backend}");
+        let r = app.post("/api/v1/session", &Auth::None, login_body("bob", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{backend}: the address is blocked for everyone");
     }
 }
 

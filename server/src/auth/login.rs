@@ -3,6 +3,11 @@
 //! Failures are counted in the database over a sliding window, so every server process behind
 //! a load balancer sees the same counts. A blocked login is refused before the password is
 //! checked, so an attacker learns nothing from a correct guess while blocked.
+//!
+//! The check and the record are one atomic step: each attempt first reserves a failure row
+//! under the limits (`Store::reserve_login_attempt`), then the password is checked; a wrong
+//! password keeps the row, a success clears the account's rows. So a burst of concurrent
+//! attempts cannot all pass on the same low count: at most the limit are ever checked.
 
 use super::{password, secret};
 use crate::domain::User;
@@ -23,11 +28,17 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
     let config = &state.config;
     let now = state.clock.now_ms();
     let window_ms = i64::try_from(config.login_window.as_millis()).unwrap_or(i64::MAX);
-    let crate::db::LoginFailures { by_account, by_address } =
-        store.login_failures(username, client_addr, now - window_ms).await?;
-    if by_account >= i64::from(config.login_failures_per_account)
-        || by_address >= i64::from(config.login_failures_per_address)
-    {
+    let limited = store
+        .reserve_login_attempt(
+            username,
+            client_addr,
+            now,
+            now - window_ms,
+            i64::from(config.login_failures_per_account),
+            i64::from(config.login_failures_per_address),
+        )
+        .await?;
+    if let Some(crate::db::LoginFailures { by_account, by_address }) = limited {
         tracing::warn!(username, client_addr, by_account, by_address, "login rate limit reached");
         return Err(Error::RateLimited { retry_after_secs: config.login_window.as_secs() });
     }
@@ -41,7 +52,7 @@ pub async fn login(state: &AppState, username: &str, password: &str, client_addr
     let user = match user {
         Some(user) if ok && !user.disabled => user,
         _ => {
-            store.record_login_failure(username, client_addr, now).await?;
+            // The reservation made above is the failure's record.
             tracing::info!(username, client_addr, "failed login");
             return Err(Error::Unauthorized("invalid username or password".into()));
         }

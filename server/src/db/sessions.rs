@@ -1,7 +1,7 @@
 //! Browser sessions and the failed-login records that rate limiting counts.
 
 use super::accounts::{USER_COLUMNS, UserRow};
-use super::{Store, StoreError, with_pool};
+use super::{Backend, BeginWrite, Store, StoreError, with_pool};
 use crate::domain::User;
 
 /// A live session with its user.
@@ -127,6 +127,69 @@ impl Store {
             .fetch_one(pool)
             .await?
         }))
+    }
+
+    /// Checks the login limits and, when under both, records this attempt as a failure, in one
+    /// step: concurrent attempts are serialised per account and per address, so however many
+    /// arrive at once, at most the limit get past. The row is written before the password is
+    /// checked, because a count taken first and written after the slow hash lets a burst of
+    /// attempts all read the same low count.
+    ///
+    /// SQLite serialises the transaction with `BEGIN IMMEDIATE`. PostgreSQL takes two
+    /// transaction-scoped advisory locks, the account's then the address's (always in that
+    /// order, so two attempts cannot deadlock); a hash collision only serialises two unrelated
+    /// keys.
+    ///
+    /// `per_account` and `per_address` are the attempts allowed since `since_ms`. Returns
+    /// `None` when the attempt was recorded (the row stays if the password is wrong; a success
+    /// clears it with the account's other failures), or the counts that reached a limit, in
+    /// which case nothing was written.
+    pub async fn reserve_login_attempt(
+        &self,
+        username: &str,
+        client_addr: &str,
+        now_ms: i64,
+        since_ms: i64,
+        per_account: i64,
+        per_address: i64,
+    ) -> Result<Option<LoginFailures>, StoreError> {
+        // Two lock spaces (class ids), one for accounts and one for addresses; two statements so
+        // the order is certain.
+        let locks: Vec<(&str, &str)> = match self.backend {
+            Backend::Sqlite(_) => Vec::new(),
+            Backend::Postgres(_) => vec![
+                ("select pg_advisory_xact_lock(1819242353, hashtext($1))", username),
+                ("select pg_advisory_xact_lock(1819242354, hashtext($1))", client_addr),
+            ],
+        };
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            for &(lock, key) in &locks {
+                sqlx::query(lock).bind(key).execute(&mut *tx).await?;
+            }
+            let counts: LoginFailures = sqlx::query_as(
+                "select \
+                   (select count(*) from login_failures where username = $1 and at_ms >= $3) as by_account, \
+                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3) as by_address",
+            )
+            .bind(username)
+            .bind(client_addr)
+            .bind(since_ms)
+            .fetch_one(&mut *tx)
+            .await?;
+            if counts.by_account >= per_account || counts.by_address >= per_address {
+                tx.rollback().await?;
+                return Ok(Some(counts));
+            }
+            sqlx::query("insert into login_failures (username, client_addr, at_ms) values ($1, $2, $3)")
+                .bind(username)
+                .bind(client_addr)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+        });
+        Ok(None)
     }
 
     /// Forgets an account's failures after a successful login, and every record older than
