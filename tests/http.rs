@@ -264,3 +264,46 @@ async fn page_titles_are_plain_text() {
         assert!(!title.contains('<') && title.len() < 120, "{path}: <title>{title}</title>");
     }
 }
+
+#[tokio::test]
+async fn login_never_redirects_off_site() {
+    let app = TestApp::new(common::sqlite()).await;
+    app.user("ann", Role::Annotator).await;
+    // `next` as it arrives in the URL or the form (percent-encoded once by the client).
+    let bypasses = [
+        "%2F%09%2Fevil.example",
+        "%2F%0A%2Fevil.example",
+        "%2F%2Fevil.example",
+        "%2F%5Cevil.example",
+        "%5C%5Cevil.example",
+        "%2F%252F%2Fevil.example",
+        "%2F%255Cevil.example",
+        "%2F%2509%2Fevil.example",
+        "https%3A%2F%2Fevil.example",
+        "javascript%3Aalert(1)",
+        "%2F%C2%A0%2Fevil.example",
+        "%2F%E3%80%80%2Fevil.example",
+        "%09%2F%2Fevil.example",
+    ];
+    let login_form =
+        |next: &str| format!("username=ann&password={}&next={next}", common::PASSWORD.replace(' ', "+")).into_bytes();
+    let form = "application/x-www-form-urlencoded";
+    for next in bypasses {
+        let r = app.raw(Method::POST, "/login", &Auth::None, Some(login_form(next)), form).await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{next}: {}", r.text());
+        assert_eq!(r.header("location"), Some("/projects"), "POST /login with next={next}");
+        // Already logged in, the login page sends the user straight on: to the same place.
+        let cookie = Auth::Cookie(r.session_cookie().expect("cookie"));
+        let r = app.get(&format!("/login?next={next}"), &cookie).await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER);
+        assert_eq!(r.header("location"), Some("/projects"), "GET /login?next={next}");
+        // The form does not carry it on either.
+        let r = app.get(&format!("/login?next={next}"), &Auth::None).await;
+        assert!(r.text().contains("name=\"next\" value=\"/projects\""), "{next}");
+    }
+    // A path on this site is still followed.
+    let r = app.raw(Method::POST, "/login", &Auth::None, Some(login_form("%2Fprojects%2F3%3Fx%3D1")), form).await;
+    assert_eq!(r.header("location"), Some("/projects/3?x=1"));
+    let cookie = Auth::Cookie(r.session_cookie().expect("cookie"));
+    assert_eq!(app.get("/login?next=/account", &cookie).await.header("location"), Some("/account"));
+}

@@ -12,7 +12,10 @@ mod projects;
 mod protocol;
 mod protocol_form;
 mod reconcile;
+mod redirect;
 mod sparkline;
+
+pub use redirect::safe_next;
 
 use crate::auth::CurrentUser;
 use crate::domain::Role;
@@ -131,13 +134,6 @@ pub fn login_redirect(next: &str) -> Response {
     (StatusCode::SEE_OTHER, [(LOCATION, target)]).into_response()
 }
 
-/// `next` if it is a path on this site, else `/projects`: an open redirect would let a
-/// phishing link bounce users to another site after they log in.
-pub fn safe_next(next: &str) -> &str {
-    let local = next.starts_with('/') && !next.starts_with("//") && !next.contains('\\') && !next.contains("://");
-    if local && next != "/login" && !next.starts_with("/login?") { next } else { "/projects" }
-}
-
 /// Percent-encodes everything but unreserved characters and `/`.
 pub fn encode_component(s: &str) -> String {
     s.bytes()
@@ -184,14 +180,5 @@ mod tests {
         assert_eq!(fmt_ms(0), "1970-01-01 00:00 UTC");
         assert_eq!(fmt_ms(1_765_539_480_000), "2025-12-12 11:38 UTC");
         assert_eq!(fmt_ms(951_782_400_000), "2000-02-29 00:00 UTC");
-    }
-
-    #[test]
-    fn next_must_be_local() {
-        assert_eq!(safe_next("/projects/3"), "/projects/3");
-        assert_eq!(safe_next("//evil.example"), "/projects");
-        assert_eq!(safe_next("https://evil.example"), "/projects");
-        assert_eq!(safe_next("/\\evil.example"), "/projects");
-        assert_eq!(safe_next("/login?next=/x"), "/projects");
     }
 }
