@@ -118,3 +118,49 @@ async fn internal_errors_show_no_details() {
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.text());
     assert!(!r.text().to_lowercase().contains("pool"), "{}", r.text());
 }
+
+#[tokio::test]
+async fn a_body_that_is_not_a_json_object_is_422_on_every_json_route() {
+    let (app, auth) = lead_app().await;
+    let bodies: [(&[u8], &str); 6] = [
+        (b"[\"x\"]", "an array"),
+        (b" [\"Q\", \"cloth\"]", "an array"),
+        (b"\"x\"", "a string"),
+        (b"7", "a number"),
+        (b"true", "a boolean"),
+        (b"null", "null"),
+    ];
+    // A token, a project, a password change, a login: structs that serde would fill from an
+    // array, and `draft`, which takes any JSON value.
+    let routes = [
+        (Method::POST, "/api/v1/me/tokens"),
+        (Method::POST, "/api/v1/projects"),
+        (Method::POST, "/api/v1/me/password"),
+        (Method::POST, "/api/v1/session"),
+        (Method::PUT, "/api/v1/assignments/1/draft"),
+    ];
+    for (method, path) in routes {
+        for (body, kind) in bodies {
+            let r = app.raw(method.clone(), path, &auth, Some(body.to_vec()), "application/json").await;
+            assert_shape(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid_field");
+            let err = &r.json()["error"];
+            assert_eq!(err["field"], "body", "{path}: {}", r.text());
+            assert!(
+                err["message"].as_str().is_some_and(|m| m.contains("must be a JSON object") && m.contains(kind)),
+                "{path} {}: {}",
+                String::from_utf8_lossy(body),
+                r.text()
+            );
+        }
+    }
+    // Nothing was created from the arrays.
+    let tokens = app.get("/api/v1/me/tokens", &auth).await.json();
+    assert_eq!(tokens.as_array().map(Vec::len), Some(0), "{tokens}");
+    assert_eq!(app.get("/api/v1/projects", &auth).await.json().as_array().map(Vec::len), Some(0));
+    // Malformed JSON that is not an object is still a 400 with its position, and an object
+    // still works.
+    let r = app.raw(Method::POST, "/api/v1/projects", &auth, Some(b"[\"x\",".to_vec()), "application/json").await;
+    assert_shape(&r, StatusCode::BAD_REQUEST, "bad_request");
+    let r = app.post("/api/v1/projects", &auth, json!({"name": "Q", "task_type": "cloth"})).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.text());
+}
