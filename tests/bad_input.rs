@@ -164,3 +164,37 @@ async fn a_body_that_is_not_a_json_object_is_422_on_every_json_route() {
     let r = app.post("/api/v1/projects", &auth, json!({"name": "Q", "task_type": "cloth"})).await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.text());
 }
+
+#[tokio::test]
+async fn upload_and_import_check_batch_and_dt_as_the_cli_does() {
+    let (app, auth) = lead_app().await;
+    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"]
+        .as_i64()
+        .expect("id");
+    let upload = format!("/api/v1/projects/{p}/episodes");
+    for (fields, field, says) in [
+        (vec![("batch", "")], "batch", "must be 1 to 100 characters"),
+        (vec![("batch", "  ")], "batch", "must be 1 to 100 characters"),
+        (vec![("dt", "1e300")], "dt", "got 1e300"),
+        (vec![("dt", "nan")], "dt", "got NaN"),
+        (vec![("dt", "1e-7")], "dt", "got 1e-7"),
+        (vec![("dt", "fast")], "dt", "is not a number"),
+    ] {
+        let (body, ct) = common::multipart(&fields, "x.hdf5", b"not read");
+        let r = app.raw(Method::POST, &upload, &auth, Some(body), &ct).await;
+        assert_shape(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid_field");
+        let err = &r.json()["error"];
+        assert_eq!(err["field"], field, "{fields:?}: {}", r.text());
+        assert!(err["message"].as_str().is_some_and(|m| m.contains(says)), "{fields:?}: {}", r.text());
+    }
+    let import = format!("/api/v1/projects/{p}/import");
+    for (body, field) in [
+        (json!({"path": "x", "dt": 1e300}), "dt"),
+        (json!({"path": "x", "dt": 0}), "dt"),
+        (json!({"path": "x", "batch": ""}), "batch"),
+    ] {
+        let r = app.post(&import, &auth, body.clone()).await;
+        assert_shape(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid_field");
+        assert_eq!(r.json()["error"]["field"], field, "{body}: {}", r.text());
+    }
+}

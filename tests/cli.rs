@@ -196,3 +196,39 @@ fn serve_answers_over_tcp_and_stops_on_sigterm() {
     assert!(status.success(), "graceful exit expected, got {status}: {rest}");
     assert!(rest.contains("shut down cleanly"), "{rest}");
 }
+
+#[tokio::test]
+async fn ingest_applies_the_apis_checks_to_batch_and_dt() {
+    for db in common::backends().await {
+        ok(&db, &["project", "create", "Arms", "--task-type", "bimanual"]);
+        let fixture = common::fixtures().join("aloha_raw.hdf5").display().to_string();
+        let ingest = |batch: &str, dt: &str| {
+            let args = ["ingest", "--project", "Arms", "--batch", batch, "--dt", dt, fixture.as_str()];
+            cairn(&db, &args)
+        };
+        for (batch, dt, flag, says) in [
+            ("", "0.02", "--batch", "must be 1 to 100 characters"),
+            ("   ", "0.02", "--batch", "must be 1 to 100 characters"),
+            ("a\tb", "0.02", "--batch", "without control characters"),
+            ("b", "1e300", "--dt", "from 0.000001 up to (not including) 10, got 1e300"),
+            ("b", "nan", "--dt", "got NaN"),
+            ("b", "0", "--dt", "got 0"),
+            ("b", "-0.02", "--dt", "got -0.02"),
+            ("b", "fast", "--dt", "\"fast\" is not a number"),
+        ] {
+            let out = ingest(batch, dt);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success(), "--batch {batch:?} --dt {dt} accepted: {stderr}");
+            assert!(stderr.contains(flag) && stderr.contains(says), "--batch {batch:?} --dt {dt}: {stderr}");
+        }
+        let store = db.store().await;
+        let project = store.project_by_name("Arms").await.expect("project");
+        assert_eq!(store.list_episodes(project.id, None, 10, 0).await.expect("episodes").1, 0, "nothing stored");
+        // Accepted values are stored as the API stores them: the batch trimmed.
+        let out = ingest("  day 3 ", "0.05");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let (episodes, _) = store.list_episodes(project.id, None, 10, 0).await.expect("episodes");
+        assert_eq!(episodes.iter().map(|e| e.batch.as_str()).collect::<Vec<_>>(), ["day 3"]);
+        assert_eq!(episodes[0].duration_ns % 50_000_000, 0, "rows 0.05 s apart");
+    }
+}

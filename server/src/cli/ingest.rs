@@ -18,11 +18,11 @@ pub struct IngestArgs {
     /// Project name or id.
     #[arg(long)]
     pub project: String,
-    /// Batch to put the episodes in (created when new).
-    #[arg(long, default_value = "default")]
+    /// Batch to put the episodes in (created when new; checked and trimmed as the API does).
+    #[arg(long, default_value = "default", value_parser = parse_batch)]
     pub batch: String,
-    /// Seconds between rows for ALOHA files (implicit timeline).
-    #[arg(long, default_value_t = 0.02)]
+    /// Seconds between rows for ALOHA files (implicit timeline; the API's bounds).
+    #[arg(long, default_value = "0.02", value_parser = parse_dt, allow_negative_numbers = true)]
     pub dt: f64,
     /// ALOHA JPEGs are true RGB (not written by OpenCV from RGB arrays): no red/blue swap.
     #[arg(long)]
@@ -30,6 +30,16 @@ pub struct IngestArgs {
     /// Files or folders (searched recursively for *.hdf5 and *.h5).
     #[arg(required = true)]
     pub paths: Vec<PathBuf>,
+}
+
+// The API's own checks (`crate::domain::validate`), so the command line cannot store what the
+// API refuses; clap prints the message with the flag and exits before anything is opened.
+fn parse_batch(text: &str) -> Result<String, String> {
+    crate::domain::batch_name(text).map_err(|e| e.message)
+}
+
+fn parse_dt(text: &str) -> Result<f64, String> {
+    crate::domain::parse_row_interval(text).map_err(|e| e.message)
 }
 
 /// Runs `cairn ingest`.

@@ -27,4 +27,7 @@ pub use episode::{Batch, Camera, EpisodeDetail, EpisodeSummary, Stream};
 pub use model::{ApiToken, Member, Project, User};
 pub use role::Role;
 pub use task_type::TaskType;
-pub use validate::{FieldError, validate_batch_name, validate_password, validate_project_name, validate_username};
+pub use validate::{
+    FieldError, batch_name, parse_row_interval, validate_batch_name, validate_password, validate_project_name,
+    validate_row_interval, validate_username,
+};

@@ -73,6 +73,38 @@ pub fn validate_batch_name(batch: &str) -> Result<(), FieldError> {
     Ok(())
 }
 
+/// A batch name as given by the API or `cairn ingest --batch`, checked and trimmed: the form
+/// it is stored in.
+pub fn batch_name(batch: &str) -> Result<String, FieldError> {
+    validate_batch_name(batch)?;
+    Ok(batch.trim().to_owned())
+}
+
+/// Bounds of an ALOHA file's row interval (`dt`), seconds. The lower bound keeps the interval
+/// at least a whole nanosecond (timelines are integer nanoseconds); the upper bound is far
+/// beyond any recorder and keeps `rows × dt` well inside `i64` nanoseconds.
+pub const ROW_INTERVAL_SECS: std::ops::Range<f64> = 1e-6..10.0;
+
+/// The row interval of an ALOHA file (`dt`, seconds between rows), from the API's upload
+/// form, its import body or `cairn ingest --dt`: finite, at least 1 µs, below 10 s.
+pub fn validate_row_interval(dt_secs: f64) -> Result<(), FieldError> {
+    if ROW_INTERVAL_SECS.contains(&dt_secs) {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            "dt",
+            format!("must be a number of seconds from 0.000001 up to (not including) 10, got {dt_secs:?}"),
+        ))
+    }
+}
+
+/// [`validate_row_interval`] of a text value (a form field, a command-line argument).
+pub fn parse_row_interval(text: &str) -> Result<f64, FieldError> {
+    let dt_secs = text.trim().parse::<f64>().map_err(|_| FieldError::new("dt", format!("{text:?} is not a number")))?;
+    validate_row_interval(dt_secs)?;
+    Ok(dt_secs)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,6 +117,24 @@ mod tests {
         assert!(validate_batch_name(&"b".repeat(101)).is_err());
         let err = validate_batch_name("a\nb").expect_err("control character");
         assert_eq!(err.field, "batch");
+    }
+
+    #[test]
+    fn trimmed_batch_names() {
+        assert_eq!(batch_name("  day 3 ").as_deref(), Ok("day 3"));
+        assert!(batch_name("").is_err());
+    }
+
+    #[test]
+    fn row_intervals() {
+        assert_eq!(parse_row_interval(" 0.02 "), Ok(0.02));
+        assert!(parse_row_interval("0.000001").is_ok());
+        for bad in ["0", "-0.02", "1e-7", "10", "1e300", "nan", "NaN", "inf", "-inf", "", "fast"] {
+            let err = parse_row_interval(bad).expect_err(bad);
+            assert_eq!(err.field, "dt", "{bad}");
+        }
+        assert!(parse_row_interval("nan").expect_err("nan").message.contains("got NaN"));
+        assert!(parse_row_interval("fast").expect_err("text").message.contains("is not a number"));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::domain::{Batch, EpisodeDetail, EpisodeSummary, validate_batch_name};
+use crate::domain::{Batch, EpisodeDetail, EpisodeSummary, batch_name, parse_row_interval, validate_row_interval};
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::error::ErrorBody;
@@ -126,9 +126,7 @@ impl IngestReport {
 
 fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, Error> {
     let dt_secs = dt.unwrap_or(0.02);
-    if !(dt_secs.is_finite() && dt_secs > 0.0 && dt_secs < 10.0) {
-        return Err(Error::invalid("dt", "must be a number of seconds between 0 and 10"));
-    }
+    validate_row_interval(dt_secs)?;
     Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, ..ReadOptions::default() })
 }
 
@@ -177,11 +175,7 @@ async fn receive_and_ingest(
             Some("batch") => batch = field.text().await.map_err(|e| multipart_error(&e))?,
             Some("dt") => {
                 let text = field.text().await.map_err(|e| multipart_error(&e))?;
-                dt = Some(
-                    text.trim()
-                        .parse::<f64>()
-                        .map_err(|_| Error::invalid("dt", format!("{text:?} is not a number")))?,
-                );
+                dt = Some(parse_row_interval(&text)?);
             }
             Some("file") => {
                 let file_name = field
@@ -210,10 +204,9 @@ async fn receive_and_ingest(
         }
     }
     let name = name.ok_or_else(|| Error::invalid("file", "the form has no file field"))?;
-    validate_batch_name(&batch)?;
     let req = Request {
         project_id,
-        batch: batch.trim().to_owned(),
+        batch: batch_name(&batch)?,
         path: temp.to_path_buf(),
         source_name: name,
         created_by: Some(user.user.id),
@@ -257,8 +250,7 @@ pub async fn import(
     ApiJson(req): ApiJson<ImportRequest>,
 ) -> Result<Json<IngestReport>, Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
-    let batch = req.batch.unwrap_or_else(|| "default".into());
-    validate_batch_name(&batch)?;
+    let batch = batch_name(req.batch.as_deref().unwrap_or("default"))?;
     let options = read_options(&state, req.dt)?;
     let root = resolve_import(&state.config.import_roots, &req.path).map_err(|e| match e {
         ImportPathError::Disabled => Error::Forbidden(e.to_string()),
@@ -269,7 +261,7 @@ pub async fn import(
     for file in files {
         let req = Request {
             project_id: id,
-            batch: batch.trim().to_owned(),
+            batch: batch.clone(),
             source_name: source_name(&root, &file),
             path: file,
             created_by: Some(user.user.id),
