@@ -307,3 +307,107 @@ async fn login_never_redirects_off_site() {
     let cookie = Auth::Cookie(r.session_cookie().expect("cookie"));
     assert_eq!(app.get("/login?next=/account", &cookie).await.header("location"), Some("/account"));
 }
+
+/// A real server over TCP on a free port, with `tune` applied to its configuration. The app
+/// keeps the database alive; dropping the sender stops the server.
+async fn tcp_server(
+    tune: impl FnOnce(&mut cairn::config::Config),
+) -> (TestApp, std::net::SocketAddr, tokio::sync::oneshot::Sender<()>) {
+    let db = common::sqlite();
+    let mut config = db.config();
+    tune(&mut config);
+    let app = TestApp::with_config(db, config).await;
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    tokio::spawn(cairn::serve::serve_on(app.state.clone(), listener, async move {
+        let _ = stopped.await;
+    }));
+    (app, addr, stop)
+}
+
+/// Everything the server sends until it closes the connection; panics if it is still open
+/// after `within` (a guard against hanging, not a timing measurement).
+async fn until_closed(conn: &mut tokio::net::TcpStream, within: std::time::Duration) -> String {
+    use tokio::io::AsyncReadExt;
+    let mut got = Vec::new();
+    match tokio::time::timeout(within, conn.read_to_end(&mut got)).await {
+        Ok(Ok(_)) => {}
+        Ok(Err(e)) => assert_eq!(e.kind(), std::io::ErrorKind::ConnectionReset, "{e}"),
+        Err(_) => panic!("the server kept the connection open for {within:?}: {}", String::from_utf8_lossy(&got)),
+    }
+    String::from_utf8_lossy(&got).into_owned()
+}
+
+async fn connect_and_send(addr: std::net::SocketAddr, bytes: &[u8]) -> tokio::net::TcpStream {
+    use tokio::io::AsyncWriteExt;
+    let mut conn = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    conn.write_all(bytes).await.expect("write");
+    conn
+}
+
+const GUARD: std::time::Duration = std::time::Duration::from_secs(10);
+
+#[tokio::test]
+async fn unfinished_headers_and_idle_keep_alive_are_cut_off_by_the_header_timeout() {
+    let timeout = std::time::Duration::from_millis(500);
+    let (_app, addr, _stop) = tcp_server(|c| c.http_header_read_timeout = timeout).await;
+    // Half a request header, then nothing: closed without an answer.
+    let started = std::time::Instant::now();
+    let mut slow = connect_and_send(addr, b"GET /healthz HTTP/1.1\r\nHost: x\r\n").await;
+    assert_eq!(until_closed(&mut slow, GUARD).await, "");
+    assert!(started.elapsed() >= timeout, "closed by the timeout, not before it");
+    // A finished request is answered, and the idle keep-alive connection is closed after it.
+    let mut kept = connect_and_send(addr, b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n").await;
+    let got = until_closed(&mut kept, GUARD).await;
+    assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+}
+
+#[tokio::test]
+async fn a_stalled_request_body_is_cut_off_by_the_idle_timeout() {
+    let (_app, addr, _stop) = tcp_server(|c| {
+        c.http_header_read_timeout = std::time::Duration::from_secs(60);
+        c.http_idle_timeout = std::time::Duration::from_millis(500);
+    })
+    .await;
+    let head = format!(
+        "POST /api/v1/session HTTP/1.1\r\nHost: {addr}\r\nOrigin: http://{addr}\r\n\
+         Content-Type: application/json\r\nContent-Length: 100\r\n\r\n{{\"username\": "
+    );
+    let mut conn = connect_and_send(addr, head.as_bytes()).await;
+    let got = until_closed(&mut conn, GUARD).await;
+    assert!(got.starts_with("HTTP/1.1 400"), "answered, then closed: {got}");
+}
+
+#[tokio::test]
+async fn slow_clients_cannot_take_more_than_the_connection_cap() {
+    let cap = 8;
+    let (_app, addr, _stop) = tcp_server(|c| {
+        c.http_header_read_timeout = std::time::Duration::from_secs(60);
+        c.http_max_connections = cap;
+    })
+    .await;
+    let request = b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
+    let half = b"GET /healthz HTTP/1.1\r\nHost: x\r\n";
+    // cap - 1 slow clients hold connections: a normal request is still served.
+    let mut slow = Vec::new();
+    for _ in 0..cap - 1 {
+        slow.push(connect_and_send(addr, half).await);
+    }
+    let got = until_closed(&mut connect_and_send(addr, request).await, GUARD).await;
+    assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+    // One more slow client fills the cap: the next request waits (accepted in order)...
+    slow.push(connect_and_send(addr, half).await);
+    let mut waiting = connect_and_send(addr, request).await;
+    let early = tokio::time::timeout(std::time::Duration::from_millis(500), async {
+        use tokio::io::AsyncReadExt;
+        let mut byte = [0u8; 1];
+        waiting.read(&mut byte).await
+    })
+    .await;
+    assert!(early.is_err(), "served over the cap: {early:?}");
+    // ...until a slot frees: a slow client gives up and the waiting request is served.
+    drop(slow.remove(0));
+    let got = until_closed(&mut waiting, GUARD).await;
+    assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+}

@@ -36,6 +36,13 @@ pub struct Config {
     pub login_window: Duration,
     /// Largest request body accepted by JSON and form routes.
     pub max_body_bytes: usize,
+    /// Time a client has to send a request's complete headers, counted from the connection's
+    /// start or the end of the previous response (so it also ends idle keep-alive connections).
+    pub http_header_read_timeout: Duration,
+    /// A request whose body sends nothing for this long is cut off.
+    pub http_idle_timeout: Duration,
+    /// Connections served at once; further clients wait in the listen backlog.
+    pub http_max_connections: usize,
     /// Connections in the database pool.
     pub db_max_connections: u32,
     /// Emit logs as JSON lines instead of text.
@@ -66,6 +73,9 @@ impl std::fmt::Debug for Config {
             .field("session_idle", &self.session_idle)
             .field("session_absolute", &self.session_absolute)
             .field("max_body_bytes", &self.max_body_bytes)
+            .field("http_header_read_timeout", &self.http_header_read_timeout)
+            .field("http_idle_timeout", &self.http_idle_timeout)
+            .field("http_max_connections", &self.http_max_connections)
             .field("import_roots", &self.import_roots)
             .field("max_upload_bytes", &self.max_upload_bytes)
             .field("ingest_limits", &self.ingest_limits)
@@ -116,6 +126,12 @@ pub struct FileConfig {
     pub login_window_secs: Option<u64>,
     /// See [`Config::max_body_bytes`].
     pub max_body_bytes: Option<usize>,
+    /// Seconds; see [`Config::http_header_read_timeout`].
+    pub http_header_read_timeout_secs: Option<u64>,
+    /// Seconds; see [`Config::http_idle_timeout`].
+    pub http_idle_timeout_secs: Option<u64>,
+    /// See [`Config::http_max_connections`].
+    pub http_max_connections: Option<usize>,
     /// See [`Config::db_max_connections`].
     pub db_max_connections: Option<u32>,
     /// See [`Config::log_json`].
@@ -183,6 +199,9 @@ impl Config {
             login_failures_per_address: file.login_failures_per_address.unwrap_or(50),
             login_window: secs(file.login_window_secs, 15 * 60),
             max_body_bytes: file.max_body_bytes.unwrap_or(1024 * 1024),
+            http_header_read_timeout: secs(file.http_header_read_timeout_secs, 10),
+            http_idle_timeout: secs(file.http_idle_timeout_secs, 60),
+            http_max_connections: file.http_max_connections.unwrap_or(4096),
             db_max_connections: file.db_max_connections.unwrap_or(16),
             log_json: over.log_json.or(file.log_json).unwrap_or(false),
             import_roots: file.import_roots.unwrap_or_default(),
@@ -199,6 +218,12 @@ impl Config {
         };
         if config.session_idle > config.session_absolute {
             bail!("session_idle_secs must not exceed session_absolute_secs");
+        }
+        if config.http_header_read_timeout.is_zero() || config.http_idle_timeout.is_zero() {
+            bail!("http_header_read_timeout_secs and http_idle_timeout_secs must be at least 1");
+        }
+        if !(1..=1 << 20).contains(&config.http_max_connections) {
+            bail!("http_max_connections must be from 1 to 1048576, got {}", config.http_max_connections);
         }
         Ok(config)
     }
@@ -237,6 +262,19 @@ mod tests {
         assert!(toml::from_str::<FileConfig>("listne = \"x\"").is_err());
         let over = Overrides { database_url: Some("mysql://x".into()), ..Default::default() };
         assert!(Config::resolve(over, FileConfig::default()).is_err());
+    }
+
+    #[test]
+    fn http_limits_have_defaults_and_refuse_zero() {
+        let c = Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
+        assert_eq!(c.http_header_read_timeout, Duration::from_secs(10));
+        assert_eq!(c.http_idle_timeout, Duration::from_secs(60));
+        assert_eq!(c.http_max_connections, 4096);
+        for bad in ["http_header_read_timeout_secs = 0", "http_idle_timeout_secs = 0", "http_max_connections = 0"] {
+            let file: FileConfig = toml::from_str(bad).expect("toml");
+            let err = Config::resolve(Overrides::default(), file).expect_err(bad).to_string();
+            assert!(err.contains(bad.split(' ').next().unwrap_or_default()), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -3,7 +3,6 @@
 use crate::config::{Config, redact_url};
 use crate::db::Store;
 use crate::state::AppState;
-use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::net::TcpListener;
 
@@ -18,14 +17,16 @@ pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
 }
 
 /// Serves `state` on `listener` until `shutdown` resolves, then finishes in-flight requests.
+/// Connections are served with the configured header-read and idle timeouts and connection
+/// cap (`crate::http::listen`).
 pub async fn serve_on(
     state: AppState,
     listener: TcpListener,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let janitor = tokio::spawn(janitor(state.clone()));
-    let app = crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
-    let result = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
+    let limits = crate::http::listen::Limits::of(&state.config);
+    let result = crate::http::listen::serve(listener, crate::http::router(state.clone()), limits, shutdown).await;
     janitor.abort();
     state.store.close().await;
     result.map_err(Into::into)

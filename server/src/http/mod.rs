@@ -13,6 +13,7 @@ pub mod error;
 pub mod extract;
 pub mod health;
 pub mod json;
+pub mod listen;
 pub mod metrics;
 pub mod pages;
 pub mod security;
