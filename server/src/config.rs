@@ -39,7 +39,8 @@ pub struct Config {
     /// Time a client has to send a request's complete headers, counted from the connection's
     /// start or the end of the previous response (so it also ends idle keep-alive connections).
     pub http_header_read_timeout: Duration,
-    /// A request whose body sends nothing for this long is cut off.
+    /// A request body that sends nothing, or a response the client does not read, for this
+    /// long ends the connection.
     pub http_idle_timeout: Duration,
     /// Connections served at once; further clients wait in the listen backlog.
     pub http_max_connections: usize,

@@ -8,8 +8,10 @@
 //!   complete headers within it, counted from the connection's start or from the end of the
 //!   previous response (hyper starts the timer as soon as it waits for the next request), so
 //!   the same timeout closes idle keep-alive connections;
-//! - an **idle timeout** on request bodies ([`Limits::idle`]): a body that delivers nothing for
-//!   that long fails with an error (the handler answers 400 and the connection closes);
+//! - an **idle timeout** ([`Limits::idle`]) wherever the server waits on the client mid-request:
+//!   a request body that delivers nothing for that long fails (the handler answers 400 and the
+//!   connection closes), and a response the client stops reading for that long ends the
+//!   connection ([`WriteDeadline`]);
 //! - a **connection cap** ([`Limits::max_connections`]): a permit is taken *before* `accept`,
 //!   so at the cap new connections wait in the kernel's listen backlog (no descriptor is used
 //!   for them) until a served connection closes. Waiting rather than refusing means a burst
@@ -23,9 +25,13 @@ use axum::extract::ConnectInfo;
 use hyper::body::Incoming;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::service::TowerToHyperService;
+use std::io;
 use std::net::SocketAddr;
+use std::pin::Pin;
 use std::sync::Arc;
+use std::task::{Context, Poll};
 use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, watch};
 use tower::ServiceExt;
@@ -126,7 +132,8 @@ async fn connection(
         });
     let mut builder = hyper::server::conn::http1::Builder::new();
     builder.timer(TokioTimer::new()).header_read_timeout(limits.header_read);
-    let conn = builder.serve_connection(TokioIo::new(stream), TowerToHyperService::new(service)).with_upgrades();
+    let io = TokioIo::new(WriteDeadline { inner: stream, idle: limits.idle, stalled: None });
+    let conn = builder.serve_connection(io, TowerToHyperService::new(service)).with_upgrades();
     let mut conn = std::pin::pin!(conn);
     let mut stopping = false;
     loop {
@@ -143,5 +150,107 @@ async fn connection(
                 conn.as_mut().graceful_shutdown();
             }
         }
+    }
+}
+
+/// A connection whose writes fail once they have been blocked for `idle`: a write is blocked
+/// only while the client's receive window is full, i.e. while the client is not reading. A
+/// slow but moving client resets the clock with every write that completes.
+struct WriteDeadline<T> {
+    inner: T,
+    idle: Duration,
+    /// Running while a write (or flush) is blocked.
+    stalled: Option<Pin<Box<tokio::time::Sleep>>>,
+}
+
+impl<T> WriteDeadline<T> {
+    /// Passes `result` on; a pending one arms (or polls) the stall timer.
+    fn watch<R>(&mut self, cx: &mut Context<'_>, result: Poll<io::Result<R>>) -> Poll<io::Result<R>> {
+        if result.is_ready() {
+            self.stalled = None;
+            return result;
+        }
+        let idle = self.idle;
+        let timer = self.stalled.get_or_insert_with(|| Box::pin(tokio::time::sleep(idle)));
+        match timer.as_mut().poll(cx) {
+            Poll::Ready(()) => Poll::Ready(Err(io::Error::new(io::ErrorKind::TimedOut, "the client stopped reading"))),
+            Poll::Pending => Poll::Pending,
+        }
+    }
+}
+
+impl<T: AsyncRead + Unpin> AsyncRead for WriteDeadline<T> {
+    fn poll_read(self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.get_mut().inner).poll_read(cx, buf)
+    }
+}
+
+impl<T: AsyncWrite + Unpin> AsyncWrite for WriteDeadline<T> {
+    fn poll_write(self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<io::Result<usize>> {
+        let this = self.get_mut();
+        let result = Pin::new(&mut this.inner).poll_write(cx, buf);
+        this.watch(cx, result)
+    }
+
+    fn poll_write_vectored(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        let this = self.get_mut();
+        let result = Pin::new(&mut this.inner).poll_write_vectored(cx, bufs);
+        this.watch(cx, result)
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.inner.is_write_vectored()
+    }
+
+    fn poll_flush(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        let this = self.get_mut();
+        let result = Pin::new(&mut this.inner).poll_flush(cx);
+        this.watch(cx, result)
+    }
+
+    fn poll_shutdown(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        let this = self.get_mut();
+        let result = Pin::new(&mut this.inner).poll_shutdown(cx);
+        this.watch(cx, result)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+    const GUARD: Duration = Duration::from_secs(10);
+
+    #[tokio::test]
+    async fn a_write_blocked_longer_than_idle_fails_and_a_slow_reader_does_not() {
+        // A 64-byte pipe stands in for a full TCP window.
+        let (server, client) = tokio::io::duplex(64);
+        let mut conn = WriteDeadline { inner: server, idle: Duration::from_millis(200), stalled: None };
+        let blocked = tokio::time::timeout(GUARD, conn.write_all(&[7; 1024])).await.expect("not stuck");
+        assert_eq!(blocked.map_err(|e| e.kind()), Err(io::ErrorKind::TimedOut), "nobody reads");
+
+        // A reader that keeps taking a little, more often than `idle`, is served to the end.
+        let (server, mut client2) = tokio::io::duplex(64);
+        let mut conn = WriteDeadline { inner: server, idle: Duration::from_millis(200), stalled: None };
+        let reader = tokio::spawn(async move {
+            let mut got = Vec::new();
+            let mut chunk = [0u8; 16];
+            loop {
+                tokio::time::sleep(Duration::from_millis(5)).await;
+                match client2.read(&mut chunk).await {
+                    Ok(0) | Err(_) => return got.len(),
+                    Ok(n) => got.extend_from_slice(&chunk[..n]),
+                }
+            }
+        });
+        tokio::time::timeout(GUARD, conn.write_all(&[7; 1024])).await.expect("not stuck").expect("written");
+        drop(conn);
+        assert_eq!(reader.await.expect("reader"), 1024);
+        drop(client); // kept open until here: the first write timed out, it was not refused
     }
 }
