@@ -1,4 +1,5 @@
-//! The HTTP layer: the router, its middleware stack, and small shared extractors.
+//! The HTTP layer: the router, its middleware stack, small shared extractors, and the
+//! connection loop that serves them ([`listen`]: timeouts and the connection cap).
 //!
 //! Layers, outermost first: [`security::harden`] (headers, API error shape) → request span
 //! (`tracing`, named by the matched route) → [`metrics::track`] → body limit → CSRF check →
