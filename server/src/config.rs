@@ -51,6 +51,12 @@ pub struct Config {
     pub ingest_exe: Option<PathBuf>,
     /// Whether ALOHA JPEGs carry OpenCV's red/blue swap (true for ALOHA's own recorders).
     pub aloha_jpeg_bgr: bool,
+    // --- Ingest limits and import roots (issue 15) ---
+    /// Import files with more than one hard link (off: such a file may be a link to a file
+    /// outside the import root).
+    pub import_allow_hard_links: bool,
+    /// Parser processes running at once in this process; further ingests queue.
+    pub ingest_max_parsers: usize,
 }
 
 impl std::fmt::Debug for Config {
@@ -70,6 +76,8 @@ impl std::fmt::Debug for Config {
             .field("max_upload_bytes", &self.max_upload_bytes)
             .field("ingest_limits", &self.ingest_limits)
             .field("aloha_jpeg_bgr", &self.aloha_jpeg_bgr)
+            .field("import_allow_hard_links", &self.import_allow_hard_links)
+            .field("ingest_max_parsers", &self.ingest_max_parsers)
             .finish_non_exhaustive()
     }
 }
@@ -134,6 +142,20 @@ pub struct FileConfig {
     pub ingest_exe: Option<PathBuf>,
     /// See [`Config::aloha_jpeg_bgr`].
     pub aloha_jpeg_bgr: Option<bool>,
+    // --- Ingest limits and import roots (issue 15) ---
+    /// See [`Config::import_allow_hard_links`].
+    pub import_allow_hard_links: Option<bool>,
+    /// See [`Config::ingest_max_parsers`] (default: the number of cores).
+    pub ingest_max_parsers: Option<usize>,
+    /// The shortest time limit of a parse, seconds, whatever the file's size.
+    pub ingest_min_timeout_secs: Option<u64>,
+    /// Seconds of parse time allowed per GB of file, on top of the minimum (capped by
+    /// `ingest_timeout_secs`).
+    pub ingest_timeout_secs_per_gb: Option<u64>,
+    /// Objects (groups and datasets) the audit of one file may visit.
+    pub ingest_max_objects: Option<u64>,
+    /// Links the audit of one file may follow.
+    pub ingest_max_links: Option<u64>,
 }
 
 impl FileConfig {
@@ -187,11 +209,24 @@ impl Config {
             log_json: over.log_json.or(file.log_json).unwrap_or(false),
             import_roots: file.import_roots.unwrap_or_default(),
             max_upload_bytes: file.max_upload_bytes.unwrap_or(16 << 30),
-            ingest_limits: crate::ingest::child::Limits {
-                memory_bytes: file.ingest_memory_mb.unwrap_or(4096) << 20,
-                cpu_secs: file.ingest_cpu_secs.unwrap_or(1200),
-                wall_secs: file.ingest_timeout_secs.unwrap_or(900),
+            ingest_limits: {
+                let d = crate::ingest::child::Limits::default();
+                crate::ingest::child::Limits {
+                    memory_bytes: file.ingest_memory_mb.map_or(d.memory_bytes, |m| m << 20),
+                    cpu_secs: file.ingest_cpu_secs.unwrap_or(d.cpu_secs),
+                    wall_secs: file.ingest_timeout_secs.unwrap_or(d.wall_secs),
+                    min_wall_secs: file.ingest_min_timeout_secs.unwrap_or(d.min_wall_secs),
+                    wall_secs_per_gb: file.ingest_timeout_secs_per_gb.unwrap_or(d.wall_secs_per_gb),
+                    max_objects: file.ingest_max_objects.unwrap_or(d.max_objects),
+                    max_links: file.ingest_max_links.unwrap_or(d.max_links),
+                    parent_pid: None,
+                }
             },
+            import_allow_hard_links: file.import_allow_hard_links.unwrap_or(false),
+            ingest_max_parsers: file
+                .ingest_max_parsers
+                .filter(|n| *n > 0)
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())),
             ingest_exe: file.ingest_exe,
             aloha_jpeg_bgr: file.aloha_jpeg_bgr.unwrap_or(true),
             data_dir,

@@ -38,12 +38,7 @@ impl AppState {
     /// State over an opened, migrated store; creates the media folders when missing.
     pub fn new(store: Store, config: Config) -> std::io::Result<AppState> {
         let media = Arc::new(LocalMedia::new(&config.data_dir)?);
-        let ingestor = Ingestor {
-            store: store.clone(),
-            media: media.clone(),
-            exe: crate::ingest::child::exe_path(config.ingest_exe.as_ref()),
-            limits: config.ingest_limits.clone(),
-        };
+        let ingestor = Ingestor::new(store.clone(), media.clone(), &config);
         let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
         Ok(AppState {
             store,

@@ -20,22 +20,82 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+
 use std::time::{Duration, Instant};
 
 /// Resource limits for one parse.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Limits {
-    /// Address-space limit, bytes.
+    /// Address-space limit, bytes (`ingest_memory_mb`).
     pub memory_bytes: u64,
-    /// CPU-time limit, seconds.
+    /// CPU-time limit, seconds (`ingest_cpu_secs`).
     pub cpu_secs: u64,
-    /// Wall-clock limit, seconds.
+    /// Wall-clock limit, seconds, however large the file (`ingest_timeout_secs`).
     pub wall_secs: u64,
+    /// Wall-clock time every file gets, seconds (`ingest_min_timeout_secs`).
+    #[serde(default = "default_min_wall")]
+    pub min_wall_secs: u64,
+    /// Wall-clock time per GB of file on top of the minimum (`ingest_timeout_secs_per_gb`).
+    #[serde(default = "default_wall_per_gb")]
+    pub wall_secs_per_gb: u64,
+    /// Objects the structure audit may visit (`ingest_max_objects`).
+    #[serde(default = "default_max_objects")]
+    pub max_objects: u64,
+    /// Links the structure audit may follow (`ingest_max_links`).
+    #[serde(default = "default_max_links")]
+    pub max_links: u64,
+    /// Set by the parent for the child: the process the child must not outlive.
+    #[serde(default)]
+    pub parent_pid: Option<i32>,
+}
+
+fn default_min_wall() -> u64 {
+    30
+}
+fn default_wall_per_gb() -> u64 {
+    60
+}
+fn default_max_objects() -> u64 {
+    10_000
+}
+fn default_max_links() -> u64 {
+    100_000
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { memory_bytes: 4 << 30, cpu_secs: 1200, wall_secs: 900 }
+        Limits {
+            memory_bytes: 4 << 30,
+            cpu_secs: 1200,
+            wall_secs: 900,
+            min_wall_secs: default_min_wall(),
+            wall_secs_per_gb: default_wall_per_gb(),
+            max_objects: default_max_objects(),
+            max_links: default_max_links(),
+            parent_pid: None,
+        }
+    }
+}
+
+impl Limits {
+    /// The wall-clock limit for a file of `bytes`: the minimum plus the per-GB allowance,
+    /// at most [`Limits::wall_secs`]. A file that makes libhdf5 loop, or declares far more
+    /// work than its size can hold, is stopped after about as long as an honest file of its
+    /// size takes, not after the flat maximum.
+    pub fn wall_for(&self, bytes: u64) -> u64 {
+        let per_gb = self.wall_secs_per_gb.saturating_mul(bytes.div_ceil(1_000_000)).div_ceil(1000);
+        self.min_wall_secs.saturating_add(per_gb).min(self.wall_secs)
+    }
+
+    /// How [`Limits::wall_for`] came about, for messages.
+    fn explain_wall(&self, bytes: u64) -> String {
+        format!(
+            "the time limit for a file of {}: ingest_min_timeout_secs = {} plus ingest_timeout_secs_per_gb = {} per GB, at most ingest_timeout_secs = {}",
+            h5::human_bytes(bytes),
+            self.min_wall_secs,
+            self.wall_secs_per_gb,
+            self.wall_secs
+        )
     }
 }
 
@@ -43,6 +103,9 @@ impl Default for Limits {
 #[serde(rename_all = "snake_case")]
 enum Line {
     Progress(Progress),
+    /// What the child starts doing (`reading /observations/qpos`), for the parent's messages
+    /// when the child is stopped or dies.
+    Phase(String),
     Manifest(Box<Manifest>),
     Error(String),
 }
@@ -50,46 +113,84 @@ enum Line {
 /// The HDF5 file signature (at offset 0 for files written by h5py and the C library).
 const HDF5_MAGIC: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
+/// Whether this process is a parser child that reports its phases on stdout.
+static REPORTING: AtomicBool = AtomicBool::new(false);
+
+/// Writes one protocol line on stdout (whole lines, under the stdout lock).
+fn say(line: &Line) {
+    if let Ok(json) = serde_json::to_string(line) {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{json}");
+        let _ = out.flush();
+    }
+}
+
+/// Tells the parent what the child starts doing (`reading /observations/qpos`), so that a
+/// child killed or crashed in the middle of it is reported with the dataset at fault. A no-op
+/// outside a parser child.
+pub fn phase(what: &str) {
+    if REPORTING.load(Ordering::Relaxed) {
+        say(&Line::Phase(what.to_owned()));
+    }
+}
+
 /// Parses `input` into `output` (the child's work). Public for the parse benchmark and tests.
 pub fn parse(
     input: &Path,
     output: &Path,
     opts: &ReadOptions,
+    limits: &Limits,
     on_progress: impl FnMut(Progress),
 ) -> Result<Manifest, IngestError> {
+    phase("opening the file (file-level)");
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
     if n < 8 || &head != HDF5_MAGIC {
-        return Err(IngestError::invalid("is not an HDF5 file (no HDF5 signature at its start)"));
+        return Err(IngestError::invalid("file-level: is not an HDF5 file (no HDF5 signature at its start)"));
     }
-    let file = hdf5::File::open(input)
-        .map_err(|e| IngestError::invalid(format!("cannot be opened as HDF5 (truncated or corrupt file): {e}")))?;
-    h5::audit(&file, opts.max_dataset_bytes)?;
+    let file = hdf5::File::open(input).map_err(|e| {
+        IngestError::invalid(format!("file-level: cannot be opened as HDF5 (truncated or corrupt file): {e}"))
+    })?;
+    phase("auditing the file's structure (file-level)");
+    let bounds = h5::AuditBounds {
+        max_bytes: opts.max_dataset_bytes,
+        max_objects: limits.max_objects,
+        max_links: limits.max_links,
+    };
+    h5::audit(&file, bounds)?;
     let src = Input::Hdf5 { path: input, file: &file };
     let source = sources()
         .into_iter()
         .find(|s| s.accepts(&src))
-        .ok_or_else(|| IngestError::invalid("matches no known layout: expected ALOHA (/observations), cairn.episode.v1 (format attribute) or flat (/timestamp)"))?;
+        .ok_or_else(|| IngestError::invalid("file-level: matches no known layout: expected ALOHA (/observations), cairn.episode.v1 (format attribute) or flat (/timestamp)"))?;
     let mut sink = Staging::new(output, on_progress);
     let facts = source.read(&src, opts, &mut sink)?;
+    phase("writing the alignments and the manifest (file-level)");
     sink.finish(facts)
+}
+
+/// Ends this process if `parent` is gone, and asks the kernel to kill it when the parent
+/// goes later (`PR_SET_PDEATHSIG`): a server killed with `kill -9` leaves no parser running
+/// unwatched. Done first thing in the child, with no unsafe code: the check after the
+/// `prctl` closes the window in which the parent died before it.
+fn tie_to_parent(parent: Option<i32>) {
+    let Some(parent) = parent else { return };
+    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
+    if rustix::process::getppid().map(rustix::process::Pid::as_raw_nonzero).map(|p| p.get()) != Some(parent) {
+        std::process::exit(3);
+    }
 }
 
 /// Entry point of `cairn internal parse-episode`: applies the limits, parses, reports.
 pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limits) -> std::process::ExitCode {
     use rlimit::Resource;
+    tie_to_parent(limits.parent_pid);
     let _ = Resource::AS.set(limits.memory_bytes, limits.memory_bytes);
     let _ = Resource::CPU.set(limits.cpu_secs, limits.cpu_secs);
     let _ = Resource::FSIZE.set(64 << 30, 64 << 30);
-    let stdout = Mutex::new(std::io::stdout());
-    let say = |line: &Line| {
-        if let (Ok(mut out), Ok(json)) = (stdout.lock(), serde_json::to_string(line)) {
-            let _ = writeln!(out, "{json}");
-            let _ = out.flush();
-        }
-    };
+    REPORTING.store(true, Ordering::Relaxed);
     let mut last = Instant::now();
-    let result = parse(input, output, opts, |p| {
+    let result = parse(input, output, opts, limits, |p| {
         if last.elapsed() > Duration::from_millis(200) {
             last = Instant::now();
             say(&Line::Progress(p));
@@ -108,17 +209,24 @@ pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limi
 }
 
 /// Runs the parser in a child process (blocking) and returns its manifest. `exe` is the
-/// `cairn` binary.
+/// `cairn` binary. The child is killed when `cancel` is set (the request was dropped), when
+/// the time limit for the file's size runs out ([`Limits::wall_for`]), and by the kernel when
+/// the calling thread or process dies.
 pub fn parse_in_child(
     exe: &Path,
     input: &Path,
     output: &Path,
     opts: &ReadOptions,
     limits: &Limits,
+    cancel: &AtomicBool,
     mut on_progress: impl FnMut(Progress),
 ) -> Result<Manifest, IngestError> {
+    let bytes = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let wall = limits.wall_for(bytes);
+    let mut for_child = limits.clone();
+    for_child.parent_pid = i32::try_from(std::process::id()).ok();
     let opts_json = serde_json::to_string(opts).map_err(|e| IngestError::Io(e.to_string()))?;
-    let limits_json = serde_json::to_string(limits).map_err(|e| IngestError::Io(e.to_string()))?;
+    let limits_json = serde_json::to_string(&for_child).map_err(|e| IngestError::Io(e.to_string()))?;
     let mut child = Command::new(exe)
         .args(["internal", "parse-episode", "--input"])
         .arg(input)
@@ -128,6 +236,7 @@ pub fn parse_in_child(
         .env("HDF5_PLUGIN_PRELOAD", "::")
         .env("HDF5_PLUGIN_PATH", "/nonexistent")
         .env("RUST_LOG", "error")
+        .env("RUST_BACKTRACE", "0")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -136,65 +245,93 @@ pub fn parse_in_child(
     let pid = child.id();
     let done = Arc::new(AtomicBool::new(false));
     let killed = Arc::new(AtomicBool::new(false));
-    let watchdog = {
-        let (done, killed) = (done.clone(), killed.clone());
-        let deadline = Instant::now() + Duration::from_secs(limits.wall_secs);
-        std::thread::spawn(move || {
-            while !done.load(Ordering::Relaxed) {
-                if Instant::now() > deadline {
-                    killed.store(true, Ordering::Relaxed);
-                    let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
-                    return;
+    let phase = Arc::new(Mutex::new(String::from("starting (file-level)")));
+    let stopped = std::thread::scope(|scope| {
+        let watchdog = {
+            let (done, killed) = (done.clone(), killed.clone());
+            let deadline = Instant::now() + Duration::from_secs(wall);
+            scope.spawn(move || {
+                while !done.load(Ordering::Relaxed) {
+                    let cancelled = cancel.load(Ordering::Relaxed);
+                    if cancelled || Instant::now() > deadline {
+                        killed.store(!cancelled, Ordering::Relaxed);
+                        let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+                        return cancelled;
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
                 }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        })
-    };
-    let stderr = child.stderr.take();
-    let stderr_thread = std::thread::spawn(move || stderr.map(stderr_tail).unwrap_or_default());
-    let mut outcome: Option<Result<Manifest, IngestError>> = None;
-    if let Some(out) = child.stdout.take() {
-        for line in BufReader::new(out).lines().map_while(Result::ok) {
-            match serde_json::from_str::<Line>(&line) {
-                Ok(Line::Progress(p)) => on_progress(p),
-                Ok(Line::Manifest(m)) => outcome = Some(Ok(*m)),
-                Ok(Line::Error(e)) => outcome = Some(Err(IngestError::Invalid(e))),
-                Err(_) => {}
+                false
+            })
+        };
+        let stderr = child.stderr.take();
+        let stderr_thread = scope.spawn(move || stderr.map(stderr_tail).unwrap_or_default());
+        let mut outcome: Option<Result<Manifest, IngestError>> = None;
+        if let Some(out) = child.stdout.take() {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                match serde_json::from_str::<Line>(&line) {
+                    Ok(Line::Progress(p)) => on_progress(p),
+                    Ok(Line::Phase(p)) => {
+                        if let Ok(mut cur) = phase.lock() {
+                            *cur = p;
+                        }
+                    }
+                    Ok(Line::Manifest(m)) => outcome = Some(Ok(*m)),
+                    Ok(Line::Error(e)) => outcome = Some(Err(IngestError::Invalid(e))),
+                    Err(_) => {}
+                }
             }
         }
+        let status = child.wait();
+        done.store(true, Ordering::Relaxed);
+        let cancelled = watchdog.join().unwrap_or(false);
+        let stderr_tail = stderr_thread.join().unwrap_or_default();
+        (outcome, status, cancelled, stderr_tail)
+    });
+    let (outcome, status, cancelled, stderr_tail) = stopped;
+    let during = phase.lock().map(|p| p.clone()).unwrap_or_default();
+    if cancelled {
+        return Err(IngestError::Io("the ingest was cancelled (the client went away)".into()));
     }
-    let status = child.wait();
-    done.store(true, Ordering::Relaxed);
-    let _ = watchdog.join();
-    let stderr_tail = stderr_thread.join().unwrap_or_default();
     if killed.load(Ordering::Relaxed) {
-        return Err(IngestError::Limit(format!("parsing took longer than {} s and was stopped", limits.wall_secs)));
+        return Err(IngestError::Limit(format!(
+            "parsing took longer than {wall} s and was stopped while {during} ({})",
+            limits.explain_wall(bytes)
+        )));
     }
     match (outcome, status) {
         (Some(Ok(m)), Ok(s)) if s.success() => Ok(m),
         (Some(Err(e)), _) => Err(e),
-        (_, Ok(s)) => {
-            use std::os::unix::process::ExitStatusExt;
-            let why = match s.signal() {
-                Some(9) => format!(
-                    "the parser was killed (CPU limit of {} s or memory limit of {} MiB)",
-                    limits.cpu_secs,
-                    limits.memory_bytes >> 20
-                ),
-                Some(24) => format!("the parser exceeded its CPU limit of {} s", limits.cpu_secs),
-                Some(sig) => format!("the parser crashed (signal {sig})"),
-                None => format!("the parser failed ({s})"),
-            };
-            let detail = stderr_tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_owned();
-            if detail.contains("memory allocation") || detail.contains("out of memory") {
-                return Err(IngestError::Limit(format!(
-                    "the parser ran out of its memory limit of {} MiB",
-                    limits.memory_bytes >> 20
-                )));
-            }
-            Err(IngestError::Limit(if detail.is_empty() { why } else { format!("{why}: {detail}") }))
-        }
+        (_, Ok(s)) => Err(IngestError::Limit(death_message(s, limits, &during, &stderr_tail))),
         (_, Err(e)) => Err(IngestError::Io(format!("waiting for the parser: {e}"))),
+    }
+}
+
+/// Why a child that ended without an answer ended, naming the limit and what it was doing.
+/// The last line of its standard error is no explanation ("note: run with RUST_BACKTRACE");
+/// only a recognised allocation failure is taken from it.
+fn death_message(s: std::process::ExitStatus, limits: &Limits, during: &str, stderr: &str) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    let mib = limits.memory_bytes >> 20;
+    let out_of_memory = stderr.contains("memory allocation of") || stderr.contains("out of memory");
+    if !stderr.trim().is_empty() {
+        tracing::debug!(stderr = %stderr, "parser child standard error");
+    }
+    match s.signal() {
+        _ if out_of_memory => {
+            format!("the parser ran out of its memory limit of {mib} MiB (ingest_memory_mb) while {during}")
+        }
+        Some(6) => format!(
+            "the parser aborted (signal 6) while {during}; with a corrupt file this is almost always the memory limit of {mib} MiB (ingest_memory_mb)"
+        ),
+        Some(9) => format!(
+            "the parser was killed (signal 9) while {during}: the CPU limit of {} s (ingest_cpu_secs) or the memory limit of {mib} MiB (ingest_memory_mb)",
+            limits.cpu_secs
+        ),
+        Some(24) => {
+            format!("the parser exceeded its CPU limit of {} s (ingest_cpu_secs) while {during}", limits.cpu_secs)
+        }
+        Some(sig) => format!("the parser crashed (signal {sig}) while {during}; the file is probably corrupt there"),
+        None => format!("the parser failed ({s}) while {during}"),
     }
 }
 

@@ -55,8 +55,23 @@ pub fn trim_jpeg<'a>(row: &'a [u8], path: &str, k: usize) -> Result<&'a [u8], In
     Ok(jpeg)
 }
 
-/// Announces a camera and streams all its frames into `sink`.
+/// Announces a camera and streams all its frames into `sink`. A refusal from the sink (a
+/// frame that does not decode, a size that changes) is prefixed with the dataset's path.
 pub fn send_camera(
+    ds: &Dataset,
+    path: &str,
+    name: &str,
+    timestamps: Vec<i64>,
+    bgr: bool,
+    sink: &mut dyn EpisodeSink,
+) -> Result<(), IngestError> {
+    send_frames(ds, path, name, timestamps, bgr, sink).map_err(|e| match e {
+        IngestError::Invalid(m) if !super::pipeline::names_dataset(&m) => IngestError::Invalid(format!("{path}: {m}")),
+        e => e,
+    })
+}
+
+fn send_frames(
     ds: &Dataset,
     path: &str,
     name: &str,

@@ -21,10 +21,12 @@ pub mod frames;
 pub mod h5;
 pub mod imaging;
 pub mod import;
+pub mod leases;
 pub mod manifest;
 pub mod native;
 pub mod pipeline;
 pub mod source;
+pub mod spool;
 pub mod staging;
 
 use std::fmt;

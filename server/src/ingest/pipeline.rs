@@ -3,6 +3,7 @@
 
 use super::IngestError;
 use super::child::{Limits, parse_in_child};
+use super::leases::{self, KeyLease, StagingLease};
 use super::manifest::{MANIFEST_VERSION, Manifest};
 use super::source::ReadOptions;
 use super::staging::Progress;
@@ -12,9 +13,11 @@ use crate::media::framepack::FramePack;
 use crate::media::streamfile::StreamFile;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use std::collections::HashSet;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use utoipa::ToSchema;
 
 /// Everything ingest needs, shared by the server and the CLI.
@@ -27,6 +30,11 @@ pub struct Ingestor {
     pub exe: PathBuf,
     /// Limits for each parse.
     pub limits: Limits,
+    /// Where incoming files are spooled (`<data-dir>/uploads`, see [`super::spool`]).
+    pub spool_dir: PathBuf,
+    /// Parses allowed at once (`ingest_max_parsers`): a queue, so that a burst of uploads
+    /// cannot take every core.
+    pub parsers: Arc<tokio::sync::Semaphore>,
 }
 
 /// One file to ingest.
@@ -130,15 +138,29 @@ fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
 }
 
 impl Ingestor {
+    /// The ingestor of a process with `config`.
+    pub fn new(store: Store, media: Arc<LocalMedia>, config: &crate::config::Config) -> Ingestor {
+        Ingestor {
+            store,
+            media,
+            exe: super::child::exe_path(config.ingest_exe.as_ref()),
+            limits: config.ingest_limits.clone(),
+            spool_dir: config.data_dir.join("uploads"),
+            parsers: Arc::new(tokio::sync::Semaphore::new(config.ingest_max_parsers.max(1))),
+        }
+    }
+
     /// Ingests one file. Errors in the file become [`Outcome::Failed`]; only a failure of the
-    /// store itself is an `Err`.
+    /// store itself is an `Err`. At most [`Ingestor::parsers`] parses run at once; others wait
+    /// here in arrival order. If this future is dropped (the client went away), the parser is
+    /// killed and its staging folder removed.
     pub async fn ingest(
         &self,
         req: Request,
         on_progress: impl FnMut(Progress) + Send + 'static,
     ) -> Result<Outcome, StoreError> {
         let source = req.source_name.clone();
-        let failed = |e: IngestError| Outcome::Failed { source: source.clone(), error: format!("{source}: {e}") };
+        let failed = |e: IngestError| Outcome::Failed { source: source.clone(), error: refusal(&source, &e) };
         let path = req.path.clone();
         let hashed =
             tokio::task::spawn_blocking(move || hash_file(&path)).await.map_err(|e| StoreError::Other(e.into()))?;
@@ -149,33 +171,39 @@ impl Ingestor {
         if let Some(id) = self.store.episode_by_hash(req.project_id, &hash).await? {
             return Ok(Outcome::AlreadyPresent { source, episode_id: id });
         }
-        let staging = match self.media.staging_dir() {
-            Ok(d) => d,
-            Err(e) => return Err(StoreError::Other(e.into())),
-        };
-        let (exe, limits, input, out, opts) =
-            (self.exe.clone(), self.limits.clone(), req.path.clone(), staging.clone(), req.options.clone());
+        let permit = self.parsers.clone().acquire_owned().await.map_err(|e| StoreError::Other(e.into()))?;
+        let staging = StagingLease::create(&self.media.staging_root()).map_err(|e| StoreError::Other(e.into()))?;
+        let (exe, limits, input, opts) = (self.exe.clone(), self.limits.clone(), req.path.clone(), req.options.clone());
+        let cancel = Arc::new(AtomicBool::new(false));
+        let _cancel_on_drop = CancelOnDrop(cancel.clone());
         let parsed = tokio::task::spawn_blocking(move || {
-            let m = parse_in_child(&exe, &input, &out, &opts, &limits, on_progress)?;
+            // The lease and the permit live here, not in the future: a dropped request stops
+            // the child (through `cancel`), and only then is the folder removed.
+            let _permit = permit;
+            let out = staging.path().to_path_buf();
+            let m = parse_in_child(&exe, &input, &out, &opts, &limits, &cancel, on_progress)?;
             verify(&out, &m)?;
-            Ok::<_, IngestError>(m)
+            Ok::<_, IngestError>((m, staging))
         })
         .await
         .map_err(|e| StoreError::Other(e.into()))?;
-        let manifest = match parsed {
+        let (manifest, staging) = match parsed {
             Ok(m) => m,
-            Err(e) => {
-                let _ = std::fs::remove_dir_all(&staging);
-                return Ok(failed(e));
-            }
+            Err(e) => return Ok(failed(e)),
         };
-        // Media first, then the row: a row never points at missing media. A crash between the
-        // two leaves an unreferenced folder, which the start-up sweep removes.
-        let existed = self.media.dir(&hash).exists();
-        if let Err(e) = self.media.commit(&staging, &hash) {
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(StoreError::Other(e.into()));
-        }
+        // Media first, then the row: a row never points at missing media. The key lease keeps
+        // another process's sweep off the folder between the two; a crash between them leaves
+        // an unreferenced folder, which the next sweep removes.
+        let (media, key) = (self.media.clone(), hash.clone());
+        let committed = tokio::task::spawn_blocking(move || {
+            let lease = KeyLease::hold(&media.staging_root(), &key)?;
+            let existed = media.dir(&key).exists();
+            media.commit(staging.path(), &key)?;
+            Ok::<_, std::io::Error>((lease, existed))
+        })
+        .await
+        .map_err(|e| StoreError::Other(e.into()))?;
+        let (_key_lease, existed) = committed.map_err(|e| StoreError::Other(e.into()))?;
         let new = NewEpisode {
             project_id: req.project_id,
             batch: &req.batch,
@@ -208,11 +236,44 @@ impl Ingestor {
         }
     }
 
-    /// Removes staging leftovers and media folders that no episode refers to.
+    /// Removes what crashed processes left, and only that: staging folders and spooled files
+    /// no process holds, and media folders no episode refers to and no ingest is committing.
+    /// Safe to run while other processes ingest into the same data folder.
     pub async fn sweep(&self) -> Result<usize, StoreError> {
-        let keep = self.store.media_keys().await?.into_iter().collect();
-        self.media.sweep(&keep).map_err(|e| StoreError::Other(e.into()))
+        let other = |e: std::io::Error| StoreError::Other(e.into());
+        let (root, staging) = (self.media.root().to_path_buf(), self.media.staging_root());
+        let mut removed = leases::sweep_staging(&staging).map_err(other)?;
+        let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
+        let locked = leases::lock_unreferenced(&root, &staging, &keep).map_err(other)?;
+        // Read again with the candidates locked: an ingest that committed a row since the
+        // first read has released its lease, and its key is now in the set.
+        let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
+        removed += leases::remove_unreferenced(&root, &staging, locked, &keep).map_err(other)?;
+        removed += super::spool::sweep(&self.spool_dir).map_err(other)?;
+        Ok(removed)
     }
+}
+
+/// Sets the flag when dropped: the future of an ingest was dropped before the parse ended.
+struct CancelOnDrop(Arc<AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The message of a refused file: `<file>: <why>`, where the reason names the dataset at
+/// fault or says `file-level`.
+fn refusal(source: &str, e: &IngestError) -> String {
+    let why = e.to_string();
+    if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
+}
+
+/// Whether a refusal names an HDF5 object (a word starting with `/`) or says `file-level`.
+pub fn names_dataset(msg: &str) -> bool {
+    msg.contains("file-level")
+        || msg.split_whitespace().any(|w| w.trim_start_matches(['(', '"', '\'']).starts_with('/'))
 }
 
 /// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5` below a folder,

@@ -8,7 +8,8 @@
 //!
 //! Folders are written under `.staging/` and renamed into place only when complete, and an
 //! episode row points at its folder only after that rename, so a crash never leaves a
-//! half-written episode visible. [`LocalMedia::sweep`] removes leftovers at start-up.
+//! half-written episode visible. The start-up sweep ([`crate::ingest::leases`]) removes
+//! leftovers that no running process holds.
 //! [`LocalMedia`] is the local-folder implementation; an object store can take its place
 //! behind the same methods. Readers go through [`EpisodeMedia`], whose answers are the plain
 //! values of [`views`].
@@ -24,7 +25,6 @@ pub use episode::EpisodeMedia;
 #[cfg(test)]
 pub(crate) use episode::tests::detail as test_detail;
 use rand::RngCore;
-use std::collections::HashSet;
 use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,11 +74,14 @@ impl LocalMedia {
         Ok(LocalMedia { root })
     }
 
-    /// A fresh, empty staging folder.
-    pub fn staging_dir(&self) -> io::Result<PathBuf> {
-        let dir = self.root.join(".staging").join(fresh_name());
-        std::fs::create_dir_all(&dir)?;
-        Ok(dir)
+    /// The folder staging folders are written in (`<data-dir>/media/.staging`).
+    pub fn staging_root(&self) -> PathBuf {
+        self.root.join(".staging")
+    }
+
+    /// The store's folder (`<data-dir>/media`).
+    pub fn root(&self) -> &Path {
+        &self.root
     }
 
     /// The final folder of the media with key `key`.
@@ -98,25 +101,6 @@ impl LocalMedia {
             std::fs::File::open(&self.root)?.sync_all()?;
         }
         Ok(dest)
-    }
-
-    /// Deletes staging leftovers and media folders no episode refers to (a crash between the
-    /// rename and the database commit). `keep` is the set of keys the database knows.
-    pub fn sweep(&self, keep: &HashSet<String>) -> io::Result<usize> {
-        let mut removed = 0;
-        let staging = self.root.join(".staging");
-        for e in std::fs::read_dir(&staging)?.flatten() {
-            std::fs::remove_dir_all(e.path())?;
-            removed += 1;
-        }
-        for e in std::fs::read_dir(&self.root)?.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name != ".staging" && !keep.contains(&name) {
-                std::fs::remove_dir_all(e.path())?;
-                removed += 1;
-            }
-        }
-        Ok(removed)
     }
 
     /// Opens the media of `detail` (from its folder, `detail.media_key`). Blocking: file opens

@@ -7,15 +7,15 @@ use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
-use crate::ingest::import::{ImportPathError, resolve_import, source_name};
-use crate::ingest::pipeline::{Outcome, Request, collect_files};
+use crate::ingest::import::{ImportPathError, resolve_import};
+use crate::ingest::pipeline::{Outcome, Request};
 use crate::ingest::source::ReadOptions;
+use crate::ingest::spool::SpoolFile;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Multipart, Query, State};
 use axum::http::StatusCode;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 use tokio::io::AsyncWriteExt;
 use utoipa::{IntoParams, ToSchema};
 
@@ -149,12 +149,15 @@ pub async fn upload(
     mut form: Multipart,
 ) -> Result<(StatusCode, Json<Outcome>), Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
-    let uploads = state.config.data_dir.join("uploads");
-    tokio::fs::create_dir_all(&uploads).await.map_err(|e| Error::Internal(e.into()))?;
-    let temp = uploads.join(format!("{}.upload", crate::media::fresh_name()));
-    let result = receive_and_ingest(&state, &user, id, &mut form, &temp).await;
-    let _ = tokio::fs::remove_file(&temp).await;
-    let outcome = result?;
+    // The spooled file is removed when `spool` is dropped: on every return, and when the
+    // client disconnects and this future is dropped mid-upload.
+    let dir = state.ingestor.spool_dir.clone();
+    let spool = tokio::task::spawn_blocking(move || SpoolFile::create(&dir))
+        .await
+        .map_err(|e| Error::Internal(e.into()))?
+        .map_err(|e| Error::Internal(e.into()))?;
+    let outcome = receive_and_ingest(&state, &user, id, &mut form, &spool).await?;
+    drop(spool);
     match outcome {
         Outcome::Ingested { .. } => Ok((StatusCode::CREATED, Json(outcome))),
         Outcome::AlreadyPresent { .. } => Ok((StatusCode::OK, Json(outcome))),
@@ -167,7 +170,7 @@ async fn receive_and_ingest(
     user: &CurrentUser,
     project_id: i64,
     form: &mut Multipart,
-    temp: &Path,
+    spool: &SpoolFile,
 ) -> Result<Outcome, Error> {
     let too_large =
         || Error::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
@@ -183,6 +186,9 @@ async fn receive_and_ingest(
                         .map_err(|_| Error::invalid("dt", format!("{text:?} is not a number")))?,
                 );
             }
+            Some("file") if name.is_some() => {
+                return Err(Error::invalid("file", "only one file per upload"));
+            }
             Some("file") => {
                 let file_name = field
                     .file_name()
@@ -191,7 +197,8 @@ async fn receive_and_ingest(
                     .filter(|c| !c.is_control())
                     .take(200)
                     .collect::<String>();
-                let mut out = tokio::fs::File::create(temp).await.map_err(|e| Error::Internal(e.into()))?;
+                let file = spool.file().try_clone().map_err(|e| Error::Internal(e.into()))?;
+                let mut out = tokio::fs::File::from_std(file);
                 let mut written = 0u64;
                 while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
                     written += chunk.len() as u64;
@@ -214,7 +221,7 @@ async fn receive_and_ingest(
     let req = Request {
         project_id,
         batch: batch.trim().to_owned(),
-        path: temp.to_path_buf(),
+        path: spool.path().to_path_buf(),
         source_name: name,
         created_by: Some(user.user.id),
         options: read_options(state, dt)?,
@@ -260,22 +267,24 @@ pub async fn import(
     let batch = req.batch.unwrap_or_else(|| "default".into());
     validate_batch_name(&batch)?;
     let options = read_options(&state, req.dt)?;
-    let root = resolve_import(&state.config.import_roots, &req.path).map_err(|e| match e {
+    let target = resolve_import(&state.config.import_roots, &req.path).map_err(|e| match e {
         ImportPathError::Disabled => Error::Forbidden(e.to_string()),
         ImportPathError::Refused(field) => field.into(),
     })?;
-    let files = collect_files(&root).map_err(|e| Error::invalid("path", e.to_string()))?;
-    let mut results = Vec::new();
-    for file in files {
-        let req = Request {
-            project_id: id,
-            batch: batch.trim().to_owned(),
-            source_name: source_name(&root, &file),
-            path: file,
-            created_by: Some(user.user.id),
-            options: options.clone(),
-        };
-        results.push(state.ingestor.ingest(req, |_| {}).await?);
-    }
+    let template = Request {
+        project_id: id,
+        batch: batch.trim().to_owned(),
+        path: std::path::PathBuf::new(),
+        source_name: String::new(),
+        created_by: Some(user.user.id),
+        options,
+    };
+    let results =
+        crate::ingest::import::ingest_all(&state.ingestor, target, state.config.import_allow_hard_links, template)
+            .await
+            .map_err(|e| match e {
+                crate::ingest::import::ImportError::List(e) => Error::invalid("path", e),
+                crate::ingest::import::ImportError::Store(e) => e.into(),
+            })?;
     Ok(Json(IngestReport::of(results)))
 }

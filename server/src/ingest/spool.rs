@@ -1,0 +1,115 @@
+//! Temporary copies of incoming episode files (`<data-dir>/uploads/*.upload`): an upload
+//! streamed to disk, or a file copied out of an import root. Each is removed when its
+//! [`SpoolFile`] is dropped, on every path, a client that disconnects mid-upload included.
+//!
+//! While a copy is in use its owner holds a shared `flock` on it, so the start-up
+//! [`sweep`] of another process (a `cairn ingest` next to a running server, two servers on
+//! one data folder) can tell work in progress from a file a crashed process left: it removes
+//! only files on which it can take an exclusive lock. The lock is shared, not exclusive,
+//! because libhdf5 in the parser takes a shared lock of its own on the file it reads.
+
+use rustix::fs::FlockOperation;
+use rustix::io::Errno;
+use std::fs::{File, OpenOptions};
+use std::io;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+
+/// The suffix of spooled files.
+pub const SUFFIX: &str = "upload";
+
+/// One spooled file, locked while it exists; dropping it removes the file.
+#[derive(Debug)]
+pub struct SpoolFile {
+    path: PathBuf,
+    file: File,
+}
+
+impl SpoolFile {
+    /// Creates a fresh, empty, locked file in `dir` (created when missing).
+    pub fn create(dir: &Path) -> io::Result<SpoolFile> {
+        std::fs::create_dir_all(dir)?;
+        loop {
+            let path = dir.join(format!("{}.{SUFFIX}", crate::media::fresh_name()));
+            let file = OpenOptions::new().read(true).write(true).create_new(true).open(&path)?;
+            rustix::fs::flock(&file, FlockOperation::NonBlockingLockShared)?;
+            // A sweep may have locked and removed the file between its creation and our
+            // lock; then the lock is on an unlinked file and protects nothing: start again.
+            if file.metadata()?.nlink() > 0 {
+                return Ok(SpoolFile { path, file });
+            }
+        }
+    }
+
+    /// Where the file is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The open file (a descriptor of it keeps the lock).
+    pub fn file(&self) -> &File {
+        &self.file
+    }
+
+    /// A spooled copy of everything `from` holds, read from its current position.
+    pub fn copy_from(dir: &Path, mut from: File) -> io::Result<SpoolFile> {
+        let spool = SpoolFile::create(dir)?;
+        // `io::copy` between files uses copy_file_range (a reflink where the file system can).
+        io::copy(&mut from, &mut &spool.file)?;
+        Ok(spool)
+    }
+}
+
+impl Drop for SpoolFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Removes spooled files in `dir` that no process holds: those on which an exclusive,
+/// non-blocking lock succeeds. Returns how many were removed; a missing `dir` is empty.
+pub fn sweep(dir: &Path) -> io::Result<usize> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(e),
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().is_none_or(|e| e != SUFFIX) {
+            continue;
+        }
+        let Ok(file) = File::open(&path) else { continue };
+        match rustix::fs::flock(&file, FlockOperation::NonBlockingLockExclusive) {
+            Ok(()) => {
+                std::fs::remove_file(&path)?;
+                removed += 1;
+            }
+            Err(Errno::WOULDBLOCK) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_removes_only_files_nobody_holds() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let held = SpoolFile::create(dir.path()).expect("create");
+        let abandoned = dir.path().join("0123.upload");
+        std::fs::write(&abandoned, b"left by a crash").expect("write");
+        std::fs::write(dir.path().join("other.txt"), b"not ours").expect("write");
+        assert_eq!(sweep(dir.path()).expect("sweep"), 1);
+        assert!(held.path().exists(), "a file in use is left alone");
+        assert!(!abandoned.exists());
+        assert!(dir.path().join("other.txt").exists());
+        let path = held.path().to_path_buf();
+        drop(held);
+        assert!(!path.exists(), "dropping removes the file");
+    }
+}

@@ -1,0 +1,51 @@
+//! Crafted HDF5 episode files for the ingest-limit and leftover tests, written with the HDF5
+//! library the server links: structures no recorder writes but an attacker or a bad disk can.
+
+#![allow(dead_code)]
+
+use std::path::Path;
+
+/// A file whose groups each link the next group twice, `depth` deep: 2^depth paths to the
+/// bottom through a handful of objects.
+pub fn diamond(path: &Path, depth: usize) {
+    let f = hdf5::File::create(path).expect("create");
+    f.new_dataset::<f32>().shape((4, 2)).create("/timestamp").expect("ds");
+    let mut groups: Vec<hdf5::Group> = (0..=depth).map(|d| f.create_group(&format!("g{d}")).expect("g")).collect();
+    groups.reverse();
+    for pair in groups.windows(2) {
+        let (lower, upper) = (&pair[0], &pair[1]);
+        upper.link_hard(&lower.name(), "a").expect("link");
+        upper.link_hard(&lower.name(), "b").expect("link");
+    }
+}
+
+/// An ALOHA file whose camera declares `frames` 480×640 frames (0.92 MB each) and stores
+/// none of them.
+pub fn declared_but_empty(path: &Path, frames: usize) {
+    let f = hdf5::File::create(path).expect("create");
+    f.new_dataset::<f32>().shape((frames, 14)).create("/observations/qpos").expect("qpos");
+    f.new_dataset::<u8>()
+        .chunk((1, 480, 640, 3))
+        .deflate(4)
+        .shape((frames, 480, 640, 3))
+        .create("/observations/images/cam_high")
+        .expect("cam");
+}
+
+/// A valid ALOHA file that is slow to parse: its `frames` 480×640 frames are black and
+/// stored as ONE gzip chunk, so reading any frame inflates all of them (~1 MB per frame).
+/// Small on disk, seconds of honest work for the parser: what the limit and leftover tests
+/// need a parse in progress for.
+pub fn slow_aloha(path: &Path, frames: usize) {
+    let f = hdf5::File::create(path).expect("create");
+    let qpos = ndarray::Array2::<f32>::zeros((frames, 14));
+    f.new_dataset_builder().with_data(&qpos).create("/observations/qpos").expect("qpos");
+    let cam = f
+        .new_dataset::<u8>()
+        .chunk((frames, 480, 640, 3))
+        .deflate(1)
+        .shape((frames, 480, 640, 3))
+        .create("/observations/images/cam_high")
+        .expect("cam");
+    cam.write(&ndarray::Array4::<u8>::zeros((frames, 480, 640, 3))).expect("write");
+}
