@@ -227,10 +227,18 @@ async fn at_most_ingest_max_parsers_parse_at_once() {
             most
         })
     };
+    // All files are written before any parser starts: a child spawned while this process
+    // writes a file with libhdf5 inherits its descriptor and its lock.
+    let files: Vec<PathBuf> = [8, 9, 10]
+        .iter()
+        .map(|n| {
+            let file = dir.path().join(format!("slow{n}.hdf5"));
+            crafted::slow_aloha(&file, *n);
+            file
+        })
+        .collect();
     let mut tasks = Vec::new();
-    for n in [8, 9, 10] {
-        let file = dir.path().join(format!("slow{n}.hdf5"));
-        crafted::slow_aloha(&file, n);
+    for file in files {
         let ingestor = app.state.ingestor.clone();
         tasks.push(tokio::spawn(async move { ingestor.ingest(request(p.id, file), |_| {}).await }));
     }
@@ -251,8 +259,26 @@ fn parser_children(parent: u32, under: &str) -> usize {
             let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
             let ppid =
                 stat.rsplit_once(") ").and_then(|(_, r)| r.split(' ').nth(1)).and_then(|p| p.parse::<u32>().ok());
-            let cmd = String::from_utf8_lossy(&std::fs::read(e.path().join("cmdline")).unwrap_or_default()).into_owned();
+            let cmd =
+                String::from_utf8_lossy(&std::fs::read(e.path().join("cmdline")).unwrap_or_default()).into_owned();
             ppid == Some(parent) && cmd.contains("parse-episode") && cmd.contains(under)
         })
         .count()
+}
+
+#[tokio::test]
+async fn a_parser_over_its_memory_limit_says_which_limit_and_which_dataset() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let big = dir.path().join("big-chunk.hdf5");
+    // One 276 MB chunk: reading any frame needs it whole in memory.
+    crafted::slow_aloha(&big, 300);
+    let app = TestApp::new(common::sqlite()).await;
+    let p = app.state.store.create_project("F", cairn::domain::TaskType::Cloth, None, 0).await.expect("p");
+    let mut ingestor = app.state.ingestor.clone();
+    ingestor.limits.memory_bytes = 256 << 20;
+    let out = ingestor.ingest(request(p.id, big), |_| {}).await.expect("store");
+    let Outcome::Failed { error, .. } = out else { panic!("{out:?}") };
+    assert!(error.contains("/observations/images/cam_high: cannot read frame 0"), "{error}");
+    assert!(error.contains("memory limit of 256 MiB, ingest_memory_mb"), "{error}");
+    assert_eq!(std::fs::read_dir(app.db.dir.path().join("media/.staging")).expect("staging").count(), 0);
 }

@@ -153,7 +153,10 @@ async fn parser_limits_stop_a_runaway_parse_and_keep_nothing() {
     ingestor.limits.wall_secs = 60;
     ingestor.limits.memory_bytes = 8 << 20;
     let out = ingestor.ingest(req("native.hdf5"), |_| {}).await.expect("store");
-    assert!(matches!(&out, Outcome::Failed { error, .. } if error.contains("parser")), "{out:?}");
+    assert!(
+        matches!(&out, Outcome::Failed { error, .. } if error.contains("memory limit of 8 MiB (ingest_memory_mb)")),
+        "{out:?}"
+    );
     assert_eq!(app.state.store.list_episodes(p, None, 10, 0).await.expect("list").1, 0);
     assert_eq!(std::fs::read_dir(app.db.dir.path().join("media/.staging")).expect("staging").count(), 0);
     // With sane limits the same file goes in.

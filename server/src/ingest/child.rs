@@ -13,13 +13,14 @@
 use super::manifest::Manifest;
 use super::source::{Input, ReadOptions, sources};
 use super::staging::{Progress, Staging};
+use super::watch::{Budget, Stop, death_message, refusal_or_limit, watch};
 use super::{IngestError, h5};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 
 use std::time::{Duration, Instant};
 
@@ -243,26 +244,11 @@ pub fn parse_in_child(
         .spawn()
         .map_err(|e| IngestError::Io(format!("cannot start the parser process {}: {e}", exe.display())))?;
     let pid = child.id();
-    let done = Arc::new(AtomicBool::new(false));
-    let killed = Arc::new(AtomicBool::new(false));
-    let phase = Arc::new(Mutex::new(String::from("starting (file-level)")));
-    let stopped = std::thread::scope(|scope| {
-        let watchdog = {
-            let (done, killed) = (done.clone(), killed.clone());
-            let deadline = Instant::now() + Duration::from_secs(wall);
-            scope.spawn(move || {
-                while !done.load(Ordering::Relaxed) {
-                    let cancelled = cancel.load(Ordering::Relaxed);
-                    if cancelled || Instant::now() > deadline {
-                        killed.store(!cancelled, Ordering::Relaxed);
-                        let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
-                        return cancelled;
-                    }
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                false
-            })
-        };
+    let done = AtomicBool::new(false);
+    let phase = Mutex::new((String::from("starting (file-level)"), Instant::now()));
+    let budget = Budget { wall: Duration::from_secs(wall), structure: Duration::from_secs(limits.min_wall_secs) };
+    let (outcome, status, stop, stderr_tail) = std::thread::scope(|scope| {
+        let watchdog = scope.spawn(|| watch(pid, &done, cancel, &phase, budget));
         let stderr = child.stderr.take();
         let stderr_thread = scope.spawn(move || stderr.map(stderr_tail).unwrap_or_default());
         let mut outcome: Option<Result<Manifest, IngestError>> = None;
@@ -272,66 +258,42 @@ pub fn parse_in_child(
                     Ok(Line::Progress(p)) => on_progress(p),
                     Ok(Line::Phase(p)) => {
                         if let Ok(mut cur) = phase.lock() {
-                            *cur = p;
+                            *cur = (p, Instant::now());
                         }
                     }
                     Ok(Line::Manifest(m)) => outcome = Some(Ok(*m)),
-                    Ok(Line::Error(e)) => outcome = Some(Err(IngestError::Invalid(e))),
+                    Ok(Line::Error(e)) => outcome = Some(Err(refusal_or_limit(e, limits))),
                     Err(_) => {}
                 }
             }
         }
         let status = child.wait();
         done.store(true, Ordering::Relaxed);
-        let cancelled = watchdog.join().unwrap_or(false);
-        let stderr_tail = stderr_thread.join().unwrap_or_default();
-        (outcome, status, cancelled, stderr_tail)
+        let stop = watchdog.join().unwrap_or(Stop::Running);
+        (outcome, status, stop, stderr_thread.join().unwrap_or_default())
     });
-    let (outcome, status, cancelled, stderr_tail) = stopped;
-    let during = phase.lock().map(|p| p.clone()).unwrap_or_default();
-    if cancelled {
-        return Err(IngestError::Io("the ingest was cancelled (the client went away)".into()));
-    }
-    if killed.load(Ordering::Relaxed) {
-        return Err(IngestError::Limit(format!(
-            "parsing took longer than {wall} s and was stopped while {during} ({})",
-            limits.explain_wall(bytes)
-        )));
+    let during = phase.lock().map(|p| p.0.clone()).unwrap_or_default();
+    match stop {
+        Stop::Running => {}
+        Stop::Cancelled => return Err(IngestError::Io("the ingest was cancelled (the client went away)".into())),
+        Stop::Wall => {
+            return Err(IngestError::Limit(format!(
+                "parsing took longer than {wall} s and was stopped while {during} ({})",
+                limits.explain_wall(bytes)
+            )));
+        }
+        Stop::Structure => {
+            return Err(IngestError::Limit(format!(
+                "file-level: opening and auditing the file's structure took longer than {} s (ingest_min_timeout_secs) and was stopped while {during}; honest files take milliseconds",
+                limits.min_wall_secs
+            )));
+        }
     }
     match (outcome, status) {
         (Some(Ok(m)), Ok(s)) if s.success() => Ok(m),
         (Some(Err(e)), _) => Err(e),
         (_, Ok(s)) => Err(IngestError::Limit(death_message(s, limits, &during, &stderr_tail))),
         (_, Err(e)) => Err(IngestError::Io(format!("waiting for the parser: {e}"))),
-    }
-}
-
-/// Why a child that ended without an answer ended, naming the limit and what it was doing.
-/// The last line of its standard error is no explanation ("note: run with RUST_BACKTRACE");
-/// only a recognised allocation failure is taken from it.
-fn death_message(s: std::process::ExitStatus, limits: &Limits, during: &str, stderr: &str) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    let mib = limits.memory_bytes >> 20;
-    let out_of_memory = stderr.contains("memory allocation of") || stderr.contains("out of memory");
-    if !stderr.trim().is_empty() {
-        tracing::debug!(stderr = %stderr, "parser child standard error");
-    }
-    match s.signal() {
-        _ if out_of_memory => {
-            format!("the parser ran out of its memory limit of {mib} MiB (ingest_memory_mb) while {during}")
-        }
-        Some(6) => format!(
-            "the parser aborted (signal 6) while {during}; with a corrupt file this is almost always the memory limit of {mib} MiB (ingest_memory_mb)"
-        ),
-        Some(9) => format!(
-            "the parser was killed (signal 9) while {during}: the CPU limit of {} s (ingest_cpu_secs) or the memory limit of {mib} MiB (ingest_memory_mb)",
-            limits.cpu_secs
-        ),
-        Some(24) => {
-            format!("the parser exceeded its CPU limit of {} s (ingest_cpu_secs) while {during}", limits.cpu_secs)
-        }
-        Some(sig) => format!("the parser crashed (signal {sig}) while {during}; the file is probably corrupt there"),
-        None => format!("the parser failed ({s}) while {during}"),
     }
 }
 

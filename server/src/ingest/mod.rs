@@ -28,6 +28,7 @@ pub mod pipeline;
 pub mod source;
 pub mod spool;
 pub mod staging;
+pub mod watch;
 
 use std::fmt;
 
