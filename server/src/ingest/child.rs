@@ -153,12 +153,12 @@ pub fn parse(
         IngestError::invalid(format!("file-level: cannot be opened as HDF5 (truncated or corrupt file): {e}"))
     })?;
     phase("auditing the file's structure (file-level)");
-    let bounds = h5::AuditBounds {
+    let bounds = super::audit::AuditBounds {
         max_bytes: opts.max_dataset_bytes,
         max_objects: limits.max_objects,
         max_links: limits.max_links,
     };
-    h5::audit(&file, bounds)?;
+    super::audit::audit(&file, bounds)?;
     let src = Input::Hdf5 { path: input, file: &file };
     let source = sources()
         .into_iter()

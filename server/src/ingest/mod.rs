@@ -4,17 +4,24 @@
 //! 1. [`pipeline`] (in the server or CLI process) hashes the file; the same content in the
 //!    same project is reported as already present.
 //! 2. [`child`] re-runs this binary as `cairn internal parse-episode` with memory, CPU and
-//!    wall-clock limits and HDF5 plugin loading disabled. The child opens the untrusted file,
-//!    audits it ([`h5`]: no external links, external storage or unknown filters, no absurd
-//!    dimensions), reads it through the matching [`source::EpisodeSource`] ([`aloha`],
-//!    [`native`], [`flat`]) into a [`staging::Staging`] sink that writes frame packs,
-//!    thumbnails and stream files into a staging folder, and returns a [`manifest`].
+//!    wall-clock limits ([`watch`]: by the file's size), HDF5 plugin loading disabled, tied
+//!    to its parent's life, at most `ingest_max_parsers` at once. The child opens the
+//!    untrusted file, audits it ([`audit`]: no external links, external storage or unknown
+//!    filters, no absurd or hollow dimensions, a bounded walk), reads it through the matching
+//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`]) into a [`staging::Staging`]
+//!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
+//!    returns a [`manifest`].
 //! 3. The parent checks the manifest against the files, moves the folder into place and
 //!    inserts the episode with its cameras and streams in one transaction.
+//!
+//! Uploads and imported files are first copied into the [`spool`]; files from server folders
+//! are opened by [`import`] without following links. Work in progress is held under
+//! [`leases`], so that a start-up sweep removes only what crashed processes left.
 //!
 //! A file that fails at any step leaves no row and no media behind.
 
 pub mod aloha;
+pub mod audit;
 pub mod child;
 pub mod flat;
 pub mod frames;
