@@ -156,8 +156,9 @@ fn open_beneath(dir: BorrowedFd<'_>, rel: &Path, flags: OFlags) -> Result<OwnedF
         match rustix::fs::openat2(dir, target, flags, Mode::empty(), resolve) {
             // A rename elsewhere raced the lookup; the kernel asks for a retry.
             Err(Errno::AGAIN) => {}
-            // Kernels before 5.6 (or a seccomp filter) lack openat2.
-            Err(Errno::NOSYS) => return walk_open(dir, target, flags),
+            // Kernels before 5.6 lack openat2; older container seccomp profiles refuse
+            // unknown system calls with EPERM instead of ENOSYS. The walk is as strict.
+            Err(Errno::NOSYS | Errno::PERM) => return walk_open(dir, target, flags),
             other => return other,
         }
     }

@@ -39,8 +39,13 @@ impl StagingLease {
             let name = crate::media::fresh_name();
             let lock_path = staging_root.join(format!("{name}.lock"));
             let lock = OpenOptions::new().write(true).create_new(true).open(&lock_path)?;
-            rustix::fs::flock(&lock, FlockOperation::NonBlockingLockExclusive)?;
-            // A sweep may have taken and removed the lone lock file before we locked it.
+            // A sweep may hold the lone new lock file for a moment, or have taken and removed
+            // it before we locked it: then start again under a new name.
+            match rustix::fs::flock(&lock, FlockOperation::NonBlockingLockExclusive) {
+                Ok(()) => {}
+                Err(Errno::WOULDBLOCK) => continue,
+                Err(e) => return Err(e.into()),
+            }
             if lock.metadata()?.nlink() == 0 {
                 continue;
             }

@@ -32,9 +32,14 @@ impl SpoolFile {
         loop {
             let path = dir.join(format!("{}.{SUFFIX}", crate::media::fresh_name()));
             let file = OpenOptions::new().read(true).write(true).create_new(true).open(&path)?;
-            rustix::fs::flock(&file, FlockOperation::NonBlockingLockShared)?;
-            // A sweep may have locked and removed the file between its creation and our
-            // lock; then the lock is on an unlinked file and protects nothing: start again.
+            // A sweep may hold the new file for a moment, or have locked and removed it
+            // between its creation and our lock (then our lock would protect an unlinked
+            // file): either way, start again under a new name.
+            match rustix::fs::flock(&file, FlockOperation::NonBlockingLockShared) {
+                Ok(()) => {}
+                Err(Errno::WOULDBLOCK) => continue,
+                Err(e) => return Err(e.into()),
+            }
             if file.metadata()?.nlink() > 0 {
                 return Ok(SpoolFile { path, file });
             }
