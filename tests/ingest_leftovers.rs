@@ -94,6 +94,19 @@ async fn another_processs_sweep_leaves_an_ingest_in_flight_alone() {
         until(60, "the parser writes its staging folder", || staging_in_use(&media)).await;
         assert_eq!(starting.ingestor.sweep().await.expect("sweep"), 1, "only the leftover");
         assert!(staging_in_use(&media), "the folder in use is still there");
+        // And a real second process: `cairn ingest` sweeps at start-up, then ingests (while
+        // the parse above usually still runs; its success below does not depend on that).
+        let cli = std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+            .arg("--data-dir")
+            .arg(ingesting.db.dir.path())
+            .arg("--database-url")
+            .arg(&ingesting.db.url)
+            .args(["ingest", "--project", "P"])
+            .arg(common::fixtures().join("flat.hdf5"))
+            .env("RUST_LOG", "warn")
+            .output()
+            .expect("cairn ingest");
+        assert!(cli.status.success(), "{}", String::from_utf8_lossy(&cli.stderr));
         let out = task.await.expect("join").expect("store");
         assert!(matches!(out, Outcome::Ingested { .. }), "{out:?}");
         assert_eq!(entries(&media.join(".staging")), Vec::<String>::new(), "and nothing is left after it");
