@@ -53,6 +53,20 @@ async fn upload_creates_then_recognises_then_refuses_bad_files() {
     let uploads: Vec<_> = std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").collect();
     assert!(uploads.is_empty(), "temporary uploads are removed");
 
+    // Two file fields: refused, and the spool holds nothing afterwards.
+    let (one, ct) = multipart(&[], "a.hdf5", b"first");
+    let boundary = ct.rsplit_once('=').map(|(_, b)| b.to_owned()).expect("boundary");
+    let part =
+        format!("--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"b.hdf5\"\r\n\r\nsecond\r\n");
+    let mut two = one.clone();
+    let end = format!("--{boundary}--");
+    let at = String::from_utf8_lossy(&two).rfind(&end).expect("closing boundary");
+    two.splice(at..at, part.into_bytes());
+    let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(two), &ct).await;
+    assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("file")), "{}", r.text());
+    assert!(r.text().contains("only one file per upload"), "{}", r.text());
+    assert_eq!(std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").count(), 0);
+
     let (body, ct) = multipart(&[("colour", "red")], "x.hdf5", b"x");
     let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
     assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("colour")));

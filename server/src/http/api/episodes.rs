@@ -252,7 +252,9 @@ pub struct ImportRequest {
 }
 
 /// Imports episode files from a folder on the server (recursively). Only paths inside the
-/// configured `import_roots` are read; `..` and symbolic links cannot escape them.
+/// configured `import_roots` are read: every file is opened below its root without following
+/// links, files with several hard links are refused (unless `import_allow_hard_links`), and
+/// the checked file is copied before it is parsed (`docs/security-ingest.md`).
 #[utoipa::path(post, path = "/api/v1/projects/{id}/import", tag = "episodes", request_body = ImportRequest,
     params(("id" = i64, Path, description = "Project id")),
     responses((status = 200, body = IngestReport), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
