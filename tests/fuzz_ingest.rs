@@ -89,6 +89,9 @@ async fn run(app: &TestApp, files: &[PathBuf]) -> usize {
         match out {
             Outcome::Failed { error, .. } => {
                 refused += 1;
+                if error.contains("took longer than") {
+                    eprintln!("time limit: {error}");
+                }
                 let why = error.strip_prefix(&format!("{name}: ")).unwrap_or_else(|| panic!("names the file: {error}"));
                 assert!(names_dataset(why), "{name}: the refusal names no dataset and is not file-level: {why}");
                 assert!(!why.contains("RUST_BACKTRACE") && !why.contains("panicked"), "{name}: {why}");
@@ -281,4 +284,66 @@ async fn a_parser_over_its_memory_limit_says_which_limit_and_which_dataset() {
     assert!(error.contains("/observations/images/cam_high: cannot read frame 0"), "{error}");
     assert!(error.contains("memory limit of 256 MiB, ingest_memory_mb"), "{error}");
     assert_eq!(std::fs::read_dir(app.db.dir.path().join("media/.staging")).expect("staging").count(), 0);
+}
+
+#[tokio::test]
+#[ignore = "every 1 KiB window of every fixture zeroed in turn (about 500 files); minutes"]
+async fn every_zeroed_kib_of_the_fixtures() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut files = Vec::new();
+    for base in GOOD {
+        let bytes = std::fs::read(fixtures().join(format!("{base}.hdf5"))).expect("fixture");
+        for at in (0..bytes.len()).step_by(1024) {
+            let mut b = bytes.clone();
+            b[at..(at + 1024).min(bytes.len())].fill(0);
+            let path = dir.path().join(format!("{base}-zero1k@{at}.hdf5"));
+            std::fs::write(&path, b).expect("write");
+            files.push(path);
+        }
+    }
+    let db = common::sqlite();
+    let mut config = db.config();
+    config.ingest_limits.min_wall_secs = 5;
+    let app = TestApp::with_config(db, config).await;
+    let refused = run(&app, &files).await;
+    eprintln!("{} files, {refused} refused", files.len());
+}
+
+#[tokio::test]
+async fn the_issues_looping_files_are_stopped_at_their_limits_naming_where() {
+    // Found by `every_zeroed_kib_of_the_fixtures`: the 97 kB native fixture with 1 KiB zeroed
+    // at 4096 makes libhdf5 loop while the structure is audited, at 24576 while the wrist
+    // camera's JPEGs are read. Without the limits each held a core for the 15-minute default.
+    let dir = tempfile::tempdir().expect("tmp");
+    let bytes = std::fs::read(fixtures().join("native.hdf5")).expect("fixture");
+    let zeroed = |at: usize| {
+        let mut b = bytes.clone();
+        b[at..at + 1024].fill(0);
+        let path = dir.path().join(format!("native-zero1k@{at}.hdf5"));
+        std::fs::write(&path, b).expect("write");
+        path
+    };
+    let db = common::sqlite();
+    let mut config = db.config();
+    config.ingest_limits.min_wall_secs = 3;
+    let app = TestApp::with_config(db, config).await;
+    let p = app.state.store.create_project("F", cairn::domain::TaskType::Cloth, None, 0).await.expect("p");
+    let started = Instant::now();
+    let out = app.state.ingestor.ingest(request(p.id, zeroed(4096)), |_| {}).await.expect("store");
+    let Outcome::Failed { error, .. } = out else { panic!("{out:?}") };
+    assert!(
+        error.contains(
+            "file-level: opening and auditing the file's structure took longer than 3 s (ingest_min_timeout_secs)"
+        ),
+        "{error}"
+    );
+    let out = app.state.ingestor.ingest(request(p.id, zeroed(24576)), |_| {}).await.expect("store");
+    let Outcome::Failed { error, .. } = out else { panic!("{out:?}") };
+    assert!(
+        error.contains("parsing took longer than 4 s and was stopped while reading /cameras/wrist/jpeg"),
+        "{error}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(30), "{:?}", started.elapsed());
+    assert_eq!(std::fs::read_dir(app.db.dir.path().join("media/.staging")).expect("staging").count(), 0);
+    assert_eq!(app.state.store.list_episodes(p.id, None, 1, 0).await.expect("list").1, 0);
 }
