@@ -159,6 +159,7 @@ pub fn parse(
         max_links: limits.max_links,
     };
     super::audit::audit(&file, bounds)?;
+    phase("detecting the layout (file-level)");
     let src = Input::Hdf5 { path: input, file: &file };
     let source = sources()
         .into_iter()

@@ -1,5 +1,5 @@
-//! Supervising a parser child: its deadlines (the whole parse, by the file's size; opening
-//! and auditing the structure, by the floor alone, since that reads only metadata),
+//! Supervising a parser child: its deadlines (the whole parse, by the file's size; opening,
+//! auditing and recognising the file, by the floor alone, since that reads only metadata),
 //! cancellation when the request is dropped, and what to say when the child ends without an
 //! answer: the limit it hit and what it was doing, never its last line of standard error.
 
@@ -44,7 +44,7 @@ pub fn watch(
     let started = Instant::now();
     while !done.load(Ordering::Relaxed) {
         let structural = phase.lock().is_ok_and(|p| {
-            let metadata = ["starting", "opening", "auditing"].iter().any(|s| p.0.starts_with(s));
+            let metadata = ["starting", "opening", "auditing", "detecting"].iter().any(|s| p.0.starts_with(s));
             metadata && p.1.elapsed() > budget.structure
         });
         let stop = if cancel.load(Ordering::Relaxed) {
