@@ -36,6 +36,14 @@ pub struct Config {
     pub login_window: Duration,
     /// Largest request body accepted by JSON and form routes.
     pub max_body_bytes: usize,
+    /// Time a client has to send a request's complete headers, counted from the connection's
+    /// start or the end of the previous response (so it also ends idle keep-alive connections).
+    pub http_header_read_timeout: Duration,
+    /// A request body that sends nothing, or a response the client does not read, for this
+    /// long ends the connection.
+    pub http_idle_timeout: Duration,
+    /// Connections served at once; further clients wait in the listen backlog.
+    pub http_max_connections: usize,
     /// Connections in the database pool.
     pub db_max_connections: u32,
     /// Emit logs as JSON lines instead of text.
@@ -51,6 +59,12 @@ pub struct Config {
     pub ingest_exe: Option<PathBuf>,
     /// Whether ALOHA JPEGs carry OpenCV's red/blue swap (true for ALOHA's own recorders).
     pub aloha_jpeg_bgr: bool,
+    // --- Ingest limits and import roots (issue 15) ---
+    /// Import files with more than one hard link (off: such a file may be a link to a file
+    /// outside the import root).
+    pub import_allow_hard_links: bool,
+    /// Parser processes running at once in this process; further ingests queue.
+    pub ingest_max_parsers: usize,
 }
 
 impl std::fmt::Debug for Config {
@@ -66,10 +80,15 @@ impl std::fmt::Debug for Config {
             .field("session_idle", &self.session_idle)
             .field("session_absolute", &self.session_absolute)
             .field("max_body_bytes", &self.max_body_bytes)
+            .field("http_header_read_timeout", &self.http_header_read_timeout)
+            .field("http_idle_timeout", &self.http_idle_timeout)
+            .field("http_max_connections", &self.http_max_connections)
             .field("import_roots", &self.import_roots)
             .field("max_upload_bytes", &self.max_upload_bytes)
             .field("ingest_limits", &self.ingest_limits)
             .field("aloha_jpeg_bgr", &self.aloha_jpeg_bgr)
+            .field("import_allow_hard_links", &self.import_allow_hard_links)
+            .field("ingest_max_parsers", &self.ingest_max_parsers)
             .finish_non_exhaustive()
     }
 }
@@ -116,6 +135,12 @@ pub struct FileConfig {
     pub login_window_secs: Option<u64>,
     /// See [`Config::max_body_bytes`].
     pub max_body_bytes: Option<usize>,
+    /// Seconds; see [`Config::http_header_read_timeout`].
+    pub http_header_read_timeout_secs: Option<u64>,
+    /// Seconds; see [`Config::http_idle_timeout`].
+    pub http_idle_timeout_secs: Option<u64>,
+    /// See [`Config::http_max_connections`].
+    pub http_max_connections: Option<usize>,
     /// See [`Config::db_max_connections`].
     pub db_max_connections: Option<u32>,
     /// See [`Config::log_json`].
@@ -134,6 +159,20 @@ pub struct FileConfig {
     pub ingest_exe: Option<PathBuf>,
     /// See [`Config::aloha_jpeg_bgr`].
     pub aloha_jpeg_bgr: Option<bool>,
+    // --- Ingest limits and import roots (issue 15) ---
+    /// See [`Config::import_allow_hard_links`].
+    pub import_allow_hard_links: Option<bool>,
+    /// See [`Config::ingest_max_parsers`] (default: the number of cores).
+    pub ingest_max_parsers: Option<usize>,
+    /// The shortest time limit of a parse, seconds, whatever the file's size.
+    pub ingest_min_timeout_secs: Option<u64>,
+    /// Seconds of parse time allowed per GB of file, on top of the minimum (capped by
+    /// `ingest_timeout_secs`).
+    pub ingest_timeout_secs_per_gb: Option<u64>,
+    /// Objects (groups and datasets) the audit of one file may visit.
+    pub ingest_max_objects: Option<u64>,
+    /// Links the audit of one file may follow.
+    pub ingest_max_links: Option<u64>,
 }
 
 impl FileConfig {
@@ -183,15 +222,31 @@ impl Config {
             login_failures_per_address: file.login_failures_per_address.unwrap_or(50),
             login_window: secs(file.login_window_secs, 15 * 60),
             max_body_bytes: file.max_body_bytes.unwrap_or(1024 * 1024),
+            http_header_read_timeout: secs(file.http_header_read_timeout_secs, 10),
+            http_idle_timeout: secs(file.http_idle_timeout_secs, 60),
+            http_max_connections: file.http_max_connections.unwrap_or(4096),
             db_max_connections: file.db_max_connections.unwrap_or(16),
             log_json: over.log_json.or(file.log_json).unwrap_or(false),
             import_roots: file.import_roots.unwrap_or_default(),
             max_upload_bytes: file.max_upload_bytes.unwrap_or(16 << 30),
-            ingest_limits: crate::ingest::child::Limits {
-                memory_bytes: file.ingest_memory_mb.unwrap_or(4096) << 20,
-                cpu_secs: file.ingest_cpu_secs.unwrap_or(1200),
-                wall_secs: file.ingest_timeout_secs.unwrap_or(900),
+            ingest_limits: {
+                let d = crate::ingest::child::Limits::default();
+                crate::ingest::child::Limits {
+                    memory_bytes: file.ingest_memory_mb.map_or(d.memory_bytes, |m| m << 20),
+                    cpu_secs: file.ingest_cpu_secs.unwrap_or(d.cpu_secs),
+                    wall_secs: file.ingest_timeout_secs.unwrap_or(d.wall_secs),
+                    min_wall_secs: file.ingest_min_timeout_secs.unwrap_or(d.min_wall_secs),
+                    wall_secs_per_gb: file.ingest_timeout_secs_per_gb.unwrap_or(d.wall_secs_per_gb),
+                    max_objects: file.ingest_max_objects.unwrap_or(d.max_objects),
+                    max_links: file.ingest_max_links.unwrap_or(d.max_links),
+                    parent_pid: None,
+                }
             },
+            import_allow_hard_links: file.import_allow_hard_links.unwrap_or(false),
+            ingest_max_parsers: file
+                .ingest_max_parsers
+                .filter(|n| *n > 0)
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())),
             ingest_exe: file.ingest_exe,
             aloha_jpeg_bgr: file.aloha_jpeg_bgr.unwrap_or(true),
             data_dir,
@@ -199,6 +254,12 @@ impl Config {
         };
         if config.session_idle > config.session_absolute {
             bail!("session_idle_secs must not exceed session_absolute_secs");
+        }
+        if config.http_header_read_timeout.is_zero() || config.http_idle_timeout.is_zero() {
+            bail!("http_header_read_timeout_secs and http_idle_timeout_secs must be at least 1");
+        }
+        if !(1..=1 << 20).contains(&config.http_max_connections) {
+            bail!("http_max_connections must be from 1 to 1048576, got {}", config.http_max_connections);
         }
         Ok(config)
     }
@@ -237,6 +298,19 @@ mod tests {
         assert!(toml::from_str::<FileConfig>("listne = \"x\"").is_err());
         let over = Overrides { database_url: Some("mysql://x".into()), ..Default::default() };
         assert!(Config::resolve(over, FileConfig::default()).is_err());
+    }
+
+    #[test]
+    fn http_limits_have_defaults_and_refuse_zero() {
+        let c = Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve");
+        assert_eq!(c.http_header_read_timeout, Duration::from_secs(10));
+        assert_eq!(c.http_idle_timeout, Duration::from_secs(60));
+        assert_eq!(c.http_max_connections, 4096);
+        for bad in ["http_header_read_timeout_secs = 0", "http_idle_timeout_secs = 0", "http_max_connections = 0"] {
+            let file: FileConfig = toml::from_str(bad).expect("toml");
+            let err = Config::resolve(Overrides::default(), file).expect_err(bad).to_string();
+            assert!(err.contains(bad.split(' ').next().unwrap_or_default()), "{bad}: {err}");
+        }
     }
 
     #[test]

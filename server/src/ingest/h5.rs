@@ -1,95 +1,9 @@
-//! HDF5 access for the format readers: a safety audit of the whole file, and typed reads
-//! whose errors name the dataset and what is wrong with it.
+//! HDF5 access for the format readers: typed reads whose errors name the dataset and what is
+//! wrong with it. The safety audit of the whole file is [`super::audit`].
 
 use super::IngestError;
 use hdf5::types::{FloatSize, TypeDescriptor, VarLenAscii, VarLenUnicode};
-use hdf5::{Dataset, File, Group, LinkType, Location, LocationType};
-
-/// Checks the whole file before any data is read: no external links (they would make the
-/// library open other files), no external raw storage (other files again), no filters beyond
-/// HDF5's built-in ones (plugins are code), and no dataset declaring more than `max_bytes`
-/// uncompressed.
-pub fn audit(file: &File, max_bytes: u64) -> Result<(), IngestError> {
-    audit_group(file, "", max_bytes, 0)
-}
-
-fn audit_group(group: &Group, path: &str, max_bytes: u64, depth: usize) -> Result<(), IngestError> {
-    if depth > 32 {
-        return Err(IngestError::invalid(format!("{path}: groups nested more than 32 deep")));
-    }
-    let mut links = Vec::new();
-    group
-        .iter_visit_default(|name, info| {
-            links.push((name.to_owned(), info.link_type));
-            Ok(())
-        })
-        .map_err(|e| IngestError::invalid(format!("{}: cannot list members: {e}", display(path))))?;
-    for (name, kind) in links {
-        let child = format!("{path}/{name}");
-        match kind {
-            LinkType::External => {
-                return Err(IngestError::invalid(format!(
-                    "{child} is an external link to another file; Cairn refuses external links"
-                )));
-            }
-            LinkType::Soft => continue,
-            LinkType::Hard => {}
-        }
-        match group.loc_type_by_name(&name) {
-            Ok(LocationType::Group) => {
-                let g = group.group(&name).map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
-                audit_group(&g, &child, max_bytes, depth + 1)?;
-            }
-            Ok(LocationType::Dataset) => {
-                let ds = group.dataset(&name).map_err(|e| IngestError::invalid(format!("{child}: {e}")))?;
-                audit_dataset(&ds, &child, max_bytes)?;
-            }
-            Ok(_) => {}
-            Err(e) => return Err(IngestError::invalid(format!("{child}: {e}"))),
-        }
-    }
-    Ok(())
-}
-
-fn display(path: &str) -> &str {
-    if path.is_empty() { "/" } else { path }
-}
-
-fn audit_dataset(ds: &Dataset, path: &str, max_bytes: u64) -> Result<(), IngestError> {
-    let dcpl = ds.dcpl().map_err(|e| IngestError::invalid(format!("{path}: {e}")))?;
-    if !dcpl.external().is_empty() {
-        return Err(IngestError::invalid(format!(
-            "{path} keeps its data in an external file; Cairn refuses external storage"
-        )));
-    }
-    for f in dcpl.filters() {
-        if let hdf5::filters::Filter::User(id, _) = f {
-            let name = match id {
-                32000 => " (LZF)",
-                32001 => " (Blosc)",
-                32004 => " (LZ4)",
-                32008 => " (bitshuffle)",
-                32015 => " (Zstandard)",
-                _ => "",
-            };
-            return Err(IngestError::invalid(format!(
-                "{path} is compressed with HDF5 filter {id}{name}, a plugin; Cairn reads only HDF5's built-in filters (gzip, shuffle, szip, …)"
-            )));
-        }
-    }
-    let elem = ds.dtype().map(|t| t.size() as u64).unwrap_or(1).max(1);
-    let shape = ds.shape();
-    let declared = shape.iter().try_fold(elem, |acc, d| acc.checked_mul(*d as u64)).unwrap_or(u64::MAX);
-    if declared > max_bytes {
-        return Err(IngestError::invalid(format!(
-            "{path} declares shape {} ({} uncompressed), over the limit of {}",
-            fmt_shape(&shape),
-            human_bytes(declared),
-            human_bytes(max_bytes)
-        )));
-    }
-    Ok(())
-}
+use hdf5::{Dataset, File, Location, LocationType};
 
 /// `(400, 14)`.
 pub fn fmt_shape(shape: &[usize]) -> String {
@@ -126,6 +40,7 @@ pub fn dataset(file: &File, path: &str) -> Result<Dataset, IngestError> {
     if !has_dataset(file, path) {
         return Err(IngestError::invalid(format!("{path} is missing")));
     }
+    super::child::phase(&format!("reading {path}"));
     file.dataset(path).map_err(|e| IngestError::invalid(format!("{path}: {e}")))
 }
 
