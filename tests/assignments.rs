@@ -25,19 +25,10 @@ async fn setup(app: &TestApp) -> (i64, Auth, Auth) {
     (p.id, app.login("ann").await, app.login("bob").await)
 }
 
-/// What a careful annotator's page reports: every reference frame displayed, 20 s active.
+/// What a careful annotator's page does: every reference frame fetched and displayed, 20 s
+/// active.
 async fn view_all(app: &TestApp, auth: &Auth, assignment: i64) {
-    let a = app.get(&format!("/api/v1/assignments/{assignment}"), auth).await.json();
-    let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), auth).await.json();
-    let (cam, n) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
-    let r = app
-        .post(
-            &format!("/api/v1/assignments/{assignment}/heartbeat"),
-            auth,
-            json!({"displayed": {cam: [[0, n - 1]]}, "active_ms": 20_000}),
-        )
-        .await;
-    assert_eq!(r.status, 200, "{}", r.text());
+    flows::watch(app, auth, assignment, 20_000).await;
 }
 
 fn record(frames: i64) -> Value {
@@ -141,11 +132,19 @@ async fn heartbeats_merge_into_coverage() {
             (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
         assert_eq!(frames, 24);
         let url = format!("/api/v1/assignments/{id}/heartbeat");
-        let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[0, 5], [10, 11]]}, "active_ms": 4000, "speeds": [1.0], "first_input_ms": 900})).await;
+        let episode = a["assignment"]["episode_id"].as_i64().expect("episode");
+        flows::fetch_frames(&app, &ann, episode, &reference, 0, 5).await;
+        flows::fetch_frames(&app, &ann, episode, &reference, 10, 11).await;
+        app.state.clock.advance(4000);
+        // Frames 20–22 are claimed but were never sent: they do not count.
+        let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[0, 5], [10, 11], [20, 22]]}, "active_ms": 4000, "speeds": [1.0], "first_input_ms": 900})).await;
         assert_eq!(r.status, 200, "{}", r.text());
         // 6 + 2 frames of 24.
-        assert!((r.json()["coverage"].as_f64().expect("c") - 8.0 / 24.0).abs() < 1e-12);
+        assert!((r.json()["coverage"].as_f64().expect("c") - 8.0 / 24.0).abs() < 1e-12, "{}", r.text());
         // Overlaps are counted once.
+        flows::fetch_frames(&app, &ann, episode, &reference, 4, 11).await;
+        flows::fetch_frames(&app, &ann, episode, &reference, 23, 23).await;
+        app.state.clock.advance(1000);
         let r = app.post(&url, &ann, json!({"displayed": {reference.clone(): [[4, 11], [23, 23]]}, "active_ms": 1000, "seeks": 2, "speeds": [2.0]})).await;
         assert!((r.json()["coverage"].as_f64().expect("c") - 13.0 / 24.0).abs() < 1e-12, "{}", r.text());
         let v = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
@@ -300,15 +299,7 @@ async fn quality_gates_reject_careless_work_and_keep_it() {
         let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json();
         let (cam, n) =
             (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
-        let failed = |body: &Value| -> Vec<String> {
-            body["gates"]
-                .as_array()
-                .expect("gates")
-                .iter()
-                .filter(|g| g["passed"] == false)
-                .map(|g| g["code"].as_str().expect("code").to_owned())
-                .collect()
-        };
+        let failed = flows::failed_gates;
         // Nothing watched, no time spent, a phase missing: rejected, and every gate reported.
         let mut rec = record(n);
         rec["segments"].as_array_mut().expect("segments").pop();
@@ -326,6 +317,9 @@ async fn quality_gates_reject_careless_work_and_keep_it() {
         assert_eq!(failed(&json!({"gates": back["rejection"]})), ["view_coverage", "speed_run", "missing_phase"]);
         // Watching 80% exactly passes coverage; 59% of the expected minimum time does not pass speed.
         let seen = (n * 8 + 9) / 10;
+        let episode = a["assignment"]["episode_id"].as_i64().expect("episode");
+        flows::fetch_frames(&app, &ann, episode, &cam, 0, seen - 1).await;
+        app.state.clock.advance(17_700);
         app.post(
             &format!("/api/v1/assignments/{id}/heartbeat"),
             &ann,
@@ -334,6 +328,7 @@ async fn quality_gates_reject_careless_work_and_keep_it() {
         .await;
         let r = app.post(&url, &ann, record(n)).await.json();
         assert_eq!(failed(&r), ["speed_run"], "{backend}: {r}");
+        app.state.clock.advance(400);
         app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, json!({"active_ms": 400})).await;
         let r = app.post(&url, &ann, record(n)).await;
         assert_eq!((r.status.as_u16(), r.json()["status"].as_str()), (201, Some("accepted")), "{}", r.text());
@@ -392,13 +387,7 @@ async fn prelabels_are_imported_and_gate_disagreeing_success_labels() {
             app.get(&format!("/api/v1/episodes/{episode}"), &ann).await.json()["frame_count"].as_i64().expect("n");
         let submit = format!("/api/v1/assignments/{id}/submit");
         let r = app.post(&submit, &ann, record(frames)).await.json();
-        let failed: Vec<&str> = r["gates"]
-            .as_array()
-            .expect("gates")
-            .iter()
-            .filter(|g| g["passed"] == false)
-            .filter_map(|g| g["code"].as_str())
-            .collect();
+        let failed = flows::failed_gates(&r);
         assert_eq!(failed, ["prelabel_disagreement"], "{r}");
         let mut sure = record(frames);
         sure["borderline"] = json!(true);
@@ -406,6 +395,65 @@ async fn prelabels_are_imported_and_gate_disagreeing_success_labels() {
             app.post(&submit, &ann, sure).await.json()["status"],
             "accepted",
             "a borderline flag answers the pre-label"
+        );
+    }
+}
+
+/// Issue 15: the view-coverage and speed-run gates judge what the server saw, not what the page
+/// claims. A script that sends one heartbeat claiming 90 s and every frame a moment after
+/// `next`, without fetching a frame, fails both; frames fetched before the assignment began do
+/// not count; the same work done honestly passes.
+#[tokio::test]
+async fn a_script_that_neither_fetches_frames_nor_waits_fails_both_gates() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, ann, _) = setup(&app).await;
+        // Browsing the episodes before any assignment: these frames do not count for it.
+        for e in
+            app.get(&format!("/api/v1/projects/{p}/episodes"), &ann).await.json()["episodes"].as_array().expect("eps")
+        {
+            let ep = app.get(&format!("/api/v1/episodes/{}", e["id"]), &ann).await.json();
+            let cam = ep["reference_camera"].as_str().expect("ref").to_owned();
+            flows::fetch_frames(
+                &app,
+                &ann,
+                e["id"].as_i64().expect("id"),
+                &cam,
+                0,
+                ep["frame_count"].as_i64().expect("n") - 1,
+            )
+            .await;
+        }
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let ep = app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json();
+        let (cam, n) =
+            (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+        let claim = json!({"displayed": {cam.clone(): [[0, n - 1]]}, "active_ms": 90_000});
+        let r = app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, claim.clone()).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        assert_eq!(r.json()["coverage"], 0.0, "{backend}: nothing was sent during the assignment");
+        let active = r.json()["active_ms"].as_i64().expect("active");
+        assert!(active <= cairn::domain::views::ACTIVE_SLACK_MS + 1_000, "{backend}: credited {active} ms");
+        // More quick heartbeats do not add up the slack.
+        for _ in 0..20 {
+            app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, claim.clone()).await;
+        }
+        let v = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
+        assert!(v["views"]["active_ms"].as_i64().expect("active") <= cairn::domain::views::ACTIVE_SLACK_MS + 1_000);
+        let url = format!("/api/v1/assignments/{id}/submit");
+        let r = app.post(&url, &ann, record(n)).await.json();
+        assert_eq!(r["status"], "rejected", "{backend}: {r}");
+        assert_eq!(flows::failed_gates(&r), ["view_coverage", "speed_run"], "{backend}: {r}");
+        // Honest work on the same assignment: the frames fetched, the time spent.
+        flows::watch(&app, &ann, id, 20_000).await;
+        let r = app.post(&url, &ann, record(n)).await;
+        assert_eq!(
+            (r.status.as_u16(), r.json()["status"].as_str()),
+            (201, Some("accepted")),
+            "{backend}: {}",
+            r.text()
         );
     }
 }

@@ -172,14 +172,7 @@ async fn the_full_fuzz_corpus() {
 }
 
 fn request(project: i64, path: PathBuf) -> Request {
-    Request {
-        project_id: project,
-        batch: "b".into(),
-        source_name: path.file_name().expect("n").to_string_lossy().into_owned(),
-        path,
-        created_by: None,
-        options: Default::default(),
-    }
+    common::ingest_request(project, path)
 }
 
 #[tokio::test]

@@ -66,12 +66,7 @@ async fn protocols_are_versioned_validated_and_recorded_on_annotations() {
         let id = a["assignment"]["id"].as_i64().expect("id");
         assert_eq!(a["protocol_version"], 2);
         assert_eq!(a["protocol"]["metadata_fields"][0]["name"], "lighting");
-        app.post(
-            &format!("/api/v1/assignments/{id}/heartbeat"),
-            &annotator,
-            json!({"displayed": {"left": [[0, 19]]}, "active_ms": 20_000}),
-        )
-        .await;
+        common::flows::watch(&app, &annotator, id, 20_000).await;
         let mut rec = json!({"success": true, "score": 90, "confidence": 0.9, "difficulty": 0.2,
             "instruction": "pick up the small red cube and put it on the tray",
             "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 5}, {"phase": "grasp", "start_frame": 5, "end_frame": 10},
@@ -84,13 +79,7 @@ async fn protocols_are_versioned_validated_and_recorded_on_annotations() {
         rec["metadata"] = json!({"lighting": "dim"});
         rec["instruction"] = json!("pick up the small red block and put it on the tray");
         let r = app.post(&submit, &annotator, rec.clone()).await.json();
-        let failed: Vec<&str> = r["gates"]
-            .as_array()
-            .expect("gates")
-            .iter()
-            .filter(|g| g["passed"] == false)
-            .filter_map(|g| g["code"].as_str())
-            .collect();
+        let failed = common::flows::failed_gates(&r);
         assert_eq!(failed, ["instruction_vocabulary"], "{backend}: an alias of cube: {r}");
         rec["instruction"] = json!("pick up the small red cube and put it on the tray");
         let r = app.post(&submit, &annotator, rec).await;

@@ -40,8 +40,7 @@ fn record(success: bool, tag: i64) -> Value {
 async fn label(app: &TestApp, auth: &Auth, assignment: &Value, success: bool) -> Value {
     let id = assignment["assignment"]["id"].as_i64().expect("id");
     let episode = assignment["assignment"]["episode_id"].as_i64().expect("episode");
-    let hb = json!({"displayed": {"front": [[0, FRAMES - 1]]}, "active_ms": 40_000});
-    assert_eq!(app.post(&format!("/api/v1/assignments/{id}/heartbeat"), auth, hb).await.status, 200);
+    flows::watch_unserved(app, auth, id, 40_000).await;
     // A second apart, so the agreement history has one point per submit.
     app.state.clock.advance(1000);
     let r = app.post(&format!("/api/v1/assignments/{id}/submit"), auth, record(success, episode)).await;
@@ -295,8 +294,7 @@ async fn identical_simultaneous_submits_get_the_same_answer_on_every_backend() {
         common::insert_episodes(&app.state.store, p.id, "b", 1, FRAMES).await;
         let a = next(&app, &ann, p.id).await.expect("assignment");
         let (id, episode) = (a["assignment"]["id"].as_i64().expect("id"), episode_of(&a));
-        let hb = json!({"displayed": {"front": [[0, FRAMES - 1]]}, "active_ms": 40_000});
-        assert_eq!(app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, hb).await.status, 200);
+        flows::watch_unserved(&app, &ann, id, 40_000).await;
         // A client retrying on a flaky network: 16 copies of one submit at once.
         let mut tasks = tokio::task::JoinSet::new();
         for _ in 0..16 {

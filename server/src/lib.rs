@@ -16,7 +16,8 @@
 //!   cross-table read (the agreement report, the reconciliation queue) is a function here that
 //!   checks [`authz`] itself; the API, the pages and the CLI call it.
 //! - [`error`]: the application's one error type; `http/error.rs` maps it to responses.
-//! - [`metrics`]: this process's request metrics.
+//! - [`metrics`]: this process's request metrics; [`deliveries`]: which frames it sent to whom
+//!   (the evidence behind the view-coverage gate).
 //! - [`domain`]: plain types and rules (roles, task types, validation) with no I/O.
 
 pub mod auth;
@@ -26,6 +27,7 @@ pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod db;
+pub mod deliveries;
 pub mod demo;
 pub mod domain;
 pub mod error;

@@ -10,6 +10,7 @@ use crate::clock::Clock;
 use crate::config::Config;
 use crate::db::Store;
 use crate::db::StoreError;
+use crate::deliveries::Deliveries;
 use crate::domain::EpisodeDetail;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
@@ -32,6 +33,8 @@ pub struct AppState {
     pub ingestor: Ingestor,
     /// Episodes (descriptions and opened media), cached: the one way to read an episode.
     pub episodes: Arc<Episodes>,
+    /// Which frames were sent to whom: what the view-coverage gate checks the page against.
+    pub deliveries: Arc<Deliveries>,
 }
 
 impl AppState {
@@ -48,6 +51,7 @@ impl AppState {
             episodes,
             media,
             ingestor,
+            deliveries: Arc::new(Deliveries::default()),
         })
     }
 

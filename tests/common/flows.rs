@@ -38,3 +38,61 @@ pub async fn double_annotate(
         }
     }
 }
+
+/// Fetches frames `first..=last` of `camera` of `episode` in runs of 64, as the annotate page
+/// does, so that the server counts them delivered to `auth`'s user (the view-coverage gate
+/// counts only delivered frames).
+pub async fn fetch_frames(app: &super::TestApp, auth: &super::Auth, episode: i64, camera: &str, first: i64, last: i64) {
+    let mut start = first;
+    while start <= last {
+        let count = (last - start + 1).min(64);
+        let url = format!("/api/v1/episodes/{episode}/cameras/{camera}/frames?start={start}&count={count}");
+        let r = app.get(&url, auth).await;
+        assert_eq!(r.status, 200, "{url}: {}", r.text());
+        start += count;
+    }
+}
+
+/// What a careful annotator's page does on `assignment`: fetches every frame of the episode's
+/// reference camera, spends `active_ms` (the server's clock moves on by as much), then reports
+/// them displayed and the time active. Returns the heartbeat's answer.
+pub async fn watch(app: &super::TestApp, auth: &super::Auth, assignment: i64, active_ms: i64) -> Value {
+    let a = app.get(&format!("/api/v1/assignments/{assignment}"), auth).await.json();
+    let episode = a["assignment"]["episode_id"].as_i64().expect("episode");
+    let ep = app.get(&format!("/api/v1/episodes/{episode}"), auth).await.json();
+    let (cam, n) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+    fetch_frames(app, auth, episode, &cam, 0, n - 1).await;
+    app.state.clock.advance(active_ms);
+    let hb = json!({"displayed": {cam: [[0, n - 1]]}, "active_ms": active_ms});
+    let r = app.post(&format!("/api/v1/assignments/{assignment}/heartbeat"), auth, hb).await;
+    assert_eq!(r.status, 200, "{}", r.text());
+    r.json()
+}
+
+/// [`watch`] for a media-less episode (`insert_episodes`): there are no frames to fetch, so the
+/// delivery the frame endpoints would log is written into the log directly, then the time is
+/// spent and the heartbeat sent as in `watch`. For tests of what comes after the gates; the
+/// gates' own evidence is tested with real frames (`tests/assignments.rs`).
+pub async fn watch_unserved(app: &super::TestApp, auth: &super::Auth, assignment: i64, active_ms: i64) {
+    let a = app.get(&format!("/api/v1/assignments/{assignment}"), auth).await.json();
+    let (episode, user) =
+        (a["assignment"]["episode_id"].as_i64().expect("episode"), a["assignment"]["user_id"].as_i64().expect("user"));
+    let ep = app.get(&format!("/api/v1/episodes/{episode}"), auth).await.json();
+    let (cam, n) = (ep["reference_camera"].as_str().expect("ref").to_owned(), ep["frame_count"].as_i64().expect("n"));
+    app.state.deliveries.record(user, episode, &cam, 0, n - 1);
+    app.state.clock.advance(active_ms);
+    let hb = json!({"displayed": {cam: [[0, n - 1]]}, "active_ms": active_ms});
+    let r = app.post(&format!("/api/v1/assignments/{assignment}/heartbeat"), auth, hb).await;
+    assert_eq!(r.status, 200, "{}", r.text());
+}
+
+/// The codes of the gates a submit answer (or a stored rejection, as `{"gates": …}`) failed.
+pub fn failed_gates(answer: &Value) -> Vec<String> {
+    answer["gates"]
+        .as_array()
+        .expect("gates")
+        .iter()
+        .filter(|g| g["passed"] == false)
+        .map(|g| g["code"].as_str().expect("code").to_owned())
+        .collect()
+}

@@ -255,9 +255,9 @@ pub fn multipart(fields: &[(&str, &str)], file_name: &str, file: &[u8]) -> (Vec<
     (body, format!("multipart/form-data; boundary={boundary}"))
 }
 
-/// The committed fixtures folder.
+/// The committed fixtures folder, as an absolute path without `..` (import refuses `..`).
 pub fn fixtures() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures").canonicalize().expect("fixtures folder")
 }
 
 /// A manifest of one 30 fps camera (`front`) with `frames` frames and no streams.
@@ -296,16 +296,23 @@ pub async fn insert_episodes(store: &Store, project: i64, batch: &str, n: usize,
 /// Ingests a committed fixture into a batch through the real pipeline (parser child included);
 /// returns the episode id, panicking on any other outcome.
 pub async fn ingest_fixture(app: &TestApp, project: i64, batch: &str, file: &str) -> i64 {
-    let req = cairn::ingest::pipeline::Request {
-        project_id: project,
-        batch: batch.into(),
-        path: fixtures().join(file),
-        source_name: file.into(),
-        created_by: None,
-        options: Default::default(),
-    };
+    let req =
+        cairn::ingest::pipeline::Request { batch: batch.into(), ..ingest_request(project, fixtures().join(file)) };
     match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
         cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
         other => panic!("{file}: {other:?}"),
+    }
+}
+
+/// An ingest request for `path` into batch `b` of `project`, named after the file, default
+/// options.
+pub fn ingest_request(project: i64, path: std::path::PathBuf) -> cairn::ingest::pipeline::Request {
+    cairn::ingest::pipeline::Request {
+        project_id: project,
+        batch: "b".into(),
+        source_name: path.file_name().expect("file name").to_string_lossy().into_owned(),
+        path,
+        created_by: None,
+        options: Default::default(),
     }
 }

@@ -107,7 +107,7 @@ async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow
     let start = Instant::now();
     let mut tasks = tokio::task::JoinSet::new();
     for token in tokens {
-        let (router, pid) = (router.clone(), project.id);
+        let (router, pid, state) = (router.clone(), project.id, state.clone());
         tasks.spawn(async move {
             let (mut next, mut beat, mut submit) = (Vec::new(), Vec::new(), Vec::new());
             for _ in 0..per {
@@ -117,6 +117,12 @@ async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow
                 next.push(ms);
                 let id = a["assignment"]["id"].as_i64().unwrap_or(0);
                 let episode = a["assignment"]["episode_id"].as_i64().unwrap_or(0);
+                // The bench's episodes have no media: the delivery the frame endpoints would
+                // log is logged here, and the 40 s of work pass on the server's clock (frame
+                // serving has its own benchmark).
+                let user = a["assignment"]["user_id"].as_i64().unwrap_or(0);
+                state.deliveries.record(user, episode, "front", 0, i64::try_from(FRAMES).unwrap_or(0) - 1);
+                state.clock.advance(40_000);
                 let hb = serde_json::json!({"displayed": {"front": [[0, FRAMES - 1]]}, "active_ms": 40_000});
                 let (s, ms, _) = call(&router, &token, &format!("/api/v1/assignments/{id}/heartbeat"), hb).await?;
                 anyhow::ensure!(s == 200, "heartbeat answered {s}");

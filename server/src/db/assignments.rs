@@ -3,7 +3,7 @@
 use super::{Backend, BeginWrite, Json, Store, StoreError, with_pool};
 use crate::domain::annotation::Record;
 use crate::domain::status::{AssignmentStatus, SubmitStatus};
-use crate::domain::views::{Heartbeat, ViewStats};
+use crate::domain::views::{self, Heartbeat, ViewStats};
 use serde::Serialize;
 use utoipa::ToSchema;
 
@@ -59,23 +59,34 @@ pub struct AssignmentListed {
     pub batch: String,
 }
 
-/// A stored `assignment_views` row: displayed, active_ms, speeds, seeks, first_input_ms, heartbeats.
-type ViewsRow = (String, i64, String, i64, Option<i64>, i64);
+/// A stored `assignment_views` row, JSON columns decoded.
+#[derive(sqlx::FromRow)]
+struct ViewsRow {
+    displayed: Json<std::collections::BTreeMap<String, Vec<[i64; 2]>>>,
+    active_ms: i64,
+    speeds: Json<Vec<f64>>,
+    seeks: i64,
+    first_input_ms: Option<i64>,
+    heartbeats: i64,
+    /// Server time of the last heartbeat.
+    updated_ms: i64,
+}
+
+const VIEWS_COLUMNS: &str = "displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms";
 
 /// The totals of a stored `assignment_views` row (none yet: all zero).
-fn stats_of(row: Option<ViewsRow>) -> Result<ViewStats, StoreError> {
-    let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
-    Ok(match row {
-        Some((displayed, active_ms, speeds, seeks, first_input_ms, heartbeats)) => ViewStats {
-            displayed: serde_json::from_str(&displayed).map_err(corrupt)?,
-            active_ms,
-            speeds: serde_json::from_str(&speeds).map_err(corrupt)?,
-            seeks,
-            first_input_ms,
-            heartbeats,
+fn stats_of(row: Option<ViewsRow>) -> ViewStats {
+    match row {
+        Some(r) => ViewStats {
+            displayed: r.displayed.into_inner(),
+            active_ms: r.active_ms,
+            speeds: r.speeds.into_inner(),
+            seeks: r.seeks,
+            first_input_ms: r.first_input_ms,
+            heartbeats: r.heartbeats,
         },
         None => ViewStats::default(),
-    })
+    }
 }
 
 const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.slot, a.created_ms, a.updated_ms, a.draft_ms, a.submitted_ms";
@@ -225,14 +236,13 @@ impl Store {
     /// Adds a heartbeat to the assignment's view analytics and returns the totals. The read
     /// and the write are one transaction (row-locked on PostgreSQL), so concurrent heartbeats
     /// do not lose each other's ranges.
-    pub async fn add_heartbeat(&self, id: i64, hb: &Heartbeat, now_ms: i64) -> Result<ViewStats, StoreError> {
+    pub async fn add_heartbeat(&self, a: &Assignment, hb: &Heartbeat, now_ms: i64) -> Result<ViewStats, StoreError> {
+        let id = a.id;
         let lock = match self.backend {
             Backend::Sqlite(_) => "",
             Backend::Postgres(_) => " for update",
         };
-        let select = format!(
-            "select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1{lock}"
-        );
+        let select = format!("select {VIEWS_COLUMNS} from assignment_views where assignment_id = $1{lock}");
         let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
@@ -242,8 +252,10 @@ impl Store {
                 .fetch_one(&mut *tx)
                 .await?;
             let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
-            let mut stats = stats_of(row)?;
-            stats.add(hb);
+            let previous_ms = row.as_ref().map(|r| r.updated_ms);
+            let mut stats = stats_of(row);
+            let credited = views::credit_active(hb.active_ms, now_ms, a.created_ms, previous_ms, stats.active_ms);
+            stats.add(&Heartbeat { active_ms: credited, ..hb.clone() });
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
             sqlx::query(
@@ -270,14 +282,12 @@ impl Store {
     /// The assignment's view analytics so far.
     pub async fn views(&self, id: i64) -> Result<ViewStats, StoreError> {
         let row: Option<ViewsRow> = with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select displayed, active_ms, speeds, seeks, first_input_ms, heartbeats from assignment_views where assignment_id = $1",
-            )
-            .bind(id)
-            .fetch_optional(pool)
-            .await?
+            sqlx::query_as(&format!("select {VIEWS_COLUMNS} from assignment_views where assignment_id = $1"))
+                .bind(id)
+                .fetch_optional(pool)
+                .await?
         });
-        stats_of(row)
+        Ok(stats_of(row))
     }
 
     /// Stores the annotation of an assignment and marks it submitted, in one transaction.

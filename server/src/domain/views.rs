@@ -1,6 +1,11 @@
 //! View analytics of an assignment: which frames the annotate page displayed, how long the
 //! annotator was active, playback speeds, seeks, time to first input. Merged from heartbeats;
 //! the quality gates judge them.
+//!
+//! The page's word is checked against what the server saw before it counts: a displayed frame
+//! counts only if the server delivered it to that user during the assignment
+//! ([`intersect_ranges`] with the delivery log), and active time is bounded by the server's
+//! own clock ([`credit_active`]). docs/gates.md says what is measured and what is trusted.
 
 use super::validate::FieldError;
 use serde::{Deserialize, Serialize};
@@ -92,6 +97,36 @@ pub fn merge_ranges(mut ranges: Vec<[i64; 2]>) -> Vec<[i64; 2]> {
     out
 }
 
+/// The frames in both `a` and `b` (each merged and sorted, as [`merge_ranges`] returns).
+pub fn intersect_ranges(a: &[[i64; 2]], b: &[[i64; 2]]) -> Vec<[i64; 2]> {
+    let (mut i, mut j, mut out) = (0, 0, Vec::new());
+    while i < a.len() && j < b.len() {
+        let (lo, hi) = (a[i][0].max(b[j][0]), a[i][1].min(b[j][1]));
+        if lo <= hi {
+            out.push([lo, hi]);
+        }
+        // Drop whichever ends first; the other may still overlap the next one.
+        if a[i][1] < b[j][1] { i += 1 } else { j += 1 }
+    }
+    out
+}
+
+/// Slack of the server-side bound on active time, ms: heartbeats arrive later or sooner than
+/// the page sent them (network, a busy server), so a page that counted honestly may claim a
+/// little more than the server saw pass between two arrivals. Granted once per assignment,
+/// not per heartbeat, so many quick heartbeats cannot add it up.
+pub const ACTIVE_SLACK_MS: i64 = 2_000;
+
+/// The active time a heartbeat is credited with: what it claims, but no more than the server's
+/// clock saw pass since the previous heartbeat (or the assignment's start), and never so much
+/// that the assignment's total exceeds the time since its start. Both bounds carry
+/// [`ACTIVE_SLACK_MS`]. `credited_ms` is what earlier heartbeats were credited with.
+pub fn credit_active(claimed_ms: i64, now_ms: i64, started_ms: i64, previous_ms: Option<i64>, credited_ms: i64) -> i64 {
+    let since_previous = now_ms - previous_ms.unwrap_or(started_ms).max(started_ms) + ACTIVE_SLACK_MS;
+    let left_in_assignment = now_ms - started_ms + ACTIVE_SLACK_MS - credited_ms;
+    claimed_ms.min(since_previous).min(left_in_assignment).max(0)
+}
+
 impl ViewStats {
     /// Adds a heartbeat.
     pub fn add(&mut self, hb: &Heartbeat) {
@@ -135,6 +170,38 @@ mod tests {
     fn ranges_merge_when_they_overlap_or_touch() {
         assert_eq!(merge_ranges(vec![[5, 9], [0, 3], [4, 4], [20, 30], [25, 26]]), vec![[0, 9], [20, 30]]);
         assert_eq!(merge_ranges(vec![]), Vec::<[i64; 2]>::new());
+    }
+
+    #[test]
+    fn intersection_keeps_only_frames_in_both() {
+        assert_eq!(intersect_ranges(&[[0, 10], [20, 30]], &[[5, 25]]), vec![[5, 10], [20, 25]]);
+        assert_eq!(intersect_ranges(&[[0, 99]], &[[0, 15], [16, 31], [64, 79]]), vec![[0, 15], [16, 31], [64, 79]]);
+        assert_eq!(intersect_ranges(&[[0, 4]], &[[5, 9]]), Vec::<[i64; 2]>::new());
+        assert_eq!(intersect_ranges(&[[3, 3]], &[[0, 9]]), vec![[3, 3]]);
+        assert_eq!(intersect_ranges(&[], &[[0, 9]]), Vec::<[i64; 2]>::new());
+    }
+
+    #[test]
+    fn active_time_is_bounded_by_the_servers_clock() {
+        let start = 1_000_000;
+        // An honest page: 5 s heartbeats claiming at most what passed.
+        assert_eq!(credit_active(5_000, start + 5_000, start, None, 0), 5_000);
+        assert_eq!(credit_active(5_100, start + 10_000, start, Some(start + 5_000), 5_000), 5_100);
+        // A claim of 90 s a moment after the assignment started gets the moment and the slack.
+        assert_eq!(credit_active(90_000, start + 5, start, None, 0), 5 + ACTIVE_SLACK_MS);
+        // Many quick heartbeats cannot pile up the slack: the total stays within the elapsed
+        // time plus one slack.
+        let (mut credited, mut previous) = (0, None);
+        for k in 1..=100 {
+            let now = start + 10 * k;
+            credited += credit_active(60_000, now, start, previous, credited);
+            previous = Some(now);
+        }
+        assert_eq!(credited, 1_000 + ACTIVE_SLACK_MS);
+        // Idle time is not claimed back at once beyond the wall clock either: 60 s passed.
+        assert_eq!(credit_active(600_000, start + 60_000, start, Some(start + 1_000), 1_000), 59_000 + ACTIVE_SLACK_MS);
+        // A clock that went backwards credits nothing rather than a negative time.
+        assert_eq!(credit_active(1_000, start - 10_000, start, None, 0), 0);
     }
 
     #[test]

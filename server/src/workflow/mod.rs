@@ -6,7 +6,8 @@
 //! decides (by calling them) and writes. It never reaches up into the HTTP layer (`tests/layers.rs`).
 //!
 //! - [`submit`]: the submit of an annotation (validation, idempotency, gates, durable write,
-//!   re-measure) and the view-analytics heartbeat; [`next`]: handing out work.
+//!   re-measure) and the view-analytics heartbeat, checked against
+//!   [`crate::deliveries`] (the frames the server sent); [`next`]: handing out work.
 //! - [`agreement`], [`history`]: the agreement report and its course over time.
 //! - [`holds`]: halting a batch whose agreement is too low, re-opening it under a revision.
 //! - [`reconcile`]: the reconciliation queue, synced where its inputs change.

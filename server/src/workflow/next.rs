@@ -15,5 +15,10 @@ pub async fn next(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
     let now = state.clock.now_ms();
     let protocol = state.store.current_protocol(project_id, project.task_type, now).await?.protocol;
     let a = state.store.next_assignment_with(project_id, user.user.id, protocol.overlap, now).await?;
+    if let Some(a) = a.as_ref().filter(|a| a.created_ms == now) {
+        // A new assignment: frames this user fetched of the episode before it do not count
+        // for its view coverage.
+        state.deliveries.forget(user.user.id, a.episode_id);
+    }
     Ok((project, a))
 }

@@ -158,16 +158,22 @@ impl GateInputs {
     }
 }
 
-/// Records a heartbeat of view analytics for the caller's assignment; returns the merged
-/// figures so far and the episode (for the coverage the page shows).
+/// Records a heartbeat of view analytics for the caller's assignment, as far as the server can
+/// confirm it (docs/gates.md); returns the merged figures so far and the episode (for the
+/// coverage the page shows).
 pub async fn heartbeat(
     state: &AppState,
     user: &CurrentUser,
     assignment_id: i64,
     hb: &Heartbeat,
 ) -> Result<(ViewStats, std::sync::Arc<EpisodeDetail>)> {
-    let (_, e, _) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
+    let (a, e, _) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
     hb.check(&e)?;
-    let stats = state.store.add_heartbeat(assignment_id, hb, state.clock.now_ms()).await?;
+    // The page's word is checked before it counts: displayed frames only as far as the server
+    // sent them to this user; active time within the server's clock (in the store, under the
+    // assignment's lock, against the time credited so far).
+    let checked =
+        Heartbeat { displayed: state.deliveries.confirm(user.user.id, e.episode.id, &hb.displayed), ..hb.clone() };
+    let stats = state.store.add_heartbeat(&a, &checked, state.clock.now_ms()).await?;
     Ok((stats, e))
 }

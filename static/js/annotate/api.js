@@ -62,6 +62,20 @@ export function splitFrames(buf) {
 }
 
 /**
+ * The assignment the frames are fetched for, or null. Added to frame URLs (not thumbnails) so
+ * that the browser caches frames per assignment: the server counts a frame for view coverage
+ * only when it sent it during the assignment, so a frame cached in an earlier one must be
+ * fetched again.
+ * @type {number | null}
+ */
+let frameAssignment = null;
+
+/** @param {number | null} assignment */
+export function setFrameAssignment(assignment) {
+  frameAssignment = assignment;
+}
+
+/**
  * Fetches `count` frames (or thumbnails) from `start`.
  * @param {number} episode
  * @param {string} camera
@@ -72,7 +86,9 @@ export function splitFrames(buf) {
  * @returns {Promise<Blob[]>}
  */
 export async function fetchFrames(episode, camera, start, count, kind = "frames", step = 1) {
-  const q = `start=${start}&count=${count}` + (kind === "thumbnails" ? `&step=${step}` : "");
+  const q =
+    `start=${start}&count=${count}` +
+    (kind === "thumbnails" ? `&step=${step}` : frameAssignment === null ? "" : `&assignment=${frameAssignment}`);
   const resp = await fetch(`/api/v1/episodes/${episode}/cameras/${encodeURIComponent(camera)}/${kind}?${q}`, {
     credentials: "same-origin",
   });

@@ -7,7 +7,7 @@
  * that draws only when the frame changed or its pictures arrived.
  */
 
-import { call, ApiError } from "./api.js";
+import { call, ApiError, setFrameAssignment } from "./api.js";
 import { Store } from "./store.js";
 import { Cameras } from "./cameras.js";
 import { Timeline } from "./timeline.js";
@@ -41,6 +41,7 @@ async function boot() {
     store.dispatch({ type: "load", draft: view.draft });
   }
 
+  setFrameAssignment(assignmentId);
   const cameras = new Cameras($("cameras"), episode, alignment);
   const timeline = new Timeline(/** @type {HTMLCanvasElement} */ ($("timeline")), store, episode);
   const analytics = new Analytics(assignmentId);

@@ -102,6 +102,8 @@ pub async fn frame(
     let bytes = m.frame(c, k).map_err(Error::internal)?.ok_or_else(|| {
         Error::NotFound(format!("camera {camera:?} has {} frames; there is no frame {index}", e.cameras[c].frame_count))
     })?;
+    let k = i64::try_from(index).unwrap_or(i64::MAX);
+    state.deliveries.record(user.user.id, e.episode.id, &camera, k, k);
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
 }
 
@@ -115,6 +117,12 @@ pub struct RangeQuery {
     /// Take every `step`-th frame (thumbnails only; default 1).
     #[serde(default)]
     pub step: Option<u64>,
+    /// The assignment the annotate page fetches for. Not read by the server: it makes the
+    /// URL, and so the browser's cache entry, one per assignment, so that frames cached in an
+    /// earlier assignment are fetched (and counted for view coverage) again.
+    #[serde(default)]
+    #[expect(dead_code, reason = "a cache key for the browser; the server does not need it")]
+    pub assignment: Option<i64>,
 }
 
 fn framed(frames: &[Vec<u8>]) -> Vec<u8> {
@@ -158,6 +166,12 @@ async fn range(
     let step = usize::try_from(step).unwrap_or(1);
     let frames =
         blocking(move || if thumbs { m.thumbnails(c, start, count, step) } else { m.frames(c, start, count) }).await?;
+    if !thumbs && !frames.is_empty() {
+        // Full frames count as delivered for the view-coverage gate; thumbnails do not.
+        let first = i64::try_from(q.start).unwrap_or(i64::MAX);
+        let last = first + i64::try_from(frames.len()).unwrap_or(0) - 1;
+        state.deliveries.record(user.user.id, e.episode.id, &camera, first, last);
+    }
     let n = frames.len().to_string();
     Ok(cached(
         &etag,
