@@ -3,6 +3,7 @@
 mod common;
 
 use cairn::db::{Store, StoreError};
+use cairn::domain::status::SubmitStatus;
 use cairn::domain::{Role, TaskType};
 
 async fn story(store: &Store, backend: &str) {
@@ -141,5 +142,49 @@ async fn concurrent_writers_do_not_fail_on_sqlite() {
             t.await.expect("join").expect("create project");
         }
         assert_eq!(store.projects_visible_to(&lead).await.expect("list").len(), 40, "{}", db.backend);
+    }
+}
+
+/// `rejected_submissions_keep_days`: old rejections of finished assignments go; recent ones,
+/// accepted submits and the rejections of work still in progress stay. Both databases.
+#[tokio::test]
+async fn rejected_submits_past_their_retention_are_purged() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let store = db.store().await;
+        let ann = store.create_user("ann", "h", Role::Annotator, 0).await.expect("ann");
+        let p = store.create_project("P", TaskType::PickPlace, Some(ann.id), 0).await.expect("project");
+        common::insert_episodes(&store, p.id, "b", 2, 10).await;
+        let (day, now) = (86_400_000_i64, 400 * 86_400_000_i64);
+        // Episode 1: rejected long ago and recently, then accepted (finished).
+        let done = store.next_assignment_with(p.id, ann.id, 1, day).await.expect("next").expect("a");
+        store.reject(&done, "{}", "[]", 1, day).await.expect("old rejection");
+        store.reject(&done, "{}", "[]", 1, now - day).await.expect("recent rejection");
+        let record = common::flows::record(true, 90, serde_json::json!({})).to_string();
+        store.submit(&done, &record, true, "[]", 1, now - day).await.expect("accept");
+        // Episode 2: rejected long ago and still being worked on.
+        let open = store.next_assignment_with(p.id, ann.id, 1, day).await.expect("next").expect("a");
+        assert_ne!(open.id, done.id);
+        store.reject(&open, "{}", "[]", 1, day).await.expect("old rejection, in progress");
+
+        let count = |status: SubmitStatus| {
+            let store = store.clone();
+            async move {
+                store
+                    .project_submissions(p.id)
+                    .await
+                    .expect("submissions")
+                    .iter()
+                    .filter(|s| s.status == status)
+                    .count()
+            }
+        };
+        assert_eq!((count(SubmitStatus::Rejected).await, count(SubmitStatus::Accepted).await), (3, 1), "{backend}");
+        let gone = store.purge_rejected_submissions(now - 365 * day).await.expect("purge");
+        assert_eq!(gone, 1, "{backend}: only the old rejection of the finished assignment");
+        assert_eq!((count(SubmitStatus::Rejected).await, count(SubmitStatus::Accepted).await), (2, 1), "{backend}");
+        let latest = store.latest_submission(open.id).await.expect("latest").expect("kept");
+        assert_eq!(latest.status, SubmitStatus::Rejected, "{backend}: in progress, its reasons stay");
+        assert_eq!(store.purge_rejected_submissions(now - 365 * day).await.expect("again"), 0, "{backend}: idempotent");
     }
 }

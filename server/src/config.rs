@@ -65,6 +65,9 @@ pub struct Config {
     pub import_allow_hard_links: bool,
     /// Parser processes running at once in this process; further ingests queue.
     pub ingest_max_parsers: usize,
+    /// How long submits the quality gates rejected are kept (`None`: forever). Only those of
+    /// finished assignments are removed: the annotator still sees the reasons of the latest.
+    pub rejected_submissions_retention: Option<Duration>,
 }
 
 impl std::fmt::Debug for Config {
@@ -89,6 +92,7 @@ impl std::fmt::Debug for Config {
             .field("aloha_jpeg_bgr", &self.aloha_jpeg_bgr)
             .field("import_allow_hard_links", &self.import_allow_hard_links)
             .field("ingest_max_parsers", &self.ingest_max_parsers)
+            .field("rejected_submissions_retention", &self.rejected_submissions_retention)
             .finish_non_exhaustive()
     }
 }
@@ -164,6 +168,8 @@ pub struct FileConfig {
     pub import_allow_hard_links: Option<bool>,
     /// See [`Config::ingest_max_parsers`] (default: the number of cores).
     pub ingest_max_parsers: Option<usize>,
+    /// Days rejected submits are kept (0: forever; default 365).
+    pub rejected_submissions_keep_days: Option<u64>,
     /// The shortest time limit of a parse, seconds, whatever the file's size.
     pub ingest_min_timeout_secs: Option<u64>,
     /// Seconds of parse time allowed per GB of file, on top of the minimum (capped by
@@ -247,6 +253,10 @@ impl Config {
                 .ingest_max_parsers
                 .filter(|n| *n > 0)
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())),
+            rejected_submissions_retention: match file.rejected_submissions_keep_days.unwrap_or(365) {
+                0 => None,
+                days => Some(Duration::from_secs(days.saturating_mul(86_400))),
+            },
             ingest_exe: file.ingest_exe,
             aloha_jpeg_bgr: file.aloha_jpeg_bgr.unwrap_or(true),
             data_dir,

@@ -85,8 +85,9 @@ pub async fn shutdown_signal() {
     tracing::info!("shutdown signal received; finishing in-flight requests");
 }
 
-/// Deletes expired sessions and stale login-failure records every ten minutes. Safe to run in
-/// every instance at once: each pass is an idempotent delete.
+/// Deletes expired sessions, stale login-failure records and rejected submits past their
+/// retention at start and every ten minutes. Safe to run in every instance at once: each pass
+/// is an idempotent delete.
 async fn janitor(state: AppState) {
     let mut tick = tokio::time::interval(Duration::from_secs(600));
     loop {
@@ -101,6 +102,13 @@ async fn janitor(state: AppState) {
         }
         if let Err(e) = state.store.clear_login_failures("", now - ms(c.login_window)).await {
             tracing::warn!(error = %e, "login-failure purge failed");
+        }
+        if let Some(keep) = c.rejected_submissions_retention {
+            match state.store.purge_rejected_submissions(now - ms(keep)).await {
+                Ok(n) if n > 0 => tracing::info!(submissions = n, "purged rejected submits past their retention"),
+                Ok(_) => {}
+                Err(e) => tracing::warn!(error = %e, "rejected-submit purge failed"),
+            }
         }
     }
 }

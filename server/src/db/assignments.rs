@@ -388,6 +388,22 @@ impl Store {
         Ok(())
     }
 
+    /// Deletes the rejected submits made before `before_ms` of assignments that are no longer
+    /// in progress (`rejected_submissions_keep_days`); returns how many went. The rejections of
+    /// an assignment still being worked on stay: the annotator is shown the latest.
+    pub async fn purge_rejected_submissions(&self, before_ms: i64) -> Result<u64, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query(
+                "delete from submissions where status = 'rejected' and created_ms < $1 \
+                 and assignment_id in (select id from assignments where status <> 'in_progress')",
+            )
+            .bind(before_ms)
+            .execute(pool)
+            .await?
+            .rows_affected()
+        }))
+    }
+
     /// The assignment's latest submit: its status and gate verdicts, decoded.
     pub async fn latest_submission(&self, assignment_id: i64) -> Result<Option<LatestSubmission>, StoreError> {
         Ok(with_pool!(self, |pool| {
