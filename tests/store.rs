@@ -188,3 +188,46 @@ async fn rejected_submits_past_their_retention_are_purged() {
         assert_eq!(store.purge_rejected_submissions(now - 365 * day).await.expect("again"), 0, "{backend}: idempotent");
     }
 }
+
+/// A batch's annotations are read as one aggregated row (`db/aggregated.rs`): records with
+/// quotes, backslashes, escapes and non-ASCII text come back exactly, in episode and slot
+/// order, on both databases; an empty batch reads as nothing.
+#[tokio::test]
+async fn batch_reads_return_every_record_exactly() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let store = db.store().await;
+        let ann = store.create_user("ann", "h", Role::Annotator, 0).await.expect("ann");
+        let bob = store.create_user("bob \"the\" builder", "h", Role::Annotator, 0).await.expect("bob");
+        let p = store.create_project("P", TaskType::PickPlace, Some(ann.id), 0).await.expect("project");
+        store.add_member(p.id, bob.id, 0).await.expect("member");
+        let ids = common::insert_episodes(&store, p.id, "b", 3, 10).await;
+        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
+        assert!(store.batch_annotations(batch).await.expect("empty").is_empty(), "{backend}");
+        let texts = ["say \"hi\" \\ then\nstop", "grüne Tasse → Tablett ☕", "tab\there, nul-free, 'quoted'"];
+        let mut want = std::collections::BTreeMap::new();
+        for (k, user) in [ann.id, bob.id].into_iter().enumerate() {
+            for _ in 0..ids.len() {
+                let a = store.next_assignment_with(p.id, user, 2, 0).await.expect("next").expect("a");
+                let i = ids.iter().position(|id| *id == a.episode_id).expect("ours");
+                let text = format!("{} by {k}", texts[i]);
+                let record = common::flows::record(true, 50 + i as i64, serde_json::json!({"instruction": text}));
+                store.submit(&a, &record.to_string(), true, "[]", 1, 0).await.expect("submit");
+                want.insert((a.episode_id, a.slot), (user, text));
+            }
+        }
+        let got = store.batch_annotations(batch).await.expect("read");
+        let keys: Vec<(i64, i64)> = got.iter().map(|a| (a.episode_id, a.slot)).collect();
+        assert_eq!(keys, want.keys().copied().collect::<Vec<_>>(), "{backend}: episode and slot order");
+        for a in &got {
+            let (user, text) = &want[&(a.episode_id, a.slot)];
+            assert_eq!((a.user_id, &a.record.instruction), (*user, text), "{backend}");
+            assert_eq!(a.frame_count, 10);
+            assert_eq!(a.protocol_version, Some(1));
+        }
+        let labels = store.batch_labels(batch).await.expect("labels");
+        assert_eq!(labels.len(), 6);
+        assert!(labels.iter().any(|l| l.username == "bob \"the\" builder"), "{backend}: names are read as text");
+        assert!(labels.iter().all(|l| l.record.instruction == want[&(l.episode_id, l.slot)].1), "{backend}");
+    }
+}

@@ -2,7 +2,7 @@
 //! batch, with their slot, protocol version and time; the submits with their gate verdicts;
 //! queue sizes.
 
-use super::{Json, Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, aggregated, with_pool};
 use crate::domain::annotation::Record;
 use crate::domain::gates::Gate;
 
@@ -27,6 +27,10 @@ pub struct BatchAnnotation {
     pub created_ms: i64,
 }
 
+/// An aggregated annotation: episode, frame count, annotator, slot, protocol version, time,
+/// record (the order of `batch_annotations`' element).
+type AnnotationElement = (i64, i64, i64, i64, Option<i64>, i64, Record);
+
 const ANNOTATIONS: &str = "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, \
      n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
      join episodes e on e.id = n.episode_id join batches b on b.id = e.batch_id";
@@ -38,10 +42,43 @@ impl Store {
         Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
     }
 
-    /// Every submitted annotation of one batch, by episode and slot.
+    /// Every submitted annotation of one batch, by episode and slot. Read as one aggregated
+    /// row (`db/aggregated.rs`): this runs after every accepted submit and for every batch
+    /// of an export.
     pub async fn batch_annotations(&self, batch_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
-        let sql = format!("{ANNOTATIONS} where e.batch_id = $1 order by e.id, a.slot");
-        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(batch_id).fetch_all(pool).await?))
+        let Some(batch): Option<String> = with_pool!(self, |pool| {
+            sqlx::query_scalar("select name from batches where id = $1").bind(batch_id).fetch_optional(pool).await?
+        }) else {
+            return Ok(Vec::new());
+        };
+        let element = aggregated::element(&[
+            "e.id",
+            "e.frame_count",
+            "a.user_id",
+            "a.slot",
+            &aggregated::nullable("n.protocol_version"),
+            "n.created_ms",
+            "n.record",
+        ]);
+        let from = "from annotations n join assignments a on a.id = n.assignment_id \
+                    join episodes e on e.id = n.episode_id where e.batch_id = $1";
+        let rows: Vec<AnnotationElement> = self.aggregated(&element, from, batch_id, "annotations of batch").await?;
+        let mut out: Vec<BatchAnnotation> = rows
+            .into_iter()
+            .map(|(episode_id, frame_count, user_id, slot, protocol_version, created_ms, record)| BatchAnnotation {
+                batch_id,
+                batch: batch.clone(),
+                episode_id,
+                frame_count,
+                user_id,
+                slot,
+                record: Json(record),
+                protocol_version,
+                created_ms,
+            })
+            .collect();
+        out.sort_unstable_by_key(|a| (a.episode_id, a.slot));
+        Ok(out)
     }
 }
 

@@ -3,7 +3,7 @@
 //! routes with the pre-label they were decided on. One batch at a time, so an export's memory
 //! is bounded by its largest batch, not by the project.
 
-use super::{Json, Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, aggregated, with_pool};
 use crate::domain::annotation::Record;
 use crate::domain::prelabel::PrelabelExtra;
 use crate::domain::status::{ItemStatus, SpotCheckOutcome};
@@ -25,6 +25,9 @@ pub struct LabelRow {
     /// Active annotation time of its assignment, ms.
     pub active_ms: i64,
 }
+
+/// An aggregated label row: episode, annotator id, slot, protocol version, active ms, record.
+type LabelElement = (i64, i64, i64, Option<i64>, i64, Record);
 
 /// A reconciliation item as an export reads it.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -99,18 +102,38 @@ impl Store {
 
     /// A batch's accepted annotations by episode and slot.
     pub async fn batch_labels(&self, batch_id: i64) -> Result<Vec<LabelRow>, StoreError> {
-        Ok(with_pool!(self, |pool| {
+        // Annotator names are text, which the aggregate does not carry: a second, small read.
+        let names: Vec<(i64, String)> = with_pool!(self, |pool| {
             sqlx::query_as(
-                "select n.episode_id, u.username, a.slot, n.record, n.protocol_version, \
-                 coalesce(v.active_ms, 0) as active_ms from annotations n \
-                 join assignments a on a.id = n.assignment_id join users u on u.id = n.user_id \
-                 join episodes e on e.id = n.episode_id left join assignment_views v on v.assignment_id = a.id \
-                 where e.batch_id = $1 order by n.episode_id, a.slot",
+                "select distinct u.id, u.username from users u join annotations n on n.user_id = u.id \
+                 join episodes e on e.id = n.episode_id where e.batch_id = $1",
             )
             .bind(batch_id)
             .fetch_all(pool)
             .await?
-        }))
+        });
+        let names: std::collections::HashMap<i64, String> = names.into_iter().collect();
+        let element = aggregated::element(&[
+            "n.episode_id",
+            "n.user_id",
+            "a.slot",
+            &aggregated::nullable("n.protocol_version"),
+            "coalesce(v.active_ms, 0)",
+            "n.record",
+        ]);
+        let from = "from annotations n join assignments a on a.id = n.assignment_id \
+                    join episodes e on e.id = n.episode_id left join assignment_views v on v.assignment_id = a.id \
+                    where e.batch_id = $1";
+        let rows: Vec<LabelElement> = self.aggregated(&element, from, batch_id, "labels of batch").await?;
+        let mut out = Vec::with_capacity(rows.len());
+        for (episode_id, user_id, slot, protocol_version, active_ms, record) in rows {
+            let username = names.get(&user_id).cloned().ok_or_else(|| {
+                StoreError::Corrupt(format!("annotation of episode {episode_id} by unknown user {user_id}"))
+            })?;
+            out.push(LabelRow { episode_id, username, slot, record: Json(record), protocol_version, active_ms });
+        }
+        out.sort_unstable_by_key(|l| (l.episode_id, l.slot));
+        Ok(out)
     }
 
     /// A batch's reconciliation items.

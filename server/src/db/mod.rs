@@ -8,6 +8,7 @@
 //! Schemas live in `migrations/sqlite` and `migrations/postgres` and are embedded here.
 
 mod accounts;
+mod aggregated;
 mod annotations;
 mod assignments;
 mod bench_seed;
