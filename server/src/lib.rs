@@ -11,6 +11,7 @@
 //! - [`auth`]: passwords, sessions, API tokens, login rate limiting.
 //! - [`authz`]: the one place where access to a project is decided.
 //! - [`db`]: the store, one SQL text run on SQLite or PostgreSQL.
+//! - [`backup`]: `cairn backup` / `cairn restore` (database snapshot, media, a hashed manifest).
 //! - [`workflow`]: the one service layer. Every state-changing operation (submit, next,
 //!   reconcile, save a protocol, import pre-labels, manage projects and accounts) and every
 //!   cross-table read (the agreement report, the reconciliation queue) is a function here that
@@ -22,6 +23,7 @@
 
 pub mod auth;
 pub mod authz;
+pub mod backup;
 pub mod bench;
 pub mod cli;
 pub mod clock;

@@ -1,6 +1,7 @@
 //! The `cairn` command line: global options, subcommands, and the process entry point.
 
 mod admin;
+mod backup;
 mod demo;
 mod export;
 mod ingest;
@@ -78,6 +79,18 @@ pub enum Command {
     /// Import automated pre-labels.
     #[command(subcommand)]
     Prelabel(prelabel::PrelabelCommand),
+    /// Back up the database (SQLite: a consistent snapshot while the server runs) and the media
+    /// into a new folder, with a manifest of every file's SHA-256.
+    Backup {
+        /// The folder to create.
+        dir: PathBuf,
+    },
+    /// Restore a backup into a fresh data folder (no database or media yet), after checking
+    /// every file against the backup's manifest.
+    Restore {
+        /// The backup folder.
+        dir: PathBuf,
+    },
     /// Measure ingest, frame fetch, stream windows and the annotation loop (see docs/benchmarks.md).
     Bench {
         /// Which figures.
@@ -192,6 +205,8 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ingest(args) => ingest::run(config, args).await,
         Command::Prelabel(cmd) => prelabel::run(config, cmd).await,
         Command::Export(args) => export::run(config, args).await,
+        Command::Backup { dir } => backup::backup(&config, &dir).await,
+        Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
         Command::Internal(_) => Ok(()),
     }

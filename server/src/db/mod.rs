@@ -143,6 +143,28 @@ impl Store {
         }
     }
 
+    /// The database file of a `sqlite:` URL (`None` for PostgreSQL or a bad URL).
+    pub fn sqlite_file(url: &str) -> Option<std::path::PathBuf> {
+        url.starts_with("sqlite:")
+            .then(|| SqliteConnectOptions::from_str(url).ok().map(|o| o.get_filename().to_path_buf()))
+            .flatten()
+    }
+
+    /// Writes a transactionally consistent copy of the SQLite database to `file` (which must
+    /// not exist) while the server keeps running: `VACUUM INTO`. PostgreSQL is dumped with
+    /// `pg_dump` instead; asked of it, this says so.
+    pub async fn backup_into(&self, file: &std::path::Path) -> Result<(), StoreError> {
+        match &self.backend {
+            Backend::Sqlite(pool) => {
+                sqlx::query("vacuum into $1").bind(file.to_string_lossy().into_owned()).execute(pool).await?;
+                Ok(())
+            }
+            Backend::Postgres(_) => {
+                Err(StoreError::Other(anyhow::anyhow!("PostgreSQL is backed up with pg_dump (docs/operations.md)")))
+            }
+        }
+    }
+
     /// Connects to PostgreSQL with explicit options (tests use this to pin a schema).
     pub async fn connect_postgres(opts: PgConnectOptions, max_connections: u32) -> Result<Store, StoreError> {
         let pool = PgPoolOptions::new()
