@@ -11,7 +11,8 @@
 //! - [`auth`]: passwords, sessions, API tokens, login rate limiting.
 //! - [`authz`]: the one place where access to a project is decided.
 //! - [`db`]: the store, one SQL text run on SQLite or PostgreSQL.
-//! - [`backup`]: `cairn backup` / `cairn restore` (database snapshot, media, a hashed manifest).
+//! - [`backup`]: `cairn backup` / `cairn restore` (database snapshot, media, a hashed manifest);
+//!   [`fsck`]: the media folder checked against the database.
 //! - [`workflow`]: the one service layer. Every state-changing operation (submit, next,
 //!   reconcile, save a protocol, import pre-labels, manage projects and accounts) and every
 //!   cross-table read (the agreement report, the reconciliation queue) is a function here that
@@ -34,6 +35,7 @@ pub mod demo;
 pub mod domain;
 pub mod error;
 pub mod export;
+pub mod fsck;
 pub mod http;
 pub mod ingest;
 pub mod media;

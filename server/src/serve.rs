@@ -45,6 +45,23 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
+    // The cheap form of `cairn fsck`: every episode's media folder is there.
+    match state.store.media_refs().await {
+        Ok(refs) => {
+            let missing = crate::fsck::missing(state.media.root(), refs.iter().map(|r| (r.id, r.media_key.as_str())));
+            if !missing.is_empty() {
+                let first: Vec<String> = missing.iter().take(5).map(|id| id.to_string()).collect();
+                tracing::warn!(
+                    episodes = missing.len(),
+                    first = %first.join(", "),
+                    "media missing for some episodes: run `cairn fsck`"
+                );
+            } else {
+                tracing::info!(episodes = refs.len(), "media folders present for every episode");
+            }
+        }
+        Err(e) => tracing::warn!(error = %e, "media check failed"),
+    }
     match crate::export::job::recover(&state).await {
         Ok(0) => {}
         Ok(n) => tracing::warn!(failed = n, "exports interrupted by the last shutdown marked failed, folders removed"),

@@ -4,6 +4,7 @@ mod admin;
 mod backup;
 mod demo;
 mod export;
+mod fsck;
 mod ingest;
 mod prelabel;
 
@@ -90,6 +91,16 @@ pub enum Command {
     Restore {
         /// The backup folder.
         dir: PathBuf,
+    },
+    /// Check the media folder against the database: every episode's frame packs, thumbnails,
+    /// alignment and stream files, and folders no episode refers to. Exits non-zero on problems.
+    Fsck {
+        /// Also read every frame and check it is a whole JPEG.
+        #[arg(long)]
+        deep: bool,
+        /// Remove what can be removed safely: folders no episode refers to, abandoned uploads.
+        #[arg(long)]
+        repair: bool,
     },
     /// Measure ingest, frame fetch, stream windows and the annotation loop (see docs/benchmarks.md).
     Bench {
@@ -207,6 +218,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export(args) => export::run(config, args).await,
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
+        Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
         Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
         Command::Internal(_) => Ok(()),
     }

@@ -82,6 +82,16 @@ fn parse<T: serde::de::DeserializeOwned>(s: &str, what: &str) -> Result<T, Store
     serde_json::from_str(s).map_err(|e| StoreError::Corrupt(format!("{what}: {e}")))
 }
 
+/// Where an episode's media is, for `cairn fsck`.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct MediaRef {
+    pub id: i64,
+    pub source_name: String,
+    pub media_key: String,
+    /// The project's name.
+    pub project: String,
+}
+
 /// One page of a project's episodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EpisodeList {
@@ -334,6 +344,16 @@ impl Store {
     }
 
     /// Every media key in use (for sweeping orphaned media folders).
+    /// Every episode's id, source file name and media folder, by id (for `cairn fsck`).
+    pub async fn media_refs(&self) -> Result<Vec<MediaRef>, StoreError> {
+        Ok(with_pool!(self, |pool| sqlx::query_as(
+            "select e.id, e.source_name, e.media_key, p.name as project from episodes e \
+             join projects p on p.id = e.project_id order by e.id"
+        )
+        .fetch_all(pool)
+        .await?))
+    }
+
     pub async fn media_keys(&self) -> Result<Vec<String>, StoreError> {
         Ok(with_pool!(self, |pool| sqlx::query_scalar("select distinct media_key from episodes")
             .fetch_all(pool)

@@ -29,7 +29,7 @@ pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, QueueSizes, SubmissionRow};
 pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted};
 pub use columns::Json;
-pub use episodes::{EpisodeList, NewEpisode};
+pub use episodes::{EpisodeList, MediaRef, NewEpisode};
 pub use error::StoreError;
 pub use export_reads::{BatchCounts, ItemRow, LabelRow, RouteRow};
 pub use exports::ExportRow;

@@ -102,8 +102,8 @@ pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
 }
 
 /// Checks the parser's manifest against the files it claims to have written: the server
-/// trusts no number it has not seen on disk.
-fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
+/// trusts no number it has not seen on disk. `cairn fsck` runs it again on committed media.
+pub(crate) fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
     let bad = |msg: String| IngestError::Io(format!("parser output rejected: {msg}"));
     if m.version != MANIFEST_VERSION {
         return Err(bad(format!("manifest version {}", m.version)));

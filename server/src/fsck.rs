@@ -1,0 +1,101 @@
+//! `cairn fsck`: the media folder against the database. Every episode's media is checked the
+//! way ingest checked it before committing (the parser's manifest against the files: frame
+//! packs and their indexes, thumbnails, alignment tables, stream files) and against the
+//! episode's description in the database; the deep form also reads every frame and checks it
+//! is a whole JPEG. Folders no episode refers to are reported, and removed by `--repair`
+//! (through the ingest sweep, which removes only what is provably abandoned).
+//!
+//! The cheap form, [`missing`], runs at every server start: one `stat` per episode.
+
+use crate::domain::EpisodeDetail;
+use crate::ingest::manifest::Manifest;
+use crate::media::framepack::FramePack;
+use std::path::Path;
+
+/// One problem found, with the episode (when it concerns one) and what to do about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    /// The episode, `None` for an orphaned folder.
+    pub episode: Option<i64>,
+    pub message: String,
+    /// Whether `--repair` fixes it.
+    pub repairable: bool,
+}
+
+/// The episodes of `refs` (id, media folder) whose media folder or its manifest is missing.
+pub fn missing<'a>(root: &Path, refs: impl IntoIterator<Item = (i64, &'a str)>) -> Vec<i64> {
+    refs.into_iter().filter(|(_, key)| !root.join(key).join("manifest.json").is_file()).map(|(id, _)| id).collect()
+}
+
+/// Checks one episode's media folder `dir` against its description `e`; `deep` also reads
+/// every frame. Each problem names the file and, for a camera or stream, its name.
+pub fn check_episode(dir: &Path, e: &EpisodeDetail, deep: bool) -> Vec<String> {
+    if !dir.is_dir() {
+        return vec![format!("media folder {} is missing", dir.display())];
+    }
+    let path = dir.join("manifest.json");
+    let m: Manifest = match std::fs::read(&path)
+        .map_err(|e| e.to_string())
+        .and_then(|b| serde_json::from_slice(&b).map_err(|e| e.to_string()))
+    {
+        Ok(m) => m,
+        Err(err) => return vec![format!("{}: {err}", path.display())],
+    };
+    let mut out = Vec::new();
+    if let Err(err) = crate::ingest::pipeline::verify(dir, &m) {
+        out.push(format!("{}: {err}", dir.display()));
+    }
+    let described: Vec<(&str, u64)> =
+        e.cameras.iter().map(|c| (c.name.as_str(), u64::try_from(c.frame_count).unwrap_or(0))).collect();
+    let on_disk: Vec<(&str, u64)> = m.cameras.iter().map(|c| (c.name.as_str(), c.frame_count)).collect();
+    if described != on_disk {
+        out.push(format!("{}: cameras {on_disk:?} on disk, {described:?} in the database", path.display()));
+    }
+    let described: Vec<(&str, u64)> =
+        e.streams.iter().map(|s| (s.name.as_str(), u64::try_from(s.sample_count).unwrap_or(0))).collect();
+    let on_disk: Vec<(&str, u64)> = m.streams.iter().map(|s| (s.name.as_str(), s.sample_count)).collect();
+    if described != on_disk {
+        out.push(format!("{}: streams {on_disk:?} on disk, {described:?} in the database", path.display()));
+    }
+    if deep && out.is_empty() {
+        for (i, c) in m.cameras.iter().enumerate() {
+            if let Some(problem) = bad_frame(dir, &format!("cam{i}"), &c.name) {
+                out.push(problem);
+            }
+        }
+    }
+    out
+}
+
+/// The first frame of pack `name` (camera `camera`) that is not a whole JPEG (SOI at the
+/// start, EOI at the end), or that cannot be read.
+fn bad_frame(dir: &Path, name: &str, camera: &str) -> Option<String> {
+    let pack = match FramePack::open(dir, name) {
+        Ok(p) => p,
+        Err(e) => return Some(format!("camera {camera}: {e}")),
+    };
+    for k in 0..pack.len() {
+        match pack.read(k) {
+            Ok(Some(b)) if b.starts_with(&[0xFF, 0xD8]) && b.ends_with(&[0xFF, 0xD9]) => {}
+            Ok(_) => {
+                return Some(format!("camera {camera}: frame {k} in {}/{name}.jpg is not a whole JPEG", dir.display()));
+            }
+            Err(e) => return Some(format!("camera {camera}: frame {k}: {e}")),
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_folders_are_found_by_their_manifest() {
+        let dir = tempfile::tempdir().expect("tmp");
+        std::fs::create_dir_all(dir.path().join("a")).expect("mkdir");
+        std::fs::write(dir.path().join("a/manifest.json"), "{}").expect("write");
+        std::fs::create_dir_all(dir.path().join("b")).expect("mkdir (no manifest)");
+        assert_eq!(missing(dir.path(), [(1, "a"), (2, "b"), (3, "c")]), vec![2, 3]);
+    }
+}
