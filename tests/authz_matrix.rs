@@ -217,6 +217,9 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::GET, format!("/api/v1/exports/{xq}"), None, admin_only),
         api(Method::GET, format!("/api/v1/exports/{xp}/download"), None, [404, 403, 403, 409, 409]),
         api(Method::GET, format!("/api/v1/exports/{xq}/download"), None, [404, 404, 404, 404, 409]),
+        // The audit log (issue 15): admins only, whatever the projects.
+        api(Method::GET, "/api/v1/audit".into(), None, [403, 403, 403, 403, 200]),
+        page(Method::GET, "/admin/audit".into(), None, [403, 403, 403, 403, 200]),
     ];
     let mut serial = 0;
     for case in &cases {

@@ -109,6 +109,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/projects/{id}/exports", "get"),
         ("/api/v1/exports/{id}", "get"),
         ("/api/v1/exports/{id}/download", "get"),
+        ("/api/v1/audit", "get"),
         ("/healthz", "get"),
         ("/readyz", "get"),
     ];

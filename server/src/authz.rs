@@ -56,6 +56,8 @@ impl ProjectAction {
 pub enum GlobalAction {
     /// Create a new project.
     CreateProject,
+    /// Read the audit log.
+    ReadAudit,
 }
 
 impl GlobalAction {
@@ -63,6 +65,7 @@ impl GlobalAction {
     pub fn min_role(self) -> Role {
         match self {
             GlobalAction::CreateProject => Role::Lead,
+            GlobalAction::ReadAudit => Role::Admin,
         }
     }
 }

@@ -5,6 +5,7 @@ use crate::auth::{password, secret};
 use crate::clock::system_ms;
 use crate::config::Config;
 use crate::db::{Store, StoreError};
+use crate::domain::status::AuditAction;
 use crate::domain::{Project, Role, TaskType, validate_password, validate_project_name, validate_username};
 use anyhow::{Context, anyhow};
 use clap::Subcommand;
@@ -105,6 +106,18 @@ fn no_user(name: &str) -> impl FnOnce(StoreError) -> anyhow::Error + '_ {
     }
 }
 
+/// Appends an audit entry for the operator at the command line.
+async fn audit(
+    store: &Store,
+    action: AuditAction,
+    project: Option<i64>,
+    subject: &str,
+    detail: serde_json::Value,
+) -> anyhow::Result<()> {
+    store.record_audit(&crate::db::Actor::Operator, action, project, subject, &detail, system_ms()).await?;
+    Ok(())
+}
+
 /// Runs a `cairn user` command.
 pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
     let store = store(config).await?;
@@ -114,6 +127,14 @@ pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
             let (pw, generated) = read_password(password_stdin)?;
             let hash = password::hash(pw.clone()).await?;
             let user = store.create_user(&name, &hash, role, system_ms()).await?;
+            audit(
+                &store,
+                AuditAction::UserCreated,
+                None,
+                &format!("user {}", user.username),
+                serde_json::json!({"role": user.role}),
+            )
+            .await?;
             println!("created user {} ({}), id {}", user.username, user.role, user.id);
             if generated {
                 println!("password: {pw}\n(shown once; change it on the account page)");
@@ -127,7 +148,10 @@ pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
             }
         }
         UserCommand::SetRole { name, role } => {
+            let before = store.user_by_name(&name).await.map_err(no_user(&name))?.role;
             let u = store.set_role(&name, role).await.map_err(no_user(&name))?;
+            let detail = serde_json::json!({"from": before, "to": u.role});
+            audit(&store, AuditAction::RoleChanged, None, &format!("user {}", u.username), detail).await?;
             println!("{} is now {}", u.username, u.role);
         }
         UserCommand::SetPassword { name, password_stdin } => {
@@ -135,6 +159,8 @@ pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
             let (pw, generated) = read_password(password_stdin)?;
             let hash = password::hash(pw.clone()).await?;
             store.set_password_hash(u.id, &hash, None).await?;
+            audit(&store, AuditAction::PasswordSet, None, &format!("user {}", u.username), serde_json::json!({}))
+                .await?;
             println!("password of {} changed; their sessions were ended", u.username);
             if generated {
                 println!("password: {pw}");
@@ -142,6 +168,8 @@ pub async fn user(config: &Config, cmd: UserCommand) -> anyhow::Result<()> {
         }
         UserCommand::Disable { name } => {
             let u = store.disable_user(&name).await.map_err(no_user(&name))?;
+            audit(&store, AuditAction::UserDisabled, None, &format!("user {}", u.username), serde_json::json!({}))
+                .await?;
             println!("{} is disabled; their sessions were ended", u.username);
         }
     }
@@ -182,12 +210,16 @@ pub async fn project(config: &Config, cmd: ProjectCommand) -> anyhow::Result<()>
         ProjectCommand::Create { name, task_type } => {
             validate_project_name(&name)?;
             let p = store.create_project(name.trim(), task_type, None, system_ms()).await?;
+            let detail = serde_json::json!({"task_type": p.task_type});
+            audit(&store, AuditAction::ProjectCreated, Some(p.id), &format!("project {}", p.name), detail).await?;
             println!("created project {} ({}), id {}", p.name, p.task_type, p.id);
         }
         ProjectCommand::AddMember { project, user } => {
             let p = find_project(&store, &project).await?;
             let u = store.user_by_name(&user).await.map_err(no_user(&user))?;
             if store.add_member(p.id, u.id, system_ms()).await? {
+                let detail = serde_json::json!({"user_id": u.id});
+                audit(&store, AuditAction::MemberAdded, Some(p.id), &format!("user {}", u.username), detail).await?;
                 println!("added {} to {}", u.username, p.name);
             } else {
                 println!("{} was already a member of {}", u.username, p.name);

@@ -20,6 +20,13 @@ use std::ops::{Deref, DerefMut};
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Json<T>(pub T);
 
+/// Serialises as the value itself, so a row with a JSON column can be an API body.
+impl<T: serde::Serialize> serde::Serialize for Json<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.0.serialize(s)
+    }
+}
+
 impl<T> Json<T> {
     /// The decoded value.
     pub fn into_inner(self) -> T {
@@ -93,6 +100,7 @@ macro_rules! text_columns {
 }
 
 text_columns!(
+    status::AuditAction,
     status::AssignmentStatus,
     status::SubmitStatus,
     status::AgreementStatus,

@@ -164,6 +164,34 @@ text_enum! {
     }
 }
 
+text_enum! {
+    /// What an audit-log entry records (`docs/operations.md`, "Audit log").
+    AuditAction {
+        /// A user account was created.
+        UserCreated = "user_created",
+        /// A user's global role changed.
+        RoleChanged = "role_changed",
+        /// A user's password was set by an operator.
+        PasswordSet = "password_set",
+        /// A user account was disabled.
+        UserDisabled = "user_disabled",
+        /// A project was created.
+        ProjectCreated = "project_created",
+        /// A member was added to a project.
+        MemberAdded = "member_added",
+        /// A member was removed from a project.
+        MemberRemoved = "member_removed",
+        /// A new protocol version was saved.
+        ProtocolSaved = "protocol_saved",
+        /// A halted batch was re-opened.
+        BatchReopened = "batch_reopened",
+        /// Automated pre-labels were imported (a bulk action).
+        PrelabelsImported = "prelabels_imported",
+        /// An export was started.
+        ExportStarted = "export_started",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

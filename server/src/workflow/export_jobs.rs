@@ -57,6 +57,10 @@ pub async fn start(
         .store
         .create_export(project_id, Some(user.user.id), &plan.options.format, &options, state.clock.now_ms())
         .await?;
+    let detail = serde_json::json!({"export_id": id, "options": plan.options});
+    let action = crate::domain::status::AuditAction::ExportStarted;
+    super::audit::record(state, &super::audit::by(user), action, Some(project_id), &format!("export {id}"), detail)
+        .await?;
     job::spawn(state.clone(), plan, id, user.user.username.clone());
     Ok(view(state.store.export(id).await?))
 }

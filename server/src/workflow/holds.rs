@@ -95,5 +95,16 @@ pub async fn reopen(
         .await
         .or_not_found(|| Error::Conflict(format!("batch {:?} is not halted", batch.name)))?;
     tracing::info!(project = project.id, batch = batch_id, version, by = %user.user.username, "batch re-opened");
+    let detail = serde_json::json!({"batch_id": batch_id, "version": version, "note": note});
+    let action = crate::domain::status::AuditAction::BatchReopened;
+    super::audit::record(
+        state,
+        &super::audit::by(user),
+        action,
+        Some(project.id),
+        &format!("batch {}", batch.name),
+        detail,
+    )
+    .await?;
     Ok(hold)
 }

@@ -14,11 +14,14 @@
 //! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
+//! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
+//!   and exports.
 //! - [`export`]: export plans (batch readiness, each episode's final label and weight);
 //!   [`export_jobs`]: starting, listing, reading and downloading exports.
 
 pub mod accounts;
 pub mod agreement;
+pub mod audit;
 pub mod dashboard;
 pub mod export;
 pub mod export_jobs;

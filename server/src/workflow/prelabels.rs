@@ -56,6 +56,13 @@ pub async fn import_prelabels(
         })
         .collect();
     let stored = state.store.upsert_prelabels(project_id, source, &rows, state.clock.now_ms()).await?;
+    let actor = match caller {
+        Caller::User(user) => super::audit::by(user),
+        Caller::Operator => crate::db::Actor::Operator,
+    };
+    let detail = serde_json::json!({"labels": labels.len(), "stored": stored});
+    let action = crate::domain::status::AuditAction::PrelabelsImported;
+    super::audit::record(state, &actor, action, Some(project_id), &format!("pre-labels from {source}"), detail).await?;
     let routed = crate::workflow::tier1::route(state, &state.store.project(project_id).await?).await?;
     Ok((stored, routed))
 }

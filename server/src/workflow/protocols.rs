@@ -3,6 +3,7 @@
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::domain::status::AuditAction;
 use crate::error::Error;
 use crate::state::AppState;
 
@@ -19,6 +20,17 @@ pub async fn save_protocol(
     p.validate()?;
     let v = state.store.save_protocol(project_id, project.task_type, p, user.user.id, state.clock.now_ms()).await?;
     tracing::info!(project = project_id, version = v, by = %user.user.username, "protocol saved");
+    let detail = serde_json::json!({"version": v});
+    let actor = super::audit::by(user);
+    super::audit::record(
+        state,
+        &actor,
+        AuditAction::ProtocolSaved,
+        Some(project_id),
+        &format!("protocol v{v}"),
+        detail,
+    )
+    .await?;
     crate::workflow::tier1::route(state, &project).await?;
     // New thresholds apply to the batches' agreement at once, not only from the next submit.
     for b in state.store.batches(project_id).await? {

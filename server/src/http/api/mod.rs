@@ -3,6 +3,7 @@
 
 pub mod agreement;
 mod assignments;
+mod audit;
 mod episodes;
 mod exports;
 mod me;
@@ -61,6 +62,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/exports", get(exports::list).post(exports::create))
         .route("/api/v1/exports/{id}", get(exports::show))
         .route("/api/v1/exports/{id}/download", get(exports::download))
+        .route("/api/v1/audit", get(audit::list))
         .route("/api/v1/openapi.json", get(openapi::document))
 }
 

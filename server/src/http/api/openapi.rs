@@ -2,7 +2,8 @@
 //! annotations and the schema derives, so it cannot fall behind the code.
 
 use super::{
-    agreement, assignments, episodes, exports, me, media, prelabels, projects, protocol, reconciliation, session, tier1,
+    agreement, assignments, audit, episodes, exports, me, media, prelabels, projects, protocol, reconciliation,
+    session, tier1,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -29,6 +30,7 @@ use utoipa::{Modify, OpenApi};
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine,
         exports::create, exports::list, exports::show, exports::download,
+        audit::list,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,
         crate::http::health::healthz, crate::http::health::readyz,
     ),

@@ -4,6 +4,7 @@
 
 mod account;
 mod annotate;
+mod audit;
 mod dashboard;
 mod dashboard_rows;
 mod exports;
@@ -49,6 +50,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/next", post(annotate::next))
         .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))
+        .route("/admin/audit", get(audit::show))
         .route("/account/password", post(account::change_password))
         .route("/account/tokens", post(account::create_token))
         .route("/account/tokens/{id}/delete", post(account::delete_token))

@@ -1,0 +1,107 @@
+//! The audit log (issue 15): memberships, protocol saves, pre-label imports and exports done
+//! through the API, and account changes done at the command line, are recorded with who did
+//! them; admins read them newest first (API and page, text escaped); nobody else can. Both
+//! databases.
+
+mod common;
+
+use cairn::domain::Role;
+use common::{Auth, TestApp};
+use serde_json::{Value, json};
+use std::process::{Command, Stdio};
+
+fn actions(entries: &Value) -> Vec<(String, String, String)> {
+    entries
+        .as_array()
+        .expect("entries")
+        .iter()
+        .map(|e| {
+            let s = |k: &str| e[k].as_str().unwrap_or_default().to_owned();
+            (s("actor"), s("action"), s("subject"))
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn audited_actions_are_recorded_with_their_actor_and_only_admins_read_them() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        app.user("adm", Role::Admin).await;
+        app.user("lee", Role::Lead).await;
+        app.user("ann", Role::Annotator).await;
+        let (adm, lee) = (app.login("adm").await, app.login("lee").await);
+        let r = app.post("/api/v1/projects", &lee, json!({"name": "<b>Kitchen</b>", "task_type": "pick-place"})).await;
+        assert_eq!(r.status, 201, "{}", r.text());
+        let p = r.json()["id"].as_i64().expect("id");
+        common::ingest_fixture(&app, p, "b", "flat.hdf5").await;
+        let r = app.post(&format!("/api/v1/projects/{p}/members"), &lee, json!({"username": "ann"})).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        let ann_id = app.state.store.user_by_name("ann").await.expect("ann").id;
+        let r =
+            app.call(axum::http::Method::DELETE, &format!("/api/v1/projects/{p}/members/{ann_id}"), &lee, None).await;
+        assert!(r.status.is_success(), "{}", r.text());
+        let url = format!("/api/v1/projects/{p}/protocol");
+        let body = app.get(&url, &lee).await.json()["protocol"].clone();
+        assert_eq!(app.call(axum::http::Method::PUT, &url, &lee, Some(body)).await.status, 201);
+        let labels = json!({"source": "vlm", "labels": [{"episode": "flat.hdf5", "success": true, "confidence": 0.9}]});
+        assert_eq!(app.post(&format!("/api/v1/projects/{p}/prelabels"), &lee, labels).await.status, 200);
+        let r = app
+            .post(&format!("/api/v1/projects/{p}/exports"), &lee, json!({"format": "jsonl", "include_unready": true}))
+            .await;
+        let exported = r.status == 202;
+        // At the command line: an operator changes a role.
+        let out = Command::new(env!("CARGO_BIN_EXE_cairn"))
+            .arg("--data-dir")
+            .arg(app.db.dir.path())
+            .arg("--database-url")
+            .arg(&app.db.url)
+            .args(["user", "set-role", "ann", "reviewer"])
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .output()
+            .expect("cairn");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+        let r = app.get("/api/v1/audit", &adm).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        let mut want = vec![
+            ("operator (cli)", "role_changed", "user ann".to_owned()),
+            ("lee", "prelabels_imported", "pre-labels from vlm".to_owned()),
+            ("lee", "protocol_saved", "protocol v2".to_owned()),
+            ("lee", "member_removed", "user ann".to_owned()),
+            ("lee", "member_added", "user ann".to_owned()),
+            ("lee", "project_created", "project <b>Kitchen</b>".to_owned()),
+        ];
+        if exported {
+            let id = r.json()[1]["detail"]["export_id"].as_i64().unwrap_or(0);
+            want.insert(1, ("lee", "export_started", format!("export {id}")));
+        }
+        let got = actions(&r.json());
+        let want: Vec<(String, String, String)> =
+            want.into_iter().map(|(a, b, c)| (a.to_owned(), b.to_owned(), c)).collect();
+        assert_eq!(got, want, "{backend}: newest first");
+        let entries = r.json();
+        assert_eq!(entries[0]["detail"], json!({"from": "annotator", "to": "reviewer"}), "{backend}");
+        assert!(entries[0]["actor_id"].is_null() && entries[1]["actor_id"].is_i64(), "{backend}");
+        // Paging: the two oldest, then nothing older.
+        let last = entries.as_array().expect("a").last().expect("entry")["id"].as_i64().expect("id");
+        let page = app.get(&format!("/api/v1/audit?limit=2&before={}", last + 2), &adm).await.json();
+        assert_eq!(actions(&page).len(), 2);
+        assert_eq!(app.get(&format!("/api/v1/audit?before={last}"), &adm).await.json(), json!([]));
+        assert_eq!(app.get("/api/v1/audit?limit=0", &adm).await.json()["error"]["field"], "limit");
+        // Nobody but admins; the page escapes what it shows.
+        assert_eq!(app.get("/api/v1/audit", &lee).await.status, 403);
+        assert_eq!(app.get("/api/v1/audit", &Auth::None).await.status, 401);
+        let html = app.get("/admin/audit", &adm).await;
+        assert_eq!(html.status, 200);
+        let text = html.text();
+        let row = text.lines().filter(|l| l.contains("Kitchen")).collect::<Vec<_>>().join("\n");
+        assert!(
+            text.contains("&#60;b&#62;Kitchen&#60;/b&#62;") && !text.contains("<b>Kitchen</b>"),
+            "{backend}: escaped: {row}"
+        );
+        assert!(text.contains("role_changed") && text.contains("operator (cli)"), "{backend}");
+        assert_eq!(app.get("/admin/audit", &lee).await.status, 403);
+    }
+}
