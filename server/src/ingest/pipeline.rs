@@ -267,6 +267,12 @@ impl Drop for CancelOnDrop {
 /// fault or says `file-level`.
 fn refusal(source: &str, e: &IngestError) -> String {
     let why = e.to_string();
+    // A full disk is the server's problem, not the file's: say so instead of "file-level".
+    if why.contains("os error 28") || why.contains("No space left on device") {
+        return format!(
+            "{source}: not stored: the data folder ran out of space ({why}); free some and ingest it again"
+        );
+    }
     if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
 }
 
