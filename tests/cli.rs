@@ -164,36 +164,18 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
 #[test]
 fn serve_answers_over_tcp_and_stops_on_sigterm() {
     let db = common::sqlite();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-        .args(["--data-dir", &db.dir.path().display().to_string(), "serve", "--listen", "127.0.0.1:0"])
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn serve");
-    let mut stderr = child.stderr.take().expect("stderr");
-    let mut log = String::new();
-    let mut buf = [0u8; 4096];
-    let addr = loop {
-        let n = stderr.read(&mut buf).expect("read log");
-        assert!(n > 0, "server exited early: {log}");
-        log.push_str(&String::from_utf8_lossy(&buf[..n]));
-        if let Some(rest) = log.split("listening on http://").nth(1)
-            && let Some(addr) = rest.split_whitespace().next()
-        {
-            break addr.to_owned();
-        }
-    };
+    let mut server = common::serve(&db);
+    let addr = server.addr.clone();
     let mut conn = std::net::TcpStream::connect(&addr).expect("connect");
     conn.write_all(b"GET /readyz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").expect("write");
     let mut resp = String::new();
     conn.read_to_string(&mut resp).expect("read");
     assert!(resp.starts_with("HTTP/1.1 200"), "{resp}");
     assert!(resp.contains("{\"status\":\"ok\"}"));
-    let pid = child.id().to_string();
+    let pid = server.child.id().to_string();
     assert!(Command::new("kill").args(["-TERM", &pid]).status().expect("kill").success());
-    let status = child.wait().expect("wait");
-    let mut rest = String::new();
-    let _ = stderr.read_to_string(&mut rest);
+    let status = server.child.wait().expect("wait");
+    let rest = server.rest();
     assert!(status.success(), "graceful exit expected, got {status}: {rest}");
     assert!(rest.contains("shut down cleanly"), "{rest}");
 }

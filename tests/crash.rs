@@ -11,7 +11,7 @@ use cairn::domain::status::{AssignmentStatus, SubmitStatus};
 use cairn::domain::{Role, TaskType};
 use serde_json::{Value, json};
 use std::io::{Read, Write};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -22,32 +22,7 @@ const FRAMES: u64 = 30;
 
 /// Starts `cairn serve` on the test database; returns the child and its address.
 fn start(db: &common::TestDb) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-        .arg("--data-dir")
-        .arg(db.dir.path())
-        .arg("--database-url")
-        .arg(&db.url)
-        .args(["serve", "--listen", "127.0.0.1:0"])
-        .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn serve");
-    let mut stderr = child.stderr.take().expect("stderr");
-    let (mut log, mut buf) = (String::new(), [0u8; 4096]);
-    let addr = loop {
-        let n = stderr.read(&mut buf).expect("read log");
-        assert!(n > 0, "server exited early: {log}");
-        log.push_str(&String::from_utf8_lossy(&buf[..n]));
-        if let Some(rest) = log.split("listening on http://").nth(1)
-            && let Some(addr) = rest.split_whitespace().next()
-        {
-            break addr.to_owned();
-        }
-    };
-    // Keep draining the log so the server never blocks on a full pipe.
-    std::thread::spawn(move || while stderr.read(&mut buf).is_ok_and(|n| n > 0) {});
-    (child, addr)
+    common::serve(db).drain()
 }
 
 /// One HTTP/1.1 request on its own connection; the status and the body, or None when the

@@ -6,7 +6,6 @@
 mod common;
 
 use common::TestApp;
-use std::io::Read;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
@@ -103,28 +102,9 @@ async fn fsck_finds_orphans_damage_and_missing_media_and_repairs_what_it_can() {
 
 /// What `cairn serve` logs up to its start-up checks.
 fn start_log(db: &common::TestDb) -> String {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-        .arg("--data-dir")
-        .arg(db.dir.path())
-        .arg("--database-url")
-        .arg(&db.url)
-        .args(["serve", "--listen", "127.0.0.1:0"])
-        .env("RUST_LOG", "info")
-        .env("NO_COLOR", "1")
-        .stdin(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn serve");
-    let mut stderr = child.stderr.take().expect("stderr");
-    let (mut log, mut buf) = (String::new(), [0u8; 4096]);
-    while !log.contains("media missing") && !log.contains("media folders present") {
-        let n = stderr.read(&mut buf).expect("read log");
-        if n == 0 {
-            break;
-        }
-        log.push_str(&String::from_utf8_lossy(&buf[..n]));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
+    let mut server = common::serve(db);
+    let log = server.read_until(&["media missing", "media folders present"]).to_owned();
+    let _ = server.child.kill();
+    let _ = server.child.wait();
     log
 }

@@ -4,7 +4,6 @@
 
 mod common;
 
-use cairn::domain::Role;
 use common::{Auth, TestApp, TestDb, fixtures};
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
@@ -13,15 +12,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 async fn lead_app(db: TestDb, roots: Vec<std::path::PathBuf>) -> (TestApp, Auth, i64) {
-    let mut c = db.config();
-    c.import_roots = roots;
-    let app = TestApp::with_config(db, c).await;
-    app.user("lee", Role::Lead).await;
-    let auth = app.login("lee").await;
-    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"]
-        .as_i64()
-        .expect("id");
-    (app, auth, p)
+    common::flows::lead_app(db, |c| c.import_roots = roots).await
 }
 
 fn sha256(path: &Path) -> String {

@@ -4,22 +4,12 @@
 mod common;
 
 use axum::http::Method;
-use cairn::domain::Role;
 use cairn::ingest::pipeline::{Outcome, Request};
 use common::{Auth, TestApp, fixtures, multipart};
 use serde_json::json;
 
 async fn lead_app(config: impl FnOnce(&mut cairn::config::Config)) -> (TestApp, Auth, i64) {
-    let db = common::sqlite();
-    let mut c = db.config();
-    config(&mut c);
-    let app = TestApp::with_config(db, c).await;
-    app.user("lee", Role::Lead).await;
-    let auth = app.login("lee").await;
-    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"]
-        .as_i64()
-        .expect("id");
-    (app, auth, p)
+    common::flows::lead_app(common::sqlite(), config).await
 }
 
 #[tokio::test]

@@ -96,3 +96,20 @@ pub fn failed_gates(answer: &Value) -> Vec<String> {
         .map(|g| g["code"].as_str().expect("code").to_owned())
         .collect()
 }
+
+/// An app on `db` with `config` applied, a lead `lee` signed in, and a bimanual project `P`
+/// they created through the API: (app, lee's credentials, project id).
+pub async fn lead_app(
+    db: super::TestDb,
+    config: impl FnOnce(&mut cairn::config::Config),
+) -> (super::TestApp, super::Auth, i64) {
+    let mut c = db.config();
+    config(&mut c);
+    let app = super::TestApp::with_config(db, c).await;
+    app.user("lee", cairn::domain::Role::Lead).await;
+    let auth = app.login("lee").await;
+    let p = app.post("/api/v1/projects", &auth, json!({"name": "P", "task_type": "bimanual"})).await.json()["id"]
+        .as_i64()
+        .expect("id");
+    (app, auth, p)
+}

@@ -316,3 +316,80 @@ pub fn ingest_request(project: i64, path: std::path::PathBuf) -> cairn::ingest::
         options: Default::default(),
     }
 }
+
+/// A real `cairn serve` process on the test database, listening on a free loopback port, with
+/// its log read up to the "listening" line.
+pub struct Served {
+    pub child: std::process::Child,
+    /// `127.0.0.1:<port>`.
+    pub addr: String,
+    /// The log read so far.
+    pub log: String,
+    stderr: std::process::ChildStderr,
+}
+
+/// Starts `cairn serve` on `db` (`RUST_LOG=info`, no colours) and waits until it listens.
+pub fn serve(db: &TestDb) -> Served {
+    use std::io::Read;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .arg("--data-dir")
+        .arg(db.dir.path())
+        .arg("--database-url")
+        .arg(&db.url)
+        .args(["serve", "--listen", "127.0.0.1:0"])
+        .env("RUST_LOG", "info")
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn serve");
+    let mut stderr = child.stderr.take().expect("stderr");
+    let (mut log, mut buf) = (String::new(), [0u8; 4096]);
+    let addr = loop {
+        let n = stderr.read(&mut buf).expect("read log");
+        assert!(n > 0, "server exited early: {log}");
+        log.push_str(&String::from_utf8_lossy(&buf[..n]));
+        if let Some(rest) = log.split("listening on http://").nth(1)
+            && let Some(addr) = rest.split_whitespace().next()
+        {
+            break addr.to_owned();
+        }
+    };
+    Served { child, addr, log, stderr }
+}
+
+impl Served {
+    /// Reads more of the log until it holds one of `markers` or the server exits; returns
+    /// the whole log.
+    pub fn read_until(&mut self, markers: &[&str]) -> &str {
+        use std::io::Read;
+        let mut buf = [0u8; 4096];
+        while !markers.iter().any(|m| self.log.contains(m)) {
+            match self.stderr.read(&mut buf) {
+                Ok(n) if n > 0 => self.log.push_str(&String::from_utf8_lossy(&buf[..n])),
+                _ => break,
+            }
+        }
+        &self.log
+    }
+
+    /// Reads the rest of the log (after the process ended).
+    pub fn rest(&mut self) -> String {
+        use std::io::Read;
+        let mut rest = String::new();
+        let _ = self.stderr.read_to_string(&mut rest);
+        rest
+    }
+
+    /// Keeps draining the log on a thread (so the server never blocks on a full pipe) and
+    /// hands back the process.
+    pub fn drain(self) -> (std::process::Child, String) {
+        use std::io::Read;
+        let mut stderr = self.stderr;
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while stderr.read(&mut buf).is_ok_and(|n| n > 0) {}
+        });
+        (self.child, self.addr)
+    }
+}
