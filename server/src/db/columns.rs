@@ -48,18 +48,25 @@ impl<T> DerefMut for Json<T> {
     }
 }
 
-impl<DB: Database, T> Type<DB> for Json<T>
-where
-    String: Type<DB>,
-{
-    fn type_info() -> DB::TypeInfo {
-        <String as Type<DB>>::type_info()
-    }
+/// The SQL type of a value kept in a text column: the database's text type.
+macro_rules! text_type {
+    (impl<$($g:ident),*> for $t:ty) => {
+        impl<DB: Database $(, $g)*> Type<DB> for $t
+        where
+            String: Type<DB>,
+        {
+            fn type_info() -> DB::TypeInfo {
+                <String as Type<DB>>::type_info()
+            }
 
-    fn compatible(ty: &DB::TypeInfo) -> bool {
-        <String as Type<DB>>::compatible(ty)
-    }
+            fn compatible(ty: &DB::TypeInfo) -> bool {
+                <String as Type<DB>>::compatible(ty)
+            }
+        }
+    };
 }
+
+text_type!(impl<T> for Json<T>);
 
 impl<'r, DB: Database, T: DeserializeOwned> Decode<'r, DB> for Json<T>
 where
@@ -74,18 +81,7 @@ where
 /// Decodes the listed text enums (`TryFrom<String>`, from `text_enum!`) from text columns.
 macro_rules! text_columns {
     ($($t:ty),+ $(,)?) => {$(
-        impl<DB: Database> Type<DB> for $t
-        where
-            String: Type<DB>,
-        {
-            fn type_info() -> DB::TypeInfo {
-                <String as Type<DB>>::type_info()
-            }
-
-            fn compatible(ty: &DB::TypeInfo) -> bool {
-                <String as Type<DB>>::compatible(ty)
-            }
-        }
+        text_type!(impl<> for $t);
 
         impl<'r, DB: Database> Decode<'r, DB> for $t
         where

@@ -24,6 +24,11 @@ pub struct LoginFailures {
     pub by_address: i64,
 }
 
+/// Failed logins of an account (`$1`) and of a client address (`$2`) since `$3`.
+const COUNT_FAILURES: &str = "select \
+       (select count(*) from login_failures where username = $1 and at_ms >= $3) as by_account, \
+       (select count(*) from login_failures where client_addr = $2 and at_ms >= $3) as by_address";
+
 impl Store {
     /// Stores a new session under the hash of its id.
     pub async fn create_session(&self, id_hash: &str, user_id: i64, now_ms: i64) -> Result<(), StoreError> {
@@ -116,16 +121,7 @@ impl Store {
         since_ms: i64,
     ) -> Result<LoginFailures, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select \
-                   (select count(*) from login_failures where username = $1 and at_ms >= $3) as by_account, \
-                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3) as by_address",
-            )
-            .bind(username)
-            .bind(client_addr)
-            .bind(since_ms)
-            .fetch_one(pool)
-            .await?
+            sqlx::query_as(COUNT_FAILURES).bind(username).bind(client_addr).bind(since_ms).fetch_one(pool).await?
         }))
     }
 
@@ -167,16 +163,12 @@ impl Store {
             for &(lock, key) in &locks {
                 sqlx::query(lock).bind(key).execute(&mut *tx).await?;
             }
-            let counts: LoginFailures = sqlx::query_as(
-                "select \
-                   (select count(*) from login_failures where username = $1 and at_ms >= $3) as by_account, \
-                   (select count(*) from login_failures where client_addr = $2 and at_ms >= $3) as by_address",
-            )
-            .bind(username)
-            .bind(client_addr)
-            .bind(since_ms)
-            .fetch_one(&mut *tx)
-            .await?;
+            let counts: LoginFailures = sqlx::query_as(COUNT_FAILURES)
+                .bind(username)
+                .bind(client_addr)
+                .bind(since_ms)
+                .fetch_one(&mut *tx)
+                .await?;
             if counts.by_account >= per_account || counts.by_address >= per_address {
                 tx.rollback().await?;
                 return Ok(Some(counts));
