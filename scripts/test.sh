@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite (README: `make test`). Installs what is missing, starts PostgreSQL,
-# then runs: the Rust tests on SQLite and PostgreSQL, the JS linters, and the browser tests in
-# real Chromium. With CI=true a PostgreSQL test that would be skipped is a failure.
+# then runs: the Rust tests on SQLite and PostgreSQL, the JS linters, the API conformance run
+# (schemathesis) and the browser tests in real Chromium. With CI=true a PostgreSQL test that would be skipped is a failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/lib.sh
@@ -36,6 +36,8 @@ npx --no-install eslint static/js tests/e2e tests/unit
 npx --no-install tsc -p jsconfig.json
 npm run -s unit
 
-say "Browser tests (Chromium)"
 cargo build --locked --bin cairn
+bash scripts/schemathesis.sh
+
+say "Browser tests (Chromium)"
 npm run -s e2e

@@ -205,7 +205,8 @@ pub struct MineQuery {
 
 /// The caller's assignments (history and drafts in progress), newest first.
 #[utoipa::path(get, path = "/api/v1/me/assignments", tag = "assignments", params(MineQuery),
-    responses((status = 200, body = [AssignmentListed]), (status = 401, body = ErrorBody)))]
+    responses((status = 200, body = [AssignmentListed]), (status = 401, body = ErrorBody),
+        (status = 404, description = "No such project, or not one of yours", body = ErrorBody)))]
 pub async fn mine(
     State(state): State<AppState>,
     user: CurrentUser,

@@ -36,7 +36,7 @@ use utoipa::{Modify, OpenApi};
     ),
     components(schemas(User, Project, Member, ApiToken, Role, TaskType, ErrorBody, ErrorDetail,
         Batch, EpisodeSummary, EpisodeDetail, Camera, Stream)),
-    modifiers(&Security),
+    modifiers(&Security, &CommonResponses),
     security(("session" = []), ("token" = [])),
 )]
 pub struct ApiDoc;
@@ -54,6 +54,47 @@ impl Modify for Security {
             "token",
             SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
         );
+    }
+}
+
+/// The answers every route can give besides its own: 400 for a malformed request (a path or
+/// query parameter of the wrong type or out of range, unparsable JSON), 401 without valid
+/// credentials (every operation but the public ones, which declare no security), and for
+/// operations with a body 413 (over `max_body_bytes`) and 415 (not `application/json`). Added
+/// here once instead of on each route, so the document cannot forget one.
+struct CommonResponses;
+
+impl Modify for CommonResponses {
+    fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
+        let error = |description: &str| -> RefOr<utoipa::openapi::Response> {
+            ResponseBuilder::new()
+                .description(description)
+                .content(
+                    "application/json",
+                    ContentBuilder::new().schema(Some(Ref::from_schema_name("ErrorBody"))).build(),
+                )
+                .build()
+                .into()
+        };
+        for item in doc.paths.paths.values_mut() {
+            let ops = [&mut item.get, &mut item.put, &mut item.post, &mut item.delete, &mut item.patch];
+            for op in ops.into_iter().flatten() {
+                let public = op.security.as_ref().is_some_and(|s| s.iter().any(|r| r == &Default::default()));
+                let has_body = op.request_body.is_some();
+                let r = &mut op.responses.responses;
+                r.entry("400".into()).or_insert_with(|| {
+                    error("Malformed request: a path or query parameter of the wrong type or out of range, or unparsable JSON")
+                });
+                if !public {
+                    r.entry("401".into()).or_insert_with(|| error("No valid session cookie or API token"));
+                }
+                if has_body {
+                    r.entry("413".into()).or_insert_with(|| error("Body larger than the limit (max_body_bytes)"));
+                    r.entry("415".into()).or_insert_with(|| error("Body is not application/json"));
+                }
+            }
+        }
     }
 }
 

@@ -33,7 +33,7 @@ pub struct SessionResponse {
 
 /// Logs in: checks the credentials and sets a new session cookie (a new id at every login;
 /// a session the browser already had is ended).
-#[utoipa::path(post, path = "/api/v1/session", tag = "session", request_body = LoginRequest,
+#[utoipa::path(post, path = "/api/v1/session", tag = "session", request_body = LoginRequest, security(()),
     responses(
         (status = 200, description = "Logged in; `Set-Cookie` carries the session", body = SessionResponse),
         (status = 401, description = "Wrong username or password", body = ErrorBody),

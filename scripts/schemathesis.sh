@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# API conformance (issue 15): schemathesis against a real `cairn serve` on a fresh demo data
+# folder. Every operation in /api/v1/openapi.json gets a bounded number of generated requests
+# (fixed seed, so a run is repeatable) and every response is checked against the document:
+# no server error, a documented status code, content type, headers and body schema, and
+# schema-violating input refused. Run by `make test` (scripts/test.sh); needs target/debug/cairn.
+#
+# Options that shape the run, and why:
+# - a valid API token of the demo admin is sent with every request, and security parameters
+#   (the session cookie, the bearer token) are not themselves fuzzed: a header value HTTP/1.1
+#   cannot parse is answered 400 with no body by the connection layer before any route
+#   (docs/api.md), which the document of the routes does not describe;
+# - `ignored_auth` is left out for the same reason: with the valid token on every request, a
+#   mangled cookie beside it still authenticates, as it should.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/lib.sh
+
+req=tests/python/schemathesis-requirements.txt
+hash=$(sha256sum "$req" | cut -c1-12)
+venv="${CAIRN_SCHEMATHESIS_VENV:-/var/cache/cairn/schemathesis-$hash}"
+if [ ! -x "$venv/bin/st" ] || ! cmp -s "$req" "$venv/.cairn-requirements"; then
+  say "schemathesis venv: creating $venv"
+  python3 -c 'import venv, ensurepip' 2>/dev/null || ensure_apt python3-venv
+  mkdir -p "$(dirname "$venv")"
+  python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$req"
+  cp "$req" "$venv/.cairn-requirements"
+fi
+
+bin=target/debug/cairn
+work=$(mktemp -d)
+server=""
+cleanup() { [ -n "$server" ] && kill "$server" 2>/dev/null; rm -rf "$work"; }
+trap cleanup EXIT
+RUST_LOG=warn "$bin" --data-dir "$work/data" demo --no-serve --episodes 2 --seconds 2 >/dev/null
+token=$(RUST_LOG=warn "$bin" --data-dir "$work/data" token create admin 2>/dev/null)
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+RUST_LOG=warn "$bin" --data-dir "$work/data" serve --listen "127.0.0.1:$port" >"$work/serve.log" 2>&1 &
+server=$!
+for _ in $(seq 1 50); do
+  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
+  sleep 0.2
+done
+say "API conformance (schemathesis, ${CAIRN_SCHEMATHESIS_EXAMPLES:-15} examples per operation)"
+cd "$work"
+"$venv/bin/st" run "http://127.0.0.1:$port/api/v1/openapi.json" --experimental=openapi-3.1 \
+  -H "Authorization: Bearer $token" \
+  --checks all --exclude-checks ignored_auth --generation-with-security-parameters=false \
+  --hypothesis-max-examples "${CAIRN_SCHEMATHESIS_EXAMPLES:-15}" --hypothesis-seed 1 \
+  --hypothesis-derandomize --no-color
