@@ -38,10 +38,17 @@ token=$(RUST_LOG=warn "$bin" --data-dir "$work/data" token create admin 2>/dev/n
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 RUST_LOG=warn "$bin" --data-dir "$work/data" serve --listen "127.0.0.1:$port" >"$work/serve.log" 2>&1 &
 server=$!
-for _ in $(seq 1 50); do
-  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
-  sleep 0.2
-done
+# Ready when /readyz answers (python3, which the venv needs anyway; curl may be absent).
+python3 - "$port" <<'PY'
+import sys, time, urllib.request
+for _ in range(100):
+    try:
+        urllib.request.urlopen(f"http://127.0.0.1:{sys.argv[1]}/readyz", timeout=1)
+        sys.exit(0)
+    except Exception:
+        time.sleep(0.2)
+sys.exit("the server did not become ready")
+PY
 say "API conformance (schemathesis, ${CAIRN_SCHEMATHESIS_EXAMPLES:-15} examples per operation)"
 cd "$work"
 "$venv/bin/st" run "http://127.0.0.1:$port/api/v1/openapi.json" --experimental=openapi-3.1 \

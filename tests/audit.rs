@@ -62,10 +62,25 @@ async fn audited_actions_are_recorded_with_their_actor_and_only_admins_read_them
             .output()
             .expect("cairn");
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        // An export at the command line is audited like one through the API (it starts even
+        // though nothing in it is labelled, and then fails saying so).
+        let out_dir = tempfile::tempdir().expect("tmp");
+        let dest = out_dir.path().join("x").display().to_string();
+        Command::new(env!("CARGO_BIN_EXE_cairn"))
+            .arg("--data-dir")
+            .arg(app.db.dir.path())
+            .arg("--database-url")
+            .arg(&app.db.url)
+            .args(["export", "--project", &p.to_string(), "--format", "jsonl", "--include-unready", "--out", &dest])
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .output()
+            .expect("cairn export");
 
         let r = app.get("/api/v1/audit", &adm).await;
         assert_eq!(r.status, 200, "{}", r.text());
         let mut want = vec![
+            ("operator (cli)", "export_started", format!("export to {dest}")),
             ("operator (cli)", "role_changed", "user ann".to_owned()),
             ("lee", "prelabels_imported", "pre-labels from vlm".to_owned()),
             ("lee", "protocol_saved", "protocol v2".to_owned()),
@@ -74,16 +89,18 @@ async fn audited_actions_are_recorded_with_their_actor_and_only_admins_read_them
             ("lee", "project_created", "project <b>Kitchen</b>".to_owned()),
         ];
         if exported {
-            let id = r.json()[1]["detail"]["export_id"].as_i64().unwrap_or(0);
-            want.insert(1, ("lee", "export_started", format!("export {id}")));
+            let id = r.json()[2]["detail"]["export_id"].as_i64().unwrap_or(0);
+            want.insert(2, ("lee", "export_started", format!("export {id}")));
         }
         let got = actions(&r.json());
         let want: Vec<(String, String, String)> =
             want.into_iter().map(|(a, b, c)| (a.to_owned(), b.to_owned(), c)).collect();
         assert_eq!(got, want, "{backend}: newest first");
         let entries = r.json();
-        assert_eq!(entries[0]["detail"], json!({"from": "annotator", "to": "reviewer"}), "{backend}");
-        assert!(entries[0]["actor_id"].is_null() && entries[1]["actor_id"].is_i64(), "{backend}");
+        assert_eq!(entries[1]["detail"], json!({"from": "annotator", "to": "reviewer"}), "{backend}");
+        assert_eq!(entries[0]["detail"]["out"], dest.as_str(), "{backend}");
+        let last_api = entries.as_array().expect("a").iter().find(|e| e["actor"] == "lee").expect("lee's entry");
+        assert!(entries[0]["actor_id"].is_null() && last_api["actor_id"].is_i64(), "{backend}");
         // Paging: the two oldest, then nothing older.
         let last = entries.as_array().expect("a").last().expect("entry")["id"].as_i64().expect("id");
         let page = app.get(&format!("/api/v1/audit?limit=2&before={}", last + 2), &adm).await.json();

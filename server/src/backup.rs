@@ -12,6 +12,7 @@
 //! Both write into a `.partial` folder beside the destination and rename it into place at the
 //! end; any failure (a full disk, a corrupt file) removes it and names the file.
 
+use crate::export::hashed::HashedFile;
 use crate::export::manifest::hash_file;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -98,8 +99,11 @@ pub fn copy_media(data_dir: &Path, into: &Path, progress: &mut dyn FnMut(u64)) -
         if let Some(parent) = to.parent() {
             std::fs::create_dir_all(parent).map_err(io(parent))?;
         }
-        let bytes = std::fs::copy(&from, &to).map_err(io(&to))?;
-        let (_, sha256) = hash_file(&to).map_err(io(&to))?;
+        // Hashed as it is written (and synced), not read back afterwards.
+        let mut src = std::fs::File::open(&from).map_err(io(&from))?;
+        let mut dst = HashedFile::create(&to).map_err(io(&to))?;
+        std::io::copy(&mut src, &mut dst).map_err(io(&to))?;
+        let (bytes, sha256) = dst.finish().map_err(io(&to))?;
         progress(bytes);
         out.push(BackupFile { path: rel, bytes, sha256 });
     }

@@ -57,7 +57,10 @@ impl Deliveries {
         }
         let entry = log.entries.entry((user, episode)).or_default();
         entry.touched = tick;
-        let ranges = entry.ranges.entry(camera.to_owned()).or_default();
+        if !entry.ranges.contains_key(camera) {
+            entry.ranges.insert(camera.to_owned(), Vec::new());
+        }
+        let Some(ranges) = entry.ranges.get_mut(camera) else { return };
         // Runs arrive mostly in order: extending the last range avoids a re-merge.
         match ranges.last_mut() {
             Some(last_range) if last_range[0] <= first && first <= last_range[1] + 1 => {

@@ -75,6 +75,20 @@ pub async fn run(config: Config, args: ExportArgs) -> anyhow::Result<()> {
         ProgressStyle::with_template("{spinner} {elapsed_precise} [{wide_bar}] {pos}/{len} episodes ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let detail = serde_json::json!({"out": args.out.display().to_string(), "options": plan.options});
+    let subject = format!("export to {}", args.out.display());
+    let action = crate::domain::status::AuditAction::ExportStarted;
+    state
+        .store
+        .record_audit(
+            &crate::db::Actor::Operator,
+            action,
+            Some(project.id),
+            &subject,
+            &detail,
+            crate::clock::system_ms(),
+        )
+        .await?;
     let mut progress = Bar(bar.clone());
     let m = job::run_into(&state, &plan, &args.out, 0, &who, &mut progress).await.map_err(|e| anyhow::anyhow!(e));
     bar.finish_and_clear();

@@ -255,7 +255,7 @@ impl Store {
             let previous_ms = row.as_ref().map(|r| r.updated_ms);
             let mut stats = stats_of(row);
             let credited = views::credit_active(hb.active_ms, now_ms, a.created_ms, previous_ms, stats.active_ms);
-            stats.add(&Heartbeat { active_ms: credited, ..hb.clone() });
+            stats.add(hb, credited);
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
             sqlx::query(

@@ -128,14 +128,15 @@ pub fn credit_active(claimed_ms: i64, now_ms: i64, started_ms: i64, previous_ms:
 }
 
 impl ViewStats {
-    /// Adds a heartbeat.
-    pub fn add(&mut self, hb: &Heartbeat) {
+    /// Adds a heartbeat, with the active time the server credits it ([`credit_active`]) in
+    /// place of the time it claims.
+    pub fn add(&mut self, hb: &Heartbeat, credited_ms: i64) {
         for (cam, ranges) in &hb.displayed {
             let entry = self.displayed.entry(cam.clone()).or_default();
             entry.extend(ranges.iter().copied());
             *entry = merge_ranges(std::mem::take(entry));
         }
-        self.active_ms += hb.active_ms;
+        self.active_ms += credited_ms;
         for s in &hb.speeds {
             if !self.speeds.iter().any(|x| (x - s).abs() < 1e-9) {
                 self.speeds.push(*s);
@@ -212,8 +213,8 @@ mod tests {
             active_ms: 1000,
             ..Default::default()
         };
-        v.add(&hb(vec![[0, 24], [50, 59]]));
-        v.add(&hb(vec![[20, 29], [90, 99]]));
+        v.add(&hb(vec![[0, 24], [50, 59]]), 1000);
+        v.add(&hb(vec![[20, 29], [90, 99]]), 1000);
         // Frames 0–29, 50–59, 90–99: 50 of 100, whatever the repeats.
         assert_eq!(v.coverage("front", 100), 0.5);
         assert_eq!(v.coverage("wrist", 100), 0.0);

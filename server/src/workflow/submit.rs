@@ -165,15 +165,14 @@ pub async fn heartbeat(
     state: &AppState,
     user: &CurrentUser,
     assignment_id: i64,
-    hb: &Heartbeat,
+    mut hb: Heartbeat,
 ) -> Result<(ViewStats, std::sync::Arc<EpisodeDetail>)> {
     let (a, e, _) = authz::assignment(state, user, assignment_id, AssignmentAction::Work).await?;
     hb.check(&e)?;
     // The page's word is checked before it counts: displayed frames only as far as the server
     // sent them to this user; active time within the server's clock (in the store, under the
     // assignment's lock, against the time credited so far).
-    let checked =
-        Heartbeat { displayed: state.deliveries.confirm(user.user.id, e.episode.id, &hb.displayed), ..hb.clone() };
-    let stats = state.store.add_heartbeat(&a, &checked, state.clock.now_ms()).await?;
+    hb.displayed = state.deliveries.confirm(user.user.id, e.episode.id, &hb.displayed);
+    let stats = state.store.add_heartbeat(&a, &hb, state.clock.now_ms()).await?;
     Ok((stats, e))
 }

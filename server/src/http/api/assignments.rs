@@ -149,7 +149,7 @@ pub async fn heartbeat(
     IdPath(id): IdPath,
     ApiJson(hb): ApiJson<Heartbeat>,
 ) -> Result<Json<HeartbeatReply>, Error> {
-    let (stats, e) = submit::heartbeat(&state, &user, id, &hb).await?;
+    let (stats, e) = submit::heartbeat(&state, &user, id, hb).await?;
     Ok(Json(HeartbeatReply {
         coverage: stats.coverage(&e.episode.reference_camera, e.episode.frame_count),
         active_ms: stats.active_ms,
