@@ -12,11 +12,9 @@ use crate::ingest::manifest::Manifest;
 use crate::media::framepack::FramePack;
 use std::path::Path;
 
-/// One problem found, with the episode (when it concerns one) and what to do about it.
+/// One problem found, said in full (the episode or folder it concerns, what to do about it).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
-    /// The episode, `None` for an orphaned folder.
-    pub episode: Option<i64>,
     pub message: String,
     /// Whether `--repair` fixes it.
     pub repairable: bool,

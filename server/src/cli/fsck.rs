@@ -24,7 +24,6 @@ pub async fn run(config: Config, deep: bool, repair: bool) -> anyhow::Result<()>
         let dir = state.media.dir(&r.media_key);
         let found = tokio::task::spawn_blocking(move || fsck::check_episode(&dir, &detail, deep)).await?;
         problems.extend(found.into_iter().map(|m| Problem {
-            episode: Some(r.id),
             message: format!(
                 "episode {} ({}, project {:?}): {m}; re-ingest the source file to repair",
                 r.id, r.source_name, r.project
@@ -62,7 +61,6 @@ fn orphans_of(root: &std::path::Path, keep: &HashSet<&str>) -> std::io::Result<V
         let name = entry.file_name().to_string_lossy().into_owned();
         if !name.starts_with('.') && entry.path().is_dir() && !keep.contains(name.as_str()) {
             out.push(Problem {
-                episode: None,
                 message: format!("{}: no episode refers to this folder", entry.path().display()),
                 repairable: true,
             });
