@@ -1,19 +1,19 @@
 #!/usr/bin/env bash
 # API conformance (issue 15): schemathesis against a real `cairn serve` on a fresh demo data
 # folder. Every operation in /api/v1/openapi.json gets a bounded number of generated requests
-# (fixed seed, so a run is repeatable) and every response is checked against the document:
-# no server error, a documented status code, content type, headers and body schema, and
-# schema-violating input refused. Run by `make test` (scripts/test.sh); needs target/debug/cairn.
+# (deterministic generation, so a run is repeatable) and every response is checked against the
+# document: no server error, a documented status code, content type, headers and body schema,
+# schema-violating input refused, and schema-valid input accepted (except where validity
+# depends on state the document cannot describe: tests/python/schemathesis.toml names each
+# such operation and why). Run by `make test` (scripts/test.sh); needs target/debug/cairn.
 #
-# Options that shape the run, and why:
-# - a valid API token of the demo admin is sent with every request, and security parameters
-#   (the session cookie, the bearer token) are not themselves fuzzed: a header value HTTP/1.1
-#   cannot parse is answered 400 with no body by the connection layer before any route
-#   (docs/api.md), which the document of the routes does not describe;
-# - `ignored_auth` is left out for the same reason: with the valid token on every request, a
-#   mangled cookie beside it still authenticates, as it should.
+# A valid API token of the demo admin is sent with every request, and security parameters
+# (the session cookie, the bearer token) are not themselves fuzzed: a header value HTTP/1.1
+# cannot parse is answered 400 with no body by the connection layer before any route
+# (docs/api.md), which the document of the routes does not describe.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root=$PWD
 source scripts/lib.sh
 
 req=tests/python/schemathesis-requirements.txt
@@ -51,8 +51,7 @@ sys.exit("the server did not become ready")
 PY
 say "API conformance (schemathesis, ${CAIRN_SCHEMATHESIS_EXAMPLES:-15} examples per operation)"
 cd "$work"
-"$venv/bin/st" run "http://127.0.0.1:$port/api/v1/openapi.json" --experimental=openapi-3.1 \
-  -H "Authorization: Bearer $token" \
-  --checks all --exclude-checks ignored_auth --generation-with-security-parameters=false \
-  --hypothesis-max-examples "${CAIRN_SCHEMATHESIS_EXAMPLES:-15}" --hypothesis-seed 1 \
-  --hypothesis-derandomize --no-color
+"$venv/bin/st" --no-color --config-file "$root/tests/python/schemathesis.toml" \
+  run "http://127.0.0.1:$port/api/v1/openapi.json" -H "Authorization: Bearer $token" \
+  --generation-with-security-parameters=false \
+  --max-examples "${CAIRN_SCHEMATHESIS_EXAMPLES:-15}" --generation-deterministic

@@ -160,6 +160,11 @@ async fn heartbeats_merge_into_coverage() {
             (json!({"displayed": {reference.clone(): [[0, 24]]}}), &*format!("displayed.{reference}[0]")),
             (json!({"active_ms": -1}), "active_ms"),
             (json!({"speeds": [100.0]}), "speeds"),
+            // Counts are bounded per heartbeat, so totals cannot overflow (two of these used to
+            // panic the debug build's request and wrap the release build's total).
+            (json!({"seeks": i64::MAX}), "seeks"),
+            (json!({"seeks": 10_001}), "seeks"),
+            (json!({"first_input_ms": i64::MAX}), "first_input_ms"),
         ] {
             let r = app.post(&url, &ann, body.clone()).await;
             assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some(field)), "{body}");

@@ -198,18 +198,18 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         page(Method::POST, format!("/projects/{q}/batches/{bq}/reopen"), Some("note=n"), [404, 404, 404, 404, 409]),
         // Exports (issue 10): leads and admins. Allowed, but nothing is ready: 409; the
         // exports are still running, so a download is 409 too. Starting one in a project the
-        // caller is not a member of is 422 naming `project`, as for one that does not exist.
+        // caller is not a member of is 404, as for one that does not exist.
         api(
             Method::POST,
             format!("/api/v1/projects/{p}/exports"),
             Some(json!({"format": "jsonl"})),
-            [422, 403, 403, 409, 409],
+            [404, 403, 403, 409, 409],
         ),
         api(
             Method::POST,
             format!("/api/v1/projects/{q}/exports"),
             Some(json!({"format": "jsonl"})),
-            [422, 422, 422, 422, 409],
+            [404, 404, 404, 404, 409],
         ),
         api(Method::GET, format!("/api/v1/projects/{p}/exports"), None, leads),
         api(Method::GET, format!("/api/v1/projects/{q}/exports"), None, admin_only),

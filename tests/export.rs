@@ -98,11 +98,11 @@ async fn gating_final_labels_api_manifest_archive_and_determinism() {
         );
         // Leads and admins only: an annotator is refused, an outsider learns nothing.
         assert_eq!(app.post(&url, &app.login("ann").await, json!({"format": "jsonl"})).await.status, 403);
-        // An outsider gets what a project that does not exist gets: 422 naming `project`.
+        // An outsider gets what a project that does not exist gets: 404.
         let outsider = app.login("outsider").await;
         for target in [url.clone(), "/api/v1/projects/999999/exports".to_owned()] {
             let r = app.post(&target, &outsider, json!({"format": "jsonl"})).await;
-            assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("project")), "{target}");
+            assert_eq!(r.status, 404, "{target}: {}", r.text());
         }
 
         // The export: only the ready batch; episode 2 excluded, episode 3 reconciled.

@@ -182,7 +182,9 @@ pub async fn token(config: &Config, cmd: TokenCommand) -> anyhow::Result<()> {
     let TokenCommand::Create { name, label } = cmd;
     let u = store.user_by_name(&name).await.map_err(no_user(&name))?;
     let token = secret::new_api_token();
-    let meta = store.create_token(u.id, &secret::storage_hash(&token), label.trim(), system_ms()).await?;
+    let meta = store
+        .create_token(u.id, &secret::storage_hash(&token), crate::domain::text::TOKEN_LABEL.check(&label)?, system_ms())
+        .await?;
     eprintln!("token {} for {} ({}); shown once, store it now:", meta.id, u.username, u.role);
     println!("{token}");
     Ok(())

@@ -43,6 +43,7 @@ pub struct Record {
     /// Whether the task succeeded.
     pub success: bool,
     /// Partial credit, 0–100.
+    #[schema(minimum = 0, maximum = 100)]
     pub score: i64,
     /// Why it failed (`perception`, `grasp`, `transport`, `placement`, `timeout`); only when failed.
     #[serde(default)]
@@ -51,11 +52,14 @@ pub struct Record {
     #[serde(default)]
     pub borderline: bool,
     /// The annotator's certainty, 0–1.
+    #[schema(minimum = 0.0, maximum = 1.0)]
     pub confidence: f64,
     /// How hard the episode was, 0–1.
+    #[schema(minimum = 0.0, maximum = 1.0)]
     pub difficulty: f64,
-    /// The language instruction.
+    /// The language instruction, at most 2000 characters.
     #[serde(default)]
+    #[schema(max_length = 2000)]
     pub instruction: String,
     /// Phase segments.
     #[serde(default)]

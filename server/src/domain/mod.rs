@@ -17,6 +17,7 @@ pub mod reconcile;
 mod role;
 pub mod status;
 mod task_type;
+pub mod text;
 pub mod tier1;
 mod validate;
 pub mod views;

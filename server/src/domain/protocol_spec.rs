@@ -102,6 +102,7 @@ pub struct Protocol {
     /// The phase vocabulary, in order (number keys pick them).
     pub phases: Vec<String>,
     /// Fewest and most segments per lane.
+    #[schema(min_items = 2, max_items = 2)]
     pub segment_count: [usize; 2],
     /// Event types.
     pub events: Vec<String>,

@@ -42,35 +42,29 @@ pub fn validate_username(name: &str) -> Result<(), FieldError> {
     Ok(())
 }
 
-/// Passwords: at least 12 characters (ASVS 2.1.1), at most 1024 bytes so hashing stays bounded.
+/// Passwords: at least 12 characters (ASVS 2.1.1), at most 1024 so hashing stays bounded
+/// (characters, as the OpenAPI document's `maxLength` counts them).
 pub fn validate_password(password: &str) -> Result<(), FieldError> {
-    if password.chars().count() < 12 {
+    let n = password.chars().count();
+    if n < 12 {
         return Err(FieldError::new("password", "must be at least 12 characters"));
     }
-    if password.len() > 1024 {
-        return Err(FieldError::new("password", "must be at most 1024 bytes"));
+    if n > 1024 {
+        return Err(FieldError::new("password", "must be at most 1024 characters"));
     }
     Ok(())
 }
 
-/// Project names: 1–100 characters after trimming, no control characters.
+/// Project names ([`super::text::PROJECT_NAME`]): 1–100 characters, not blank, no control
+/// characters.
 pub fn validate_project_name(name: &str) -> Result<(), FieldError> {
-    let trimmed = name.trim();
-    if trimmed.is_empty() || trimmed.chars().count() > 100 {
-        return Err(FieldError::new("name", "must be 1 to 100 characters"));
-    }
-    if trimmed.chars().any(char::is_control) {
-        return Err(FieldError::new("name", "must not contain control characters"));
-    }
-    Ok(())
+    super::text::PROJECT_NAME.check(name).map(drop)
 }
 
-/// Batch names: 1–100 characters, not only whitespace, no control characters. Stored trimmed.
+/// Batch names ([`super::text::BATCH_NAME`]): 1–100 characters, not blank, no control
+/// characters. Stored trimmed.
 pub fn validate_batch_name(batch: &str) -> Result<(), FieldError> {
-    if batch.trim().is_empty() || batch.chars().count() > 100 || batch.chars().any(char::is_control) {
-        return Err(FieldError::new("batch", "must be 1 to 100 characters without control characters"));
-    }
-    Ok(())
+    super::text::BATCH_NAME.check(batch).map(drop)
 }
 
 /// A batch name as given by the API or `cairn ingest --batch`, checked and trimmed: the form
@@ -152,6 +146,7 @@ mod tests {
         assert!(validate_password("correct horse").is_ok());
         assert_eq!(validate_password("short").map_err(|e| e.field), Err("password".into()));
         assert!(validate_password(&"x".repeat(1025)).is_err());
+        assert!(validate_password(&"é".repeat(1024)).is_ok());
     }
 
     #[test]

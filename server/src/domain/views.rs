@@ -12,24 +12,64 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
 
+/// `displayed`'s schema: per camera name, a list of `[first, last]` pairs (utoipa would
+/// describe `[i64; 2]` as a list of any length).
+fn displayed_schema() -> utoipa::openapi::Object {
+    use utoipa::openapi::schema::{AdditionalProperties, ArrayBuilder, ObjectBuilder, Type};
+    let pair = ArrayBuilder::new()
+        .items(
+            ObjectBuilder::new()
+                .schema_type(Type::Integer)
+                .format(Some(utoipa::openapi::SchemaFormat::KnownFormat(utoipa::openapi::KnownFormat::Int64))),
+        )
+        .min_items(Some(2))
+        .max_items(Some(2));
+    ObjectBuilder::new()
+        .additional_properties(Some(AdditionalProperties::RefOr(ArrayBuilder::new().items(pair).into())))
+        .build()
+}
+
+/// `speeds`' schema: at most 32 playback speeds, each above 0 and at most 16.
+fn speeds_schema() -> utoipa::openapi::schema::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+    let speed = ObjectBuilder::new()
+        .schema_type(Type::Number)
+        .format(Some(utoipa::openapi::SchemaFormat::KnownFormat(utoipa::openapi::KnownFormat::Double)))
+        .exclusive_minimum(Some(0.0))
+        .maximum(Some(16.0));
+    ArrayBuilder::new().items(speed).max_items(Some(MAX_SPEEDS)).build()
+}
+
+/// Most playback speeds in one heartbeat.
+const MAX_SPEEDS: usize = 32;
+/// Most seeks one heartbeat may report (a page sends one every few seconds).
+const MAX_SEEKS: i64 = 10_000;
+/// Most time to the first input, ms: a day.
+const MAX_FIRST_INPUT_MS: i64 = 86_400_000;
+
 /// One heartbeat from the annotate page: what happened since the previous one.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Heartbeat {
     /// Per camera, inclusive frame ranges `[first, last]` displayed since the last heartbeat.
     #[serde(default)]
+    #[schema(schema_with = displayed_schema)]
     pub displayed: BTreeMap<String, Vec<[i64; 2]>>,
-    /// Active time since the last heartbeat, ms (idle periods excluded by the page).
+    /// Active time since the last heartbeat, ms (idle periods excluded by the page), 0–600000.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 600000)]
     pub active_ms: i64,
-    /// Playback speeds used since the last heartbeat.
+    /// Playback speeds used since the last heartbeat: at most 32, each above 0 and at most 16.
     #[serde(default)]
+    #[schema(schema_with = speeds_schema)]
     pub speeds: Vec<f64>,
-    /// Seeks (jumps other than single steps and playback) since the last heartbeat.
+    /// Seeks (jumps other than single steps and playback) since the last heartbeat, 0–10000.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 10000)]
     pub seeks: i64,
-    /// Time from opening the page to the first input, ms (sent once).
+    /// Time from opening the page to the first input, ms (sent once), 0 to a day.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 86400000)]
     pub first_input_ms: Option<i64>,
 }
 
@@ -57,11 +97,14 @@ impl Heartbeat {
         if !(0..=600_000).contains(&self.active_ms) {
             return Err(FieldError::new("active_ms", "must be between 0 and 600000 per heartbeat"));
         }
-        if self.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || self.speeds.len() > 32 {
-            return Err(FieldError::new("speeds", "playback speeds are between 0 and 16"));
+        if self.speeds.iter().any(|s| !(s.is_finite() && *s > 0.0 && *s <= 16.0)) || self.speeds.len() > MAX_SPEEDS {
+            return Err(FieldError::new("speeds", "at most 32 playback speeds, each above 0 and at most 16"));
         }
-        if self.seeks < 0 || self.first_input_ms.is_some_and(|t| t < 0) {
-            return Err(FieldError::new("seeks", "counts and times cannot be negative"));
+        if !(0..=MAX_SEEKS).contains(&self.seeks) {
+            return Err(FieldError::new("seeks", "must be between 0 and 10000 per heartbeat"));
+        }
+        if self.first_input_ms.is_some_and(|t| !(0..=MAX_FIRST_INPUT_MS).contains(&t)) {
+            return Err(FieldError::new("first_input_ms", "must be between 0 and 86400000 (a day)"));
         }
         Ok(())
     }
@@ -136,18 +179,19 @@ impl ViewStats {
             entry.extend(ranges.iter().copied());
             *entry = merge_ranges(std::mem::take(entry));
         }
-        self.active_ms += credited_ms;
+        // Saturating: totals are bounded per heartbeat, not in number of heartbeats.
+        self.active_ms = self.active_ms.saturating_add(credited_ms);
         for s in &hb.speeds {
             if !self.speeds.iter().any(|x| (x - s).abs() < 1e-9) {
                 self.speeds.push(*s);
             }
         }
         self.speeds.sort_by(f64::total_cmp);
-        self.seeks += hb.seeks;
+        self.seeks = self.seeks.saturating_add(hb.seeks);
         if self.first_input_ms.is_none() {
             self.first_input_ms = hb.first_input_ms;
         }
-        self.heartbeats += 1;
+        self.heartbeats = self.heartbeats.saturating_add(1);
     }
 
     /// Fraction of `frames` frames of `camera` displayed at least once.

@@ -8,7 +8,7 @@ use utoipa::ToSchema;
 
 /// Values per channel, serialised at the stream's own precision (a float32 stream prints
 /// shortest float32 digits: half the bytes of float64, and still exact).
-#[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Columns {
     /// float32 streams.
@@ -45,15 +45,18 @@ pub struct StreamWindow {
     pub first_index: Option<u64>,
     /// Exact: `values[channel][i]`.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
     pub values: Option<Columns>,
     /// Minmax: samples per bucket.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bucket_samples: Option<u64>,
     /// Minmax: `min[channel][bucket]`.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
     pub min: Option<Columns>,
     /// Minmax: `max[channel][bucket]`.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
     pub max: Option<Columns>,
 }
 

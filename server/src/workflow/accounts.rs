@@ -25,10 +25,7 @@ pub async fn change_password(state: &AppState, user: &CurrentUser, current: &str
 
 /// Creates an API token for the user; returns its metadata and the secret (shown once).
 pub async fn create_token(state: &AppState, user: &CurrentUser, label: &str) -> Result<(ApiToken, String), Error> {
-    let label = label.trim();
-    if label.chars().count() > 100 || label.chars().any(char::is_control) {
-        return Err(Error::invalid("label", "must be at most 100 characters, without control characters"));
-    }
+    let label = crate::domain::text::TOKEN_LABEL.check(label)?;
     let token = secret::new_api_token();
     let meta =
         state.store.create_token(user.user.id, &secret::storage_hash(&token), label, state.clock.now_ms()).await?;

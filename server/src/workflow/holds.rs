@@ -66,10 +66,7 @@ pub async fn reopen(
     note: &str,
 ) -> Result<BatchHold, Error> {
     let project = &authz::project(state, user, project_id, ProjectAction::ManageProtocol).await?;
-    let note = note.trim();
-    if note.is_empty() || note.chars().count() > 4000 {
-        return Err(Error::invalid("note", "say what the protocol revision changed, 1 to 4000 characters"));
-    }
+    let note = crate::domain::text::REOPEN_NOTE.check(note)?;
     let batches = state.store.batches(project.id).await?;
     let Some(batch) = batches.iter().find(|b| b.id == batch_id) else {
         return Err(Error::NotFound("no such batch in this project".into()));

@@ -28,10 +28,7 @@ pub async fn import_prelabels(
     if let Caller::User(user) = caller {
         authz::project(state, user, project_id, ProjectAction::Ingest).await?;
     }
-    let source = source.trim();
-    if source.is_empty() || source.chars().count() > 100 {
-        return Err(Error::invalid("source", "name the automation, 1 to 100 characters"));
-    }
+    let source = crate::domain::text::PRELABEL_SOURCE.check(source)?;
     let mut resolved = Vec::new();
     for (i, l) in labels.iter().enumerate() {
         let at = format!("labels[{i}]");

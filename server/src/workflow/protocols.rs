@@ -48,10 +48,7 @@ pub async fn add_protocol_note(
     text: &str,
 ) -> Result<crate::db::ProtocolNote, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::NoteProtocol).await?;
-    let text = text.trim();
-    if text.is_empty() || text.chars().count() > 4000 {
-        return Err(Error::invalid("text", "must be 1 to 4000 characters"));
-    }
+    let text = crate::domain::text::PROTOCOL_NOTE.check(text)?;
     let now = state.clock.now_ms();
     let current = state.store.current_protocol(project_id, project.task_type, now).await?.version;
     let version = version.unwrap_or(current);

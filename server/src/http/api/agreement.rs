@@ -46,7 +46,12 @@ pub async fn history(
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Reopen {
-    /// What the protocol revision changed ("grasp now starts at first contact").
+    /// What the protocol revision changed ("grasp now starts at first contact"), 1–4000
+    /// characters, not blank.
+    #[schema(
+        max_length = 4000,
+        pattern = r"[^\u0009-\u000d\u0020\u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+    )]
     pub note: String,
 }
 

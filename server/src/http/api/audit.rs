@@ -15,6 +15,7 @@ use utoipa::IntoParams;
 pub struct AuditQuery {
     /// Entries per page, 1–500 (default 100).
     #[serde(default = "default_limit")]
+    #[param(minimum = 1, maximum = 500)]
     pub limit: i64,
     /// Only entries older than this entry id (the last id of the previous page).
     pub before: Option<i64>,

@@ -26,9 +26,11 @@ pub struct ListQuery {
     pub batch: Option<String>,
     /// Page, from 1.
     #[serde(default = "one")]
+    #[param(minimum = 1)]
     pub page: i64,
     /// Episodes per page (1–500).
     #[serde(default = "fifty")]
+    #[param(minimum = 1, maximum = 500)]
     pub per_page: i64,
 }
 
@@ -132,11 +134,30 @@ fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, Error>
 
 /// Uploads one episode file (multipart: an optional `batch` text field and a `file` field;
 /// `dt` for ALOHA's row interval). The file is streamed to disk, then parsed out of process.
+/// The upload form (`multipart/form-data`), as the document describes it; the handler reads
+/// the parts as they stream in.
+#[derive(ToSchema)]
+#[expect(dead_code, reason = "a schema: the handler reads the multipart stream itself")]
+pub struct UploadForm {
+    /// Batch (default "default"): 1–100 characters, not blank, without control characters.
+    #[schema(
+        max_length = 100,
+        pattern = r"^[^\u0000-\u001f\u007f-\u009f]*[^\u0000-\u0020\u007f-\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000][^\u0000-\u001f\u007f-\u009f]*$"
+    )]
+    batch: Option<String>,
+    /// Row interval for ALOHA files, seconds: at least 0.000001, below 10 (default 0.02).
+    #[schema(minimum = 0.000001, exclusive_maximum = 10.0)]
+    dt: Option<f64>,
+    /// The episode file (HDF5).
+    #[schema(value_type = String, format = Binary)]
+    file: Vec<u8>,
+}
+
 /// 201 for a new episode, 200 when the project already has this content, 422 when the file
 /// is refused (the message names the dataset at fault).
 #[utoipa::path(post, path = "/api/v1/projects/{id}/episodes", tag = "episodes",
     params(("id" = i64, Path, description = "Project id")),
-    request_body(content_type = "multipart/form-data", description = "Fields `batch` (text, default `default`), `dt` (seconds, ALOHA), `file` (the episode)"),
+    request_body(content = UploadForm, content_type = "multipart/form-data"),
     responses((status = 201, body = Outcome), (status = 200, description = "Already present", body = Outcome),
         (status = 403, body = ErrorBody), (status = 404, body = ErrorBody), (status = 413, body = ErrorBody),
         (status = 422, body = ErrorBody)))]
@@ -236,11 +257,16 @@ fn multipart_error(e: &axum::extract::multipart::MultipartError) -> Error {
 pub struct ImportRequest {
     /// A file or folder inside one of the configured `import_roots`.
     pub path: String,
-    /// Batch (default "default").
+    /// Batch (default "default"): 1–100 characters, not blank, without control characters.
     #[serde(default)]
+    #[schema(
+        max_length = 100,
+        pattern = r"^[^\u0000-\u001f\u007f-\u009f]*[^\u0000-\u0020\u007f-\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000][^\u0000-\u001f\u007f-\u009f]*$"
+    )]
     pub batch: Option<String>,
-    /// Row interval for ALOHA files, seconds (default 0.02).
+    /// Row interval for ALOHA files, seconds: at least 0.000001, below 10 (default 0.02).
     #[serde(default)]
+    #[schema(minimum = 0.000001, exclusive_maximum = 10.0)]
     pub dt: Option<f64>,
 }
 

@@ -34,7 +34,8 @@ pub async fn me(State(state): State<AppState>, user: CurrentUser) -> Result<Json
 pub struct PasswordChange {
     /// The password in use now.
     pub current_password: String,
-    /// The new password (at least 12 characters).
+    /// The new password, 12 to 1024 characters.
+    #[schema(min_length = 12, max_length = 1024)]
     pub new_password: String,
 }
 
@@ -55,8 +56,9 @@ pub async fn change_password(
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TokenRequest {
-    /// What the token is for.
+    /// What the token is for: at most 100 characters, without control characters.
     #[serde(default)]
+    #[schema(max_length = 100, pattern = r"^[^\u0000-\u001f\u007f-\u009f]*$")]
     pub label: String,
 }
 

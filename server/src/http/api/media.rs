@@ -107,22 +107,41 @@ pub async fn frame(
     Ok(cached(&etag, "image/jpeg", bytes, &[]))
 }
 
-/// A run of frames or thumbnails.
+/// A run of full frames.
 #[derive(Deserialize, IntoParams)]
-pub struct RangeQuery {
+pub struct FramesQuery {
     /// First frame.
     pub start: u64,
-    /// How many (frames: at most 64; thumbnails: at most 1024).
+    /// How many, 1–64 (fewer come back at the end of the camera).
+    #[param(minimum = 1, maximum = 64)]
     pub count: u64,
-    /// Take every `step`-th frame (thumbnails only; default 1).
-    #[serde(default)]
-    pub step: Option<u64>,
     /// The assignment the annotate page fetches for. Not read by the server: it makes the
     /// URL, and so the browser's cache entry, one per assignment, so that frames cached in an
     /// earlier assignment are fetched (and counted for view coverage) again.
     #[serde(default)]
     #[expect(dead_code, reason = "a cache key for the browser; the server does not need it")]
     pub assignment: Option<i64>,
+}
+
+/// A run of thumbnails.
+#[derive(Deserialize, IntoParams)]
+pub struct ThumbnailsQuery {
+    /// First frame.
+    pub start: u64,
+    /// How many, 1–1024.
+    #[param(minimum = 1, maximum = 1024)]
+    pub count: u64,
+    /// Take every `step`-th frame, 1–100000 (default 1).
+    #[serde(default)]
+    #[param(minimum = 1, maximum = 100000)]
+    pub step: Option<u64>,
+}
+
+/// What [`range`] serves: `step` is `None` for full frames.
+struct RangeQuery {
+    start: u64,
+    count: u64,
+    step: Option<u64>,
 }
 
 fn framed(frames: &[Vec<u8>]) -> Vec<u8> {
@@ -146,9 +165,6 @@ async fn range(
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
     let (max, step) = if thumbs { (1024, q.step.unwrap_or(1)) } else { (64, 1) };
-    if q.step.is_some() && !thumbs {
-        return Err(Error::invalid("step", "only thumbnails take a step"));
-    }
     if q.count == 0 || q.count > max {
         return Err(Error::invalid("count", format!("must be between 1 and {max}")));
     }
@@ -185,32 +201,34 @@ async fn range(
 /// per frame a little-endian u32 length and the JPEG). `X-Cairn-Count` says how many came
 /// (fewer at the end of the camera).
 #[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/frames", tag = "media",
-    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), RangeQuery),
+    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), FramesQuery),
     responses((status = 200, description = "Length-prefixed JPEGs", content_type = "application/x-cairn-frames"),
         (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn frames(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, camera)): Path<(i64, String)>,
-    Query(q): Query<RangeQuery>,
+    Query(q): Query<FramesQuery>,
     headers: HeaderMap,
 ) -> Result<Response, Error> {
+    let q = RangeQuery { start: q.start, count: q.count, step: None };
     range(state, user, id, camera, q, headers, false).await
 }
 
 /// Thumbnails (160 px wide, colours corrected) for the filmstrip, same framing as `frames`;
 /// `step` picks every n-th frame.
 #[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/thumbnails", tag = "media",
-    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), RangeQuery),
+    params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"), ThumbnailsQuery),
     responses((status = 200, description = "Length-prefixed JPEGs", content_type = "application/x-cairn-frames"),
         (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn thumbnails(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, camera)): Path<(i64, String)>,
-    Query(q): Query<RangeQuery>,
+    Query(q): Query<ThumbnailsQuery>,
     headers: HeaderMap,
 ) -> Result<Response, Error> {
+    let q = RangeQuery { start: q.start, count: q.count, step: q.step };
     range(state, user, id, camera, q, headers, true).await
 }
 
@@ -219,10 +237,12 @@ pub async fn thumbnails(
 pub struct WindowQuery {
     /// Window start, episode time ns (default: the start).
     pub start_ns: Option<i64>,
-    /// Window end, inclusive, episode time ns (default: the end).
+    /// Window end, inclusive, episode time ns (default: the end). A window that ends before
+    /// it starts holds no samples.
     pub end_ns: Option<i64>,
     /// Most points per channel (4–20000, default 2000). Fewer samples than this come back
     /// exactly; more come back as min/max buckets.
+    #[param(minimum = 4, maximum = 20000)]
     pub max_points: Option<u64>,
 }
 
@@ -249,9 +269,6 @@ pub async fn stream(
     let t0 = e.episode.start_ns;
     let start = q.start_ns.map_or(i64::MIN, |v| t0.saturating_add(v));
     let end = q.end_ns.map_or(i64::MAX, |v| t0.saturating_add(v));
-    if start > end {
-        return Err(Error::invalid("end_ns", "must not be before start_ns"));
-    }
     let m = media(&state, &e).await?;
     Ok(Json(blocking(move || m.stream_window(s, start, end, max_points)).await?))
 }

@@ -102,3 +102,30 @@ impl Modify for CommonResponses {
 pub async fn document() -> Json<utoipa::openapi::OpenApi> {
     Json(ApiDoc::openapi())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::text::{self, TextRule};
+
+    /// The document states each free-text field's rule with the numbers and the pattern the
+    /// server checks (`domain::text`), so the two cannot drift apart.
+    #[test]
+    fn text_fields_carry_the_rules_the_server_checks() {
+        let doc = serde_json::to_value(ApiDoc::openapi()).expect("document");
+        let fields: [(&str, &str, TextRule); 7] = [
+            ("NewProject", "name", text::PROJECT_NAME),
+            ("ImportRequest", "batch", text::BATCH_NAME),
+            ("UploadForm", "batch", text::BATCH_NAME),
+            ("TokenRequest", "label", text::TOKEN_LABEL),
+            ("PrelabelImport", "source", text::PRELABEL_SOURCE),
+            ("NewNote", "text", text::PROTOCOL_NOTE),
+            ("Reopen", "note", text::REOPEN_NOTE),
+        ];
+        for (schema, field, rule) in fields {
+            let p = &doc["components"]["schemas"][schema]["properties"][field];
+            assert_eq!(p["pattern"], rule.pattern(), "{schema}.{field}: {p}");
+            assert_eq!(p["maxLength"], rule.max_chars, "{schema}.{field}: {p}");
+        }
+    }
+}

@@ -17,7 +17,12 @@ use utoipa::ToSchema;
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PrelabelImport {
-    /// The automation's name ("vlm-success-v3").
+    /// The automation's name ("vlm-success-v3"), 1–100 characters, not blank, without control
+    /// characters.
+    #[schema(
+        max_length = 100,
+        pattern = r"^[^\u0000-\u001f\u007f-\u009f]*[^\u0000-\u0020\u007f-\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000][^\u0000-\u001f\u007f-\u009f]*$"
+    )]
     pub source: String,
     pub labels: Vec<Prelabel>,
 }

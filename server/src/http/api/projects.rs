@@ -25,9 +25,14 @@ pub async fn list(State(state): State<AppState>, user: CurrentUser) -> Result<Js
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NewProject {
-    /// Unique name, 1–100 characters.
+    /// Unique name, 1–100 characters, not blank, without control characters.
+    #[schema(
+        max_length = 100,
+        pattern = r"^[^\u0000-\u001f\u007f-\u009f]*[^\u0000-\u0020\u007f-\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000][^\u0000-\u001f\u007f-\u009f]*$"
+    )]
     pub name: String,
     /// `pick-place`, `assembly`, `insertion`, `drawer`, `cloth` or `bimanual`.
+    #[schema(value_type = crate::domain::TaskType)]
     pub task_type: String,
 }
 
@@ -82,7 +87,8 @@ pub async fn members(
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NewMember {
-    /// The user's login name.
+    /// The user's login name (the user must exist).
+    #[schema(min_length = 1, max_length = 64, pattern = r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
     pub username: String,
 }
 

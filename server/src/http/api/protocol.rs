@@ -75,10 +75,16 @@ pub async fn save(
 #[derive(Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NewNote {
-    /// The version it amends (default: the current one).
+    /// The version it amends, one that exists (default: the current one).
     #[serde(default)]
+    #[schema(minimum = 1)]
     pub version: Option<i64>,
-    /// The note ("a cup knocked over but upright at the end counts as success").
+    /// The note ("a cup knocked over but upright at the end counts as success"), 1–4000
+    /// characters, not blank.
+    #[schema(
+        max_length = 4000,
+        pattern = r"[^\u0009-\u000d\u0020\u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+    )]
     pub text: String,
 }
 
