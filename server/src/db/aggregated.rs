@@ -7,8 +7,8 @@
 //! read took 0.8–1.0 s before any JSON was decoded, the same records aggregated into one row
 //! 0.13 s. The aggregate is plain text concatenation, so the stored records (JSON written by
 //! Cairn) are embedded as they are and parsed once, and numbers are written by the database.
-//! Only integers, NULL and stored JSON go in: text columns (names) are never concatenated,
-//! because they would need JSON escaping; callers read those separately.
+//! Integers, NULL and stored JSON go in as they are; text columns go in through
+//! [`Store::quoted`], which has the database write them as JSON strings.
 
 use super::{Backend, Store, StoreError, with_pool};
 use serde::de::DeserializeOwned;
@@ -25,6 +25,15 @@ pub fn nullable(column: &str) -> String {
 }
 
 impl Store {
+    /// A text column (possibly NULL) as a JSON string (`null` when it is), escaped by the
+    /// database: SQLite's `json_quote`, PostgreSQL's `to_json`.
+    pub fn quoted(&self, column: &str) -> String {
+        match self.backend {
+            Backend::Sqlite(_) => format!("json_quote({column})"),
+            Backend::Postgres(_) => format!("coalesce(to_json({column})::text, 'null')"),
+        }
+    }
+
     /// Runs `select <aggregate of element> <from_where>` with `$1 = id` and decodes the JSON
     /// array into `T`s (tuples decode from arrays). No rows: an empty list. The order of the
     /// elements is the database's: callers sort.

@@ -25,7 +25,9 @@ pub struct NewEpisode<'a> {
     pub now_ms: i64,
 }
 
-#[derive(sqlx::FromRow)]
+/// An episode's row. Decoded from a row (`sqlx`) or, in the order of [`SUMMARY_COLUMNS`], from
+/// an element of an aggregated read (`serde`: a struct reads from a JSON array).
+#[derive(sqlx::FromRow, serde::Deserialize)]
 struct SummaryRow {
     id: i64,
     project_id: i64,
@@ -264,12 +266,40 @@ impl Store {
         self.details("e.batch_id = $1", batch_id, false).await
     }
 
+    /// The episode rows matching `filter` (on `e`, one bind parameter) in id order, read as one
+    /// aggregated row (`db/aggregated.rs`): an export reads batches of thousands of episodes.
+    async fn summary_rows(&self, filter: &str, key: i64) -> Result<Vec<SummaryRow>, StoreError> {
+        let q = |c: &str| self.quoted(c);
+        let element = super::aggregated::element(&[
+            "e.id",
+            "e.project_id",
+            "e.batch_id",
+            &q("b.name"),
+            &q("e.source_name"),
+            "e.source_bytes",
+            &q("e.content_hash"),
+            &q("e.format"),
+            &q("e.task"),
+            &q("e.robot"),
+            &q("e.operator"),
+            "e.start_ns",
+            "e.duration_ns",
+            &q("e.reference_camera"),
+            "e.frame_count",
+            "e.created_ms",
+            &q("e.media_key"),
+            &q("e.details"),
+        ]);
+        let from = format!("from episodes e join batches b on b.id = e.batch_id where {filter}");
+        let mut rows: Vec<SummaryRow> = self.aggregated(&element, &from, key, "episodes").await?;
+        rows.sort_unstable_by_key(|r| r.id);
+        Ok(rows)
+    }
+
     /// Episodes matching `filter` (on `e`, one bind parameter), with their cameras and streams
     /// when `media`.
     async fn details(&self, filter: &str, key: i64, media: bool) -> Result<Vec<EpisodeDetail>, StoreError> {
-        let sql = format!(
-            "select {SUMMARY_COLUMNS} from episodes e join batches b on b.id = e.batch_id where {filter} order by e.id"
-        );
+        let rows = self.summary_rows(filter, key).await?;
         type CamRow = (i64, i64, String, i64, i64, i64, f64, String, String, String);
         type StreamRow = (i64, i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String);
         let cam_sql = format!(
@@ -281,14 +311,13 @@ impl Store {
              s.lower_limits, s.upper_limits, s.timing from episode_streams s join episodes e on e.id = s.episode_id \
              where {filter} order by s.episode_id, s.idx"
         );
-        let (rows, cams, streams): (Vec<SummaryRow>, Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
-            let rows = sqlx::query_as(&sql).bind(key).fetch_all(pool).await?;
+        let (cams, streams): (Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
             if !media {
-                (rows, Vec::new(), Vec::new())
+                (Vec::new(), Vec::new())
             } else {
                 let cams = sqlx::query_as(&cam_sql).bind(key).fetch_all(pool).await?;
                 let streams = sqlx::query_as(&stream_sql).bind(key).fetch_all(pool).await?;
-                (rows, cams, streams)
+                (cams, streams)
             }
         });
         let mut cameras: std::collections::HashMap<i64, Vec<Camera>> = Default::default();

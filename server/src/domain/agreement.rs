@@ -285,11 +285,29 @@ pub fn words(text: &str) -> BTreeSet<String> {
 /// Lexical similarity of two instructions: Jaccard index of their word sets (1 for two empty
 /// texts). Stands in for an embedding similarity; same range and meaning (1 = same content).
 pub fn instruction_similarity(a: &str, b: &str) -> f64 {
-    let (x, y) = (words(a), words(b));
+    // The word sets of [`words`], as sorted borrowed slices: this runs for every pair of
+    // instructions of a batch after every submit and export, and owned sets cost an
+    // allocation per word.
+    let (la, lb) = (a.to_lowercase(), b.to_lowercase());
+    fn set(t: &str) -> Vec<&str> {
+        let mut v: Vec<&str> = t.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+    let (x, y) = (set(&la), set(&lb));
     if x.is_empty() && y.is_empty() {
         return 1.0;
     }
-    x.intersection(&y).count() as f64 / x.union(&y).count() as f64
+    let (mut i, mut j, mut common) = (0, 0, 0usize);
+    while i < x.len() && j < y.len() {
+        match x[i].cmp(y[j]) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => (i, j, common) = (i + 1, j + 1, common + 1),
+        }
+    }
+    common as f64 / (x.len() + y.len() - common) as f64
 }
 
 #[cfg(test)]
@@ -374,5 +392,22 @@ mod tests {
         );
         assert_eq!(frame_labels(&[Span { phase: "a".into(), start: 1, end: 3 }], 4), vec!["", "a", "a", ""]);
         assert!((instruction_similarity("Pick up the red cup", "pick up the RED mug") - 4.0 / 6.0).abs() < 1e-12);
+        // The same Jaccard index as the word sets give, on repeats, punctuation and Unicode.
+        let pairs = [
+            ("", ""),
+            ("", "a"),
+            ("a a a", "a"),
+            ("Put it, then put it back!", "put back"),
+            ("Ärger über", "ärger ÜBER x"),
+        ];
+        for (a, b) in pairs {
+            let (x, y) = (words(a), words(b));
+            let reference = if x.is_empty() && y.is_empty() {
+                1.0
+            } else {
+                x.intersection(&y).count() as f64 / x.union(&y).count() as f64
+            };
+            assert_eq!(instruction_similarity(a, b), reference, "{a:?} vs {b:?}");
+        }
     }
 }

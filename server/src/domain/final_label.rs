@@ -162,32 +162,41 @@ pub fn consensus(rs: &[Record], tol: Tolerances) -> Result<Record, String> {
         return Err("partial credit more than one band apart".into());
     }
     let n = rs.len() as f64;
-    let mut out = first.clone();
-    out.score = mean_round(rs.iter().map(|r| r.score));
-    out.confidence = rs.iter().map(|r| r.confidence).sum::<f64>() / n;
-    out.difficulty = rs.iter().map(|r| r.difficulty).sum::<f64>() / n;
-    out.borderline = rs.iter().any(|r| r.borderline);
-    out.segments = segments(rs, tol.boundary_frames)?;
-    out.events = events(rs, tol.event_frames)?;
-    Ok(out)
+    // Built field by field: cloning `first` would copy its segments and events only to
+    // replace them (this runs for every episode of an export).
+    Ok(Record {
+        success: first.success,
+        score: mean_round(rs.iter().map(|r| r.score)),
+        failure_cause: first.failure_cause.clone(),
+        borderline: rs.iter().any(|r| r.borderline),
+        confidence: rs.iter().map(|r| r.confidence).sum::<f64>() / n,
+        difficulty: rs.iter().map(|r| r.difficulty).sum::<f64>() / n,
+        instruction: first.instruction.clone(),
+        segments: segments(rs, tol.boundary_frames)?,
+        events: events(rs, tol.event_frames)?,
+        metadata: first.metadata.clone(),
+    })
 }
 
-fn lanes<T: Clone>(items: &[T], arm: impl Fn(&T) -> Option<String>) -> BTreeMap<Option<String>, Vec<T>> {
-    let mut m: BTreeMap<Option<String>, Vec<T>> = BTreeMap::new();
+/// `items` by lane (`key`), in their order, borrowed.
+fn lanes<'a, T, K: Ord>(items: &'a [T], key: impl Fn(&'a T) -> K) -> BTreeMap<K, Vec<&'a T>> {
+    let mut m: BTreeMap<K, Vec<&'a T>> = BTreeMap::new();
     for i in items {
-        m.entry(arm(i)).or_default().push(i.clone());
+        m.entry(key(i)).or_default().push(i);
     }
     m
 }
 
 fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
-    let per: Vec<BTreeMap<Option<String>, Vec<Segment>>> =
-        rs.iter().map(|r| lanes(&r.segments, |s: &Segment| s.arm.clone())).collect();
+    let per: Vec<BTreeMap<Option<&str>, Vec<&Segment>>> =
+        rs.iter().map(|r| lanes(&r.segments, |s: &Segment| s.arm.as_deref())).collect();
+    let empty = Vec::new();
     let mut out = Vec::new();
     for (arm, lane) in &per[0] {
-        let all: Vec<&Vec<Segment>> = per.iter().map(|p| p.get(arm).unwrap_or(&EMPTY_SEGMENTS)).collect();
-        let phases = |l: &Vec<Segment>| l.iter().map(|s| s.phase.clone()).collect::<Vec<_>>();
-        if all.iter().any(|l| phases(l) != phases(lane)) {
+        let all: Vec<&Vec<&Segment>> = per.iter().map(|p| p.get(arm).unwrap_or(&empty)).collect();
+        let same_phases =
+            |l: &Vec<&Segment>| l.len() == lane.len() && l.iter().zip(lane).all(|(a, b)| a.phase == b.phase);
+        if !all.iter().all(|l| same_phases(l)) {
             return Err("phase sequences differ".into());
         }
         for (i, s) in lane.iter().enumerate() {
@@ -198,7 +207,12 @@ fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
             }
             let start = mean_round(starts);
             let end = mean_round(ends).max(start + 1);
-            out.push(Segment { phase: s.phase.clone(), start_frame: start, end_frame: end, arm: arm.clone() });
+            out.push(Segment {
+                phase: s.phase.clone(),
+                start_frame: start,
+                end_frame: end,
+                arm: arm.map(str::to_owned),
+            });
         }
     }
     if per.iter().any(|p| p.keys().any(|k| !per[0].contains_key(k))) {
@@ -207,24 +221,22 @@ fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
     Ok(out)
 }
 
-static EMPTY_SEGMENTS: Vec<Segment> = Vec::new();
-static EMPTY_EVENTS: Vec<Event> = Vec::new();
-
 fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
-    let key = |e: &Event| Some(format!("{}\u{0}{}", e.kind, e.arm.as_deref().unwrap_or("")));
-    let per: Vec<BTreeMap<Option<String>, Vec<Event>>> = rs
+    // A lane is an event type and an arm (no arm and an empty one are the same lane).
+    let per: Vec<BTreeMap<(&str, &str), Vec<&Event>>> = rs
         .iter()
         .map(|r| {
-            let mut m = lanes(&r.events, key);
+            let mut m = lanes(&r.events, |e: &Event| (e.kind.as_str(), e.arm.as_deref().unwrap_or("")));
             m.values_mut().for_each(|v| v.sort_by_key(|e| e.frame));
             m
         })
         .collect();
-    let keys: std::collections::BTreeSet<&Option<String>> = per.iter().flat_map(|p| p.keys()).collect();
+    let keys: std::collections::BTreeSet<&(&str, &str)> = per.iter().flat_map(|p| p.keys()).collect();
+    let empty = Vec::new();
     let mut out = Vec::new();
     for k in keys {
-        let all: Vec<&Vec<Event>> = per.iter().map(|p| p.get(k).unwrap_or(&EMPTY_EVENTS)).collect();
-        let proto = all.iter().find(|l| !l.is_empty()).map_or(&EMPTY_EVENTS, |l| *l);
+        let all: Vec<&Vec<&Event>> = per.iter().map(|p| p.get(k).unwrap_or(&empty)).collect();
+        let proto = all.iter().find(|l| !l.is_empty()).map_or(&empty, |l| *l);
         if all.iter().any(|l| l.len() != proto.len()) {
             return Err(format!("{} events differ in number", proto[0].kind));
         }

@@ -27,8 +27,9 @@ use utoipa::ToSchema;
 #[serde(deny_unknown_fields)]
 pub struct ExportRequest {
     /// `lerobot`, `hdf5` or `jsonl`.
+    #[schema(value_type = FormatName)]
     pub format: String,
-    /// Batch names; all batches when absent or empty.
+    /// Batch names (each one of the project's); all batches when absent or empty.
     #[serde(default)]
     pub batches: Option<Vec<String>>,
     /// Also export batches that are not ready (never halted ones); the manifest says so.
@@ -36,10 +37,30 @@ pub struct ExportRequest {
     pub include_unready: Option<bool>,
     /// Drop episodes whose training weight is below this (0–1).
     #[serde(default)]
+    #[schema(minimum = 0.0, maximum = 1.0)]
     pub min_weight: Option<f64>,
     /// LeRobot cameras: `video` (default) or `inline` JPEG images.
     #[serde(default)]
+    #[schema(value_type = Option<ImagesName>)]
     pub images: Option<String>,
+}
+
+/// The export formats, as the OpenAPI document names them (requests carry the name as text,
+/// so that an unknown one is refused with the list of formats).
+#[derive(ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum FormatName {
+    Lerobot,
+    Hdf5,
+    Jsonl,
+}
+
+/// How a LeRobot export stores camera frames, as the OpenAPI document names them.
+#[derive(ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum ImagesName {
+    Video,
+    Inline,
 }
 
 /// The checked options, as the manifest records them.
@@ -136,9 +157,12 @@ pub async fn readiness(
         let types = match report {
             Some(r) => r.batches.iter().find(|x| x.batch_id == b.id).map(|x| x.types.clone()).unwrap_or_default(),
             None => {
-                let rows = state.store.batch_annotations(b.id).await?;
-                let items: Vec<(i64, Vec<Record>)> =
-                    super::group(&rows, |_| true).into_values().flat_map(|e| e.into_values()).collect();
+                // The records move into their episode's group (one batch, so no batch key).
+                let mut episodes: BTreeMap<i64, (i64, Vec<Record>)> = BTreeMap::new();
+                for r in state.store.batch_annotations(b.id).await? {
+                    episodes.entry(r.episode_id).or_insert((r.frame_count, Vec::new())).1.push(r.record.into_inner());
+                }
+                let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
                 batch_agreement::batch(&items, &thresholds)
             }
         };
@@ -207,18 +231,15 @@ pub async fn plan(state: &AppState, project: &Project, options: ExportOptions) -
 }
 
 /// Authorizes and plans an export for a lead or admin of the project. A project that does
-/// not exist is a 422 naming `project` (the request names it), and so is one the caller is
-/// not a member of: the same answer, so outsiders still learn nothing.
+/// not exist is a 404, as on every project route, and so is one the caller is not a member
+/// of: the same answer, so outsiders learn nothing.
 pub async fn plan_for(
     state: &AppState,
     user: &CurrentUser,
     project_id: i64,
     req: &ExportRequest,
 ) -> Result<Plan, Error> {
-    let project = authz::project(state, user, project_id, ProjectAction::Export).await.map_err(|e| match e {
-        Error::NotFound(_) => Error::invalid("project", format!("no project {project_id} (or you are not its member)")),
-        other => other,
-    })?;
+    let project = authz::project(state, user, project_id, ProjectAction::Export).await?;
     plan(state, &project, req.check()?).await
 }
 
