@@ -3,6 +3,7 @@
 
 mod common;
 
+use axum::http::Method;
 use cairn::domain::Role;
 use common::{TestApp, flows};
 use serde_json::{Value, json};
@@ -112,5 +113,108 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         // Open items come first.
         let after = app.get(&url, &reviewer).await.json();
         assert_eq!((after[0]["status"].as_str(), after[1]["status"].as_str()), (Some("open"), Some("resolved")));
+    }
+}
+
+/// The reviewer's page: every differing field must be chosen, contradicting choices are
+/// refused with the reason, a save lands on the next open item, and a resolved item shows its
+/// decision read-only. The queue says why it is empty.
+#[tokio::test]
+async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_only() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (ann, bob, rev) = (
+            app.user("ann", Role::Annotator).await,
+            app.user("bob", Role::Annotator).await,
+            app.user("rev", Role::Reviewer).await,
+        );
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for u in [ann.id, bob.id, rev.id] {
+            store.add_member(p.id, u, 0).await.expect("member");
+        }
+        let reviewer = app.login("rev").await;
+        let queue = format!("/projects/{}/reconcile", p.id);
+        let html = app.get(&queue, &reviewer).await.text();
+        assert!(html.contains("Nothing compared yet: no episode has two submitted annotations."), "{backend}: {html}");
+
+        // Episode 0: success differs (and so the failure cause). Episode 1: scores 90 and 30.
+        let ids = common::insert_episodes(&store, p.id, "b", 2, 30).await;
+        let labels = [[(true, 90), (false, 10)], [(true, 90), (true, 30)]];
+        flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
+        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
+        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+        cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
+            .await
+            .expect("re-measure");
+        let items = app.get(&format!("/api/v1/reconciliation?project={}", p.id), &reviewer).await.json();
+        let item_of = |e: i64| {
+            items
+                .as_array()
+                .and_then(|i| i.iter().find(|x| x["episode_id"] == e))
+                .map(|x| x["id"].as_i64().expect("id"))
+        };
+        let (first, second) = (item_of(ids[0]).expect("item 0"), item_of(ids[1]).expect("item 1"));
+        let page = format!("/reconcile/{first}");
+        let html = app.get(&page, &reviewer).await.text();
+        assert!(!html.contains("checked"), "{backend}: no side is chosen for the reviewer");
+        assert!(html.contains("3 fields differ"), "{backend}: success, failure cause, partial credit");
+
+        let post = |form: &'static str| {
+            let (app, reviewer, page) = (&app, &reviewer, page.clone());
+            async move {
+                app.raw(
+                    Method::POST,
+                    &page,
+                    reviewer,
+                    Some(form.as_bytes().to_vec()),
+                    "application/x-www-form-urlencoded",
+                )
+                .await
+            }
+        };
+        // Nothing chosen: refused, naming every differing field; the rationale is kept.
+        let r = post("rationale=looked+again").await;
+        assert_eq!(r.status, 422, "{backend}");
+        let html = r.text();
+        assert!(
+            html.contains(
+                "choose A, B or an edit for every field that differs: Success, Failure cause, Partial credit"
+            ),
+            "{backend}: {html}"
+        );
+        assert!(html.contains(">looked again</textarea>"), "{backend}");
+        // Success from A (true) with B's failure cause: refused with the reason, not dropped.
+        let r = post("take_success=a&take_failure_cause=b&take_score=a&rationale=x").await;
+        assert_eq!(r.status, 422, "{backend}");
+        assert!(
+            r.text().contains("success is taken from A (succeeded) but the failure cause from B (grasp)"),
+            "{backend}: {}",
+            r.text()
+        );
+        // Consistent: saved, and the reviewer lands on the next open item.
+        let r =
+            post("take_success=b&take_failure_cause=b&take_score=edit&edit_score=15&rationale=the+cube+slipped").await;
+        assert_eq!(r.status, 303, "{backend}: {}", r.text());
+        assert_eq!(r.header("location"), Some(&*format!("/reconcile/{second}?notice=resolved")), "{backend}");
+        let done = app.get(&format!("/api/v1/reconciliation?project={}", p.id), &reviewer).await.json();
+        let done = done.as_array().and_then(|i| i.iter().find(|x| x["id"] == first).cloned()).expect("resolved item");
+        assert_eq!(
+            (&done["final_record"]["success"], &done["final_record"]["failure_cause"], &done["final_record"]["score"]),
+            (&json!(false), &json!("grasp"), &json!(15)),
+            "{backend}"
+        );
+        // Resolved: the decision, read-only; a second save is refused on the page as well.
+        let html = app.get(&page, &reviewer).await.text();
+        assert!(
+            html.contains("Decided by <strong>rev</strong>") && html.contains("the cube slipped"),
+            "{backend}: {html}"
+        );
+        assert!(!html.contains("<form method=\"post\" action=\"/reconcile/"), "{backend}: no form once resolved");
+        assert_eq!(post("take_success=a&take_failure_cause=a&take_score=a&rationale=again").await.status, 409);
+        // The queue marks it resolved, distinctly.
+        let html = app.get(&queue, &reviewer).await.text();
+        assert!(html.contains("class=\"item-resolved\"") && html.contains("class=\"item-open\""), "{backend}: {html}");
     }
 }

@@ -67,9 +67,16 @@ test("two annotators and a reviewer take an episode through tier 2 to a reconcil
   await page.waitForURL(/\/reconcile\/\d+$/);
   const item = Number((page.url().match(/(\d+)$/) ?? [])[1]);
   assert.equal(await page.locator("table.compare tr.differs th", { hasText: "Partial credit" }).count(), 1);
+  // Nothing is chosen for the reviewer: Save without a choice for the differing field is
+  // refused by the form itself (the page stays), and the server would refuse it too.
+  assert.equal(await page.locator("input[name=take_score]:checked").count(), 0);
+  await page.fill("textarea[name=rationale]", "first try");
+  await page.click("#resolve");
+  assert.match(page.url(), /\/reconcile\/\d+$/);
+  assert.equal(await page.locator("input[name=take_score]:invalid").count() > 0, true);
   await screenshot(page, "reconcile");
-  // Take A's partial credit but edit it to 95, and say why.
-  await page.check("input[name=take_score][value=a]");
+  // Edit the partial credit to 95, and say why.
+  await page.check("input[name=take_score][value=edit]");
   await page.fill("input[name=edit_score]", "95");
   await page.fill("textarea[name=rationale]", "the cube ends centred on the tray: full credit");
   await page.fill("textarea[name=protocol_note]", "a cube touching the tray edge but inside counts as placed");
@@ -84,6 +91,12 @@ test("two annotators and a reviewer take an episode through tier 2 to a reconcil
   assert.equal(done.final_record.score, 95);
   assert.equal(done.rationale, "the cube ends centred on the tray: full credit");
   assert.equal(done.annotations.length, 2);
+  // The resolved item opens read-only with the decision: who, and why.
+  await page.goto(`${server.url}/reconcile/${item}`);
+  assert.match(await page.textContent("#decision") ?? "", /Decided by reviewer[\s\S]*full credit/);
+  assert.equal(await page.locator("#resolve").count(), 0);
+  assert.match(await page.textContent("#decision td.final >> nth=2") ?? "", /95/);
+  await screenshot(page, "reconcile-resolved");
   assert.deepEqual(errors, []);
   await context.close();
 });

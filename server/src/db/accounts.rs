@@ -107,7 +107,14 @@ impl Store {
         row.try_into()
     }
 
-    /// A user by id, with the stored password hash.
+    /// A user by id.
+    pub async fn user_by_id(&self, id: i64) -> Result<User, StoreError> {
+        let sql = format!("select {USER_COLUMNS} from users u where u.id = $1");
+        let row: UserRow = with_pool!(self, |pool| sqlx::query_as(&sql).bind(id).fetch_one(pool).await?);
+        row.try_into()
+    }
+
+    /// A user's stored password hash.
     pub async fn password_hash(&self, user_id: i64) -> Result<String, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_scalar("select password_hash from users where id = $1").bind(user_id).fetch_one(pool).await?

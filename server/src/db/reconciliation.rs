@@ -86,6 +86,20 @@ impl Store {
         Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).fetch_all(pool).await?))
     }
 
+    /// How many of the project's episodes have at least two submitted annotations (what the
+    /// queue can compare).
+    pub async fn compared_episodes(&self, project_id: i64) -> Result<i64, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_scalar(
+                "select count(*) from (select n.episode_id from annotations n join episodes e on e.id = n.episode_id \
+                 where e.project_id = $1 group by n.episode_id having count(*) >= 2) c",
+            )
+            .bind(project_id)
+            .fetch_one(pool)
+            .await?
+        }))
+    }
+
     /// One item.
     pub async fn reconciliation(&self, id: i64) -> Result<Reconciliation, StoreError> {
         let sql = format!("select {COLUMNS} from reconciliations where id = $1");

@@ -1,6 +1,7 @@
 //! Domain types and rules with no I/O: roles, task types, names, and the records the store
 //! returns. Everything here is plain data and pure functions, easy to test on its own.
 
+pub mod adjudicate;
 pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;

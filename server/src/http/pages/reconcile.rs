@@ -5,8 +5,10 @@
 use super::{Nav, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::domain::adjudicate::{self, Choice, FIELDS};
 use crate::domain::agreement::{Span, boundaries, match_within};
 use crate::domain::annotation::Record;
+use crate::domain::status::ItemStatus;
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::extract::PageUser;
@@ -19,7 +21,7 @@ use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 use serde::Deserialize;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 struct Row {
     id: i64,
@@ -37,6 +39,8 @@ struct ListPage {
     version: &'static str,
     project: crate::domain::Project,
     items: Vec<Row>,
+    /// Episodes with two or more annotations: what "empty" means depends on it.
+    compared: i64,
     notice: Option<&'static str>,
 }
 
@@ -71,9 +75,10 @@ pub async fn list(
         });
     }
     let notice = (q.notice == "resolved").then_some("Saved: the final record is kept with your rationale.");
+    let compared = state.store.compared_episodes(id).await?;
     Ok(render(
         StatusCode::OK,
-        &ListPage { nav: Nav::of(&user), section: "projects", version: VERSION, project, items, notice },
+        &ListPage { nav: Nav::of(&user), section: "projects", version: VERSION, project, items, compared, notice },
     ))
 }
 
@@ -106,8 +111,20 @@ struct FieldView {
     a: String,
     b: String,
     differs: bool,
-    prefer_b: bool,
     editable: bool,
+    /// What the reviewer chose on a refused save (`a`, `b`, `edit`), kept for the re-render.
+    chosen: String,
+    /// Their edit, likewise.
+    edit: String,
+}
+
+/// A resolved item's decision, shown read-only.
+struct Decision {
+    by: String,
+    when: String,
+    rationale: String,
+    /// (field name, final value), in the page's order.
+    fields: Vec<(&'static str, String)>,
 }
 
 #[derive(Template)]
@@ -126,6 +143,13 @@ struct ItemPage {
     name_a: String,
     name_b: String,
     fields: Vec<FieldView>,
+    /// Set once the item is resolved: the page is then read-only.
+    decision: Option<Decision>,
+    /// Fields that differ (the form needs a choice for each).
+    differing: usize,
+    notice: Option<&'static str>,
+    /// The rationale of a refused save, kept for the re-render.
+    rationale: String,
     error: Option<String>,
     /// The automation's success call and, for a tier-1 escalation, that the spot-check disputed it.
     prelabel: Option<String>,
@@ -190,45 +214,37 @@ fn lanes(a: &Record, b: &Record, names: [&str; 2], frames: i64, phases: &[String
         .collect()
 }
 
-fn summary_segments(r: &Record) -> String {
-    r.segments
+fn fields(a: &Record, b: &Record, form: Option<&HashMap<String, String>>) -> Vec<FieldView> {
+    let sent = |k: String| form.and_then(|f| f.get(&k)).cloned().unwrap_or_default();
+    FIELDS
         .iter()
-        .map(|s| format!("{} [{}, {})", s.phase, s.start_frame, s.end_frame))
-        .collect::<Vec<_>>()
-        .join("; ")
+        .map(|f| FieldView {
+            key: f.key,
+            name: f.name,
+            a: adjudicate::shown(a, f.key),
+            b: adjudicate::shown(b, f.key),
+            differs: adjudicate::differs(a, b, f.key),
+            editable: f.editable,
+            chosen: sent(format!("take_{}", f.key)),
+            edit: sent(format!("edit_{}", f.key)),
+        })
+        .collect()
 }
 
-fn summary_events(r: &Record) -> String {
-    r.events.iter().map(|e| format!("{} @ {}", e.kind, e.frame)).collect::<Vec<_>>().join("; ")
-}
-
-fn fields(a: &Record, b: &Record) -> Vec<FieldView> {
-    let f = |key, name, a: String, b: String, editable| FieldView {
-        key,
-        name,
-        differs: a != b,
-        a,
-        b,
-        prefer_b: false,
-        editable,
-    };
-    vec![
-        f("success", "Success", a.success.to_string(), b.success.to_string(), false),
-        f("score", "Partial credit", a.score.to_string(), b.score.to_string(), true),
-        f(
-            "failure_cause",
-            "Failure cause",
-            a.failure_cause.clone().unwrap_or_default(),
-            b.failure_cause.clone().unwrap_or_default(),
-            false,
-        ),
-        f("borderline", "Borderline", a.borderline.to_string(), b.borderline.to_string(), false),
-        f("confidence", "Confidence", a.confidence.to_string(), b.confidence.to_string(), false),
-        f("difficulty", "Difficulty", a.difficulty.to_string(), b.difficulty.to_string(), false),
-        f("instruction", "Instruction", a.instruction.clone(), b.instruction.clone(), true),
-        f("segments", "Segments", summary_segments(a), summary_segments(b), false),
-        f("events", "Events", summary_events(a), summary_events(b), false),
-    ]
+/// The choices of a submitted form: `take_<key>` = `a`, `b` or `edit` (with `edit_<key>`).
+fn choices(form: &HashMap<String, String>) -> BTreeMap<String, Choice> {
+    FIELDS
+        .iter()
+        .filter_map(|f| {
+            let choice = match form.get(&format!("take_{}", f.key)).map(String::as_str) {
+                Some("a") => Choice::A,
+                Some("b") => Choice::B,
+                Some("edit") => Choice::Edit(form.get(&format!("edit_{}", f.key)).cloned().unwrap_or_default()),
+                _ => return None,
+            };
+            Some((f.key.to_owned(), choice))
+        })
+        .collect()
 }
 
 async fn item_page(
@@ -237,6 +253,8 @@ async fn item_page(
     id: i64,
     status: StatusCode,
     error: Option<String>,
+    form: Option<&HashMap<String, String>>,
+    notice: Option<&'static str>,
 ) -> Result<Response, PageError> {
     let (r, project) = reconcile::load(state, user, id).await?;
     let item = reconcile::item(state, r).await?;
@@ -249,6 +267,23 @@ async fn item_page(
     let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
     let names = [item.annotations[0].username.as_str(), item.annotations[1].username.as_str()];
     let t = protocol.thresholds;
+    let decision = match (&item.final_record, item.item.status) {
+        (Some(v), ItemStatus::Resolved) => {
+            let r = parse(v)?;
+            let by = match item.item.resolved_by {
+                Some(u) => state.store.user_by_id(u).await.map_or_else(|_| format!("user {u}"), |u| u.username),
+                None => "unknown".into(),
+            };
+            Some(Decision {
+                by,
+                when: item.item.resolved_ms.map(super::fmt_ms).unwrap_or_default(),
+                rationale: item.item.rationale.clone().unwrap_or_default(),
+                fields: FIELDS.iter().map(|f| (f.name, adjudicate::shown(&r, f.key))).collect(),
+            })
+        }
+        _ => None,
+    };
+    let fields = fields(&a, &b, form);
     let page = ItemPage {
         nav: Nav::of(user),
         section: "projects",
@@ -262,20 +297,27 @@ async fn item_page(
         lanes: lanes(&a, &b, names, e.episode.frame_count, &protocol.phases, (t.boundary_frames, t.event_frames)),
         name_a: names[0].to_owned(),
         name_b: names[1].to_owned(),
-        fields: fields(&a, &b),
+        differing: fields.iter().filter(|f| f.differs).count(),
+        fields,
+        decision,
+        notice,
+        rationale: form.and_then(|f| f.get("rationale")).cloned().unwrap_or_default(),
         error,
         prelabel: prelabel_line(state, item.item.episode_id).await?,
     };
     Ok(render(status, &page))
 }
 
-/// `GET /reconcile/{item}`.
+/// `GET /reconcile/{item}`: the comparison and the form, or, once resolved, the decision.
 pub async fn show(
     State(state): State<AppState>,
     PageUser(user): PageUser,
     IdPath(id): IdPath,
+    Query(q): Query<NoticeQuery>,
 ) -> Result<Response, PageError> {
-    item_page(&state, &user, id, StatusCode::OK, None).await
+    let notice = (q.notice == "resolved")
+        .then_some("Saved: the final record is kept with your rationale. This is the next open item.");
+    item_page(&state, &user, id, StatusCode::OK, None, None, notice).await
 }
 
 /// `POST /reconcile/{item}`: builds the final record from the choices and resolves.
@@ -292,44 +334,13 @@ pub async fn resolve(
     }
     let parse = |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(Error::internal);
     let (a, b) = (parse(&item.annotations[0].record)?, parse(&item.annotations[1].record)?);
-    let take = |key: &str| if form.get(&format!("take_{key}")).map(String::as_str) == Some("b") { &b } else { &a };
-    let edit = |key: &str| form.get(&format!("edit_{key}")).map(|s| s.trim().to_owned()).filter(|s| !s.is_empty());
-    let score = match edit("score") {
-        Some(s) => match s.parse::<i64>() {
-            Ok(v) => v,
-            Err(_) => {
-                return item_page(
-                    &state,
-                    &user,
-                    id,
-                    StatusCode::UNPROCESSABLE_ENTITY,
-                    Some(format!("partial credit: {s:?} is not a number")),
-                )
-                .await;
-            }
-        },
-        None => take("score").score,
-    };
-    let success = take("success").success;
-    let record = Record {
-        success,
-        score,
-        failure_cause: if success {
-            None
-        } else {
-            take("failure_cause")
-                .failure_cause
-                .clone()
-                .or_else(|| a.failure_cause.clone())
-                .or_else(|| b.failure_cause.clone())
-        },
-        borderline: take("borderline").borderline,
-        confidence: take("confidence").confidence,
-        difficulty: take("difficulty").difficulty,
-        instruction: edit("instruction").unwrap_or_else(|| take("instruction").instruction.clone()),
-        segments: take("segments").segments.clone(),
-        events: take("events").events.clone(),
-        metadata: take("metadata").metadata.clone(),
+    let refused = |status, message: String| item_page(&state, &user, id, status, Some(message), Some(&form), None);
+    if item.item.status == ItemStatus::Resolved {
+        return refused(StatusCode::CONFLICT, "this item is already resolved; its decision is below".into()).await;
+    }
+    let record = match adjudicate::final_record(&a, &b, &choices(&form)) {
+        Ok(r) => r,
+        Err(e) => return refused(StatusCode::UNPROCESSABLE_ENTITY, e.message).await,
     };
     let res = Resolution {
         record,
@@ -337,10 +348,14 @@ pub async fn resolve(
         protocol_note: form.get("protocol_note").cloned(),
     };
     match reconcile::resolve(&state, &user, id, res).await {
-        Ok(_) => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
+        // On to the next open item of the project, or back to the queue when none is left.
+        Ok(_) => match state.store.reconciliations(project.id).await?.iter().find(|r| r.status == ItemStatus::Open) {
+            Some(next) => Ok(see_other(&format!("/reconcile/{}?notice=resolved", next.id))),
+            None => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
+        },
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
-            item_page(&state, &user, id, status, Some(e.public_message())).await
+            refused(status, e.public_message()).await
         }
         Err(e) => Err(e.into()),
     }
