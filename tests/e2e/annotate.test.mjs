@@ -215,3 +215,47 @@ test("stepping shows exactly the frame on screen on every camera", async () => {
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("go to frame replaces the old value and refuses a frame outside the episode; a mark during playback lands on the frame shown", async () => {
+  const context = await browser.newContext({ viewport: { width: 1600, height: 1000 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await openNext(page, "reviewer");
+  const assignment = Number((page.url().match(/(\d+)$/) ?? [])[1]);
+  const frames = Number((await page.getAttribute("#goto", "max")) ?? 0) + 1;
+  // F, 20, Enter; then F, 5, Enter: frame 5, not 205.
+  await press(page, "f");
+  await page.keyboard.type("20");
+  await page.keyboard.press("Enter");
+  await atFrame(page, 20);
+  await press(page, "f");
+  await page.keyboard.type("5");
+  await page.keyboard.press("Enter");
+  await atFrame(page, 5);
+  // Past the last frame: refused where the annotator looks, and the playhead stays.
+  await press(page, "f");
+  await page.keyboard.type(String(frames + 100));
+  await page.keyboard.press("Enter");
+  assert.equal(await page.getAttribute("#goto", "aria-invalid"), "true");
+  assert.match(await page.textContent("#goto-error") ?? "", new RegExp(`past the last frame; type a frame from 0 to ${frames - 1}`));
+  await screenshot(page, "annotate-goto-refused");
+  await atFrame(page, 5);
+  await page.keyboard.press("Escape");
+
+  // Play, then start phase 2 while it plays: playback pauses and the segment starts at the
+  // frame on screen (the painted one), not at a position the pictures have not reached.
+  await press(page, "Home");
+  await painted(page, 0);
+  await press(page, " ");
+  await page.waitForFunction(() => Number(document.querySelector("#frame-readout")?.getAttribute("data-painted")) >= 12);
+  await press(page, "2");
+  await page.waitForSelector("#play-button:text('▶')");
+  const shown = Number(await page.getAttribute("#frame-readout", "data-painted"));
+  assert.equal(Number(await page.getAttribute("#frame-readout", "data-frame")), shown, "paused on the frame shown");
+  await page.waitForFunction(() => document.querySelector("#save-state")?.textContent?.startsWith("saved"), undefined, { timeout: 10_000 });
+  const view = await (await page.request.get(`${server.url}/api/v1/assignments/${assignment}`)).json();
+  const started = view.draft.segments.map((/** @type {any} */ s) => s.start_frame);
+  assert.ok(started.includes(shown), `a segment starts at ${shown}: ${JSON.stringify(view.draft.segments)}`);
+  assert.deepEqual(errors, []);
+  await context.close();
+});

@@ -24,6 +24,20 @@ export function transportCommands(store) {
   };
 }
 
+/**
+ * The frame typed into "go to frame": a whole number from 0 to `frames - 1`, or why not.
+ * @param {string} text
+ * @param {number} frames
+ * @returns {{ frame: number } | { error: string }}
+ */
+export function parseFrame(text, frames) {
+  const t = text.trim();
+  const range = `a frame from 0 to ${frames - 1}`;
+  if (!/^\d+$/.test(t)) return { error: t === "" ? `type ${range}` : `"${t}" is not ${range}` };
+  const k = Number(t);
+  return k < frames ? { frame: k } : { error: `${k} is past the last frame; type ${range}` };
+}
+
 /** The event keys, by event type. */
 const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "release"]];
 
@@ -36,24 +50,35 @@ const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "releas
  *   gotoInput: HTMLInputElement,
  *   enlarge: (camera: number) => void,
  *   submit: () => void,
- * }} page
+ *   displayed: () => number,
+ * }} page  `displayed`: the frame on screen (during playback the store's frame can be one
+ *   ahead of the pictures until the next animation frame paints it)
  * @returns {import("./keys.js").Binding[]}
  */
-export function keyBindings({ store, root, help, gotoInput, enlarge, submit }) {
+export function keyBindings({ store, root, help, gotoInput, enlarge, submit, displayed }) {
   const send = (/** @type {import("./store.js").Command} */ cmd) => () => {
+    store.dispatch(cmd);
+  };
+  // A mark during playback pauses first and lands on the frame the annotator sees.
+  const mark = (/** @type {import("./store.js").Command} */ cmd) => () => {
+    if (store.playing) {
+      const k = displayed();
+      store.dispatch({ type: "pause" });
+      store.dispatch({ type: "seek", frame: k });
+    }
     store.dispatch(cmd);
   };
   const t = transportCommands(store);
   const focus = (/** @type {string} */ selector) => () => /** @type {HTMLElement} */ (root.querySelector(selector)).focus();
   const phaseKeys = store.protocol.phases.slice(0, 9).map((phase, i) => ({
     keys: String(i + 1), label: `start phase "${phase}" at the playhead`,
-    test: plain(String(i + 1)), run: send({ type: "startPhase", phase }),
+    test: plain(String(i + 1)), run: mark({ type: "startPhase", phase }),
   }));
   const eventKeys = EVENT_KEYS
     .filter(([, type]) => store.protocol.events.includes(type))
     .map(([key, type]) => ({
       keys: key.toUpperCase(), label: `mark ${type.replace("_", " ")} at the playhead`,
-      test: plain(key), run: send({ type: "markEvent", event: type }),
+      test: plain(key), run: mark({ type: "markEvent", event: type }),
     }));
   return [
     { keys: "→", label: "next frame", test: plain("ArrowRight"), run: send(t.fwd1) },
@@ -65,14 +90,15 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit }) {
     { keys: "Space", label: "play / pause", test: plain(" "), run: send(t.play) },
     { keys: "- / =", label: "slower / faster (0.25× to 2×)", test: (e) => e.key === "-" || e.key === "=",
       run: (e) => store.dispatch({ type: "changeSpeed", by: e.key === "=" ? 1 : -1 }) },
-    { keys: "F", label: "go to frame…", test: plain("f"), run: () => gotoInput.focus() },
+    { keys: "F", label: "go to frame… (type it, Enter)", test: plain("f"),
+      run: () => { gotoInput.focus(); gotoInput.select(); } },
     ...phaseKeys,
-    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: send({ type: "split" }) },
-    { keys: "[", label: "start the segment here", test: plain("["), run: send({ type: "trim", edge: "start" }) },
+    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: mark({ type: "split" }) },
+    { keys: "[", label: "start the segment here", test: plain("["), run: mark({ type: "trim", edge: "start" }) },
     { keys: "]", label: "end the segment here (this frame is its last)", test: plain("]"),
-      run: send({ type: "trim", edge: "end" }) },
+      run: mark({ type: "trim", edge: "end" }) },
     { keys: "Delete", label: "delete the segment at the playhead", test: (e) => e.key === "Delete" || e.key === "Backspace",
-      run: send({ type: "deleteSegment" }) },
+      run: mark({ type: "deleteSegment" }) },
     ...eventKeys,
     ...(store.protocol.bimanual
       ? [{ keys: "Tab", label: "switch arm lane", test: plain("Tab"), run: send({ type: "switchArm" }) }]

@@ -13,7 +13,7 @@ import { Cameras } from "./cameras.js";
 import { Timeline } from "./timeline.js";
 import { bindForm } from "./form.js";
 import { installKeys } from "./keys.js";
-import { keyBindings, transportCommands } from "./bindings.js";
+import { keyBindings, parseFrame, transportCommands } from "./bindings.js";
 import { startPlayback } from "./playback.js";
 import { Analytics } from "./analytics.js";
 
@@ -123,12 +123,23 @@ async function boot() {
   speedSel.addEventListener("change", () => store.dispatch({ type: "setSpeed", speed: Number(speedSel.value) }));
   const gotoInput = /** @type {HTMLInputElement} */ ($("goto"));
   gotoInput.max = String(frames - 1);
+  const gotoError = $("goto-error");
+  const gotoRefused = (/** @type {string} */ why) => {
+    gotoInput.setAttribute("aria-invalid", "true");
+    gotoError.textContent = why;
+  };
   gotoInput.addEventListener("keydown", (e) => {
-    if (e.key === "Enter") {
-      e.preventDefault();
-      store.dispatch({ type: "seek", frame: Number(gotoInput.value) });
-      gotoInput.blur();
-    }
+    if (e.key !== "Enter") return;
+    e.preventDefault();
+    // A number field's value is "" for text it cannot read; say so rather than seek to 0.
+    const parsed = parseFrame(gotoInput.validity.badInput ? "" : gotoInput.value, frames);
+    if ("error" in parsed) return gotoRefused(parsed.error);
+    store.dispatch({ type: "seek", frame: parsed.frame });
+    gotoInput.blur();
+  });
+  gotoInput.addEventListener("input", () => {
+    gotoInput.removeAttribute("aria-invalid");
+    gotoError.textContent = "";
   });
   const transport = transportCommands(store);
   for (const b of root.querySelectorAll("[data-cmd]")) {
@@ -235,7 +246,8 @@ async function boot() {
   // ----- keyboard -----
   const help = /** @type {HTMLDialogElement} */ ($("help"));
   $("help-button").addEventListener("click", () => help.showModal());
-  installKeys(keyBindings({ store, root, help, gotoInput, enlarge: (i) => cameras.enlarge(i), submit }), help);
+  const displayed = () => (painted >= 0 ? painted : store.frame);
+  installKeys(keyBindings({ store, root, help, gotoInput, enlarge: (i) => cameras.enlarge(i), submit, displayed }), help);
 
   cameras.prefetch(0, 48);
   schedule();
