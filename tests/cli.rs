@@ -21,7 +21,10 @@ fn cairn(db: &common::TestDb, args: &[&str]) -> Output {
 
 fn ok(db: &common::TestDb, args: &[&str]) -> String {
     let out = cairn(db, args);
-    assert!(out.status.success(), "cairn {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "cairn {args:?} failed: {stderr}");
+    // Only `serve` reports the database at info: a command says what it did, not that it opened it.
+    assert!(!stderr.contains("database ready"), "cairn {args:?}: {stderr}");
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -99,6 +102,9 @@ async fn demo_is_idempotent_and_prints_passwords_once() {
             first.contains("2 demo episodes in batches demo-a, demo-b, demo-c (2 new, 0 already present)"),
             "{first}"
         );
+        // What the simulated project shows, in plain words, per batch by name.
+        assert!(first.contains("the same episodes labelled by two simulated annotators:"), "{first}");
+        assert!(first.lines().any(|l| l.starts_with("    batch demo-a: ")), "{first}");
         let second = ok(&db, &["demo", "--no-serve", "--episodes", "2", "--seconds", "1.5"]);
         assert!(second.contains("(0 new, 2 already present)"), "demo episodes are not ingested twice: {second}");
         assert!(

@@ -216,5 +216,48 @@ async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_
         // The queue marks it resolved, distinctly.
         let html = app.get(&queue, &reviewer).await.text();
         assert!(html.contains("class=\"item-resolved\"") && html.contains("class=\"item-open\""), "{backend}: {html}");
+        assert!(!html.contains("events, events"), "{backend}: each reason once");
     }
+}
+
+/// A batch in the reconcile band whose episodes each agree within the tolerances has no queue
+/// items; the queue says so and why, instead of "the annotators agree".
+#[tokio::test]
+async fn a_reconcile_band_batch_without_items_is_explained_on_the_queue() {
+    let app = TestApp::new(common::sqlite()).await;
+    let store = app.state.store.clone();
+    let (ann, bob, rev) = (
+        app.user("ann", Role::Annotator).await,
+        app.user("bob", Role::Annotator).await,
+        app.user("rev", Role::Reviewer).await,
+    );
+    let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+    for u in [ann.id, bob.id, rev.id] {
+        store.add_member(p.id, u, 0).await.expect("member");
+    }
+    // Scores always within one band of each other, but far from equal: partial-credit
+    // agreement in the reconcile band, no episode beyond the tolerance.
+    let labels =
+        [[(true, 90), (true, 78)], [(true, 30), (true, 42)], [(true, 85), (true, 66)], [(true, 50), (true, 64)]];
+    let ids = common::insert_episodes(&store, p.id, "noisy", labels.len(), 30).await;
+    flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
+    let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
+    let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+    cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
+        .await
+        .expect("re-measure");
+    let reviewer = app.login("rev").await;
+    let agreement = app.get(&format!("/api/v1/projects/{}/agreement", p.id), &reviewer).await.json();
+    let credit = agreement["batches"][0]["types"]
+        .as_array()
+        .and_then(|t| t.iter().find(|x| x["type"] == "partial_credit").cloned());
+    assert_eq!(credit.as_ref().map(|c| &c["status"]), Some(&json!("reconcile")), "{agreement}");
+    assert_eq!(app.get(&format!("/api/v1/reconciliation?project={}", p.id), &reviewer).await.json(), json!([]));
+    let html = app.get(&format!("/projects/{}/reconcile", p.id), &reviewer).await.text();
+    assert!(html.contains("noisy: partial credit"), "{html}");
+    assert!(
+        html.contains("is in the reconcile band, but no episode&#39;s two annotations differ beyond the tolerances"),
+        "{html}"
+    );
+    assert!(html.contains("Nothing to reconcile: the 4 episodes with two annotations agree"), "{html}");
 }

@@ -12,7 +12,8 @@ pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
         .await
         .map_err(|e| anyhow::anyhow!("connecting to {}: {e}", redact_url(&config.database_url)))?;
     store.migrate().await.map_err(|e| anyhow::anyhow!("migrating {}: {e}", redact_url(&config.database_url)))?;
-    tracing::info!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
+    // Every command opens the store; `serve` says so once, at info (`run`).
+    tracing::debug!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
     Ok(store)
 }
 
@@ -35,6 +36,7 @@ pub async fn serve_on(
 /// `cairn serve`: binds, logs where to go, serves until a signal.
 pub async fn run(config: Config) -> anyhow::Result<()> {
     let store = open_store(&config).await?;
+    tracing::info!(backend = store.backend_name(), url = %redact_url(&config.database_url), "database ready");
     let listener =
         TcpListener::bind(config.listen).await.map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
     let addr = listener.local_addr()?;

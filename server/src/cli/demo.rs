@@ -265,10 +265,28 @@ async fn simulated_agreement(
     for b in store.batches(project.id).await? {
         crate::workflow::submit::remeasure(state, project.id, b.id, version, &protocol).await?;
     }
-    println!(
-        "  project {name:?} (id {}): the same episodes labelled by two simulated annotators (a batch to ship, one to reconcile, one halted)",
-        project.id
-    );
+    println!("  project {name:?} (id {}): the same episodes labelled by two simulated annotators:", project.id);
+    // In plain words, per batch (the halt logged above is this demo working as intended).
+    for b in crate::workflow::export::readiness(state, &project, &protocol, None).await? {
+        let why = b.readiness.reasons.join("; ");
+        let band: Vec<String> =
+            b.agreement.iter().filter(|a| a.status == "reconcile").map(|a| a.kind.replace('_', " ")).collect();
+        let line = match b.readiness.state {
+            "ready" if band.is_empty() => "ready to export: the two annotators agree".to_owned(),
+            "ready" => format!(
+                "ready to export, though its {} agreement is in the reconcile band (the reviewer's queue says why no \
+                 episode needs adjudicating)",
+                band.join(" and ")
+            ),
+            "reconcile" => format!("{why} in the reviewer's queue"),
+            "halted" => format!(
+                "halted on purpose ({}); log in as lead to revise the protocol and re-open it",
+                why.trim_start_matches("halted: ")
+            ),
+            _ => format!("not ready ({why})"),
+        };
+        println!("    batch {}: {line}", b.name);
+    }
     Ok(())
 }
 

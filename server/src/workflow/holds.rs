@@ -50,7 +50,9 @@ pub async fn check_batch(
         return Ok(None);
     };
     if state.store.halt_batch(batch_id, version, &reason, state.clock.now_ms()).await? {
-        tracing::warn!(batch = batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
+        // A halt is the quality gate doing its job, not a fault: info, with the batch's name.
+        let name = rows.first().map_or("", |r| r.batch.as_str());
+        tracing::info!(batch = %name, batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
         return Ok(Some(reason));
     }
     Ok(None)

@@ -41,6 +41,8 @@ struct ListPage {
     items: Vec<Row>,
     /// Episodes with two or more annotations: what "empty" means depends on it.
     compared: i64,
+    /// Batches whose agreement is in the reconcile band but that have no open item, and why.
+    quiet: Vec<String>,
     notice: Option<&'static str>,
 }
 
@@ -51,8 +53,15 @@ pub struct NoticeQuery {
     notice: String,
 }
 
+/// The reasons' codes in words, each once ("events" for two event types, not "events, events").
 fn reasons_text(r: &[crate::domain::reconcile::Reason]) -> String {
-    r.iter().map(|x| x.code.replace('_', " ")).collect::<Vec<_>>().join(", ")
+    let mut words: Vec<String> = Vec::new();
+    for w in r.iter().map(|x| x.code.replace('_', " ")) {
+        if !words.contains(&w) {
+            words.push(w);
+        }
+    }
+    words.join(", ")
 }
 
 /// `GET /projects/{id}/reconcile`.
@@ -76,10 +85,59 @@ pub async fn list(
     }
     let notice = (q.notice == "resolved").then_some("Saved: the final record is kept with your rationale.");
     let compared = state.store.compared_episodes(id).await?;
+    let quiet = quiet_batches(&state, &project, &items).await?;
     Ok(render(
         StatusCode::OK,
-        &ListPage { nav: Nav::of(&user), section: "projects", version: VERSION, project, items, compared, notice },
+        &ListPage {
+            nav: Nav::of(&user),
+            section: "projects",
+            version: VERSION,
+            project,
+            items,
+            compared,
+            quiet,
+            notice,
+        },
     ))
+}
+
+/// The batches in the reconcile band with no open item, each with why the queue holds none
+/// for it: the band is a batch-level figure, and the queue holds only episodes whose two
+/// annotations differ beyond the protocol's tolerances.
+async fn quiet_batches(
+    state: &AppState,
+    project: &crate::domain::Project,
+    items: &[Row],
+) -> Result<Vec<String>, Error> {
+    let report = crate::workflow::agreement::compute(state, project).await?;
+    let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
+    let t = protocol.thresholds;
+    let mut out = Vec::new();
+    for b in &report.batches {
+        let band: Vec<String> = b
+            .types
+            .iter()
+            .filter(|x| x.status == crate::domain::status::AgreementStatus::Reconcile)
+            .map(|x| {
+                let v = x.value.or(x.raw_agreement).map_or_else(|| "undefined".to_owned(), |v| format!("{v:.2}"));
+                format!("{} {} {v}", x.kind.as_str().replace('_', " "), x.statistic.replace('_', " "))
+            })
+            .collect();
+        if band.is_empty() || items.iter().any(|i| i.batch == b.batch && i.status == "open") {
+            continue;
+        }
+        out.push(format!(
+            "{}: {} {} in the reconcile band, but no episode's two annotations differ beyond the tolerances (success, \
+             one partial-credit band, ±{} frames for boundaries, ±{} for events): the disagreement \
+             is spread thin, nothing to adjudicate one by one. Clarify the protocol where the figures point.",
+            b.batch,
+            band.join(", "),
+            if band.len() == 1 { "is" } else { "are" },
+            t.boundary_frames,
+            t.event_frames
+        ));
+    }
+    Ok(out)
 }
 
 struct SegView {
