@@ -144,9 +144,11 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   await press(page, " ");
   await page.waitForSelector("#frame-readout[data-painted='89']", { timeout: 30_000 });
   await page.waitForFunction(() => performance.now() > 21_000, undefined, { timeout: 40_000 });
-  await page.keyboard.press("Control+Enter");
-  await page.waitForSelector("#save-state[data-submitted=true]");
-  assert.match(await page.textContent("#submit-errors") ?? "", /Submitted/);
+  // Submit and next (Ctrl+Shift+Enter): accepted, and the page is the next assignment's.
+  await page.keyboard.press("Control+Shift+Enter");
+  await page.waitForURL((u) => /\/annotate\/\d+$/.test(u.pathname) && !u.pathname.endsWith(`/${assignment}`));
+  await page.waitForSelector("#annotate[data-ready=true]");
+  assert.equal(await page.textContent("#save-state"), "new", "a fresh assignment");
 
   // What the server stored, through the API with this session.
   const stored = await (await page.request.get(`${server.url}/api/v1/assignments/${assignment}`)).json();

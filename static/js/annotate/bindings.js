@@ -50,12 +50,13 @@ const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "releas
  *   gotoInput: HTMLInputElement,
  *   enlarge: (camera: number) => void,
  *   submit: () => void,
+ *   submitNext: () => void,
  *   displayed: () => number,
  * }} page  `displayed`: the frame on screen (during playback the store's frame can be one
  *   ahead of the pictures until the next animation frame paints it)
  * @returns {import("./keys.js").Binding[]}
  */
-export function keyBindings({ store, root, help, gotoInput, enlarge, submit, displayed }) {
+export function keyBindings({ store, root, help, gotoInput, enlarge, submit, submitNext, displayed }) {
   const send = (/** @type {import("./store.js").Command} */ cmd) => () => {
     store.dispatch(cmd);
   };
@@ -111,7 +112,10 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, dis
       run: (e) => enlarge(Number(e.key) - 1) },
     { keys: "Ctrl+Z", label: "undo a mark", test: ctrl("z"), run: send({ type: "undo" }) },
     { keys: "Ctrl+Shift+Z / Ctrl+Y", label: "redo", test: (e) => ctrl("z", true)(e) || ctrl("y")(e), run: send({ type: "redo" }) },
-    { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && e.key === "Enter", run: submit, always: true },
+    { keys: "Ctrl+Shift+Enter", label: "submit and go on to the next episode",
+      test: (e) => (e.ctrlKey || e.metaKey) && e.shiftKey && e.key === "Enter", run: submitNext, always: true },
+    { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && !e.shiftKey && e.key === "Enter",
+      run: submit, always: true },
     { keys: "?", label: "this help", test: (e) => e.key === "?", run: () => help.showModal() },
     { keys: "Esc", label: "leave a form field (give the keys back to the timeline)",
       test: (e) => e.key === "Escape" && isTyping(e.target), always: true, keepDefault: true,

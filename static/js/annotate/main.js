@@ -210,7 +210,8 @@ async function boot() {
     }
     errors.append(list);
   }
-  async function submit() {
+  /** Submits; with `andNext`, an accepted submit goes straight on to the next assignment. */
+  async function submit(andNext = false) {
     clearTimeout(saveTimer);
     await saving;
     // The gates judge what the page displayed: send the latest analytics first.
@@ -226,6 +227,11 @@ async function boot() {
       }
       saveState.textContent = `submitted (${r.status})`;
       saveState.dataset.submitted = "true";
+      if (andNext) {
+        const n = await call("POST", `/api/v1/projects/${root.dataset.project}/next`, {});
+        location.assign(n ? `/annotate/${n.assignment.id}` : `/projects/${root.dataset.project}/queue?notice=empty`);
+        return;
+      }
       errors.hidden = false;
       errors.className = "alert ok";
       errors.textContent = "Submitted. ";
@@ -240,14 +246,17 @@ async function boot() {
     }
   }
   if (view.rejection) showRejection(view.rejection);
-  $("submit").addEventListener("click", submit);
-  if (submitted) ($("submit")).setAttribute("disabled", "");
+  const submitNext = () => submit(true);
+  $("submit").addEventListener("click", () => submit());
+  $("submit-next").addEventListener("click", submitNext);
+  if (submitted) for (const id of ["submit", "submit-next"]) $(id).setAttribute("disabled", "");
 
   // ----- keyboard -----
   const help = /** @type {HTMLDialogElement} */ ($("help"));
   $("help-button").addEventListener("click", () => help.showModal());
   const displayed = () => (painted >= 0 ? painted : store.frame);
-  installKeys(keyBindings({ store, root, help, gotoInput, enlarge: (i) => cameras.enlarge(i), submit, displayed }), help);
+  const enlarge = (/** @type {number} */ i) => cameras.enlarge(i);
+  installKeys(keyBindings({ store, root, help, gotoInput, enlarge, submit: () => submit(), submitNext, displayed }), help);
 
   cameras.prefetch(0, 48);
   schedule();
