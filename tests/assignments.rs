@@ -462,3 +462,69 @@ async fn a_script_that_neither_fetches_frames_nor_waits_fails_both_gates() {
         );
     }
 }
+
+/// Flag and skip: the assignment is released with its reason, the episode goes to nobody until
+/// a lead returns it, and then to anyone but the annotator who skipped it. Every backend.
+#[tokio::test]
+async fn a_flagged_episode_waits_for_a_lead_and_then_goes_to_someone_else() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, ann, bob) = setup(&app).await;
+        let cat = app.user("cat", Role::Annotator).await;
+        app.state.store.add_member(p, cat.id, 0).await.expect("member");
+        let cat = app.login("cat").await;
+        let lead = app.login("lee").await;
+        let next = |who: &Auth| {
+            let (app, who) = (&app, who.clone());
+            async move {
+                let r = app.post(&format!("/api/v1/projects/{p}/next"), &who, json!({})).await;
+                (r.status == 200).then(|| r.json()["assignment"].clone())
+            }
+        };
+        let a = next(&ann).await.expect("an assignment");
+        let (id, flagged) = (a["id"].as_i64().expect("id"), a["episode_id"].as_i64().expect("episode"));
+        let skip = format!("/api/v1/assignments/{id}/skip");
+        let r = app.post(&skip, &ann, json!({"reason": "  "})).await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("reason")), "{backend}");
+        assert_eq!(app.post(&skip, &bob, json!({"reason": "not mine"})).await.status, 404, "{backend}");
+        let r = app.post(&skip, &ann, json!({"reason": "the top camera is black\nfrom frame 40"})).await;
+        assert_eq!(r.status, 204, "{backend}: {}", r.text());
+        assert_eq!(app.post(&skip, &ann, json!({"reason": "again"})).await.status, 409, "{backend}: skipped once");
+        let v = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
+        assert_eq!(v["assignment"]["status"], "skipped", "{backend}");
+
+        // Nobody gets the flagged episode while it waits: ann and bob get the other one.
+        let other = next(&ann).await.expect("the other episode");
+        assert_ne!(other["episode_id"], flagged, "{backend}");
+        assert_ne!(next(&bob).await.expect("bob's")["episode_id"], flagged, "{backend}");
+        // The lead's list names it, who and why.
+        let list = app.get(&format!("/api/v1/projects/{p}/skipped"), &lead).await;
+        assert_eq!(list.status, 200, "{backend}: {}", list.text());
+        let list = list.json();
+        assert_eq!(list.as_array().map(Vec::len), Some(1), "{backend}: {list}");
+        assert_eq!(
+            (&list[0]["episode_id"], &list[0]["username"], &list[0]["reason"]),
+            (&json!(flagged), &json!("ann"), &json!("the top camera is black\nfrom frame 40")),
+            "{backend}"
+        );
+        assert_eq!(app.get(&format!("/api/v1/projects/{p}/skipped"), &bob).await.status, 403, "{backend}");
+        // Returned to the pool: cat may take it; ann never again; both overlap slots still open.
+        let back = format!("/api/v1/projects/{p}/skipped/{flagged}/return");
+        assert_eq!(app.post(&back, &lead, json!({})).await.status, 204, "{backend}");
+        assert_eq!(app.post(&back, &lead, json!({})).await.status, 404, "{backend}: returned once");
+        assert_eq!(app.get(&format!("/api/v1/projects/{p}/skipped"), &lead).await.json(), json!([]), "{backend}");
+        let c = next(&cat).await.expect("cat's");
+        assert_eq!(c["episode_id"], flagged, "{backend}: the fewest-assigned episode first");
+        assert_eq!(c["slot"], 1, "{backend}: the skipped assignment keeps slot 0");
+        let store = &app.state.store;
+        let d = app.user("dan", Role::Annotator).await;
+        store.add_member(p, d.id, 0).await.expect("member");
+        let dan = app.login("dan").await;
+        assert_eq!(
+            next(&dan).await.expect("dan's")["episode_id"],
+            flagged,
+            "{backend}: a skip does not use up an overlap slot"
+        );
+    }
+}

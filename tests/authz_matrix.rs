@@ -96,6 +96,18 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::POST, format!("/api/v1/projects/{p}/next"), Some(json!({})), member),
         api(Method::POST, format!("/api/v1/projects/{q}/next"), Some(json!({})), admin_only),
         api(Method::GET, "/api/v1/me/assignments".into(), None, [200; 5]),
+        // Flag and skip: the assignee only (a blank reason, so the walk changes nothing: 422
+        // once allowed); the list and the return for leads (nothing is flagged: 404 once allowed).
+        api(
+            Method::POST,
+            format!("/api/v1/assignments/{a}/skip"),
+            Some(json!({"reason": " "})),
+            [404, 422, 404, 404, 404],
+        ),
+        api(Method::GET, format!("/api/v1/projects/{p}/skipped"), None, leads),
+        api(Method::GET, format!("/api/v1/projects/{q}/skipped"), None, admin_only),
+        api(Method::POST, format!("/api/v1/projects/{p}/skipped/{ep}/return"), None, [404, 403, 403, 404, 404]),
+        api(Method::POST, format!("/api/v1/projects/{q}/skipped/{eq}/return"), None, [404, 404, 404, 404, 404]),
         api(Method::GET, format!("/api/v1/me/assignments?project={q}"), None, admin_only),
         api(Method::GET, format!("/api/v1/assignments/{a}"), None, [404, 200, 404, 200, 200]),
         api(Method::PUT, format!("/api/v1/assignments/{a}/draft"), Some(json!({"frame": 3})), assignee_only),

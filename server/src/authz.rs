@@ -35,6 +35,8 @@ pub enum ProjectAction {
     ManageProtocol,
     /// Export training datasets, list and download exports (issue 10).
     Export,
+    /// See the episodes annotators flagged and skipped, and return them to the pool.
+    Triage,
 }
 
 impl ProjectAction {
@@ -46,7 +48,8 @@ impl ProjectAction {
             ProjectAction::ManageMembers
             | ProjectAction::Ingest
             | ProjectAction::ManageProtocol
-            | ProjectAction::Export => Role::Lead,
+            | ProjectAction::Export
+            | ProjectAction::Triage => Role::Lead,
         }
     }
 }

@@ -142,18 +142,23 @@ impl Store {
             "select e.id, {cap} as cap from episodes e left join episode_routes r on r.episode_id = e.id \
              where e.project_id = $1 \
              and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
-             and (select count(*) from assignments a where a.episode_id = e.id) < {cap} \
+             and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
              and not {} \
-             order by (select count(*) from assignments a where a.episode_id = e.id), e.id limit 1",
+             and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null) \
+             order by (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped'), e.id \
+             limit 1",
             super::routes::HELD_SQL
         );
         // The slot is the episode's assignment count at insert time, and the row is written only
-        // while that count is below the overlap: a concurrent insert either takes the same slot
-        // (unique violation) or fills the episode (no row), and this call retries either way.
+        // while its live (not skipped) assignments are below the overlap: a concurrent insert
+        // either takes the same slot (unique violation) or fills the episode (no row), and this
+        // call retries either way. Skipped assignments keep their slots, so slots stay unique.
         let insert = format!(
             "insert into assignments (project_id, episode_id, user_id, status, slot, created_ms, updated_ms) \
-             select $1, $2, $3, 'in_progress', c.n, $4, $4 from (select count(*) as n from assignments where episode_id = $2) c \
-             where c.n < $5 returning {}",
+             select $1, $2, $3, 'in_progress', c.n, $4, $4 \
+             from (select count(*) as n, coalesce(sum(case when status = 'skipped' then 0 else 1 end), 0) as live \
+             from assignments where episode_id = $2) c \
+             where c.live < $5 returning {}",
             COLUMNS.replace("a.", "")
         );
         // One user's concurrent calls (a double click) must agree on one assignment: lock the

@@ -25,6 +25,7 @@ mod protocols;
 mod reconciliation;
 mod routes;
 mod sessions;
+mod skips;
 
 pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, QueueSizes, SubmissionRow};
@@ -42,6 +43,7 @@ pub use protocols::{CurrentProtocol, ProtocolNote, ProtocolVersion};
 pub use reconciliation::{EpisodeAnnotation, Reconciliation};
 pub use routes::{BatchTier1, EpisodeRoute, OpenSlots};
 pub use sessions::{LoginFailures, SessionRecord};
+pub use skips::SkippedEpisode;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};

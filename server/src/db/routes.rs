@@ -133,7 +133,7 @@ impl Store {
         let sql = format!(
             "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as unassigned, \
              cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as held \
-             from (select {} as cap, (select count(*) from assignments a where a.episode_id = e.id) as n, \
+             from (select {} as cap, (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') as n, \
              (case when {HELD_SQL} then 1 else 0 end) as held \
              from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1) x",
             capacity_sql("$2")

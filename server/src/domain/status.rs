@@ -51,6 +51,8 @@ text_enum! {
         InProgress = "in_progress",
         /// Its record was accepted.
         Submitted = "submitted",
+        /// Flagged and skipped by its annotator (with a reason): released, nothing to submit.
+        Skipped = "skipped",
     }
 }
 

@@ -84,6 +84,15 @@ pub const REOPEN_NOTE: TextRule = TextRule {
     message: "say what the protocol revision changed: 1 to 4000 characters, not blank",
 };
 
+/// Why an annotator skips an episode.
+pub const SKIP_REASON: TextRule = TextRule {
+    field: "reason",
+    max_chars: 1000,
+    required: true,
+    single_line: false,
+    message: "say why the episode cannot be labelled: 1 to 1000 characters, not blank",
+};
+
 impl TextRule {
     /// Checks `value` as sent; returns it trimmed (the form it is stored in).
     pub fn check<'a>(&self, value: &'a str) -> Result<&'a str, FieldError> {

@@ -32,6 +32,7 @@ pub mod prelabels;
 pub mod projects;
 pub mod protocols;
 pub mod reconcile;
+pub mod skips;
 pub mod submit;
 pub mod tier1;
 

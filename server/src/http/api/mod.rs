@@ -14,6 +14,7 @@ mod projects;
 mod protocol;
 pub mod reconciliation;
 mod session;
+mod skips;
 mod tier1;
 
 use crate::state::AppState;
@@ -58,6 +59,9 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/draft", put(assignments::draft))
         .route("/api/v1/assignments/{id}/heartbeat", post(assignments::heartbeat))
         .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
+        .route("/api/v1/assignments/{id}/skip", post(skips::skip))
+        .route("/api/v1/projects/{id}/skipped", get(skips::list))
+        .route("/api/v1/projects/{id}/skipped/{episode_id}/return", post(skips::return_to_pool))
         .route("/api/v1/me/assignments", get(assignments::mine))
         .route("/api/v1/projects/{id}/exports", get(exports::list).post(exports::create))
         .route("/api/v1/exports/{id}", get(exports::show))

@@ -3,7 +3,7 @@
 
 use super::{
     agreement, assignments, audit, episodes, exports, me, media, prelabels, projects, protocol, reconciliation,
-    session, tier1,
+    session, skips, tier1,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -28,7 +28,7 @@ use utoipa::{Modify, OpenApi};
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
         agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, prelabels::import,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
-        assignments::mine,
+        assignments::mine, skips::skip, skips::list, skips::return_to_pool,
         exports::create, exports::list, exports::show, exports::download,
         audit::list,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,
