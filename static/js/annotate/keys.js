@@ -46,6 +46,9 @@ export function installKeys(bindings, help) {
     }),
   );
   document.addEventListener("keydown", (e) => {
+    // A modal dialog (the help, flag and skip) has the keys to itself: Ctrl+Enter in the skip
+    // reason must not submit the annotation behind it.
+    if (e.target instanceof Element && e.target.closest("dialog[open]")) return;
     const typing = isTyping(e.target);
     for (const b of bindings) {
       if ((!typing || b.always) && b.test(e)) {

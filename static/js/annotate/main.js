@@ -246,6 +246,25 @@ async function boot() {
     }
   }
   if (view.rejection) showRejection(view.rejection);
+  // ----- flag and skip -----
+  const skipDialog = /** @type {HTMLDialogElement} */ ($("skip-dialog"));
+  const skipForm = /** @type {HTMLFormElement} */ ($("skip-form"));
+  const skipError = $("skip-error");
+  $("skip-open").addEventListener("click", () => skipDialog.showModal());
+  $("skip-cancel").addEventListener("click", () => skipDialog.close());
+  skipForm.addEventListener("submit", async (e) => {
+    e.preventDefault();
+    const reason = String(new FormData(skipForm).get("reason") ?? "");
+    try {
+      await call("POST", `/api/v1/assignments/${assignmentId}/skip`, { reason });
+      location.assign(`/projects/${root.dataset.project}/queue?notice=skipped`);
+    } catch (err) {
+      skipError.hidden = false;
+      skipError.textContent = err instanceof ApiError ? err.message : String(err);
+    }
+  });
+  if (submitted) $("skip-open").setAttribute("disabled", "");
+
   const submitNext = () => submit(true);
   $("submit").addEventListener("click", () => submit());
   $("submit-next").addEventListener("click", submitNext);

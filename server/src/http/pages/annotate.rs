@@ -82,7 +82,11 @@ pub async fn queue(
     IdPath(id): IdPath,
     Query(q): Query<NoticeQuery>,
 ) -> Result<Response, PageError> {
-    let notice = (q.notice == "empty").then_some("Nothing left to annotate in this project for you. Well done.");
+    let notice = match q.notice.as_str() {
+        "empty" => Some("Nothing left to annotate in this project for you. Well done."),
+        "skipped" => Some("Flagged and skipped: the episode waits for a lead, with your reason."),
+        _ => None,
+    };
     queue_page(&state, &user, id, notice).await
 }
 

@@ -14,6 +14,7 @@ mod protocol;
 mod protocol_form;
 mod reconcile;
 mod redirect;
+mod skipped;
 mod sparkline;
 
 pub use redirect::safe_next;
@@ -46,6 +47,8 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/batches/{batch_id}/reopen", post(dashboard::reopen))
         .route("/projects/{id}/exports", post(dashboard::export))
         .route("/projects/{id}/reconcile", get(reconcile::list))
+        .route("/projects/{id}/skipped", get(skipped::show))
+        .route("/projects/{id}/skipped/{episode}/return", post(skipped::return_to_pool))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
         .route("/projects/{id}/next", post(annotate::next))
         .route("/annotate/{id}", get(annotate::annotate))
