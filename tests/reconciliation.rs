@@ -260,4 +260,21 @@ async fn a_reconcile_band_batch_without_items_is_explained_on_the_queue() {
         "{html}"
     );
     assert!(html.contains("Nothing to reconcile: the 4 episodes with two annotations agree"), "{html}");
+
+    // The dashboard: a verdict per batch, batches without annotations listed, and a kappa
+    // that is undefined because everyone agrees said so in words.
+    common::insert_episodes(&store, p.id, "later", 2, 30).await;
+    let lead = app.user("lee", Role::Lead).await;
+    store.add_member(p.id, lead.id, 0).await.expect("member");
+    let html = app.get(&format!("/projects/{}/dashboard", p.id), &app.login("lee").await).await.text();
+    // Every record carries the same instruction: the copy-paste check holds the batch back.
+    assert!(
+        html.contains(r#"<th scope="row" class="sticky">noisy</th><td class="verdict verdict-not_ready">not ready: instruction_uniqueness"#),
+        "{html}"
+    );
+    assert!(
+        html.contains(r#"<th scope="row" class="sticky">later</th><td class="verdict verdict-not_started">not started: no annotations yet</td>"#),
+        "{html}"
+    );
+    assert!(html.contains("all agree (κ undefined)") && !html.contains("undefined (raw"), "{html}");
 }

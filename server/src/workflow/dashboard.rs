@@ -35,8 +35,10 @@ pub struct Dashboard {
     pub sizes: QueueSizes,
     /// Annotation slots still to hand out, and those held by halted batches.
     pub slots: OpenSlots,
-    /// Leads and admins: each batch's export readiness and the project's exports.
-    pub export: Option<(Vec<BatchPlan>, Vec<ExportRow>)>,
+    /// Every batch's readiness (its verdict), batches without annotations included.
+    pub readiness: Vec<BatchPlan>,
+    /// Leads and admins: the project's exports.
+    pub exports: Option<Vec<ExportRow>>,
 }
 
 /// Loads the dashboard of `project_id` for `user` (reviewers, leads, admins).
@@ -49,12 +51,9 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
     let thresholds = Thresholds::from(protocol.thresholds);
     let history = history::compute(&rows, &thresholds)?;
     let report = agreement::report(&rows, thresholds, store.project_holds(project.id).await?)?;
-    let export = if authz::may(user, ProjectAction::Export) {
-        let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
-        Some((readiness, store.project_exports(project.id).await?))
-    } else {
-        None
-    };
+    let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
+    let exports =
+        if authz::may(user, ProjectAction::Export) { Some(store.project_exports(project.id).await?) } else { None };
     Ok(Dashboard {
         tier1: store.project_tier1(project.id).await?,
         submissions: store.project_submissions(project.id).await?,
@@ -65,6 +64,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
         protocol,
         report,
         history,
-        export,
+        readiness,
+        exports,
     })
 }

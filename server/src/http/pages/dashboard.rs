@@ -117,7 +117,7 @@ async fn page(
     let d = workflow::dashboard::load(state, user, id).await?;
     let protocol = &d.protocol;
     let (ship, reconcile) = (protocol.thresholds.ship, protocol.thresholds.reconcile);
-    let batches = rows::batches(&d.report, &d.history, ship, reconcile);
+    let batches = rows::batches(&d.report, &d.history, &d.readiness, ship, reconcile);
     let lead = authz::may(user, ProjectAction::ManageProtocol);
     let holds = rows::holds(&d.report, lead, d.protocol_version);
     let auto_accepted = d.tier1.iter().map(|t| t.auto_accepted).sum();
@@ -125,7 +125,7 @@ async fn page(
     let (gates, rejection_summary, rejection_warning) = rows::gates(&d.submissions);
     let annotators = rows::annotators(&d.submissions);
     let (sizes, slots, t1) = (d.sizes, d.slots, protocol.tier1);
-    let export = d.export.map(|(batches, exports)| exports::section(batches, exports));
+    let export = d.exports.map(|exports| exports::section(d.readiness, exports));
     let page = DashboardPage {
         nav: Nav::of(user),
         section: "projects",

@@ -6,6 +6,7 @@ use super::sparkline::{self, Spark};
 use crate::db::{BatchTier1, SubmissionRow};
 use crate::domain::status::{AgreementKind, GateCode, SubmitStatus};
 use crate::workflow::agreement::{self, ProjectAgreement};
+use crate::workflow::export::BatchPlan;
 use crate::workflow::history::BatchHistory;
 use std::collections::BTreeMap;
 
@@ -24,6 +25,10 @@ pub(super) struct BatchRow {
     pub(super) episodes: usize,
     /// `open`, `halted`, or `re-opened` (under a later protocol version).
     pub(super) state: &'static str,
+    /// What the batch needs, in words: ready, N to reconcile, halted, not ready (why), not started.
+    pub(super) verdict: String,
+    /// `ready`, `reconcile`, `halted`, `not_ready` or `not_started`, for its colour.
+    pub(super) verdict_class: &'static str,
     pub(super) cells: Vec<Cell>,
 }
 
@@ -75,7 +80,9 @@ fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f6
             Some(x) => Cell {
                 value: match (x.value, x.raw_agreement) {
                     (Some(v), _) => format!("{v:.3}"),
-                    (None, Some(r)) => format!("undefined (raw {r:.2})"),
+                    // Every rating in one class: chance agreement is 1, so kappa is 0/0.
+                    (None, Some(r)) if r >= 1.0 => "all agree (κ undefined)".into(),
+                    (None, Some(r)) => format!("κ undefined, raw agreement {r:.2}"),
                     (None, None) => "–".into(),
                 },
                 status: x.status.as_str(),
@@ -93,24 +100,59 @@ fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f6
         .collect()
 }
 
-/// One row per batch: its state, and per type the value, status and sparkline.
-pub(super) fn batches(report: &ProjectAgreement, history: &[BatchHistory], ship: f64, reconcile: f64) -> Vec<BatchRow> {
-    report
+/// The verdict of a batch from its readiness, in words and as a class.
+fn verdict(plan: Option<&BatchPlan>, annotated: bool) -> (String, &'static str) {
+    match plan.map(|p| (p.readiness.state, p.readiness.reasons.join("; "))) {
+        _ if !annotated => ("not started: no annotations yet".into(), "not_started"),
+        Some(("ready", _)) => ("ready".into(), "ready"),
+        Some(("reconcile", why)) => (why, "reconcile"),
+        Some(("halted", _)) => ("halted".into(), "halted"),
+        Some((_, why)) => (format!("not ready: {why}"), "not_ready"),
+        None => ("not ready".into(), "not_ready"),
+    }
+}
+
+/// One row per batch, those without annotations included ("not started"): its state, its
+/// verdict, and per type the value, status and sparkline.
+pub(super) fn batches(
+    report: &ProjectAgreement,
+    history: &[BatchHistory],
+    readiness: &[BatchPlan],
+    ship: f64,
+    reconcile: f64,
+) -> Vec<BatchRow> {
+    let plan = |id: i64| readiness.iter().find(|p| p.id == id);
+    let mut rows: Vec<BatchRow> = report
         .batches
         .iter()
-        .map(|b| BatchRow {
-            name: b.batch.clone(),
-            episodes: b.episodes,
-            state: if b.halted {
-                "halted"
-            } else if b.holds.is_empty() {
-                "open"
-            } else {
-                "re-opened"
-            },
-            cells: cells(b, history.iter().find(|h| h.batch_id == b.batch_id), ship, reconcile),
+        .map(|b| {
+            let (verdict, verdict_class) = verdict(plan(b.batch_id), true);
+            BatchRow {
+                name: b.batch.clone(),
+                episodes: b.episodes,
+                state: if b.halted {
+                    "halted"
+                } else if b.holds.is_empty() {
+                    "open"
+                } else {
+                    "re-opened"
+                },
+                verdict,
+                verdict_class,
+                cells: cells(b, history.iter().find(|h| h.batch_id == b.batch_id), ship, reconcile),
+            }
         })
-        .collect()
+        .collect();
+    for p in readiness.iter().filter(|p| !report.batches.iter().any(|b| b.batch_id == p.id)) {
+        let (verdict, verdict_class) = verdict(Some(p), false);
+        let cells = AgreementKind::ALL
+            .iter()
+            .map(|_| Cell { value: "–".into(), status: "insufficient", title: String::new(), spark: None })
+            .collect();
+        rows.push(BatchRow { name: p.name.clone(), episodes: 0, state: "open", verdict, verdict_class, cells });
+    }
+    rows.sort_by(|a, b| a.name.cmp(&b.name));
+    rows
 }
 
 /// Every halt, with what a lead (`lead`) can do about it under protocol version `current`.
