@@ -225,6 +225,9 @@ test("go to frame replaces the old value and refuses a frame outside the episode
   await openNext(page, "reviewer");
   const assignment = Number((page.url().match(/(\d+)$/) ?? [])[1]);
   const frames = Number((await page.getAttribute("#goto", "max")) ?? 0) + 1;
+  // [ with no segment under the playhead says so instead of doing nothing.
+  await press(page, "[");
+  assert.match(await page.textContent("#key-hint") ?? "", /no segment under the playhead at frame 0/);
   // F, 20, Enter; then F, 5, Enter: frame 5, not 205.
   await press(page, "f");
   await page.keyboard.type("20");
@@ -249,9 +252,13 @@ test("go to frame replaces the old value and refuses a frame outside the episode
   await press(page, "Home");
   await painted(page, 0);
   await press(page, " ");
+  // Playing: the button shows the pause icon (an SVG: the ⏸ glyph is missing from many fonts).
+  await page.waitForSelector("#play-button[data-playing=true][aria-label=Pause] svg.icon-pause");
+  assert.equal(await page.isVisible("#play-button svg.icon-pause"), true);
+  assert.equal(await page.isVisible("#play-button svg.icon-play"), false);
   await page.waitForFunction(() => Number(document.querySelector("#frame-readout")?.getAttribute("data-painted")) >= 12);
   await press(page, "2");
-  await page.waitForSelector("#play-button:text('▶')");
+  await page.waitForSelector("#play-button[data-playing=false][aria-label=Play]");
   const shown = Number(await page.getAttribute("#frame-readout", "data-painted"));
   assert.equal(Number(await page.getAttribute("#frame-readout", "data-frame")), shown, "paused on the frame shown");
   await page.waitForFunction(() => document.querySelector("#save-state")?.textContent?.startsWith("saved"), undefined, { timeout: 10_000 });

@@ -119,7 +119,9 @@ pub fn check(r: &Record, c: &Context<'_>) -> Vec<Gate> {
         detail: if missing.is_empty() {
             "every required phase is marked".into()
         } else {
-            format!("missing phase: {}", missing.join(", "))
+            // The page prefixes the gate's name ("missing phase: …"): the detail does not repeat it.
+            let s = if missing.len() == 1 { "" } else { "s" };
+            format!("no segment for the phase{s} {}", missing.join(", "))
         },
     });
     out.push(vocabulary_gate(r, c));
@@ -245,6 +247,8 @@ mod tests {
         }
         let three = Context { phases: phases(&["reach", "grasp", "place"]), ..base(&views, &others) };
         assert_eq!(failing(&r, &three), ["missing_phase"]);
+        let detail = check(&r, &three).into_iter().find(|g| g.code == GateCode::MissingPhase).map(|g| g.detail);
+        assert_eq!(detail.as_deref(), Some("no segment for the phase place"), "the page prefixes the gate's name");
         let mut failed = rec();
         failed.success = false;
         assert!(failing(&failed, &three).is_empty(), "a failure needs only the first phase");

@@ -52,11 +52,12 @@ const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "releas
  *   submit: () => void,
  *   submitNext: () => void,
  *   displayed: () => number,
+ *   hint: (text: string) => void,
  * }} page  `displayed`: the frame on screen (during playback the store's frame can be one
  *   ahead of the pictures until the next animation frame paints it)
  * @returns {import("./keys.js").Binding[]}
  */
-export function keyBindings({ store, root, help, gotoInput, enlarge, submit, submitNext, displayed }) {
+export function keyBindings({ store, root, help, gotoInput, enlarge, submit, submitNext, displayed, hint }) {
   const send = (/** @type {import("./store.js").Command} */ cmd) => () => {
     store.dispatch(cmd);
   };
@@ -68,6 +69,14 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
       store.dispatch({ type: "seek", frame: k });
     }
     store.dispatch(cmd);
+  };
+  // A segment edit that finds no segment to act on says so instead of doing nothing silently.
+  const onSegment = (/** @type {import("./store.js").Command} */ cmd, /** @type {string} */ what) => () => {
+    const before = JSON.stringify(store.record().segments);
+    mark(cmd)();
+    if (JSON.stringify(store.record().segments) === before) {
+      hint(`${what}: no segment under the playhead at frame ${store.frame}; start one with a phase key (1–9)`);
+    }
   };
   const t = transportCommands(store);
   const focus = (/** @type {string} */ selector) => () => /** @type {HTMLElement} */ (root.querySelector(selector)).focus();
@@ -94,12 +103,12 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
     { keys: "F", label: "go to frame… (type it, Enter)", test: plain("f"),
       run: () => { gotoInput.focus(); gotoInput.select(); } },
     ...phaseKeys,
-    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: mark({ type: "split" }) },
-    { keys: "[", label: "start the segment here", test: plain("["), run: mark({ type: "trim", edge: "start" }) },
+    { keys: "B", label: "split the segment at the playhead", test: plain("b"), run: onSegment({ type: "split" }, "B (split)") },
+    { keys: "[", label: "start the segment here", test: plain("["), run: onSegment({ type: "trim", edge: "start" }, "[ (start here)") },
     { keys: "]", label: "end the segment here (this frame is its last)", test: plain("]"),
-      run: mark({ type: "trim", edge: "end" }) },
+      run: onSegment({ type: "trim", edge: "end" }, "] (end here)") },
     { keys: "Delete", label: "delete the segment at the playhead", test: (e) => e.key === "Delete" || e.key === "Backspace",
-      run: mark({ type: "deleteSegment" }) },
+      run: onSegment({ type: "deleteSegment" }, "Delete") },
     ...eventKeys,
     ...(store.protocol.bimanual
       ? [{ keys: "Tab", label: "switch arm lane", test: plain("Tab"), run: send({ type: "switchArm" }) }]

@@ -111,7 +111,9 @@ async function boot() {
   };
   store.subscribe((c) => {
     if (c.playingChanged) {
-      playButton.textContent = store.playing ? "⏸" : "▶";
+      // SVG icons, not the ⏸ glyph, which many fonts lack (it rendered as an empty box).
+      playButton.dataset.playing = String(store.playing);
+      playButton.setAttribute("aria-label", store.playing ? "Pause" : "Play");
       analytics.playback(store.playing, store.speed);
     }
     if (c.speedChanged) {
@@ -274,8 +276,15 @@ async function boot() {
   const help = /** @type {HTMLDialogElement} */ ($("help"));
   $("help-button").addEventListener("click", () => help.showModal());
   const displayed = () => (painted >= 0 ? painted : store.frame);
+  const hintEl = $("key-hint");
+  let hintTimer = 0;
+  const hint = (/** @type {string} */ text) => {
+    hintEl.textContent = text;
+    clearTimeout(hintTimer);
+    hintTimer = window.setTimeout(() => { hintEl.textContent = ""; }, 5000);
+  };
   const enlarge = (/** @type {number} */ i) => cameras.enlarge(i);
-  installKeys(keyBindings({ store, root, help, gotoInput, enlarge, submit: () => submit(), submitNext, displayed }), help);
+  installKeys(keyBindings({ store, root, help, gotoInput, enlarge, submit: () => submit(), submitNext, displayed, hint }), help);
 
   cameras.prefetch(0, 48);
   schedule();
