@@ -166,6 +166,19 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   assert.equal(rec.score, 90);
   assert.equal(rec.failure_cause, null);
   assert.equal(rec.instruction, "pick up the small red cube and place it on the white tray");
+  // The accepted annotation opens read-only: the form is disabled, keys edit nothing.
+  await page.goto(`${server.url}/annotate/${assignment}`);
+  await page.waitForSelector("#annotate[data-ready=true]");
+  assert.equal(await page.isVisible("#readonly-note"), true);
+  assert.equal(await page.isDisabled("input[name=score]"), true);
+  const marks = await page.locator("#segment-list li").count();
+  await press(page, "ArrowRight", 5);
+  await press(page, "b");
+  await press(page, "Delete");
+  await press(page, "2");
+  assert.equal(await page.locator("#segment-list li").count(), marks);
+  assert.match(await page.textContent("#key-hint") ?? "", /read-only: this annotation was accepted/);
+  assert.equal(await page.getAttribute("#frame-readout", "data-frame"), "5", "seeking still works");
   // The page reported what it displayed.
   await page.evaluate(() => document.dispatchEvent(new Event("visibilitychange")));
   assert.ok(stored.views.heartbeats >= 0);

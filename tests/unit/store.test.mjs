@@ -325,3 +325,22 @@ test("unsubscribe stops the notifications", () => {
   store.dispatch({ type: "step", by: 1 });
   assert.equal(calls, 1);
 });
+
+test("a locked (accepted) document changes no more, while the playhead still moves", () => {
+  const { store } = setup();
+  phaseAt(store, 0, "reach");
+  phaseAt(store, 30, "grasp");
+  store.dispatch({ type: "markEvent", event: "first_contact" });
+  const before = JSON.stringify(store.record());
+  store.lock();
+  phaseAt(store, 60, "place");
+  store.dispatch({ type: "split" });
+  store.dispatch({ type: "deleteSegment" });
+  store.dispatch({ type: "markEvent", event: "release" });
+  store.dispatch({ type: "setForm", patch: { score: 5 } });
+  store.dispatch({ type: "typeInstruction", text: "x", at: 0 });
+  store.dispatch({ type: "undo" });
+  assert.equal(JSON.stringify(store.record()), before);
+  assert.equal(store.frame, 60, "seeking still works");
+  assert.equal(store.readOnly, true);
+});

@@ -63,6 +63,7 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
   };
   // A mark during playback pauses first and lands on the frame the annotator sees.
   const mark = (/** @type {import("./store.js").Command} */ cmd) => () => {
+    if (store.readOnly) return hint("read-only: this annotation was accepted");
     if (store.playing) {
       const k = displayed();
       store.dispatch({ type: "pause" });
@@ -74,7 +75,7 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
   const onSegment = (/** @type {import("./store.js").Command} */ cmd, /** @type {string} */ what) => () => {
     const before = JSON.stringify(store.record().segments);
     mark(cmd)();
-    if (JSON.stringify(store.record().segments) === before) {
+    if (!store.readOnly && JSON.stringify(store.record().segments) === before) {
       hint(`${what}: no segment under the playhead at frame ${store.frame}; start one with a phase key (1–9)`);
     }
   };

@@ -42,6 +42,14 @@ async function boot() {
   }
 
   setFrameAssignment(assignmentId);
+  // An accepted annotation opens read-only: the page shows what was submitted, nothing edits it.
+  const readOnly = () => {
+    store.lock();
+    for (const el of /** @type {HTMLFormElement} */ ($("record")).elements) {
+      /** @type {HTMLInputElement} */ (el).disabled = true;
+    }
+    $("readonly-note").hidden = false;
+  };
   const cameras = new Cameras($("cameras"), episode, alignment);
   const timeline = new Timeline(/** @type {HTMLCanvasElement} */ ($("timeline")), store, episode);
   const analytics = new Analytics(assignmentId);
@@ -229,6 +237,8 @@ async function boot() {
       }
       saveState.textContent = `submitted (${r.status})`;
       saveState.dataset.submitted = "true";
+      readOnly();
+      for (const id of ["submit", "submit-next", "skip-open"]) $(id).setAttribute("disabled", "");
       if (andNext) {
         const n = await call("POST", `/api/v1/projects/${root.dataset.project}/next`, {});
         location.assign(n ? `/annotate/${n.assignment.id}` : `/projects/${root.dataset.project}/queue?notice=empty`);
@@ -271,6 +281,7 @@ async function boot() {
   $("submit").addEventListener("click", () => submit());
   $("submit-next").addEventListener("click", submitNext);
   if (submitted) for (const id of ["submit", "submit-next"]) $(id).setAttribute("disabled", "");
+  if (submitted) readOnly();
 
   // ----- keyboard -----
   const help = /** @type {HTMLDialogElement} */ ($("help"));

@@ -40,6 +40,7 @@ import { noChange, changedAnything, follow, drag, SPEEDS, UNDO_DEPTH, TYPING_PAU
 
 export class Store {
   #frame = 0;
+  #readOnly = false;
   #playing = false;
   #speed = 1;
   /** @type {string | null} */
@@ -70,6 +71,9 @@ export class Store {
     this.#views = { timeline: { min: 0, max: frames }, plots: { min: 0, max: Math.max(1, frames - 1) } };
   }
 
+  /** An accepted annotation: the document no longer changes (playback and seeking still work). */
+  lock() { this.#readOnly = true; }
+  get readOnly() { return this.#readOnly; }
   get frame() { return this.#frame; }
   get playing() { return this.#playing; }
   get speed() { return this.#speed; }
@@ -237,6 +241,7 @@ export class Store {
    * @param {boolean} [marks]  the edit is of the marks (segments, events), not only the form
    */
   #edit(c, edit, undo = "ifChanged", marks = true) {
+    if (this.#readOnly) return;
     const before = JSON.stringify(this.#doc);
     const changed = edit(this.#doc);
     if (undo === "always" || (undo === "ifChanged" && changed)) this.#pushUndo(before);
@@ -262,6 +267,7 @@ export class Store {
    * @param {Change} c
    */
   #travel(from, to, c) {
+    if (this.#readOnly) return;
     const doc = from.pop();
     if (doc === undefined) return;
     to.push(JSON.stringify(this.#doc));
@@ -279,6 +285,7 @@ export class Store {
    * @param {Change} c
    */
   #typeInstruction(text, at, c) {
+    if (this.#readOnly) return;
     if (text === this.#doc.form.instruction) return;
     if (!(at - this.#typedAt <= TYPING_PAUSE_MS)) this.#pushUndo(JSON.stringify(this.#doc));
     this.#typedAt = at;
