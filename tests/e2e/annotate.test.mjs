@@ -119,11 +119,23 @@ test("an annotator labels an episode with the keyboard; the stored record matche
     ["first contact @ 27", "stable grasp @ 33", "release @ 79"],
   );
 
-  // The form, by keyboard: success, partial credit 90, the instruction.
+  // Nothing is judged for the annotator: a submit before the form is set says what is missing.
+  await page.keyboard.press("Control+Enter");
+  assert.match(await page.textContent("#submit-errors") ?? "",
+    /Set before submitting: outcome \(success or failure\), partial credit, confidence, difficulty/);
+  assert.equal(await page.textContent("#score-out"), "not set");
+  await screenshot(page, "annotate-unset");
+  // The form, by keyboard: success, partial credit 90, confidence 1, difficulty 0, the instruction.
   await press(page, "s");
   await press(page, "p");
   await press(page, "End");
   await press(page, "ArrowLeft", 10);
+  await press(page, "Escape");
+  await press(page, "k");
+  await press(page, "End");
+  await press(page, "Escape");
+  await press(page, "d");
+  await press(page, "Home");
   await press(page, "Escape");
   await press(page, "i");
   await page.keyboard.type("pick up the small red cube and place it on the white tray");

@@ -38,12 +38,19 @@ async function annotate(user, low) {
     for (const k of list) await page.keyboard.press(k);
   };
   await keys(["Home", "1", "Shift+ArrowRight", "2", "Shift+ArrowRight", "3", "Shift+ArrowRight", "4"]);
-  await keys(["Home", "Shift+ArrowRight", "ArrowRight", "ArrowRight", "c", "s", "p", low ? "Home" : "End", "Escape", "i"]);
+  await keys(["Home", "Shift+ArrowRight", "ArrowRight", "ArrowRight", "c", "s", "p", low ? "Home" : "End", "Escape",
+    "k", "End", "Escape", "d", "Home", "Escape", "i"]);
   await page.keyboard.type("pick up the small red cube and place it on the white tray");
   await keys(["Escape", "Home", " "]);
   await page.waitForSelector("#frame-readout[data-painted='59']", { timeout: 30_000 });
   await page.waitForFunction(() => performance.now() > 21_000, undefined, { timeout: 40_000 });
   await page.keyboard.press("Control+Enter");
+  if (low) {
+    // Success with partial credit 0 contradicts itself: the page asks, a second submit confirms.
+    await page.waitForSelector("#submit-errors[data-confirm=true]");
+    assert.match(await page.textContent("#submit-errors") ?? "", /Success with partial credit 0, a failure band: submit again/);
+    await page.keyboard.press("Control+Enter");
+  }
   await page.waitForSelector("#save-state[data-submitted=true]", { timeout: 15_000 });
   const url = page.url();
   assert.deepEqual(errors, [], `${user}: no console errors`);

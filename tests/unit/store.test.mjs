@@ -161,7 +161,7 @@ test("typing the instruction is one undo step per burst; a pause or another chan
   assert.equal(store.doc.form.instruction, "pick up", "typing right after another change is its own step");
   assert.equal(store.doc.form.score, 90);
   store.dispatch({ type: "undo" });
-  assert.equal(store.doc.form.score, 50);
+  assert.equal(store.doc.form.score, null, "back to unset: a new form has no partial credit");
   store.dispatch({ type: "undo" });
   assert.equal(store.doc.form.instruction, "pick", "the second burst, after a pause, was one step");
   store.dispatch({ type: "undo" });
@@ -308,7 +308,7 @@ test("load restores a draft and its playhead; the history starts there", () => {
   assert.equal(store.frame, 65);
   assert.deepEqual(segs(store), [["grasp", 5, 9]]);
   assert.equal(store.doc.form.score, 70);
-  assert.equal(store.doc.form.confidence, 0.8, "missing form fields take their defaults");
+  assert.equal(store.doc.form.confidence, null, "missing form fields stay unset");
   assert.equal(store.canUndo, false);
   assert.deepEqual(store.draft().frame, 65);
   const n = changes.length;
@@ -343,4 +343,17 @@ test("a locked (accepted) document changes no more, while the playhead still mov
   assert.equal(JSON.stringify(store.record()), before);
   assert.equal(store.frame, 60, "seeking still works");
   assert.equal(store.readOnly, true);
+});
+
+test("a new document has no judgement: outcome, partial credit, confidence and difficulty start unset", async () => {
+  const { unsetFields, outcomeCheck, emptyForm } = await import("../../static/js/annotate/doc.js");
+  const f = emptyForm();
+  assert.deepEqual(unsetFields(f), ["outcome (success or failure)", "partial credit", "confidence", "difficulty"]);
+  const set = { ...f, success: true, score: 90, confidence: 0.7, difficulty: 0.2 };
+  assert.deepEqual(unsetFields(set), []);
+  assert.equal(outcomeCheck(set), null);
+  assert.match(outcomeCheck({ ...set, score: 40 }) ?? "", /Success with partial credit 40/);
+  assert.equal(outcomeCheck({ ...set, score: 41 }), null);
+  assert.match(outcomeCheck({ ...set, success: false, score: 70 }) ?? "", /Failure with partial credit 70/);
+  assert.equal(outcomeCheck({ ...set, success: false, score: 69 }), null);
 });

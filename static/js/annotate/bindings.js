@@ -116,6 +116,8 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
       : []),
     { keys: "S", label: "outcome: success", test: plain("s"), run: send({ type: "setForm", patch: { success: true } }) },
     { keys: "P", label: "partial credit slider (arrows, Home/End; Esc back)", test: plain("p"), run: focus("input[name=score]") },
+    { keys: "K", label: "confidence slider (arrows, Home/End; Esc back)", test: plain("k"), run: focus("input[name=confidence]") },
+    { keys: "D", label: "difficulty slider (arrows, Home/End; Esc back)", test: plain("d"), run: focus("input[name=difficulty]") },
     { keys: "I", label: "write the instruction (Esc back)", test: plain("i"), run: focus("textarea[name=instruction]") },
     { keys: "X", label: "outcome: failure", test: plain("x"), run: send({ type: "setForm", patch: { success: false } }) },
     { keys: "Alt+1…4", label: "enlarge camera 1–4 (again to restore)", test: (e) => e.altKey && /^[1-4]$/.test(e.key),

@@ -10,8 +10,9 @@
 /**
  * @typedef {{phase: string, start_frame: number, end_frame: number, arm: string | null}} Segment
  * @typedef {{type: string, frame: number, arm: string | null}} MarkEvent
- * @typedef {{success: boolean | null, score: number, failure_cause: string | null, borderline: boolean,
- *   confidence: number, difficulty: number, instruction: string, metadata: Record<string, unknown>}} Form
+ * @typedef {{success: boolean | null, score: number | null, failure_cause: string | null, borderline: boolean,
+ *   confidence: number | null, difficulty: number | null, instruction: string, metadata: Record<string, unknown>}} Form
+ *   a judgement the annotator has not made yet is null: a value nobody set is not a label
  * @typedef {{segments: Segment[], events: MarkEvent[], form: Form}} Doc
  * @typedef {{frame: number, arm: string | null, frames: number}} Cursor
  *   where an edit applies: the playhead, the active lane and the episode's frame count
@@ -20,8 +21,8 @@
 /** @returns {Form} */
 export function emptyForm() {
   return {
-    success: null, score: 50, failure_cause: null, borderline: false,
-    confidence: 0.8, difficulty: 0.5, instruction: "", metadata: {},
+    success: null, score: null, failure_cause: null, borderline: false,
+    confidence: null, difficulty: null, instruction: "", metadata: {},
   };
 }
 
@@ -223,6 +224,33 @@ export function setForm(doc, patch) {
   if (same) return false;
   doc.form = next;
   return true;
+}
+
+/**
+ * What must still be set before a submit: the outcome, the partial credit, the confidence and
+ * the difficulty, none of which has a default (a value nobody chose is not a judgement).
+ * @param {Form} f
+ * @returns {string[]}
+ */
+export function unsetFields(f) {
+  /** @type {[unknown, string][]} */
+  const fields = [[f.success, "outcome (success or failure)"], [f.score, "partial credit"],
+    [f.confidence, "confidence"], [f.difficulty, "difficulty"]];
+  return fields.filter(([v]) => v === null || v === undefined).map(([, name]) => name);
+}
+
+/**
+ * An outcome and a partial credit that contradict each other and need a confirmation: success
+ * with a score in the failure bands (40 or less), or a failure with 70 or more. Null when
+ * they agree.
+ * @param {Form} f
+ * @returns {string | null}
+ */
+export function outcomeCheck(f) {
+  if (f.score === null) return null;
+  if (f.success === true && f.score <= 40) return `Success with partial credit ${f.score}, a failure band`;
+  if (f.success === false && f.score >= 70) return `Failure with partial credit ${f.score}, near full credit`;
+  return null;
 }
 
 /**

@@ -96,18 +96,24 @@ export function bindForm(form, store) {
       const radio = /** @type {HTMLInputElement} */ (r);
       radio.checked = f.success !== null && radio.value === String(f.success);
     }
+    // Unset: the slider sits in the middle, dimmed, and says "not set" until moved.
     const score = el("score");
-    if (document.activeElement !== score) score.value = String(f.score);
-    out("score-out").textContent = score.value;
-    out("score-band").textContent = scoreBand(Number(score.value));
+    const scoreSet = f.score !== null || document.activeElement === score;
+    if (document.activeElement !== score && f.score !== null) score.value = String(f.score);
+    score.classList.toggle("unset", !scoreSet);
+    out("score-out").textContent = scoreSet ? score.value : "not set";
+    out("score-band").textContent = scoreSet ? scoreBand(Number(score.value)) : "move the slider (P, then arrows)";
     const cause = /** @type {HTMLSelectElement} */ (/** @type {unknown} */ (el("failure_cause")));
     cause.value = f.failure_cause ?? "";
     cause.disabled = f.success !== false;
     el("borderline").checked = f.borderline;
     for (const n of /** @type {const} */ (["confidence", "difficulty"])) {
       const input = el(n);
-      if (document.activeElement !== input) input.value = String(f[n]);
-      out(`${n}-out`).textContent = Number(input.value).toFixed(2);
+      const v = f[n];
+      const set = v !== null || document.activeElement === input;
+      if (document.activeElement !== input && v !== null) input.value = String(v);
+      input.classList.toggle("unset", !set);
+      out(`${n}-out`).textContent = set ? Number(input.value).toFixed(2) : "not set";
     }
     const ins = /** @type {HTMLTextAreaElement} */ (/** @type {unknown} */ (el("instruction")));
     if (document.activeElement !== ins) ins.value = f.instruction;

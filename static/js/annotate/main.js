@@ -14,6 +14,7 @@ import { Timeline } from "./timeline.js";
 import { bindForm } from "./form.js";
 import { installKeys } from "./keys.js";
 import { keyBindings, parseFrame, transportCommands } from "./bindings.js";
+import { outcomeCheck, unsetFields } from "./doc.js";
 import { startPlayback } from "./playback.js";
 import { Analytics } from "./analytics.js";
 
@@ -221,7 +222,30 @@ async function boot() {
     errors.append(list);
   }
   /** Submits; with `andNext`, an accepted submit goes straight on to the next assignment. */
+  // The record a contradicting outcome was last shown for: Submit again with it confirms.
+  let confirming = "";
   async function submit(andNext = false) {
+    const f = store.doc.form;
+    const missing = unsetFields(f);
+    if (missing.length) {
+      errors.hidden = false;
+      errors.className = "alert error";
+      errors.textContent = `Set before submitting: ${missing.join(", ")}.`;
+      errors.dataset.unset = missing.join(",");
+      return;
+    }
+    const odd = outcomeCheck(f);
+    const key = JSON.stringify(store.record());
+    if (odd && confirming !== key) {
+      confirming = key;
+      errors.hidden = false;
+      errors.className = "alert warn";
+      errors.textContent = `${odd}: submit again to confirm, or correct it.`;
+      errors.dataset.confirm = "true";
+      return;
+    }
+    delete errors.dataset.unset;
+    delete errors.dataset.confirm;
     clearTimeout(saveTimer);
     await saving;
     // The gates judge what the page displayed: send the latest analytics first.
