@@ -528,3 +528,45 @@ async fn a_flagged_episode_waits_for_a_lead_and_then_goes_to_someone_else() {
         );
     }
 }
+
+/// The queue page's progress per batch: done, in progress, left for the annotator (as `next`
+/// counts it), and their time per episode against the protocol's expectation. Every backend.
+#[tokio::test]
+async fn the_queue_shows_progress_per_batch() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, ann, _bob) = setup(&app).await;
+        let row = |html: &str| {
+            html.split("<tr>").find(|r| r.contains("<td>b</td>")).map(|r| {
+                r.split("<td class=\"right")
+                    .skip(1)
+                    .map(|c| c.split_once('>').map_or("", |(_, v)| v).split('<').next().unwrap_or("").trim().to_owned())
+                    .collect::<Vec<_>>()
+            })
+        };
+        let queue = format!("/projects/{p}/queue");
+        let html = app.get(&queue, &ann).await.text();
+        assert_eq!(
+            row(&html),
+            Some(vec!["2".into(), "0".into(), "0".into(), "2".into(), "–".into()]),
+            "{backend}: {html}"
+        );
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let html = app.get(&queue, &ann).await.text();
+        assert_eq!(row(&html), Some(vec!["2".into(), "0".into(), "1".into(), "1".into(), "–".into()]), "{backend}");
+        let frames =
+            app.get(&format!("/api/v1/episodes/{}", a["assignment"]["episode_id"]), &ann).await.json()["frame_count"]
+                .as_i64()
+                .expect("frames");
+        view_all(&app, &ann, id).await;
+        assert_eq!(app.post(&format!("/api/v1/assignments/{id}/submit"), &ann, record(frames)).await.status, 201);
+        let html = app.get(&queue, &ann).await.text();
+        // 20 s of active time (view_all) against the pick-place expectation of 30–60 s: flagged.
+        let r = row(&html).expect("row");
+        assert_eq!(&r[..4], ["2", "1", "0", "1"], "{backend}: {html}");
+        assert!(r[4].starts_with("20 s"), "{backend}: {r:?}");
+        assert!(html.contains("under 80% of the expected 30–60 s"), "{backend}: {html}");
+    }
+}

@@ -35,7 +35,7 @@ test("a lead re-opens a halted batch under a protocol revision", async () => {
   await page.click("a:text('Demo agreement (simulated)')");
   await page.click("#open-dashboard");
   const state = (/** @type {string} */ batch) =>
-    page.textContent(`table.agreement tr:has(td:text-is('${batch}')) .state`);
+    page.textContent(`table.agreement tr:has(th:text-is('${batch}')) .state`);
   assert.equal(await state("demo-a"), "open");
   assert.equal(await state("demo-c"), "halted");
   const hold = page.locator("li.hold[data-batch='demo-c']");

@@ -35,6 +35,22 @@ struct QueuePage {
     notice: Option<&'static str>,
     /// Batches halted for a protocol revision (their episodes are not handed out).
     halted: Vec<String>,
+    /// Per batch: done, in progress, left for me, my time per episode.
+    progress: Vec<ProgressRow>,
+    /// The protocol's expected time per episode, in words ("30–60 s").
+    expected: String,
+}
+
+struct ProgressRow {
+    batch: String,
+    episodes: i64,
+    done: i64,
+    in_progress: i64,
+    remaining: i64,
+    /// My mean time per episode, and whether it is under 80% of the expected minimum (a hint of
+    /// rushing or of an ambiguous protocol).
+    mean: String,
+    fast: bool,
 }
 
 /// `?notice=` after a redirect (fixed texts only).
@@ -70,8 +86,36 @@ async fn queue_page(
         .collect();
     let halted =
         state.store.project_holds(id).await?.into_iter().filter(|h| h.reopened_ms.is_none()).map(|h| h.batch).collect();
-    let page =
-        QueuePage { nav: Nav::of(user), section: "projects", version: VERSION, project, drafts, done, notice, halted };
+    let protocol = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol;
+    let min_ms = i64::from(protocol.expected_secs.min) * 1000;
+    let progress = state
+        .store
+        .user_progress(id, user.user.id, protocol.overlap)
+        .await?
+        .into_iter()
+        .map(|p| ProgressRow {
+            mean: p.mean_active_ms.map_or_else(|| "–".into(), |ms| format!("{:.0} s", ms as f64 / 1000.0)),
+            fast: p.mean_active_ms.is_some_and(|ms| ms * 10 < min_ms * 8),
+            batch: p.batch,
+            episodes: p.episodes,
+            done: p.done,
+            in_progress: p.in_progress,
+            remaining: p.remaining,
+        })
+        .collect();
+    let expected = format!("{}–{} s", protocol.expected_secs.min, protocol.expected_secs.max);
+    let page = QueuePage {
+        nav: Nav::of(user),
+        section: "projects",
+        version: VERSION,
+        project,
+        drafts,
+        done,
+        notice,
+        halted,
+        progress,
+        expected,
+    };
     Ok(render(StatusCode::OK, &page))
 }
 
