@@ -122,3 +122,70 @@ async fn audited_actions_are_recorded_with_their_actor_and_only_admins_read_them
         assert_eq!(app.get("/admin/audit", &lee).await.status, 403);
     }
 }
+
+/// User administration over the API (admins): create with a generated password shown once,
+/// change the role, disable and enable, reset the password; every change audited with the
+/// admin as actor; an admin cannot lock themselves out. Both databases.
+#[tokio::test]
+async fn admins_manage_accounts_and_every_change_is_audited() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let adm = app.user("adm", Role::Admin).await;
+        app.user("lee", Role::Lead).await;
+        let admin = app.login("adm").await;
+        let login = |name: &'static str, pw: String| {
+            let app = &app;
+            async move {
+                app.post("/api/v1/session", &Auth::None, json!({"username": name, "password": pw}))
+                    .await
+                    .status
+                    .as_u16()
+            }
+        };
+        assert_eq!(app.get("/api/v1/users", &app.login("lee").await).await.status, 403, "{backend}: admins only");
+        let r = app.post("/api/v1/users", &admin, json!({"username": "newann", "role": "annotator"})).await;
+        assert_eq!(r.status, 201, "{backend}: {}", r.text());
+        let created = r.json();
+        let pw = created["password"].as_str().expect("password shown once").to_owned();
+        assert_eq!(pw.len(), 20);
+        let id = created["user"]["id"].as_i64().expect("id");
+        assert_eq!(login("newann", pw.clone()).await, 200, "{backend}: the generated password works");
+        assert_eq!(app.post("/api/v1/users", &admin, json!({"username": "newann", "role": "lead"})).await.status, 409);
+        let listed = app.get("/api/v1/users", &admin).await.json();
+        assert!(listed.as_array().expect("users").iter().any(|u| u["username"] == "newann"), "{backend}");
+
+        let patch = |body: Value| {
+            let (app, admin) = (&app, &admin);
+            async move { app.call(axum::http::Method::PATCH, &format!("/api/v1/users/{id}"), admin, Some(body)).await }
+        };
+        let r = patch(json!({"role": "reviewer"})).await;
+        assert_eq!((r.status.as_u16(), r.json()["user"]["role"].as_str()), (200, Some("reviewer")), "{backend}");
+        assert!(r.json().get("password").is_none(), "{backend}: no password unless reset");
+        assert_eq!(patch(json!({"disabled": true})).await.json()["user"]["disabled"], true);
+        assert_eq!(login("newann", pw.clone()).await, 401, "{backend}: disabled");
+        assert_eq!(patch(json!({"disabled": false})).await.json()["user"]["disabled"], false);
+        assert_eq!(login("newann", pw.clone()).await, 200, "{backend}: enabled again");
+        let reset = patch(json!({"reset_password": true})).await.json();
+        let new_pw = reset["password"].as_str().expect("new password").to_owned();
+        assert_ne!(new_pw, pw);
+        assert_eq!(login("newann", pw).await, 401, "{backend}: the old password is gone");
+        assert_eq!(login("newann", new_pw).await, 200, "{backend}");
+        // No lock-out: an admin cannot demote or disable their own account.
+        let own = format!("/api/v1/users/{}", adm.id);
+        for body in [json!({"role": "lead"}), json!({"disabled": true})] {
+            let r = app.call(axum::http::Method::PATCH, &own, &admin, Some(body.clone())).await;
+            assert_eq!(r.status, 409, "{backend}: {body}");
+        }
+        assert_eq!(patch(json!({"role": "boss"})).await.status, 422, "{backend}: an unknown role");
+
+        let log = actions(&app.get("/api/v1/audit?limit=20", &admin).await.json());
+        let mine: Vec<&str> =
+            log.iter().filter(|(a, _, s)| a == "adm" && s == "user newann").map(|(_, x, _)| x.as_str()).collect();
+        assert_eq!(
+            mine,
+            ["password_set", "user_enabled", "user_disabled", "role_changed", "user_created"],
+            "{backend}: newest first: {log:?}"
+        );
+    }
+}

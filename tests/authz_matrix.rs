@@ -235,6 +235,19 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         // The audit log (issue 15): admins only, whatever the projects.
         api(Method::GET, "/api/v1/audit".into(), None, [403, 403, 403, 403, 200]),
         page(Method::GET, "/admin/audit".into(), None, [403, 403, 403, 403, 200]),
+        // User administration (issue 13): admins only. The create carries an invalid name and
+        // the change is empty, so the walk changes nothing (422 and 200 once allowed).
+        api(Method::GET, "/api/v1/users".into(), None, [403, 403, 403, 403, 200]),
+        api(
+            Method::POST,
+            "/api/v1/users".into(),
+            Some(json!({"username": "-bad", "role": "annotator"})),
+            [403, 403, 403, 403, 422],
+        ),
+        api(Method::PATCH, format!("/api/v1/users/{newbie}"), Some(json!({})), [403, 403, 403, 403, 200]),
+        page(Method::GET, "/admin/users".into(), None, [403, 403, 403, 403, 200]),
+        page(Method::POST, "/admin/users".into(), Some("username=-bad&role=annotator"), [403, 403, 403, 403, 422]),
+        page(Method::POST, format!("/admin/users/{newbie}"), Some("action=nothing"), [403, 403, 403, 403, 422]),
     ];
     let mut serial = 0;
     for case in &cases {
@@ -259,7 +272,7 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
                     "application/x-www-form-urlencoded",
                 )
                 .await
-            } else if case.method == Method::POST || case.method == Method::PUT {
+            } else if [Method::POST, Method::PUT, Method::PATCH].contains(&case.method) {
                 let mut body = case.body.clone().unwrap_or(json!({}));
                 if case.path == "/api/v1/projects" {
                     body["name"] = json!(format!("made by {who} {round} {serial}"));

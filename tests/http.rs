@@ -113,6 +113,9 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/exports/{id}", "get"),
         ("/api/v1/exports/{id}/download", "get"),
         ("/api/v1/audit", "get"),
+        ("/api/v1/users", "get"),
+        ("/api/v1/users", "post"),
+        ("/api/v1/users/{id}", "patch"),
         ("/healthz", "get"),
         ("/readyz", "get"),
     ];

@@ -61,6 +61,8 @@ pub enum GlobalAction {
     CreateProject,
     /// Read the audit log.
     ReadAudit,
+    /// Create users, change their roles, disable them, reset their passwords.
+    ManageUsers,
 }
 
 impl GlobalAction {
@@ -68,7 +70,7 @@ impl GlobalAction {
     pub fn min_role(self) -> Role {
         match self {
             GlobalAction::CreateProject => Role::Lead,
-            GlobalAction::ReadAudit => Role::Admin,
+            GlobalAction::ReadAudit | GlobalAction::ManageUsers => Role::Admin,
         }
     }
 }

@@ -118,3 +118,41 @@ test("a lead creates a project and manages its members in the browser", async ()
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("an admin adds a user, who logs in with the password shown once; disabled, they cannot", async () => {
+  const context = await browser.newContext({ viewport: { width: 1300, height: 900 } });
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await page.goto(`${server.url}/login`);
+  await typeLogin(page, server, "admin");
+  await page.click("nav >> text=Users");
+  await page.waitForURL(/\/admin\/users$/);
+  await page.fill("#add-user input[name=username]", "newcomer");
+  await page.selectOption("#add-user select[name=role]", "annotator");
+  await page.click("#add-user button[type=submit]");
+  const shown = await page.textContent("#new-password code");
+  assert.match(shown ?? "", /^[A-Za-z0-9]{20}$/);
+  assert.equal(await page.locator("tr[data-user=newcomer]").count(), 1);
+  await screenshot(page, "admin-users");
+
+  const other = await browser.newContext();
+  const login = async () => {
+    const p = await other.newPage();
+    await p.goto(`${server.url}/login`);
+    await p.fill("input[name=username]", "newcomer");
+    await p.fill("input[name=password]", shown ?? "");
+    await p.press("input[name=password]", "Enter");
+    await p.waitForLoadState("domcontentloaded");
+    const url = p.url();
+    await p.close();
+    return url;
+  };
+  assert.match(await login(), /\/projects$/, "the shown password logs in");
+  await other.clearCookies();
+  await page.click("tr[data-user=newcomer] button:text('Disable')");
+  assert.match(await page.textContent(".alert.ok") ?? "", /newcomer is disabled/);
+  assert.match(await login(), /\/login/, "a disabled account cannot log in");
+  await other.close();
+  assert.deepEqual(errors, []);
+  await context.close();
+});

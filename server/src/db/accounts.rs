@@ -142,6 +142,20 @@ impl Store {
         row.try_into()
     }
 
+    /// Enables a disabled user again (they log in with their password as it was).
+    pub async fn enable_user(&self, username: &str) -> Result<User, StoreError> {
+        let row: UserRow = with_pool!(self, |pool| {
+            sqlx::query_as(
+                "update users set disabled = $1 where username = $2 returning id, username, role, disabled, created_ms",
+            )
+            .bind(false)
+            .bind(username)
+            .fetch_one(pool)
+            .await?
+        });
+        row.try_into()
+    }
+
     /// Disables a user and, in the same transaction, ends all of its sessions.
     pub async fn disable_user(&self, username: &str) -> Result<User, StoreError> {
         let row: UserRow = with_pool!(self, |pool| {

@@ -177,6 +177,8 @@ text_enum! {
         PasswordSet = "password_set",
         /// A user account was disabled.
         UserDisabled = "user_disabled",
+        /// A disabled user account was enabled again.
+        UserEnabled = "user_enabled",
         /// A project was created.
         ProjectCreated = "project_created",
         /// A member was added to a project.

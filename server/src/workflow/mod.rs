@@ -35,6 +35,7 @@ pub mod reconcile;
 pub mod skips;
 pub mod submit;
 pub mod tier1;
+pub mod users;
 
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;

@@ -16,10 +16,11 @@ pub mod reconciliation;
 mod session;
 mod skips;
 mod tier1;
+mod users;
 
 use crate::state::AppState;
 use axum::Router;
-use axum::routing::{delete, get, post, put};
+use axum::routing::{delete, get, patch, post, put};
 
 pub use openapi::ApiDoc;
 
@@ -67,6 +68,8 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/exports/{id}", get(exports::show))
         .route("/api/v1/exports/{id}/download", get(exports::download))
         .route("/api/v1/audit", get(audit::list))
+        .route("/api/v1/users", get(users::list).post(users::create))
+        .route("/api/v1/users/{id}", patch(users::update))
         .route("/api/v1/openapi.json", get(openapi::document))
 }
 

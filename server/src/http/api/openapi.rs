@@ -3,7 +3,7 @@
 
 use super::{
     agreement, assignments, audit, episodes, exports, me, media, prelabels, projects, protocol, reconciliation,
-    session, skips, tier1,
+    session, skips, tier1, users,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -30,7 +30,7 @@ use utoipa::{Modify, OpenApi};
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine, skips::skip, skips::list, skips::return_to_pool,
         exports::create, exports::list, exports::show, exports::download,
-        audit::list,
+        audit::list, users::list, users::create, users::update,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,
         crate::http::health::healthz, crate::http::health::readyz,
     ),

@@ -16,6 +16,7 @@ mod reconcile;
 mod redirect;
 mod skipped;
 mod sparkline;
+mod users;
 
 pub use redirect::safe_next;
 
@@ -54,6 +55,8 @@ pub fn router() -> Router<AppState> {
         .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))
         .route("/admin/audit", get(audit::show))
+        .route("/admin/users", get(users::show).post(users::create))
+        .route("/admin/users/{id}", post(users::change))
         .route("/account/password", post(account::change_password))
         .route("/account/tokens", post(account::create_token))
         .route("/account/tokens/{id}/delete", post(account::delete_token))
