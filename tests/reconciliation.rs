@@ -17,21 +17,27 @@ fn record(success: bool, score: i64) -> Value {
     )
 }
 
+/// Project P with annotators ann and bob and reviewer rev as members.
+async fn team(app: &TestApp) -> (cairn::domain::Project, [cairn::domain::User; 3]) {
+    let users = [
+        app.user("ann", Role::Annotator).await,
+        app.user("bob", Role::Annotator).await,
+        app.user("rev", Role::Reviewer).await,
+    ];
+    let p = app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+    for u in &users {
+        app.state.store.add_member(p.id, u.id, 0).await.expect("member");
+    }
+    (p, users)
+}
+
 #[tokio::test]
 async fn disagreements_open_items_that_reviewers_resolve_once() {
     for db in common::backends().await {
         let backend = db.backend;
         let app = TestApp::new(db).await;
         let store = app.state.store.clone();
-        let (ann, bob, rev) = (
-            app.user("ann", Role::Annotator).await,
-            app.user("bob", Role::Annotator).await,
-            app.user("rev", Role::Reviewer).await,
-        );
-        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
-        for u in [ann.id, bob.id, rev.id] {
-            store.add_member(p.id, u, 0).await.expect("member");
-        }
+        let (p, [ann, bob, rev]) = team(&app).await;
         // Episode 0: agreement. Episode 1: success differs. Episode 2: scores 90 and 30.
         let labels = [[(true, 90), (true, 85)], [(true, 90), (false, 10)], [(true, 90), (true, 30)]];
         let ids = common::insert_episodes(&store, p.id, "b", 3, 30).await;
@@ -125,15 +131,7 @@ async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_
         let backend = db.backend;
         let app = TestApp::new(db).await;
         let store = app.state.store.clone();
-        let (ann, bob, rev) = (
-            app.user("ann", Role::Annotator).await,
-            app.user("bob", Role::Annotator).await,
-            app.user("rev", Role::Reviewer).await,
-        );
-        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
-        for u in [ann.id, bob.id, rev.id] {
-            store.add_member(p.id, u, 0).await.expect("member");
-        }
+        let (p, [ann, bob, _]) = team(&app).await;
         let reviewer = app.login("rev").await;
         let queue = format!("/projects/{}/reconcile", p.id);
         let html = app.get(&queue, &reviewer).await.text();
@@ -226,15 +224,7 @@ async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_
 async fn a_reconcile_band_batch_without_items_is_explained_on_the_queue() {
     let app = TestApp::new(common::sqlite()).await;
     let store = app.state.store.clone();
-    let (ann, bob, rev) = (
-        app.user("ann", Role::Annotator).await,
-        app.user("bob", Role::Annotator).await,
-        app.user("rev", Role::Reviewer).await,
-    );
-    let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
-    for u in [ann.id, bob.id, rev.id] {
-        store.add_member(p.id, u, 0).await.expect("member");
-    }
+    let (p, [ann, bob, _]) = team(&app).await;
     // Scores always within one band of each other, but far from equal: partial-credit
     // agreement in the reconcile band, no episode beyond the tolerance.
     let labels =

@@ -1,6 +1,6 @@
 //! The account page: who you are, password change, API tokens.
 
-use super::{Nav, VERSION, render, see_other};
+use super::{Nav, NoticeQuery, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::domain::{Project, User};
 use crate::error::Error;
@@ -74,13 +74,6 @@ async fn account_page(
         error: extras.error.map(|e| e.public_message()),
     };
     Ok(render(status, &page))
-}
-
-/// `?notice=` after a redirect; only fixed texts are shown, never the parameter itself.
-#[derive(Deserialize)]
-pub struct NoticeQuery {
-    #[serde(default)]
-    notice: String,
 }
 
 /// `GET /account`.

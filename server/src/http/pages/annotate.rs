@@ -1,7 +1,7 @@
 //! The annotator's queue page and the annotate page (a shell; the timeline is an ES module
 //! that talks to the API).
 
-use super::{Nav, VERSION, render, see_other};
+use super::{Nav, NoticeQuery, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, AssignmentAction, ProjectAction};
 use crate::domain::Project;
@@ -14,7 +14,6 @@ use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::Response;
-use serde::Deserialize;
 
 struct Row {
     id: i64,
@@ -51,13 +50,6 @@ struct ProgressRow {
     /// rushing or of an ambiguous protocol).
     mean: String,
     fast: bool,
-}
-
-/// `?notice=` after a redirect (fixed texts only).
-#[derive(Deserialize)]
-pub struct NoticeQuery {
-    #[serde(default)]
-    notice: String,
 }
 
 async fn queue_page(

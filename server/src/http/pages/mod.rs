@@ -62,6 +62,14 @@ pub fn router() -> Router<AppState> {
         .route("/account/tokens/{id}/delete", post(account::delete_token))
 }
 
+/// `?notice=` after a redirect: a key the page maps to one of its fixed texts, so the
+/// parameter itself is never shown.
+#[derive(serde::Deserialize)]
+pub struct NoticeQuery {
+    #[serde(default)]
+    notice: String,
+}
+
 /// A page handler's failure: a login redirect or an error rendered as HTML.
 #[derive(Debug)]
 pub enum PageError {

@@ -2,7 +2,7 @@
 //! and events as parallel lanes on one timeline (differences beyond the tolerance in red) and
 //! both forms side by side; the reviewer takes A or B field by field, or edits, and says why.
 
-use super::{Nav, VERSION, render, see_other};
+use super::{Nav, NoticeQuery, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::adjudicate::{self, Choice, FIELDS};
@@ -20,7 +20,6 @@ use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::Response;
-use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 
 struct Row {
@@ -44,13 +43,6 @@ struct ListPage {
     /// Batches whose agreement is in the reconcile band but that have no open item, and why.
     quiet: Vec<String>,
     notice: Option<&'static str>,
-}
-
-/// `?notice=`.
-#[derive(Deserialize)]
-pub struct NoticeQuery {
-    #[serde(default)]
-    notice: String,
 }
 
 /// The reasons' codes in words, each once ("events" for two event types, not "events, events").

@@ -1,7 +1,7 @@
 //! The lead's list of flagged episodes (`/projects/{id}/skipped`): what annotators could not
 //! label and why, each with its return to the pool.
 
-use super::{Nav, VERSION, fmt_ms, render, see_other};
+use super::{Nav, NoticeQuery, VERSION, fmt_ms, render, see_other};
 use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::pages::PageError;
@@ -11,7 +11,6 @@ use askama::Template;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
 use axum::response::Response;
-use serde::Deserialize;
 
 struct Row {
     episode_id: i64,
@@ -31,13 +30,6 @@ struct SkippedPage {
     project: crate::domain::Project,
     items: Vec<Row>,
     notice: Option<&'static str>,
-}
-
-/// `?notice=`.
-#[derive(Deserialize)]
-pub struct NoticeQuery {
-    #[serde(default)]
-    notice: String,
 }
 
 /// `GET /projects/{id}/skipped` (leads, admins).
