@@ -189,3 +189,22 @@ async fn admins_manage_accounts_and_every_change_is_audited() {
         );
     }
 }
+
+/// The project page's add-member picker lists the active accounts that are not members yet,
+/// to leads only (annotators learn no names from it).
+#[tokio::test]
+async fn leads_pick_new_members_from_the_accounts_that_are_not_members() {
+    let app = TestApp::new(common::sqlite()).await;
+    let lee = app.user("lee", Role::Lead).await;
+    let ann = app.user("ann", Role::Annotator).await;
+    app.user("bob", Role::Annotator).await;
+    app.user("gone", Role::Annotator).await;
+    app.state.store.disable_user("gone").await.expect("disable");
+    let p = app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+    app.state.store.add_member(p.id, ann.id, 0).await.expect("member");
+    let html = app.get(&format!("/projects/{}", p.id), &app.login("lee").await).await.text();
+    let picker = html.split("<datalist id=\"member-candidates\">").nth(1).and_then(|r| r.split("</datalist>").next());
+    assert_eq!(picker, Some(r#"<option value="bob">"#), "{html}");
+    let html = app.get(&format!("/projects/{}", p.id), &app.login("ann").await).await.text();
+    assert!(!html.contains(r#"<option value="bob">"#), "annotators see no picker");
+}

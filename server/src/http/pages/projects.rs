@@ -119,6 +119,8 @@ struct ProjectPage {
     members: Vec<Member>,
     can_manage: bool,
     can_review: bool,
+    /// Leads: the active accounts not yet members, for the add-member picker.
+    candidates: Vec<String>,
     error: Option<String>,
 }
 
@@ -146,7 +148,21 @@ async fn project_page(
             task: e.task.unwrap_or_default(),
         })
         .collect();
+    // The picker lists names only, and only to those who may add members.
+    let candidates = if is_lead(user) {
+        state
+            .store
+            .list_users()
+            .await?
+            .into_iter()
+            .filter(|u| !u.disabled && !members.iter().any(|m| m.user_id == u.id))
+            .map(|u| u.username)
+            .collect()
+    } else {
+        Vec::new()
+    };
     let page = ProjectPage {
+        candidates,
         batches,
         episodes,
         episode_total,
