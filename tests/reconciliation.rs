@@ -115,6 +115,15 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         assert!(html.contains("Agreement and quality") && html.contains("status-halt"), "{html}");
         assert!(html.contains("<dt>Awaiting reconciliation</dt><dd>1</dd>"), "one item left open");
         assert!(html.contains("0 of 6 submits rejected"), "the gates-too-permissive warning");
+        // Failure causes: bob called one of the six annotations a grasp failure; the files
+        // name no operator.
+        let causes = html.split(r#"id="failure-causes""#).nth(1).expect("failure causes card");
+        assert!(
+            causes.contains(r#"<th scope="row">b</th><td class="right">6</td><td class="right">1</td>"#)
+                && causes.contains(r#"<td class="right">1 (17%)</td>"#)
+                && causes.contains(r#"<th scope="row">unknown operator</th>"#),
+            "{backend}: {causes}"
+        );
         assert_eq!(app.get(&format!("/projects/{}/dashboard", p.id), &app.login("ann").await).await.status, 403);
         // Open items come first.
         let after = app.get(&url, &reviewer).await.json();

@@ -225,6 +225,17 @@ impl Store {
         Ok(EpisodeList { episodes: rows.iter().map(Into::into).collect(), total })
     }
 
+    /// The operator of each of a project's episodes that names one (the failure-cause figures
+    /// per operator).
+    pub async fn episode_operators(&self, project_id: i64) -> Result<Vec<(i64, String)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as("select id, operator from episodes where project_id = $1 and operator is not null")
+                .bind(project_id)
+                .fetch_all(pool)
+                .await?
+        }))
+    }
+
     /// A project's batches with their episode counts.
     pub async fn batches(&self, project_id: i64) -> Result<Vec<Batch>, StoreError> {
         let rows: Vec<(i64, i64, String, i64, i64)> = with_pool!(self, |pool| {

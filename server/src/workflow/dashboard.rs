@@ -13,6 +13,7 @@ use crate::error::Result;
 use crate::state::AppState;
 use crate::workflow::agreement::{self, ProjectAgreement};
 use crate::workflow::export::{self, BatchPlan};
+use crate::workflow::failure_causes::{self, CauseRow};
 use crate::workflow::history::{self, BatchHistory};
 
 /// What the dashboard shows of a project.
@@ -35,6 +36,8 @@ pub struct Dashboard {
     pub sizes: QueueSizes,
     /// Annotation slots still to hand out, and those held by halted batches.
     pub slots: OpenSlots,
+    /// Failures by cause per batch, then per operator.
+    pub causes: (Vec<CauseRow>, Vec<CauseRow>),
     /// Every batch's readiness (its verdict), batches without annotations included.
     pub readiness: Vec<BatchPlan>,
     /// Leads and admins: the project's exports.
@@ -50,6 +53,8 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
     let rows = store.project_annotations(project.id).await?;
     let thresholds = Thresholds::from(protocol.thresholds);
     let history = history::compute(&rows, &thresholds)?;
+    let operators = store.episode_operators(project.id).await?.into_iter().collect();
+    let causes = failure_causes::distribution(&rows, &operators);
     let report = agreement::report(&rows, thresholds, store.project_holds(project.id).await?)?;
     let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
     let exports =
@@ -64,6 +69,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
         protocol,
         report,
         history,
+        causes,
         readiness,
         exports,
     })

@@ -25,6 +25,7 @@ pub mod audit;
 pub mod dashboard;
 pub mod export;
 pub mod export_jobs;
+pub mod failure_causes;
 pub mod history;
 pub mod holds;
 pub mod next;

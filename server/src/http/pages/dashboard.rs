@@ -44,6 +44,9 @@ struct DashboardPage {
     submitted: i64,
     to_reconcile: i64,
     annotators: Vec<AnnotatorRow>,
+    /// Failure causes: the cause names, then per batch and per operator its row of shares.
+    cause_names: [&'static str; 5],
+    cause_tables: Vec<(&'static str, Vec<CauseLine>)>,
     expected_min: u32,
     holds: Vec<HoldRow>,
     tier1_enabled: bool,
@@ -54,6 +57,31 @@ struct DashboardPage {
     error: Option<String>,
     /// Leads and admins: batch readiness and the project's exports.
     export: Option<(Vec<ReadinessRow>, Vec<ExportLine>)>,
+}
+
+/// One group's failure causes as the page shows them: "n (p%)" of its annotations per cause,
+/// and the largest share marked when it is 40% or more (the lead's "retrain the operator").
+struct CauseLine {
+    group: String,
+    annotations: usize,
+    failures: usize,
+    cells: Vec<(String, bool)>,
+}
+
+impl CauseLine {
+    fn of(r: &crate::workflow::failure_causes::CauseRow) -> CauseLine {
+        let share = |n: usize| if r.annotations == 0 { 0.0 } else { n as f64 / r.annotations as f64 };
+        let top = r.by_cause.iter().copied().max().unwrap_or(0);
+        let cells = r
+            .by_cause
+            .iter()
+            .map(|&n| {
+                let text = if n == 0 { "–".to_owned() } else { format!("{n} ({:.0}%)", 100.0 * share(n)) };
+                (text, n > 0 && n == top && share(n) >= 0.4)
+            })
+            .collect();
+        CauseLine { group: r.group.clone(), annotations: r.annotations, failures: r.failures(), cells }
+    }
 }
 
 /// `GET /projects/{id}/dashboard` (reviewers, leads, admin).
@@ -148,6 +176,11 @@ async fn page(
         submitted: sizes.submitted,
         to_reconcile: sizes.to_reconcile,
         annotators,
+        cause_names: crate::domain::protocol::FAILURE_CAUSES,
+        cause_tables: vec![
+            ("Batch", d.causes.0.iter().map(CauseLine::of).collect()),
+            ("Operator", d.causes.1.iter().map(CauseLine::of).collect()),
+        ],
         expected_min: protocol.expected_secs.min,
         holds,
         tier1_enabled: t1.enabled,
