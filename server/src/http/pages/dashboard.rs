@@ -48,6 +48,7 @@ struct DashboardPage {
     cause_names: [&'static str; 5],
     cause_tables: Vec<(&'static str, Vec<CauseLine>)>,
     expected_min: u32,
+    expected_max: u32,
     holds: Vec<HoldRow>,
     tier1_enabled: bool,
     tier1_settings: String,
@@ -151,7 +152,7 @@ async fn page(
     let auto_accepted = d.tier1.iter().map(|t| t.auto_accepted).sum();
     let tier1 = rows::tier1(d.tier1);
     let (gates, rejection_summary, rejection_warning) = rows::gates(&d.submissions);
-    let annotators = rows::annotators(&d.submissions);
+    let annotators = rows::annotators(&d.submissions, d.protocol.expected_secs.max);
     let (sizes, slots, t1) = (d.sizes, d.slots, protocol.tier1);
     let export = d.exports.map(|exports| exports::section(d.readiness, exports));
     let page = DashboardPage {
@@ -182,6 +183,7 @@ async fn page(
             ("Operator", d.causes.1.iter().map(CauseLine::of).collect()),
         ],
         expected_min: protocol.expected_secs.min,
+        expected_max: protocol.expected_secs.max,
         holds,
         tier1_enabled: t1.enabled,
         tier1_settings: format!(

@@ -71,6 +71,10 @@ pub(super) struct AnnotatorRow {
     pub(super) rejected: usize,
     pub(super) by_gate: String,
     pub(super) median_active: String,
+    /// Episodes per active hour at the median time.
+    pub(super) per_hour: String,
+    /// Under 80% of the throughput the protocol's expected time allows: ambiguity or fatigue.
+    pub(super) slow: bool,
 }
 
 fn cells(b: &agreement::BatchAgreement, history: Option<&BatchHistory>, ship: f64, reconcile: f64) -> Vec<Cell> {
@@ -237,7 +241,9 @@ pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
 }
 
 /// Per annotator: submits, rejections by gate, median active time.
-pub(super) fn annotators(subs: &[SubmissionRow]) -> Vec<AnnotatorRow> {
+/// Per annotator: submits, rejections by gate, median active time, and throughput against
+/// `expected_max_secs` (the protocol's longest expected time per episode).
+pub(super) fn annotators(subs: &[SubmissionRow], expected_max_secs: u32) -> Vec<AnnotatorRow> {
     let mut per: BTreeMap<String, Tally> = BTreeMap::new();
     for s in subs {
         let e = per.entry(s.username.clone()).or_default();
@@ -254,7 +260,11 @@ pub(super) fn annotators(subs: &[SubmissionRow]) -> Vec<AnnotatorRow> {
         .map(|(name, (submits, rejected, by, mut active))| {
             active.sort_unstable();
             let median = active.get(active.len() / 2).copied().unwrap_or(0);
+            let rate = (median > 0).then(|| 3_600_000.0 / median as f64);
+            let expected = 3_600.0 / f64::from(expected_max_secs.max(1));
             AnnotatorRow {
+                per_hour: rate.map_or_else(|| "–".into(), |r| format!("{r:.0}/h")),
+                slow: rate.is_some_and(|r| r < 0.8 * expected),
                 name,
                 submits,
                 rejected,
@@ -309,11 +319,17 @@ mod tests {
         subs.push(sub("bob", Some("speed_run"), 0));
         subs.push(sub("bob", Some("speed_run"), 0));
         assert!(gates(&subs).2, "3 of 12 (25%) is above the band");
-        let people = annotators(&subs);
+        let people = annotators(&subs, 60);
         assert_eq!(people[1].name, "bob");
         assert_eq!((people[1].submits, people[1].rejected), (3, 3));
         assert_eq!(people[1].by_gate, "speed_run ×2, view_coverage ×1");
         assert_eq!(people[0].median_active, "4 s", "median of 0–8 s");
+        // 4 s a piece is 900/h, far above the 60/h that 60 s allow: not slow.
+        assert_eq!((people[0].per_hour.as_str(), people[0].slow), ("900/h", false));
+        let slow = annotators(&[sub("cat", None, 100_000)], 60);
+        assert_eq!((slow[0].per_hour.as_str(), slow[0].slow), ("36/h", true), "100 s each: 36/h < 80% of 60/h");
+        let fine = annotators(&[sub("dan", None, 70_000)], 60);
+        assert!(!fine[0].slow, "70 s each: 51/h ≥ 48/h");
     }
 
     #[test]
