@@ -150,6 +150,11 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   await page.waitForSelector("#save-state[data-rejected]");
   assert.equal(await page.locator("#submit-errors li[data-gate=view_coverage]").count(), 1);
   await screenshot(page, "annotate-rejected");
+  // A change after the verdict: the reasons may be fixed, so the box no longer lists them.
+  await press(page, "x");
+  await press(page, "s");
+  assert.match(await page.textContent("#submit-errors") ?? "", /Changed since the quality gates' verdict/);
+  assert.equal(await page.locator("#submit-errors li[data-gate]").count(), 0);
   // Watch it from the start (every frame of every camera is painted), take the time the
   // protocol expects (60% of 30 s), and submit again.
   await press(page, "Home");

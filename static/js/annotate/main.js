@@ -207,8 +207,17 @@ async function boot() {
 
   // ----- submit -----
   const errors = $("submit-errors");
+  // A rejection describes the record it judged: once the annotator changes it, the reasons
+  // may be fixed, so the box says so instead of standing there stale.
+  store.subscribe((c) => {
+    if (!c.docChanged || errors.hidden || !errors.dataset.rejection) return;
+    delete errors.dataset.rejection;
+    errors.className = "alert warn";
+    errors.textContent = "Changed since the quality gates' verdict: submit again to have them check it.";
+  });
   /** Shows the reasons a submit was rejected by the quality gates. @param {any[]} gates */
   function showRejection(gates) {
+    errors.dataset.rejection = "true";
     errors.hidden = false;
     errors.className = "alert error";
     errors.replaceChildren("Not accepted yet — the quality gates found:");
