@@ -86,23 +86,27 @@ test("trim moves a start or an end to the playhead, never past a neighbour", () 
   assert.equal(store.canUndo, before);
 });
 
-test("moveBoundary snaps to frames and stays between the neighbours and inside the episode", () => {
+test("moveBoundary snaps to frames, moves a shared boundary for both segments, stays inside the episode", () => {
   const { store } = setup();
   phaseAt(store, 0, "reach");
   phaseAt(store, 20, "grasp");
   phaseAt(store, 40, "transport");
-  const grasp = store.doc.segments[1];
+  const [, grasp, transport] = store.doc.segments;
+  // reach ends where grasp starts: the cut between them moves for both, no gap opens.
   store.dispatch({ type: "moveBoundary", segment: grasp, edge: "start", frame: 12.6, record: true });
-  assert.deepEqual(segs(store)[1], ["grasp", 20, 40], "reach ends at 20: grasp cannot start before it");
-  store.dispatch({ type: "moveBoundary", segment: grasp, edge: "start", frame: 33.4, record: true });
-  assert.deepEqual(segs(store)[1], ["grasp", 33, 40]);
+  assert.deepEqual(segs(store), [["reach", 0, 13], ["grasp", 13, 40], ["transport", 40, 90]]);
   store.dispatch({ type: "moveBoundary", segment: grasp, edge: "start", frame: 70, record: true });
-  assert.deepEqual(segs(store)[1], ["grasp", 39, 40], "a segment keeps at least one frame");
+  assert.deepEqual(segs(store).slice(0, 2), [["reach", 0, 39], ["grasp", 39, 40]], "a segment keeps at least one frame");
   store.dispatch({ type: "moveBoundary", segment: grasp, edge: "end", frame: 55, record: true });
-  assert.deepEqual(segs(store)[1], ["grasp", 39, 40], "transport starts at 40");
-  const transport = store.doc.segments[2];
+  assert.deepEqual(segs(store).slice(1), [["grasp", 39, 55], ["transport", 55, 90]], "the end drags transport's start");
+  store.dispatch({ type: "moveBoundary", segment: grasp, edge: "start", frame: -5, record: true });
+  assert.deepEqual(segs(store)[0], ["reach", 0, 1], "reach keeps one frame");
   store.dispatch({ type: "moveBoundary", segment: transport, edge: "end", frame: 500, record: true });
-  assert.deepEqual(segs(store)[2], ["transport", 40, 90], "the episode ends at 90");
+  assert.deepEqual(segs(store)[2], ["transport", 55, 90], "the episode ends at 90");
+  // Where segments do not touch, an edge moves alone, between its neighbours.
+  store.dispatch({ type: "moveBoundary", segment: transport, edge: "end", frame: 70, record: true });
+  store.dispatch({ type: "moveBoundary", segment: transport, edge: "end", frame: 120, record: true });
+  assert.deepEqual(segs(store)[2], ["transport", 55, 90]);
 });
 
 test("a drag is one undo step: its first move records, the later ones join it", () => {
@@ -113,7 +117,7 @@ test("a drag is one undo step: its first move records, the later ones join it", 
   for (const [k, first] of [[15, true], [12, false], [10, false]]) {
     store.dispatch({ type: "moveBoundary", segment: reach, edge: "end", frame: /** @type {number} */ (k), record: /** @type {boolean} */ (first) });
   }
-  assert.deepEqual(segs(store), [["reach", 0, 10], ["grasp", 20, 90]]);
+  assert.deepEqual(segs(store), [["reach", 0, 10], ["grasp", 10, 90]], "the shared boundary moved for both");
   store.dispatch({ type: "undo" });
   assert.deepEqual(segs(store), [["reach", 0, 20], ["grasp", 20, 90]], "one undo reverts the whole drag");
   store.dispatch({ type: "undo" });

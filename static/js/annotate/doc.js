@@ -168,7 +168,20 @@ export function trim(doc, at, edge) {
  */
 export function moveBoundary(doc, frames, seg, edge, k) {
   const mine = doc.segments.find((s) => s === seg);
-  return mine ? setEdge(doc, frames, mine, edge, Math.round(k)) : false;
+  if (!mine) return false;
+  // A boundary two segments share (one ends where the next starts) moves for both, as one
+  // cut between them; a drag must not open a gap. Each keeps at least one frame.
+  const ln = lane(doc, mine.arm);
+  const i = ln.indexOf(mine);
+  const [left, right] = edge === "end" ? [mine, ln[i + 1]] : [ln[i - 1], mine];
+  if (left && right && left.end_frame === right.start_frame) {
+    const v = Math.max(left.start_frame + 1, Math.min(Math.round(k), right.end_frame - 1));
+    if (v === left.end_frame) return false;
+    left.end_frame = v;
+    right.start_frame = v;
+    return true;
+  }
+  return setEdge(doc, frames, mine, edge, Math.round(k));
 }
 
 /**
