@@ -1,7 +1,7 @@
 // Unit tests (node --test, no browser) for the timeline's window arithmetic.
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { zoomWindow, panWindow } from "../../static/js/annotate/timeline.js";
+import { zoomWindow, panWindow, thumbPlan } from "../../static/js/annotate/timeline.js";
 
 const close = (/** @type {number} */ a, /** @type {number} */ b) => Math.abs(a - b) < 1e-9;
 
@@ -22,4 +22,22 @@ test("pan keeps the span and stops at the episode's ends", () => {
   assert.deepEqual(panWindow({ min: 10, max: 30 }, 5, 90), { min: 15, max: 35 });
   assert.deepEqual(panWindow({ min: 10, max: 30 }, -50, 90), { min: 0, max: 20 });
   assert.deepEqual(panWindow({ min: 10, max: 30 }, 500, 90), { min: 70, max: 90 });
+});
+
+test("the filmstrip asks for every thumbnail its view shows, short episodes included", () => {
+  // Frames the drawing loop shows: from the step-aligned start to the view's end.
+  const shown = (/** @type {number} */ v0, /** @type {number} */ v1, /** @type {number} */ step) => {
+    const out = [];
+    for (let k = Math.floor(v0 / step) * step; k < v1; k += step) out.push(k);
+    return out;
+  };
+  for (const [frames, width] of [[45, 1150], [29, 1000], [90, 1200], [600, 1400], [5000, 900], [3, 800]]) {
+    for (const [v0, v1] of [[0, frames], [Math.floor(frames / 3), frames], [0, Math.max(2, Math.floor(frames / 2))]]) {
+      const { first, step, count } = thumbPlan(v0, v1, frames, width);
+      const fetched = new Set(Array.from({ length: count }, (_, i) => first + i * step));
+      const missing = shown(v0, v1, step).filter((k) => k < frames && !fetched.has(k));
+      assert.deepEqual(missing, [], `${frames} frames at ${width} px, view ${v0}–${v1}`);
+      assert.ok(count <= 1024);
+    }
+  }
 });

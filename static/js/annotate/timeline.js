@@ -48,6 +48,26 @@ export function panWindow(view, shift, frames) {
   return { min, max: min + span };
 }
 
+/**
+ * Which thumbnails the filmstrip of view [v0, v1) needs at `width` px: every `step`-th frame
+ * from `first`, `count` of them, enough to reach the view's end (or the episode's). One
+ * thumbnail per ~64 px; the count follows from the step, so a step rounded down still covers
+ * the whole view (it used to fetch one per 64 px and leave the right end of short episodes
+ * empty).
+ * @param {number} v0
+ * @param {number} v1
+ * @param {number} frames
+ * @param {number} width
+ */
+export function thumbPlan(v0, v1, frames, width) {
+  const want = Math.max(1, Math.floor(width / 64));
+  const step = Math.max(1, Math.floor((v1 - v0) / want));
+  const first = Math.max(0, Math.floor(v0 / step) * step);
+  const end = Math.min(frames, v1 + step);
+  const count = Math.min(1024, Math.max(1, Math.ceil((end - first) / step)));
+  return { first, step, count };
+}
+
 export class Timeline {
   /**
    * @param {HTMLCanvasElement} canvas
@@ -216,10 +236,7 @@ export class Timeline {
 
   /** Loads the filmstrip thumbnails the current view needs. */
   loadThumbs() {
-    const w = this.width ?? 800;
-    const want = Math.max(1, Math.floor(w / 64));
-    const step = Math.max(1, Math.floor((this.v1 - this.v0) / want));
-    const first = Math.max(0, Math.floor(this.v0 / step) * step);
+    const { first, step, count } = thumbPlan(this.v0, this.v1, this.frames, this.width ?? 800);
     const key = `${first}/${step}`;
     if (this.thumbRequests.has(key)) return step;
     const needed = [];
@@ -227,7 +244,7 @@ export class Timeline {
     if (needed.length === 0) return step;
     this.thumbRequests.add(key);
     const camera = this.episode.reference_camera;
-    fetchFrames(this.episode.id, camera, first, Math.min(1024, want + 2), "thumbnails", step)
+    fetchFrames(this.episode.id, camera, first, count, "thumbnails", step)
       .then((blobs) => Promise.all(blobs.map((b) => createImageBitmap(b))))
       .then((bms) => {
         bms.forEach((bm, i) => this.thumbs.set(first + i * step, bm));
