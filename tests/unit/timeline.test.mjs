@@ -1,7 +1,7 @@
 // Unit tests (node --test, no browser) for the timeline's window arithmetic.
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { zoomWindow, panWindow, thumbPlan } from "../../static/js/annotate/timeline.js";
+import { zoomWindow, panWindow, thumbPlan, eventLabels } from "../../static/js/annotate/timeline.js";
 
 const close = (/** @type {number} */ a, /** @type {number} */ b) => Math.abs(a - b) < 1e-9;
 
@@ -39,5 +39,29 @@ test("the filmstrip asks for every thumbnail its view shows, short episodes incl
       assert.deepEqual(missing, [], `${frames} frames at ${width} px, view ${v0}–${v1}`);
       assert.ok(count <= 1024);
     }
+  }
+});
+
+test("event labels never overlap: full, else short, else none", () => {
+  const ev = (/** @type {string} */ type, /** @type {number} */ frame) => ({ type, frame, arm: null });
+  const measure = (/** @type {string} */ t) => t.length * 6;
+  const xOf = (/** @type {number} */ f) => f * 10;
+  // Far apart: full labels. "first contact 0" is 15 characters, 90 px.
+  assert.deepEqual(eventLabels([ev("first_contact", 0), ev("release", 40)], xOf, measure), ["first contact 0", "release 40"]);
+  // Close: the first gets its short label, a third right after gets none.
+  const close = eventLabels([ev("first_contact", 10), ev("stable_grasp", 16), ev("release", 17)], xOf, measure);
+  assert.deepEqual(close, ["C 10", null, "release 17"], "the short label is the event's key");
+  // Whatever the spacing, drawn labels never overlap one another or the next marker.
+  for (let gap = 1; gap < 30; gap++) {
+    const evs = [ev("first_contact", 5), ev("stable_grasp", 5 + gap), ev("release", 5 + 2 * gap)];
+    const labels = eventLabels(evs, xOf, measure);
+    let end = -Infinity;
+    labels.forEach((l, i) => {
+      if (!l) return;
+      const x = xOf(evs[i].frame) + 8;
+      assert.ok(x >= end, `gap ${gap}: label ${i} overlaps the one before`);
+      end = x + measure(l);
+      if (i + 1 < evs.length) assert.ok(end <= xOf(evs[i + 1].frame) - 6, `gap ${gap}: label ${i} runs into the next marker`);
+    });
   }
 });

@@ -68,6 +68,38 @@ export function thumbPlan(v0, v1, frames, width) {
   return { first, step, count };
 }
 
+/** @type {Record<string, string>} */
+const SHORT_EVENT = { first_contact: "C", stable_grasp: "G", release: "R" };
+
+/**
+ * The event labels that fit on one row without overlapping: each event (in frame order) gets
+ * its full label right of its marker, else a short one ("C 27", its key), else none (its marker and the
+ * side list still show it).
+ * @param {ReadonlyArray<{type: string, frame: number, arm: string | null}>} events  in frame order
+ * @param {(frame: number) => number} xOf  the marker's x
+ * @param {(text: string) => number} measure  a label's width, px
+ * @returns {(string | null)[]}  per event, the label drawn
+ */
+export function eventLabels(events, xOf, measure) {
+  let free = -Infinity;
+  return events.map((ev) => {
+    const x = xOf(ev.frame) + 8;
+    const arm = ev.arm ? " " + ev.arm[0] : "";
+    const full = `${ev.type.replace("_", " ")} ${ev.frame}${arm}`;
+    // The short label is the event's key (C, G, R), which the annotator already knows.
+    const key = SHORT_EVENT[ev.type] ?? ev.type[0].toUpperCase();
+    const short = `${key} ${ev.frame}${arm}`;
+    const next = xOf(events[events.indexOf(ev) + 1]?.frame ?? Infinity) - 6;
+    for (const text of [full, short]) {
+      if (x >= free && x + measure(text) <= next) {
+        free = x + measure(text) + 4;
+        return text;
+      }
+    }
+    return null;
+  });
+}
+
 export class Timeline {
   /**
    * @param {HTMLCanvasElement} canvas
@@ -330,7 +362,9 @@ export class Timeline {
     });
     // Events.
     const et = this.eventsTop();
-    for (const ev of this.store.doc.events) {
+    const evs = this.store.doc.events;
+    const labels = eventLabels(evs, (f) => this.x(f + 0.5), (t) => ctx.measureText(t).width);
+    for (const [i, ev] of evs.entries()) {
       const x = this.x(ev.frame + 0.5);
       if (x < -10 || x > w + 10) continue;
       ctx.fillStyle = ev.type === "first_contact" ? "#d62728" : ev.type === "stable_grasp" ? "#2ca02c" : "#1f77b4";
@@ -341,7 +375,8 @@ export class Timeline {
       ctx.closePath();
       ctx.fill();
       ctx.fillStyle = "#223";
-      ctx.fillText(`${ev.type.replace("_", " ")} ${ev.frame}${ev.arm ? " " + ev.arm[0] : ""}`, x + 8, et + 12);
+      const label = labels[i];
+      if (label) ctx.fillText(label, x + 8, et + 12);
     }
     // Playhead: the cell of the current frame, and its number.
     const k = this.store.frame;
