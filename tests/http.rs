@@ -100,6 +100,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/reconciliation", "get"),
         ("/api/v1/projects/{id}/prelabels", "post"),
         ("/api/v1/reconciliation/{id}/resolve", "post"),
+        ("/api/v1/reconciliation/{id}/send-back", "post"),
         ("/api/v1/assignments/{id}", "get"),
         ("/api/v1/assignments/{id}/draft", "put"),
         ("/api/v1/assignments/{id}/heartbeat", "post"),

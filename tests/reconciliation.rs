@@ -277,3 +277,85 @@ async fn a_reconcile_band_batch_without_items_is_explained_on_the_queue() {
     );
     assert!(html.contains("all agree (κ undefined)") && !html.contains("undefined (raw"), "{html}");
 }
+
+/// Send-back: a reviewer returns one annotation to its annotator with a comment; it is
+/// withdrawn, the annotator's assignment is in progress again with the record as its draft and
+/// the comment on their queue and page, the item closes, and after the new submit the batch's
+/// re-measure opens it again if the two still disagree. Every backend.
+#[tokio::test]
+async fn a_reviewer_sends_an_annotation_back_with_a_comment() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (p, [ann, bob, _]) = team(&app).await;
+        let ids = common::insert_episodes(&store, p.id, "b", 1, 30).await;
+        flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &[[(true, 90), (true, 30)]], record, 1).await;
+        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
+        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
+        let remeasure =
+            || cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol);
+        remeasure().await.expect("re-measure");
+        let reviewer = app.login("rev").await;
+        let queue = format!("/api/v1/reconciliation?project={}", p.id);
+        let item = app.get(&queue, &reviewer).await.json()[0]["id"].as_i64().expect("an item");
+        let url = format!("/api/v1/reconciliation/{item}/send-back");
+        let r = app.post(&url, &reviewer, json!({"annotator": "cat", "comment": "look again"})).await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("annotator")), "{backend}");
+        let r = app.post(&url, &reviewer, json!({"annotator": "bob", "comment": " "})).await;
+        assert_eq!(r.json()["error"]["field"], "comment", "{backend}");
+        assert_eq!(
+            app.post(&url, &app.login("ann").await, json!({"annotator": "bob", "comment": "x"})).await.status,
+            403
+        );
+        let r = app
+            .post(&url, &reviewer, json!({"annotator": "bob", "comment": "the cube ends on the tray: check the score"}))
+            .await;
+        assert_eq!(r.status, 204, "{backend}: {}", r.text());
+        assert_eq!(app.get(&queue, &reviewer).await.json(), json!([]), "{backend}: the item closed");
+        assert_eq!(app.post(&url, &reviewer, json!({"annotator": "bob", "comment": "again"})).await.status, 404);
+
+        // Bob's assignment is in progress again, his record the draft, the comment shown.
+        let bob_auth = app.login("bob").await;
+        let mine = app.get(&format!("/api/v1/me/assignments?project={}", p.id), &bob_auth).await.json();
+        let id = mine[0]["id"].as_i64().expect("bob's assignment");
+        let v = app.get(&format!("/api/v1/assignments/{id}"), &bob_auth).await.json();
+        assert_eq!(v["assignment"]["status"], "in_progress", "{backend}");
+        assert_eq!((&v["annotation"], &v["draft"]["form"]["score"]), (&Value::Null, &json!(30)), "{backend}");
+        assert_eq!(v["returned"]["comment"], "the cube ends on the tray: check the score", "{backend}");
+        assert_eq!(v["returned"]["reviewer"], "rev", "{backend}");
+        let html = app.get(&format!("/projects/{}/queue", p.id), &bob_auth).await.text();
+        assert!(html.contains("sent back by rev: the cube ends on the tray: check the score"), "{backend}: {html}");
+        // Withdrawn: the agreement no longer counts it.
+        let ag = app.get(&format!("/api/v1/projects/{}/agreement", p.id), &reviewer).await.json();
+        assert_eq!(ag["batches"][0]["episodes"], 1, "{backend}: {ag}");
+        assert_eq!(store.project_annotations(p.id).await.expect("annotations").len(), 1, "{backend}");
+
+        // Bob keeps 30: after his new submit the two still disagree, and the item is back.
+        let a = store.assignment(id).await.expect("assignment");
+        store.submit(&a, &record(true, 30).to_string(), true, "[]", 1, 0).await.expect("submit");
+        remeasure().await.expect("re-measure");
+        assert_eq!(app.get(&queue, &reviewer).await.json().as_array().map(Vec::len), Some(1), "{backend}");
+        let v = app.get(&format!("/api/v1/assignments/{id}"), &bob_auth).await.json();
+        assert_eq!(v["returned"], Value::Null, "{backend}: answered");
+        // The reviewer's page sends one back too, and lands on the queue when none is left.
+        let item = app.get(&queue, &reviewer).await.json()[0]["id"].as_i64().expect("the reopened item");
+        let html = app.get(&format!("/reconcile/{item}"), &reviewer).await.text();
+        assert!(
+            html.contains(r#"<form method="post" action="/reconcile/"#) && html.contains("id=\"send-back\""),
+            "{backend}"
+        );
+        let form = b"annotator=ann&comment=check+the+grasp+phase".to_vec();
+        let r = app
+            .raw(
+                Method::POST,
+                &format!("/reconcile/{item}/send-back"),
+                &reviewer,
+                Some(form),
+                "application/x-www-form-urlencoded",
+            )
+            .await;
+        assert_eq!(r.status, 303, "{backend}: {}", r.text());
+        assert_eq!(r.header("location"), Some(&*format!("/projects/{}/reconcile?notice=sent_back", p.id)), "{backend}");
+    }
+}

@@ -25,6 +25,7 @@ mod projects;
 mod protocols;
 mod reconciliation;
 mod routes;
+mod send_backs;
 mod sessions;
 mod skips;
 
@@ -44,6 +45,7 @@ pub use projects::ProjectAccess;
 pub use protocols::{CurrentProtocol, ProtocolNote, ProtocolVersion};
 pub use reconciliation::{EpisodeAnnotation, Reconciliation};
 pub use routes::{BatchTier1, EpisodeRoute, OpenSlots};
+pub use send_backs::SendBack;
 pub use sessions::{LoginFailures, SessionRecord};
 pub use skips::SkippedEpisode;
 

@@ -84,6 +84,15 @@ pub const REOPEN_NOTE: TextRule = TextRule {
     message: "say what the protocol revision changed: 1 to 4000 characters, not blank",
 };
 
+/// What a reviewer asks of the annotator they send an annotation back to.
+pub const SEND_BACK_COMMENT: TextRule = TextRule {
+    field: "comment",
+    max_chars: 2000,
+    required: true,
+    single_line: false,
+    message: "say what to look at again: 1 to 2000 characters, not blank",
+};
+
 /// Why an annotator skips an episode.
 pub const SKIP_REASON: TextRule = TextRule {
     field: "reason",

@@ -174,3 +174,39 @@ pub async fn resolve(state: &AppState, user: &CurrentUser, id: i64, res: Resolut
     tracing::info!(item = id, episode = r.episode_id, by = %user.user.username, "reconciled");
     item(state, resolved).await
 }
+
+/// A reviewer's send-back: whose annotation, and what to look at again.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SendBackRequest {
+    /// The login name of the annotator whose annotation goes back (one of the item's two).
+    #[schema(min_length = 1, max_length = 64, pattern = r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
+    pub annotator: String,
+    /// What to look at again, 1–2000 characters, not blank.
+    #[schema(
+        max_length = 2000,
+        pattern = r"[^\u0009-\u000d\u0020\u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+    )]
+    pub comment: String,
+}
+
+/// Sends one of an open item's annotations back to its annotator with a comment (reviewers):
+/// the annotation is withdrawn, their assignment is in progress again with the record as its
+/// draft, the item closes; it reopens after the resubmission if the two still disagree.
+pub async fn send_back(state: &AppState, user: &CurrentUser, id: i64, req: &SendBackRequest) -> Result<i64> {
+    let (r, project) = load(state, user, id).await?;
+    if r.status != crate::domain::status::ItemStatus::Open {
+        return Err(Error::Conflict("the item is resolved; nothing to send back".into()));
+    }
+    let comment = crate::domain::text::SEND_BACK_COMMENT.check(&req.comment)?;
+    let who = state
+        .store
+        .episode_annotations(r.episode_id)
+        .await?
+        .into_iter()
+        .find(|a| a.username == req.annotator)
+        .ok_or_else(|| Error::invalid("annotator", format!("{:?} has no annotation in this item", req.annotator)))?;
+    state.store.send_back(id, r.episode_id, who.user_id, user.user.id, comment, state.clock.now_ms()).await?;
+    tracing::info!(item = id, episode = r.episode_id, to = %req.annotator, by = %user.user.username, "annotation sent back");
+    Ok(project.id)
+}

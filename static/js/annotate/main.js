@@ -291,6 +291,11 @@ async function boot() {
     }
   }
   if (view.rejection) showRejection(view.rejection);
+  if (view.returned) {
+    const note = $("returned-note");
+    note.hidden = false;
+    note.textContent = `Sent back by ${view.returned.reviewer ?? "a reviewer"}: ${view.returned.comment}`;
+  }
   // ----- flag and skip -----
   const skipDialog = /** @type {HTMLDialogElement} */ ($("skip-dialog"));
   const skipForm = /** @type {HTMLFormElement} */ ($("skip-form"));

@@ -43,6 +43,8 @@ pub struct AssignmentView {
     pub coverage: f64,
     /// The gates of the latest submit when it was rejected (the reasons to show).
     pub rejection: Option<Vec<Gate>>,
+    /// A reviewer sent the annotation back: their comment (until it is submitted again).
+    pub returned: Option<crate::db::SendBack>,
 }
 
 fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, Error> {
@@ -68,7 +70,22 @@ async fn view_of(
         }
         _ => None,
     };
-    Ok(AssignmentView { assignment: a, draft, annotation, protocol, protocol_version, views, coverage, rejection })
+    let returned = if a.status == AssignmentStatus::InProgress {
+        state.store.open_send_backs(a.user_id, a.project_id).await?.into_iter().find(|s| s.assignment_id == a.id)
+    } else {
+        None
+    };
+    Ok(AssignmentView {
+        assignment: a,
+        draft,
+        annotation,
+        protocol,
+        protocol_version,
+        views,
+        coverage,
+        rejection,
+        returned,
+    })
 }
 
 /// Hands the caller their next assignment in the project: the one in progress, else a new

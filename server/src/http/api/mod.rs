@@ -55,6 +55,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/prelabels", post(prelabels::import))
         .route("/api/v1/reconciliation", get(reconciliation::list))
         .route("/api/v1/reconciliation/{id}/resolve", post(reconciliation::resolve))
+        .route("/api/v1/reconciliation/{id}/send-back", post(reconciliation::send_back))
         .route("/api/v1/projects/{id}/next", post(assignments::next))
         .route("/api/v1/assignments/{id}", get(assignments::show))
         .route("/api/v1/assignments/{id}/draft", put(assignments::draft))

@@ -26,7 +26,7 @@ use utoipa::{Modify, OpenApi};
         projects::list, projects::create, projects::show, projects::members, projects::add_member,
         projects::remove_member,
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
-        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, prelabels::import,
+        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine, skips::skip, skips::list, skips::return_to_pool,
         exports::create, exports::list, exports::show, exports::download,

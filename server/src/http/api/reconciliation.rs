@@ -7,7 +7,7 @@ use crate::http::IdPath;
 use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::state::AppState;
-use crate::workflow::reconcile::{self, Item, Resolution};
+use crate::workflow::reconcile::{self, Item, Resolution, SendBackRequest};
 use axum::Json;
 use axum::extract::{Query, State};
 use serde::Deserialize;
@@ -45,4 +45,22 @@ pub async fn resolve(
     ApiJson(res): ApiJson<Resolution>,
 ) -> Result<Json<Item>, Error> {
     Ok(Json(reconcile::resolve(&state, &user, id, res).await?))
+}
+
+/// Sends one of an open item's two annotations back to its annotator with a comment
+/// (reviewers): the annotation is withdrawn, their assignment is in progress again with the
+/// record as its draft, and the item closes; it reopens after the resubmission if the two still
+/// disagree.
+#[utoipa::path(post, path = "/api/v1/reconciliation/{id}/send-back", tag = "reconciliation", request_body = SendBackRequest,
+    params(("id" = i64, Path, description = "Item id")),
+    responses((status = 204, description = "Sent back"), (status = 403, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 409, description = "The item is resolved", body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn send_back(
+    State(state): State<AppState>,
+    user: CurrentUser,
+    IdPath(id): IdPath,
+    ApiJson(body): ApiJson<SendBackRequest>,
+) -> Result<axum::http::StatusCode, Error> {
+    reconcile::send_back(&state, &user, id, &body).await?;
+    Ok(axum::http::StatusCode::NO_CONTENT)
 }

@@ -20,6 +20,8 @@ struct Row {
     source: String,
     batch: String,
     when: String,
+    /// A reviewer sent it back: who and what to look at.
+    returned: Option<String>,
 }
 
 #[derive(Template)]
@@ -60,11 +62,16 @@ async fn queue_page(
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
     let mine = state.store.user_assignments(user.user.id, Some(id)).await?;
+    let sent_back = state.store.open_send_backs(user.user.id, id).await?;
     let row = |a: &crate::db::AssignmentListed, ms: i64| Row {
         id: a.assignment.id,
         source: a.source_name.clone(),
         batch: a.batch.clone(),
         when: super::fmt_ms(ms),
+        returned: sent_back
+            .iter()
+            .find(|s| s.assignment_id == a.assignment.id)
+            .map(|s| format!("sent back by {}: {}", s.reviewer.as_deref().unwrap_or("a reviewer"), s.comment)),
     };
     let drafts = mine
         .iter()

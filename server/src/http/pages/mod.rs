@@ -51,6 +51,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/skipped", get(skipped::show))
         .route("/projects/{id}/skipped/{episode}/return", post(skipped::return_to_pool))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
+        .route("/reconcile/{id}/send-back", post(reconcile::send_back))
         .route("/projects/{id}/next", post(annotate::next))
         .route("/annotate/{id}", get(annotate::annotate))
         .route("/account", get(account::show))

@@ -20,6 +20,7 @@ use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::Response;
+use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 
 struct Row {
@@ -75,7 +76,11 @@ pub async fn list(
             status: r.status.as_str().to_owned(),
         });
     }
-    let notice = (q.notice == "resolved").then_some("Saved: the final record is kept with your rationale.");
+    let notice = match q.notice.as_str() {
+        "resolved" => Some("Saved: the final record is kept with your rationale."),
+        "sent_back" => Some("Sent back: the annotator sees your comment on their queue and page."),
+        _ => None,
+    };
     let compared = state.store.compared_episodes(id).await?;
     let quiet = quiet_batches(&state, &project, &items).await?;
     Ok(render(
@@ -406,6 +411,37 @@ pub async fn resolve(
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
             refused(status, e.public_message()).await
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// The send-back form.
+#[derive(Deserialize)]
+pub struct SendBackForm {
+    annotator: String,
+    comment: String,
+}
+
+/// `POST /reconcile/{item}/send-back`: returns one annotation to its annotator; on to the
+/// next open item, or the queue.
+pub async fn send_back(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    ApiForm(f): ApiForm<SendBackForm>,
+) -> Result<Response, PageError> {
+    let req = reconcile::SendBackRequest { annotator: f.annotator, comment: f.comment };
+    match reconcile::send_back(&state, &user, id, &req).await {
+        Ok(project) => {
+            match state.store.reconciliations(project).await?.iter().find(|r| r.status == ItemStatus::Open) {
+                Some(next) => Ok(see_other(&format!("/reconcile/{}?notice=sent_back", next.id))),
+                None => Ok(see_other(&format!("/projects/{project}/reconcile?notice=sent_back"))),
+            }
+        }
+        Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
+            let (status, _) = e.status_and_code();
+            item_page(&state, &user, id, status, Some(e.public_message()), None, None).await
         }
         Err(e) => Err(e.into()),
     }
