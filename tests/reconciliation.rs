@@ -17,6 +17,17 @@ fn record(success: bool, score: i64) -> Value {
     )
 }
 
+/// What an accepted submit does after storing: re-measure the episode's batch under the
+/// current protocol (the queue is synced there, never on a read).
+async fn remeasure(app: &TestApp, project: &cairn::domain::Project, episode: i64) {
+    let store = &app.state.store;
+    let batch = store.episode(episode).await.expect("episode").episode.batch_id;
+    let current = store.current_protocol(project.id, project.task_type, 0).await.expect("protocol");
+    cairn::workflow::submit::remeasure(&app.state, project.id, batch, current.version, &current.protocol)
+        .await
+        .expect("re-measure");
+}
+
 /// Project P with annotators ann and bob and reviewer rev as members.
 async fn team(app: &TestApp) -> (cairn::domain::Project, [cairn::domain::User; 3]) {
     let users = [
@@ -48,11 +59,7 @@ async fn disagreements_open_items_that_reviewers_resolve_once() {
         assert_eq!(app.get(&url, &reviewer).await.json(), json!([]), "{backend}: a GET opened items");
         // What an accepted submit does after storing: re-measure the batch (the queue is synced
         // there, never on a read).
-        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
-        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
-        cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
-            .await
-            .expect("re-measure");
+        remeasure(&app, &p, ids[0]).await;
         assert_eq!(app.get(&url, &app.login("ann").await).await.status, 403, "annotators stay blind");
         let items = app.get(&url, &reviewer).await;
         assert_eq!(items.status, 200, "{}", items.text());
@@ -150,11 +157,7 @@ async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_
         let ids = common::insert_episodes(&store, p.id, "b", 2, 30).await;
         let labels = [[(true, 90), (false, 10)], [(true, 90), (true, 30)]];
         flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
-        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
-        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
-        cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
-            .await
-            .expect("re-measure");
+        remeasure(&app, &p, ids[0]).await;
         let items = app.get(&format!("/api/v1/reconciliation?project={}", p.id), &reviewer).await.json();
         let item_of = |e: i64| {
             items
@@ -240,11 +243,7 @@ async fn a_reconcile_band_batch_without_items_is_explained_on_the_queue() {
         [[(true, 90), (true, 78)], [(true, 30), (true, 42)], [(true, 85), (true, 66)], [(true, 50), (true, 64)]];
     let ids = common::insert_episodes(&store, p.id, "noisy", labels.len(), 30).await;
     flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &labels, record, 1).await;
-    let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
-    let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
-    cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol)
-        .await
-        .expect("re-measure");
+    remeasure(&app, &p, ids[0]).await;
     let reviewer = app.login("rev").await;
     let agreement = app.get(&format!("/api/v1/projects/{}/agreement", p.id), &reviewer).await.json();
     let credit = agreement["batches"][0]["types"]
@@ -291,11 +290,7 @@ async fn a_reviewer_sends_an_annotation_back_with_a_comment() {
         let (p, [ann, bob, _]) = team(&app).await;
         let ids = common::insert_episodes(&store, p.id, "b", 1, 30).await;
         flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &[[(true, 90), (true, 30)]], record, 1).await;
-        let batch = store.episode(ids[0]).await.expect("episode").episode.batch_id;
-        let current = store.current_protocol(p.id, p.task_type, 0).await.expect("protocol");
-        let remeasure =
-            || cairn::workflow::submit::remeasure(&app.state, p.id, batch, current.version, &current.protocol);
-        remeasure().await.expect("re-measure");
+        remeasure(&app, &p, ids[0]).await;
         let reviewer = app.login("rev").await;
         let queue = format!("/api/v1/reconciliation?project={}", p.id);
         let item = app.get(&queue, &reviewer).await.json()[0]["id"].as_i64().expect("an item");
@@ -334,7 +329,7 @@ async fn a_reviewer_sends_an_annotation_back_with_a_comment() {
         // Bob keeps 30: after his new submit the two still disagree, and the item is back.
         let a = store.assignment(id).await.expect("assignment");
         store.submit(&a, &record(true, 30).to_string(), true, "[]", 1, 0).await.expect("submit");
-        remeasure().await.expect("re-measure");
+        remeasure(&app, &p, ids[0]).await;
         assert_eq!(app.get(&queue, &reviewer).await.json().as_array().map(Vec::len), Some(1), "{backend}");
         let v = app.get(&format!("/api/v1/assignments/{id}"), &bob_auth).await.json();
         assert_eq!(v["returned"], Value::Null, "{backend}: answered");

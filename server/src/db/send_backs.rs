@@ -83,6 +83,21 @@ impl Store {
         Ok(())
     }
 
+    /// The send-back assignment `assignment_id` has still to answer, if any (it is in progress
+    /// again and was sent back): the newest.
+    pub async fn open_send_back(&self, assignment_id: i64) -> Result<Option<SendBack>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select s.assignment_id, s.comment, u.username as reviewer, s.created_ms from send_backs s \
+                 join assignments a on a.id = s.assignment_id left join users u on u.id = s.reviewer_id \
+                 where s.assignment_id = $1 and a.status = 'in_progress' order by s.id desc limit 1",
+            )
+            .bind(assignment_id)
+            .fetch_optional(pool)
+            .await?
+        }))
+    }
+
     /// The send-backs a user has still to answer in a project (their returned assignments in
     /// progress), newest first.
     pub async fn open_send_backs(&self, user_id: i64, project_id: i64) -> Result<Vec<SendBack>, StoreError> {

@@ -70,11 +70,8 @@ async fn view_of(
         }
         _ => None,
     };
-    let returned = if a.status == AssignmentStatus::InProgress {
-        state.store.open_send_backs(a.user_id, a.project_id).await?.into_iter().find(|s| s.assignment_id == a.id)
-    } else {
-        None
-    };
+    let returned =
+        if a.status == AssignmentStatus::InProgress { state.store.open_send_back(a.id).await? } else { None };
     Ok(AssignmentView {
         assignment: a,
         draft,

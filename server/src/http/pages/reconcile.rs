@@ -404,10 +404,7 @@ pub async fn resolve(
     };
     match reconcile::resolve(&state, &user, id, res).await {
         // On to the next open item of the project, or back to the queue when none is left.
-        Ok(_) => match state.store.reconciliations(project.id).await?.iter().find(|r| r.status == ItemStatus::Open) {
-            Some(next) => Ok(see_other(&format!("/reconcile/{}?notice=resolved", next.id))),
-            None => Ok(see_other(&format!("/projects/{}/reconcile?notice=resolved", project.id))),
-        },
+        Ok(_) => onwards(&state, project.id, "resolved").await,
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
             refused(status, e.public_message()).await
@@ -433,16 +430,20 @@ pub async fn send_back(
 ) -> Result<Response, PageError> {
     let req = reconcile::SendBackRequest { annotator: f.annotator, comment: f.comment };
     match reconcile::send_back(&state, &user, id, &req).await {
-        Ok(project) => {
-            match state.store.reconciliations(project).await?.iter().find(|r| r.status == ItemStatus::Open) {
-                Some(next) => Ok(see_other(&format!("/reconcile/{}?notice=sent_back", next.id))),
-                None => Ok(see_other(&format!("/projects/{project}/reconcile?notice=sent_back"))),
-            }
-        }
+        Ok(project) => onwards(&state, project, "sent_back").await,
         Err(e @ (Error::Invalid { .. } | Error::Conflict(_))) => {
             let (status, _) = e.status_and_code();
             item_page(&state, &user, id, status, Some(e.public_message()), None, None).await
         }
         Err(e) => Err(e.into()),
     }
+}
+
+/// After a decision: on to the project's next open item, or back to the queue when none is
+/// left, with `notice` saying what was done.
+async fn onwards(state: &AppState, project: i64, notice: &str) -> Result<Response, PageError> {
+    Ok(match state.store.reconciliations(project).await?.iter().find(|r| r.status == ItemStatus::Open) {
+        Some(next) => see_other(&format!("/reconcile/{}?notice={notice}", next.id)),
+        None => see_other(&format!("/projects/{project}/reconcile?notice={notice}")),
+    })
 }
