@@ -201,6 +201,28 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         page(Method::GET, format!("/projects/{p}/dashboard"), None, reviewers),
         page(Method::GET, format!("/projects/{q}/dashboard"), None, admin_only),
         page(Method::GET, format!("/projects/{p}/reconcile"), None, reviewers),
+        // Batch review and the episode browser (issue 13): bulk actions for leads (an include
+        // of an episode that is not excluded changes nothing: 200 once allowed); the browser
+        // for reviewers; the ingest page for leads.
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{p}/bulk"),
+            Some(json!({"action": "include", "episode_ids": [ep]})),
+            [404, 403, 403, 200, 200],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/projects/{q}/bulk"),
+            Some(json!({"action": "include", "episode_ids": [eq]})),
+            [404, 404, 404, 404, 200],
+        ),
+        page(Method::GET, format!("/projects/{p}/episodes"), None, reviewers),
+        page(Method::GET, format!("/projects/{q}/episodes"), None, admin_only),
+        page(Method::GET, format!("/projects/{p}/upload"), None, leads),
+        page(Method::GET, format!("/projects/{q}/upload"), None, admin_only),
+        page(Method::GET, format!("/projects/{p}/batches/{bp}/review"), None, leads),
+        page(Method::GET, format!("/projects/{q}/batches/{bq}/review"), None, admin_only),
+        page(Method::POST, format!("/projects/{p}/batches/{bp}/review"), Some(&format!("action=include&episode={ep}")), leads),
         page(Method::GET, format!("/projects/{p}/skipped"), None, leads),
         page(Method::GET, format!("/projects/{q}/skipped"), None, admin_only),
         page(Method::POST, format!("/projects/{p}/skipped/{ep}/return"), Some(""), [404, 403, 403, 404, 404]),

@@ -108,6 +108,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/assignments/{id}/skip", "post"),
         ("/api/v1/projects/{id}/skipped", "get"),
         ("/api/v1/projects/{id}/skipped/{episode_id}/return", "post"),
+        ("/api/v1/projects/{id}/bulk", "post"),
         ("/api/v1/me/assignments", "get"),
         ("/api/v1/projects/{id}/exports", "post"),
         ("/api/v1/projects/{id}/exports", "get"),

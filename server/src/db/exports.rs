@@ -1,6 +1,6 @@
 //! Export jobs: one row per export, from `running` to `done` or `failed`.
 
-use super::{Json, Store, StoreError, with_pool};
+use super::{BeginWrite, Json, Store, StoreError, with_pool};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -83,18 +83,21 @@ impl Store {
         Ok(())
     }
 
-    /// Marks a running export done. `Conflict` when it is no longer running (a restart marked
-    /// it failed meanwhile).
+    /// Marks a running export done, with the episodes it included (the episode browser's
+    /// "exported"), in one transaction. `Conflict` when it is no longer running (a restart
+    /// marked it failed meanwhile).
     pub async fn finish_export(
         &self,
         id: i64,
-        exported: i64,
+        episode_ids: &[i64],
         excluded: &str,
         bytes: i64,
         now_ms: i64,
     ) -> Result<(), StoreError> {
-        let n = with_pool!(self, |pool| {
-            sqlx::query(
+        let exported = i64::try_from(episode_ids.len()).unwrap_or(i64::MAX);
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            let n = sqlx::query(
                 "update exports set state = 'done', done_episodes = $2, total_episodes = $2, exported = $2, \
                  excluded = $3, bytes = $4, finished_ms = $5 where id = $1 and state = 'running'",
             )
@@ -103,13 +106,21 @@ impl Store {
             .bind(excluded)
             .bind(bytes)
             .bind(now_ms)
-            .execute(pool)
+            .execute(&mut *tx)
             .await?
-            .rows_affected()
+            .rows_affected();
+            if n == 0 {
+                return Err(StoreError::Conflict(format!("export {id} is no longer running")));
+            }
+            for &episode in episode_ids {
+                sqlx::query("insert into export_episodes (export_id, episode_id) values ($1, $2)")
+                    .bind(id)
+                    .bind(episode)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            tx.commit().await?;
         });
-        if n == 0 {
-            return Err(StoreError::Conflict(format!("export {id} is no longer running")));
-        }
         Ok(())
     }
 

@@ -6,10 +6,13 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 /// How many annotators an episode takes (aliases `e` episodes, `r` its left-joined route):
-/// none once accepted automatically, one for a spot-check, the overlap (`overlap`, a bind
+/// none while a lead excludes it or once accepted automatically, one for a spot-check, the overlap (`overlap`, a bind
 /// parameter) otherwise — an escalated episode included.
 pub(super) fn capacity_sql(overlap: &str) -> String {
-    format!("(case r.route when 'auto_accepted' then 0 when 'spot_check' then 1 else {overlap} end)")
+    format!(
+        "(case when {} then 0 when r.route = 'auto_accepted' then 0 when r.route = 'spot_check' then 1 else {overlap} end)",
+        super::bulk::EXCLUDED_SQL
+    )
 }
 
 /// Whether the episode `e`'s batch is halted.

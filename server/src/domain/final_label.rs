@@ -59,7 +59,7 @@ pub struct Tolerances {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
 pub struct Exclusion {
     /// `unresolved_disagreement`, `disagreement`, `incomplete`, `not_annotated`,
-    /// `spot_check_pending`, `batch_not_ready` or `below_min_weight`.
+    /// `spot_check_pending`, `batch_not_ready`, `below_min_weight` or `excluded` (by a lead).
     pub code: &'static str,
     /// What exactly.
     pub detail: String,

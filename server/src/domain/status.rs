@@ -193,6 +193,14 @@ text_enum! {
         PrelabelsImported = "prelabels_imported",
         /// An export was started.
         ExportStarted = "export_started",
+        /// A lead accepted episodes on their pre-labels (batch review, a bulk action).
+        EpisodesApproved = "episodes_approved",
+        /// A lead sent episodes to tier 2 (batch review, a bulk action).
+        EpisodesSentToTier2 = "episodes_sent_to_tier2",
+        /// A lead excluded episodes with a reason (batch review, a bulk action).
+        EpisodesExcluded = "episodes_excluded",
+        /// A lead included excluded episodes again (batch review, a bulk action).
+        EpisodesIncluded = "episodes_included",
     }
 }
 

@@ -102,6 +102,15 @@ pub const SKIP_REASON: TextRule = TextRule {
     message: "say why the episode cannot be labelled: 1 to 1000 characters, not blank",
 };
 
+/// Why a lead excludes episodes (batch review).
+pub const EXCLUDE_REASON: TextRule = TextRule {
+    field: "reason",
+    max_chars: 1000,
+    required: true,
+    single_line: false,
+    message: "say why the episodes are excluded: 1 to 1000 characters, not blank",
+};
+
 impl TextRule {
     /// Checks `value` as sent; returns it trimmed (the form it is stored in).
     pub fn check<'a>(&self, value: &'a str) -> Result<&'a str, FieldError> {

@@ -282,8 +282,8 @@ pub fn spawn(state: AppState, plan: Plan, id: i64, who: String) {
                 m.excluded.iter().for_each(|e| *by.entry(e.reason).or_default() += 1);
                 let bytes: u64 = m.files.iter().map(|f| f.bytes).sum();
                 let excluded = serde_json::to_string(&by).unwrap_or_else(|_| "{}".into());
-                let n = i64::try_from(m.episodes.len()).unwrap_or(i64::MAX);
-                state.store.finish_export(id, n, &excluded, i64::try_from(bytes).unwrap_or(i64::MAX), now).await
+                let ids: Vec<i64> = m.episodes.iter().map(|e| e.episode_id).collect();
+                state.store.finish_export(id, &ids, &excluded, i64::try_from(bytes).unwrap_or(i64::MAX), now).await
             }
             Err(reason) => {
                 tracing::warn!(export = id, %reason, "export failed");

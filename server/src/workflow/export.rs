@@ -269,6 +269,7 @@ pub async fn batch_labels(
         state.store.batch_items(batch_id).await?.into_iter().map(|i| (i.episode_id, i)).collect();
     let routes: BTreeMap<i64, crate::db::RouteRow> =
         state.store.batch_routes(batch_id).await?.into_iter().map(|r| (r.episode_id, r)).collect();
+    let excluded: BTreeMap<i64, String> = state.store.batch_exclusions(batch_id).await?.into_iter().collect();
     let p = &plan.protocol;
     let tol = Tolerances { boundary_frames: p.thresholds.boundary_frames, event_frames: p.thresholds.event_frames };
     let mut out = Vec::new();
@@ -325,6 +326,10 @@ pub async fn batch_labels(
             (label, weight)
         });
         let outcome = match outcome {
+            _ if excluded.contains_key(&id) => Err(Exclusion {
+                code: "excluded",
+                detail: format!("excluded by a lead: {}", excluded.get(&id).map_or("", String::as_str)),
+            }),
             Ok((_, w)) if w < plan.options.min_weight => Err(Exclusion {
                 code: "below_min_weight",
                 detail: format!("weight {w} is below {}", plan.options.min_weight),

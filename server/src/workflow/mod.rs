@@ -11,7 +11,9 @@
 //! - [`agreement`], [`history`]: the agreement report and its course over time.
 //! - [`holds`]: halting a batch whose agreement is too low, re-opening it under a revision.
 //! - [`reconcile`]: the reconciliation queue, synced where its inputs change.
-//! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them.
+//! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them; [`bulk`]: a lead's
+//!   bulk actions on selected episodes (approve, tier 2, exclude, include); [`browse`]: the
+//!   episode browser's read model.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
 //! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
@@ -22,6 +24,8 @@
 pub mod accounts;
 pub mod agreement;
 pub mod audit;
+pub mod browse;
+pub mod bulk;
 pub mod dashboard;
 pub mod export;
 pub mod export_jobs;

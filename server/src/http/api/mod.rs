@@ -4,6 +4,7 @@
 pub mod agreement;
 mod assignments;
 mod audit;
+mod bulk;
 mod episodes;
 mod exports;
 mod me;
@@ -63,6 +64,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
         .route("/api/v1/assignments/{id}/skip", post(skips::skip))
         .route("/api/v1/projects/{id}/skipped", get(skips::list))
+        .route("/api/v1/projects/{id}/bulk", post(bulk::apply))
         .route("/api/v1/projects/{id}/skipped/{episode_id}/return", post(skips::return_to_pool))
         .route("/api/v1/me/assignments", get(assignments::mine))
         .route("/api/v1/projects/{id}/exports", get(exports::list).post(exports::create))

@@ -2,7 +2,7 @@
 //! annotations and the schema derives, so it cannot fall behind the code.
 
 use super::{
-    agreement, assignments, audit, episodes, exports, me, media, prelabels, projects, protocol, reconciliation,
+    agreement, assignments, audit, bulk, episodes, exports, me, media, prelabels, projects, protocol, reconciliation,
     session, skips, tier1, users,
 };
 use crate::domain::{
@@ -28,7 +28,7 @@ use utoipa::{Modify, OpenApi};
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
         agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
-        assignments::mine, skips::skip, skips::list, skips::return_to_pool,
+        assignments::mine, skips::skip, skips::list, skips::return_to_pool, bulk::apply,
         exports::create, exports::list, exports::show, exports::download,
         audit::list, users::list, users::create, users::update,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,

@@ -7,6 +7,7 @@ mod annotate;
 mod audit;
 mod dashboard;
 mod dashboard_rows;
+mod episodes;
 mod exports;
 mod login;
 mod projects;
@@ -14,8 +15,10 @@ mod protocol;
 mod protocol_form;
 mod reconcile;
 mod redirect;
+mod review;
 mod skipped;
 mod sparkline;
+mod upload;
 mod users;
 
 pub use redirect::safe_next;
@@ -49,6 +52,9 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/exports", post(dashboard::export))
         .route("/projects/{id}/reconcile", get(reconcile::list))
         .route("/projects/{id}/skipped", get(skipped::show))
+        .route("/projects/{id}/episodes", get(episodes::show))
+        .route("/projects/{id}/upload", get(upload::show))
+        .route("/projects/{id}/batches/{batch_id}/review", get(review::show).post(review::apply))
         .route("/projects/{id}/skipped/{episode}/return", post(skipped::return_to_pool))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))
         .route("/reconcile/{id}/send-back", post(reconcile::send_back))

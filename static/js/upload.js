@@ -1,0 +1,148 @@
+// @ts-check
+/**
+ * The ingest page: uploads episode files one after another with a progress bar per file
+ * (XMLHttpRequest, because fetch reports no upload progress), then shows what became of each
+ * (a new episode, one the project already had, or the refusal with the server's reason); and
+ * imports a file or folder from the server's import roots through the same API.
+ */
+
+import { call, ApiError } from "./annotate/api.js";
+
+const root = /** @type {HTMLElement} */ (document.getElementById("ingest"));
+const project = root.dataset.project;
+const $ = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
+
+/** The batch and row interval both forms send. */
+function target() {
+  const batch = /** @type {HTMLInputElement} */ ($("batch")).value.trim() || "default";
+  const dtText = /** @type {HTMLInputElement} */ ($("dt")).value.trim();
+  return { batch, dt: dtText === "" ? undefined : Number(dtText) };
+}
+
+/**
+ * One row of a file list: name, progress bar, result text.
+ * @param {HTMLElement} list
+ * @param {string} name
+ */
+function fileRow(list, name) {
+  const li = document.createElement("li");
+  const label = document.createElement("span");
+  label.className = "name";
+  label.textContent = name;
+  label.title = name;
+  const bar = document.createElement("progress");
+  bar.max = 1;
+  bar.value = 0;
+  const result = document.createElement("span");
+  result.className = "result";
+  result.textContent = "waiting";
+  li.dataset.state = "waiting";
+  li.append(label, bar, result);
+  list.append(li);
+  return { li, bar, result };
+}
+
+/**
+ * Shows an ingest outcome (the API's `Outcome`) on a row.
+ * @param {{li: HTMLElement, bar: HTMLProgressElement, result: HTMLElement}} row
+ * @param {any} outcome
+ */
+function showOutcome(row, outcome) {
+  row.li.dataset.state = outcome.status;
+  row.bar.value = 1;
+  if (outcome.status === "ingested") {
+    row.result.textContent = `new episode ${outcome.episode_id} (${outcome.frames} frames)`;
+    row.li.dataset.episode = String(outcome.episode_id);
+  } else if (outcome.status === "already_present") {
+    row.result.textContent = `already in the project (episode ${outcome.episode_id})`;
+    row.li.dataset.episode = String(outcome.episode_id);
+  } else {
+    row.result.textContent = `refused: ${outcome.error}`;
+  }
+}
+
+/**
+ * Uploads one file; resolves with the API's outcome (a refusal is an outcome too).
+ * @param {File} file
+ * @param {{batch: string, dt: number | undefined}} where
+ * @param {(fraction: number) => void} progress
+ * @returns {Promise<any>}
+ */
+function upload(file, where, progress) {
+  return new Promise((resolve) => {
+    const form = new FormData();
+    form.append("batch", where.batch);
+    if (where.dt !== undefined) form.append("dt", String(where.dt));
+    form.append("file", file, file.name);
+    const xhr = new XMLHttpRequest();
+    xhr.open("POST", `/api/v1/projects/${project}/episodes`);
+    xhr.responseType = "json";
+    xhr.upload.addEventListener("progress", (e) => {
+      if (e.lengthComputable) progress(e.loaded / e.total);
+    });
+    xhr.upload.addEventListener("load", () => progress(1));
+    xhr.addEventListener("load", () => {
+      const body = xhr.response ?? {};
+      if (xhr.status === 200 || xhr.status === 201) resolve(body);
+      else resolve({ status: "failed", source: file.name, error: body.error?.message ?? `HTTP ${xhr.status}` });
+    });
+    xhr.addEventListener("error", () => resolve({ status: "failed", source: file.name, error: "the connection failed" }));
+    xhr.send(form);
+  });
+}
+
+const uploadForm = /** @type {HTMLFormElement} */ ($("upload-form"));
+uploadForm.addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const input = /** @type {HTMLInputElement} */ ($("files"));
+  const files = [...(input.files ?? [])];
+  if (!files.length) return;
+  const start = /** @type {HTMLButtonElement} */ ($("upload-start"));
+  start.disabled = true;
+  const list = $("upload-list");
+  const summary = $("upload-summary");
+  const where = target();
+  const rows = files.map((f) => fileRow(list, f.name));
+  /** @type {Record<string, number>} */
+  const counts = { ingested: 0, already_present: 0, failed: 0 };
+  for (const [i, file] of files.entries()) {
+    const row = rows[i];
+    row.li.dataset.state = "uploading";
+    row.result.textContent = "uploading";
+    const outcome = await upload(file, where, (fraction) => {
+      row.bar.value = fraction;
+      row.result.textContent = fraction < 1 ? `uploading ${Math.round(fraction * 100)}%` : "checking and parsing…";
+    });
+    showOutcome(row, outcome);
+    counts[outcome.status] = (counts[outcome.status] ?? 0) + 1;
+    summary.textContent = `${i + 1} of ${files.length} done: ${counts.ingested} new, ${counts.already_present} already present, ${counts.failed} refused.`;
+  }
+  summary.dataset.done = "true";
+  start.disabled = false;
+  input.value = "";
+});
+
+const importForm = /** @type {HTMLFormElement | null} */ (document.getElementById("import-form"));
+importForm?.addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const status = $("import-status");
+  const list = $("import-list");
+  const button = /** @type {HTMLButtonElement} */ ($("import-start"));
+  const path = /** @type {HTMLInputElement} */ ($("import-path")).value.trim();
+  button.disabled = true;
+  status.textContent = "importing… (every file is parsed in turn; a large folder takes a while)";
+  delete status.dataset.done;
+  list.replaceChildren();
+  try {
+    const where = target();
+    const report = await call("POST", `/api/v1/projects/${project}/import`, { path, batch: where.batch, dt: where.dt });
+    for (const outcome of report.results) showOutcome(fileRow(list, outcome.source), outcome);
+    status.textContent = `${report.ingested} new, ${report.already_present} already present, ${report.failed} refused.`;
+    status.dataset.done = "true";
+  } catch (err) {
+    status.textContent = err instanceof ApiError ? `Not imported: ${err.message}` : String(err);
+    status.dataset.done = "error";
+  } finally {
+    button.disabled = false;
+  }
+});
