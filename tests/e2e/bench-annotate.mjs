@@ -41,18 +41,20 @@ console.log(`playback 1×, ${cameras} cameras, ${frames} frames (${(frames / 30)
   `${perf.played} frames played in ${wall.toFixed(1)} s, skipped ${frames - 1 - perf.played}, ` +
   `late ${perf.late}, animation frames spent waiting for pictures ${perf.stalls}`);
 
-// 3. Plots: wheel-zoom in and out over the force/torque chart.
+// 3. Plots: Ctrl+wheel-zoom in and out over the force/torque chart (a plain wheel scrolls).
 await page.evaluate(() => performance.clearMeasures("plot-redraw"));
-const ft = page.locator(".plot-card .u-over").nth(2);
+const ft = page.locator(".plot-card[aria-label='Force / torque'] .u-over");
 await ft.scrollIntoViewIfNeeded();
 await page.waitForTimeout(1000); // the chart fetches its data once it is in view
 const box = await ft.boundingBox();
 if (box) {
   await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.keyboard.down("Control");
   for (let i = 0; i < 30; i++) {
     await page.mouse.wheel(0, i < 15 ? -240 : 240);
     await page.waitForTimeout(80);
   }
+  await page.keyboard.up("Control");
   await page.waitForTimeout(500);
 }
 const redraws = await page.evaluate(() => performance.getEntriesByName("plot-redraw").map((e) => e.duration));

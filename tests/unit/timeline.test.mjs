@@ -1,7 +1,8 @@
-// Unit tests (node --test, no browser) for the timeline's window arithmetic.
+// Unit tests (node --test, no browser) for the timeline's window arithmetic and the wheel.
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { zoomWindow, panWindow, thumbPlan, eventLabels } from "../../static/js/annotate/timeline.js";
+import { zoomWindow, panWindow, thumbPlan, eventLabels, wheelWindow } from "../../static/js/annotate/timeline.js";
+import { wheelIntent, zoomFactor } from "../../static/js/annotate/wheel.js";
 
 const close = (/** @type {number} */ a, /** @type {number} */ b) => Math.abs(a - b) < 1e-9;
 
@@ -64,4 +65,33 @@ test("event labels never overlap: full, else short, else none", () => {
       if (i + 1 < evs.length) assert.ok(end <= xOf(evs[i + 1].frame) - 6, `gap ${gap}: label ${i} runs into the next marker`);
     });
   }
+});
+
+test("the wheel: Ctrl (or a pinch) zooms, Shift or sideways pans, a plain upright wheel is the page's", () => {
+  const e = (/** @type {Partial<import("../../static/js/annotate/wheel.js").WheelLike>} */ o) =>
+    ({ deltaX: 0, deltaY: 0, deltaMode: 0, ctrlKey: false, metaKey: false, shiftKey: false, ...o });
+  assert.equal(wheelIntent(e({ deltaY: 100 })), null, "plain wheel: the page scrolls");
+  assert.equal(wheelIntent(e({ deltaY: -3, deltaMode: 1 })), null);
+  assert.equal(wheelIntent(e({ deltaY: 100, ctrlKey: true })), "zoom");
+  assert.equal(wheelIntent(e({ deltaY: 2.5, ctrlKey: true })), "zoom", "a pinch step");
+  assert.equal(wheelIntent(e({ deltaY: 100, metaKey: true })), "zoom");
+  assert.equal(wheelIntent(e({ deltaY: 100, shiftKey: true })), "pan");
+  assert.equal(wheelIntent(e({ deltaY: 100, shiftKey: true, ctrlKey: true })), "pan", "Ctrl+Shift pans");
+  assert.equal(wheelIntent(e({ deltaX: 40, deltaY: 5 })), "pan", "sideways swipe");
+  assert.equal(wheelIntent(e({ deltaX: 0, deltaY: 0, ctrlKey: true })), null);
+
+  const view = { min: 20, max: 60 };
+  assert.equal(wheelWindow(view, e({ deltaY: 100 }), 40, 800, 90), null);
+  const out = /** @type {{min: number, max: number}} */ (wheelWindow(view, e({ deltaY: 100, ctrlKey: true }), 40, 800, 90));
+  assert.ok(close(out.max - out.min, 40 * zoomFactor(100)) && out.max - out.min > 40, "a notch down zooms out");
+  assert.ok(zoomFactor(100) > 1.2 && zoomFactor(100) < 1.3, "a notch is about 1.25×");
+  const inn = /** @type {{min: number, max: number}} */ (wheelWindow(view, e({ deltaY: -100, ctrlKey: true }), 30, 800, 90));
+  assert.ok(inn.max - inn.min < 40, "a notch up zooms in");
+  assert.ok(close((30 - inn.min) / (inn.max - inn.min), 0.25), "around the frame under the pointer");
+  const pinch = /** @type {{min: number, max: number}} */ (wheelWindow(view, e({ deltaY: -4, ctrlKey: true }), 40, 800, 90));
+  assert.ok(pinch.max - pinch.min > 39 && pinch.max - pinch.min < 40, "a pinch step zooms a little");
+  assert.deepEqual(wheelWindow(view, e({ deltaY: 200, shiftKey: true }), 40, 800, 90), { min: 30, max: 70 }, "pans by the pixels");
+  assert.deepEqual(wheelWindow(view, e({ deltaX: -2, deltaMode: 1 }), 40, 800, 90), { min: 18.4, max: 58.4 }, "lines of 16 px");
+  assert.equal(zoomFactor(1e5), 2);
+  assert.equal(zoomFactor(-1e5), 0.5);
 });

@@ -38,6 +38,9 @@ export function parseFrame(text, frames) {
   return k < frames ? { frame: k } : { error: `${k} is past the last frame; type ${range}` };
 }
 
+/** A binding test no key passes: the help overlay's rows for the mouse. */
+const never = () => false;
+
 /** The event keys, by event type. */
 const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "release"]];
 
@@ -128,6 +131,10 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
       test: (e) => (e.ctrlKey || e.metaKey) && e.shiftKey && e.key === "Enter", run: submitNext, always: true },
     { keys: "Ctrl+Enter", label: "submit", test: (e) => (e.ctrlKey || e.metaKey) && !e.shiftKey && e.key === "Enter",
       run: submit, always: true },
+    // Help rows only (no key matches them): the wheel is the timeline's and the plots' (wheel.js).
+    { keys: "Ctrl+wheel", label: "zoom the timeline or the plots at the pointer (a trackpad pinch too); the plain wheel scrolls",
+      test: never, run: () => {} },
+    { keys: "Shift+wheel", label: "pan the timeline or the plots (a sideways wheel or swipe too)", test: never, run: () => {} },
     { keys: "?", label: "this help", test: (e) => e.key === "?", run: () => help.showModal() },
     { keys: "Esc", label: "leave a form field (give the keys back to the timeline)",
       test: (e) => e.key === "Escape" && isTyping(e.target), always: true, keepDefault: true,

@@ -4,9 +4,10 @@
  * `plots/channels.js`; one chart: `plots/chart.js`), all on one time window, the store's
  * `views.plots`.
  *
- * - Wheel zooms around the pointer (Shift+wheel or a sideways wheel pans), drag selects a
- *   range, double-click fits, and a toolbar has −, +, Fit, ◀, ▶: each computes a window
- *   (`plots/view.js`) and dispatches `setView`; the charts follow the store's `viewChanged`.
+ * - Ctrl+wheel (or a pinch) zooms around the pointer, Shift+wheel or a sideways wheel pans, a
+ *   plain wheel scrolls the stack (`wheel.js`); drag selects a range, double-click fits, and a
+ *   toolbar has −, +, Fit, ◀, ▶: each computes a window (`plots/view.js`) and dispatches
+ *   `setView`; the charts follow the store's `viewChanged`.
  * - After each change of the window (debounced) every visible chart refetches what the fetch
  *   policy asks for (`plots/window.js`): min/max buckets when zoomed out, exact samples when
  *   zoomed in, superseded responses dropped.
@@ -16,6 +17,7 @@
 
 import { frameTimes } from "./frametime.js";
 import { orderStreams } from "./plots/channels.js";
+import { wheelIntent } from "./wheel.js";
 import { clampView, zoomView, panView, wheelView, rangeLabel } from "./plots/view.js";
 import { WindowLoader, windowData } from "./plots/window.js";
 import { Readout } from "./plots/readout.js";
@@ -134,6 +136,7 @@ export function createPlots(root, { episode, alignment, store }) {
    * @param {WheelEvent} e
    */
   function onWheel(chart, e) {
+    if (!wheelIntent(e)) return; // a plain wheel scrolls the stack
     e.preventDefault();
     const rect = chart.u.over.getBoundingClientRect();
     if (rect.width <= 0) return;

@@ -1,14 +1,17 @@
 // @ts-check
 /**
  * The timeline: filmstrip thumbnails, a frame ruler, segment lanes (one per arm for bimanual
- * protocols), event markers and the playhead, on one canvas. Wheel zooms from the whole episode
- * down to single frames; dragging a boundary or a marker moves it with frame snapping; a click
- * or drag elsewhere scrubs. The visible window is the store's `views.timeline`: this module
- * computes a new window from the wheel (`zoomWindow`, `panWindow`) and dispatches it; it keeps
- * no state of its own beyond the drag in progress and the thumbnail cache.
+ * protocols), event markers and the playhead, on one canvas. Ctrl+wheel (or a pinch) zooms from
+ * the whole episode down to single frames, Shift+wheel or a sideways wheel pans (`wheel.js`); a
+ * plain wheel is left to the page, which scrolls. Dragging a boundary or a marker moves it with
+ * frame snapping; a click or drag elsewhere scrubs. The visible window is the store's
+ * `views.timeline`: this module computes a new window from the wheel (`zoomWindow`,
+ * `panWindow`) and dispatches it; it keeps no state of its own beyond the drag in progress and
+ * the thumbnail cache.
  */
 
 import { fetchFrames } from "./api.js";
+import { wheelIntent, wheelPixels, zoomFactor } from "./wheel.js";
 
 const PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f"];
 const THUMB_H = 44;
@@ -46,6 +49,25 @@ export function panWindow(view, shift, frames) {
   const span = view.max - view.min;
   const min = Math.max(0, Math.min(frames - span, view.min + shift));
   return { min, max: min + span };
+}
+
+/**
+ * The timeline window after one wheel event (`wheel.js` says which are ours), or null for a
+ * wheel the page should have: Ctrl+wheel zooms around frame `at`, a sideways or Shift+wheel
+ * pans by the pixels it scrolled over a canvas `width` px wide.
+ * @param {import("./store.js").Window} view
+ * @param {import("./wheel.js").WheelLike} e
+ * @param {number} at  the frame under the pointer
+ * @param {number} width
+ * @param {number} frames
+ * @returns {import("./store.js").Window | null}
+ */
+export function wheelWindow(view, e, at, width, frames) {
+  const intent = wheelIntent(e);
+  if (!intent) return null;
+  const { dx, dy } = wheelPixels(e, width);
+  if (intent === "pan") return panWindow(view, (dx / Math.max(1, width)) * (view.max - view.min), frames);
+  return zoomWindow(view, zoomFactor(dy), at, frames);
 }
 
 /**
@@ -231,11 +253,10 @@ export class Timeline {
 
   /** @param {WheelEvent} e */
   wheel(e) {
+    const next = wheelWindow(this.store.views.timeline, e, this.frameAt(this.pos(e).x), this.width ?? 1, this.frames);
+    if (!next) return; // a plain wheel: the page scrolls
     e.preventDefault();
-    const { x } = this.pos(e);
-    const view = this.store.views.timeline;
-    if (e.shiftKey) this.show(panWindow(view, (e.deltaY / (this.width ?? 1)) * (view.max - view.min), this.frames));
-    else this.show(zoomWindow(view, e.deltaY > 0 ? 1.25 : 0.8, this.frameAt(x), this.frames));
+    this.show(next);
   }
 
   /** @param {MouseEvent} e */

@@ -192,7 +192,8 @@ export function createChart(stream, title, ctx) {
 }
 
 /**
- * Wheel, double-click (fit) and click (seek) on the plot area; drags are uPlot's selection.
+ * Wheel (the plots decide which wheel events are theirs: a plain wheel scrolls the stack),
+ * double-click (fit) and click (seek) on the plot area; drags are uPlot's selection.
  * @param {Chart} chart
  * @param {ChartContext} ctx
  */

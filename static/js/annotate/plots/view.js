@@ -1,11 +1,12 @@
 // @ts-check
 /**
  * The plots' time window (`store.views.plots`, in fractional reference frames) and the inputs
- * that move it: zoom around a frame, pan by a fraction, the wheel. Pure functions; the plots
- * dispatch what they return.
+ * that move it: zoom around a frame, pan by a fraction, the wheel (which wheel events are the
+ * plots', Ctrl+wheel to zoom: `../wheel.js`). Pure functions; the plots dispatch what they return.
  */
 
 import { frameToTime } from "../frametime.js";
+import { wheelPixels } from "../wheel.js";
 
 /**
  * @typedef {import("../store.js").Window} Window
@@ -69,7 +70,8 @@ export function panView(view, fraction) {
 /**
  * The window after one wheel event over a plot `width` pixels wide, with the pointer at
  * `pos` (0…1 across it): a sideways (or Shift+) wheel pans, an upright one zooms around the
- * pointer, at most 2× per event. Null when the event moves nothing. Not yet clamped.
+ * pointer, at most 2× per event. Null when the event moves nothing. Not yet clamped. Which
+ * wheel events reach this (Ctrl+wheel, sideways, Shift+) is `wheelIntent`'s call.
  * @param {Window} base
  * @param {{deltaX: number, deltaY: number, deltaMode: number, shiftKey: boolean}} e
  * @param {number} pos
@@ -78,13 +80,7 @@ export function panView(view, fraction) {
  */
 export function wheelView(base, e, pos, width) {
   const span = base.max - base.min;
-  const unit = e.deltaMode === 1 ? 16 : e.deltaMode === 2 ? width : 1;
-  let dx = e.deltaX * unit;
-  let dy = e.deltaY * unit;
-  if (e.shiftKey && dx === 0) {
-    dx = dy;
-    dy = 0;
-  }
+  const { dx, dy } = wheelPixels(e, width);
   if (Math.abs(dx) > Math.abs(dy)) {
     const shift = (dx / width) * span;
     return { min: base.min + shift, max: base.max + shift };
