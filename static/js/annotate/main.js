@@ -59,7 +59,9 @@ async function boot() {
   let plots = null;
   import("./plots.js")
     .then((m) => {
-      plots = m.createPlots($("plots"), { episode, alignment, store });
+      // The stack's order and collapsed charts are the annotator's, per project (this browser).
+      const storageKey = `cairn.plots.project.${root.dataset.project}`;
+      plots = m.createPlots($("plots"), { episode, alignment, store, storageKey });
       plots?.setFrame(store.frame);
     })
     .catch((e) => {

@@ -8,6 +8,9 @@
  *   plain wheel scrolls the stack (`wheel.js`); drag selects a range, double-click fits, and a
  *   toolbar has −, +, Fit, ◀, ▶: each computes a window (`plots/view.js`) and dispatches
  *   `setView`; the charts follow the store's `viewChanged`.
+ * - The cards are a stack (`plots/stack.js`): the streams the protocol's marks are found on
+ *   (force/torque, gripper) first by default, each collapsible and movable, the order and the
+ *   collapsed ones kept per `storageKey`. A collapsed chart fetches nothing.
  * - After each change of the window (debounced) every visible chart refetches what the fetch
  *   policy asks for (`plots/window.js`): min/max buckets when zoomed out, exact samples when
  *   zoomed in, superseded responses dropped.
@@ -16,7 +19,8 @@
  */
 
 import { frameTimes } from "./frametime.js";
-import { orderStreams } from "./plots/channels.js";
+import { orderStreams, protocolKinds } from "./plots/channels.js";
+import { bindStack } from "./plots/stack.js";
 import { wheelIntent } from "./wheel.js";
 import { clampView, zoomView, panView, wheelView, rangeLabel } from "./plots/view.js";
 import { WindowLoader, windowData } from "./plots/window.js";
@@ -24,7 +28,11 @@ import { Readout } from "./plots/readout.js";
 import { createChart, applyScale, placeCursor, showData, chartSize, plotWidth } from "./plots/chart.js";
 import { el, buildToolbar } from "./plots/card.js";
 
-/** @typedef {import("./plots/chart.js").Chart} Chart */
+/**
+ * @typedef {import("./plots/chart.js").Chart} Chart
+ * @typedef {{chart: Chart, loader: WindowLoader, seen: boolean, collapsed: boolean}} Entry
+ *   `seen`: the card is near the viewport (IntersectionObserver)
+ */
 
 const FETCH_DEBOUNCE_MS = 60;
 let instances = 0;
@@ -32,10 +40,13 @@ let instances = 0;
 /**
  * Renders the sensor plots of one episode into `root`.
  * @param {HTMLElement} root  an empty container (the page gives it id="plots")
- * @param {{episode: any, alignment: any, store: import("./store.js").Store}} opts
+ * @param {{episode: any, alignment: any, store: import("./store.js").Store,
+ *   storageKey?: string | null, protocol?: {events?: string[]} | null}} opts
+ *   `storageKey`: where the stack's order and collapsed charts are kept in localStorage (none:
+ *   not kept); `protocol`: whose marks' streams go first (default: the store's)
  * @returns {{ setFrame(frame: number): void, resize(): void, destroy(): void }}
  */
-export function createPlots(root, { episode, alignment, store }) {
+export function createPlots(root, { episode, alignment, store, storageKey = null, protocol }) {
   const instance = ++instances;
   const frameT = frameTimes(episode, alignment);
   const frameCount = frameT.length;
@@ -71,7 +82,8 @@ export function createPlots(root, { episode, alignment, store }) {
     onSeek: (/** @type {number} */ k) => store.dispatch({ type: "seek", frame: k }),
   };
   const streams = Array.isArray(episode.streams) ? episode.streams : [];
-  const entries = orderStreams(streams).map(({ stream, title }, i) => {
+  const first = protocolKinds(protocol === undefined ? store.protocol : protocol);
+  const entries = orderStreams(streams, first).map(({ stream, title }, i) => {
     const chart = createChart(stream, title, { ...ctx, markName: `plot-redraw-start:${instance}:${i}` });
     const loader = new WindowLoader(episode.id, stream.name, frameT, {
       busy: (on) => chart.card.classList.toggle("is-loading", on),
@@ -81,11 +93,26 @@ export function createPlots(root, { episode, alignment, store }) {
         chart.card.classList.add("is-error");
       },
     });
-    return { chart, loader };
+    return { chart, loader, seen: false, collapsed: false };
   });
   const charts = entries.map((e) => e.chart);
   if (charts.length === 0) list.append(el("p", "plots-empty", "This episode has no sensor streams."));
   const readout = new Readout(episode.id, charts);
+  const stackItems = charts.map((c) => ({
+    name: c.stream.name, card: c.card, head: c.head, toggle: c.toggle, up: c.moveUp, down: c.moveDown,
+  }));
+  bindStack(list, stackItems, {
+    storageKey,
+    onCollapse: (name, on) => {
+      const entry = entries.find((e) => e.chart.stream.name === name);
+      if (!entry) return;
+      entry.collapsed = on;
+      entry.chart.body.hidden = on;
+      if (on) entry.loader.cancel();
+      else resizeChart(entry.chart);
+      setVisible(entry, entry.seen);
+    },
+  });
 
   const io = typeof IntersectionObserver === "function"
     ? new IntersectionObserver((seen) => {
@@ -153,10 +180,13 @@ export function createPlots(root, { episode, alignment, store }) {
   }
 
   /**
-   * @param {{chart: Chart, loader: WindowLoader}} entry
-   * @param {boolean} visible
+   * A chart is drawn and fetched for while it is near the viewport and not collapsed.
+   * @param {Entry} entry
+   * @param {boolean} seen  whether the card is near the viewport
    */
-  function setVisible(entry, visible) {
+  function setVisible(entry, seen) {
+    entry.seen = seen;
+    const visible = seen && !entry.collapsed;
     entry.chart.visible = visible;
     if (!visible || destroyed) return;
     if (entry.chart.scaleStale) applyScale(entry.chart, view());
@@ -168,7 +198,7 @@ export function createPlots(root, { episode, alignment, store }) {
     fetchTimer = window.setTimeout(() => entries.forEach(maybeFetch), FETCH_DEBOUNCE_MS);
   }
 
-  /** @param {{chart: Chart, loader: WindowLoader}} entry */
+  /** @param {Entry} entry */
   function maybeFetch({ chart, loader }) {
     if (destroyed || !chart.visible || chart.stream.sample_count === 0) return;
     loader.update(view(), plotWidth(chart), maxX);
@@ -181,20 +211,24 @@ export function createPlots(root, { episode, alignment, store }) {
     const changed = next !== frame;
     frame = next;
     for (const chart of charts) placeCursor(chart, frame);
-    if (changed || !readout.started) readout.request(frame);
+    // One request has every stream's values: none while every chart is collapsed.
+    if ((changed || !readout.started) && entries.some((e) => !e.collapsed)) readout.request(frame);
   }
 
   function resize() {
     if (destroyed) return;
-    for (const chart of charts) {
-      const { width, height } = chartSize(chart, ctx);
-      if (chart.plotEl.clientWidth <= 0) continue;
-      if (width !== chart.u.width || height !== chart.u.height) {
-        chart.u.setSize({ width, height });
-        chart.u.setCursor({ left: -10, top: -10 }); // uPlot would rescale a stale hover line
-      }
-    }
+    for (const chart of charts) resizeChart(chart);
     scheduleFetch();
+  }
+
+  /** @param {Chart} chart  fits the chart to its card (not while collapsed: it has no width) */
+  function resizeChart(chart) {
+    const { width, height } = chartSize(chart, ctx);
+    if (chart.plotEl.clientWidth <= 0) return;
+    if (width !== chart.u.width || height !== chart.u.height) {
+      chart.u.setSize({ width, height });
+      chart.u.setCursor({ left: -10, top: -10 }); // uPlot would rescale a stale hover line
+    }
   }
 
   function destroy() {

@@ -1,7 +1,8 @@
 // @ts-check
 /**
- * The DOM around the charts: the plots' toolbar, and each chart's card (title, meta, status,
- * sample line, plot area, and a legend with a toggle button and a value per channel). Text from
+ * The DOM around the charts: the plots' toolbar, and each chart's card (a head with the title
+ * as its collapse button, meta, status, sample line and move buttons; a body with the plot area
+ * and a legend with a toggle button and a value per channel). Text from
  * data is only ever set with `textContent`; nothing inline (the page has a strict CSP).
  */
 
@@ -45,9 +46,12 @@ export function buildToolbar(actions) {
   return { toolbar, rangeEl };
 }
 
+let bodies = 0;
+
 /**
- * The card's head and legend (a toggle button per channel, its value beside it, and All/None
- * for more than two channels), appended to `ctx.list`.
+ * The card, appended to `ctx.list`: its head (the title as a collapse button, meta, status,
+ * sample, move up / down) and its body (the plot area and the legend: a toggle button per
+ * channel, its value beside it, and All/None for more than two channels).
  * @param {import("./channels.js").StreamInfo} stream
  * @param {string} title
  * @param {import("./channels.js").ChannelSpec[]} specs
@@ -58,21 +62,45 @@ export function buildCard(stream, title, specs, ctx) {
   const card = el("section", `plot-card kind-${String(stream.kind ?? "other").replace(/[^a-z_]/gi, "")}`);
   card.setAttribute("aria-label", title);
   const head = el("div", "plot-head");
-  head.append(el("h3", "plot-title", title));
+  // The title is the collapse button (a collapsed card keeps just this row); the move buttons
+  // and dragging the head reorder the stack (`stack.js` wires them).
+  const heading = el("h3", "plot-title");
+  const toggle = el("button", "plot-toggle");
+  toggle.type = "button";
+  toggle.setAttribute("aria-expanded", "true");
+  toggle.title = `Collapse or expand ${title}`;
+  toggle.append(el("span", "plot-chevron"), el("span", "plot-title-text", title));
+  heading.append(toggle);
+  head.append(heading);
   const meta = [stream.name];
   if (stream.rate_hz) meta.push(`${Number(stream.rate_hz).toFixed(stream.rate_hz >= 10 ? 0 : 1)} Hz`);
   meta.push(`${names.length} channel${names.length === 1 ? "" : "s"}`);
   head.append(el("span", "plot-meta", meta.join(" · ")));
   const statusEl = el("span", "plot-status", "loading…");
   const sampleEl = el("span", "plot-sample", "");
-  head.append(statusEl, sampleEl);
+  const moves = el("span", "plot-move");
+  moves.setAttribute("role", "group");
+  moves.setAttribute("aria-label", `Position of ${title}`);
+  const [up, down] = /** @type {[string, string][]} */ ([["↑", "up"], ["↓", "down"]]).map(([text, dir]) => {
+    const b = el("button", "plots-btn plots-btn-small", text);
+    b.type = "button";
+    b.title = `Move ${title} ${dir}`;
+    b.setAttribute("aria-label", `Move ${title} ${dir}`);
+    moves.append(b);
+    return b;
+  });
+  head.append(statusEl, sampleEl, moves);
+  const body = el("div", "plot-body");
+  body.id = `plot-body-${++bodies}`;
+  toggle.setAttribute("aria-controls", body.id);
   const plotEl = el("div", "plot-canvas");
   plotEl.setAttribute("role", "img");
   plotEl.setAttribute("aria-label", `${title} over time; the values at the current frame are listed below`);
   const legend = el("div", "plot-legend");
   legend.setAttribute("role", "group");
   legend.setAttribute("aria-label", `Channels of ${title}`);
-  card.append(head, plotEl, legend);
+  body.append(plotEl, legend);
+  card.append(head, body);
   ctx.list.append(card);
   /** @type {Channel[]} */
   const channels = specs.map((spec) => {
@@ -91,7 +119,7 @@ export function buildCard(stream, title, specs, ctx) {
     legend.append(item);
     return { ...spec, toggle, value };
   });
-  return { card, statusEl, sampleEl, plotEl, legend, channels };
+  return { card, head, toggle, up, down, body, statusEl, sampleEl, plotEl, legend, channels };
 }
 
 /**

@@ -14,8 +14,18 @@
  *   computed |F|. Series `1 + 2i` of a chart is channel i's exact values or minimum, `2 + 2i` its maximum.
  */
 
-/** Kinds shown first, in this order; every other stream follows. */
+/** Kinds shown first, in this order (after the protocol's, see `protocolKinds`); every other stream follows. */
 const GROUP_KINDS = ["joint_position", "joint_velocity", "wrench", "gripper"];
+/**
+ * The streams each mark is found on: contact and release on the force/torque trace, grasp and
+ * release on the gripper's opening.
+ * @type {Record<string, string[]>}
+ */
+const EVENT_KINDS = {
+  first_contact: ["wrench"],
+  stable_grasp: ["gripper", "wrench"],
+  release: ["wrench", "gripper"],
+};
 /** @type {Record<string, string>} */
 const KIND_LABELS = {
   joint_position: "Joint positions",
@@ -33,17 +43,35 @@ const PALETTE = [
 const MAGNITUDE_COLORS = ["#2b3440", "#8a5a12", "#5a2f8e", "#0f5c4a"];
 
 /**
- * The streams in chart order (joint positions, joint velocities, force/torque, gripper, then
- * the rest), each with its title: the kind's label, with the stream's name when the kind has
- * several streams; the stream's name for kinds without a label.
+ * The kinds of stream a protocol's marks are found on, to show first: force/torque and gripper
+ * for a protocol with contact, grasp or release events (in the order its events need them);
+ * none otherwise.
+ * @param {{events?: string[]} | null | undefined} protocol
+ * @returns {string[]}
+ */
+export function protocolKinds(protocol) {
+  /** @type {string[]} */
+  const kinds = [];
+  const events = Array.isArray(protocol?.events) ? protocol.events : [];
+  for (const ev of events) for (const k of EVENT_KINDS[ev] ?? []) if (!kinds.includes(k)) kinds.push(k);
+  return kinds;
+}
+
+/**
+ * The streams in chart order: the kinds in `first` (see `protocolKinds`), then joint
+ * positions, joint velocities, force/torque, gripper, then the rest; each with its title: the
+ * kind's label, with the stream's name when the kind has several streams; the stream's name for
+ * kinds without a label.
  * @param {StreamInfo[]} streams
+ * @param {string[]} [first]
  * @returns {{stream: StreamInfo, title: string}[]}
  */
-export function orderStreams(streams) {
+export function orderStreams(streams, first = []) {
+  const kinds = [...first, ...GROUP_KINDS.filter((k) => !first.includes(k))];
   /** @type {StreamInfo[]} */
   const ordered = [];
-  for (const kind of GROUP_KINDS) ordered.push(...streams.filter((s) => s.kind === kind));
-  ordered.push(...streams.filter((s) => !GROUP_KINDS.includes(s.kind)));
+  for (const kind of kinds) ordered.push(...streams.filter((s) => s.kind === kind));
+  ordered.push(...streams.filter((s) => !kinds.includes(s.kind)));
   /** @type {Record<string, number>} */
   const perKind = {};
   for (const s of ordered) perKind[s.kind] = (perKind[s.kind] ?? 0) + 1;

@@ -19,6 +19,7 @@ const uPlot = uPlotModule;
  * @typedef {import("./card.js").Channel} Channel
  * @typedef {{
  *   stream: import("./channels.js").StreamInfo, title: string, card: HTMLElement, plotEl: HTMLElement,
+ *   head: HTMLElement, toggle: HTMLButtonElement, moveUp: HTMLButtonElement, moveDown: HTMLButtonElement, body: HTMLElement,
  *   statusEl: HTMLElement, sampleEl: HTMLElement, overlay: HTMLElement, u: UPlot,
  *   channels: Channel[], mode: "exact" | "minmax", visible: boolean, scaleStale: boolean,
  *   dragging: boolean, down: {x: number, y: number} | null, markName: string
@@ -123,10 +124,11 @@ function plotOptions(channels, twoScales) {
  */
 export function createChart(stream, title, ctx) {
   const { specs, twoScales } = channelSpecs(stream);
-  const { card, statusEl, sampleEl, plotEl, legend, channels } = buildCard(stream, title, specs, ctx);
+  const { card, head, toggle, up, down, body, statusEl, sampleEl, plotEl, legend, channels } =
+    buildCard(stream, title, specs, ctx);
   /** @type {Chart} */
   const chart = /** @type {any} */ ({
-    stream, title, card, plotEl, statusEl, sampleEl, channels, mode: "exact",
+    stream, title, card, head, toggle, moveUp: up, moveDown: down, body, plotEl, statusEl, sampleEl, channels, mode: "exact",
     visible: false, scaleStale: true, dragging: false, down: null, markName: ctx.markName,
   });
   for (const ch of channels) {

@@ -162,10 +162,15 @@ export class WindowLoader {
     }
   }
 
-  /** Drops the request in flight; its answer will be ignored. */
+  /** Drops the request in flight; its answer will be ignored, and the next `update` asks again. */
   cancel() {
     this.#req += 1;
     this.#abort?.abort();
     this.#abort = null;
+    if (this.pending) {
+      // Left pending, the same window would count as in flight and never be fetched again.
+      this.pending = null;
+      this.on.busy(false);
+    }
   }
 }
