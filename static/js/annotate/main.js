@@ -51,6 +51,11 @@ async function boot() {
     }
     $("readonly-note").hidden = false;
   };
+  // The page fits the window below the top bar (annotate.css): the bar's height is the browser's
+  // to decide (it wraps in a narrow window), so it is measured rather than assumed.
+  const fitTop = () => root.style.setProperty("--ann-top", `${Math.round(root.getBoundingClientRect().top + window.scrollY)}px`);
+  fitTop();
+  window.addEventListener("resize", fitTop);
   const cameras = new Cameras($("cameras"), episode, alignment);
   const timeline = new Timeline(/** @type {HTMLCanvasElement} */ ($("timeline")), store, episode);
   const analytics = new Analytics(assignmentId);
