@@ -35,6 +35,8 @@ async function boot() {
   ]);
   const frames = episode.frame_count;
   const store = new Store(frames, view.protocol);
+  // The time windows, for the browser tests (the timeline's is drawn on a canvas, not in the DOM).
+  /** @type {any} */ (window).__cairn.views = () => store.views;
   const submitted = view.assignment.status === "submitted";
   if (view.annotation) {
     store.dispatch({ type: "load", draft: { segments: view.annotation.segments, events: view.annotation.events, form: view.annotation } });
