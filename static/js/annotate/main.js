@@ -35,6 +35,8 @@ async function boot() {
   ]);
   const frames = episode.frame_count;
   const store = new Store(frames, view.protocol);
+  // The time windows, for the browser tests (the timeline's is drawn on a canvas, not in the DOM).
+  /** @type {any} */ (window).__cairn.views = () => store.views;
   const submitted = view.assignment.status === "submitted";
   if (view.annotation) {
     store.dispatch({ type: "load", draft: { segments: view.annotation.segments, events: view.annotation.events, form: view.annotation } });
@@ -51,6 +53,11 @@ async function boot() {
     }
     $("readonly-note").hidden = false;
   };
+  // The page fits the window below the top bar (annotate.css): the bar's height is the browser's
+  // to decide (it wraps in a narrow window), so it is measured rather than assumed.
+  const fitTop = () => root.style.setProperty("--ann-top", `${Math.round(root.getBoundingClientRect().top + window.scrollY)}px`);
+  fitTop();
+  window.addEventListener("resize", fitTop);
   const cameras = new Cameras($("cameras"), episode, alignment);
   const timeline = new Timeline(/** @type {HTMLCanvasElement} */ ($("timeline")), store, episode);
   const analytics = new Analytics(assignmentId);
@@ -59,7 +66,9 @@ async function boot() {
   let plots = null;
   import("./plots.js")
     .then((m) => {
-      plots = m.createPlots($("plots"), { episode, alignment, store });
+      // The stack's order and collapsed charts are the annotator's, per project (this browser).
+      const storageKey = `cairn.plots.project.${root.dataset.project}`;
+      plots = m.createPlots($("plots"), { episode, alignment, store, storageKey });
       plots?.setFrame(store.frame);
     })
     .catch((e) => {
