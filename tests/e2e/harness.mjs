@@ -1,7 +1,7 @@
 // Test harness for the browser tests: a real `cairn` server on a fresh data dir with the demo
 // set up, and a real headless Chromium (Debian's package) driven by playwright-core.
 import { spawn, execFileSync } from "node:child_process";
-import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { mkdtempSync, mkdirSync, rmSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join, resolve } from "node:path";
 import { chromium } from "playwright-core";
@@ -12,9 +12,11 @@ const bin = process.env.CAIRN_BIN ?? join(root, "target", "debug", "cairn");
 /**
  * Starts `cairn demo` setup and `cairn serve` on a free port.
  * @param {string[]} [demoArgs]  extra `cairn demo` arguments (the default is a small demo)
- * @returns {Promise<{url: string, passwords: Record<string, string>, stop: () => Promise<void>}>}
+ * @param {{config?: (dataDir: string) => string}} [opts]  a TOML config file for `serve`, made
+ *   from the data folder's path
+ * @returns {Promise<{url: string, dataDir: string, passwords: Record<string, string>, stop: () => Promise<void>}>}
  */
-export async function startServer(demoArgs = ["--episodes", "3", "--seconds", "3"]) {
+export async function startServer(demoArgs = ["--episodes", "3", "--seconds", "3"], opts = {}) {
   const dataDir = mkdtempSync(join(tmpdir(), "cairn-e2e-"));
   // A small demo: the debug binary renders demo frames slowly.
   const out = execFileSync(bin, ["--data-dir", dataDir, "demo", "--no-serve", ...demoArgs], {
@@ -26,7 +28,13 @@ export async function startServer(demoArgs = ["--episodes", "3", "--seconds", "3
   for (const m of out.matchAll(/user (\S+)\s+\S+\s+password (\S+)/g)) {
     passwords[m[1]] = m[2];
   }
-  const child = spawn(bin, ["--data-dir", dataDir, "serve", "--listen", "127.0.0.1:0"], {
+  const configArgs = [];
+  if (opts.config) {
+    const file = join(dataDir, "e2e.toml");
+    writeFileSync(file, opts.config(dataDir));
+    configArgs.push("--config", file);
+  }
+  const child = spawn(bin, [...configArgs, "--data-dir", dataDir, "serve", "--listen", "127.0.0.1:0"], {
     env: { ...process.env, RUST_LOG: "info" },
     stdio: ["ignore", "ignore", "pipe"],
   });
@@ -41,6 +49,7 @@ export async function startServer(demoArgs = ["--episodes", "3", "--seconds", "3
   });
   return {
     url,
+    dataDir,
     passwords,
     stop: async () => {
       const exited = new Promise((r) => child.on("exit", r));

@@ -1,0 +1,183 @@
+// End-to-end for admins and leads in the browser: an admin creates a project and adds episodes
+// (an upload of several files with a result per file, an import from the server's folder), a
+// batch review bulk-approves pre-labels and excludes an episode, and the episode browser's
+// filters, sorting and counts agree with each other.
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { readdirSync, writeFileSync } from "node:fs";
+import { join } from "node:path";
+import { startServer, launchBrowser, watchErrors, screenshot, loginPage } from "./harness.mjs";
+
+/** @type {Awaited<ReturnType<typeof startServer>>} */
+let server;
+/** @type {import("playwright-core").Browser} */
+let browser;
+
+before(async () => {
+  server = await startServer(["--episodes", "6", "--seconds", "2"], {
+    config: (dir) => `import_roots = [${JSON.stringify(join(dir, "demo-episodes"))}]\n`,
+  });
+  browser = await launchBrowser();
+});
+
+after(async () => {
+  await browser?.close();
+  await server?.stop();
+});
+
+/** @type {string} */
+let projectPath = "";
+/** @type {number[]} */
+let uploaded = [];
+
+/**
+ * The rows of a file list: [state, result text, episode id].
+ * @param {import("playwright-core").Page} page
+ * @param {string} list
+ */
+async function fileRows(page, list) {
+  return page.$$eval(`#${list} li`, (lis) =>
+    lis.map((li) => [/** @type {HTMLElement} */ (li).dataset.state, li.querySelector(".result")?.textContent ?? "",
+      Number(/** @type {HTMLElement} */ (li).dataset.episode ?? 0)]));
+}
+
+test("an admin creates a project, uploads files with a result each, and imports a server folder", async () => {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  await page.fill("form[action='/projects'] input[name=name]", "Field trial");
+  await page.click("form[action='/projects'] button[type=submit]");
+  await page.waitForURL(/\/projects\/\d+$/);
+  projectPath = new URL(page.url()).pathname;
+  await page.click("#open-upload");
+  await page.waitForURL(/\/upload$/);
+  await page.fill("#batch", "trial-1");
+  const bad = join(server.dataDir, "notes.hdf5");
+  writeFileSync(bad, "these are notes, not an episode\n");
+  const demo = join(server.dataDir, "demo-episodes");
+  const first = (/** @type {string} */ batch) => join(demo, batch, readdirSync(join(demo, batch)).sort()[0]);
+  await page.setInputFiles("#files", [first("demo-a"), bad, first("demo-b")]);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 60_000 });
+  const rows = await fileRows(page, "upload-list");
+  assert.deepEqual(rows.map((r) => r[0]), ["ingested", "failed", "ingested"]);
+  assert.match(rows[1][1], /^refused: .*is not an HDF5 file/);
+  assert.ok(rows[0][2] > 0 && rows[2][2] > 0 && rows[0][2] !== rows[2][2], "two new episodes");
+  uploaded = [rows[0][2], rows[2][2]];
+  assert.deepEqual(await page.$$eval("#upload-list progress", (bars) => bars.map((b) => /** @type {HTMLProgressElement} */ (b).value)), [1, 1, 1]);
+  assert.equal(await page.textContent("#upload-summary"), "3 of 3 done: 2 new, 0 already present, 1 refused.");
+  await screenshot(page, "upload");
+
+  // The whole demo folder: the two uploaded files are recognised by content, the rest is new.
+  await page.fill("#import-path", demo);
+  await page.click("#import-start");
+  await page.waitForSelector("#import-status[data-done=true]", { timeout: 60_000 });
+  assert.equal(await page.textContent("#import-status"), "4 new, 2 already present, 0 refused.");
+  const imported = await fileRows(page, "import-list");
+  assert.equal(imported.filter((r) => r[0] === "ingested").length, 4);
+  assert.deepEqual(imported.filter((r) => r[0] === "already_present").map((r) => r[2]).sort(), [...uploaded].sort());
+  // Outside the roots: refused with the reason, nothing listed.
+  await page.fill("#import-path", "/etc");
+  await page.click("#import-start");
+  await page.waitForSelector("#import-status[data-done=error]");
+  assert.match(await page.textContent("#import-status") ?? "", /^Not imported: /);
+  assert.deepEqual(errors.filter((e) => !/status of 4\d\d/.test(e)), [], "no console errors besides the refusals");
+  await context.close();
+});
+
+test("a batch review bulk-approves pre-labels and excludes an episode with a reason", async () => {
+  assert.ok(projectPath, "the first test made the project");
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  const project = projectPath.split("/").pop();
+  const stored = await page.evaluate(async ({ project, ids }) => {
+    const r = await fetch(`/api/v1/projects/${project}/prelabels`, {
+      method: "POST", headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ source: "vlm", labels: [
+        { episode_id: ids[0], success: true, confidence: 0.91 }, { episode_id: ids[1], success: false, confidence: 0.55 }] }),
+    });
+    return (await r.json()).stored;
+  }, { project, ids: uploaded });
+  assert.equal(stored, 2);
+  await page.goto(`${server.url}${projectPath}`);
+  await page.click("a[aria-label='Review batch trial-1']");
+  await page.waitForSelector("#review");
+  assert.equal(await page.locator("#review tbody tr").count(), 6);
+  assert.equal(await page.textContent(`#review tr[data-episode='${uploaded[0]}'] .prelabel`), "vlm: success, 0.91");
+  await page.check("input[data-select-all=episode]");
+  assert.equal(await page.locator("input[name=episode]:checked").count(), 6, "select all checks every row");
+  await page.click("#bulk-approve");
+  await page.waitForSelector("#bulk-notice");
+  const notice = await page.textContent("#bulk-notice") ?? "";
+  assert.match(notice, /2 episodes accepted on their pre-labels\./);
+  assert.match(notice, /: no pre-label to accept/);
+  for (const id of uploaded) {
+    assert.equal(await page.textContent(`#review tr[data-episode='${id}'] .route`), "accepted (tier 1)");
+  }
+  const other = Number(await page.$eval("#review tbody tr:has(.prelabel:empty)", (tr) => /** @type {HTMLElement} */ (tr).dataset.episode));
+  await page.check(`input[name=episode][value='${other}']`);
+  await page.click("#bulk-exclude");
+  await page.waitForSelector("#bulk-error");
+  assert.match(await page.textContent("#bulk-error") ?? "", /say why the episodes are excluded/);
+  assert.ok(await page.isChecked(`input[name=episode][value='${other}']`), "the selection survives the refusal");
+  await page.fill("textarea[name=reason]", "operator left the frame");
+  await page.click("#bulk-exclude");
+  await page.waitForSelector("#bulk-notice");
+  assert.match(await page.textContent("#bulk-notice") ?? "", /1 episode excluded\./);
+  assert.equal(await page.textContent(`#review tr[data-episode='${other}'] .flags`), "excluded by admin: operator left the frame");
+  await screenshot(page, "batch-review");
+  assert.deepEqual(errors.filter((e) => !/status of 422/.test(e)), [], "no console errors besides the refused exclusion");
+  await context.close();
+});
+
+test("the episode browser's filters, counts and sorting agree", async () => {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "lead");
+  const errors = watchErrors(page);
+  const project = await page.getAttribute("a:text('Demo agreement (simulated)')", "href");
+  await page.goto(`${server.url}${project}`);
+  await page.click("#open-episodes");
+  await page.waitForSelector("#episodes");
+  const count = async () => {
+    const m = (await page.textContent("#browse-count"))?.match(/^(\d+) of (\d+)/) ?? [];
+    return [Number(m[1]), Number(m[2])];
+  };
+  const [shown, all] = await count();
+  assert.ok(all >= 3 && shown === all, `${shown} of ${all}`);
+  // Each state filter through the form; together they are every episode exactly once.
+  let sum = 0;
+  for (const state of ["unassigned", "in_progress", "submitted", "reconciled", "exported"]) {
+    await page.selectOption("select[name=state]", state);
+    await page.click("#filters button[type=submit]");
+    await page.waitForURL(new RegExp(`state=${state}`));
+    sum += (await count())[0];
+    if ((await count())[0] > 0) {
+      const label = state.replace("_", " ");
+      assert.deepEqual([...new Set(await page.$$eval("#episodes td .state", (els) => els.map((e) => e.textContent)))], [label]);
+    }
+  }
+  assert.equal(sum, all, "the states partition the episodes");
+  await page.selectOption("select[name=state]", "");
+  await page.selectOption("select[name=outcome]", "failure");
+  await page.click("#filters button[type=submit]");
+  await page.waitForURL(/outcome=failure/);
+  const failures = (await count())[0];
+  assert.ok(failures > 0 && failures < all, `${failures} failures of ${all}`);
+  assert.deepEqual([...new Set(await page.$$eval("#episodes td.outcome", (els) => els.map((e) => e.textContent)))], ["failure"]);
+  // Sorting by source name, then the other way (byte order, as the server sorts).
+  await page.selectOption("select[name=outcome]", "");
+  await page.click("#filters button[type=submit]");
+  await page.click("#episodes th a:text('Source')");
+  await page.waitForSelector("#episodes th[aria-sort=ascending]");
+  const names = async () => page.$$eval("#episodes tbody tr td:nth-child(2)", (tds) => tds.map((td) => td.textContent ?? ""));
+  const up = await names();
+  assert.ok(up.length === all && new Set(up).size === all, "every episode, each once");
+  assert.deepEqual(up, [...up].sort());
+  await page.click("#episodes th a:text('Source')");
+  await page.waitForSelector("#episodes th[aria-sort=descending]");
+  assert.deepEqual(await names(), [...up].reverse());
+  await screenshot(page, "episode-browser");
+  assert.deepEqual(errors, []);
+  await context.close();
+});
