@@ -570,3 +570,61 @@ async fn the_queue_shows_progress_per_batch() {
         assert!(html.contains("under 80% of the expected 30–60 s"), "{backend}: {html}");
     }
 }
+
+/// Time per annotation type: heartbeats' `type_ms` add up per assignment, never past the
+/// active time the server credited; an unknown type or an out-of-range value is refused with
+/// its field; the dashboard shows each batch's medians and shares. Every backend.
+#[tokio::test]
+async fn time_per_annotation_type_adds_up_within_the_active_time() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, ann, _) = setup(&app).await;
+        let a = app.post(&format!("/api/v1/projects/{p}/next"), &ann, json!({})).await.json();
+        let id = a["assignment"]["id"].as_i64().expect("id");
+        let hb = format!("/api/v1/assignments/{id}/heartbeat");
+        for (body, field) in [
+            (json!({"type_ms": {"segment": 5}}), "type_ms"),
+            (json!({"type_ms": {"events": -1}}), "type_ms.events"),
+            (json!({"type_ms": {"review": 600_001}}), "type_ms.review"),
+        ] {
+            let r = app.post(&hb, &ann, body).await;
+            assert_eq!(r.status, 422, "{backend}: {}", r.text());
+            let f = r.json()["error"]["field"].as_str().map(str::to_owned);
+            assert!(f.as_deref().is_some_and(|f| f.starts_with(field)), "{backend}: {f:?} for {field}");
+        }
+        app.state.clock.advance(20_000);
+        let r =
+            app.post(&hb, &ann, json!({"active_ms": 20_000, "type_ms": {"segments": 12_000, "events": 3_000}})).await;
+        assert_eq!(r.status, 200, "{backend}: {}", r.text());
+        // 9 s claimed, 5 s of credited active time left: the types share what was credited.
+        let r = app.post(&hb, &ann, json!({"type_ms": {"language": 4_000, "review": 5_000}})).await;
+        assert_eq!(r.status, 200, "{backend}");
+        let views = app.state.store.views(id).await.expect("views");
+        assert_eq!(views.active_ms, 20_000, "{backend}");
+        let t = views.type_ms;
+        assert_eq!(
+            (t.segments, t.events, t.language, t.review, t.total()),
+            (12_000, 3_000, 4_000, 1_000, 20_000),
+            "{backend}"
+        );
+        // Submitted, the dashboard's card has the batch: segments 12 of 20 s (60%).
+        app.state
+            .store
+            .submit(&app.state.store.assignment(id).await.expect("a"), &record(20).to_string(), true, "[]", 1, 0)
+            .await
+            .expect("submit");
+        let lead = app.login("lee").await;
+        let page = app.raw(Method::GET, &format!("/projects/{p}/dashboard"), &lead, None, "").await.text();
+        let card =
+            page.split("id=\"effort\"").nth(1).expect("the card").split("</section>").next().expect("end").to_owned();
+        assert!(card.contains("<th scope=\"row\">b</th><td class=\"right\">1</td>"), "{backend}: {card}");
+        assert!(
+            card.contains("12 s (60%)")
+                && card.contains("3 s (15%)")
+                && card.contains("4 s (20%)")
+                && card.contains("1 s (5%)"),
+            "{backend}: {card}"
+        );
+    }
+}

@@ -222,7 +222,12 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         page(Method::GET, format!("/projects/{q}/upload"), None, admin_only),
         page(Method::GET, format!("/projects/{p}/batches/{bp}/review"), None, leads),
         page(Method::GET, format!("/projects/{q}/batches/{bq}/review"), None, admin_only),
-        page(Method::POST, format!("/projects/{p}/batches/{bp}/review"), Some(&format!("action=include&episode={ep}")), leads),
+        page(
+            Method::POST,
+            format!("/projects/{p}/batches/{bp}/review"),
+            Some(&format!("action=include&episode={ep}")),
+            leads,
+        ),
         page(Method::GET, format!("/projects/{p}/skipped"), None, leads),
         page(Method::GET, format!("/projects/{q}/skipped"), None, admin_only),
         page(Method::POST, format!("/projects/{p}/skipped/{ep}/return"), Some(""), [404, 403, 403, 404, 404]),

@@ -70,9 +70,10 @@ struct ViewsRow {
     heartbeats: i64,
     /// Server time of the last heartbeat.
     updated_ms: i64,
+    type_ms: Json<crate::domain::effort::TypeTimes>,
 }
 
-const VIEWS_COLUMNS: &str = "displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms";
+const VIEWS_COLUMNS: &str = "displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms, type_ms";
 
 /// The totals of a stored `assignment_views` row (none yet: all zero).
 fn stats_of(row: Option<ViewsRow>) -> ViewStats {
@@ -84,6 +85,7 @@ fn stats_of(row: Option<ViewsRow>) -> ViewStats {
             seeks: r.seeks,
             first_input_ms: r.first_input_ms,
             heartbeats: r.heartbeats,
+            type_ms: r.type_ms.into_inner(),
         },
         None => ViewStats::default(),
     }
@@ -263,11 +265,13 @@ impl Store {
             stats.add(hb, credited);
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
+            let type_ms = serde_json::to_string(&stats.type_ms).map_err(corrupt)?;
             sqlx::query(
-                "insert into assignment_views (assignment_id, displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms) \
-                 values ($1, $2, $3, $4, $5, $6, $7, $8) on conflict (assignment_id) do update set displayed = excluded.displayed, \
+                "insert into assignment_views (assignment_id, displayed, active_ms, speeds, seeks, first_input_ms, heartbeats, updated_ms, type_ms) \
+                 values ($1, $2, $3, $4, $5, $6, $7, $8, $9) on conflict (assignment_id) do update set displayed = excluded.displayed, \
                  active_ms = excluded.active_ms, speeds = excluded.speeds, seeks = excluded.seeks, \
-                 first_input_ms = excluded.first_input_ms, heartbeats = excluded.heartbeats, updated_ms = excluded.updated_ms",
+                 first_input_ms = excluded.first_input_ms, heartbeats = excluded.heartbeats, updated_ms = excluded.updated_ms, \
+                 type_ms = excluded.type_ms",
             )
             .bind(id)
             .bind(&displayed)
@@ -277,6 +281,7 @@ impl Store {
             .bind(stats.first_input_ms)
             .bind(stats.heartbeats)
             .bind(now_ms)
+            .bind(&type_ms)
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;

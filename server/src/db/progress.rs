@@ -3,7 +3,8 @@
 //! free under the episode's capacity, the batch not halted, the episode not flagged).
 
 use super::routes::{HELD_SQL, capacity_sql};
-use super::{Store, StoreError, with_pool};
+use super::{Json, Store, StoreError, with_pool};
+use crate::domain::effort::TypeTimes;
 
 /// One batch of an annotator's progress.
 #[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
@@ -50,6 +51,21 @@ impl Store {
         );
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(&sql).bind(project_id).bind(user_id).bind(overlap).fetch_all(pool).await?
+        }))
+    }
+
+    /// Per submitted assignment of the project: its batch and its active time per annotation
+    /// type (the dashboard's "Time per annotation type"), by batch name.
+    pub async fn type_times(&self, project_id: i64) -> Result<Vec<(String, Json<TypeTimes>)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select b.name, v.type_ms from assignments a join episodes e on e.id = a.episode_id \
+                 join batches b on b.id = e.batch_id join assignment_views v on v.assignment_id = a.id \
+                 where a.project_id = $1 and a.status = 'submitted' order by b.name, a.id",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
         }))
     }
 }

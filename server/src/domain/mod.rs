@@ -6,6 +6,7 @@ pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;
 pub mod browse;
+pub mod effort;
 mod episode;
 pub mod final_label;
 pub mod gates;

@@ -71,6 +71,9 @@ pub struct Heartbeat {
     #[serde(default)]
     #[schema(minimum = 0, maximum = 86400000)]
     pub first_input_ms: Option<i64>,
+    /// Active time since the last heartbeat per annotation type, ms (`domain::effort`).
+    #[serde(default)]
+    pub type_ms: super::effort::TypeTimes,
 }
 
 impl Heartbeat {
@@ -106,7 +109,7 @@ impl Heartbeat {
         if self.first_input_ms.is_some_and(|t| !(0..=MAX_FIRST_INPUT_MS).contains(&t)) {
             return Err(FieldError::new("first_input_ms", "must be between 0 and 86400000 (a day)"));
         }
-        Ok(())
+        self.type_ms.check()
     }
 }
 
@@ -125,6 +128,8 @@ pub struct ViewStats {
     pub first_input_ms: Option<i64>,
     /// Heartbeats received.
     pub heartbeats: i64,
+    /// Active time per annotation type, ms; together at most `active_ms`.
+    pub type_ms: super::effort::TypeTimes,
 }
 
 /// Merges inclusive ranges: overlapping and adjacent ranges become one; the result is sorted.
@@ -192,6 +197,7 @@ impl ViewStats {
             self.first_input_ms = hb.first_input_ms;
         }
         self.heartbeats = self.heartbeats.saturating_add(1);
+        self.type_ms.add_capped(&hb.type_ms, self.active_ms);
     }
 
     /// Fraction of `frames` frames of `camera` displayed at least once.

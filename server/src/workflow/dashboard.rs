@@ -42,6 +42,8 @@ pub struct Dashboard {
     pub readiness: Vec<BatchPlan>,
     /// Leads and admins: the project's exports.
     pub exports: Option<Vec<ExportRow>>,
+    /// Per submitted annotation, by batch name: active time per annotation type.
+    pub type_times: Vec<(String, crate::domain::effort::TypeTimes)>,
 }
 
 /// Loads the dashboard of `project_id` for `user` (reviewers, leads, admins).
@@ -64,6 +66,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
         submissions: store.project_submissions(project.id).await?,
         sizes: store.queue_sizes(project.id).await?,
         slots: store.open_slots(project.id, protocol.overlap).await?,
+        type_times: store.type_times(project.id).await?.into_iter().map(|(b, t)| (b, t.into_inner())).collect(),
         project,
         protocol_version,
         protocol,

@@ -2,10 +2,13 @@
 /**
  * View analytics for the quality gates: which frames each camera actually displayed (as
  * inclusive ranges), active time (input or playback within the last 30 s), playback speeds,
- * seeks, and time to first input. Sent as a heartbeat every 5 s and when the page is hidden.
+ * seeks, time to first input, and active time per annotation type (`effort.js`: time waits,
+ * unattributed, until the change it led to). Sent as a heartbeat every 5 s and when the page
+ * is hidden.
  */
 
 import { call } from "./api.js";
+import { EFFORT_TYPES } from "./effort.js";
 
 const IDLE_MS = 30_000;
 
@@ -18,6 +21,10 @@ export class Analytics {
     /** @type {Record<string, number>} last frame recorded per camera */
     this.last = {};
     this.activeMs = 0;
+    /** Active time not attributed to a type yet, ms. */
+    this.pendingMs = 0;
+    /** @type {Record<string, number>} attributed since the last heartbeat, ms */
+    this.typeMs = {};
     /** @type {Set<number>} */
     this.speeds = new Set();
     this.seeks = 0;
@@ -48,8 +55,22 @@ export class Analytics {
   /** Adds the time since the last tick if the annotator was active in it. */
   accumulate() {
     const now = performance.now();
-    if (this.playing || now - this.lastInput < IDLE_MS) this.activeMs += now - this.tick;
+    if (this.playing || now - this.lastInput < IDLE_MS) {
+      this.activeMs += now - this.tick;
+      this.pendingMs += now - this.tick;
+    }
     this.tick = now;
+  }
+
+  /**
+   * The annotator changed part `type` of the record: the active time since the last change
+   * was spent on it.
+   * @param {import("./effort.js").EffortType} type
+   */
+  worked(type) {
+    this.accumulate();
+    this.typeMs[type] = (this.typeMs[type] ?? 0) + this.pendingMs;
+    this.pendingMs = 0;
   }
 
   /** @param {boolean} on @param {number} speed */
@@ -90,8 +111,14 @@ export class Analytics {
       speeds: [...this.speeds],
       seeks: this.seeks,
       first_input_ms: this.firstInputSent ? null : this.firstInput,
+      type_ms: Object.fromEntries(EFFORT_TYPES.filter((t) => this.typeMs[t] > 0)
+        .map((t) => [t, Math.min(600_000, Math.round(this.typeMs[t]))])),
     };
-    if (Object.keys(body.displayed).length === 0 && body.active_ms === 0 && !body.first_input_ms) return;
+    if (Object.keys(body.displayed).length === 0 && body.active_ms === 0 && !body.first_input_ms
+      && Object.keys(body.type_ms).length === 0) return;
+    // What is over one heartbeat's bound (a long watch before the first mark) goes next time.
+    const typeMs = /** @type {Record<string, number>} */ (body.type_ms);
+    for (const [t, ms] of Object.entries(typeMs)) this.typeMs[t] -= ms;
     this.displayed = {};
     this.activeMs = 0;
     this.speeds = new Set(this.playing ? [...this.speeds].slice(-1) : []);
@@ -114,6 +141,7 @@ export class Analytics {
         for (const [a, b] of ranges) for (let k = a; k <= b; k++) this.shown(cam, k);
       }
       this.activeMs += body.active_ms;
+      for (const [t, ms] of Object.entries(typeMs)) this.typeMs[t] = (this.typeMs[t] ?? 0) + ms;
     }
   }
 }

@@ -44,10 +44,12 @@
  * What a command changed. `frameChanged` says how the playhead moved: `"seek"` (a jump: scrub,
  * Home/End, go-to, a click on a mark; the view analytics count these), `"step"` (±1/±10),
  * `"play"` (playback advancing), `"load"` (a restored draft). `marksChanged` implies `docChanged`.
+ * `command` is the command that made the change (the view analytics attribute time by it).
  * @typedef {{
  *   frameChanged: null | "seek" | "step" | "play" | "load",
  *   playingChanged: boolean, speedChanged: boolean, armChanged: boolean,
  *   viewChanged: WindowName[], docChanged: boolean, marksChanged: boolean,
+ *   command: Command | null,
  * }} Change
  */
 
@@ -76,7 +78,7 @@ export function drag(first) {
 export function noChange() {
   return {
     frameChanged: null, playingChanged: false, speedChanged: false, armChanged: false,
-    viewChanged: [], docChanged: false, marksChanged: false,
+    viewChanged: [], docChanged: false, marksChanged: false, command: null,
   };
 }
 

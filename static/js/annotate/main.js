@@ -17,6 +17,7 @@ import { keyBindings, parseFrame, transportCommands } from "./bindings.js";
 import { outcomeCheck, unsetFields } from "./doc.js";
 import { startPlayback } from "./playback.js";
 import { Analytics } from "./analytics.js";
+import { effortType } from "./effort.js";
 
 const root = /** @type {HTMLElement} */ (document.getElementById("annotate"));
 const $ = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
@@ -107,6 +108,11 @@ async function boot() {
     });
   }
   cameras.onLoad = schedule;
+  // Time per annotation type: each edit takes the active time that led to it.
+  store.subscribe((c) => {
+    const type = c.docChanged ? effortType(c.command) : null;
+    if (type) analytics.worked(type);
+  });
   store.subscribe((c) => {
     if (!c.frameChanged) return;
     // The position is known at once; the pictures follow on the next animation frame.
@@ -266,7 +272,9 @@ async function boot() {
     delete errors.dataset.confirm;
     clearTimeout(saveTimer);
     await saving;
-    // The gates judge what the page displayed: send the latest analytics first.
+    // The gates judge what the page displayed: send the latest analytics first, the time
+    // since the last edit as review.
+    analytics.worked("review");
     await analytics.send(false);
     errors.hidden = true;
     try {

@@ -101,6 +101,7 @@ export class Store {
    */
   dispatch(cmd) {
     const c = noChange();
+    c.command = cmd;
     this.#apply(cmd, c);
     if (changedAnything(c)) for (const fn of this.#listeners) fn(c);
     return c;

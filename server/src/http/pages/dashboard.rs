@@ -44,6 +44,9 @@ struct DashboardPage {
     submitted: i64,
     to_reconcile: i64,
     annotators: Vec<AnnotatorRow>,
+    /// Time per annotation type: the type names, then a row per batch.
+    effort_names: [&'static str; 7],
+    effort: Vec<super::dashboard_effort::EffortRow>,
     /// Failure causes: the cause names, then per batch and per operator its row of shares.
     cause_names: [&'static str; 5],
     cause_tables: Vec<(&'static str, Vec<CauseLine>)>,
@@ -177,6 +180,8 @@ async fn page(
         submitted: sizes.submitted,
         to_reconcile: sizes.to_reconcile,
         annotators,
+        effort_names: crate::domain::effort::TypeTimes::NAMES,
+        effort: super::dashboard_effort::rows(&d.type_times),
         cause_names: crate::domain::protocol::FAILURE_CAUSES,
         cause_tables: vec![
             ("Batch", d.causes.0.iter().map(CauseLine::of).collect()),
