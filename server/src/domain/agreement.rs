@@ -239,6 +239,13 @@ pub fn frame_phase_ids(spans: &[Span], frames: i64, names: &mut Vec<String>) -> 
 /// Matches two sorted frame lists one-to-one within `tol` frames, nearest pairs first.
 /// Returns the matched pairs' absolute errors.
 pub fn match_within(a: &[i64], b: &[i64], tol: i64) -> Vec<i64> {
+    match_pairs(a, b, tol).into_iter().map(|(i, j)| (a[i] - b[j]).abs()).collect()
+}
+
+/// The one-to-one matching of [`match_within`] as index pairs `(i in a, j in b)`, nearest
+/// pairs first: the reviewer's page needs to know which marks found no partner, not only how
+/// many did.
+pub fn match_pairs(a: &[i64], b: &[i64], tol: i64) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(i64, usize, usize)> = Vec::new();
     for (i, x) in a.iter().enumerate() {
         for (j, y) in b.iter().enumerate() {
@@ -250,16 +257,16 @@ pub fn match_within(a: &[i64], b: &[i64], tol: i64) -> Vec<i64> {
     }
     pairs.sort_unstable();
     let (mut used_a, mut used_b) = (BTreeSet::new(), BTreeSet::new());
-    let mut errors = Vec::new();
-    for (d, i, j) in pairs {
+    let mut out = Vec::new();
+    for (_, i, j) in pairs {
         if used_a.contains(&i) || used_b.contains(&j) {
             continue;
         }
         used_a.insert(i);
         used_b.insert(j);
-        errors.push(d);
+        out.push((i, j));
     }
-    errors
+    out
 }
 
 /// The boundaries of a segmentation: every start and end, without the episode's own ends.
