@@ -5,6 +5,7 @@ pub mod adjudicate;
 pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;
+pub mod differences;
 mod episode;
 pub mod final_label;
 pub mod gates;
