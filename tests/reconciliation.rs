@@ -230,6 +230,126 @@ async fn the_review_page_needs_a_choice_per_difference_and_shows_decisions_read_
     }
 }
 
+/// The attribute value `name="…"` of the first element carrying it, HTML-unescaped (askama
+/// escapes attribute values; the browser decodes them the same way).
+fn attribute(html: &str, name: &str) -> String {
+    let start = html.find(&format!("{name}=\"")).expect("the attribute") + name.len() + 2;
+    let value = &html[start..start + html[start..].find('"').expect("its end")];
+    value
+        .replace("&#34;", "\"")
+        .replace("&quot;", "\"")
+        .replace("&#39;", "'")
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&amp;", "&")
+}
+
+/// The reviewer's player reads everything it needs from the page: the episode, both sides'
+/// marks, the tolerances and the difference list the server computed (moved, missing and
+/// extra marks, in frame order), which the page also lists, each naming its form row; the
+/// resolved item keeps the player. Every backend.
+#[tokio::test]
+async fn the_review_page_carries_the_players_data_and_lists_the_differences() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let (p, [ann, bob, _]) = team(&app).await;
+        let ids = common::insert_episodes(&store, p.id, "b", 1, 30).await;
+        // ann (90): grasp|transport at 20, first contact at 8. bob (30): the cut at 26, the
+        // contact at 15, and a release at 28 that ann does not mark.
+        let marks = |_: bool, score: i64| {
+            let (cut, events) = if score == 90 {
+                (20, json!([{"type": "first_contact", "frame": 8}]))
+            } else {
+                (26, json!([{"type": "first_contact", "frame": 15}, {"type": "release", "frame": 28}]))
+            };
+            record(true, score)
+                .as_object()
+                .cloned()
+                .map(|mut r| {
+                    r.insert(
+                        "segments".into(),
+                        json!([
+                        {"phase": "reach", "start_frame": 0, "end_frame": 10, "arm": null},
+                        {"phase": "grasp", "start_frame": 10, "end_frame": cut, "arm": null},
+                        {"phase": "transport", "start_frame": cut, "end_frame": 30, "arm": null}]),
+                    );
+                    r.insert("events".into(), events);
+                    Value::Object(r)
+                })
+                .expect("a record")
+        };
+        flows::double_annotate(&store, p.id, &ids, [ann.id, bob.id], &[[(true, 90), (true, 30)]], marks, 1).await;
+        remeasure(&app, &p, ids[0]).await;
+        let reviewer = app.login("rev").await;
+        let queue = format!("/api/v1/reconciliation?project={}", p.id);
+        let item = app.get(&queue, &reviewer).await.json()[0]["id"].as_i64().expect("an item");
+        let html = app.get(&format!("/reconcile/{item}"), &reviewer).await.text();
+        let data: Value = serde_json::from_str(&attribute(&html, "data-player")).expect("the player's JSON");
+        assert_eq!((&data["episode"], &data["names"]), (&json!(ids[0]), &json!(["ann", "bob"])), "{backend}");
+        assert_eq!(data["tolerance"], json!({"boundary": 3, "event": 5}), "{backend}");
+        assert_eq!(data["protocol"]["phases"][0], "reach", "{backend}");
+        assert_eq!(data["a"]["segments"][2]["start_frame"], 20, "{backend}");
+        assert_eq!(data["b"]["events"].as_array().map(Vec::len), Some(2), "{backend}");
+        let diffs: Vec<(String, i64, Value, Value, String)> = data["differences"]
+            .as_array()
+            .expect("differences")
+            .iter()
+            .map(|d| {
+                let s = |k: &str| d[k].as_str().expect("text").to_owned();
+                (s("kind"), d["frame"].as_i64().expect("frame"), d["a"].clone(), d["b"].clone(), s("field"))
+            })
+            .collect();
+        let row = |k: &str, f: i64, a: Value, b: Value, field: &str| (k.to_owned(), f, a, b, field.to_owned());
+        assert_eq!(
+            diffs,
+            [
+                row("event", 8, json!(8), json!(15), "events"),
+                row("boundary", 20, json!(20), json!(26), "segments"),
+                row("event", 28, Value::Null, json!(28), "events"),
+            ],
+            "{backend}"
+        );
+        // The same list without the script, each item naming the form row it is about.
+        assert_eq!(html.matches("<li data-diff=").count(), 3, "{backend}");
+        assert!(
+            html.contains(r#"<li data-diff="0" data-field="events"><span class="diff-frame">8</span> <span class="diff-detail">first contact: A at 8, B at 15, 7 frames apart (tolerance ±5)</span></li>"#),
+            "{backend}: {html}"
+        );
+        assert!(
+            html.contains("boundary grasp → transport: A at 20, B at 26, 6 frames apart (tolerance ±3)"),
+            "{backend}"
+        );
+        assert!(html.contains("release at 28: only B marks it"), "{backend}");
+        assert!(html.contains(r#"<tr id="row-segments" class="differs">"#), "{backend}: {html}");
+        assert!(html.contains(r#"<tr id="row-events" class="differs">"#), "{backend}");
+        // The SVG fallback outlines the same marks; the player's script and styles are served.
+        assert_eq!(html.matches(r#"class="event diff""#).count(), 3, "{backend}: both contacts, bob's release");
+        assert!(html.contains(&format!(r##"href="/projects/{}#episode-{}""##, p.id, ids[0])), "{backend}");
+        assert!(html.contains(r#"<script type="module" src="/static/js/reconcile/main.js">"#), "{backend}");
+        for asset in ["/static/js/reconcile/main.js", "/static/js/reconcile/lanes.js", "/static/css/reconcile.css"] {
+            assert_eq!(app.get(asset, &reviewer).await.status, 200, "{asset}");
+        }
+        let project_page = app.get(&format!("/projects/{}", p.id), &reviewer).await.text();
+        assert!(project_page.contains(&format!(r#"<tr id="episode-{}">"#, ids[0])), "{backend}: the link's target");
+
+        // Resolved: the decision read-only, the player still there.
+        let r = app
+            .post(
+                &format!("/api/v1/reconciliation/{item}/resolve"),
+                &reviewer,
+                json!({"record": marks(true, 90), "rationale": "ann's cut"}),
+            )
+            .await;
+        assert_eq!(r.status, 200, "{backend}: {}", r.text());
+        let html = app.get(&format!("/reconcile/{item}"), &reviewer).await.text();
+        assert!(html.contains(r#"id="decision""#) && !html.contains(r#"id="resolve""#), "{backend}");
+        let data: Value = serde_json::from_str(&attribute(&html, "data-player")).expect("the player's JSON");
+        assert_eq!(data["differences"].as_array().map(Vec::len), Some(3), "{backend}");
+    }
+}
+
 /// A batch in the reconcile band whose episodes each agree within the tolerances has no queue
 /// items; the queue says so and why, instead of "the annotators agree".
 #[tokio::test]

@@ -6,8 +6,8 @@ use super::{Nav, NoticeQuery, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::adjudicate::{self, Choice, FIELDS};
-use crate::domain::agreement::{Span, boundaries, match_within};
 use crate::domain::annotation::Record;
+use crate::domain::differences::{Difference, differences};
 use crate::domain::status::ItemStatus;
 use crate::error::Error;
 use crate::http::IdPath;
@@ -190,11 +190,17 @@ struct ItemPage {
     version: &'static str,
     id: i64,
     project_id: i64,
+    episode_id: i64,
     source: String,
+    batch: String,
     reasons: String,
     frames: i64,
     svg_height: i64,
     lanes: Vec<LaneView>,
+    /// Every difference of marks, in frame order (the player's markers, and a list without it).
+    diffs: Vec<Difference>,
+    /// The player's data (`data-player`), JSON.
+    player: String,
     name_a: String,
     name_b: String,
     fields: Vec<FieldView>,
@@ -224,20 +230,23 @@ async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>,
     Ok(Some(line))
 }
 
-fn lanes(a: &Record, b: &Record, names: [&str; 2], frames: i64, phases: &[String], tol: (i64, i64)) -> Vec<LaneView> {
+/// The SVG lanes (the page's picture without JavaScript): a segment or an event is outlined
+/// when one of its marks is in the difference list, the same list the player's markers show.
+fn lanes(sides: [&Record; 2], names: [&str; 2], frames: i64, phases: &[String], diffs: &[Difference]) -> Vec<LaneView> {
     let x = |f: i64| 1000.0 * f as f64 / frames.max(1) as f64;
-    let spans = |r: &Record| {
-        r.segments
-            .iter()
-            .map(|s| Span { phase: s.phase.clone(), start: s.start_frame, end: s.end_frame })
-            .collect::<Vec<_>>()
+    // (side, arm, kind, frame) of every mark a difference names; a phase difference outlines
+    // the segments it overlaps.
+    let marked = |side: usize, arm: &Option<String>, kind: &str, f: i64| {
+        diffs.iter().any(|d| d.kind == kind && d.arm == *arm && [d.a, d.b][side] == Some(f))
     };
-    let (ba, bb) = (boundaries(&spans(a), frames), boundaries(&spans(b), frames));
-    let matched = |f: i64, other: &[i64]| f <= 0 || f >= frames || !match_within(&[f], other, tol.0).is_empty();
-    [(a, b, &bb, names[0]), (b, a, &ba, names[1])]
+    let in_phase_diff = |arm: &Option<String>, s: i64, e: i64| {
+        diffs.iter().any(|d| d.kind == "phase" && d.arm == *arm && d.a.unwrap_or(0) < e && d.b.unwrap_or(0) > s)
+    };
+    sides
         .into_iter()
+        .zip(names)
         .enumerate()
-        .map(|(i, (me, other, other_b, name))| LaneView {
+        .map(|(i, (me, name))| LaneView {
             y: i as i64 * 70,
             label: name.to_owned(),
             segments: me
@@ -250,23 +259,47 @@ fn lanes(a: &Record, b: &Record, names: [&str; 2], frames: i64, phases: &[String
                     index: phases.iter().position(|p| *p == s.phase).unwrap_or(0) % 8,
                     phase: s.phase.clone(),
                     title: format!("{} [{}, {})", s.phase, s.start_frame, s.end_frame),
-                    diff: !matched(s.start_frame, other_b) || !matched(s.end_frame, other_b),
+                    diff: marked(i, &s.arm, "boundary", s.start_frame)
+                        || marked(i, &s.arm, "boundary", s.end_frame)
+                        || in_phase_diff(&s.arm, s.start_frame, s.end_frame),
                 })
                 .collect(),
             events: me
                 .events
                 .iter()
-                .map(|e| {
-                    let theirs: Vec<i64> = other.events.iter().filter(|o| o.kind == e.kind).map(|o| o.frame).collect();
-                    EventView {
-                        x: x(e.frame),
-                        title: format!("{} at {}", e.kind, e.frame),
-                        diff: match_within(&[e.frame], &theirs, tol.1).is_empty(),
-                    }
+                .map(|e| EventView {
+                    x: x(e.frame),
+                    title: format!("{} at {}", e.kind, e.frame),
+                    diff: diffs.iter().any(|d| {
+                        d.kind == "event" && d.what == e.kind && d.arm == e.arm && [d.a, d.b][i] == Some(e.frame)
+                    }),
                 })
                 .collect(),
         })
         .collect()
+}
+
+/// What the player (static/js/reconcile/main.js) reads from the page's `data-player`: the
+/// episode to load, both sides' marks, the tolerances and the difference list, so that the
+/// script computes nothing the server already decided.
+fn player_json(
+    episode: i64,
+    names: [&str; 2],
+    sides: [&Record; 2],
+    protocol: &crate::domain::protocol_spec::Protocol,
+    diffs: &[Difference],
+) -> String {
+    let marks = |r: &Record| serde_json::json!({"segments": r.segments, "events": r.events});
+    serde_json::json!({
+        "episode": episode,
+        "names": names,
+        "protocol": {"phases": protocol.phases, "events": protocol.events, "bimanual": protocol.bimanual},
+        "tolerance": {"boundary": protocol.thresholds.boundary_frames, "event": protocol.thresholds.event_frames},
+        "a": marks(sides[0]),
+        "b": marks(sides[1]),
+        "differences": diffs,
+    })
+    .to_string()
 }
 
 fn fields(a: &Record, b: &Record, form: Option<&HashMap<String, String>>) -> Vec<FieldView> {
@@ -339,17 +372,23 @@ async fn item_page(
         _ => None,
     };
     let fields = fields(&a, &b, form);
+    let frames = e.episode.frame_count;
+    let diffs = differences(&a, &b, frames, t.boundary_frames, t.event_frames);
     let page = ItemPage {
         nav: Nav::of(user),
         section: "projects",
         version: VERSION,
         id,
         project_id: project.id,
+        episode_id: e.episode.id,
         source: e.episode.source_name.clone(),
+        batch: e.episode.batch.clone(),
         reasons: reasons_text(&item.reasons),
-        frames: e.episode.frame_count,
+        frames,
         svg_height: 140,
-        lanes: lanes(&a, &b, names, e.episode.frame_count, &protocol.phases, (t.boundary_frames, t.event_frames)),
+        lanes: lanes([&a, &b], names, frames, &protocol.phases, &diffs),
+        player: player_json(e.episode.id, names, [&a, &b], &protocol, &diffs),
+        diffs,
         name_a: names[0].to_owned(),
         name_b: names[1].to_owned(),
         differing: fields.iter().filter(|f| f.differs).count(),
