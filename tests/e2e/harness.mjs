@@ -85,12 +85,14 @@ export function watchErrors(page) {
  * Saves a screenshot when CAIRN_SCREENSHOTS names a folder (docs/screenshots is the usual one).
  * @param {import("playwright-core").Page} page
  * @param {string} name
+ * @param {{fullPage?: boolean}} [opts]  `fullPage: false` saves the viewport only: what a page
+ *   whose side panel scrolls on its own (the reconcile page) shows
  */
-export async function screenshot(page, name) {
+export async function screenshot(page, name, { fullPage = true } = {}) {
   const dir = process.env.CAIRN_SCREENSHOTS;
   if (!dir) return;
   mkdirSync(dir, { recursive: true });
-  await page.screenshot({ path: join(dir, `${name}.png`), fullPage: true });
+  await page.screenshot({ path: join(dir, `${name}.png`), fullPage });
 }
 
 /**

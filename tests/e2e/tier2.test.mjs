@@ -81,7 +81,7 @@ test("two annotators and a reviewer take an episode through tier 2 to a reconcil
   await page.click("#resolve");
   assert.match(page.url(), /\/reconcile\/\d+$/);
   assert.equal(await page.locator("input[name=take_score]:invalid").count() > 0, true);
-  await screenshot(page, "reconcile");
+  await screenshot(page, "reconcile", { fullPage: false });
   // Edit the partial credit to 95, and say why.
   await page.check("input[name=take_score][value=edit]");
   await page.fill("input[name=edit_score]", "95");
@@ -103,7 +103,9 @@ test("two annotators and a reviewer take an episode through tier 2 to a reconcil
   assert.match(await page.textContent("#decision") ?? "", /Decided by reviewer[\s\S]*full credit/);
   assert.equal(await page.locator("#resolve").count(), 0);
   assert.match(await page.textContent("#decision td.final >> nth=2") ?? "", /95/);
-  await screenshot(page, "reconcile-resolved");
+  // The player beside the decision: wait for its plots before the picture.
+  await page.waitForSelector("#plots .uplot", { timeout: 15_000 });
+  await screenshot(page, "reconcile-resolved", { fullPage: false });
   assert.deepEqual(errors, []);
   await context.close();
 });
