@@ -217,6 +217,8 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
             [404, 404, 404, 404, 200],
         ),
         page(Method::GET, format!("/projects/{p}/episodes"), None, reviewers),
+        page(Method::GET, format!("/episodes/{ep}"), None, reviewers),
+        page(Method::GET, format!("/episodes/{eq}"), None, admin_only),
         page(Method::GET, format!("/projects/{q}/episodes"), None, admin_only),
         page(Method::GET, format!("/projects/{p}/upload"), None, leads),
         page(Method::GET, format!("/projects/{q}/upload"), None, admin_only),

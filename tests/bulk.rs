@@ -233,6 +233,25 @@ async fn an_excluded_episode_is_not_exported_and_exported_ones_are_recorded() {
         let ann = app.login("ann").await;
         let r = app.raw(Method::GET, &format!("/projects/{p}/episodes"), &ann, None, "").await;
         assert_eq!(r.status, 403, "{backend}: annotators do not browse others' labels");
+
+        // The episode page: both annotations side by side, its state, its flags; not for annotators.
+        let html = app.raw(Method::GET, &format!("/episodes/{}", eps[1]), &lead, None, "").await.text();
+        assert!(html.contains("<th scope=\"col\">A x1</th><th scope=\"col\">B x2</th>"), "{backend}: {html}");
+        assert!(html.contains("id=\"episode-state\">exported<"), "{backend}");
+        assert!(
+            html.contains("<tr id=\"row-score\"><th scope=\"row\">Partial credit</th><td>90</td><td>90</td></tr>"),
+            "{backend}"
+        );
+        let html = app.raw(Method::GET, &format!("/episodes/{}", eps[2]), &lead, None, "").await.text();
+        assert!(html.contains("excluded by lee: gripper cable loose"), "{backend}");
+        let html = app.raw(Method::GET, &format!("/episodes/{}", eps[0]), &lead, None, "").await.text();
+        assert!(html.contains("No annotation submitted yet.") && html.contains("In progress: ann."), "{backend}");
+        assert_eq!(
+            app.raw(Method::GET, &format!("/episodes/{}", eps[1]), &ann, None, "").await.status,
+            403,
+            "{backend}"
+        );
+        assert_eq!(app.raw(Method::GET, "/episodes/999999", &lead, None, "").await.status, 404, "{backend}");
     }
 }
 

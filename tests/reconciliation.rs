@@ -290,8 +290,8 @@ async fn the_review_page_carries_the_players_data_and_lists_the_differences() {
         assert_eq!((&data["episode"], &data["names"]), (&json!(ids[0]), &json!(["ann", "bob"])), "{backend}");
         assert_eq!(data["tolerance"], json!({"boundary": 3, "event": 5}), "{backend}");
         assert_eq!(data["protocol"]["phases"][0], "reach", "{backend}");
-        assert_eq!(data["a"]["segments"][2]["start_frame"], 20, "{backend}");
-        assert_eq!(data["b"]["events"].as_array().map(Vec::len), Some(2), "{backend}");
+        assert_eq!(data["marks"][0]["segments"][2]["start_frame"], 20, "{backend}");
+        assert_eq!(data["marks"][1]["events"].as_array().map(Vec::len), Some(2), "{backend}");
         let diffs: Vec<(String, i64, Value, Value, String)> = data["differences"]
             .as_array()
             .expect("differences")
@@ -326,7 +326,7 @@ async fn the_review_page_carries_the_players_data_and_lists_the_differences() {
         assert!(html.contains(r#"<tr id="row-events" class="differs">"#), "{backend}");
         // The SVG fallback outlines the same marks; the player's script and styles are served.
         assert_eq!(html.matches(r#"class="event diff""#).count(), 3, "{backend}: both contacts, bob's release");
-        assert!(html.contains(&format!(r##"href="/projects/{}#episode-{}""##, p.id, ids[0])), "{backend}");
+        assert!(html.contains(&format!(r#"href="/episodes/{}""#, ids[0])), "{backend}: the link opens the episode page");
         assert!(html.contains(r#"<script type="module" src="/static/js/reconcile/main.js">"#), "{backend}");
         for asset in ["/static/js/reconcile/main.js", "/static/js/reconcile/lanes.js", "/static/css/reconcile.css"] {
             assert_eq!(app.get(asset, &reviewer).await.status, 200, "{asset}");

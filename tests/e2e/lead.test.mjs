@@ -178,6 +178,21 @@ test("the episode browser's filters, counts and sorting agree", async () => {
   await page.waitForSelector("#episodes th[aria-sort=descending]");
   assert.deepEqual(await names(), [...up].reverse());
   await screenshot(page, "episode-browser");
+
+  // A row opens the episode read-only: the player paints, N jumps to the first difference
+  // the page lists.
+  await page.goto(`${server.url}${project}/episodes?disagreement=open`);
+  assert.ok((await count())[0] > 0, "the demo has open items");
+  await page.click("#episodes tbody tr:first-child td:nth-child(2) a");
+  await page.waitForSelector("#episode[data-ready=true]");
+  await page.waitForSelector("#frame-readout[data-painted='0']", { timeout: 30_000 });
+  assert.equal(await page.locator("#labels thead th").count(), 3, "a column per annotation after the field names");
+  const first = Number((await page.textContent("#diff-list li:first-child .diff-jump"))?.match(/\d+/)?.[0]);
+  await page.keyboard.press("n");
+  await page.waitForSelector(`#frame-readout[data-frame='${first}']`);
+  assert.match(await page.textContent("#player-state") ?? "", /^difference 1 of \d+: /);
+  await page.waitForSelector(`#frame-readout[data-painted='${first}']`, { timeout: 30_000 });
+  await screenshot(page, "episode", { fullPage: false });
   assert.deepEqual(errors, []);
   await context.close();
 });

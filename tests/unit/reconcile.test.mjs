@@ -44,11 +44,13 @@ test("a difference spans both sides' marks; a phase difference its stretch", () 
   assert.deepEqual(diffSpan(d(22, { kind: "phase", a: 22, b: 60 })), [22, 60]);
 });
 
-test("the lanes put A above B, arm by arm when bimanual", () => {
+test("the lanes put A above B (then C, …), arm by arm when bimanual", () => {
   assert.deepEqual(laneList(false, ["ann", "bob"]).map((l) => [l.side, l.arm, l.label]),
-    [["a", null, "A ann"], ["b", null, "B bob"]]);
+    [[0, null, "A ann"], [1, null, "B bob"]]);
   assert.deepEqual(laneList(true, ["ann", "bob"]).map((l) => [l.side, l.arm]),
-    [["a", "left"], ["b", "left"], ["a", "right"], ["b", "right"]]);
+    [[0, "left"], [1, "left"], [0, "right"], [1, "right"]]);
+  assert.deepEqual(laneList(false, ["final", "ann", "bob"]).map((l) => l.label), ["A final", "B ann", "C bob"]);
+  assert.deepEqual(laneList(false, []), [], "no annotation: no lane");
 });
 
 test("the ruler labels round frame numbers at least 56 px apart, inside the window", () => {

@@ -15,7 +15,8 @@
  * @typedef {{phase: string, start_frame: number, end_frame: number, arm: string | null}} Segment
  * @typedef {{type: string, frame: number, arm: string | null}} MarkEvent
  * @typedef {{segments: Segment[], events: MarkEvent[]}} Marks
- * @typedef {{side: "a" | "b", arm: string | null, label: string}} Lane
+ * @typedef {{side: number, arm: string | null, label: string}} Lane  `side` indexes the marks
+ *   (0 is A, 1 is B: a difference's `a` and `b` frames are theirs)
  * @typedef {{min: number, max: number}} Window
  */
 
@@ -60,18 +61,20 @@ export function diffSpan(d) {
 }
 
 /**
- * The lanes: A above B, arm by arm for a bimanual protocol, so that the two annotators' marks
- * of one arm are next to each other.
+ * The lanes: one per side (A above B, then C, …; the episode page shows every annotation),
+ * arm by arm for a bimanual protocol, so that the sides' marks of one arm are next to each
+ * other.
  * @param {boolean} bimanual
- * @param {readonly [string, string]} names
+ * @param {readonly string[]} names
  * @returns {Lane[]}
  */
 export function laneList(bimanual, names) {
   /** @type {Lane[]} */
   const out = [];
   for (const arm of bimanual ? ["left", "right"] : [null]) {
-    out.push({ side: "a", arm, label: `A ${names[0]}${arm ? ` · ${arm}` : ""}` });
-    out.push({ side: "b", arm, label: `B ${names[1]}${arm ? ` · ${arm}` : ""}` });
+    names.forEach((name, side) => {
+      out.push({ side, arm, label: `${String.fromCharCode(65 + side)} ${name}${arm ? ` · ${arm}` : ""}` });
+    });
   }
   return out;
 }

@@ -1,13 +1,16 @@
 // @ts-check
 /**
- * The reconcile player's timeline: a frame ruler, a row of difference markers, annotator A's
- * and B's lanes (segments and events; per arm when bimanual) and the playhead, on one canvas.
- * A click seeks (on a marker: jumps to that difference), a drag scrubs, the wheel zooms
- * (Shift+wheel pans). The window is the store's `views.timeline`, which keeps a sought
- * playhead in view; the marks never change here, so nothing is dragged but the playhead.
+ * The player's timeline: a frame ruler, a row of difference markers, a lane per side (the
+ * reconcile page's annotators A and B; every annotation on the episode page: segments and
+ * events, per arm when bimanual) and the playhead, on one canvas.
+ * A click seeks (on a marker: jumps to that difference), a drag scrubs, Ctrl+wheel zooms
+ * (Shift+wheel pans; a plain wheel scrolls the page, as on the annotate page). The window is
+ * the store's `views.timeline`, which keeps a sought playhead in view; the marks never change
+ * here, so nothing is dragged but the playhead.
  */
 
 import { laneList, zoomAround } from "./diffs.js";
+import { wheelIntent, wheelPixels, zoomFactor } from "../annotate/wheel.js";
 import { GUTTER, RULER_H, DIFF_H, LANE_H, paintRuler, paintLane, paintMarkers } from "./paint.js";
 
 /** @typedef {import("./diffs.js").Difference} Difference */
@@ -17,7 +20,7 @@ export class Lanes {
   /**
    * @param {HTMLCanvasElement} canvas
    * @param {import("../annotate/store.js").Store} store
-   * @param {{names: [string, string], a: Marks, b: Marks, differences: Difference[]}} data
+   * @param {{names: string[], marks: Marks[], differences: Difference[]}} data  a lane per side
    * @param {(i: number) => void} onJump  a click on difference marker i
    */
   constructor(canvas, store, data, onJump) {
@@ -134,18 +137,22 @@ export class Lanes {
     this.scrubbing = false;
   }
 
-  /** @param {WheelEvent} e */
+  /** @param {WheelEvent} e  the annotate page's rule (`wheel.js`): Ctrl+wheel zooms, Shift or
+   * a sideways wheel pans, a plain wheel scrolls the page */
   wheel(e) {
+    const intent = wheelIntent(e);
+    if (!intent) return;
     e.preventDefault();
     const v = this.view;
     const span = v.max - v.min;
+    const { dx, dy } = wheelPixels(e, this.width);
     let next;
-    if (e.shiftKey || Math.abs(e.deltaX) > Math.abs(e.deltaY)) {
-      const shift = ((e.shiftKey ? e.deltaY : e.deltaX) / Math.max(1, this.width - GUTTER)) * span;
+    if (intent === "pan") {
+      const shift = (dx / Math.max(1, this.width - GUTTER)) * span;
       const min = Math.max(0, Math.min(this.frames - span, v.min + shift));
       next = { min, max: min + span };
     } else {
-      next = zoomAround(v, e.deltaY > 0 ? 1.25 : 0.8, this.frameAt(this.pos(e).x), this.frames);
+      next = zoomAround(v, zoomFactor(dy), this.frameAt(this.pos(e).x), this.frames);
     }
     this.store.dispatch({ type: "setView", window: "timeline", min: next.min, max: next.max });
   }
@@ -167,7 +174,7 @@ export class Lanes {
     paintRuler(ctx, g);
     const phases = this.store.protocol.phases;
     this.lanes.forEach((lane, i) => {
-      paintLane(ctx, g, { lane, marks: this.data[lane.side], diffs, phases }, RULER_H + DIFF_H + i * LANE_H, cur);
+      paintLane(ctx, g, { lane, marks: this.data.marks[lane.side], diffs, phases }, RULER_H + DIFF_H + i * LANE_H, cur);
     });
     paintMarkers(ctx, g, diffs, cur);
     // Playhead: the current frame's cell, a line through every lane, and its number.

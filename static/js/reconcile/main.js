@@ -18,14 +18,15 @@ import { transportCommands } from "../annotate/bindings.js";
 import { Lanes } from "./lanes.js";
 import { nextDiff, prevDiff, diffSpan, reveal } from "./diffs.js";
 
-const root = /** @type {HTMLElement} */ (document.getElementById("reconcile"));
+// The reconcile page's `#reconcile`, or the episode page's `#episode`: whichever carries the data.
+const root = /** @type {HTMLElement} */ (document.querySelector("[data-player]"));
 const $ = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
 
 /** @typedef {import("./diffs.js").Difference} Difference */
 
 async function boot() {
-  /** @type {{episode: number, names: [string, string], protocol: import("../annotate/store.js").Protocol,
-   *   a: import("./diffs.js").Marks, b: import("./diffs.js").Marks, differences: Difference[]}} */
+  /** @type {{episode: number, names: string[], protocol: import("../annotate/store.js").Protocol,
+   *   marks: import("./diffs.js").Marks[], differences: Difference[]}} */
   const data = JSON.parse(root.dataset.player ?? "{}");
   const [episode, alignment] = await Promise.all([
     call("GET", `/api/v1/episodes/${data.episode}`),

@@ -60,7 +60,7 @@ export function paintRuler(ctx, g) {
  */
 export function paintLane(ctx, g, { lane, marks, diffs, phases }, top, cur) {
   const w = g.width;
-  ctx.fillStyle = lane.side === "a" ? "#fff" : "#eef1f4";
+  ctx.fillStyle = lane.side % 2 === 0 ? "#fff" : "#eef1f4";
   ctx.fillRect(GUTTER, top + 1, w - GUTTER, LANE_H - 2);
   if (cur && cur.arm === lane.arm) {
     const [lo, hi] = diffSpan(cur);
@@ -111,7 +111,8 @@ export function paintLane(ctx, g, { lane, marks, diffs, phases }, top, cur) {
   ctx.lineWidth = 2;
   for (const d of diffs) {
     if (d.arm !== lane.arm) continue;
-    const f = lane.side === "a" ? d.a : d.b;
+    const f = lane.side === 0 ? d.a : lane.side === 1 ? d.b : null;
+    if (lane.side > 1) continue;
     if (d.kind === "phase") {
       ctx.strokeRect(g.x(d.a ?? 0), top + 3, g.x(d.b ?? 0) - g.x(d.a ?? 0), 18);
     } else if (f !== null && d.kind === "boundary") {

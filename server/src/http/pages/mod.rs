@@ -8,9 +8,11 @@ mod audit;
 mod dashboard;
 mod dashboard_effort;
 mod dashboard_rows;
+mod episode;
 mod episodes;
 mod exports;
 mod login;
+mod player;
 mod projects;
 mod protocol;
 mod protocol_form;
@@ -55,6 +57,7 @@ pub fn router() -> Router<AppState> {
         .route("/projects/{id}/skipped", get(skipped::show))
         .route("/projects/{id}/episodes", get(episodes::show))
         .route("/projects/{id}/upload", get(upload::show))
+        .route("/episodes/{id}", get(episode::show))
         .route("/projects/{id}/batches/{batch_id}/review", get(review::show).post(review::apply))
         .route("/projects/{id}/skipped/{episode}/return", post(skipped::return_to_pool))
         .route("/reconcile/{id}", get(reconcile::show).post(reconcile::resolve))

@@ -216,20 +216,6 @@ struct ItemPage {
     prelabel: Option<String>,
 }
 
-/// The pre-label line of an item: reviewers are not blind, and an escalated episode is one
-/// where the automation and a human already disagreed.
-async fn prelabel_line(state: &AppState, episode: i64) -> Result<Option<String>, Error> {
-    let Some(crate::db::BestPrelabel { success, confidence, source }) = state.store.prelabel(episode).await? else {
-        return Ok(None);
-    };
-    let call = if success { "success" } else { "failure" };
-    let mut line = format!("Pre-label: {call}, confidence {confidence:.2} ({source})");
-    if state.store.episode_route(episode).await?.is_some_and(|r| r.route == crate::domain::tier1::Route::Escalated) {
-        line.push_str(" — a tier-1 spot-check disputed it, so the episode went to full tier-2 annotation");
-    }
-    Ok(Some(line))
-}
-
 /// The SVG lanes (the page's picture without JavaScript): a segment or an event is outlined
 /// when one of its marks is in the difference list, the same list the player's markers show.
 fn lanes(sides: [&Record; 2], names: [&str; 2], frames: i64, phases: &[String], diffs: &[Difference]) -> Vec<LaneView> {
@@ -277,29 +263,6 @@ fn lanes(sides: [&Record; 2], names: [&str; 2], frames: i64, phases: &[String], 
                 .collect(),
         })
         .collect()
-}
-
-/// What the player (static/js/reconcile/main.js) reads from the page's `data-player`: the
-/// episode to load, both sides' marks, the tolerances and the difference list, so that the
-/// script computes nothing the server already decided.
-fn player_json(
-    episode: i64,
-    names: [&str; 2],
-    sides: [&Record; 2],
-    protocol: &crate::domain::protocol_spec::Protocol,
-    diffs: &[Difference],
-) -> String {
-    let marks = |r: &Record| serde_json::json!({"segments": r.segments, "events": r.events});
-    serde_json::json!({
-        "episode": episode,
-        "names": names,
-        "protocol": {"phases": protocol.phases, "events": protocol.events, "bimanual": protocol.bimanual},
-        "tolerance": {"boundary": protocol.thresholds.boundary_frames, "event": protocol.thresholds.event_frames},
-        "a": marks(sides[0]),
-        "b": marks(sides[1]),
-        "differences": diffs,
-    })
-    .to_string()
 }
 
 fn fields(a: &Record, b: &Record, form: Option<&HashMap<String, String>>) -> Vec<FieldView> {
@@ -387,7 +350,7 @@ async fn item_page(
         frames,
         svg_height: 140,
         lanes: lanes([&a, &b], names, frames, &protocol.phases, &diffs),
-        player: player_json(e.episode.id, names, [&a, &b], &protocol, &diffs),
+        player: super::player::player_json(e.episode.id, &names, &[&a, &b], &protocol, &diffs),
         diffs,
         name_a: names[0].to_owned(),
         name_b: names[1].to_owned(),
@@ -397,7 +360,7 @@ async fn item_page(
         notice,
         rationale: form.and_then(|f| f.get("rationale")).cloned().unwrap_or_default(),
         error,
-        prelabel: prelabel_line(state, item.item.episode_id).await?,
+        prelabel: super::player::prelabel_line(state, item.item.episode_id).await?,
     };
     Ok(render(status, &page))
 }
