@@ -47,7 +47,10 @@ pub fn differences(a: &Record, b: &Record, frames: i64, boundary_tol: i64, event
         let (sa, sb) = (spans(a, arm), spans(b, arm));
         let (ba, bb) = (boundaries(&sa, frames), boundaries(&sb, frames));
         let mut loose = BTreeSet::new();
-        for (fa, fb) in leftovers(&ba, &bb, boundary_tol) {
+        // A boundary placed differently is paired with the other side's boundary between the
+        // same phases first ("reach → grasp" with "reach → grasp"), then nearest.
+        let same = |x: i64, y: i64| meeting(&sa, x) == meeting(&sb, y);
+        for (fa, fb) in leftovers(&ba, &bb, boundary_tol, same) {
             loose.extend(fa.into_iter().chain(fb));
             let what = meeting(if fa.is_some() { &sa } else { &sb }, fa.or(fb).unwrap_or_default());
             let detail = match (fa, fb) {
@@ -71,7 +74,7 @@ pub fn differences(a: &Record, b: &Record, frames: i64, boundary_tol: i64, event
                 v
             };
             let name = kind.replace('_', " ");
-            for (fa, fb) in leftovers(&frames_of(a), &frames_of(b), event_tol) {
+            for (fa, fb) in leftovers(&frames_of(a), &frames_of(b), event_tol, |_, _| true) {
                 let detail = match (fa, fb) {
                     (Some(x), Some(y)) => {
                         format!("{name}: A at {x}, B at {y}, {} frames apart (tolerance ±{event_tol})", (x - y).abs())
@@ -113,18 +116,32 @@ fn spans(r: &Record, arm: &Option<String>) -> Vec<Span> {
 }
 
 /// The marks of two sorted lists that found no partner within `tol`: the leftovers of both
-/// sides paired nearest first, then each side's unpaired ones alone.
-fn leftovers(a: &[i64], b: &[i64], tol: i64) -> Vec<(Option<i64>, Option<i64>)> {
+/// sides paired nearest first, those that `alike` says belong together before the rest, then
+/// each side's unpaired ones alone.
+fn leftovers(a: &[i64], b: &[i64], tol: i64, alike: impl Fn(i64, i64) -> bool) -> Vec<(Option<i64>, Option<i64>)> {
     let matched = match_pairs(a, b, tol);
     let rest = |xs: &[i64], taken: BTreeSet<usize>| -> Vec<i64> {
         xs.iter().enumerate().filter(|(i, _)| !taken.contains(i)).map(|(_, x)| *x).collect()
     };
     let ra = rest(a, matched.iter().map(|p| p.0).collect());
     let rb = rest(b, matched.iter().map(|p| p.1).collect());
-    let paired = match_pairs(&ra, &rb, i64::MAX);
-    let mut out: Vec<(Option<i64>, Option<i64>)> = paired.iter().map(|&(i, j)| (Some(ra[i]), Some(rb[j]))).collect();
-    let (pa, pb): (BTreeSet<usize>, BTreeSet<usize>) =
-        (paired.iter().map(|p| p.0).collect(), paired.iter().map(|p| p.1).collect());
+    // Candidate pairs: alike ones first, each group nearest first.
+    let mut candidates: Vec<(bool, i64, usize, usize)> = Vec::new();
+    for (i, x) in ra.iter().enumerate() {
+        for (j, y) in rb.iter().enumerate() {
+            candidates.push((!alike(*x, *y), (x - y).abs(), i, j));
+        }
+    }
+    candidates.sort_unstable();
+    let (mut pa, mut pb) = (BTreeSet::new(), BTreeSet::new());
+    let mut out: Vec<(Option<i64>, Option<i64>)> = Vec::new();
+    for (_, _, i, j) in candidates {
+        if !pa.contains(&i) && !pb.contains(&j) {
+            pa.insert(i);
+            pb.insert(j);
+            out.push((Some(ra[i]), Some(rb[j])));
+        }
+    }
     out.extend(ra.iter().enumerate().filter(|(i, _)| !pa.contains(i)).map(|(_, x)| (Some(*x), None)));
     out.extend(rb.iter().enumerate().filter(|(j, _)| !pb.contains(j)).map(|(_, y)| (None, Some(*y))));
     out
@@ -216,6 +233,18 @@ mod tests {
         assert_eq!(d[2].detail, "boundary grasp → transport at 40: only A has it");
         assert_eq!(d[3].detail, "release at 55: only B marks it");
         assert_eq!((d[0].field, d[1].field), ("segments", "events"));
+    }
+
+    #[test]
+    fn a_boundary_pairs_with_the_one_between_the_same_phases() {
+        // Every boundary of B is 6 frames later: nearest-first alone would pair A's
+        // grasp → transport (24) with B's reach → grasp (20) and A's reach → grasp (14) with
+        // B's grasp → transport (30).
+        let a = rec(&[("reach", 0, 14), ("grasp", 14, 24), ("transport", 24, 60)], &[]);
+        let b = rec(&[("reach", 0, 20), ("grasp", 20, 30), ("transport", 30, 60)], &[]);
+        let d = differences(&a, &b, 60, 3, 5);
+        assert_eq!(summary(&d), [("boundary", 14, Some(14), Some(20)), ("boundary", 24, Some(24), Some(30))]);
+        assert_eq!(d[0].what, "reach → grasp");
     }
 
     #[test]
