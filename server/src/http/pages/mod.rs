@@ -17,6 +17,7 @@ mod projects;
 mod protocol;
 mod protocol_form;
 mod reconcile;
+mod reconcile_view;
 mod redirect;
 mod review;
 mod skipped;

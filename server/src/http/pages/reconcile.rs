@@ -2,6 +2,7 @@
 //! and events as parallel lanes on one timeline (differences beyond the tolerance in red) and
 //! both forms side by side; the reviewer takes A or B field by field, or edits, and says why.
 
+use super::reconcile_view::{FieldView, LaneView, fields, lanes};
 use super::{Nav, NoticeQuery, VERSION, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
@@ -137,42 +138,6 @@ async fn quiet_batches(
     Ok(out)
 }
 
-struct SegView {
-    x: f64,
-    label_x: f64,
-    w: f64,
-    index: usize,
-    phase: String,
-    title: String,
-    diff: bool,
-}
-
-struct EventView {
-    x: f64,
-    title: String,
-    diff: bool,
-}
-
-struct LaneView {
-    y: i64,
-    label: String,
-    segments: Vec<SegView>,
-    events: Vec<EventView>,
-}
-
-struct FieldView {
-    key: &'static str,
-    name: &'static str,
-    a: String,
-    b: String,
-    differs: bool,
-    editable: bool,
-    /// What the reviewer chose on a refused save (`a`, `b`, `edit`), kept for the re-render.
-    chosen: String,
-    /// Their edit, likewise.
-    edit: String,
-}
-
 /// A resolved item's decision, shown read-only.
 struct Decision {
     by: String,
@@ -214,72 +179,6 @@ struct ItemPage {
     error: Option<String>,
     /// The automation's success call and, for a tier-1 escalation, that the spot-check disputed it.
     prelabel: Option<String>,
-}
-
-/// The SVG lanes (the page's picture without JavaScript): a segment or an event is outlined
-/// when one of its marks is in the difference list, the same list the player's markers show.
-fn lanes(sides: [&Record; 2], names: [&str; 2], frames: i64, phases: &[String], diffs: &[Difference]) -> Vec<LaneView> {
-    let x = |f: i64| 1000.0 * f as f64 / frames.max(1) as f64;
-    // (side, arm, kind, frame) of every mark a difference names; a phase difference outlines
-    // the segments it overlaps.
-    let marked = |side: usize, arm: &Option<String>, kind: &str, f: i64| {
-        diffs.iter().any(|d| d.kind == kind && d.arm == *arm && [d.a, d.b][side] == Some(f))
-    };
-    let in_phase_diff = |arm: &Option<String>, s: i64, e: i64| {
-        diffs.iter().any(|d| d.kind == "phase" && d.arm == *arm && d.a.unwrap_or(0) < e && d.b.unwrap_or(0) > s)
-    };
-    sides
-        .into_iter()
-        .zip(names)
-        .enumerate()
-        .map(|(i, (me, name))| LaneView {
-            y: i as i64 * 70,
-            label: name.to_owned(),
-            segments: me
-                .segments
-                .iter()
-                .map(|s| SegView {
-                    x: x(s.start_frame),
-                    label_x: x(s.start_frame) + 4.0,
-                    w: (x(s.end_frame) - x(s.start_frame)).max(1.0),
-                    index: phases.iter().position(|p| *p == s.phase).unwrap_or(0) % 8,
-                    phase: s.phase.clone(),
-                    title: format!("{} [{}, {})", s.phase, s.start_frame, s.end_frame),
-                    diff: marked(i, &s.arm, "boundary", s.start_frame)
-                        || marked(i, &s.arm, "boundary", s.end_frame)
-                        || in_phase_diff(&s.arm, s.start_frame, s.end_frame),
-                })
-                .collect(),
-            events: me
-                .events
-                .iter()
-                .map(|e| EventView {
-                    x: x(e.frame),
-                    title: format!("{} at {}", e.kind, e.frame),
-                    diff: diffs.iter().any(|d| {
-                        d.kind == "event" && d.what == e.kind && d.arm == e.arm && [d.a, d.b][i] == Some(e.frame)
-                    }),
-                })
-                .collect(),
-        })
-        .collect()
-}
-
-fn fields(a: &Record, b: &Record, form: Option<&HashMap<String, String>>) -> Vec<FieldView> {
-    let sent = |k: String| form.and_then(|f| f.get(&k)).cloned().unwrap_or_default();
-    FIELDS
-        .iter()
-        .map(|f| FieldView {
-            key: f.key,
-            name: f.name,
-            a: adjudicate::shown(a, f.key),
-            b: adjudicate::shown(b, f.key),
-            differs: adjudicate::differs(a, b, f.key),
-            editable: f.editable,
-            chosen: sent(format!("take_{}", f.key)),
-            edit: sent(format!("edit_{}", f.key)),
-        })
-        .collect()
 }
 
 /// The choices of a submitted form: `take_<key>` = `a`, `b` or `edit` (with `edit_<key>`).
