@@ -84,6 +84,8 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/projects/{id}/import", "post"),
         ("/api/v1/episodes/{id}", "get"),
         ("/api/v1/episodes/{id}/alignment", "get"),
+        ("/api/v1/episodes/{id}/flags", "get"),
+        ("/api/v1/projects/{id}/flags", "get"),
         ("/api/v1/episodes/{id}/cameras/{camera}/frames", "get"),
         ("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", "get"),
         ("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", "get"),

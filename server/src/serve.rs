@@ -26,9 +26,12 @@ pub async fn serve_on(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let janitor = tokio::spawn(janitor(state.clone()));
+    // Every instance checks the episodes without a result, whoever ingested them.
+    let checker = tokio::spawn(crate::workflow::checks::worker(state.clone()));
     let limits = crate::http::listen::Limits::of(&state.config);
     let result = crate::http::listen::serve(listener, crate::http::router(state.clone()), limits, shutdown).await;
     janitor.abort();
+    checker.abort();
     state.store.close().await;
     result.map_err(Into::into)
 }

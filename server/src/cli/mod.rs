@@ -2,6 +2,7 @@
 
 mod admin;
 mod backup;
+mod check;
 mod demo;
 mod export;
 mod fsck;
@@ -75,6 +76,8 @@ pub enum Command {
     Project(admin::ProjectCommand),
     /// Ingest episode files (or folders of them, recursively) into a project.
     Ingest(ingest::IngestArgs),
+    /// Run the episode checks (dropped and frozen frames, joint limits, force/torque) now.
+    Check(check::CheckArgs),
     /// Export a training dataset (LeRobot v3.0, ALOHA HDF5 or JSONL) of the ready batches.
     Export(export::ExportArgs),
     /// Import automated pre-labels.
@@ -214,6 +217,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Token(cmd) => admin::token(&config, cmd).await,
         Command::Project(cmd) => admin::project(&config, cmd).await,
         Command::Ingest(args) => ingest::run(config, args).await,
+        Command::Check(args) => check::run(config, args).await,
         Command::Prelabel(cmd) => prelabel::run(config, cmd).await,
         Command::Export(args) => export::run(config, args).await,
         Command::Backup { dir } => backup::backup(&config, &dir).await,

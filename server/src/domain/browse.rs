@@ -83,6 +83,8 @@ pub struct EpisodeFacts {
     pub route: Option<Route>,
     /// Included by a finished export.
     pub exported: bool,
+    /// The episode checks' findings: (code, how many), by code.
+    pub checks: Vec<(String, usize)>,
 }
 
 impl EpisodeFacts {
@@ -117,6 +119,8 @@ pub struct Filter {
     pub disagreement: Option<String>,
     /// Text in the source name or task (case-insensitive).
     pub text: Option<String>,
+    /// An episode check's code, or `any` (any finding).
+    pub check: Option<String>,
 }
 
 impl Filter {
@@ -139,8 +143,14 @@ impl Filter {
             e.source_name.to_lowercase().contains(&t)
                 || e.task.as_deref().is_some_and(|x| x.to_lowercase().contains(&t))
         });
+        let check_ok = match self.check.as_deref() {
+            None => true,
+            Some("any") => !e.checks.is_empty(),
+            Some(code) => e.checks.iter().any(|(c, _)| c == code),
+        };
         flag_ok
             && item_ok
+            && check_ok
             && text_ok
             && self.batch.as_deref().is_none_or(|b| e.batch == b)
             && self.state.is_none_or(|s| e.state() == s)

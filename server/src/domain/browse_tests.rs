@@ -64,6 +64,12 @@ fn every_filter_narrows_and_none_passes_all() {
     assert_eq!(ids(&Filter { disagreement: Some("resolved".into()), ..Default::default() }), Vec::<i64>::new());
     assert_eq!(ids(&Filter { text: Some("red".into()), ..Default::default() }), [1], "task text, any case");
     assert_eq!(ids(&Filter { text: Some("EP03".into()), ..Default::default() }), [3], "source name, any case");
+    let mut checked = all.clone();
+    checked[1].checks = vec![("dropped_frames".into(), 3)];
+    let cids = |f: &Filter| checked.iter().filter(|e| f.matches(e)).map(|e| e.id).collect::<Vec<_>>();
+    assert_eq!(cids(&Filter { check: Some("dropped_frames".into()), ..Default::default() }), [2]);
+    assert_eq!(cids(&Filter { check: Some("any".into()), ..Default::default() }), [2]);
+    assert_eq!(cids(&Filter { check: Some("blur".into()), ..Default::default() }), Vec::<i64>::new());
     let both = Filter { batch: Some("b1".into()), flag: Some("any".into()), ..Default::default() };
     assert_eq!(ids(&both), [3], "filters combine with and");
 }

@@ -6,6 +6,8 @@ pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;
 pub mod browse;
+pub mod check_signals;
+pub mod checks;
 pub mod differences;
 pub mod effort;
 mod episode;

@@ -131,6 +131,10 @@ pub struct Protocol {
     /// the defaults).
     #[serde(default)]
     pub weights: super::weights::Weights,
+    /// The episode checks' thresholds (versions saved before checks existed read as the
+    /// defaults).
+    #[serde(default)]
+    pub checks: super::checks::CheckThresholds,
 }
 
 const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
@@ -161,6 +165,7 @@ impl Protocol {
             episodes_differ: true,
             tier1: Tier1::default(),
             weights: super::weights::Weights::default(),
+            checks: super::checks::CheckThresholds::default(),
         }
     }
 

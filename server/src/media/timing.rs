@@ -20,7 +20,7 @@ pub struct Timing {
     pub rate_hz: f64,
     /// Median interval, ns.
     pub median_interval_ns: i64,
-    /// Standard deviation of the intervals around the median interval, ns.
+    /// Standard deviation of the intervals around the median interval, ns, gaps left out.
     pub jitter_ns: f64,
     /// Largest interval, ns.
     pub max_interval_ns: i64,
@@ -28,7 +28,7 @@ pub struct Timing {
     pub gap_count: u64,
     /// The first gaps (at most 100).
     pub gaps: Vec<Gap>,
-    /// Estimated samples missing in gaps: the sum over gaps of `interval / median - 1`.
+    /// Estimated samples missing in gaps: the sum over gaps of `round(interval / median) - 1`.
     pub dropped_estimate: u64,
 }
 
@@ -49,14 +49,17 @@ pub fn timing(t: &[i64]) -> Timing {
     let mut sorted = dts.clone();
     sorted.sort_unstable();
     let median = sorted[sorted.len() / 2].max(1);
-    let var = dts.iter().map(|d| ((d - median) as f64).powi(2)).sum::<f64>() / dts.len() as f64;
+    // The jitter of the steady intervals: the gaps (dropped samples) would otherwise inflate it.
+    let steady: Vec<i64> = dts.iter().copied().filter(|d| *d <= 2 * median).collect();
+    let var = steady.iter().map(|d| ((d - median) as f64).powi(2)).sum::<f64>() / steady.len().max(1) as f64;
     let mut gaps = Vec::new();
     let mut gap_count = 0;
     let mut dropped = 0;
     for (i, d) in dts.iter().enumerate() {
         if *d > 2 * median {
             gap_count += 1;
-            dropped += u64::try_from(d / median - 1).unwrap_or(0);
+            // Rounded: a jittered gap of 2.9 periods is two missing samples, not one.
+            dropped += ((*d as f64 / median as f64).round() as u64).saturating_sub(1);
             if gaps.len() < 100 {
                 gaps.push(Gap { after_ns: t[i], length_ns: *d });
             }
@@ -108,7 +111,12 @@ mod tests {
         assert_eq!((s.gap_count, s.dropped_estimate), (1, 4));
         assert_eq!(s.gaps[0], Gap { after_ns: 490_000_000, length_ns: 50_000_000 });
         assert_eq!(s.max_interval_ns, 50_000_000);
-        assert!(s.jitter_ns > 0.0);
+        assert_eq!(s.jitter_ns, 0.0, "the steady intervals do not vary: the gap is not jitter");
+        let mut jittered: Vec<i64> = (0..10).map(|i| i * 10_000_000 + (i % 2) * 1_000_000).collect();
+        jittered.push(9 * 10_000_000 + 29_000_000);
+        let j = timing(&jittered);
+        assert_eq!((j.gap_count, j.dropped_estimate), (1, 2), "2.9 periods: two missing, rounded");
+        assert!(j.jitter_ns > 0.0);
         let regular: Vec<i64> = (0..10).map(|i| i * 4_000_000).collect();
         assert_eq!(timing(&regular).jitter_ns, 0.0);
         assert_eq!(timing(&[5]).rate_hz, 0.0);

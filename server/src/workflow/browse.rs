@@ -87,6 +87,14 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
             f.route = Some(r.route);
         }
     }
+    for flag in store.project_flags(project.id, None, None, None).await? {
+        if let Some(f) = by_id.get_mut(&flag.episode_id) {
+            match f.checks.iter_mut().find(|(c, _)| *c == flag.code) {
+                Some((_, n)) => *n += 1,
+                None => f.checks.push((flag.code, 1)),
+            }
+        }
+    }
     for id in store.exported_episodes(project.id).await? {
         if let Some(f) = by_id.get_mut(&id) {
             f.exported = true;

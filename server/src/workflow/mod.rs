@@ -13,7 +13,8 @@
 //! - [`reconcile`]: the reconciliation queue, synced where its inputs change.
 //! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them; [`bulk`]: a lead's
 //!   bulk actions on selected episodes (approve, tier 2, exclude, include); [`browse`]: the
-//!   episode browser's read model.
+//!   episode browser's read model; [`checks`]: the episode checks (tier 0), in the background
+//!   and on demand.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
 //! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
@@ -26,6 +27,7 @@ pub mod agreement;
 pub mod audit;
 pub mod browse;
 pub mod bulk;
+pub mod checks;
 pub mod dashboard;
 pub mod export;
 pub mod export_jobs;

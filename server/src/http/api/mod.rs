@@ -7,6 +7,7 @@ mod audit;
 mod bulk;
 mod episodes;
 mod exports;
+mod flags;
 mod me;
 mod media;
 mod openapi;
@@ -42,6 +43,8 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/import", post(episodes::import))
         .route("/api/v1/episodes/{id}", get(episodes::show))
         .route("/api/v1/episodes/{id}/alignment", get(media::alignment))
+        .route("/api/v1/episodes/{id}/flags", get(flags::episode))
+        .route("/api/v1/projects/{id}/flags", get(flags::project))
         .route("/api/v1/episodes/{id}/cameras/{camera}/frames", get(media::frames))
         .route("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", get(media::frame))
         .route("/api/v1/episodes/{id}/cameras/{camera}/thumbnails", get(media::thumbnails))

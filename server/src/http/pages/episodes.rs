@@ -33,6 +33,7 @@ pub struct BrowseQuery {
     annotator: String,
     disagreement: String,
     q: String,
+    check: String,
     sort: String,
     dir: String,
     page: Option<usize>,
@@ -67,6 +68,7 @@ impl BrowseQuery {
             annotator: some(&self.annotator),
             disagreement: one_of("disagreement", &self.disagreement, &["open", "resolved", "any"])?,
             text: some(&self.q),
+            check: some(&self.check),
         })
     }
 
@@ -81,6 +83,7 @@ impl BrowseQuery {
             ("annotator", &self.annotator),
             ("disagreement", &self.disagreement),
             ("q", &self.q),
+            ("check", &self.check),
             ("sort", sort),
             ("dir", dir),
         ];
@@ -160,6 +163,9 @@ pub fn flags(e: &EpisodeFacts) -> Vec<String> {
     if let Some(x) = &e.excluded {
         out.push(format!("excluded by {x}"));
     }
+    for (code, n) in &e.checks {
+        out.push(if *n == 1 { code.replace('_', " ") } else { format!("{} ×{n}", code.replace('_', " ")) });
+    }
     out
 }
 
@@ -182,6 +188,7 @@ struct BrowsePage {
     states: Vec<(&'static str, &'static str)>,
     causes: Vec<String>,
     annotators: Vec<String>,
+    checks: Vec<String>,
     columns: Vec<Column>,
     rows: Vec<Row>,
     total: usize,
@@ -214,6 +221,9 @@ pub async fn show(
     let mut annotators: Vec<String> = all.iter().flat_map(|e| e.annotators.clone()).collect();
     annotators.sort();
     annotators.dedup();
+    let mut checks: Vec<String> = all.iter().flat_map(|e| e.checks.iter().map(|(c, _)| c.clone())).collect();
+    checks.sort();
+    checks.dedup();
     let count = all.len();
     let mut rows: Vec<EpisodeFacts> = all.into_iter().filter(|e| filter.matches(e)).collect();
     browse::sort(&mut rows, &sort, desc);
@@ -253,6 +263,7 @@ pub async fn show(
         batches,
         causes,
         annotators,
+        checks,
         columns,
         rows: shown.iter().map(Row::of).collect(),
         total,

@@ -194,7 +194,12 @@ pub async fn save(
     ApiForm(form): ApiForm<HashMap<String, String>>,
 ) -> Result<Response, PageError> {
     let result = match protocol_form::parse(&form) {
-        Ok(p) => crate::workflow::protocols::save_protocol(&state, &user, id, &p).await,
+        Ok(mut p) => {
+            // The checks' thresholds are not on the form (the API sets them): keep the current.
+            let project = state.store.project(id).await?;
+            p.checks = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol.checks;
+            crate::workflow::protocols::save_protocol(&state, &user, id, &p).await
+        }
         Err(e) => Err(e.into()),
     };
     match result {

@@ -202,6 +202,8 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
             spot_check: number(f, "tier1.spot_check")?,
         },
         weights: parse_weights(&text("weights"))?,
+        // The form has no fields for the checks' thresholds: `save` keeps the current ones.
+        checks: Default::default(),
     })
 }
 

@@ -1,0 +1,182 @@
+//! Episode checks in the store: the work list (episodes without a result at the current check
+//! version, or whose claim went stale), claims, results with their flags, and the flags'
+//! reads for the API and the pages.
+
+use super::{BeginWrite, Store, StoreError, with_pool};
+use crate::domain::checks::{Flag, Severity};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// A stored flag with its episode.
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema, sqlx::FromRow)]
+pub struct StoredFlag {
+    pub episode_id: i64,
+    pub code: String,
+    /// `info`, `warn` or `exclude`.
+    pub severity: String,
+    pub camera: Option<String>,
+    pub stream: Option<String>,
+    pub channel: Option<String>,
+    pub start_frame: i64,
+    pub end_frame: i64,
+    pub value: f64,
+    pub threshold: f64,
+    pub detail: String,
+}
+
+/// Checks done and waiting in a project (what `cairn check` and the dashboard report).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, sqlx::FromRow)]
+pub struct CheckProgress {
+    pub episodes: i64,
+    pub done: i64,
+    pub failed: i64,
+}
+
+const FLAG_COLUMNS: &str = "f.episode_id, f.code, f.severity, f.camera, f.stream, f.channel, f.start_frame, f.end_frame, f.value, f.threshold, f.detail";
+
+impl Store {
+    /// Claims up to `limit` episodes to check: none at `version` yet, a result of an older
+    /// version, or a claim older than `stale_before_ms` (its worker died). Claims are rows of
+    /// `episode_checks` in state `running`; a claim another worker took meanwhile is skipped.
+    pub async fn claim_checks(
+        &self,
+        version: i64,
+        limit: i64,
+        now_ms: i64,
+        stale_before_ms: i64,
+        project: Option<i64>,
+    ) -> Result<Vec<i64>, StoreError> {
+        let pick = "select e.id from episodes e left join episode_checks c on c.episode_id = e.id \
+             where (c.episode_id is null or c.version < $1 or (c.state = 'running' and c.claimed_ms < $2)) \
+             and ($4 = 0 or e.project_id = $4) order by e.id limit $3";
+        let claim = "insert into episode_checks (episode_id, version, state, claimed_ms) values ($1, $2, 'running', $3) \
+             on conflict (episode_id) do update set version = excluded.version, state = 'running', \
+             claimed_ms = excluded.claimed_ms, finished_ms = null, error = null \
+             where episode_checks.version < excluded.version \
+             or (episode_checks.state = 'running' and episode_checks.claimed_ms < $4)";
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            let ids: Vec<i64> = sqlx::query_scalar(pick)
+                .bind(version)
+                .bind(stale_before_ms)
+                .bind(limit)
+                .bind(project.unwrap_or(0))
+                .fetch_all(&mut *tx)
+                .await?;
+            let mut out = Vec::with_capacity(ids.len());
+            for id in ids {
+                let n = sqlx::query(claim)
+                    .bind(id)
+                    .bind(version)
+                    .bind(now_ms)
+                    .bind(stale_before_ms)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected();
+                if n == 1 {
+                    out.push(id);
+                }
+            }
+            tx.commit().await?;
+            Ok(out)
+        })
+    }
+
+    /// Stores an episode's result: its flags replace the earlier ones, in one transaction; an
+    /// error marks it failed (with the reason) and keeps no flags.
+    pub async fn store_check(
+        &self,
+        episode_id: i64,
+        version: i64,
+        result: Result<&[Flag], &str>,
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
+        let insert = "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
+             end_frame, value, threshold, detail) values ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)";
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            sqlx::query("delete from episode_flags where episode_id = $1").bind(episode_id).execute(&mut *tx).await?;
+            for f in result.unwrap_or_default() {
+                sqlx::query(insert)
+                    .bind(episode_id)
+                    .bind(&f.code)
+                    .bind(f.severity.as_str())
+                    .bind(&f.camera)
+                    .bind(&f.stream)
+                    .bind(&f.channel)
+                    .bind(f.start_frame)
+                    .bind(f.end_frame)
+                    .bind(f.value)
+                    .bind(f.threshold)
+                    .bind(&f.detail)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            let (state, error) = match result {
+                Ok(_) => ("done", None),
+                Err(e) => ("failed", Some(e)),
+            };
+            sqlx::query(
+                "insert into episode_checks (episode_id, version, state, claimed_ms, finished_ms, error) \
+                 values ($1, $2, $3, $4, $4, $5) on conflict (episode_id) do update set version = excluded.version, \
+                 state = excluded.state, finished_ms = excluded.finished_ms, error = excluded.error",
+            )
+            .bind(episode_id)
+            .bind(version)
+            .bind(state)
+            .bind(now_ms)
+            .bind(error)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+        });
+        Ok(())
+    }
+
+    /// An episode's flags, by frame.
+    pub async fn episode_flags(&self, episode_id: i64) -> Result<Vec<StoredFlag>, StoreError> {
+        let sql =
+            format!("select {FLAG_COLUMNS} from episode_flags f where f.episode_id = $1 order by f.start_frame, f.id");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(episode_id).fetch_all(pool).await?))
+    }
+
+    /// A project's flags, optionally of one code, severity and batch name, by episode and frame.
+    pub async fn project_flags(
+        &self,
+        project_id: i64,
+        code: Option<&str>,
+        severity: Option<Severity>,
+        batch: Option<&str>,
+    ) -> Result<Vec<StoredFlag>, StoreError> {
+        let sql = format!(
+            "select {FLAG_COLUMNS} from episode_flags f join episodes e on e.id = f.episode_id \
+             join batches b on b.id = e.batch_id where e.project_id = $1 and ($2 = '' or f.code = $2) \
+             and ($3 = '' or f.severity = $3) and ($4 = '' or b.name = $4) order by f.episode_id, f.start_frame, f.id"
+        );
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(&sql)
+                .bind(project_id)
+                .bind(code.unwrap_or(""))
+                .bind(severity.map_or("", Severity::as_str))
+                .bind(batch.unwrap_or(""))
+                .fetch_all(pool)
+                .await?
+        }))
+    }
+
+    /// How far the checks are in a project at `version`.
+    pub async fn check_progress(&self, project_id: i64, version: i64) -> Result<CheckProgress, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select count(e.id) as episodes, \
+                 coalesce(sum(case when c.state = 'done' and c.version = $2 then 1 else 0 end), 0) as done, \
+                 coalesce(sum(case when c.state = 'failed' and c.version = $2 then 1 else 0 end), 0) as failed \
+                 from episodes e left join episode_checks c on c.episode_id = e.id where e.project_id = $1",
+            )
+            .bind(project_id)
+            .bind(version)
+            .fetch_one(pool)
+            .await?
+        }))
+    }
+}

@@ -1,0 +1,117 @@
+//! The episode checks on real-format files with injected faults whose positions are known
+//! (tests/fixtures/make_faults.py writes them and the truth): every fault found where it was
+//! put, with the right count, and nothing else; the background worker's claims; the flags'
+//! API with its filters. Every backend.
+
+mod common;
+
+use axum::http::Method;
+use cairn::domain::Role;
+use common::TestApp;
+use serde_json::{Value, json};
+
+fn expected() -> Value {
+    let text = std::fs::read_to_string(common::fixtures().join("faults.expected.json")).expect("truth");
+    serde_json::from_str(&text).expect("json")
+}
+
+#[tokio::test]
+async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", Role::Lead).await;
+        let p =
+            app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+        let faulty = common::ingest_fixture(&app, p.id, "b", "faults.hdf5").await;
+        let clean = common::ingest_fixture(&app, p.id, "b", "aloha_raw.hdf5").await;
+
+        // The worker claims both, checks them, and then has nothing left to do.
+        let n = cairn::workflow::checks::work_once(&app.state, Some(p.id)).await.expect("work");
+        assert_eq!(n, 2, "{backend}");
+        assert_eq!(cairn::workflow::checks::work_once(&app.state, Some(p.id)).await.expect("again"), 0, "{backend}");
+
+        let lead = app.login("lee").await;
+        let flags = app.get(&format!("/api/v1/episodes/{faulty}/flags"), &lead).await.json()["flags"].clone();
+        let list = flags.as_array().expect("flags").clone();
+        let of = |code: &str| list.iter().filter(|f| f["code"] == code).cloned().collect::<Vec<_>>();
+        let truth = expected();
+
+        let drops: Vec<(i64, i64, i64)> = of("dropped_frames")
+            .iter()
+            .map(|f| {
+                (
+                    f["value"].as_f64().expect("v") as i64,
+                    f["start_frame"].as_i64().expect("s"),
+                    f["end_frame"].as_i64().expect("e"),
+                )
+            })
+            .collect();
+        let want: Vec<(i64, i64, i64)> = truth["dropped_frames"]
+            .as_array()
+            .expect("drops")
+            .iter()
+            .map(|d| {
+                (
+                    d["missing"].as_i64().expect("m"),
+                    d["start_frame"].as_i64().expect("s"),
+                    d["end_frame"].as_i64().expect("e"),
+                )
+            })
+            .collect();
+        assert_eq!(drops, want, "{backend}: every drop counted exactly, at its frames");
+        assert!(of("dropped_frames").iter().all(|f| f["camera"] == "front"), "{backend}");
+
+        let frozen = of("frozen_frames");
+        let t = &truth["frozen_frames"];
+        assert_eq!(frozen.len(), 1, "{backend}: {frozen:?}");
+        assert_eq!((&frozen[0]["camera"], &frozen[0]["value"]), (&t["camera"], &json!(t["run"].as_f64())), "{backend}");
+        assert_eq!(
+            (&frozen[0]["start_frame"], &frozen[0]["end_frame"]),
+            (&t["start_frame"], &t["end_frame"]),
+            "{backend}"
+        );
+
+        let joints = of("joint_limit");
+        let t = &truth["joint_limit"];
+        assert_eq!(joints.len(), 1, "{backend}: {joints:?}");
+        assert_eq!(joints[0]["channel"], t["channel"], "{backend}");
+        assert!((joints[0]["value"].as_f64().expect("v") - 0.05).abs() < 1e-6, "{backend}");
+        assert_eq!(
+            (&joints[0]["start_frame"], &joints[0]["end_frame"]),
+            (&t["start_frame"], &t["end_frame"]),
+            "{backend}"
+        );
+
+        let sat = of("ft_saturation");
+        let t = &truth["ft_saturation"];
+        assert_eq!(sat.len(), 1, "{backend}: {sat:?}");
+        assert_eq!((&sat[0]["channel"], &sat[0]["value"]), (&t["channel"], &t["value"]), "{backend}");
+        assert_eq!((&sat[0]["start_frame"], &sat[0]["end_frame"]), (&t["start_frame"], &t["end_frame"]), "{backend}");
+        assert_eq!(list.len(), 6, "{backend}: nothing but the injected faults: {list:?}");
+
+        let clean_flags = app.get(&format!("/api/v1/episodes/{clean}/flags"), &lead).await.json();
+        assert_eq!(clean_flags["flags"], json!([]), "{backend}: a clean file has no flags");
+
+        // The project list and its filters.
+        let all = app.get(&format!("/api/v1/projects/{}/flags", p.id), &lead).await.json();
+        assert_eq!(all["flags"].as_array().map(Vec::len), Some(6), "{backend}");
+        let q = app.get(&format!("/api/v1/projects/{}/flags?code=dropped_frames&batch=b", p.id), &lead).await.json();
+        assert_eq!(q["flags"].as_array().map(Vec::len), Some(3), "{backend}");
+        let q = app.get(&format!("/api/v1/projects/{}/flags?severity=exclude", p.id), &lead).await.json();
+        assert_eq!(q["flags"], json!([]), "{backend}");
+        let r = app.get(&format!("/api/v1/projects/{}/flags?severity=fatal", p.id), &lead).await;
+        assert_eq!(r.status.as_u16() / 100, 4, "{backend}: an unknown severity is refused");
+
+        // The episode browser filters on them.
+        let html = app
+            .raw(Method::GET, &format!("/projects/{}/episodes?check=frozen_frames", p.id), &lead, None, "")
+            .await
+            .text();
+        assert!(
+            html.contains(&format!("<tr data-episode=\"{faulty}\""))
+                && !html.contains(&format!("<tr data-episode=\"{clean}\"")),
+            "{backend}"
+        );
+    }
+}
