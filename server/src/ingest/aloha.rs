@@ -26,6 +26,14 @@ impl EpisodeSource for Aloha {
         "aloha"
     }
 
+    fn label(&self) -> &'static str {
+        "ALOHA"
+    }
+
+    fn looks_for(&self) -> &'static str {
+        "an /observations group (and no root attribute format)"
+    }
+
     fn accepts(&self, input: &Input<'_>) -> bool {
         let Input::Hdf5 { file, .. } = input;
         has_group(file, "/observations") && h5::str_attr(file, "format").is_none()

@@ -147,7 +147,10 @@ pub fn parse(
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
     if n < 8 || &head != HDF5_MAGIC {
-        return Err(IngestError::invalid("file-level: is not an HDF5 file (no HDF5 signature at its start)"));
+        return Err(IngestError::invalid(format!(
+            "file-level: is not a format Cairn reads: {}; it is not an HDF5 file (no HDF5 signature at its start)",
+            super::source::readable_formats()
+        )));
     }
     let file = hdf5::File::open(input).map_err(|e| {
         IngestError::invalid(format!("file-level: cannot be opened as HDF5 (truncated or corrupt file): {e}"))
@@ -161,14 +164,35 @@ pub fn parse(
     super::audit::audit(&file, bounds)?;
     phase("detecting the layout (file-level)");
     let src = Input::Hdf5 { path: input, file: &file };
-    let source = sources()
-        .into_iter()
-        .find(|s| s.accepts(&src))
-        .ok_or_else(|| IngestError::invalid("file-level: matches no known layout: expected ALOHA (/observations), cairn.episode.v1 (format attribute) or flat (/timestamp)"))?;
+    let source = sources().into_iter().find(|s| s.accepts(&src)).ok_or_else(|| unknown_layout(&file))?;
     let mut sink = Staging::new(output, on_progress);
     let facts = source.read(&src, opts, &mut sink)?;
     phase("writing the alignments and the manifest (file-level)");
     sink.finish(facts)
+}
+
+/// The refusal of an HDF5 file no source accepts: the layouts Cairn reads, what each is
+/// recognised by, and what the file has at its root instead (names quoted, at most 12 of
+/// each, since they come from the file).
+fn unknown_layout(file: &hdf5::File) -> IngestError {
+    let list = |names: Vec<String>| {
+        let mut shown: Vec<String> = names.iter().take(12).map(|n| format!("{:?}", h5::clip(n, 60))).collect();
+        if names.len() > 12 {
+            shown.push(format!("and {} more", names.len() - 12));
+        }
+        if shown.is_empty() { "none".to_owned() } else { shown.join(", ") }
+    };
+    let mut members = file.member_names().unwrap_or_default();
+    members.sort();
+    let mut attrs = file.attr_names().unwrap_or_default();
+    attrs.sort();
+    IngestError::invalid(format!(
+        "file-level: is an HDF5 file of no layout Cairn reads ({}); looked for {}; the file's root has members {} and attributes {}",
+        super::source::readable_formats(),
+        super::source::hdf5_signatures(),
+        list(members),
+        list(attrs)
+    ))
 }
 
 /// Ends this process if `parent` is gone, and asks the kernel to kill it when the parent

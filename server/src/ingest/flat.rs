@@ -30,6 +30,14 @@ impl EpisodeSource for Flat {
         "flat"
     }
 
+    fn label(&self) -> &'static str {
+        "flat"
+    }
+
+    fn looks_for(&self) -> &'static str {
+        "a root /timestamp dataset"
+    }
+
     fn accepts(&self, input: &Input<'_>) -> bool {
         let Input::Hdf5 { file, .. } = input;
         has_dataset(file, "/timestamp")

@@ -25,6 +25,11 @@ pub fn human_bytes(n: u64) -> String {
     if u == 0 { format!("{n} B") } else { format!("{v:.1} {}", units[u]) }
 }
 
+/// `text` cut to at most `max` characters (with `…`), for names an untrusted file chose.
+pub fn clip(text: &str, max: usize) -> String {
+    if text.chars().count() <= max { text.to_owned() } else { text.chars().take(max).collect::<String>() + "…" }
+}
+
 /// Whether `path` names a dataset.
 pub fn has_dataset(file: &File, path: &str) -> bool {
     file.link_exists(path.trim_start_matches('/')) && matches!(file.loc_type_by_name(path), Ok(LocationType::Dataset))

@@ -18,6 +18,14 @@ impl EpisodeSource for Native {
         FORMAT
     }
 
+    fn label(&self) -> &'static str {
+        "native"
+    }
+
+    fn looks_for(&self) -> &'static str {
+        "a root attribute format = \"cairn.episode.v1\""
+    }
+
     fn accepts(&self, input: &Input<'_>) -> bool {
         let Input::Hdf5 { file, .. } = input;
         h5::str_attr(file, "format").is_some_and(|f| f.starts_with("cairn.episode"))

@@ -110,6 +110,11 @@ pub enum Input<'a> {
 pub trait EpisodeSource: Sync {
     /// The format's name, stored with each episode.
     fn format(&self) -> &'static str;
+    /// The format's name for people (`ALOHA`), in the list of what Cairn reads.
+    fn label(&self) -> &'static str;
+    /// What [`EpisodeSource::accepts`] looks for, for the message of a file no source accepts
+    /// (`an /observations group`).
+    fn looks_for(&self) -> &'static str;
     /// Whether this source reads `input` (cheap: a root attribute, a dataset's presence).
     fn accepts(&self, input: &Input<'_>) -> bool;
     /// Reads the episode into `sink`.
@@ -119,6 +124,18 @@ pub trait EpisodeSource: Sync {
         opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError>;
+}
+
+/// The formats Cairn reads, for people: `HDF5 (ALOHA, native cairn.episode.v1, …)`. Built
+/// from [`sources`], so a new source is named in every refusal without another edit.
+pub fn readable_formats() -> String {
+    let hdf5: Vec<&str> = sources().iter().map(|s| s.label()).collect();
+    format!("HDF5 ({})", hdf5.join(", "))
+}
+
+/// What each HDF5 layout is recognised by: `ALOHA: an /observations group; …`.
+pub fn hdf5_signatures() -> String {
+    sources().iter().map(|s| format!("{}: {}", s.label(), s.looks_for())).collect::<Vec<_>>().join("; ")
 }
 
 /// Every known source, most specific first.
