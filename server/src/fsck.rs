@@ -2,7 +2,8 @@
 //! way ingest checked it before committing (the parser's manifest against the files: frame
 //! packs and their indexes, thumbnails, alignment tables, stream files) and against the
 //! episode's description in the database; the deep form also reads every frame and checks it
-//! is a whole JPEG. Folders no episode refers to are reported, and removed by `--repair`
+//! is a whole JPEG, and that the media's own manifest describes what the database does (rates,
+//! colour order: see [`description_differs`]). Folders no episode refers to are reported, and removed by `--repair`
 //! (through the ingest sweep, which removes only what is provably abandoned).
 //!
 //! The cheap form, [`missing`], runs at every server start: one `stat` per episode.
@@ -40,7 +41,7 @@ pub fn check_episode(dir: &Path, e: &EpisodeDetail, deep: bool) -> Vec<String> {
         Err(err) => return vec![format!("{}: {err}", path.display())],
     };
     let mut out = Vec::new();
-    if let Err(err) = crate::ingest::pipeline::verify(dir, &m) {
+    if let Err(err) = crate::ingest::manifest::verify(dir, &m) {
         out.push(format!("{}: {err}", dir.display()));
     }
     let described: Vec<(&str, u64)> =
@@ -55,11 +56,59 @@ pub fn check_episode(dir: &Path, e: &EpisodeDetail, deep: bool) -> Vec<String> {
     if described != on_disk {
         out.push(format!("{}: streams {on_disk:?} on disk, {described:?} in the database", path.display()));
     }
+    out.extend(description_differs(&path, e, &m));
     if deep && out.is_empty() {
         for (i, c) in m.cameras.iter().enumerate() {
             if let Some(problem) = bad_frame(dir, &format!("cam{i}"), &c.name) {
                 out.push(problem);
             }
+        }
+    }
+    out
+}
+
+/// Where the media's own manifest describes it otherwise than the database does: format,
+/// each camera's rate and colour order, each stream's rate. Before media keys carried the
+/// read options, re-ingesting a file with another `--dt` or `--aloha-rgb` into another
+/// project kept the first ingest's media under a description of the second; this finds such
+/// episodes (re-ingest them to repair).
+fn description_differs(path: &Path, e: &EpisodeDetail, m: &Manifest) -> Vec<String> {
+    // The rates are both the median of the same timestamps; a looser check would only hide
+    // a real difference, a tighter one trip on float printing.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1.0);
+    let mut out = Vec::new();
+    if m.format != e.episode.format {
+        out.push(format!("{}: format {:?} on disk, {:?} in the database", path.display(), m.format, e.episode.format));
+    }
+    for (c, d) in m.cameras.iter().zip(&e.cameras) {
+        if !close(c.timing.rate_hz, d.fps) {
+            out.push(format!(
+                "{}: camera {} runs at {} fps on disk, {} fps in the database",
+                path.display(),
+                c.name,
+                c.timing.rate_hz,
+                d.fps
+            ));
+        }
+        if c.color_order != d.color_order {
+            out.push(format!(
+                "{}: camera {} is {} on disk, {} in the database",
+                path.display(),
+                c.name,
+                c.color_order,
+                d.color_order
+            ));
+        }
+    }
+    for (s, d) in m.streams.iter().zip(&e.streams) {
+        if !close(s.timing.rate_hz, d.rate_hz) {
+            out.push(format!(
+                "{}: stream {} runs at {} Hz on disk, {} Hz in the database",
+                path.display(),
+                s.name,
+                s.timing.rate_hz,
+                d.rate_hz
+            ));
         }
     }
     out

@@ -86,9 +86,9 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
             created_by: None,
             options: options.clone(),
         };
-        let outcome = state
+        let outcomes = state
             .ingestor
-            .ingest(req, move |p| {
+            .ingest_file(req, move |p| {
                 let frac = if p.frames_total > 0 { p.frames as f64 / p.frames_total as f64 } else { 0.0 };
                 pb.set_position(base + (frac.min(1.0) * size as f64) as u64);
                 frames.store(before + p.frames, Ordering::Relaxed);
@@ -96,13 +96,22 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
             .await?;
         done_bytes += size;
         bar.set_position(done_bytes);
-        match outcome {
-            Outcome::Ingested { episode_id, frames, .. } => {
-                frames_done.store(before + frames, Ordering::Relaxed);
-                ingested.push((name, episode_id));
+        // A file of several episodes (robomimic) has one outcome per episode, named
+        // `<file>#<part>`; a file of one keeps the path it was given.
+        let several = outcomes.len() > 1;
+        frames_done.store(before, Ordering::Relaxed);
+        let shown = |source: String| {
+            if several { format!("{}#{}", name, source.rsplit('#').next().unwrap_or("")) } else { name.clone() }
+        };
+        for outcome in outcomes {
+            match outcome {
+                Outcome::Ingested { episode_id, frames, source, .. } => {
+                    frames_done.fetch_add(frames, Ordering::Relaxed);
+                    ingested.push((shown(source), episode_id));
+                }
+                Outcome::AlreadyPresent { episode_id, source } => present.push((shown(source), episode_id)),
+                Outcome::Failed { error, .. } => failed.push(error),
             }
-            Outcome::AlreadyPresent { episode_id, .. } => present.push((name, episode_id)),
-            Outcome::Failed { error, .. } => failed.push(error),
         }
     }
     bar.finish_and_clear();
@@ -129,7 +138,7 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
         println!("  failed          {error}");
     }
     if !failed.is_empty() {
-        bail!("{} of {} files failed", failed.len(), files.len());
+        bail!("{} refused among {} files", failed.len(), files.len());
     }
     Ok(())
 }

@@ -130,6 +130,9 @@ pub enum InternalCommand {
         /// The staging folder to write.
         #[arg(long)]
         output: PathBuf,
+        /// The episode to read, for a file that holds several (robomimic's `demo_<N>`).
+        #[arg(long)]
+        part: Option<String>,
         /// Read options, JSON.
         #[arg(long)]
         options: String,
@@ -151,12 +154,12 @@ pub fn init_logging(json: bool) {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     // The parser child runs without a tokio runtime or logging of its own.
-    if let Command::Internal(InternalCommand::ParseEpisode { input, output, options, limits }) = &cli.command {
+    if let Command::Internal(InternalCommand::ParseEpisode { input, output, part, options, limits }) = &cli.command {
         let (Ok(opts), Ok(lim)) = (serde_json::from_str(options), serde_json::from_str(limits)) else {
             eprintln!("error: bad --options or --limits");
             return ExitCode::from(2);
         };
-        return crate::ingest::child::child_main(input, output, &opts, &lim);
+        return crate::ingest::child::child_main(input, output, part.as_deref(), &opts, &lim);
     }
     init_logging(cli.log_json);
     let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {

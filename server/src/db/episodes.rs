@@ -9,9 +9,9 @@ pub struct NewEpisode<'a> {
     pub project_id: i64,
     /// Batch name (created when new).
     pub batch: &'a str,
-    /// SHA-256 of the source file.
+    /// The content identity (`crate::ingest::identity::content_id`).
     pub content_hash: &'a str,
-    /// Media folder.
+    /// Media folder (`crate::ingest::identity::media_key`).
     pub media_key: &'a str,
     /// Source file name.
     pub source_name: &'a str,
@@ -189,7 +189,7 @@ impl Store {
         })
     }
 
-    /// The episode of `project_id` with this content hash, if any.
+    /// The episode of `project_id` with this content identity, if any.
     pub async fn episode_by_hash(&self, project_id: i64, hash: &str) -> Result<Option<i64>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_scalar("select id from episodes where project_id = $1 and content_hash = $2")

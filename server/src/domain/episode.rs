@@ -25,13 +25,14 @@ pub struct EpisodeSummary {
     pub batch_id: i64,
     /// Batch name.
     pub batch: String,
-    /// The source file's name.
+    /// The source file's name (`<file>#<part>` for one episode of a file of several).
     pub source_name: String,
     /// The source file's size, bytes.
     pub source_bytes: i64,
-    /// SHA-256 of the source file.
+    /// The content identity: SHA-256 of the source file, followed by `#<part>` for one
+    /// episode of a file of several (`crate::ingest::identity`).
     pub content_hash: String,
-    /// `aloha`, `cairn.episode.v1` or `flat`.
+    /// `aloha`, `cairn.episode.v1`, `flat` or `robomimic`.
     pub format: String,
     /// Task text from the file, if any.
     pub task: Option<String>,

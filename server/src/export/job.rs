@@ -194,7 +194,7 @@ async fn write(
                 index: included.len(),
                 episode_id: id,
                 source: detail.episode.source_name.clone(),
-                source_sha256: detail.episode.content_hash.clone(),
+                source_sha256: crate::ingest::identity::file_sha256(&detail.episode.content_hash).to_owned(),
                 batch: b.name.clone(),
                 tier: label.tier,
                 weight,

@@ -121,7 +121,7 @@ impl FormatWriter for JsonlWriter {
             batch_id: e.batch_id,
             batch: &ep.batch,
             source_name: &e.source_name,
-            source_sha256: &e.content_hash,
+            source_sha256: crate::ingest::identity::file_sha256(&e.content_hash),
             source_format: &e.format,
             reference_camera: &e.reference_camera,
             frame_count: e.frame_count,
@@ -149,7 +149,7 @@ impl FormatWriter for JsonlWriter {
         num(b, &e.id);
         field(b, &ep.batch);
         field(b, &e.source_name);
-        field(b, &e.content_hash);
+        field(b, crate::ingest::identity::file_sha256(&e.content_hash));
         field(b, tier_name(l.tier));
         num(b, &ep.weight);
         num(b, &r.success);

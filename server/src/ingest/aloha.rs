@@ -39,6 +39,11 @@ impl EpisodeSource for Aloha {
         has_group(file, "/observations") && h5::str_attr(file, "format").is_none()
     }
 
+    fn media_options(&self, opts: &ReadOptions) -> Vec<(&'static str, String)> {
+        // The row interval is every frame's time; the colour order is every thumbnail's.
+        vec![("dt_secs", opts.dt_secs.to_string()), ("aloha_jpeg_bgr", opts.aloha_jpeg_bgr.to_string())]
+    }
+
     fn read(
         &self,
         input: &Input<'_>,

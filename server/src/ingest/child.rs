@@ -24,81 +24,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use std::time::{Duration, Instant};
 
-/// Resource limits for one parse.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Limits {
-    /// Address-space limit, bytes (`ingest_memory_mb`).
-    pub memory_bytes: u64,
-    /// CPU-time limit, seconds (`ingest_cpu_secs`).
-    pub cpu_secs: u64,
-    /// Wall-clock limit, seconds, however large the file (`ingest_timeout_secs`).
-    pub wall_secs: u64,
-    /// Wall-clock time every file gets, seconds (`ingest_min_timeout_secs`).
-    #[serde(default = "default_min_wall")]
-    pub min_wall_secs: u64,
-    /// Wall-clock time per GB of file on top of the minimum (`ingest_timeout_secs_per_gb`).
-    #[serde(default = "default_wall_per_gb")]
-    pub wall_secs_per_gb: u64,
-    /// Objects the structure audit may visit (`ingest_max_objects`).
-    #[serde(default = "default_max_objects")]
-    pub max_objects: u64,
-    /// Links the structure audit may follow (`ingest_max_links`).
-    #[serde(default = "default_max_links")]
-    pub max_links: u64,
-    /// Set by the parent for the child: the process the child must not outlive.
-    #[serde(default)]
-    pub parent_pid: Option<i32>,
-}
-
-fn default_min_wall() -> u64 {
-    30
-}
-fn default_wall_per_gb() -> u64 {
-    60
-}
-fn default_max_objects() -> u64 {
-    10_000
-}
-fn default_max_links() -> u64 {
-    100_000
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Limits {
-            memory_bytes: 4 << 30,
-            cpu_secs: 1200,
-            wall_secs: 900,
-            min_wall_secs: default_min_wall(),
-            wall_secs_per_gb: default_wall_per_gb(),
-            max_objects: default_max_objects(),
-            max_links: default_max_links(),
-            parent_pid: None,
-        }
-    }
-}
-
-impl Limits {
-    /// The wall-clock limit for a file of `bytes`: the minimum plus the per-GB allowance,
-    /// at most [`Limits::wall_secs`]. A file that makes libhdf5 loop, or declares far more
-    /// work than its size can hold, is stopped after about as long as an honest file of its
-    /// size takes, not after the flat maximum.
-    pub fn wall_for(&self, bytes: u64) -> u64 {
-        let per_gb = self.wall_secs_per_gb.saturating_mul(bytes.div_ceil(1_000_000)).div_ceil(1000);
-        self.min_wall_secs.saturating_add(per_gb).min(self.wall_secs)
-    }
-
-    /// How [`Limits::wall_for`] came about, for messages.
-    fn explain_wall(&self, bytes: u64) -> String {
-        format!(
-            "the time limit for a file of {}: ingest_min_timeout_secs = {} plus ingest_timeout_secs_per_gb = {} per GB, at most ingest_timeout_secs = {}",
-            h5::human_bytes(bytes),
-            self.min_wall_secs,
-            self.wall_secs_per_gb,
-            self.wall_secs
-        )
-    }
-}
+pub use super::limits::Limits;
 
 #[derive(Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -108,7 +34,19 @@ enum Line {
     /// when the child is stopped or dies.
     Phase(String),
     Manifest(Box<Manifest>),
+    /// The file holds several episodes, by part name; each is parsed by a run of its own.
+    Parts(Vec<String>),
     Error(String),
+}
+
+/// What a parse produced: one episode's media and manifest, or (for a file of several
+/// episodes read without a part) the names of its parts, with nothing written.
+#[derive(Debug)]
+pub enum Parsed {
+    /// The episode's manifest; its media is in the output folder.
+    Episode(Box<Manifest>),
+    /// The parts of a file of several episodes.
+    Parts(Vec<String>),
 }
 
 /// The HDF5 file signature (at offset 0 for files written by h5py and the C library).
@@ -135,14 +73,16 @@ pub fn phase(what: &str) {
     }
 }
 
-/// Parses `input` into `output` (the child's work). Public for the parse benchmark and tests.
+/// Parses `input` (its episode `part`, for a file of several) into `output` (the child's
+/// work). Public for the parse benchmark and tests.
 pub fn parse(
     input: &Path,
     output: &Path,
+    part: Option<&str>,
     opts: &ReadOptions,
     limits: &Limits,
     on_progress: impl FnMut(Progress),
-) -> Result<Manifest, IngestError> {
+) -> Result<Parsed, IngestError> {
     phase("opening the file (file-level)");
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
@@ -163,12 +103,18 @@ pub fn parse(
     };
     super::audit::audit(&file, bounds)?;
     phase("detecting the layout (file-level)");
-    let src = Input::Hdf5 { path: input, file: &file };
+    let src = Input::Hdf5 { path: input, file: &file, part };
     let source = sources().into_iter().find(|s| s.accepts(&src)).ok_or_else(|| unknown_layout(&file))?;
+    if part.is_none() {
+        phase("listing the file's episodes (file-level)");
+        if let Some(parts) = source.parts(&src)? {
+            return Ok(Parsed::Parts(parts));
+        }
+    }
     let mut sink = Staging::new(output, on_progress);
     let facts = source.read(&src, opts, &mut sink)?;
     phase("writing the alignments and the manifest (file-level)");
-    sink.finish(facts)
+    sink.finish(facts).map(|m| Parsed::Episode(Box::new(m)))
 }
 
 /// The refusal of an HDF5 file no source accepts: the layouts Cairn reads, what each is
@@ -208,7 +154,13 @@ fn tie_to_parent(parent: Option<i32>) {
 }
 
 /// Entry point of `cairn internal parse-episode`: applies the limits, parses, reports.
-pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limits) -> std::process::ExitCode {
+pub fn child_main(
+    input: &Path,
+    output: &Path,
+    part: Option<&str>,
+    opts: &ReadOptions,
+    limits: &Limits,
+) -> std::process::ExitCode {
     use rlimit::Resource;
     tie_to_parent(limits.parent_pid);
     let _ = Resource::AS.set(limits.memory_bytes, limits.memory_bytes);
@@ -216,15 +168,19 @@ pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limi
     let _ = Resource::FSIZE.set(64 << 30, 64 << 30);
     REPORTING.store(true, Ordering::Relaxed);
     let mut last = Instant::now();
-    let result = parse(input, output, opts, limits, |p| {
+    let result = parse(input, output, part, opts, limits, |p| {
         if last.elapsed() > Duration::from_millis(200) {
             last = Instant::now();
             say(&Line::Progress(p));
         }
     });
     match result {
-        Ok(m) => {
-            say(&Line::Manifest(Box::new(m)));
+        Ok(Parsed::Episode(m)) => {
+            say(&Line::Manifest(m));
+            std::process::ExitCode::SUCCESS
+        }
+        Ok(Parsed::Parts(p)) => {
+            say(&Line::Parts(p));
             std::process::ExitCode::SUCCESS
         }
         Err(e) => {
@@ -234,30 +190,42 @@ pub fn child_main(input: &Path, output: &Path, opts: &ReadOptions, limits: &Limi
     }
 }
 
-/// Runs the parser in a child process (blocking) and returns its manifest. `exe` is the
+/// What one child parses: a file (its episode `part`, for a file of several) into a folder.
+#[derive(Clone, Copy, Debug)]
+pub struct Job<'a> {
+    /// The episode file.
+    pub input: &'a Path,
+    /// The part to read, or `None` for the file (which lists the parts of a file of several).
+    pub part: Option<&'a str>,
+    /// The staging folder to write.
+    pub output: &'a Path,
+}
+
+/// Runs the parser in a child process (blocking) on `job` and returns what it produced. `exe` is the
 /// `cairn` binary. The child is killed when `cancel` is set (the request was dropped), when
 /// the time limit for the file's size runs out ([`Limits::wall_for`]), and by the kernel when
 /// the calling thread or process dies.
 pub fn parse_in_child(
     exe: &Path,
-    input: &Path,
-    output: &Path,
+    job: &Job<'_>,
     opts: &ReadOptions,
     limits: &Limits,
     cancel: &AtomicBool,
     mut on_progress: impl FnMut(Progress),
-) -> Result<Manifest, IngestError> {
+) -> Result<Parsed, IngestError> {
+    let Job { input, part, output } = *job;
     let bytes = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
     let wall = limits.wall_for(bytes);
     let mut for_child = limits.clone();
     for_child.parent_pid = i32::try_from(std::process::id()).ok();
     let opts_json = serde_json::to_string(opts).map_err(|e| IngestError::Io(e.to_string()))?;
     let limits_json = serde_json::to_string(&for_child).map_err(|e| IngestError::Io(e.to_string()))?;
-    let mut child = Command::new(exe)
-        .args(["internal", "parse-episode", "--input"])
-        .arg(input)
-        .arg("--output")
-        .arg(output)
+    let mut command = Command::new(exe);
+    command.args(["internal", "parse-episode", "--input"]).arg(input).arg("--output").arg(output);
+    if let Some(p) = part {
+        command.arg("--part").arg(p);
+    }
+    let mut child = command
         .args(["--options", &opts_json, "--limits", &limits_json])
         .env("HDF5_PLUGIN_PRELOAD", "::")
         .env("HDF5_PLUGIN_PATH", "/nonexistent")
@@ -276,7 +244,7 @@ pub fn parse_in_child(
         let watchdog = scope.spawn(|| watch(pid, &done, cancel, &phase, budget));
         let stderr = child.stderr.take();
         let stderr_thread = scope.spawn(move || stderr.map(stderr_tail).unwrap_or_default());
-        let mut outcome: Option<Result<Manifest, IngestError>> = None;
+        let mut outcome: Option<Result<Parsed, IngestError>> = None;
         if let Some(out) = child.stdout.take() {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
                 match serde_json::from_str::<Line>(&line) {
@@ -286,7 +254,8 @@ pub fn parse_in_child(
                             *cur = (p, Instant::now());
                         }
                     }
-                    Ok(Line::Manifest(m)) => outcome = Some(Ok(*m)),
+                    Ok(Line::Manifest(m)) => outcome = Some(Ok(Parsed::Episode(m))),
+                    Ok(Line::Parts(p)) => outcome = Some(Ok(Parsed::Parts(p))),
                     Ok(Line::Error(e)) => outcome = Some(Err(refusal_or_limit(e, limits))),
                     Err(_) => {}
                 }

@@ -77,7 +77,7 @@ pub async fn ingest_all(
             }
         };
         let req = Request { path: spool.path().to_path_buf(), source_name: source, ..template.clone() };
-        results.push(ingestor.ingest(req, |_| {}).await?);
+        results.extend(ingestor.ingest_file(req, |_| {}).await?);
         drop(spool);
     }
     Ok(results)

@@ -23,12 +23,15 @@
 pub mod aloha;
 pub mod audit;
 pub mod child;
+pub mod files;
 pub mod flat;
 pub mod frames;
 pub mod h5;
+pub mod identity;
 pub mod imaging;
 pub mod import;
 pub mod leases;
+pub mod limits;
 pub mod manifest;
 pub mod native;
 pub mod pipeline;

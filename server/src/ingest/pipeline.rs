@@ -1,24 +1,25 @@
-//! The server side of ingest: identity by content hash, the parser child, and the atomic
-//! commit of media and rows.
+//! The server side of ingest: identity by content ([`super::identity`]), the parser child,
+//! and the atomic commit of media and rows, once per episode of a file (a robomimic file
+//! holds many: each is parsed, checked, committed and inserted on its own).
 
 use super::IngestError;
-use super::child::{Limits, parse_in_child};
+use super::child::{Job, Limits, Parsed, parse_in_child};
+use super::files::refusal;
+use super::identity::{content_id, media_key};
 use super::leases::{self, KeyLease, StagingLease};
-use super::manifest::{MANIFEST_VERSION, Manifest};
-use super::source::ReadOptions;
+use super::manifest::{Manifest, verify};
+use super::source::{ReadOptions, by_format};
 use super::staging::Progress;
 use crate::db::{NewEpisode, Store, StoreError};
 use crate::media::LocalMedia;
-use crate::media::framepack::FramePack;
-use crate::media::streamfile::StreamFile;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use std::collections::HashSet;
-use std::io::Read;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use utoipa::ToSchema;
+
+pub use super::files::{collect_files, hash_file, names_dataset};
 
 /// Everything ingest needs, shared by the server and the CLI.
 #[derive(Clone)]
@@ -45,7 +46,8 @@ pub struct Request {
     pub batch: String,
     /// The file.
     pub path: PathBuf,
-    /// The name to record (the upload's file name, or the path).
+    /// The name to record (the upload's file name, or the path); an episode of a file of
+    /// several is recorded as `<name>#<part>`.
     pub source_name: String,
     /// Who.
     pub created_by: Option<i64>,
@@ -53,7 +55,7 @@ pub struct Request {
     pub options: ReadOptions,
 }
 
-/// What became of one file.
+/// What became of one episode of a file (of the file, when it holds one).
 #[derive(Clone, Debug, Serialize, ToSchema)]
 #[serde(tag = "status", rename_all = "snake_case")]
 pub enum Outcome {
@@ -84,59 +86,6 @@ pub enum Outcome {
     },
 }
 
-/// SHA-256 and size of a file.
-pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
-    let mut f = std::fs::File::open(path)?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut n = 0u64;
-    loop {
-        let k = f.read(&mut buf)?;
-        if k == 0 {
-            break;
-        }
-        h.update(&buf[..k]);
-        n += k as u64;
-    }
-    Ok((hex::encode(h.finalize()), n))
-}
-
-/// Checks the parser's manifest against the files it claims to have written: the server
-/// trusts no number it has not seen on disk. `cairn fsck` runs it again on committed media.
-pub(crate) fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
-    let bad = |msg: String| IngestError::Io(format!("parser output rejected: {msg}"));
-    if m.version != MANIFEST_VERSION {
-        return Err(bad(format!("manifest version {}", m.version)));
-    }
-    if m.cameras.is_empty() || m.reference_camera >= m.cameras.len() {
-        return Err(bad("no reference camera".into()));
-    }
-    let ref_frames = m.cameras[m.reference_camera].frame_count;
-    for (i, c) in m.cameras.iter().enumerate() {
-        let pack = FramePack::open(dir, &format!("cam{i}")).map_err(|e| bad(e.to_string()))?;
-        let thumbs = FramePack::open(dir, &format!("cam{i}.thumb")).map_err(|e| bad(e.to_string()))?;
-        if pack.len() as u64 != c.frame_count || thumbs.len() as u64 != c.frame_count {
-            return Err(bad(format!("camera {} frame count", c.name)));
-        }
-        let align = crate::media::read_u32_file(&dir.join(format!("cam{i}.align"))).map_err(|e| bad(e.to_string()))?;
-        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= c.frame_count) {
-            return Err(bad(format!("camera {} alignment", c.name)));
-        }
-    }
-    for (i, s) in m.streams.iter().enumerate() {
-        let f = StreamFile::open(&dir.join(format!("stream{i}.bin"))).map_err(|e| bad(e.to_string()))?;
-        if f.samples() != s.sample_count || f.channels() != s.channel_names.len() {
-            return Err(bad(format!("stream {} shape", s.name)));
-        }
-        let align =
-            crate::media::read_u32_file(&dir.join(format!("stream{i}.align"))).map_err(|e| bad(e.to_string()))?;
-        if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= s.sample_count) {
-            return Err(bad(format!("stream {} alignment", s.name)));
-        }
-    }
-    Ok(())
-}
-
 impl Ingestor {
     /// The ingestor of a process with `config`.
     pub fn new(store: Store, media: Arc<LocalMedia>, config: &crate::config::Config) -> Ingestor {
@@ -150,30 +99,91 @@ impl Ingestor {
         }
     }
 
-    /// Ingests one file. Errors in the file become [`Outcome::Failed`]; only a failure of the
-    /// store itself is an `Err`. At most [`Ingestor::parsers`] parses run at once; others wait
-    /// here in arrival order. If this future is dropped (the client went away), the parser is
+    /// Ingests one file: one outcome per episode it holds (one, except for robomimic's many
+    /// demos). Errors in the file become [`Outcome::Failed`]; only a failure of the store
+    /// itself is an `Err`. At most [`Ingestor::parsers`] parses run at once; others wait here
+    /// in arrival order. If this future is dropped (the client went away), the parser is
     /// killed and its staging folder removed.
-    pub async fn ingest(
+    pub async fn ingest_file(
         &self,
         req: Request,
         on_progress: impl FnMut(Progress) + Send + 'static,
-    ) -> Result<Outcome, StoreError> {
-        let source = req.source_name.clone();
-        let failed = |e: IngestError| Outcome::Failed { source: source.clone(), error: refusal(&source, &e) };
+    ) -> Result<Vec<Outcome>, StoreError> {
+        let name = req.source_name.clone();
         let path = req.path.clone();
         let hashed =
             tokio::task::spawn_blocking(move || hash_file(&path)).await.map_err(|e| StoreError::Other(e.into()))?;
         let (hash, bytes) = match hashed {
             Ok(h) => h,
-            Err(e) => return Ok(failed(IngestError::Io(format!("cannot read: {e}")))),
+            Err(e) => {
+                let error = refusal(&name, &IngestError::Io(format!("cannot read: {e}")));
+                return Ok(vec![Outcome::Failed { source: name, error }]);
+            }
         };
         if let Some(id) = self.store.episode_by_hash(req.project_id, &hash).await? {
-            return Ok(Outcome::AlreadyPresent { source, episode_id: id });
+            return Ok(vec![Outcome::AlreadyPresent { source: name, episode_id: id }]);
         }
+        let progress: SharedProgress = Arc::new(Mutex::new(Box::new(on_progress)));
+        let parts = match self.parse_and_store(&req, &hash, bytes, None, &progress).await? {
+            Step::Done(outcome) => return Ok(vec![outcome]),
+            Step::Parts(parts) => parts,
+        };
+        // A file of several episodes: each part by itself, so that a re-ingest (or one after
+        // an interruption) parses only the parts the project does not have yet.
+        let mut out = Vec::with_capacity(parts.len());
+        for part in &parts {
+            let source = format!("{name}#{part}");
+            if let Some(id) = self.store.episode_by_hash(req.project_id, &content_id(&hash, Some(part))).await? {
+                out.push(Outcome::AlreadyPresent { source, episode_id: id });
+                continue;
+            }
+            match self.parse_and_store(&req, &hash, bytes, Some(part), &progress).await? {
+                Step::Done(outcome) => out.push(outcome),
+                Step::Parts(_) => {
+                    let error = format!("{source}: file-level: the parser listed parts of a part");
+                    out.push(Outcome::Failed { source, error });
+                }
+            }
+        }
+        if out.is_empty() {
+            let error = refusal(&name, &IngestError::invalid("file-level: the file holds no episode"));
+            out.push(Outcome::Failed { source: name, error });
+        }
+        Ok(out)
+    }
+
+    /// [`Ingestor::ingest_file`] for a file of one episode: its outcome. Of a file of several,
+    /// the first refusal, else the first episode's outcome; callers that take any file (the
+    /// API, the command line, imports) use [`Ingestor::ingest_file`].
+    pub async fn ingest(
+        &self,
+        req: Request,
+        on_progress: impl FnMut(Progress) + Send + 'static,
+    ) -> Result<Outcome, StoreError> {
+        let mut all = self.ingest_file(req, on_progress).await?;
+        let first_failure = all.iter().position(|o| matches!(o, Outcome::Failed { .. })).unwrap_or(0);
+        Ok(all.swap_remove(first_failure))
+    }
+
+    /// Parses the file (its episode `part`) in a child, checks the result and stores it: the
+    /// media under its key, then the rows. For a file of several episodes read without a
+    /// part, the child only lists the parts.
+    async fn parse_and_store(
+        &self,
+        req: &Request,
+        hash: &str,
+        bytes: u64,
+        part: Option<&str>,
+        progress: &SharedProgress,
+    ) -> Result<Step, StoreError> {
+        let source = part.map_or_else(|| req.source_name.clone(), |p| format!("{}#{p}", req.source_name));
+        let failed =
+            |e: IngestError| Step::Done(Outcome::Failed { source: source.clone(), error: refusal(&source, &e) });
+        let content = content_id(hash, part);
         let permit = self.parsers.clone().acquire_owned().await.map_err(|e| StoreError::Other(e.into()))?;
         let staging = StagingLease::create(&self.media.staging_root()).map_err(|e| StoreError::Other(e.into()))?;
         let (exe, limits, input, opts) = (self.exe.clone(), self.limits.clone(), req.path.clone(), req.options.clone());
+        let (part_arg, progress) = (part.map(str::to_owned), progress.clone());
         let cancel = Arc::new(AtomicBool::new(false));
         let _cancel_on_drop = CancelOnDrop(cancel.clone());
         let parsed = tokio::task::spawn_blocking(move || {
@@ -181,24 +191,39 @@ impl Ingestor {
             // the child (through `cancel`), and only then is the folder removed.
             let _permit = permit;
             let out = staging.path().to_path_buf();
-            let m = parse_in_child(&exe, &input, &out, &opts, &limits, &cancel, on_progress)?;
-            verify(&out, &m)?;
-            Ok::<_, IngestError>((m, staging))
+            let report = |p: Progress| {
+                if let Ok(mut f) = progress.lock() {
+                    f(p);
+                }
+            };
+            let job = Job { input: &input, part: part_arg.as_deref(), output: &out };
+            match parse_in_child(&exe, &job, &opts, &limits, &cancel, report)? {
+                Parsed::Parts(parts) => Ok(Child::Parts(parts)),
+                Parsed::Episode(m) => {
+                    verify(&out, &m)?;
+                    Ok::<_, IngestError>(Child::Episode(m, staging))
+                }
+            }
         })
         .await
         .map_err(|e| StoreError::Other(e.into()))?;
         let (manifest, staging) = match parsed {
-            Ok(m) => m,
+            Ok(Child::Episode(m, s)) => (m, s),
+            Ok(Child::Parts(parts)) => return Ok(Step::Parts(parts)),
             Err(e) => return Ok(failed(e)),
         };
+        // The folder is named by the content and the options that shaped this media: the same
+        // file read otherwise elsewhere gets a folder of its own, never this one's frames.
+        let options = by_format(&manifest.format).map(|s| s.media_options(&req.options)).unwrap_or_default();
+        let key = media_key(hash, part, &options);
         // Media first, then the row: a row never points at missing media. The key lease keeps
         // another process's sweep off the folder between the two; a crash between them leaves
         // an unreferenced folder, which the next sweep removes.
-        let (media, key) = (self.media.clone(), hash.clone());
+        let (media, k) = (self.media.clone(), key.clone());
         let committed = tokio::task::spawn_blocking(move || {
-            let lease = KeyLease::hold(&media.staging_root(), &key)?;
-            let existed = media.dir(&key).exists();
-            media.commit(staging.path(), &key)?;
+            let lease = KeyLease::hold(&media.staging_root(), &k)?;
+            let existed = media.dir(&k).exists();
+            media.commit(staging.path(), &k)?;
             Ok::<_, std::io::Error>((lease, existed))
         })
         .await
@@ -207,29 +232,29 @@ impl Ingestor {
         let new = NewEpisode {
             project_id: req.project_id,
             batch: &req.batch,
-            content_hash: &hash,
-            media_key: &hash,
-            source_name: &req.source_name,
+            content_hash: &content,
+            media_key: &key,
+            source_name: &source,
             source_bytes: i64::try_from(bytes).unwrap_or(i64::MAX),
             created_by: req.created_by,
             manifest: &manifest,
             now_ms: crate::clock::system_ms(),
         };
         match self.store.insert_episode(&new).await {
-            Ok(id) => Ok(Outcome::Ingested {
+            Ok(id) => Ok(Step::Done(Outcome::Ingested {
                 source,
                 episode_id: id,
                 frames: manifest.cameras.iter().map(|c| c.frame_count).sum(),
                 bytes,
-            }),
+            })),
             Err(StoreError::Conflict(_)) => {
                 // The same file arrived concurrently; the other ingest won.
-                let id = self.store.episode_by_hash(req.project_id, &hash).await?.unwrap_or(0);
-                Ok(Outcome::AlreadyPresent { source, episode_id: id })
+                let id = self.store.episode_by_hash(req.project_id, &content).await?.unwrap_or(0);
+                Ok(Step::Done(Outcome::AlreadyPresent { source, episode_id: id }))
             }
             Err(e) => {
                 if !existed {
-                    let _ = std::fs::remove_dir_all(self.media.dir(&hash));
+                    let _ = std::fs::remove_dir_all(self.media.dir(&key));
                 }
                 Err(e)
             }
@@ -254,6 +279,21 @@ impl Ingestor {
     }
 }
 
+/// The caller's progress callback, shared by the parses of a file's episodes.
+type SharedProgress = Arc<Mutex<Box<dyn FnMut(Progress) + Send>>>;
+
+/// What one parse left to do: nothing more (an outcome), or the parts to ingest one by one.
+enum Step {
+    Done(Outcome),
+    Parts(Vec<String>),
+}
+
+/// What the child returned, checked: an episode's manifest with its staging folder, or parts.
+enum Child {
+    Episode(Box<Manifest>, StagingLease),
+    Parts(Vec<String>),
+}
+
 /// Sets the flag when dropped: the future of an ingest was dropped before the parse ended.
 struct CancelOnDrop(Arc<AtomicBool>);
 
@@ -261,47 +301,4 @@ impl Drop for CancelOnDrop {
     fn drop(&mut self) {
         self.0.store(true, Ordering::Relaxed);
     }
-}
-
-/// The message of a refused file: `<file>: <why>`, where the reason names the dataset at
-/// fault or says `file-level`.
-fn refusal(source: &str, e: &IngestError) -> String {
-    let why = e.to_string();
-    // A full disk is the server's problem, not the file's: say so instead of "file-level".
-    if why.contains("os error 28") || why.contains("No space left on device") {
-        return format!(
-            "{source}: not stored: the data folder ran out of space ({why}); free some and ingest it again"
-        );
-    }
-    if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
-}
-
-/// Whether a refusal names an HDF5 object (a word starting with `/`) or says `file-level`.
-pub fn names_dataset(msg: &str) -> bool {
-    msg.contains("file-level")
-        || msg.split_whitespace().any(|w| w.trim_start_matches(['(', '"', '\'']).starts_with('/'))
-}
-
-/// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5` below a folder,
-/// sorted. Symbolic links are not followed.
-pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let meta = std::fs::symlink_metadata(path)?;
-    if meta.is_file() {
-        return Ok(vec![path.to_path_buf()]);
-    }
-    let mut out = Vec::new();
-    let mut stack = vec![path.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir)?.flatten() {
-            let p = entry.path();
-            let Ok(ft) = entry.file_type() else { continue };
-            if ft.is_dir() {
-                stack.push(p);
-            } else if ft.is_file() && p.extension().is_some_and(|e| e == "hdf5" || e == "h5") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    Ok(out)
 }

@@ -103,6 +103,8 @@ pub enum Input<'a> {
         path: &'a Path,
         /// The open file.
         file: &'a hdf5::File,
+        /// The episode to read, for a file that holds several ([`EpisodeSource::parts`]).
+        part: Option<&'a str>,
     },
 }
 
@@ -117,7 +119,18 @@ pub trait EpisodeSource: Sync {
     fn looks_for(&self) -> &'static str;
     /// Whether this source reads `input` (cheap: a root attribute, a dataset's presence).
     fn accepts(&self, input: &Input<'_>) -> bool;
-    /// Reads the episode into `sink`.
+    /// The episodes of a file that holds several (robomimic's `demo_<N>` groups), each checked
+    /// as far as it can be without reading its frames, so that a bad file is refused before
+    /// any of its episodes is stored; `None` for a file of one episode (the default).
+    fn parts(&self, _input: &Input<'_>) -> Result<Option<Vec<String>>, IngestError> {
+        Ok(None)
+    }
+    /// The options that change what this source writes, as (name, value): part of the media
+    /// key ([`super::identity::media_key`]). None by default.
+    fn media_options(&self, _opts: &ReadOptions) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
+    /// Reads the episode (the part named in `input`, for a file of several) into `sink`.
     fn read(
         &self,
         input: &Input<'_>,
@@ -136,6 +149,11 @@ pub fn readable_formats() -> String {
 /// What each HDF5 layout is recognised by: `ALOHA: an /observations group; …`.
 pub fn hdf5_signatures() -> String {
     sources().iter().map(|s| format!("{}: {}", s.label(), s.looks_for())).collect::<Vec<_>>().join("; ")
+}
+
+/// The source whose [`EpisodeSource::format`] is `format` (the parser's manifest names it).
+pub fn by_format(format: &str) -> Option<&'static dyn EpisodeSource> {
+    sources().into_iter().find(|s| s.format() == format)
 }
 
 /// Every known source, most specific first.

@@ -178,7 +178,7 @@ fn root_attrs(file: &File, path: &Path, ep: &ExportEpisode) -> Result<(), Export
     attrs::scalar(path, file, "episode_index", i64::try_from(ep.index).unwrap_or(i64::MAX))?;
     attrs::scalar(path, file, "cairn_episode_id", e.id)?;
     attrs::string(path, file, "source_name", &e.source_name)?;
-    attrs::string(path, file, "source_sha256", &e.content_hash)?;
+    attrs::string(path, file, "source_sha256", crate::ingest::identity::file_sha256(&e.content_hash))?;
     attrs::string(path, file, "source_format", &e.format)?;
     attrs::string(path, file, "reference_camera", &e.reference_camera)?;
     let names: Vec<&str> = d.cameras.iter().map(|c| c.name.as_str()).collect();

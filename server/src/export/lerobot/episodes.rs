@@ -76,7 +76,7 @@ impl Annotation {
             batch: ep.batch.clone(),
             agreement: text(json!(ep.agreement)),
             source_name: ep.detail.episode.source_name.clone(),
-            source_sha256: ep.detail.episode.content_hash.clone(),
+            source_sha256: crate::ingest::identity::file_sha256(&ep.detail.episode.content_hash).to_owned(),
             source_start_ns: ep.detail.episode.start_ns,
         }
     }

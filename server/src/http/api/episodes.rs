@@ -104,13 +104,13 @@ pub async fn show(
 /// The result of an ingest request.
 #[derive(Serialize, ToSchema)]
 pub struct IngestReport {
-    /// Files that became new episodes.
+    /// New episodes.
     pub ingested: usize,
-    /// Files whose content the project already had.
+    /// Episodes the project already had.
     pub already_present: usize,
-    /// Files refused.
+    /// Files (or episodes of a file of several) refused.
     pub failed: usize,
-    /// Per file.
+    /// Per file, or per episode of a file of several.
     pub results: Vec<Outcome>,
 }
 
@@ -154,11 +154,14 @@ pub struct UploadForm {
 }
 
 /// 201 for a new episode, 200 when the project already has this content, 422 when the file
-/// is refused (the message names the dataset at fault).
+/// is refused (the message names the dataset at fault). A file of several episodes
+/// (robomimic) is answered with an [`IngestReport`], one result per episode: 201 when any is
+/// new, 200 when the project had them all, 422 when every one was refused.
 #[utoipa::path(post, path = "/api/v1/projects/{id}/episodes", tag = "episodes",
     params(("id" = i64, Path, description = "Project id")),
     request_body(content = UploadForm, content_type = "multipart/form-data"),
-    responses((status = 201, body = Outcome), (status = 200, description = "Already present", body = Outcome),
+    responses((status = 201, body = Outcome, description = "A new episode (a file of several: an IngestReport)"),
+        (status = 200, description = "Already present (a file of several: an IngestReport)", body = Outcome),
         (status = 403, body = ErrorBody), (status = 404, body = ErrorBody), (status = 413, body = ErrorBody),
         (status = 422, body = ErrorBody)))]
 pub async fn upload(
@@ -166,7 +169,8 @@ pub async fn upload(
     user: CurrentUser,
     IdPath(id): IdPath,
     mut form: Multipart,
-) -> Result<(StatusCode, Json<Outcome>), Error> {
+) -> Result<axum::response::Response, Error> {
+    use axum::response::IntoResponse;
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     // The spooled file is removed when `spool` is dropped: on every return, and when the
     // client disconnects and this future is dropped mid-upload.
@@ -175,12 +179,28 @@ pub async fn upload(
         .await
         .map_err(|e| Error::Internal(e.into()))?
         .map_err(|e| Error::Internal(e.into()))?;
-    let outcome = receive_and_ingest(&state, &user, id, &mut form, &spool).await?;
+    let mut outcomes = receive_and_ingest(&state, &user, id, &mut form, &spool).await?;
     drop(spool);
-    match outcome {
-        Outcome::Ingested { .. } => Ok((StatusCode::CREATED, Json(outcome))),
-        Outcome::AlreadyPresent { .. } => Ok((StatusCode::OK, Json(outcome))),
-        Outcome::Failed { error, .. } => Err(Error::invalid("file", error)),
+    if outcomes.len() > 1 {
+        let report = IngestReport::of(outcomes);
+        return match (report.ingested, report.already_present) {
+            (0, 0) => {
+                let errors: Vec<&str> = report
+                    .results
+                    .iter()
+                    .filter_map(|o| if let Outcome::Failed { error, .. } = o { Some(error.as_str()) } else { None })
+                    .collect();
+                Err(Error::invalid("file", errors.join("; ")))
+            }
+            (0, _) => Ok((StatusCode::OK, Json(report)).into_response()),
+            _ => Ok((StatusCode::CREATED, Json(report)).into_response()),
+        };
+    }
+    match outcomes.pop() {
+        Some(outcome @ Outcome::Ingested { .. }) => Ok((StatusCode::CREATED, Json(outcome)).into_response()),
+        Some(outcome @ Outcome::AlreadyPresent { .. }) => Ok((StatusCode::OK, Json(outcome)).into_response()),
+        Some(Outcome::Failed { error, .. }) => Err(Error::invalid("file", error)),
+        None => Err(Error::invalid("file", "the file holds no episode")),
     }
 }
 
@@ -190,7 +210,7 @@ async fn receive_and_ingest(
     project_id: i64,
     form: &mut Multipart,
     spool: &SpoolFile,
-) -> Result<Outcome, Error> {
+) -> Result<Vec<Outcome>, Error> {
     let too_large =
         || Error::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
     let (mut batch, mut dt, mut name) = ("default".to_owned(), None, None);
@@ -240,7 +260,7 @@ async fn receive_and_ingest(
         created_by: Some(user.user.id),
         options: read_options(state, dt)?,
     };
-    Ok(state.ingestor.ingest(req, |_| {}).await?)
+    Ok(state.ingestor.ingest_file(req, |_| {}).await?)
 }
 
 fn multipart_error(e: &axum::extract::multipart::MultipartError) -> Error {

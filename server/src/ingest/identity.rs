@@ -1,0 +1,79 @@
+//! What an episode is identified by, and where its media lives.
+//!
+//! - The **content identity** (the `content_hash` column, unique per project) is the source
+//!   file's SHA-256, and for a file that holds several episodes (robomimic's `data/demo_<N>`)
+//!   the SHA-256 followed by `#` and the episode's part name: `<sha256>#demo_3`. Re-ingesting
+//!   the same file finds every one of its episodes present, whatever the options.
+//! - The **media key** (the folder under `<data-dir>/media`) is derived from the content and
+//!   every read option that changes what the parser writes ([`super::source::EpisodeSource::media_options`]):
+//!   the same ALOHA file read with another row interval or colour order gets another folder,
+//!   so what is served always matches what the episode describes. A file read without such
+//!   options and without parts keeps its SHA-256 as the key, as before this rule, so folders
+//!   of native and flat files written by older versions stay shared.
+
+use sha2::{Digest, Sha256};
+
+/// The content identity of one episode of a file: `file_sha256`, or `file_sha256#part`.
+pub fn content_id(file_sha256: &str, part: Option<&str>) -> String {
+    match part {
+        Some(p) => format!("{file_sha256}#{p}"),
+        None => file_sha256.to_owned(),
+    }
+}
+
+/// The source file's SHA-256 of a content identity (what exports call `source_sha256`).
+pub fn file_sha256(content_id: &str) -> &str {
+    content_id.split_once('#').map_or(content_id, |(h, _)| h)
+}
+
+/// The media folder of the episode `part` of the file `file_sha256` read with `options`
+/// (name, value; only those that change the media). Hex, so it is always a safe folder name,
+/// whatever part name the file chose.
+pub fn media_key(file_sha256: &str, part: Option<&str>, options: &[(&'static str, String)]) -> String {
+    if part.is_none() && options.is_empty() {
+        return file_sha256.to_owned();
+    }
+    let mut h = Sha256::new();
+    // A versioned preimage with every variable field length-prefixed: a part name is chosen
+    // by the file, and no choice of it may make two different inputs share a key.
+    h.update(b"cairn.media-key.v2\n");
+    h.update(file_sha256.as_bytes());
+    if let Some(p) = part {
+        h.update(format!("\npart {} ", p.len()).as_bytes());
+        h.update(p.as_bytes());
+    }
+    let mut sorted: Vec<&(&str, String)> = options.iter().collect();
+    sorted.sort();
+    for (name, value) in sorted {
+        h.update(format!("\n{name} {} ", value.len()).as_bytes());
+        h.update(value.as_bytes());
+    }
+    hex::encode(h.finalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const H: &str = "ab12";
+
+    #[test]
+    fn a_plain_file_keeps_its_hash_and_options_or_parts_change_the_key() {
+        assert_eq!(media_key(H, None, &[]), H);
+        let dt = |v: &str| vec![("dt_secs", v.to_owned()), ("aloha_jpeg_bgr", "true".to_owned())];
+        let a = media_key(H, None, &dt("0.02"));
+        assert_eq!(a.len(), 64);
+        assert_ne!(a, media_key(H, None, &dt("0.04")), "another row interval is other media");
+        assert_eq!(a, media_key(H, None, &[("aloha_jpeg_bgr", "true".into()), ("dt_secs", "0.02".into())]));
+        assert_ne!(media_key(H, Some("demo_1"), &[]), media_key(H, Some("demo_2"), &[]));
+        assert_ne!(media_key(H, Some("demo_1"), &[]), H);
+    }
+
+    #[test]
+    fn the_identity_of_a_part_carries_the_file_hash() {
+        assert_eq!(content_id(H, None), H);
+        assert_eq!(content_id(H, Some("demo_3")), "ab12#demo_3");
+        assert_eq!(file_sha256("ab12#demo_3"), H);
+        assert_eq!(file_sha256(H), H);
+    }
+}
