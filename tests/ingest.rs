@@ -148,17 +148,22 @@ async fn check_round_trip(app: &TestApp, auth: &Auth, id: i64, exp: &Value, back
         };
         // The downsampled window agrees with the exact samples, bucket by bucket.
         let mm = app.get(&format!("/api/v1/episodes/{id}/streams/{name}?max_points=8"), auth).await.json();
-        assert_eq!(mm["mode"], "minmax", "{name}");
-        let per = mm["bucket_samples"].as_u64().expect("bucket") as usize;
-        assert!(mm["t_ns"].as_array().expect("t").len() <= 8);
-        for (c, ch) in values.iter().enumerate() {
-            let exact: Vec<f64> = ch.as_array().expect("ch").iter().filter_map(Value::as_f64).collect();
-            for (b, chunk) in exact.chunks(per).enumerate() {
-                let lo = chunk.iter().copied().fold(f64::INFINITY, f64::min);
-                let hi = chunk.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                assert_eq!(mm["min"][c][b].as_f64(), Some(lo), "{name} channel {c} bucket {b} min");
-                assert_eq!(mm["max"][c][b].as_f64(), Some(hi), "{name} channel {c} bucket {b} max");
-                assert_eq!(mm["t_ns"][b], w["t_ns"][b * per], "{name} bucket {b} time");
+        // A stream of at most 8 samples is served exactly (short robomimic demos).
+        if mm["mode"] == "exact" {
+            assert!(s["sample_count"].as_u64() <= Some(8), "{name}: {}", mm["mode"]);
+        } else {
+            assert_eq!(mm["mode"], "minmax", "{name}");
+            let per = mm["bucket_samples"].as_u64().expect("bucket") as usize;
+            assert!(mm["t_ns"].as_array().expect("t").len() <= 8);
+            for (c, ch) in values.iter().enumerate() {
+                let exact: Vec<f64> = ch.as_array().expect("ch").iter().filter_map(Value::as_f64).collect();
+                for (b, chunk) in exact.chunks(per).enumerate() {
+                    let lo = chunk.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = chunk.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    assert_eq!(mm["min"][c][b].as_f64(), Some(lo), "{name} channel {c} bucket {b} min");
+                    assert_eq!(mm["max"][c][b].as_f64(), Some(hi), "{name} channel {c} bucket {b} max");
+                    assert_eq!(mm["t_ns"][b], w["t_ns"][b * per], "{name} bucket {b} time");
+                }
             }
         }
         for (c, ch) in values.iter().enumerate() {
@@ -241,5 +246,67 @@ async fn the_bad_file_corpus_fails_cleanly_with_nothing_stored() {
         assert_eq!(std::fs::read_dir(media.join(".staging")).expect("staging").count(), 0, "no staging leftovers");
         // The server still serves.
         assert_eq!(app.get("/readyz", &Auth::None).await.status, 200);
+    }
+}
+
+/// robomimic: one file, one episode per demo (in robomimic's numeric order), each equal to the
+/// source; a second ingest finds every demo present; a file without `control_freq` is read at
+/// the documented default and says so.
+#[tokio::test]
+async fn robomimic_demos_round_trip_one_episode_each() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        app.user("lee", Role::Lead).await;
+        let auth = app.login("lee").await;
+        let lee = app.state.store.user_by_name("lee").await.expect("lee");
+        let p =
+            app.state.store.create_project("R", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+        for (file, freq_source) in [("robomimic", "env_args"), ("robomimic_nofreq", "default (env_args has no")] {
+            let exp = expected(file);
+            let req = |batch: &str| Request {
+                project_id: p.id,
+                batch: batch.into(),
+                source_name: format!("{file}.hdf5"),
+                path: fixtures().join(format!("{file}.hdf5")),
+                created_by: None,
+                options: ReadOptions::default(),
+            };
+            let out = app.state.ingestor.ingest_file(req("b1"), |_| {}).await.expect("store");
+            let order: Vec<&str> = exp["order"].as_array().expect("order").iter().filter_map(Value::as_str).collect();
+            let names: Vec<String> = order.iter().map(|d| format!("{file}.hdf5#{d}")).collect();
+            let got: Vec<&str> = out
+                .iter()
+                .map(|o| match o {
+                    Outcome::Ingested { source, .. } => source.as_str(),
+                    other => panic!("{backend}: {other:?}"),
+                })
+                .collect();
+            assert_eq!(got, names, "{backend}: one episode per demo, in robomimic's order");
+            for (o, demo) in out.iter().zip(&order) {
+                let Outcome::Ingested { episode_id, .. } = o else { unreachable!() };
+                check_round_trip(&app, &auth, *episode_id, &exp["demos"][*demo], backend).await;
+                let ep = app.get(&format!("/api/v1/episodes/{episode_id}"), &auth).await.json();
+                assert_eq!(ep["source_name"], format!("{file}.hdf5#{demo}"), "{backend}");
+                assert_eq!(ep["attrs"]["demo"], *demo, "{backend}: {}", ep["attrs"]);
+                let source = ep["attrs"]["control_freq_source"].as_str().expect("rate source");
+                assert!(source.starts_with(freq_source), "{backend}: {source}");
+                assert_eq!(ep["task"], "Lift");
+            }
+            // Again, into another batch: every demo is found present, nothing parsed twice.
+            let again = app.state.ingestor.ingest_file(req("b2"), |_| {}).await.expect("store");
+            assert_eq!(again.len(), order.len(), "{backend}: {again:?}");
+            for (a, o) in again.iter().zip(&out) {
+                let (Outcome::AlreadyPresent { episode_id: e, .. }, Outcome::Ingested { episode_id, .. }) = (a, o)
+                else {
+                    panic!("{backend}: {a:?}")
+                };
+                assert_eq!(e, episode_id);
+            }
+        }
+        // demo_0 is in robomimic's mask/train.
+        let first = app.state.store.list_episodes(p.id, Some("b1"), 1, 0).await.expect("list").episodes[0].id;
+        let ep = app.get(&format!("/api/v1/episodes/{first}"), &auth).await.json();
+        assert_eq!(ep["attrs"]["filter_keys"], "train", "{backend}: {}", ep["attrs"]);
     }
 }

@@ -2,13 +2,15 @@
 //! and the database.
 //!
 //! 1. [`pipeline`] (in the server or CLI process) hashes the file; the same content in the
-//!    same project is reported as already present.
+//!    same project is reported as already present ([`identity`]). A file of several episodes
+//!    (robomimic's demos) is listed by the child first, then each episode goes through the
+//!    steps below on its own.
 //! 2. [`child`] re-runs this binary as `cairn internal parse-episode` with memory, CPU and
 //!    wall-clock limits ([`watch`]: by the file's size), HDF5 plugin loading disabled, tied
 //!    to its parent's life, at most `ingest_max_parsers` at once. The child opens the
 //!    untrusted file, audits it ([`audit`]: no external links, external storage or unknown
 //!    filters, no absurd or hollow dimensions, a bounded walk), reads it through the matching
-//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`]) into a [`staging::Staging`]
+//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`]) into a [`staging::Staging`]
 //!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
 //!    returns a [`manifest`].
 //! 3. The parent checks the manifest against the files, moves the folder into place and
@@ -35,6 +37,8 @@ pub mod limits;
 pub mod manifest;
 pub mod native;
 pub mod pipeline;
+pub mod robomimic;
+pub mod robomimic_plan;
 pub mod source;
 pub mod spool;
 pub mod staging;

@@ -157,6 +157,6 @@ pub fn by_format(format: &str) -> Option<&'static dyn EpisodeSource> {
 }
 
 /// Every known source, most specific first.
-pub fn sources() -> [&'static dyn EpisodeSource; 3] {
-    [&super::native::Native, &super::aloha::Aloha, &super::flat::Flat]
+pub fn sources() -> [&'static dyn EpisodeSource; 4] {
+    [&super::native::Native, &super::aloha::Aloha, &super::robomimic::Robomimic, &super::flat::Flat]
 }
