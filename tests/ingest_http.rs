@@ -72,6 +72,32 @@ async fn upload_creates_then_recognises_then_refuses_bad_files() {
     assert_eq!(r.status, 400, "{}", r.text());
 }
 
+/// A robomimic upload holds several episodes: the answer is a report with one result per
+/// demo, 201 when new, 200 when the project has them all; a bad one is refused whole.
+#[tokio::test]
+async fn a_robomimic_upload_reports_each_demo() {
+    let (app, auth, p) = lead_app(|_| {}).await;
+    let file = std::fs::read(fixtures().join("robomimic.hdf5")).expect("fixture");
+    let (body, ct) = multipart(&[], "lift.hdf5", &file);
+    let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body.clone()), &ct).await;
+    assert_eq!(r.status, 201, "{}", r.text());
+    let report = r.json();
+    assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(3), Some(0)), "{report}");
+    let sources: Vec<&str> =
+        report["results"].as_array().expect("results").iter().filter_map(|o| o["source"].as_str()).collect();
+    assert_eq!(sources, ["lift.hdf5#demo_0", "lift.hdf5#demo_2", "lift.hdf5#demo_10"]);
+    let again = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
+    assert_eq!((again.status.as_u16(), again.json()["already_present"].as_u64()), (200, Some(3)), "{}", again.text());
+
+    let bad = std::fs::read(fixtures().join("bad/robomimic_mismatched.hdf5")).expect("fixture");
+    let (body, ct) = multipart(&[], "bad.hdf5", &bad);
+    let r = app.raw(Method::POST, &format!("/api/v1/projects/{p}/episodes"), &auth, Some(body), &ct).await;
+    assert_eq!(r.status, 422, "{}", r.text());
+    assert!(r.text().contains("bad.hdf5: /data/demo_1/obs/robot0_eef_pos has 4 rows, expected 5"), "{}", r.text());
+    let list = app.state.store.list_episodes(p, None, 100, 0).await.expect("list");
+    assert_eq!(list.total, 3, "nothing of the bad file stored");
+}
+
 #[tokio::test]
 async fn uploads_over_the_limit_are_413_and_leave_nothing() {
     let (app, auth, p) = lead_app(|c| c.max_upload_bytes = 10_000).await;

@@ -113,8 +113,24 @@ uploadForm.addEventListener("submit", async (e) => {
       row.bar.value = fraction;
       row.result.textContent = fraction < 1 ? `uploading ${Math.round(fraction * 100)}%` : "checking and parsing…";
     });
-    showOutcome(row, outcome);
-    counts[outcome.status] = (counts[outcome.status] ?? 0) + 1;
+    // A file of several episodes (robomimic's demos) is answered with a report: one row per
+    // episode, named `<file>#<demo>`, after the file's own row.
+    const outcomes = Array.isArray(outcome.results) ? outcome.results : [outcome];
+    if (outcomes.length > 1) {
+      row.li.dataset.state = "done";
+      row.bar.value = 1;
+      row.result.textContent = `${outcomes.length} episodes`;
+      let last = row.li;
+      for (const one of outcomes) {
+        const sub = fileRow(list, one.source);
+        last.after(sub.li);
+        last = sub.li;
+        showOutcome(sub, one);
+      }
+    } else {
+      showOutcome(row, outcomes[0]);
+    }
+    for (const one of outcomes) counts[one.status] = (counts[one.status] ?? 0) + 1;
     summary.textContent = `${i + 1} of ${files.length} done: ${counts.ingested} new, ${counts.already_present} already present, ${counts.failed} refused.`;
   }
   summary.dataset.done = "true";
