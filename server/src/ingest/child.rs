@@ -141,18 +141,6 @@ fn unknown_layout(file: &hdf5::File) -> IngestError {
     ))
 }
 
-/// Ends this process if `parent` is gone, and asks the kernel to kill it when the parent
-/// goes later (`PR_SET_PDEATHSIG`): a server killed with `kill -9` leaves no parser running
-/// unwatched. Done first thing in the child, with no unsafe code: the check after the
-/// `prctl` closes the window in which the parent died before it.
-fn tie_to_parent(parent: Option<i32>) {
-    let Some(parent) = parent else { return };
-    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
-    if rustix::process::getppid().map(rustix::process::Pid::as_raw_nonzero).map(|p| p.get()) != Some(parent) {
-        std::process::exit(3);
-    }
-}
-
 /// Entry point of `cairn internal parse-episode`: applies the limits, parses, reports.
 pub fn child_main(
     input: &Path,
@@ -161,11 +149,7 @@ pub fn child_main(
     opts: &ReadOptions,
     limits: &Limits,
 ) -> std::process::ExitCode {
-    use rlimit::Resource;
-    tie_to_parent(limits.parent_pid);
-    let _ = Resource::AS.set(limits.memory_bytes, limits.memory_bytes);
-    let _ = Resource::CPU.set(limits.cpu_secs, limits.cpu_secs);
-    let _ = Resource::FSIZE.set(64 << 30, 64 << 30);
+    limits.apply_to_this_process();
     REPORTING.store(true, Ordering::Relaxed);
     let mut last = Instant::now();
     let result = parse(input, output, part, opts, limits, |p| {

@@ -1,4 +1,5 @@
-//! What an episode is identified by, and where its media lives.
+//! What an episode is identified by, and where its media lives: the episode files of a
+//! folder, their SHA-256, and what is derived from it.
 //!
 //! - The **content identity** (the `content_hash` column, unique per project) is the source
 //!   file's SHA-256, and for a file that holds several episodes (robomimic's `data/demo_<N>`)
@@ -12,6 +13,49 @@
 //!   of native and flat files written by older versions stay shared.
 
 use sha2::{Digest, Sha256};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// SHA-256 and size of a file.
+pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
+    let mut f = std::fs::File::open(path)?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut n = 0u64;
+    loop {
+        let k = f.read(&mut buf)?;
+        if k == 0 {
+            break;
+        }
+        h.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok((hex::encode(h.finalize()), n))
+}
+
+/// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5` below a folder,
+/// sorted. Symbolic links are not followed.
+pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let meta = std::fs::symlink_metadata(path)?;
+    if meta.is_file() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut out = Vec::new();
+    let mut stack = vec![path.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir)?.flatten() {
+            let p = entry.path();
+            let Ok(ft) = entry.file_type() else { continue };
+            if ft.is_dir() {
+                stack.push(p);
+            } else if ft.is_file() && p.extension().is_some_and(|e| e == "hdf5" || e == "h5") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
 
 /// The content identity of one episode of a file: `file_sha256`, or `file_sha256#part`.
 pub fn content_id(file_sha256: &str, part: Option<&str>) -> String {

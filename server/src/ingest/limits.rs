@@ -1,5 +1,6 @@
 //! The parser's resource limits (`ingest_*` in the configuration): what the child sets on
-//! itself, and the wall-clock time its parent allows a file of a given size.
+//! itself (and its tie to the parent's life), and the wall-clock time its parent allows a
+//! file of a given size.
 
 use super::h5;
 use serde::{Deserialize, Serialize};
@@ -68,6 +69,16 @@ impl Limits {
         self.min_wall_secs.saturating_add(per_gb).min(self.wall_secs)
     }
 
+    /// Applies the limits to this process, the parser child, before it opens anything: tied
+    /// to its parent's life, address space, CPU time and output size bounded.
+    pub fn apply_to_this_process(&self) {
+        use rlimit::Resource;
+        tie_to_parent(self.parent_pid);
+        let _ = Resource::AS.set(self.memory_bytes, self.memory_bytes);
+        let _ = Resource::CPU.set(self.cpu_secs, self.cpu_secs);
+        let _ = Resource::FSIZE.set(64 << 30, 64 << 30);
+    }
+
     /// How [`Limits::wall_for`] came about, for messages.
     pub(crate) fn explain_wall(&self, bytes: u64) -> String {
         format!(
@@ -77,5 +88,17 @@ impl Limits {
             self.wall_secs_per_gb,
             self.wall_secs
         )
+    }
+}
+
+/// Ends this process if `parent` is gone, and asks the kernel to kill it when the parent
+/// goes later (`PR_SET_PDEATHSIG`): a server killed with `kill -9` leaves no parser running
+/// unwatched. Done first thing in the child, with no unsafe code: the check after the
+/// `prctl` closes the window in which the parent died before it.
+fn tie_to_parent(parent: Option<i32>) {
+    let Some(parent) = parent else { return };
+    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
+    if rustix::process::getppid().map(rustix::process::Pid::as_raw_nonzero).map(|p| p.get()) != Some(parent) {
+        std::process::exit(3);
     }
 }

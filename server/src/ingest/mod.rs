@@ -25,7 +25,6 @@
 pub mod aloha;
 pub mod audit;
 pub mod child;
-pub mod files;
 pub mod flat;
 pub mod frames;
 pub mod h5;
@@ -78,4 +77,23 @@ impl From<std::io::Error> for IngestError {
     fn from(e: std::io::Error) -> Self {
         IngestError::Io(e.to_string())
     }
+}
+
+/// The message of a refused file: `<file>: <why>`, where the reason names the dataset at
+/// fault or says `file-level`.
+pub(crate) fn refusal(source: &str, e: &IngestError) -> String {
+    let why = e.to_string();
+    // A full disk is the server's problem, not the file's: say so instead of "file-level".
+    if why.contains("os error 28") || why.contains("No space left on device") {
+        return format!(
+            "{source}: not stored: the data folder ran out of space ({why}); free some and ingest it again"
+        );
+    }
+    if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
+}
+
+/// Whether a refusal names an HDF5 object (a word starting with `/`) or says `file-level`.
+pub fn names_dataset(msg: &str) -> bool {
+    msg.contains("file-level")
+        || msg.split_whitespace().any(|w| w.trim_start_matches(['(', '"', '\'']).starts_with('/'))
 }

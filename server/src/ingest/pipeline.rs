@@ -2,14 +2,13 @@
 //! and the atomic commit of media and rows, once per episode of a file (a robomimic file
 //! holds many: each is parsed, checked, committed and inserted on its own).
 
-use super::IngestError;
 use super::child::{Job, Limits, Parsed, parse_in_child};
-use super::files::refusal;
 use super::identity::{content_id, media_key};
 use super::leases::{self, KeyLease, StagingLease};
 use super::manifest::{Manifest, verify};
 use super::source::{ReadOptions, by_format};
 use super::staging::Progress;
+use super::{IngestError, refusal};
 use crate::db::{NewEpisode, Store, StoreError};
 use crate::media::LocalMedia;
 use serde::Serialize;
@@ -19,7 +18,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use utoipa::ToSchema;
 
-pub use super::files::{collect_files, hash_file, names_dataset};
+pub use super::identity::{collect_files, hash_file};
+pub use super::names_dataset;
 
 /// Everything ingest needs, shared by the server and the CLI.
 #[derive(Clone)]
