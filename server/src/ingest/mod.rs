@@ -2,13 +2,15 @@
 //! and the database.
 //!
 //! 1. [`pipeline`] (in the server or CLI process) hashes the file; the same content in the
-//!    same project is reported as already present.
+//!    same project is reported as already present ([`identity`]). A file of several episodes
+//!    (robomimic's demos) is listed by the child first, then each episode goes through the
+//!    steps below on its own.
 //! 2. [`child`] re-runs this binary as `cairn internal parse-episode` with memory, CPU and
 //!    wall-clock limits ([`watch`]: by the file's size), HDF5 plugin loading disabled, tied
 //!    to its parent's life, at most `ingest_max_parsers` at once. The child opens the
 //!    untrusted file, audits it ([`audit`]: no external links, external storage or unknown
 //!    filters, no absurd or hollow dimensions, a bounded walk), reads it through the matching
-//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`]) into a [`staging::Staging`]
+//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`]) into a [`staging::Staging`]
 //!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
 //!    returns a [`manifest`].
 //! 3. The parent checks the manifest against the files, moves the folder into place and
@@ -26,12 +28,16 @@ pub mod child;
 pub mod flat;
 pub mod frames;
 pub mod h5;
+pub mod identity;
 pub mod imaging;
 pub mod import;
 pub mod leases;
+pub mod limits;
 pub mod manifest;
 pub mod native;
 pub mod pipeline;
+pub mod robomimic;
+pub mod robomimic_plan;
 pub mod source;
 pub mod spool;
 pub mod staging;
@@ -71,4 +77,23 @@ impl From<std::io::Error> for IngestError {
     fn from(e: std::io::Error) -> Self {
         IngestError::Io(e.to_string())
     }
+}
+
+/// The message of a refused file: `<file>: <why>`, where the reason names the dataset at
+/// fault or says `file-level`.
+pub(crate) fn refusal(source: &str, e: &IngestError) -> String {
+    let why = e.to_string();
+    // A full disk is the server's problem, not the file's: say so instead of "file-level".
+    if why.contains("os error 28") || why.contains("No space left on device") {
+        return format!(
+            "{source}: not stored: the data folder ran out of space ({why}); free some and ingest it again"
+        );
+    }
+    if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
+}
+
+/// Whether a refusal names an HDF5 object (a word starting with `/`) or says `file-level`.
+pub fn names_dataset(msg: &str) -> bool {
+    msg.contains("file-level")
+        || msg.split_whitespace().any(|w| w.trim_start_matches(['(', '"', '\'']).starts_with('/'))
 }
