@@ -102,6 +102,9 @@ async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
         assert_eq!(q["flags"], json!([]), "{backend}");
         let r = app.get(&format!("/api/v1/projects/{}/flags?severity=fatal", p.id), &lead).await;
         assert_eq!(r.status.as_u16() / 100, 4, "{backend}: an unknown severity is refused");
+        let long = "x".repeat(65);
+        let r = app.get(&format!("/api/v1/projects/{}/flags?code={long}", p.id), &lead).await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("code")), "{backend}");
 
         // The episode browser filters on them.
         let html = app

@@ -58,6 +58,13 @@ pub async fn project(
     Query(q): Query<FlagQuery>,
 ) -> Result<Json<Flags>, Error> {
     let p = authz::project(&state, &user, id, ProjectAction::View).await?;
+    // The lengths the document states: longer text can name no code or batch.
+    if q.code.as_ref().is_some_and(|c| c.chars().count() > 64) {
+        return Err(Error::invalid("code", "at most 64 characters"));
+    }
+    if q.batch.as_ref().is_some_and(|b| b.chars().count() > 100) {
+        return Err(Error::invalid("batch", "at most 100 characters"));
+    }
     let flags = state.store.project_flags(p.id, q.code.as_deref(), q.severity, q.batch.as_deref()).await?;
     Ok(Json(Flags { flags }))
 }
