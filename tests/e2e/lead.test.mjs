@@ -196,3 +196,34 @@ test("the episode browser's filters, counts and sorting agree", async () => {
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("the episode checks flag an uploaded file with injected faults; the browser and the episode page show them", async () => {
+  assert.ok(projectPath, "the first test made the project");
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  const project = projectPath.split("/").pop();
+  await page.goto(`${server.url}${projectPath}/upload`);
+  await page.fill("#batch", "faults");
+  await page.setInputFiles("#files", [join(import.meta.dirname, "..", "fixtures", "faults.hdf5")]);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 60_000 });
+  const id = (await fileRows(page, "upload-list"))[0][2];
+  assert.ok(id > 0, "ingested");
+  // The server's background worker checks it.
+  /** @type {any[]} */
+  let flags = [];
+  for (let i = 0; i < 100 && flags.length === 0; i++) {
+    flags = await page.evaluate(async (e) => (await (await fetch(`/api/v1/episodes/${e}/flags`)).json()).flags, id);
+    if (flags.length === 0) await page.waitForTimeout(200);
+  }
+  assert.deepEqual(flags.filter((f) => f.code === "dropped_frames").map((f) => f.value), [1, 2, 3]);
+  await page.goto(`${server.url}/projects/${project}/episodes?check=dropped_frames`);
+  assert.deepEqual(await page.$$eval("#episodes tbody tr", (trs) => trs.map((tr) => Number(/** @type {HTMLElement} */ (tr).dataset.episode))), [id]);
+  assert.match(await page.textContent(`#episodes tr[data-episode='${id}'] .flags`) ?? "", /dropped frames ×3/);
+  await page.click(`#episodes tr[data-episode='${id}'] td:nth-child(2) a`);
+  await page.waitForSelector("#episode[data-ready=true]");
+  assert.ok((await page.locator(".flag-line").allTextContents()).some((t) => /dropped frames ×3/.test(t)));
+  assert.deepEqual(errors, []);
+  await context.close();
+});

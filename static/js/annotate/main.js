@@ -173,6 +173,21 @@ async function boot() {
     if (cmd) b.addEventListener("click", () => store.dispatch(cmd));
   }
   $("zoom-fit").addEventListener("click", () => timeline.fit());
+  // The episode checks' findings: spans under the ruler, and in words beside the timeline.
+  call("GET", `/api/v1/episodes/${episodeId}/flags`)
+    .then((/** @type {{flags: {code: string, start_frame: number, end_frame: number, severity: string}[]}} */ r) => {
+      timeline.setFlags(r.flags);
+      if (!r.flags.length) return;
+      const note = $("flag-note");
+      /** @type {Map<string, number>} */
+      const counts = new Map();
+      for (const f of r.flags) counts.set(f.code, (counts.get(f.code) ?? 0) + 1);
+      note.textContent = `· checks: ${[...counts].map(([c, n]) => `${c.replaceAll("_", " ")}${n > 1 ? ` ×${n}` : ""}`).join(", ")} (orange under the ruler)`;
+      note.title = r.flags.map((f) => `frames ${f.start_frame}–${f.end_frame}: ${f.code}`).join("\n");
+      note.hidden = false;
+      root.dataset.flags = String(r.flags.length);
+    })
+    .catch(() => {});
   showLane();
 
   // ----- autosave -----

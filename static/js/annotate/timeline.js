@@ -136,6 +136,9 @@ export class Timeline {
     this.lanes = store.protocol.bimanual ? ["left", "right"] : [null];
     /** @type {Map<number, ImageBitmap>} */
     this.thumbs = new Map();
+    /** The episode checks' findings, drawn as orange spans under the ruler (`setFlags`).
+     * @type {{start_frame: number, end_frame: number, severity: string}[]} */
+    this.flags = [];
     /** @type {Set<string>} */
     this.thumbRequests = new Set();
     /** @type {null | {kind: "scrub"}
@@ -166,6 +169,12 @@ export class Timeline {
     this.canvas.height = Math.round(this.height * dpr);
     this.ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     this.width = w;
+    this.request();
+  }
+
+  /** @param {{start_frame: number, end_frame: number, severity: string}[]} flags */
+  setFlags(flags) {
+    this.flags = flags;
     this.request();
   }
 
@@ -357,6 +366,14 @@ export class Timeline {
         ctx.lineTo(x + 0.5, rt + RULER_H);
         ctx.stroke();
       }
+    }
+    // The checks' findings: a span under the ruler per flag (red for an exclusion).
+    for (const f of this.flags) {
+      const x0 = this.x(f.start_frame);
+      const x1 = this.x(f.end_frame + 1);
+      if (x1 < 0 || x0 > w) continue;
+      ctx.fillStyle = f.severity === "exclude" ? "#c0392b" : f.severity === "warn" ? "#e07b00" : "#c9a227";
+      ctx.fillRect(x0, rt + RULER_H - 4, Math.max(3, x1 - x0), 4);
     }
     // Lanes.
     const phases = this.store.protocol.phases;
