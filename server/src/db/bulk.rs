@@ -6,8 +6,11 @@ use super::{BeginWrite, Store, StoreError, with_pool};
 use serde::Serialize;
 use utoipa::ToSchema;
 
-/// Whether episode `e` is excluded by a lead (handed to nobody, never exported).
-pub(super) const EXCLUDED_SQL: &str = "exists (select 1 from episode_exclusions x where x.episode_id = e.id)";
+/// Whether episode `e` is excluded (handed to nobody, never exported): by a lead, or by an
+/// episode check of severity `exclude` that no lead overrode.
+pub(super) const EXCLUDED_SQL: &str = "(exists (select 1 from episode_exclusions x where x.episode_id = e.id) \
+     or (exists (select 1 from episode_flags xf where xf.episode_id = e.id and xf.severity = 'exclude') \
+     and not exists (select 1 from check_overrides xo where xo.episode_id = e.id)))";
 
 /// What a bulk action did to one episode, or why it left it as it was.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, ToSchema)]
@@ -139,19 +142,41 @@ impl Store {
         Ok(ids.iter().map(|&id| BulkItem::changed(id)).collect())
     }
 
-    /// Includes `ids` again (lifts their exclusion).
-    pub async fn include_episodes(&self, project_id: i64, ids: &[i64]) -> Result<Vec<BulkItem>, StoreError> {
+    /// Includes `ids` again: lifts a lead's exclusion, and overrides the `exclude` findings of
+    /// the episode checks (recorded, so a later re-check does not exclude it again).
+    pub async fn include_episodes(
+        &self,
+        project_id: i64,
+        ids: &[i64],
+        by: i64,
+        now_ms: i64,
+    ) -> Result<Vec<BulkItem>, StoreError> {
+        let override_sql = "insert into check_overrides (episode_id, project_id, decided_by, created_ms) \
+             select $1, $2, $3, $4 where exists (select 1 from episode_flags f where f.episode_id = $1 \
+             and f.severity = 'exclude') on conflict (episode_id) do nothing";
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             let mut out = Vec::with_capacity(ids.len());
             for &id in ids {
-                let n = sqlx::query("delete from episode_exclusions where episode_id = $1 and project_id = $2")
+                let lifted = sqlx::query("delete from episode_exclusions where episode_id = $1 and project_id = $2")
                     .bind(id)
                     .bind(project_id)
                     .execute(&mut *tx)
                     .await?
                     .rows_affected();
-                out.push(if n == 1 { BulkItem::changed(id) } else { BulkItem::unchanged(id, "not excluded") });
+                let overridden = sqlx::query(override_sql)
+                    .bind(id)
+                    .bind(project_id)
+                    .bind(by)
+                    .bind(now_ms)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected();
+                out.push(if lifted + overridden > 0 {
+                    BulkItem::changed(id)
+                } else {
+                    BulkItem::unchanged(id, "not excluded")
+                });
             }
             tx.commit().await?;
             Ok(out)
@@ -171,12 +196,17 @@ impl Store {
         }))
     }
 
-    /// A batch's excluded episodes with their reasons.
+    /// A batch's excluded episodes with their reasons: a lead's, or the `exclude` finding of an
+    /// episode check that no lead overrode ("check: …").
     pub async fn batch_exclusions(&self, batch_id: i64) -> Result<Vec<(i64, String)>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
                 "select x.episode_id, x.reason from episode_exclusions x join episodes e on e.id = x.episode_id \
-                 where e.batch_id = $1",
+                 where e.batch_id = $1 union all \
+                 select f.episode_id, 'check: ' || f.detail from episode_flags f join episodes e on e.id = f.episode_id \
+                 where e.batch_id = $1 and f.severity = 'exclude' \
+                 and not exists (select 1 from check_overrides o where o.episode_id = f.episode_id) \
+                 and not exists (select 1 from episode_exclusions x2 where x2.episode_id = f.episode_id)",
             )
             .bind(batch_id)
             .fetch_all(pool)

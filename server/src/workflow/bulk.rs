@@ -27,7 +27,7 @@ pub enum BulkAction {
     SendToTier2,
     /// Out of assignments and exports, with a reason.
     Exclude,
-    /// Lift an exclusion.
+    /// Lift an exclusion, a lead's or an episode check's (the override is recorded).
     Include,
 }
 
@@ -98,7 +98,7 @@ pub async fn apply(
         BulkAction::Exclude => {
             state.store.exclude_episodes(project.id, &ids, reason.unwrap_or_default(), user.user.id, now).await?
         }
-        BulkAction::Include => state.store.include_episodes(project.id, &ids).await?,
+        BulkAction::Include => state.store.include_episodes(project.id, &ids, user.user.id, now).await?,
     };
     let changed: Vec<i64> = items.iter().filter(|i| i.changed).map(|i| i.episode_id).collect();
     tracing::info!(project = project.id, ?action, changed = changed.len(), asked = ids.len(), by = %user.user.username, "bulk action");

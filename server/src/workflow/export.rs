@@ -326,10 +326,13 @@ pub async fn batch_labels(
             (label, weight)
         });
         let outcome = match outcome {
-            _ if excluded.contains_key(&id) => Err(Exclusion {
-                code: "excluded",
-                detail: format!("excluded by a lead: {}", excluded.get(&id).map_or("", String::as_str)),
-            }),
+            _ if excluded.contains_key(&id) => {
+                let reason = excluded.get(&id).map_or("", String::as_str);
+                match reason.strip_prefix("check: ") {
+                    Some(why) => Err(Exclusion { code: "check_excluded", detail: format!("an episode check: {why}") }),
+                    None => Err(Exclusion { code: "excluded", detail: format!("excluded by a lead: {reason}") }),
+                }
+            }
             Ok((_, w)) if w < plan.options.min_weight => Err(Exclusion {
                 code: "below_min_weight",
                 detail: format!("weight {w} is below {}", plan.options.min_weight),
