@@ -78,16 +78,18 @@ impl GlobalAction {
 /// Loads project `id` for `user` if they may perform `action` on it.
 pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, Error> {
     let not_found = || Error::NotFound(format!("project {id} not found"));
-    let crate::db::ProjectAccess { project, member } =
-        state.store.project_for(id, user.user.id).await.or_not_found(not_found)?;
+    // At most a second old (see `state::Access`): a membership removed by another instance
+    // stops working here within that second, one removed here at once.
+    let access =
+        state.access.project(&state.store, id, user.user.id, state.clock.now_ms()).await.or_not_found(not_found)?;
     let user = &user.user;
-    if user.role != Role::Admin && !member {
+    if user.role != Role::Admin && !access.member {
         return Err(not_found());
     }
     if user.role < action.min_role() {
         return Err(Error::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
-    Ok(project)
+    Ok(access.project.clone())
 }
 
 /// Whether `user` may also perform `action` on a project that [`project`] already loaded for

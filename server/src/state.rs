@@ -1,9 +1,13 @@
 //! The state every request handler shares. Nothing in it must be shared between processes:
 //! sessions, rate-limit counts and everything else that matters lives in the database, so
-//! several `cairn serve` processes can run behind one load balancer.
+//! several `cairn serve` processes can run behind one load balancer. What is cached here is
+//! either immutable (episodes) or used for at most a second ([`Access`]: sessions, tokens,
+//! memberships), so another instance's revocation takes effect here within that second.
 
+mod access;
 mod episodes;
 
+pub use access::{Access, SessionEntry, TTL as ACCESS_TTL, TokenEntry, claim_write};
 pub use episodes::Episodes;
 
 use crate::clock::Clock;
@@ -35,6 +39,8 @@ pub struct AppState {
     pub episodes: Arc<Episodes>,
     /// Which frames were sent to whom: what the view-coverage gate checks the page against.
     pub deliveries: Arc<Deliveries>,
+    /// Sessions, tokens and memberships as read within the last second (see [`Access`]).
+    pub access: Arc<Access>,
 }
 
 impl AppState {
@@ -52,6 +58,7 @@ impl AppState {
             media,
             ingestor,
             deliveries: Arc::new(Deliveries::default()),
+            access: Arc::new(Access::default()),
         })
     }
 

@@ -139,6 +139,7 @@ impl Store {
             .fetch_one(pool)
             .await?
         });
+        self.access_changed();
         row.try_into()
     }
 
@@ -153,6 +154,7 @@ impl Store {
             .fetch_one(pool)
             .await?
         });
+        self.access_changed();
         row.try_into()
     }
 
@@ -171,6 +173,7 @@ impl Store {
             tx.commit().await?;
             row
         });
+        self.access_changed();
         row.try_into()
     }
 
@@ -194,6 +197,7 @@ impl Store {
                 .await?;
             tx.commit().await?;
         });
+        self.access_changed();
         Ok(())
     }
 
@@ -285,6 +289,7 @@ impl Store {
                 .await?
                 .rows_affected()
         });
+        self.access_changed();
         if done == 0 { Err(StoreError::NotFound) } else { Ok(()) }
     }
 }

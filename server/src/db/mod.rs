@@ -57,6 +57,8 @@ use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Postgres, Sqlite, Transaction};
 use std::str::FromStr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 /// Runs `$body` with `$pool` bound to the concrete pool of the store's backend. The body is
@@ -82,6 +84,11 @@ pub(crate) enum Backend {
 #[derive(Clone, Debug)]
 pub struct Store {
     pub(crate) backend: Backend,
+    /// Bumped by every write through this handle that can revoke or change access (sessions,
+    /// tokens, users, memberships): the in-process access cache
+    /// ([`crate::state::Access`]) drops what it read before, so this instance's own
+    /// revocations take effect at once. Shared by clones, not by other processes.
+    access_epoch: Arc<AtomicU64>,
 }
 
 /// Pool figures for `/metrics`.
@@ -130,6 +137,21 @@ pub struct SqlitePragmas {
 }
 
 impl Store {
+    fn over(backend: Backend) -> Store {
+        Store { backend, access_epoch: Arc::default() }
+    }
+
+    /// The access epoch: changes whenever a write through this store may have revoked or
+    /// changed someone's access (see the field's doc).
+    pub fn access_epoch(&self) -> u64 {
+        self.access_epoch.load(Ordering::Acquire)
+    }
+
+    /// Marks that access may have changed; called after such writes commit.
+    pub(crate) fn access_changed(&self) {
+        self.access_epoch.fetch_add(1, Ordering::AcqRel);
+    }
+
     /// Connects to `url` (`sqlite:` or `postgres://`). For SQLite the file is created if
     /// missing and configured for durability: WAL, `synchronous=FULL` (an acknowledged commit
     /// survives power loss), foreign keys, a busy timeout.
@@ -149,7 +171,7 @@ impl Store {
             let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
             let max = max_connections.clamp(1, u32::try_from(2 * cores).unwrap_or(4).max(2));
             let pool = SqlitePoolOptions::new().max_connections(max).connect_with(opts).await?;
-            Ok(Store { backend: Backend::Sqlite(pool) })
+            Ok(Store::over(Backend::Sqlite(pool)))
         } else {
             Self::connect_postgres(PgConnectOptions::from_str(url)?, max_connections).await
         }
@@ -184,7 +206,7 @@ impl Store {
             .acquire_timeout(Duration::from_secs(10))
             .connect_with(opts)
             .await?;
-        Ok(Store { backend: Backend::Postgres(pool) })
+        Ok(Store::over(Backend::Postgres(pool)))
     }
 
     /// Applies the embedded migrations of this backend that have not run yet.

@@ -65,6 +65,7 @@ impl Store {
             tx.commit().await?;
             row
         });
+        self.access_changed();
         row.try_into()
     }
 
@@ -147,6 +148,7 @@ impl Store {
             .await?
             .rows_affected()
         });
+        self.access_changed();
         Ok(n > 0)
     }
 
@@ -160,6 +162,7 @@ impl Store {
                 .await?
                 .rows_affected()
         });
+        self.access_changed();
         if n == 0 { Err(StoreError::NotFound) } else { Ok(()) }
     }
 

@@ -84,20 +84,25 @@ impl Store {
         with_pool!(self, |pool| {
             sqlx::query("delete from sessions where id_hash = $1").bind(id_hash).execute(pool).await?;
         });
+        self.access_changed();
         Ok(())
     }
 
     /// Deletes sessions idle since `idle_before` or created before `created_before`; returns
     /// how many went.
     pub async fn purge_sessions(&self, idle_before: i64, created_before: i64) -> Result<u64, StoreError> {
-        Ok(with_pool!(self, |pool| {
+        let n = with_pool!(self, |pool| {
             sqlx::query("delete from sessions where last_seen_ms < $1 or created_ms < $2")
                 .bind(idle_before)
                 .bind(created_before)
                 .execute(pool)
                 .await?
                 .rows_affected()
-        }))
+        });
+        if n > 0 {
+            self.access_changed();
+        }
+        Ok(n)
     }
 
     /// Records a failed login for `username` from `client_addr`.

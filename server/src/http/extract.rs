@@ -2,21 +2,24 @@
 //! client's address. Who the caller is ([`CurrentUser`]) is an `auth` type; reading it from a
 //! request is HTTP's business.
 
-use crate::auth::{AuthMethod, CurrentUser, secret, session};
+use crate::auth::{AuthMethod, CurrentUser, session};
 use crate::error::Error;
 use crate::http::pages::PageError;
-use crate::state::AppState;
+use crate::state::{AppState, claim_write};
 use axum::extract::FromRequestParts;
 use axum::http::HeaderMap;
 use axum::http::header::AUTHORIZATION;
 use axum::http::request::Parts;
 use std::net::SocketAddr;
+use std::sync::atomic::Ordering;
 
 /// The authenticated user of a page request; without one the browser is sent to the login page.
 #[derive(Clone, Debug)]
 pub struct PageUser(pub CurrentUser);
 
 /// Authenticates from the request head. `Ok(None)` means no credentials were presented.
+/// Credentials are looked up through the access cache ([`crate::state::Access`]: at most 1 s
+/// old, dropped at once by this instance's own revocations); expiry is checked every time.
 pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<CurrentUser>, Error> {
     let now = state.clock.now_ms();
     if let Some(value) = parts.headers.get(AUTHORIZATION) {
@@ -25,30 +28,29 @@ pub async fn authenticate(parts: &Parts, state: &AppState) -> Result<Option<Curr
             .ok()
             .and_then(|v| v.strip_prefix("Bearer "))
             .ok_or_else(|| Error::Unauthorized("the Authorization header must be `Bearer <token>`".into()))?;
-        let found = state.store.token_user(&secret::storage_hash(token.trim())).await?;
-        let Some(crate::db::TokenOwner { user, token: tok }) = found.filter(|o| !o.user.disabled) else {
+        let Some(tok) = state.access.token(&state.store, token.trim(), now).await? else {
             return Err(Error::Unauthorized("invalid or revoked API token".into()));
         };
-        if tok.last_used_ms.is_none_or(|t| now - t > session::TOUCH_AFTER_MS) {
-            state.store.touch_token(tok.id, now).await?;
+        if claim_write(&tok.last_used_ms, now, session::TOUCH_AFTER_MS) {
+            state.store.touch_token(tok.token_id, now).await?;
         }
-        return Ok(Some(CurrentUser { user, method: AuthMethod::Token { id: tok.id } }));
+        return Ok(Some(CurrentUser { user: tok.user.clone(), method: AuthMethod::Token { id: tok.token_id } }));
     }
     let Some(id) = session::session_id_from(&parts.headers, &state.config) else {
         return Ok(None);
     };
-    let id_hash = secret::storage_hash(&id);
-    let Some(rec) = state.store.session(&id_hash).await? else {
+    let Some(rec) = state.access.session(&state.store, &id, now).await? else {
         return Ok(None);
     };
-    if rec.user.disabled || !session::is_live(&state.config, rec.created_ms, rec.last_seen_ms, now) {
-        state.store.delete_session(&id_hash).await?;
+    let last_seen = rec.last_seen_ms.load(Ordering::Relaxed);
+    if rec.user.disabled || !session::is_live(&state.config, rec.created_ms, last_seen, now) {
+        state.store.delete_session(&rec.id_hash).await?;
         return Ok(None);
     }
-    if now - rec.last_seen_ms > session::TOUCH_AFTER_MS {
-        state.store.touch_session(&id_hash, now).await?;
+    if claim_write(&rec.last_seen_ms, now, session::TOUCH_AFTER_MS) {
+        state.store.touch_session(&rec.id_hash, now).await?;
     }
-    Ok(Some(CurrentUser { user: rec.user, method: AuthMethod::Session { id_hash } }))
+    Ok(Some(CurrentUser { user: rec.user.clone(), method: AuthMethod::Session { id_hash: rec.id_hash.clone() } }))
 }
 
 impl FromRequestParts<AppState> for CurrentUser {
