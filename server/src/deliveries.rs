@@ -61,16 +61,7 @@ impl Deliveries {
             entry.ranges.insert(camera.to_owned(), Vec::new());
         }
         let Some(ranges) = entry.ranges.get_mut(camera) else { return };
-        // Runs arrive mostly in order: extending the last range avoids a re-merge.
-        match ranges.last_mut() {
-            Some(last_range) if last_range[0] <= first && first <= last_range[1] + 1 => {
-                last_range[1] = last_range[1].max(last);
-            }
-            _ => {
-                ranges.push([first, last]);
-                *ranges = merge_ranges(std::mem::take(ranges));
-            }
-        }
+        insert_range(ranges, first, last);
     }
 
     /// Of the frames `claimed` (per camera, merged), those the log shows delivered to `user`.
@@ -95,6 +86,20 @@ impl Deliveries {
         let mut log = self.inner.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         log.entries.remove(&(user, episode));
     }
+}
+
+/// Adds `[first, last]` to `ranges` (sorted, merged) in place, keeping them so: a frame
+/// already covered (the usual case on the frame path) changes nothing and allocates nothing.
+fn insert_range(ranges: &mut Vec<[i64; 2]>, first: i64, last: i64) {
+    // The ranges that overlap or touch the new one are the run `i..j`.
+    let i = ranges.partition_point(|r| r[1].saturating_add(1) < first);
+    let j = i + ranges[i..].partition_point(|r| r[0] <= last.saturating_add(1));
+    if i == j {
+        ranges.insert(i, [first, last]);
+        return;
+    }
+    ranges[i] = [ranges[i][0].min(first), ranges[j - 1][1].max(last)];
+    ranges.drain(i + 1..j);
 }
 
 #[cfg(test)]
@@ -122,6 +127,19 @@ mod tests {
         assert_eq!(log.confirm(1, 7, &claim(&[[0, 29]])), claim(&[[0, 29]]));
         log.forget(1, 7);
         assert_eq!(log.confirm(1, 7, &claim(&[[0, 29]])), Ranges::new(), "forgotten at a new assignment");
+    }
+
+    #[test]
+    fn inserting_in_place_agrees_with_merging() {
+        let mut rng = crate::demo::Rng::new(3);
+        let (mut ranges, mut all) = (Vec::new(), Vec::new());
+        for _ in 0..2000 {
+            let first = (rng.unit() * 500.0) as i64;
+            let last = first + (rng.unit() * 6.0) as i64;
+            insert_range(&mut ranges, first, last);
+            all.push([first, last]);
+            assert_eq!(ranges, merge_ranges(all.clone()));
+        }
     }
 
     #[test]

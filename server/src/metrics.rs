@@ -17,29 +17,41 @@ struct Histogram {
     count: u64,
 }
 
-/// Per-process request metrics.
+/// One (route, method)'s figures.
+#[derive(Default)]
+struct Series {
+    by_status: BTreeMap<u16, u64>,
+    latency: Histogram,
+}
+
+/// Per-process request metrics: route → method → figures, behind one lock. A request of a
+/// series seen before allocates nothing.
 #[derive(Default)]
 pub struct Metrics {
-    requests: Mutex<BTreeMap<(String, String, u16), u64>>,
-    latency: Mutex<BTreeMap<(String, String), Histogram>>,
+    series: Mutex<BTreeMap<String, BTreeMap<String, Series>>>,
 }
 
 impl Metrics {
     /// Records one finished request.
     pub fn observe(&self, method: &str, route: &str, status: u16, seconds: f64) {
-        if let Ok(mut m) = self.requests.lock() {
-            *m.entry((method.to_owned(), route.to_owned(), status)).or_default() += 1;
+        let Ok(mut m) = self.series.lock() else { return };
+        if !m.contains_key(route) {
+            m.insert(route.to_owned(), BTreeMap::new());
         }
-        if let Ok(mut m) = self.latency.lock() {
-            let h = m.entry((method.to_owned(), route.to_owned())).or_default();
-            for (i, le) in BUCKETS.iter().enumerate() {
-                if seconds <= *le {
-                    h.counts[i] += 1;
-                }
+        let Some(by_method) = m.get_mut(route) else { return };
+        if !by_method.contains_key(method) {
+            by_method.insert(method.to_owned(), Series::default());
+        }
+        let Some(series) = by_method.get_mut(method) else { return };
+        *series.by_status.entry(status).or_default() += 1;
+        let h = &mut series.latency;
+        for (i, le) in BUCKETS.iter().enumerate() {
+            if seconds <= *le {
+                h.counts[i] += 1;
             }
-            h.sum += seconds;
-            h.count += 1;
         }
+        h.sum += seconds;
+        h.count += 1;
     }
 
     /// The text exposition of everything recorded, plus the pool and build figures given.
@@ -55,19 +67,23 @@ impl Metrics {
         );
         let _ = writeln!(out, "cairn_db_pool_max_connections {}", pool.max);
         out.push_str("# HELP cairn_http_requests_total HTTP requests by method, route and status.\n# TYPE cairn_http_requests_total counter\n");
-        if let Ok(m) = self.requests.lock() {
-            for ((method, route, status), n) in m.iter() {
-                let _ = writeln!(
-                    out,
-                    "cairn_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{status}\"}} {n}",
-                    esc(method),
-                    esc(route)
-                );
+        let Ok(m) = self.series.lock() else { return out };
+        for (route, by_method) in m.iter() {
+            for (method, series) in by_method {
+                for (status, n) in &series.by_status {
+                    let _ = writeln!(
+                        out,
+                        "cairn_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{status}\"}} {n}",
+                        esc(method),
+                        esc(route)
+                    );
+                }
             }
         }
         out.push_str("# HELP cairn_http_request_duration_seconds Request latency by method and route.\n# TYPE cairn_http_request_duration_seconds histogram\n");
-        if let Ok(m) = self.latency.lock() {
-            for ((method, route), h) in m.iter() {
+        for (route, by_method) in m.iter() {
+            for (method, series) in by_method {
+                let h = &series.latency;
                 let labels = format!("method=\"{}\",route=\"{}\"", esc(method), esc(route));
                 for (i, le) in BUCKETS.iter().enumerate() {
                     let _ = writeln!(

@@ -13,6 +13,7 @@ use super::streamfile::{StreamFile, Window};
 use super::views::{Alignment, Columns, FrameValues, SampleAt, StreamWindow};
 use super::{read_i64_file, read_u32_file};
 use crate::domain::EpisodeDetail;
+use bytes::Bytes;
 use std::io;
 use std::path::Path;
 use std::sync::Arc;
@@ -78,18 +79,18 @@ impl EpisodeMedia {
     }
 
     /// The JPEG of camera `c`'s own frame `j`, or `None` past its end (or for no such camera).
-    pub fn frame(&self, c: usize, j: usize) -> io::Result<Option<Vec<u8>>> {
+    pub fn frame(&self, c: usize, j: usize) -> io::Result<Option<Bytes>> {
         self.frames.get(c).map_or(Ok(None), |p| p.read(j))
     }
 
     /// Camera `c`'s frames `start..start+count`, clipped to the camera, with one read.
-    pub fn frames(&self, c: usize, start: usize, count: usize) -> io::Result<Vec<Vec<u8>>> {
+    pub fn frames(&self, c: usize, start: usize, count: usize) -> io::Result<Vec<Bytes>> {
         self.frames.get(c).map_or(Ok(Vec::new()), |p| p.read_range(start, count))
     }
 
     /// Camera `c`'s thumbnails of frames `start`, `start + step`, … (`count` of them, fewer at
     /// the end of the camera); `step` 1 is one contiguous read.
-    pub fn thumbnails(&self, c: usize, start: usize, count: usize, step: usize) -> io::Result<Vec<Vec<u8>>> {
+    pub fn thumbnails(&self, c: usize, start: usize, count: usize, step: usize) -> io::Result<Vec<Bytes>> {
         let Some(pack) = self.thumbs.get(c) else { return Ok(Vec::new()) };
         if step <= 1 {
             return pack.read_range(start, count);

@@ -103,7 +103,7 @@ fn every_accessor_returns_what_was_written() {
     let m = EpisodeMedia::open(dir.path(), Arc::new(d)).expect("open");
     assert_eq!(m.frame_count(0), 6);
     assert_eq!(m.frame_count(1), 3);
-    assert_eq!(m.frame(1, 2).expect("read"), Some(jpeg(1, 2, false)));
+    assert_eq!(m.frame(1, 2).expect("read").as_deref(), Some(jpeg(1, 2, false).as_slice()));
     assert_eq!(m.frame(1, 3).expect("read"), None);
     assert_eq!(m.frame(9, 0).expect("read"), None);
     assert_eq!(m.frames(0, 4, 5).expect("read"), vec![jpeg(0, 4, false), jpeg(0, 5, false)]);

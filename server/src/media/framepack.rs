@@ -5,6 +5,7 @@
 //! little-endian `u64` offsets (the last is the data length). Source JPEGs are stored exactly
 //! as they came; nothing is re-encoded here.
 
+use bytes::Bytes;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::os::unix::fs::FileExt;
@@ -103,27 +104,37 @@ impl FramePack {
         self.offsets.last().copied().unwrap_or(0)
     }
 
-    /// The bytes of frame `k`, or `None` past the end.
-    pub fn read(&self, k: usize) -> io::Result<Option<Vec<u8>>> {
-        Ok(self.read_range(k, 1)?.pop())
+    /// The bytes of frame `k`, or `None` past the end: one positioned read into a buffer of
+    /// exactly the frame's size, handed out as it is (no further copy on the way to a socket).
+    pub fn read(&self, k: usize) -> io::Result<Option<Bytes>> {
+        if k >= self.len() {
+            return Ok(None);
+        }
+        Ok(Some(self.read_span(self.offsets[k], self.offsets[k + 1])?))
     }
 
-    /// Frames `start..start+count` (clipped to the pack) with one read.
-    pub fn read_range(&self, start: usize, count: usize) -> io::Result<Vec<Vec<u8>>> {
+    /// Frames `start..start+count` (clipped to the pack) with one read: each frame is a slice
+    /// of the one buffer read (shared, not copied).
+    pub fn read_range(&self, start: usize, count: usize) -> io::Result<Vec<Bytes>> {
         let end = start.saturating_add(count).min(self.len());
         if start >= end {
             return Ok(Vec::new());
         }
-        let (lo, hi) = (self.offsets[start], self.offsets[end]);
-        let mut buf = vec![0u8; usize::try_from(hi - lo).map_err(io::Error::other)?];
-        self.data.read_exact_at(&mut buf, lo)?;
+        let lo = self.offsets[start];
+        let buf = self.read_span(lo, self.offsets[end])?;
         Ok((start..end)
             .map(|k| {
                 let a = usize::try_from(self.offsets[k] - lo).unwrap_or(0);
                 let b = usize::try_from(self.offsets[k + 1] - lo).unwrap_or(0);
-                buf[a..b].to_vec()
+                buf.slice(a..b)
             })
             .collect())
+    }
+
+    fn read_span(&self, lo: u64, hi: u64) -> io::Result<Bytes> {
+        let mut buf = vec![0u8; usize::try_from(hi - lo).map_err(io::Error::other)?];
+        self.data.read_exact_at(&mut buf, lo)?;
+        Ok(Bytes::from(buf))
     }
 }
 
@@ -143,10 +154,12 @@ mod tests {
         let p = FramePack::open(dir.path(), "cam").expect("open");
         assert_eq!(p.len(), 10);
         for (k, f) in frames.iter().enumerate() {
-            assert_eq!(p.read(k).expect("read").as_ref(), Some(f));
+            assert_eq!(p.read(k).expect("read").as_deref(), Some(f.as_slice()));
         }
         assert_eq!(p.read(10).expect("read"), None);
         assert_eq!(p.read_range(8, 5).expect("range"), frames[8..].to_vec());
+        let run = p.read_range(2, 3).expect("range");
+        assert_eq!(run[1].as_ptr(), run[0][run[0].len()..].as_ptr(), "slices of one buffer");
         assert!(p.read_range(11, 2).expect("range").is_empty());
     }
 

@@ -68,7 +68,7 @@ pub fn camera_jpegs(
         .iter()
         .map(|&f| {
             run.get(f - lo)
-                .cloned()
+                .map(|b| b.to_vec())
                 .ok_or_else(|| media_err(ep, format!("camera {}: frame {f} is missing", camera.name)))
         })
         .collect()

@@ -3,6 +3,7 @@
 //! are serialised as they are. All times here are **episode time**: ns since the episode's
 //! `start_ns`, so that they fit a JavaScript number exactly.
 
+use super::media_responses::{Chunks, IMMUTABLE, IfNoneMatch, cached, etag, not_modified};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::EpisodeDetail;
@@ -15,8 +16,8 @@ use crate::state::AppState;
 use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, Query, State};
-use axum::http::header::{CACHE_CONTROL, CONTENT_TYPE, ETAG, IF_NONE_MATCH};
-use axum::http::{HeaderMap, HeaderValue, StatusCode};
+use axum::http::header::CACHE_CONTROL;
+use axum::http::{HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use std::sync::Arc;
@@ -25,9 +26,6 @@ use utoipa::IntoParams;
 /// Media type of several frames in one response: for each frame a little-endian `u32` byte
 /// length, then the JPEG bytes.
 pub const FRAMES_MEDIA_TYPE: &str = "application/x-cairn-frames";
-/// Episode media never changes, so responses may be cached for good (privately: they are
-/// behind authentication).
-const IMMUTABLE: &str = "private, max-age=31536000, immutable";
 
 /// The opened media of an episode the request already has access to (see [`authz::episode`]).
 async fn media(state: &AppState, e: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, Error> {
@@ -41,42 +39,6 @@ fn camera_index(e: &EpisodeDetail, name: &str) -> Result<usize, Error> {
         .ok_or_else(|| Error::NotFound(format!("episode {} has no camera {name:?}", e.episode.id)))
 }
 
-fn etag_for(e: &EpisodeDetail, what: &str) -> String {
-    format!("\"{}-{what}\"", &e.media_key[..16.min(e.media_key.len())])
-}
-
-fn not_modified(headers: &HeaderMap, etag: &str) -> bool {
-    headers.get(IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.split(',').any(|t| t.trim() == etag))
-}
-
-fn cached(etag: &str, content_type: &str, body: Vec<u8>, extra: &[(&'static str, String)]) -> Response {
-    let mut resp = (StatusCode::OK, Body::from(body)).into_response();
-    let h = resp.headers_mut();
-    h.insert(
-        CONTENT_TYPE,
-        HeaderValue::from_str(content_type).unwrap_or(HeaderValue::from_static("application/octet-stream")),
-    );
-    h.insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
-    if let Ok(v) = HeaderValue::from_str(etag) {
-        h.insert(ETAG, v);
-    }
-    for (k, v) in extra {
-        if let Ok(v) = HeaderValue::from_str(v) {
-            h.insert(*k, v);
-        }
-    }
-    resp
-}
-
-fn not_modified_response(etag: &str) -> Response {
-    let mut resp = StatusCode::NOT_MODIFIED.into_response();
-    if let Ok(v) = HeaderValue::from_str(etag) {
-        resp.headers_mut().insert(ETAG, v);
-    }
-    resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
-    resp
-}
-
 /// Frame `index` of a camera (the camera's own frame numbering) as `image/jpeg`.
 #[utoipa::path(get, path = "/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", tag = "media",
     params(("id" = i64, Path, description = "Episode id"), ("camera" = String, Path, description = "Camera name"),
@@ -87,24 +49,24 @@ pub async fn frame(
     State(state): State<AppState>,
     user: CurrentUser,
     Path((id, camera, index)): Path<(i64, String, u64)>,
-    headers: HeaderMap,
+    held: IfNoneMatch,
 ) -> Result<Response, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
     let c = camera_index(&e, &camera)?;
-    let etag = etag_for(&e, &format!("c{c}-f{index}"));
-    if not_modified(&headers, &etag) {
-        return Ok(not_modified_response(&etag));
+    let etag = etag(&e, format_args!("c{c}-f{index}"));
+    if held.matches(&etag) {
+        return Ok(not_modified(etag));
     }
     let m = media(&state, &e).await?;
     let k = usize::try_from(index).unwrap_or(usize::MAX);
     // One positioned read of a few tens of kB, normally from the page cache: cheaper inline
-    // than a hop to the blocking pool.
+    // than a hop to the blocking pool. The buffer read is the body (no copy).
     let bytes = m.frame(c, k).map_err(Error::internal)?.ok_or_else(|| {
         Error::NotFound(format!("camera {camera:?} has {} frames; there is no frame {index}", e.cameras[c].frame_count))
     })?;
     let k = i64::try_from(index).unwrap_or(i64::MAX);
     state.deliveries.record(user.user.id, e.episode.id, &camera, k, k);
-    Ok(cached(&etag, "image/jpeg", bytes, &[]))
+    Ok(cached(etag, "image/jpeg", Body::from(bytes), &[]))
 }
 
 /// A run of full frames.
@@ -144,22 +106,13 @@ struct RangeQuery {
     step: Option<u64>,
 }
 
-fn framed(frames: &[Vec<u8>]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(frames.iter().map(|f| f.len() + 4).sum());
-    for f in frames {
-        out.extend_from_slice(&u32::try_from(f.len()).unwrap_or(u32::MAX).to_le_bytes());
-        out.extend_from_slice(f);
-    }
-    out
-}
-
 async fn range(
     state: AppState,
     user: CurrentUser,
     id: i64,
     camera: String,
     q: RangeQuery,
-    headers: HeaderMap,
+    held: IfNoneMatch,
     thumbs: bool,
 ) -> Result<Response, Error> {
     let e = authz::episode(&state, &user, id, ProjectAction::View).await?;
@@ -172,9 +125,9 @@ async fn range(
         return Err(Error::invalid("step", "must be between 1 and 100000"));
     }
     let kind = if thumbs { "t" } else { "r" };
-    let etag = etag_for(&e, &format!("c{c}-{kind}{}-{}-{step}", q.start, q.count));
-    if not_modified(&headers, &etag) {
-        return Ok(not_modified_response(&etag));
+    let etag = etag(&e, format_args!("c{c}-{kind}{}-{}-{step}", q.start, q.count));
+    if held.matches(&etag) {
+        return Ok(not_modified(etag));
     }
     // Opened only now: a request refused above costs no file opens.
     let m = media(&state, &e).await?;
@@ -188,13 +141,11 @@ async fn range(
         let last = first + i64::try_from(frames.len()).unwrap_or(0) - 1;
         state.deliveries.record(user.user.id, e.episode.id, &camera, first, last);
     }
-    let n = frames.len().to_string();
-    Ok(cached(
-        &etag,
-        FRAMES_MEDIA_TYPE,
-        framed(&frames),
-        &[("x-cairn-start", q.start.to_string()), ("x-cairn-count", n)],
-    ))
+    let extra = [
+        (HeaderName::from_static("x-cairn-start"), HeaderValue::from(q.start)),
+        (HeaderName::from_static("x-cairn-count"), HeaderValue::from(frames.len())),
+    ];
+    Ok(cached(etag, FRAMES_MEDIA_TYPE, Body::new(Chunks::framed(frames)), &extra))
 }
 
 /// Several consecutive frames in one response, for prefetching (`application/x-cairn-frames`:
@@ -209,10 +160,10 @@ pub async fn frames(
     user: CurrentUser,
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<FramesQuery>,
-    headers: HeaderMap,
+    held: IfNoneMatch,
 ) -> Result<Response, Error> {
     let q = RangeQuery { start: q.start, count: q.count, step: None };
-    range(state, user, id, camera, q, headers, false).await
+    range(state, user, id, camera, q, held, false).await
 }
 
 /// Thumbnails (160 px wide, colours corrected) for the filmstrip, same framing as `frames`;
@@ -226,10 +177,10 @@ pub async fn thumbnails(
     user: CurrentUser,
     Path((id, camera)): Path<(i64, String)>,
     Query(q): Query<ThumbnailsQuery>,
-    headers: HeaderMap,
+    held: IfNoneMatch,
 ) -> Result<Response, Error> {
     let q = RangeQuery { start: q.start, count: q.count, step: q.step };
-    range(state, user, id, camera, q, headers, true).await
+    range(state, user, id, camera, q, held, true).await
 }
 
 /// A time window of a stream.

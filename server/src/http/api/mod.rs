@@ -9,6 +9,7 @@ mod episodes;
 mod exports;
 mod me;
 mod media;
+mod media_responses;
 mod openapi;
 mod prelabels;
 mod projects;
