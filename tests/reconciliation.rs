@@ -326,7 +326,10 @@ async fn the_review_page_carries_the_players_data_and_lists_the_differences() {
         assert!(html.contains(r#"<tr id="row-events" class="differs">"#), "{backend}");
         // The SVG fallback outlines the same marks; the player's script and styles are served.
         assert_eq!(html.matches(r#"class="event diff""#).count(), 3, "{backend}: both contacts, bob's release");
-        assert!(html.contains(&format!(r#"href="/episodes/{}""#, ids[0])), "{backend}: the link opens the episode page");
+        assert!(
+            html.contains(&format!(r#"href="/episodes/{}""#, ids[0])),
+            "{backend}: the link opens the episode page"
+        );
         assert!(html.contains(r#"<script type="module" src="/static/js/reconcile/main.js">"#), "{backend}");
         for asset in ["/static/js/reconcile/main.js", "/static/js/reconcile/lanes.js", "/static/css/reconcile.css"] {
             assert_eq!(app.get(asset, &reviewer).await.status, 200, "{asset}");
