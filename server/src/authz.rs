@@ -15,6 +15,7 @@ use crate::auth::CurrentUser;
 use crate::domain::{Project, Role};
 use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
+use std::sync::Arc;
 
 /// What a request wants to do to a project.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,6 +78,16 @@ impl GlobalAction {
 
 /// Loads project `id` for `user` if they may perform `action` on it.
 pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, Error> {
+    Ok(check(state, user, id, action).await?.project.clone())
+}
+
+/// The decision of [`project`], on the cached access (no copy of the project).
+async fn check(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    action: ProjectAction,
+) -> Result<Arc<crate::db::ProjectAccess>, Error> {
     let not_found = || Error::NotFound(format!("project {id} not found"));
     // At most a second old (see `state::Access`): a membership removed by another instance
     // stops working here within that second, one removed here at once.
@@ -89,7 +100,7 @@ pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: Proj
     if user.role < action.min_role() {
         return Err(Error::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
-    Ok(access.project.clone())
+    Ok(access)
 }
 
 /// Whether `user` may also perform `action` on a project that [`project`] already loaded for
@@ -109,7 +120,7 @@ pub async fn episode(
 ) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, Error> {
     let not_found = || Error::NotFound(format!("episode {id} not found"));
     let detail = state.episodes.detail(id).await.or_not_found(not_found)?;
-    project(state, user, detail.episode.project_id, action).await.or_not_found(not_found)?;
+    check(state, user, detail.episode.project_id, action).await.or_not_found(not_found)?;
     Ok(detail)
 }
 

@@ -19,11 +19,23 @@ use crate::domain::EpisodeDetail;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
 use crate::metrics::Metrics;
+use std::ops::Deref;
 use std::sync::Arc;
 
-/// Shared, cheaply cloned application state.
+/// Shared application state: one reference count to clone (it is cloned by every middleware
+/// and extractor of every request), the fields reached through [`Deref`].
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+impl Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+/// What [`AppState`] holds.
+pub struct Shared {
     pub store: Store,
     /// The resolved configuration.
     pub config: Arc<Config>,
@@ -49,7 +61,7 @@ impl AppState {
         let media = Arc::new(LocalMedia::new(&config.data_dir)?);
         let ingestor = Ingestor::new(store.clone(), media.clone(), &config);
         let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
-        Ok(AppState {
+        Ok(AppState(Arc::new(Shared {
             store,
             config: Arc::new(config),
             clock: Clock::default(),
@@ -59,7 +71,7 @@ impl AppState {
             ingestor,
             deliveries: Arc::new(Deliveries::default()),
             access: Arc::new(Access::default()),
-        })
+        })))
     }
 
     /// An episode with its cameras and streams, from the cache or the database (a shorthand

@@ -8,7 +8,6 @@
 use bytes::Bytes;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
-use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 
 /// Writes a frame pack, frame by frame, in order.
@@ -131,9 +130,20 @@ impl FramePack {
             .collect())
     }
 
+    /// Bytes `lo..hi` of the data file, read into a buffer's spare capacity (not zero-filled
+    /// first: the read overwrites it all).
     fn read_span(&self, lo: u64, hi: u64) -> io::Result<Bytes> {
-        let mut buf = vec![0u8; usize::try_from(hi - lo).map_err(io::Error::other)?];
-        self.data.read_exact_at(&mut buf, lo)?;
+        let n = usize::try_from(hi - lo).map_err(io::Error::other)?;
+        let mut buf = Vec::with_capacity(n);
+        while buf.len() < n {
+            let at = lo + buf.len() as u64;
+            match rustix::io::pread(&self.data, rustix::buffer::spare_capacity(&mut buf), at) {
+                Ok(0) => return Err(io::Error::new(io::ErrorKind::UnexpectedEof, "frame pack ends early")),
+                Ok(_) | Err(rustix::io::Errno::INTR) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        buf.truncate(n);
         Ok(Bytes::from(buf))
     }
 }
