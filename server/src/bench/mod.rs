@@ -2,7 +2,8 @@
 //! this machine (real parser child, real HTTP over loopback). Not a test: it prints numbers.
 //!
 //! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants.
-//! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients.
+//! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
+//!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
 //! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
 //! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
@@ -10,6 +11,7 @@
 mod client;
 mod export;
 mod fixtures;
+mod nginx;
 mod workflow;
 
 use crate::auth::secret;
@@ -61,7 +63,7 @@ fn children_cpu_secs() -> f64 {
     (get(16) + get(17)) / tick
 }
 
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -70,6 +72,13 @@ fn machine() -> String {
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("{cpu}, {cores} cores")
+}
+
+pub use nginx::Options as NginxOptions;
+
+/// `cairn bench frames --against-nginx` (see [`nginx`]).
+pub async fn frames_against_nginx(work: &Path, opts: NginxOptions) -> anyhow::Result<()> {
+    nginx::run(work, opts).await
 }
 
 /// Runs the chosen benchmarks in a scratch data folder under `work`.

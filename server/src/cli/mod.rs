@@ -113,6 +113,16 @@ pub enum Command {
         /// Scratch folder for the generated inputs (a few GB for `ingest`).
         #[arg(long, default_value = "./cairn-bench")]
         work: PathBuf,
+        /// With `frames`: compare with Debian's nginx serving the same JPEG bytes as files,
+        /// both driven by `wrk` at 1, 8 and 32 connections.
+        #[arg(long)]
+        against_nginx: bool,
+        /// With `--against-nginx`: seconds per measured run.
+        #[arg(long, default_value_t = 5)]
+        seconds: u64,
+        /// With `--against-nginx`: the `cairn` binary to run `serve` with [default: this one].
+        #[arg(long)]
+        server_bin: Option<PathBuf>,
     },
     /// Internal commands the server runs itself.
     #[command(subcommand, hide = true)]
@@ -219,7 +229,14 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work } => crate::bench::run(&work, which, requests).await,
+        Command::Bench { which, requests, work, against_nginx, seconds, server_bin } => {
+            if against_nginx {
+                anyhow::ensure!(which == crate::bench::Which::Frames, "--against-nginx goes with `cairn bench frames`");
+                return crate::bench::frames_against_nginx(&work, crate::bench::NginxOptions { seconds, server_bin })
+                    .await;
+            }
+            crate::bench::run(&work, which, requests).await
+        }
         Command::Internal(_) => Ok(()),
     }
 }
