@@ -4,8 +4,8 @@
 //! keep-alive connections.
 //!
 //! A scratch data folder gets a 4-camera 480×640 ALOHA episode with JPEG frames (quality 50,
-//! ≈42 kB, stored as they come, as the figures of the issue used); every frame is then written as a file at its API path under a web root, so
-//! both servers answer the same URLs with the same bytes. nginx runs as a child with a config
+//! ≈42 kB, stored as they come); every frame is then written as a file at its API path under
+//! a web root, so both servers answer the same URLs with the same bytes. nginx runs as a child with a config
 //! of its own in the scratch folder (no root, no system paths) on a free loopback port;
 //! `cairn serve` runs as a child too (`--server-bin` picks another build, for before/after
 //! figures). Both are stopped at the end, whatever happens.
