@@ -420,3 +420,51 @@ async fn slow_clients_cannot_take_more_than_the_connection_cap() {
     let got = until_closed(&mut waiting, GUARD).await;
     assert!(got.starts_with("HTTP/1.1 200"), "{got}");
 }
+
+#[tokio::test]
+async fn frames_keep_their_headers_etags_and_metrics() {
+    let app = TestApp::new(common::sqlite()).await;
+    let lead = app.user("lee", Role::Lead).await;
+    let p = app.state.store.create_project("p", cairn::domain::TaskType::Bimanual, Some(lead.id), 0).await;
+    let id = common::ingest_fixture(&app, p.expect("project").id, "b", "aloha_raw.hdf5").await;
+    let auth = app.login("lee").await;
+    let ep = app.get(&format!("/api/v1/episodes/{id}"), &auth).await.json();
+    let cam = ep["cameras"][0]["name"].as_str().expect("camera").to_owned();
+    let path = format!("/api/v1/episodes/{id}/cameras/{cam}/frames/1");
+    let r = app.get(&path, &auth).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert_eq!(r.header("content-type"), Some("image/jpeg"));
+    assert_eq!(r.header("cache-control"), Some("private, max-age=31536000, immutable"));
+    assert!(r.header("content-security-policy").is_some_and(|v| v.contains("default-src 'none'")));
+    assert_eq!(r.header("x-content-type-options"), Some("nosniff"));
+    assert!(r.body.starts_with(&[0xFF, 0xD8]) && r.body.ends_with(&[0xFF, 0xD9]), "a whole JPEG");
+    let etag = r.header("etag").expect("etag").to_owned();
+    assert!(etag.starts_with('"') && etag.ends_with("-c0-f1\""), "{etag}");
+    let Auth::Cookie(cookie) = &auth else { panic!("cookie") };
+    let req = axum::http::Request::builder()
+        .uri(&path)
+        .header("cookie", cookie)
+        .header("if-none-match", format!("\"other\", {etag}"))
+        .body(axum::body::Body::empty())
+        .expect("req");
+    let resp = tower::ServiceExt::oneshot(app.router.clone(), req).await.expect("resp");
+    assert_eq!(resp.status(), StatusCode::NOT_MODIFIED);
+    assert_eq!(resp.headers()["etag"], etag.as_str());
+    // A run: each frame length-prefixed, the same bytes as one at a time, its length declared.
+    let run = app.get(&format!("/api/v1/episodes/{id}/cameras/{cam}/frames?start=0&count=3"), &auth).await;
+    assert_eq!(run.status, StatusCode::OK);
+    assert_eq!(run.header("x-cairn-count"), Some("3"));
+    assert_eq!(run.header("content-length"), Some(run.body.len().to_string().as_str()));
+    let (mut at, mut frames) = (0, Vec::new());
+    while at < run.body.len() {
+        let n = u32::from_le_bytes(run.body[at..at + 4].try_into().expect("prefix")) as usize;
+        frames.push(run.body[at + 4..at + 4 + n].to_vec());
+        at += 4 + n;
+    }
+    assert_eq!(frames.len(), 3);
+    assert_eq!(frames[1], r.body);
+    let metrics = app.get("/metrics", &Auth::None).await.text();
+    let counted = "route=\"/api/v1/episodes/{id}/cameras/{camera}/frames/{index}\",status=\"200\"} 1";
+    assert!(metrics.contains(counted), "{metrics}");
+    assert!(metrics.contains("route=\"/api/v1/episodes/{id}/cameras/{camera}/frames/{index}\",status=\"304\"} 1"));
+}
