@@ -15,6 +15,7 @@ use crate::auth::CurrentUser;
 use crate::domain::{Project, Role};
 use crate::error::{Error, OrNotFound};
 use crate::state::AppState;
+use std::sync::Arc;
 
 /// What a request wants to do to a project.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,17 +78,29 @@ impl GlobalAction {
 
 /// Loads project `id` for `user` if they may perform `action` on it.
 pub async fn project(state: &AppState, user: &CurrentUser, id: i64, action: ProjectAction) -> Result<Project, Error> {
+    Ok(check(state, user, id, action).await?.project.clone())
+}
+
+/// The decision of [`project`], on the cached access (no copy of the project).
+async fn check(
+    state: &AppState,
+    user: &CurrentUser,
+    id: i64,
+    action: ProjectAction,
+) -> Result<Arc<crate::db::ProjectAccess>, Error> {
     let not_found = || Error::NotFound(format!("project {id} not found"));
-    let crate::db::ProjectAccess { project, member } =
-        state.store.project_for(id, user.user.id).await.or_not_found(not_found)?;
+    // At most a second old (see `state::Access`): a membership removed by another instance
+    // stops working here within that second, one removed here at once.
+    let access =
+        state.access.project(&state.store, id, user.user.id, state.clock.now_ms()).await.or_not_found(not_found)?;
     let user = &user.user;
-    if user.role != Role::Admin && !member {
+    if user.role != Role::Admin && !access.member {
         return Err(not_found());
     }
     if user.role < action.min_role() {
         return Err(Error::Forbidden(format!("{action:?} needs the {} role", action.min_role())));
     }
-    Ok(project)
+    Ok(access)
 }
 
 /// Whether `user` may also perform `action` on a project that [`project`] already loaded for
@@ -107,7 +120,7 @@ pub async fn episode(
 ) -> Result<std::sync::Arc<crate::domain::EpisodeDetail>, Error> {
     let not_found = || Error::NotFound(format!("episode {id} not found"));
     let detail = state.episodes.detail(id).await.or_not_found(not_found)?;
-    project(state, user, detail.episode.project_id, action).await.or_not_found(not_found)?;
+    check(state, user, detail.episode.project_id, action).await.or_not_found(not_found)?;
     Ok(detail)
 }
 

@@ -1,9 +1,13 @@
 //! The state every request handler shares. Nothing in it must be shared between processes:
 //! sessions, rate-limit counts and everything else that matters lives in the database, so
-//! several `cairn serve` processes can run behind one load balancer.
+//! several `cairn serve` processes can run behind one load balancer. What is cached here is
+//! either immutable (episodes) or used for at most a second ([`Access`]: sessions, tokens,
+//! memberships), so another instance's revocation takes effect here within that second.
 
+mod access;
 mod episodes;
 
+pub use access::{Access, SessionEntry, TTL as ACCESS_TTL, TokenEntry, claim_write};
 pub use episodes::Episodes;
 
 use crate::clock::Clock;
@@ -15,11 +19,23 @@ use crate::domain::EpisodeDetail;
 use crate::ingest::pipeline::Ingestor;
 use crate::media::LocalMedia;
 use crate::metrics::Metrics;
+use std::ops::Deref;
 use std::sync::Arc;
 
-/// Shared, cheaply cloned application state.
+/// Shared application state: one reference count to clone (it is cloned by every middleware
+/// and extractor of every request), the fields reached through [`Deref`].
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+impl Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+/// What [`AppState`] holds.
+pub struct Shared {
     pub store: Store,
     /// The resolved configuration.
     pub config: Arc<Config>,
@@ -35,6 +51,8 @@ pub struct AppState {
     pub episodes: Arc<Episodes>,
     /// Which frames were sent to whom: what the view-coverage gate checks the page against.
     pub deliveries: Arc<Deliveries>,
+    /// Sessions, tokens and memberships as read within the last second (see [`Access`]).
+    pub access: Arc<Access>,
 }
 
 impl AppState {
@@ -43,7 +61,7 @@ impl AppState {
         let media = Arc::new(LocalMedia::new(&config.data_dir)?);
         let ingestor = Ingestor::new(store.clone(), media.clone(), &config);
         let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
-        Ok(AppState {
+        Ok(AppState(Arc::new(Shared {
             store,
             config: Arc::new(config),
             clock: Clock::default(),
@@ -52,7 +70,8 @@ impl AppState {
             media,
             ingestor,
             deliveries: Arc::new(Deliveries::default()),
-        })
+            access: Arc::new(Access::default()),
+        })))
     }
 
     /// An episode with its cameras and streams, from the cache or the database (a shorthand

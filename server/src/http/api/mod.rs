@@ -10,6 +10,7 @@ mod exports;
 mod flags;
 mod me;
 mod media;
+mod media_responses;
 mod openapi;
 mod prelabels;
 mod projects;
