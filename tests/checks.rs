@@ -118,3 +118,70 @@ async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
         );
     }
 }
+
+/// A finding of severity `exclude` keeps the episode from annotators and out of exports, with
+/// the finding as the reason, until a lead includes it again (recorded). Every backend.
+#[tokio::test]
+async fn an_exclude_finding_holds_the_episode_until_a_lead_overrides_it() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", Role::Lead).await;
+        let p =
+            app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+        let faulty = common::ingest_fixture(&app, p.id, "b", "faults.hdf5").await;
+        let lead = app.login("lee").await;
+        // A stricter protocol: 8 frozen frames of 100 are enough to exclude.
+        let url = format!("/api/v1/projects/{}/protocol", p.id);
+        let mut protocol = app.get(&url, &lead).await.json()["protocol"].clone();
+        protocol["checks"]["frozen_exclude_share"] = json!(0.05);
+        let r = app.call(Method::PUT, &url, &lead, Some(protocol)).await;
+        assert_eq!(r.status, 201, "{backend}: {}", r.text());
+        let flags = cairn::workflow::checks::check_episode(&app.state, faulty).await.expect("check");
+        assert!(
+            flags.iter().any(|f| f.code == "frozen_frames" && f.severity == cairn::domain::checks::Severity::Exclude),
+            "{backend}"
+        );
+
+        let ann = app.user("ann", Role::Annotator).await;
+        app.state.store.add_member(p.id, ann.id, 0).await.expect("member");
+        let next = || app.state.store.next_assignment_with(p.id, ann.id, 2, 0);
+        assert!(next().await.expect("next").is_none(), "{backend}: nobody is handed an excluded episode");
+
+        let r = app
+            .post(
+                &format!("/api/v1/projects/{}/exports", p.id),
+                &lead,
+                json!({"format": "jsonl", "include_unready": true}),
+            )
+            .await;
+        let id = r.json()["id"].as_i64().expect("export id");
+        let mut v = Value::Null;
+        for _ in 0..200 {
+            v = app.get(&format!("/api/v1/exports/{id}"), &lead).await.json();
+            if v["state"] != "running" {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(25)).await;
+        }
+        // Its only episode excluded, the export has nothing to write and says why.
+        assert_eq!(v["state"], "failed", "{backend}: {v}");
+        assert!(v["error"].as_str().is_some_and(|e| e.contains("1 check_excluded")), "{backend}: {v}");
+
+        let r = app
+            .post(
+                &format!("/api/v1/projects/{}/bulk", p.id),
+                &lead,
+                json!({"action": "include", "episode_ids": [faulty]}),
+            )
+            .await;
+        assert_eq!(r.json()["changed"], 1, "{backend}: {}", r.text());
+        let again = cairn::workflow::checks::check_episode(&app.state, faulty).await.expect("re-check");
+        assert!(
+            again.iter().any(|f| f.severity == cairn::domain::checks::Severity::Exclude),
+            "{backend}: the finding stays"
+        );
+        let a = next().await.expect("next").expect("handed out after the override, also after a re-check");
+        assert_eq!(a.episode_id, faulty, "{backend}");
+    }
+}

@@ -57,7 +57,7 @@ pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> std::io::Result<Vec<Fla
 fn same_as_previous(media: &EpisodeMedia, c: usize) -> std::io::Result<Vec<bool>> {
     let n = media.frame_count(c);
     let mut out = Vec::with_capacity(n);
-    let mut last: Option<Vec<u8>> = None;
+    let mut last: Option<bytes::Bytes> = None;
     let mut start = 0;
     while start < n {
         for f in media.frames(c, start, 64.min(n - start))? {
