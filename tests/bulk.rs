@@ -190,14 +190,7 @@ async fn an_excluded_episode_is_not_exported_and_exported_ones_are_recorded() {
             .await;
         assert_eq!(r.status, 202, "{backend}: {}", r.text());
         let id = r.json()["id"].as_i64().expect("id");
-        let mut v = Value::Null;
-        for _ in 0..200 {
-            v = app.get(&format!("/api/v1/exports/{id}"), &lead).await.json();
-            if v["state"] != "running" {
-                break;
-            }
-            tokio::time::sleep(std::time::Duration::from_millis(25)).await;
-        }
+        let v = flows::wait_export(&app, &lead, id).await;
         assert_eq!(v["state"], "done", "{backend}: {v}");
         let excluded = v["manifest"]["excluded"].as_array().expect("excluded").clone();
         let mine = excluded.iter().find(|e| e["episode_id"] == eps[2]).expect("eps[2] excluded");

@@ -7,7 +7,7 @@ mod common;
 
 use axum::http::Method;
 use cairn::domain::Role;
-use common::TestApp;
+use common::{TestApp, flows};
 use serde_json::{Value, json};
 
 fn expected() -> Value {
@@ -20,16 +20,13 @@ async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
     for db in common::backends().await {
         let backend = db.backend;
         let app = TestApp::new(db).await;
-        let lee = app.user("lee", Role::Lead).await;
-        let p =
-            app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
-        let faulty = common::ingest_fixture(&app, p.id, "b", "faults.hdf5").await;
-        let clean = common::ingest_fixture(&app, p.id, "b", "aloha_raw.hdf5").await;
+        let (p, ids) = flows::project_with(&app, &["faults.hdf5", "aloha_raw.hdf5"]).await;
+        let (faulty, clean) = (ids[0], ids[1]);
 
         // The worker claims both, checks them, and then has nothing left to do.
-        let n = cairn::workflow::checks::work_once(&app.state, Some(p.id)).await.expect("work");
+        let n = cairn::workflow::checks::work_once(&app.state, Some(p)).await.expect("work");
         assert_eq!(n, 2, "{backend}");
-        assert_eq!(cairn::workflow::checks::work_once(&app.state, Some(p.id)).await.expect("again"), 0, "{backend}");
+        assert_eq!(cairn::workflow::checks::work_once(&app.state, Some(p)).await.expect("again"), 0, "{backend}");
 
         let lead = app.login("lee").await;
         let flags = app.get(&format!("/api/v1/episodes/{faulty}/flags"), &lead).await.json()["flags"].clone();
@@ -94,21 +91,21 @@ async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
         assert_eq!(clean_flags["flags"], json!([]), "{backend}: a clean file has no flags");
 
         // The project list and its filters.
-        let all = app.get(&format!("/api/v1/projects/{}/flags", p.id), &lead).await.json();
+        let all = app.get(&format!("/api/v1/projects/{}/flags", p), &lead).await.json();
         assert_eq!(all["flags"].as_array().map(Vec::len), Some(6), "{backend}");
-        let q = app.get(&format!("/api/v1/projects/{}/flags?code=dropped_frames&batch=b", p.id), &lead).await.json();
+        let q = app.get(&format!("/api/v1/projects/{}/flags?code=dropped_frames&batch=b", p), &lead).await.json();
         assert_eq!(q["flags"].as_array().map(Vec::len), Some(3), "{backend}");
-        let q = app.get(&format!("/api/v1/projects/{}/flags?severity=exclude", p.id), &lead).await.json();
+        let q = app.get(&format!("/api/v1/projects/{}/flags?severity=exclude", p), &lead).await.json();
         assert_eq!(q["flags"], json!([]), "{backend}");
-        let r = app.get(&format!("/api/v1/projects/{}/flags?severity=fatal", p.id), &lead).await;
+        let r = app.get(&format!("/api/v1/projects/{}/flags?severity=fatal", p), &lead).await;
         assert_eq!(r.status.as_u16() / 100, 4, "{backend}: an unknown severity is refused");
         let long = "x".repeat(65);
-        let r = app.get(&format!("/api/v1/projects/{}/flags?code={long}", p.id), &lead).await;
+        let r = app.get(&format!("/api/v1/projects/{}/flags?code={long}", p), &lead).await;
         assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("code")), "{backend}");
 
         // The episode browser filters on them.
         let html = app
-            .raw(Method::GET, &format!("/projects/{}/episodes?check=frozen_frames", p.id), &lead, None, "")
+            .raw(Method::GET, &format!("/projects/{}/episodes?check=frozen_frames", p), &lead, None, "")
             .await
             .text();
         assert!(
@@ -126,13 +123,11 @@ async fn an_exclude_finding_holds_the_episode_until_a_lead_overrides_it() {
     for db in common::backends().await {
         let backend = db.backend;
         let app = TestApp::new(db).await;
-        let lee = app.user("lee", Role::Lead).await;
-        let p =
-            app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
-        let faulty = common::ingest_fixture(&app, p.id, "b", "faults.hdf5").await;
+        let (p, ids) = flows::project_with(&app, &["faults.hdf5"]).await;
+        let faulty = ids[0];
         let lead = app.login("lee").await;
         // A stricter protocol: 8 frozen frames of 100 are enough to exclude.
-        let url = format!("/api/v1/projects/{}/protocol", p.id);
+        let url = format!("/api/v1/projects/{}/protocol", p);
         let mut protocol = app.get(&url, &lead).await.json()["protocol"].clone();
         protocol["checks"]["frozen_exclude_share"] = json!(0.05);
         let r = app.call(Method::PUT, &url, &lead, Some(protocol)).await;
@@ -144,36 +139,25 @@ async fn an_exclude_finding_holds_the_episode_until_a_lead_overrides_it() {
         );
 
         let ann = app.user("ann", Role::Annotator).await;
-        app.state.store.add_member(p.id, ann.id, 0).await.expect("member");
-        let next = || app.state.store.next_assignment_with(p.id, ann.id, 2, 0);
+        app.state.store.add_member(p, ann.id, 0).await.expect("member");
+        let next = || app.state.store.next_assignment_with(p, ann.id, 2, 0);
         assert!(next().await.expect("next").is_none(), "{backend}: nobody is handed an excluded episode");
 
         let r = app
             .post(
-                &format!("/api/v1/projects/{}/exports", p.id),
+                &format!("/api/v1/projects/{}/exports", p),
                 &lead,
                 json!({"format": "jsonl", "include_unready": true}),
             )
             .await;
         let id = r.json()["id"].as_i64().expect("export id");
-        let mut v = Value::Null;
-        for _ in 0..200 {
-            v = app.get(&format!("/api/v1/exports/{id}"), &lead).await.json();
-            if v["state"] != "running" {
-                break;
-            }
-            tokio::time::sleep(std::time::Duration::from_millis(25)).await;
-        }
+        let v = flows::wait_export(&app, &lead, id).await;
         // Its only episode excluded, the export has nothing to write and says why.
         assert_eq!(v["state"], "failed", "{backend}: {v}");
         assert!(v["error"].as_str().is_some_and(|e| e.contains("1 check_excluded")), "{backend}: {v}");
 
         let r = app
-            .post(
-                &format!("/api/v1/projects/{}/bulk", p.id),
-                &lead,
-                json!({"action": "include", "episode_ids": [faulty]}),
-            )
+            .post(&format!("/api/v1/projects/{}/bulk", p), &lead, json!({"action": "include", "episode_ids": [faulty]}))
             .await;
         assert_eq!(r.json()["changed"], 1, "{backend}: {}", r.text());
         let again = cairn::workflow::checks::check_episode(&app.state, faulty).await.expect("re-check");

@@ -113,3 +113,27 @@ pub async fn lead_app(
         .expect("id");
     (app, auth, p)
 }
+
+/// Waits until export `id` is no longer running (5 s at most); returns its view.
+pub async fn wait_export(app: &super::TestApp, auth: &super::Auth, id: i64) -> Value {
+    for _ in 0..200 {
+        let v = app.get(&format!("/api/v1/exports/{id}"), auth).await.json();
+        if v["state"] != "running" {
+            return v;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(25)).await;
+    }
+    panic!("export {id} did not finish");
+}
+
+/// A project `P` (pick-place) led by a new lead `lee`, with `files` (committed fixtures)
+/// ingested into batch `b`: (project id, episode ids in the order given).
+pub async fn project_with(app: &super::TestApp, files: &[&str]) -> (i64, Vec<i64>) {
+    let lee = app.user("lee", cairn::domain::Role::Lead).await;
+    let p = app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+    let mut ids = Vec::new();
+    for f in files {
+        ids.push(super::ingest_fixture(app, p.id, "b", f).await);
+    }
+    (p.id, ids)
+}
