@@ -103,6 +103,13 @@ async fn injected_faults_are_found_where_they_were_put_and_clean_files_pass() {
         let r = app.get(&format!("/api/v1/projects/{}/flags?code={long}", p), &lead).await;
         assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("code")), "{backend}");
 
+        // The dashboard's card: both episodes checked, one of two with each finding.
+        let page = app.raw(Method::GET, &format!("/projects/{p}/dashboard"), &lead, None, "").await.text();
+        let card =
+            page.split("id=\"checks\"").nth(1).expect("card").split("</section>").next().expect("end").to_owned();
+        assert!(card.contains("<th scope=\"row\">b</th><td class=\"right\">2 of 2</td>"), "{backend}: {card}");
+        assert_eq!(card.matches("1 (50%)").count(), 4, "{backend}: four codes, one episode each: {card}");
+
         // The episode browser filters on them.
         let html = app
             .raw(Method::GET, &format!("/projects/{}/episodes?check=frozen_frames", p), &lead, None, "")

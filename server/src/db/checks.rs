@@ -32,6 +32,15 @@ pub struct CheckProgress {
     pub failed: i64,
 }
 
+/// The episode checks per batch, for the dashboard.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct BatchChecks {
+    /// Per batch (by name): its episodes and those checked at the current version.
+    pub totals: Vec<(String, i64, i64)>,
+    /// Per batch and code: the episodes with a finding of it.
+    pub codes: Vec<(String, String, i64)>,
+}
+
 const FLAG_COLUMNS: &str = "f.episode_id, f.code, f.severity, f.camera, f.stream, f.channel, f.start_frame, f.end_frame, f.value, f.threshold, f.detail";
 
 impl Store {
@@ -177,6 +186,24 @@ impl Store {
             .bind(version)
             .fetch_one(pool)
             .await?
+        }))
+    }
+
+    /// Per batch of the project (by name): its episodes, those checked at `version`, and per
+    /// check code the episodes with at least one finding of it.
+    pub async fn batch_check_counts(&self, project_id: i64, version: i64) -> Result<BatchChecks, StoreError> {
+        let totals = "select b.name, count(e.id), \
+             coalesce(sum(case when c.state = 'done' and c.version = $2 then 1 else 0 end), 0) \
+             from batches b join episodes e on e.batch_id = b.id left join episode_checks c on c.episode_id = e.id \
+             where b.project_id = $1 group by b.name order by b.name";
+        let codes = "select b.name, f.code, count(distinct f.episode_id) from episode_flags f \
+             join episodes e on e.id = f.episode_id join batches b on b.id = e.batch_id \
+             where e.project_id = $1 group by b.name, f.code order by b.name, f.code";
+        Ok(with_pool!(self, |pool| {
+            let t: Vec<(String, i64, i64)> =
+                sqlx::query_as(totals).bind(project_id).bind(version).fetch_all(pool).await?;
+            let c: Vec<(String, String, i64)> = sqlx::query_as(codes).bind(project_id).fetch_all(pool).await?;
+            BatchChecks { totals: t, codes: c }
         }))
     }
 }

@@ -44,6 +44,8 @@ pub struct Dashboard {
     pub exports: Option<Vec<ExportRow>>,
     /// Per submitted annotation, by batch name: active time per annotation type.
     pub type_times: Vec<(String, crate::domain::effort::TypeTimes)>,
+    /// The episode checks per batch.
+    pub checks: crate::db::BatchChecks,
 }
 
 /// Loads the dashboard of `project_id` for `user` (reviewers, leads, admins).
@@ -67,6 +69,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
         sizes: store.queue_sizes(project.id).await?,
         slots: store.open_slots(project.id, protocol.overlap).await?,
         type_times: store.type_times(project.id).await?.into_iter().map(|(b, t)| (b, t.into_inner())).collect(),
+        checks: store.batch_check_counts(project.id, crate::domain::checks::CHECK_VERSION).await?,
         project,
         protocol_version,
         protocol,

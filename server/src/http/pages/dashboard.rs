@@ -47,6 +47,8 @@ struct DashboardPage {
     /// Time per annotation type: the type names, then a row per batch.
     effort_names: [&'static str; 7],
     effort: Vec<super::dashboard_effort::EffortRow>,
+    /// The episode checks: per batch, checked episodes and the share flagged per code.
+    checks: super::dashboard_checks::ChecksCard,
     /// Failure causes: the cause names, then per batch and per operator its row of shares.
     cause_names: [&'static str; 5],
     cause_tables: Vec<(&'static str, Vec<CauseLine>)>,
@@ -182,6 +184,7 @@ async fn page(
         annotators,
         effort_names: crate::domain::effort::TypeTimes::NAMES,
         effort: super::dashboard_effort::rows(&d.type_times),
+        checks: super::dashboard_checks::card(&d.checks.totals, &d.checks.codes),
         cause_names: crate::domain::protocol::FAILURE_CAUSES,
         cause_tables: vec![
             ("Batch", d.causes.0.iter().map(CauseLine::of).collect()),

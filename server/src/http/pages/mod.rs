@@ -6,6 +6,7 @@ mod account;
 mod annotate;
 mod audit;
 mod dashboard;
+mod dashboard_checks;
 mod dashboard_effort;
 mod dashboard_rows;
 mod episode;
