@@ -24,14 +24,6 @@ pub struct StoredFlag {
     pub detail: String,
 }
 
-/// Checks done and waiting in a project (what `cairn check` and the dashboard report).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, sqlx::FromRow)]
-pub struct CheckProgress {
-    pub episodes: i64,
-    pub done: i64,
-    pub failed: i64,
-}
-
 /// The episode checks per batch, for the dashboard.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct BatchChecks {
@@ -170,22 +162,6 @@ impl Store {
                 .bind(batch.unwrap_or(""))
                 .fetch_all(pool)
                 .await?
-        }))
-    }
-
-    /// How far the checks are in a project at `version`.
-    pub async fn check_progress(&self, project_id: i64, version: i64) -> Result<CheckProgress, StoreError> {
-        Ok(with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select count(e.id) as episodes, \
-                 coalesce(sum(case when c.state = 'done' and c.version = $2 then 1 else 0 end), 0) as done, \
-                 coalesce(sum(case when c.state = 'failed' and c.version = $2 then 1 else 0 end), 0) as failed \
-                 from episodes e left join episode_checks c on c.episode_id = e.id where e.project_id = $1",
-            )
-            .bind(project_id)
-            .bind(version)
-            .fetch_one(pool)
-            .await?
         }))
     }
 

@@ -38,7 +38,7 @@ pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted}
 pub use audit::{Actor, AuditEntry};
 pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowsePrelabel};
 pub use bulk::BulkItem;
-pub use checks::{BatchChecks, CheckProgress, StoredFlag};
+pub use checks::{BatchChecks, StoredFlag};
 pub use columns::Json;
 pub use episodes::{EpisodeList, MediaRef, NewEpisode};
 pub use error::StoreError;
