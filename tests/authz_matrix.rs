@@ -83,6 +83,8 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::GET, format!("/api/v1/episodes/{eq}/flags"), None, admin_only),
         api(Method::GET, format!("/api/v1/projects/{p}/flags"), None, member),
         api(Method::GET, format!("/api/v1/projects/{q}/flags"), None, admin_only),
+        api(Method::GET, format!("/api/v1/episodes/{ep}/prelabels"), None, reviewers),
+        api(Method::GET, format!("/api/v1/episodes/{eq}/prelabels"), None, admin_only),
         api(Method::GET, format!("/api/v1/episodes/{eq}/alignment"), None, admin_only),
         api(Method::GET, format!("/api/v1/episodes/{ep}/cameras/cam_high/frames/0"), None, member),
         api(Method::GET, format!("/api/v1/episodes/{eq}/cameras/image/frames/0"), None, admin_only),

@@ -85,6 +85,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/episodes/{id}", "get"),
         ("/api/v1/episodes/{id}/alignment", "get"),
         ("/api/v1/episodes/{id}/flags", "get"),
+        ("/api/v1/episodes/{id}/prelabels", "get"),
         ("/api/v1/projects/{id}/flags", "get"),
         ("/api/v1/episodes/{id}/cameras/{camera}/frames", "get"),
         ("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", "get"),

@@ -38,6 +38,9 @@ pub enum ProjectAction {
     Export,
     /// See the episodes annotators flagged and skipped, and return them to the pool.
     Triage,
+    /// Read an episode's pre-labels (imported and the built-in detectors'): not annotators,
+    /// so that tier-2 annotation stays blind to the automation.
+    ViewPrelabels,
 }
 
 impl ProjectAction {
@@ -45,7 +48,10 @@ impl ProjectAction {
     pub fn min_role(self) -> Role {
         match self {
             ProjectAction::View => Role::Annotator,
-            ProjectAction::ViewAgreement | ProjectAction::NoteProtocol | ProjectAction::Reconcile => Role::Reviewer,
+            ProjectAction::ViewAgreement
+            | ProjectAction::NoteProtocol
+            | ProjectAction::Reconcile
+            | ProjectAction::ViewPrelabels => Role::Reviewer,
             ProjectAction::ManageMembers
             | ProjectAction::Ingest
             | ProjectAction::ManageProtocol

@@ -28,10 +28,13 @@ pub async fn serve_on(
     let janitor = tokio::spawn(janitor(state.clone()));
     // Every instance checks the episodes without a result, whoever ingested them.
     let checker = tokio::spawn(crate::workflow::checks::worker(state.clone()));
+    // And runs the built-in detectors on them (pre-labels `cairn.contact`, `cairn.phases`, …).
+    let detector = tokio::spawn(crate::workflow::detect::worker(state.clone()));
     let limits = crate::http::listen::Limits::of(&state.config);
     let result = crate::http::listen::serve(listener, crate::http::router(state.clone()), limits, shutdown).await;
     janitor.abort();
     checker.abort();
+    detector.abort();
     state.store.close().await;
     result.map_err(Into::into)
 }

@@ -4,6 +4,7 @@ mod admin;
 mod backup;
 mod check;
 mod demo;
+mod detect;
 mod export;
 mod fsck;
 mod ingest;
@@ -78,6 +79,9 @@ pub enum Command {
     Ingest(ingest::IngestArgs),
     /// Run the episode checks (dropped and frozen frames, joint limits, force/torque) now.
     Check(check::CheckArgs),
+    /// Run the built-in detectors (contact events, phases, success) as pre-labels now;
+    /// `--fit` fits the phase model first, `--evaluate` compares with the human labels.
+    Detect(detect::DetectArgs),
     /// Export a training dataset (LeRobot v3.0, ALOHA HDF5 or JSONL) of the ready batches.
     Export(export::ExportArgs),
     /// Import automated pre-labels.
@@ -231,6 +235,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Project(cmd) => admin::project(&config, cmd).await,
         Command::Ingest(args) => ingest::run(config, args).await,
         Command::Check(args) => check::run(config, args).await,
+        Command::Detect(args) => detect::run(config, args).await,
         Command::Prelabel(cmd) => prelabel::run(config, cmd).await,
         Command::Export(args) => export::run(config, args).await,
         Command::Backup { dir } => backup::backup(&config, &dir).await,

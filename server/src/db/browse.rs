@@ -88,7 +88,7 @@ impl Store {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
                 "select p.episode_id, p.source, p.success, p.confidence from prelabels p \
-                 where p.project_id = $1 and p.id = (select q.id from prelabels q where q.episode_id = p.episode_id \
+                 where p.project_id = $1 and p.id = (select q.id from prelabels q where q.episode_id = p.episode_id and q.judges_success \
                  order by q.confidence desc, q.id limit 1) order by p.episode_id",
             )
             .bind(project_id)

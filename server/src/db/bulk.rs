@@ -44,7 +44,7 @@ struct Facts {
 
 const FACTS: &str = "select (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') as live, \
      r.route, p.source, p.success, p.confidence from episodes e left join episode_routes r on r.episode_id = e.id \
-     left join prelabels p on p.id = (select q.id from prelabels q where q.episode_id = e.id order by q.confidence desc, q.id limit 1) \
+     left join prelabels p on p.id = (select q.id from prelabels q where q.episode_id = e.id and q.judges_success order by q.confidence desc, q.id limit 1) \
      where e.id = $1";
 
 const UPSERT_ROUTE: &str = "insert into episode_routes (episode_id, project_id, route, source, success, confidence, protocol_version, decided_ms) \

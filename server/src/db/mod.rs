@@ -17,6 +17,7 @@ mod browse;
 mod bulk;
 mod checks;
 mod columns;
+mod detect;
 mod episodes;
 mod error;
 mod export_reads;
@@ -40,6 +41,7 @@ pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowsePrelab
 pub use bulk::BulkItem;
 pub use checks::{BatchChecks, StoredFlag};
 pub use columns::Json;
+pub use detect::{DetectProgress, DetectedLabel, StoredPrelabel};
 pub use episodes::{EpisodeList, MediaRef, NewEpisode};
 pub use error::StoreError;
 pub use export_reads::{BatchCounts, ItemRow, LabelRow, RouteRow};

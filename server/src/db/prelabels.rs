@@ -58,7 +58,7 @@ impl Store {
     /// The most confident pre-label of an episode's success, if any: (success, confidence, source).
     pub async fn prelabel(&self, episode_id: i64) -> Result<Option<BestPrelabel>, StoreError> {
         Ok(with_pool!(self, |pool| {
-            sqlx::query_as("select success, confidence, source from prelabels where episode_id = $1 order by confidence desc, id limit 1")
+            sqlx::query_as("select success, confidence, source from prelabels where episode_id = $1 and judges_success order by confidence desc, id limit 1")
                 .bind(episode_id)
                 .fetch_optional(pool)
                 .await?

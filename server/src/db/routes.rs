@@ -83,7 +83,7 @@ impl Store {
             Backend::Postgres(_) => "select id from projects where id = $1 for update",
         };
         let candidates = "select e.id as episode_id, e.batch_id, p.success, p.confidence, p.source from episodes e \
-             join prelabels p on p.id = (select q.id from prelabels q where q.episode_id = e.id order by q.confidence desc, q.id limit 1) \
+             join prelabels p on p.id = (select q.id from prelabels q where q.episode_id = e.id and q.judges_success order by q.confidence desc, q.id limit 1) \
              where e.project_id = $1 and p.confidence >= $2 \
              and not exists (select 1 from episode_routes r where r.episode_id = e.id) \
              and not exists (select 1 from assignments a where a.episode_id = e.id) order by e.batch_id, e.id";

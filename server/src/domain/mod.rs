@@ -8,6 +8,7 @@ pub mod batch_agreement;
 pub mod browse;
 pub mod check_signals;
 pub mod checks;
+pub mod detect;
 pub mod differences;
 pub mod effort;
 mod episode;

@@ -135,6 +135,10 @@ pub struct Protocol {
     /// defaults).
     #[serde(default)]
     pub checks: super::checks::CheckThresholds,
+    /// The built-in detectors' parameters (versions saved before detectors existed read as
+    /// none: the defaults of the project's task type).
+    #[serde(default)]
+    pub detectors: Option<super::detect::DetectorParams>,
 }
 
 const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
@@ -166,6 +170,7 @@ impl Protocol {
             tier1: Tier1::default(),
             weights: super::weights::Weights::default(),
             checks: super::checks::CheckThresholds::default(),
+            detectors: Some(super::detect::DetectorParams::for_task(t)),
         }
     }
 
@@ -236,6 +241,9 @@ impl Protocol {
         }
         if !(1..=10).contains(&self.overlap) {
             return err("overlap", "must be between 1 and 10 annotators per episode".into());
+        }
+        if let Some(d) = &self.detectors {
+            d.validate()?;
         }
         self.weights.validate()
     }

@@ -45,6 +45,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/episodes/{id}", get(episodes::show))
         .route("/api/v1/episodes/{id}/alignment", get(media::alignment))
         .route("/api/v1/episodes/{id}/flags", get(flags::episode))
+        .route("/api/v1/episodes/{id}/prelabels", get(prelabels::episode))
         .route("/api/v1/projects/{id}/flags", get(flags::project))
         .route("/api/v1/episodes/{id}/cameras/{camera}/frames", get(media::frames))
         .route("/api/v1/episodes/{id}/cameras/{camera}/frames/{index}", get(media::frame))

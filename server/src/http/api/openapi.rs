@@ -27,7 +27,7 @@ use utoipa::{Modify, OpenApi};
         projects::remove_member,
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
         flags::episode, flags::project,
-        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import,
+        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine, skips::skip, skips::list, skips::return_to_pool, bulk::apply,
         exports::create, exports::list, exports::show, exports::download,

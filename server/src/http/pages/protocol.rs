@@ -195,9 +195,11 @@ pub async fn save(
 ) -> Result<Response, PageError> {
     let result = match protocol_form::parse(&form) {
         Ok(mut p) => {
-            // The checks' thresholds are not on the form (the API sets them): keep the current.
+            // The checks' thresholds and the detectors' parameters are not on the form (the API sets
+            // them): keep the current.
             let project = state.store.project(id).await?;
-            p.checks = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol.checks;
+            let current = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol;
+            (p.checks, p.detectors) = (current.checks, current.detectors);
             crate::workflow::protocols::save_protocol(&state, &user, id, &p).await
         }
         Err(e) => Err(e.into()),

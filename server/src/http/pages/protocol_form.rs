@@ -204,6 +204,8 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
         weights: parse_weights(&text("weights"))?,
         // The form has no fields for the checks' thresholds: `save` keeps the current ones.
         checks: Default::default(),
+        // Nor for the detectors' parameters: `save` keeps those too.
+        detectors: None,
     })
 }
 

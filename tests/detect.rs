@@ -1,0 +1,257 @@
+//! The built-in detectors on simulated episodes whose answers are known (tests/fixtures/
+//! make_sim.py: MuJoCo physics, contacts read from the simulation): contact events within ±5
+//! frames of the physics, phase boundaries within ±3, success; the pre-labels they write and
+//! the API that lists them; the background worker's claims. Every backend.
+
+mod common;
+
+use common::TestApp;
+use serde_json::Value;
+
+const SIM: [&str; 9] =
+    ["pick_00", "pick_01", "pick_02", "pick_03", "pick_04", "pick_05", "slip_06", "slip_07", "miss_08"];
+
+fn truth(name: &str) -> Value {
+    let text = std::fs::read_to_string(common::fixtures().join(format!("sim/{name}.truth.json"))).expect("truth");
+    serde_json::from_str(&text).expect("json")
+}
+
+/// Per episode: (truth, the detectors' pre-labels by source).
+async fn detected(app: &TestApp) -> (i64, Vec<(Value, Vec<(String, Value)>)>) {
+    let files: Vec<String> = SIM.iter().map(|n| format!("sim/{n}.hdf5")).collect();
+    let refs: Vec<&str> = files.iter().map(String::as_str).collect();
+    let (p, ids) = common::flows::project_with(app, &refs).await;
+    let n = cairn::workflow::detect::work_once(&app.state, Some(p)).await.expect("work");
+    let m = cairn::workflow::detect::work_once(&app.state, Some(p)).await.expect("more");
+    assert_eq!(n + m, SIM.len(), "every episode claimed once");
+    assert_eq!(cairn::workflow::detect::work_once(&app.state, Some(p)).await.expect("again"), 0);
+    let mut out = Vec::new();
+    for (name, id) in SIM.iter().zip(ids) {
+        let rows = app.state.store.episode_prelabels(id).await.expect("prelabels");
+        let rows = rows
+            .into_iter()
+            .map(|r| {
+                let mut v: Value = serde_json::from_str(&r.extra).expect("extra");
+                v["confidence"] = r.confidence.into();
+                v["success"] = r.success.into();
+                (r.source, v)
+            })
+            .collect();
+        out.push((truth(name), rows));
+    }
+    (p, out)
+}
+
+fn source<'a>(rows: &'a [(String, Value)], s: &str) -> Option<&'a Value> {
+    rows.iter().find(|r| r.0 == s).map(|r| &r.1)
+}
+
+#[tokio::test]
+async fn detectors_find_the_physics_contacts_phases_and_success() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (_, eps) = detected(&app).await;
+        let (mut events, mut events_ok, mut bounds, mut bounds_ok, mut success_ok) = (0, 0, 0, 0, 0);
+        let mut report = Vec::new();
+        for (t, rows) in &eps {
+            let found: Vec<Value> =
+                source(rows, "cairn.contact").and_then(|c| c["events"].as_array().cloned()).unwrap_or_default();
+            let mut extra = found.len();
+            for e in t["events"].as_array().expect("events") {
+                events += 1;
+                let want = e["frame"].as_i64().expect("frame");
+                let got = found.iter().find(|f| f["type"] == e["type"]).and_then(|f| f["frame"].as_i64());
+                extra -= usize::from(got.is_some());
+                let ok = got.is_some_and(|g| (g - want).abs() <= 5);
+                events_ok += usize::from(ok);
+                report.push(format!("{} {}: truth {want}, found {got:?}", t["name"], e["type"]));
+            }
+            // A detector event the physics does not have counts as a miss.
+            events += extra;
+            if extra > 0 {
+                report.push(format!("{}: events the physics does not have: {found:?}", t["name"]));
+            }
+            let segs: Vec<Value> =
+                source(rows, "cairn.phases").and_then(|c| c["segments"].as_array().cloned()).unwrap_or_default();
+            for s in t["segments"].as_array().expect("segments").iter().skip(1) {
+                bounds += 1;
+                let want = s["start_frame"].as_i64().expect("start");
+                let got = segs.iter().find(|f| f["phase"] == s["phase"]).and_then(|f| f["start_frame"].as_i64());
+                bounds_ok += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+                report.push(format!("{} {} starts: truth {want}, found {got:?}", t["name"], s["phase"]));
+            }
+            let s = source(rows, "cairn.success").expect("a success call for every episode");
+            success_ok += usize::from(s["success"] == t["success"]);
+            report.push(format!(
+                "{} success: truth {}, found {} ({})",
+                t["name"], t["success"], s["success"], s["reason"]
+            ));
+        }
+        let ev = events_ok as f64 / events as f64;
+        let bd = bounds_ok as f64 / bounds as f64;
+        println!(
+            "{backend}: events {events_ok}/{events} = {ev:.3}, boundaries {bounds_ok}/{bounds} = {bd:.3}, success {success_ok}/{}\n{}",
+            eps.len(),
+            report.join("\n")
+        );
+        assert!(ev >= 0.95, "{backend}: contact events within ±5 frames: {ev:.3}\n{}", report.join("\n"));
+        assert!(bd >= 0.90, "{backend}: phase boundaries within ±3 frames: {bd:.3}\n{}", report.join("\n"));
+        assert_eq!(success_ok, eps.len(), "{backend}: success of every episode\n{}", report.join("\n"));
+    }
+}
+
+/// A truth file's events and segments as an annotation record (the "human" label).
+fn record_of(t: &Value) -> Value {
+    let segments: Vec<Value> = t["segments"]
+        .as_array()
+        .expect("segments")
+        .iter()
+        .map(|s| serde_json::json!({"phase": s["phase"], "start_frame": s["start_frame"], "end_frame": s["end_frame"]}))
+        .collect();
+    let events: Vec<Value> = t["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .map(|e| serde_json::json!({"type": e["type"], "frame": e["frame"]}))
+        .collect();
+    let ok = t["success"].as_bool().expect("success");
+    common::flows::record(ok, if ok { 90 } else { 10 }, serde_json::json!({"segments": segments, "events": events}))
+}
+
+#[tokio::test]
+async fn prelabels_api_fit_from_human_labels_and_evaluate() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, eps) = detected(&app).await;
+        let ids: Vec<i64> =
+            app.state.store.list_episodes(p, None, 100, 0).await.expect("list").episodes.iter().map(|e| e.id).collect();
+        let first = *ids.iter().min().expect("an episode");
+
+        // The API: every pre-label with its source, confidence and the record's fields.
+        let lead = app.login("lee").await;
+        let r = app.get(&format!("/api/v1/episodes/{first}/prelabels"), &lead).await;
+        assert_eq!(r.status.as_u16(), 200, "{backend}");
+        let body = r.json();
+        let rows = body["prelabels"].as_array().expect("prelabels").clone();
+        let sources: Vec<&str> = rows.iter().filter_map(|r| r["source"].as_str()).collect();
+        for s in ["cairn.contact", "cairn.phases", "cairn.success"] {
+            assert!(sources.contains(&s), "{backend}: {s} in {sources:?}");
+        }
+        let contact = rows.iter().find(|r| r["source"] == "cairn.contact").expect("contact");
+        assert_eq!(contact["judges_success"], false, "{backend}");
+        let n = contact["events"].as_array().map(Vec::len);
+        assert_eq!(contact["event_confidences"].as_array().map(Vec::len), n, "{backend}: a confidence per event");
+        let phases = rows.iter().find(|r| r["source"] == "cairn.phases").expect("phases");
+        let segs = phases["segments"].as_array().expect("segments");
+        assert_eq!(segs.first().and_then(|s| s["start_frame"].as_i64()), Some(0), "{backend}");
+        let frames = eps[0].0["frames"].as_i64().expect("frames");
+        assert_eq!(
+            segs.last().and_then(|s| s["end_frame"].as_i64()),
+            Some(frames),
+            "{backend}: the reference timeline"
+        );
+        // Only the success detector's row is the episode's success pre-label (gate, tier 1, pages).
+        let best = app.state.store.prelabel(first).await.expect("best").expect("one");
+        assert_eq!(best.source, "cairn.success", "{backend}");
+        let ann = app.user("ann", cairn::domain::Role::Annotator).await;
+        app.state.store.add_member(p, ann.id, 0).await.expect("member");
+        let ann = app.login("ann").await;
+        assert_eq!(
+            app.get(&format!("/api/v1/episodes/{first}/prelabels"), &ann).await.status.as_u16(),
+            403,
+            "{backend}: annotators stay blind"
+        );
+
+        // Without human labels, `--fit` fits on the episodes; evaluation has nothing to compare.
+        let project = app.state.store.project(p).await.expect("project");
+        let fitted = cairn::workflow::detect_fit::fit(&app.state, &project, || {}).await.expect("fit");
+        assert_eq!((fitted[0].from.as_str(), fitted[0].episodes), ("episodes", SIM.len()), "{backend}");
+        assert_eq!(cairn::workflow::detect_fit::evaluate(&app.state, &project).await.expect("eval").episodes, 0);
+
+        // Two annotators label every episode with the physics' answer: consensus final labels.
+        let (u1, u2) = (
+            app.user("a1", cairn::domain::Role::Annotator).await,
+            app.user("a2", cairn::domain::Role::Annotator).await,
+        );
+        for u in [&u1, &u2] {
+            app.state.store.add_member(p, u.id, 0).await.expect("member");
+            for _ in 0..ids.len() {
+                let a = app.state.store.next_assignment_with(p, u.id, 2, 0).await.expect("next").expect("assignment");
+                let i = ids.iter().position(|id| *id == a.episode_id).expect("ours");
+                let rec = record_of(&eps[i].0);
+                let ok = rec["success"].as_bool().expect("success");
+                app.state.store.submit(&a, &rec.to_string(), ok, "[]", 1, 0).await.expect("submit");
+            }
+        }
+        let fitted = cairn::workflow::detect_fit::fit(&app.state, &project, || {}).await.expect("fit");
+        assert_eq!((fitted[0].from.as_str(), fitted[0].episodes), ("labels", SIM.len()), "{backend}");
+        for &id in &ids {
+            cairn::workflow::detect::detect_episode(&app.state, id).await.expect("detect");
+        }
+        let s = cairn::workflow::detect_fit::evaluate(&app.state, &project).await.expect("eval");
+        println!("{backend}: against the labels: {s:?}");
+        assert_eq!(s.episodes, SIM.len(), "{backend}");
+        assert_eq!(s.events, 24, "{backend}: the physics' events");
+        assert!(s.events_within as f64 / s.events as f64 >= 0.95, "{backend}: {s:?}");
+        assert!(s.boundaries_within as f64 / s.boundaries as f64 >= 0.90, "{backend}: {s:?}");
+        assert_eq!(s.success_right, SIM.len(), "{backend}: {s:?}");
+        let stored = app.state.store.phase_model(p, "").await.expect("model").expect("stored");
+        assert!(stored.contains("\"fitted_from\":\"labels\""), "{backend}");
+    }
+}
+
+fn cli(db: &common::TestDb, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .arg("--data-dir")
+        .arg(db.dir.path())
+        .arg("--database-url")
+        .arg(&db.url)
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("run cairn")
+}
+
+#[tokio::test]
+async fn cairn_detect_runs_fits_and_evaluates() {
+    for db in common::backends().await {
+        let ok = |args: &[&str]| {
+            let out = cli(&db, args);
+            assert!(out.status.success(), "cairn {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+            String::from_utf8_lossy(&out.stdout).into_owned()
+        };
+        ok(&["project", "create", "Sim", "--task-type", "pick-place"]);
+        let files: Vec<String> = ["pick_00", "slip_06", "miss_08"]
+            .iter()
+            .map(|n| common::fixtures().join(format!("sim/{n}.hdf5")).display().to_string())
+            .collect();
+        let mut args = vec!["ingest", "--project", "Sim", "--batch", "b1"];
+        args.extend(files.iter().map(String::as_str));
+        ok(&args);
+        let out = cli(&db, &["detect", "--project", "Nope"]);
+        assert!(!out.status.success(), "an unknown project fails");
+        let out = cli(&db, &["detect", "--project", "Sim", "--batch", "b9"]);
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("no episodes in batch \"b9\""),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = ok(&["detect", "--project", "Sim", "--fit", "--evaluate"]);
+        assert!(text.contains("phase model: fitted from episodes of 3 episodes"), "{text}");
+        assert!(text.contains("detected on 3 episodes of \"Sim\""), "{text}");
+        assert!(text.contains("6 contact events on 2, 1 called successful, 0 failed"), "{text}");
+        assert!(text.contains("against the human final labels of 0 episodes"), "{text}");
+        let store = db.store().await;
+        let project = store.project_by_name("Sim").await.expect("project");
+        let rows = store.project_detections(project.id).await.expect("rows");
+        assert_eq!(rows.iter().filter(|r| r.1 == "cairn.success").count(), 3);
+        assert_eq!(
+            rows.iter().filter(|r| r.1 == "cairn.success" && r.3).count(),
+            1,
+            "pick_00 succeeded, the others not"
+        );
+    }
+}
