@@ -255,3 +255,47 @@ async fn cairn_detect_runs_fits_and_evaluates() {
         );
     }
 }
+
+/// The benchmark of `docs/benchmarks.md` (not run by default: it prints numbers):
+/// `cargo test --test detect bench -- --ignored --nocapture`. Run time of the episode checks
+/// and of the detectors per minute of episode, on one core (the blocking functions the
+/// workers run, media already opened), with the accuracy on the simulated set.
+#[tokio::test]
+#[ignore = "a benchmark: prints figures"]
+async fn bench_checks_and_detectors_per_minute_of_episode() {
+    let app = TestApp::new(common::sqlite()).await;
+    let (p, eps) = detected(&app).await;
+    let project = app.state.store.project(p).await.expect("project");
+    let setup = cairn::workflow::detect::setup(&app.state, &project).await.expect("setup");
+    let thresholds = cairn::domain::protocol_spec::Protocol::for_task(project.task_type).checks;
+    let ids: Vec<i64> =
+        app.state.store.list_episodes(p, None, 100, 0).await.expect("list").episodes.iter().map(|e| e.id).collect();
+    let mut medias = Vec::new();
+    let mut seconds = 0.0;
+    for id in ids {
+        let d = app.state.episode(id).await.expect("episode");
+        seconds += d.episode.duration_ns as f64 / 1e9;
+        medias.push(app.state.episodes.media(&d).await.expect("media"));
+    }
+    let rounds = 20;
+    let (mut checks, mut detect) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
+    for _ in 0..rounds {
+        for m in &medias {
+            let t = std::time::Instant::now();
+            cairn::workflow::checks::run(m, &thresholds).expect("checks");
+            checks += t.elapsed();
+            let t = std::time::Instant::now();
+            cairn::workflow::detect::run(m, &setup).expect("detect");
+            detect += t.elapsed();
+        }
+    }
+    let minutes = seconds * rounds as f64 / 60.0;
+    let per = |d: std::time::Duration| d.as_secs_f64() * 1000.0 / minutes;
+    println!(
+        "{} episodes, {seconds:.1} s of episode (30 fps camera 48×36, wrench 500 Hz, joints and gripper 100 Hz), {rounds} rounds:\n  checks: {:.1} ms per minute of episode\n  detectors: {:.1} ms per minute of episode\n  together: {:.1} ms per minute of episode (target < 1000)",
+        eps.len(),
+        per(checks),
+        per(detect),
+        per(checks + detect)
+    );
+}

@@ -58,6 +58,12 @@ pub async fn human_labels(state: &AppState, project: &Project) -> Result<BTreeMa
     Ok(out)
 }
 
+/// One lane of one episode: its frames' features and, if a human labelled it, its states.
+type LaneFrames = (Vec<Frame>, Option<Vec<usize>>);
+
+/// What the detectors' stored rows say about one episode: events, segments, success.
+type Found = (Vec<Event>, Vec<Segment>, Option<bool>);
+
 /// How a lane's model was fitted.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Fitted {
@@ -96,7 +102,7 @@ pub async fn fit(state: &AppState, project: &Project, mut progress: impl FnMut()
     let phases = base.models.first().map(|m| m.phases.clone()).unwrap_or_default();
     base.models = base.lanes.iter().map(|_| PhaseModel::defaults(&phases)).collect();
     let labels = human_labels(state, project).await?;
-    let mut per_lane: Vec<Vec<(Vec<Frame>, Option<Vec<usize>>)>> = vec![Vec::new(); base.lanes.len()];
+    let mut per_lane: Vec<Vec<LaneFrames>> = vec![Vec::new(); base.lanes.len()];
     for id in episode_ids(state, project, None).await? {
         let detail = state.episode(id).await?;
         let media = state.episodes.media(&detail).await.map_err(|e| Error::internal_msg("episode media", e))?;
@@ -137,7 +143,7 @@ pub async fn fit(state: &AppState, project: &Project, mut progress: impl FnMut()
 pub async fn evaluate(state: &AppState, project: &Project) -> Result<Score> {
     let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
     let labels = human_labels(state, project).await?;
-    let mut found: BTreeMap<i64, (Vec<Event>, Vec<Segment>, Option<bool>)> = BTreeMap::new();
+    let mut found: BTreeMap<i64, Found> = BTreeMap::new();
     for (id, source, extra, success) in state.store.project_detections(project.id).await? {
         let x: serde_json::Value = serde_json::from_str(&extra).unwrap_or_default();
         let entry = found.entry(id).or_default();

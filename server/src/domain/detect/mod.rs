@@ -120,7 +120,7 @@ impl DetectorParams {
     pub fn validate(&self) -> Result<(), super::FieldError> {
         let err =
             |f: &str, m: &str| Err(super::FieldError { field: format!("detectors.{f}").into(), message: m.into() });
-        if self.savgol_window % 2 == 0 || self.savgol_window < 3 || self.savgol_window > 101 {
+        if self.savgol_window.is_multiple_of(2) || self.savgol_window < 3 || self.savgol_window > 101 {
             return err("savgol_window", "must be odd, 3 to 101");
         }
         if self.savgol_order >= self.savgol_window || self.savgol_order > 5 {

@@ -7,7 +7,7 @@
 /// the window, or a window that is not odd, comes back unchanged (there is nothing to fit).
 pub fn savgol(x: &[f64], window: usize, order: usize) -> Vec<f64> {
     let n = x.len();
-    if window % 2 == 0 || order >= window || n < window {
+    if window.is_multiple_of(2) || order >= window || n < window {
         return x.to_vec();
     }
     let half = window / 2;
@@ -54,10 +54,11 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
         let p = (col..m).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
         a.swap(col, p);
         b.swap(col, p);
+        let pivot = a[col].clone();
         for r in col + 1..m {
-            let f = a[r][col] / a[col][col];
-            for k in col..m {
-                a[r][k] -= f * a[col][k];
+            let f = a[r][col] / pivot[col];
+            for (x, p) in a[r].iter_mut().zip(&pivot).skip(col) {
+                *x -= f * p;
             }
             b[r] -= f * b[col];
         }
