@@ -299,3 +299,33 @@ async fn bench_checks_and_detectors_per_minute_of_episode() {
         per(checks + detect)
     );
 }
+
+#[tokio::test]
+async fn a_bimanual_aloha_file_gets_events_per_arm() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", cairn::domain::Role::Lead).await;
+        let p = app
+            .state
+            .store
+            .create_project("Arms", cairn::domain::TaskType::Bimanual, Some(lee.id), 0)
+            .await
+            .expect("p");
+        let id = common::ingest_fixture(&app, p.id, "b", "sim/aloha_bimanual_10.hdf5").await;
+        let d = cairn::workflow::detect::detect_episode(&app.state, id).await.expect("detect");
+        let t = truth("aloha_bimanual_10");
+        let want = t["events"].as_array().expect("events");
+        assert_eq!(d.events.len(), want.len(), "{backend}: {:?}", d.events);
+        for e in want {
+            let arm = e["arm"].as_str().map(str::to_owned);
+            let got = d.events.iter().find(|(x, _)| x.kind == e["type"].as_str().unwrap_or("") && x.arm == arm);
+            let frame = e["frame"].as_i64().expect("frame");
+            assert!(got.is_some_and(|(x, _)| (x.frame - frame).abs() <= 5), "{backend}: {e} vs {got:?}");
+        }
+        assert_eq!(d.success.success, t["success"].as_bool().expect("success"), "{backend}: {}", d.success.reason);
+        assert!(d.success.reason.starts_with("right arm"), "{backend}: {}", d.success.reason);
+        let lanes: Vec<Option<&str>> = d.segments.iter().map(|s| s.0.arm.as_deref()).collect();
+        assert!(lanes.contains(&Some("left")) && lanes.contains(&Some("right")), "{backend}: a lane per arm");
+    }
+}

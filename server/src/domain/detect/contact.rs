@@ -132,8 +132,13 @@ pub fn gripper_grasp(opening: &Series, command: Option<&Series>, p: &DetectorPar
     let held = held[held.len() / 2];
     let release = (settle_end..n).find(|&k| (g[k] - held).abs() > margin).map(|k| {
         let kind = if g[k] > held { ReleaseKind::Opened } else { ReleaseKind::Lost };
-        // Back to where the fingers started to move away from the held opening.
-        let onset = (stable..k).rev().find(|&j| (g[j] - held).abs() <= margin / 4.0).map_or(k, |j| j + 1);
+        // Back to where the fingers started to move away: as long as they kept moving the
+        // same way (the held opening may have drifted while squeezing, so its value is no
+        // mark of the start).
+        // On the raw samples: smoothing would spread the start back by half its window.
+        let raw = &opening.values;
+        let away = |j: usize| if kind == ReleaseKind::Opened { raw[j] > raw[j - 1] } else { raw[j] < raw[j - 1] };
+        let onset = (stable + 1..=k).rev().take_while(|&j| away(j)).last().map_or(k, |j| j - 1);
         (onset, kind)
     });
     Some(GripperGrasp { contact: start, stable, release, held_share: (held - lo) / range })
