@@ -329,3 +329,66 @@ async fn a_bimanual_aloha_file_gets_events_per_arm() {
         assert!(lanes.contains(&Some("left")) && lanes.contains(&Some("right")), "{backend}: a lane per arm");
     }
 }
+
+#[tokio::test]
+async fn detector_parameters_live_in_the_protocol_and_bad_ones_name_their_field() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", cairn::domain::Role::Lead).await;
+        let ins = app
+            .state
+            .store
+            .create_project("Ins", cairn::domain::TaskType::Insertion, Some(lee.id), 0)
+            .await
+            .expect("p");
+        let pick = app
+            .state
+            .store
+            .create_project("Pick", cairn::domain::TaskType::PickPlace, Some(lee.id), 0)
+            .await
+            .expect("p");
+        let lead = app.login("lee").await;
+        let v1 = app.get(&format!("/api/v1/projects/{}/protocol", ins.id), &lead).await.json();
+        let d = &v1["protocol"]["detectors"];
+        assert_eq!(
+            (d["force_onset_n"].as_f64(), d["force_stable_samples"].as_i64()),
+            (Some(0.5), Some(20)),
+            "{backend}: insertion"
+        );
+        assert_eq!(d["suggestions_for_annotators"], false, "{backend}: blind by default");
+        let url = format!("/api/v1/projects/{}/protocol", pick.id);
+        let v1 = app.get(&url, &lead).await.json();
+        assert_eq!(v1["protocol"]["detectors"]["force_onset_n"].as_f64(), Some(2.0), "{backend}");
+        for (field, value) in [
+            ("savgol_window", serde_json::json!(8)),
+            ("force_release_n", serde_json::json!(-1.0)),
+            ("force_stable_samples", serde_json::json!(0)),
+        ] {
+            let mut bad = v1["protocol"].clone();
+            bad["detectors"][field] = value;
+            let r = app.call(axum::http::Method::PUT, &url, &lead, Some(bad)).await;
+            assert_eq!(
+                (r.status.as_u16(), r.json()["error"]["field"].as_str()),
+                (422, Some(format!("detectors.{field}").as_str())),
+                "{backend}"
+            );
+        }
+        let mut unknown = v1["protocol"].clone();
+        unknown["detectors"]["threshold"] = serde_json::json!(1);
+        assert_eq!(
+            app.call(axum::http::Method::PUT, &url, &lead, Some(unknown)).await.status.as_u16() / 100,
+            4,
+            "{backend}"
+        );
+        // A protocol saved without the field (as before detectors existed) reads as the task type's defaults.
+        let mut old = v1["protocol"].clone();
+        old.as_object_mut().expect("object").remove("detectors");
+        let r = app.call(axum::http::Method::PUT, &url, &lead, Some(old)).await;
+        assert_eq!(r.status.as_u16(), 201, "{backend}: {}", r.text());
+        let project = app.state.store.project(pick.id).await.expect("project");
+        let setup = cairn::workflow::detect::setup(&app.state, &project).await.expect("setup");
+        assert_eq!(setup.params, cairn::domain::detect::DetectorParams::default(), "{backend}");
+        assert_eq!(setup.models[0].fitted_from, "defaults", "{backend}");
+    }
+}
