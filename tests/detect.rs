@@ -392,3 +392,33 @@ async fn detector_parameters_live_in_the_protocol_and_bad_ones_name_their_field(
         assert_eq!(setup.models[0].fitted_from, "defaults", "{backend}");
     }
 }
+
+#[tokio::test]
+async fn every_format_fixture_gets_a_result_without_failing() {
+    let app = TestApp::new(common::sqlite()).await;
+    let files = [
+        "native.hdf5",
+        "aloha_raw.hdf5",
+        "aloha_jpeg.hdf5",
+        "flat.hdf5",
+        "flat_ns.hdf5",
+        "robomimic.hdf5",
+        "faults.hdf5",
+    ];
+    let (p, ids) = common::flows::project_with(&app, &files).await;
+    for (f, id) in files.iter().zip(&ids) {
+        let d = cairn::workflow::detect::detect_episode(&app.state, *id).await.unwrap_or_else(|e| panic!("{f}: {e}"));
+        let frames = app.state.episode(*id).await.expect("episode").episode.frame_count;
+        // The phases tile the reference timeline, in the protocol's order.
+        let segs: Vec<_> = d.segments.iter().map(|s| &s.0).collect();
+        assert_eq!(segs.first().map(|s| s.start_frame), Some(0), "{f}");
+        assert_eq!(segs.last().map(|s| s.end_frame), Some(frames), "{f}");
+        assert!(segs.windows(2).all(|w| w[0].end_frame == w[1].start_frame), "{f}: {segs:?}");
+        assert!(d.events.iter().all(|e| (0..frames).contains(&e.0.frame)), "{f}");
+        assert!((0.0..=1.0).contains(&d.success.confidence), "{f}");
+    }
+    assert_eq!(
+        app.state.store.detect_progress(p, cairn::domain::detect::DETECT_VERSION).await.expect("progress").done,
+        files.len() as i64
+    );
+}
