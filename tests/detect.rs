@@ -422,3 +422,44 @@ async fn every_format_fixture_gets_a_result_without_failing() {
         files.len() as i64
     );
 }
+
+/// The phase model fitted from labels, evaluated out of sample: for each simulated episode,
+/// fit on the other eight episodes' physics segments, decode the ninth.
+#[tokio::test]
+async fn phases_fitted_from_labels_hold_out_of_sample() {
+    use cairn::domain::detect::hmm::{PhaseModel, runs};
+    let app = TestApp::new(common::sqlite()).await;
+    let (p, eps) = detected(&app).await;
+    let ids: Vec<i64> =
+        app.state.store.list_episodes(p, None, 100, 0).await.expect("list").episodes.iter().map(|e| e.id).collect();
+    let phases: Vec<String> = ["reach", "grasp", "transport", "place"].iter().map(|s| (*s).to_owned()).collect();
+    let mut data = Vec::new();
+    for (id, (t, _)) in ids.iter().zip(&eps) {
+        let d = cairn::workflow::detect::detect_episode(&app.state, *id).await.expect("detect");
+        let frames = d.features[0].1.clone();
+        let mut states = vec![0usize; frames.len()];
+        for s in t["segments"].as_array().expect("segments") {
+            let k = phases.iter().position(|p| s["phase"] == p.as_str()).expect("phase");
+            let a = s["start_frame"].as_u64().expect("start") as usize;
+            for x in states.iter_mut().skip(a) {
+                *x = k;
+            }
+        }
+        data.push((frames, states, t.clone()));
+    }
+    let (mut bounds, mut ok) = (0, 0);
+    for held in 0..data.len() {
+        let train: Vec<_> =
+            data.iter().enumerate().filter(|(i, _)| *i != held).map(|(_, d)| (d.0.clone(), d.1.clone())).collect();
+        let model = PhaseModel::estimate(&PhaseModel::defaults(&phases), &train, "labels");
+        let lane = runs(&model.viterbi(&data[held].0));
+        for s in data[held].2["segments"].as_array().expect("segments").iter().skip(1) {
+            bounds += 1;
+            let want = s["start_frame"].as_i64().expect("start");
+            let got = lane.iter().find(|r| s["phase"] == phases[r.0].as_str()).map(|r| r.1);
+            ok += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+        }
+    }
+    println!("leave-one-out: {ok}/{bounds} boundaries within ±3 frames");
+    assert!(ok as f64 / bounds as f64 >= 0.90, "{ok}/{bounds}");
+}
