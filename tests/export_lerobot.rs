@@ -113,7 +113,8 @@ async fn episodes(app: &TestApp, file: &str, count: usize, bimanual: bool) -> Ve
                 statistic: "cohen_kappa".into(),
                 value: Some(0.91),
                 status: "ship".into(),
-            }],
+            }]
+            .into(),
         });
     }
     out
@@ -400,7 +401,7 @@ async fn speed_on_a_demo_episode() {
         label: label(0, false),
         weight: 1.0,
         batch: "b".into(),
-        agreement: vec![],
+        agreement: Vec::new().into(),
     };
     eprintln!("ingest: {frames} frames in {ingest:?}, {:.0} frames/s", frames as f64 / ingest.as_secs_f64());
     for (mode, images) in [("video", Images::Video), ("inline", Images::Inline)] {

@@ -5,9 +5,11 @@
 //! memberships), so another instance's revocation takes effect here within that second.
 
 mod access;
+mod agreement_cache;
 mod episodes;
 
 pub use access::{Access, SessionEntry, TTL as ACCESS_TTL, TokenEntry, claim_write};
+pub use agreement_cache::{AgreementCache, Fingerprint};
 pub use episodes::Episodes;
 
 use crate::clock::Clock;
@@ -53,6 +55,8 @@ pub struct Shared {
     pub deliveries: Arc<Deliveries>,
     /// Sessions, tokens and memberships as read within the last second (see [`Access`]).
     pub access: Arc<Access>,
+    /// Each batch's agreement as last measured, with the fingerprint it was measured on.
+    pub agreement: AgreementCache,
 }
 
 impl AppState {
@@ -71,6 +75,7 @@ impl AppState {
             ingestor,
             deliveries: Arc::new(Deliveries::default()),
             access: Arc::new(Access::default()),
+            agreement: AgreementCache::default(),
         })))
     }
 

@@ -185,7 +185,8 @@ pub async fn episode_of(app: &TestApp, id: i64, index: usize, bimanual: bool) ->
             statistic: "cohen_kappa".into(),
             value: Some(0.85),
             status: "ship".into(),
-        }],
+        }]
+        .into(),
     }
 }
 

@@ -100,19 +100,24 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
             store.seed_annotated_batch(project.id, &format!("b{k:03}"), 1000, 300, &[a.id, b.id], record).await?;
         }
         let seeded = t.elapsed().as_secs_f64();
-        let idle = rss_kib();
-        let sampler = Sampler::start();
-        let out = work.join(format!("jsonl-{annotations}"));
-        let (secs, episodes, bytes) = export(state, &project, "jsonl", &out).await?;
-        let peak = sampler.peak();
-        println!(
-            "jsonl  {annotations:>7} annotations ({episodes} episodes, {:.1} MB)  {secs:>6.3} s  \
-             RSS idle {:.1} MiB, peak {:.1} MiB (+{:.1} MiB)   [seeded in {seeded:.1} s]",
-            bytes as f64 / 1e6,
-            idle as f64 / 1024.0,
-            peak as f64 / 1024.0,
-            peak.saturating_sub(idle) as f64 / 1024.0
-        );
+        // First with every batch measured (the seed bypasses the submits, whose re-measure
+        // would have left each batch's agreement remembered), then as a project that took
+        // its annotations through submits exports: agreement remembered, nothing changed.
+        for (run, what) in [(1, "every batch's agreement measured"), (2, "agreement remembered")] {
+            let idle = rss_kib();
+            let sampler = Sampler::start();
+            let out = work.join(format!("jsonl-{annotations}-{run}"));
+            let (secs, episodes, bytes) = export(state, &project, "jsonl", &out).await?;
+            let peak = sampler.peak();
+            println!(
+                "jsonl  {annotations:>7} annotations ({episodes} episodes, {:.1} MB), {what}:  {secs:>6.3} s  \
+                 RSS idle {:.1} MiB, peak {:.1} MiB (+{:.1} MiB)   [seeded in {seeded:.1} s]",
+                bytes as f64 / 1e6,
+                idle as f64 / 1024.0,
+                peak as f64 / 1024.0,
+                peak.saturating_sub(idle) as f64 / 1024.0
+            );
+        }
     }
 
     if !lerobot {

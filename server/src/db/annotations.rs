@@ -19,6 +19,8 @@ pub struct BatchAnnotation {
     pub user_id: i64,
     /// The assignment's overlap slot.
     pub slot: i64,
+    /// The annotation's id (part of its batch's [`crate::state::Fingerprint`]).
+    pub annotation_id: i64,
     /// The record.
     pub record: Json<Record>,
     /// The protocol version it was made under.
@@ -27,12 +29,42 @@ pub struct BatchAnnotation {
     pub created_ms: i64,
 }
 
-/// An aggregated annotation: episode, frame count, annotator, slot, protocol version, time,
-/// record (the order of `batch_annotations`' element).
-type AnnotationElement = (i64, i64, i64, i64, Option<i64>, i64, Record);
+/// The modulus of the creation times in a [`Fingerprint`] (the query spells it out).
+pub const CREATED_MODULUS: i64 = 1_000_000_007;
+
+/// What identifies a batch's set of annotations: how many, and the sum and largest of their
+/// ids and of their creation times.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Fingerprint {
+    /// Annotations.
+    pub count: i64,
+    /// Sum of their ids.
+    pub id_sum: i64,
+    /// Largest id.
+    pub id_max: i64,
+    /// Sum of their creation times (unix ms) modulo [`CREATED_MODULUS`], so that the
+    /// database's sum cannot overflow.
+    pub created_sum: i64,
+}
+
+impl Fingerprint {
+    /// The fingerprint of a batch's rows, as the database computes it for the same rows.
+    pub fn of(rows: &[BatchAnnotation]) -> Fingerprint {
+        rows.iter().fold(Fingerprint::default(), |f, r| Fingerprint {
+            count: f.count + 1,
+            id_sum: f.id_sum.wrapping_add(r.annotation_id),
+            id_max: f.id_max.max(r.annotation_id),
+            created_sum: f.created_sum.wrapping_add(r.created_ms % CREATED_MODULUS),
+        })
+    }
+}
+
+/// An aggregated annotation: episode, frame count, annotator, slot, annotation id, protocol
+/// version, time, record (the order of `batch_annotations`' element).
+type AnnotationElement = (i64, i64, i64, i64, i64, Option<i64>, i64, Record);
 
 const ANNOTATIONS: &str = "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, \
-     n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
+     n.id as annotation_id, n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
      join episodes e on e.id = n.episode_id join batches b on b.id = e.batch_id";
 
 impl Store {
@@ -56,6 +88,7 @@ impl Store {
             "e.frame_count",
             "a.user_id",
             "a.slot",
+            "n.id",
             &aggregated::nullable("n.protocol_version"),
             "n.created_ms",
             "n.record",
@@ -65,21 +98,56 @@ impl Store {
         let rows: Vec<AnnotationElement> = self.aggregated(&element, from, batch_id, "annotations of batch").await?;
         let mut out: Vec<BatchAnnotation> = rows
             .into_iter()
-            .map(|(episode_id, frame_count, user_id, slot, protocol_version, created_ms, record)| BatchAnnotation {
-                batch_id,
-                batch: batch.clone(),
-                episode_id,
-                frame_count,
-                user_id,
-                slot,
-                record: Json(record),
-                protocol_version,
-                created_ms,
+            .map(|(episode_id, frame_count, user_id, slot, annotation_id, protocol_version, created_ms, record)| {
+                BatchAnnotation {
+                    batch_id,
+                    batch: batch.clone(),
+                    episode_id,
+                    frame_count,
+                    user_id,
+                    slot,
+                    annotation_id,
+                    record: Json(record),
+                    protocol_version,
+                    created_ms,
+                }
             })
             .collect();
         out.sort_unstable_by_key(|a| (a.episode_id, a.slot));
         Ok(out)
     }
+
+    /// The fingerprint of each batch's annotations (batches with none are absent), computed
+    /// by the database over the rows [`Store::batch_annotations`] reads: what decides whether a
+    /// remembered measurement still holds (`state/agreement_cache.rs`).
+    pub async fn batch_fingerprints(&self, project_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
+        let sql = "select e.batch_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
+                   coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
+                   from annotations n join assignments a on a.id = n.assignment_id \
+                   join episodes e on e.id = n.episode_id where e.project_id = $1 group by e.batch_id";
+        let rows: Vec<FingerprintRow> =
+            with_pool!(self, |pool| sqlx::query_as(sql).bind(project_id).fetch_all(pool).await?);
+        Ok(rows
+            .into_iter()
+            .map(|r| {
+                (
+                    r.batch_id,
+                    Fingerprint { count: r.count, id_sum: r.id_sum, id_max: r.id_max, created_sum: r.created_sum },
+                )
+            })
+            .collect())
+    }
+}
+
+/// A batch's fingerprint as the database returns it (PostgreSQL's `sum` of `bigint` is
+/// `numeric`, hence the casts in the query).
+#[derive(sqlx::FromRow)]
+struct FingerprintRow {
+    batch_id: i64,
+    count: i64,
+    id_sum: i64,
+    id_max: i64,
+    created_sum: i64,
 }
 
 /// A project's queue sizes.

@@ -33,7 +33,7 @@ mod sessions;
 mod skips;
 
 pub use accounts::{Credentials, TokenOwner};
-pub use annotations::{BatchAnnotation, QueueSizes, SubmissionRow};
+pub use annotations::{BatchAnnotation, Fingerprint, QueueSizes, SubmissionRow};
 pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted};
 pub use audit::{Actor, AuditEntry};
 pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowsePrelabel};

@@ -11,6 +11,11 @@ use utoipa::ToSchema;
 /// The share of distinct instructions under which a batch is flagged (`halt`): 20%.
 pub const UNIQUENESS_FLOOR: f64 = 0.2;
 
+/// The version of the statistics below: measurements remembered under another version are
+/// not reused ([`crate::state::AgreementCache`]). Bump it with any change to what [`batch`]
+/// computes.
+pub const AGREEMENT_VERSION: u32 = 1;
+
 /// Thresholds (`shared/domain.md`): ship above `ship`, reconcile from `reconcile`, else halt.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, ToSchema)]
 pub struct Thresholds {

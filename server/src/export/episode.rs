@@ -67,7 +67,7 @@ pub struct ExportEpisode {
     /// The batch's name.
     pub batch: String,
     /// The batch's agreement per annotation type.
-    pub agreement: Vec<TypeAgreementSummary>,
+    pub agreement: Arc<[TypeAgreementSummary]>,
 }
 
 /// What is common to every episode of one export.

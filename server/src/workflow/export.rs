@@ -1,21 +1,20 @@
-//! Export planning: the options checked, each batch's readiness, and each episode's final
-//! label and training weight (`docs/export.md`). The rules are pure ([`final_label`],
-//! [`readiness`], [`crate::domain::weights`]); this layer reads what they need, one batch at a
-//! time, so memory follows the largest batch and not the project.
+//! Export planning: the options checked and each batch's readiness (`docs/export.md`); each
+//! episode's final label is decided in [`super::export_labels`]. The rules are pure
+//! ([`readiness`], [`crate::domain::final_label`], [`crate::domain::weights`]); this layer
+//! reads what they need, one batch at a time, so memory follows the largest batch and not the
+//! project. A batch's agreement is measured again only when its annotations changed since it
+//! was last measured (`state/agreement_cache.rs`).
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::{BatchCounts, CurrentProtocol};
+use crate::db::{BatchCounts, CurrentProtocol, Fingerprint};
 use crate::domain::Project;
 use crate::domain::annotation::Record;
-use crate::domain::batch_agreement::{self, Thresholds};
-use crate::domain::final_label::{self, Exclusion, Route, Stored, Tolerances};
+use crate::domain::batch_agreement::{self, Thresholds, TypeAgreement};
 use crate::domain::protocol_spec::Protocol;
 use crate::domain::readiness::{self, BatchFacts, Readiness};
-use crate::domain::status::{ItemStatus, SpotCheckOutcome};
-use crate::domain::tier1;
 use crate::error::Error;
-use crate::export::episode::{FinalLabel, TypeAgreementSummary};
+use crate::export::episode::TypeAgreementSummary;
 use crate::state::AppState;
 use crate::workflow::agreement::ProjectAgreement;
 use serde::{Deserialize, Serialize};
@@ -152,18 +151,20 @@ pub async fn readiness(
     let thresholds = Thresholds::from(protocol.thresholds);
     let counts: BTreeMap<i64, BatchCounts> =
         state.store.batch_counts(project.id).await?.into_iter().map(|c| (c.batch_id, c)).collect();
+    let fingerprints: BTreeMap<i64, Fingerprint> = match report {
+        Some(_) => BTreeMap::new(),
+        None => state.store.batch_fingerprints(project.id).await?.into_iter().collect(),
+    };
     let mut out = Vec::new();
     for b in state.store.batches(project.id).await? {
         let types = match report {
             Some(r) => r.batches.iter().find(|x| x.batch_id == b.id).map(|x| x.types.clone()).unwrap_or_default(),
             None => {
-                // The records move into their episode's group (one batch, so no batch key).
-                let mut episodes: BTreeMap<i64, (i64, Vec<Record>)> = BTreeMap::new();
-                for r in state.store.batch_annotations(b.id).await? {
-                    episodes.entry(r.episode_id).or_insert((r.frame_count, Vec::new())).1.push(r.record.into_inner());
+                let fingerprint = fingerprints.get(&b.id).copied().unwrap_or_default();
+                match state.agreement.get(b.id, fingerprint, &thresholds) {
+                    Some(types) => types.as_ref().clone(),
+                    None => measure(state, b.id, &thresholds).await?,
                 }
-                let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
-                batch_agreement::batch(&items, &thresholds)
             }
         };
         let c = counts.get(&b.id).copied().unwrap_or_default();
@@ -194,6 +195,22 @@ pub async fn readiness(
         });
     }
     Ok(out)
+}
+
+/// Measures one batch from one read of its annotations and remembers the result under the
+/// fingerprint of the rows read (`state/agreement_cache.rs`).
+async fn measure(state: &AppState, batch_id: i64, thresholds: &Thresholds) -> Result<Vec<TypeAgreement>, Error> {
+    let rows = state.store.batch_annotations(batch_id).await?;
+    let fingerprint = Fingerprint::of(&rows);
+    // The records move into their episode's group (one batch, so no batch key).
+    let mut episodes: BTreeMap<i64, (i64, Vec<Record>)> = BTreeMap::new();
+    for r in rows {
+        episodes.entry(r.episode_id).or_insert((r.frame_count, Vec::new())).1.push(r.record.into_inner());
+    }
+    let items: Vec<(i64, Vec<Record>)> = episodes.into_values().collect();
+    let types = batch_agreement::batch(&items, thresholds);
+    state.agreement.put(batch_id, fingerprint, thresholds, std::sync::Arc::new(types.clone()));
+    Ok(types)
 }
 
 /// Plans an export of `project` (the caller checked access). Unknown batches are a 422 naming
@@ -241,125 +258,4 @@ pub async fn plan_for(
 ) -> Result<Plan, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::Export).await?;
     plan(state, &project, req.check()?).await
-}
-
-/// One episode's outcome: its final label and weight, or why it is not exported.
-pub type Outcome = Result<(FinalLabel, f64), Exclusion>;
-
-/// Who made an annotation, under which protocol, in how much active time: what a final label
-/// records besides the record itself.
-struct Provenance {
-    username: String,
-    protocol_version: Option<i64>,
-    active_ms: i64,
-}
-
-/// Decides each of `episodes` (of one batch of the plan), in the order given.
-pub async fn batch_labels(
-    state: &AppState,
-    plan: &Plan,
-    batch_id: i64,
-    episodes: &[i64],
-) -> Result<Vec<(i64, Outcome)>, Error> {
-    let mut labels: BTreeMap<i64, Vec<crate::db::LabelRow>> = BTreeMap::new();
-    for l in state.store.batch_labels(batch_id).await? {
-        labels.entry(l.episode_id).or_default().push(l);
-    }
-    let items: BTreeMap<i64, crate::db::ItemRow> =
-        state.store.batch_items(batch_id).await?.into_iter().map(|i| (i.episode_id, i)).collect();
-    let routes: BTreeMap<i64, crate::db::RouteRow> =
-        state.store.batch_routes(batch_id).await?.into_iter().map(|r| (r.episode_id, r)).collect();
-    let excluded: BTreeMap<i64, String> = state.store.batch_exclusions(batch_id).await?.into_iter().collect();
-    let p = &plan.protocol;
-    let tol = Tolerances { boundary_frames: p.thresholds.boundary_frames, event_frames: p.thresholds.event_frames };
-    let mut out = Vec::new();
-    for &id in episodes {
-        // The records move into the rule; what the label needs besides stays with `rows`.
-        let (records, rows): (Vec<Record>, Vec<Provenance>) = labels
-            .remove(&id)
-            .unwrap_or_default()
-            .into_iter()
-            .map(|r| {
-                let from =
-                    Provenance { username: r.username, protocol_version: r.protocol_version, active_ms: r.active_ms };
-                (r.record.into_inner(), from)
-            })
-            .unzip();
-        let item = items.get(&id);
-        let reconciled = match item.and_then(|i| i.final_record.as_ref()) {
-            Some(r) if item.is_some_and(|i| i.status == ItemStatus::Resolved) => Some(r.0.clone()),
-            _ => None,
-        };
-        let route = routes.get(&id);
-        let stored = Stored {
-            reconciled,
-            open_item: item.is_some_and(|i| i.status == ItemStatus::Open),
-            route: match route {
-                Some(r) if r.route == tier1::Route::AutoAccepted => Route::AutoAccepted(prelabel_record(r)),
-                Some(r) if r.route == tier1::Route::SpotCheck => {
-                    Route::SpotCheck(r.outcome.map(|o| o == SpotCheckOutcome::Agreed))
-                }
-                _ => Route::Tier2,
-            },
-            annotations: records,
-            overlap: usize::try_from(p.overlap).unwrap_or(2),
-        };
-        let outcome = final_label::decide(&stored, tol).map(|d| {
-            let versions = d.from.iter().filter_map(|&i| rows[i].protocol_version).max();
-            let mut annotators: Vec<String> = d.from.iter().map(|&i| rows[i].username.clone()).collect();
-            if let Some(reviewer) = item.and_then(|i| i.resolver.clone()).filter(|_| stored.reconciled.is_some()) {
-                annotators.push(reviewer);
-            }
-            let weight = p.weights.weight(d.record.score);
-            let label = FinalLabel {
-                annotation_ms: d.from.iter().map(|&i| rows[i].active_ms).sum(),
-                protocol_version: route
-                    .filter(|_| d.from.is_empty())
-                    .map(|r| r.protocol_version)
-                    .or(versions)
-                    .unwrap_or(plan.protocol_version),
-                record: d.record,
-                tier: d.tier,
-                annotators,
-                instructions: d.instructions,
-            };
-            (label, weight)
-        });
-        let outcome = match outcome {
-            _ if excluded.contains_key(&id) => {
-                let reason = excluded.get(&id).map_or("", String::as_str);
-                match reason.strip_prefix("check: ") {
-                    Some(why) => Err(Exclusion { code: "check_excluded", detail: format!("an episode check: {why}") }),
-                    None => Err(Exclusion { code: "excluded", detail: format!("excluded by a lead: {reason}") }),
-                }
-            }
-            Ok((_, w)) if w < plan.options.min_weight => Err(Exclusion {
-                code: "below_min_weight",
-                detail: format!("weight {w} is below {}", plan.options.min_weight),
-            }),
-            other => other,
-        };
-        out.push((id, outcome));
-    }
-    Ok(out)
-}
-
-/// The record of a pre-label accepted automatically: its success call and confidence, the
-/// end of the success or failure band as partial credit (a binary classifier gives no
-/// partial credit), no failure cause or difficulty estimate, and its optional instruction,
-/// segments and events.
-fn prelabel_record(r: &crate::db::RouteRow) -> Record {
-    let extra = r.extra.clone().map(crate::db::Json::into_inner).unwrap_or_default();
-    Record {
-        success: r.success,
-        score: if r.success { 100 } else { 0 },
-        failure_cause: None,
-        borderline: false,
-        confidence: r.confidence,
-        difficulty: 0.0,
-        instruction: extra.instruction.unwrap_or_default(),
-        segments: extra.segments.unwrap_or_default(),
-        events: extra.events.unwrap_or_default(),
-        metadata: serde_json::Map::new(),
-    }
 }

@@ -60,6 +60,7 @@ mod tests {
             frame_count: 10,
             user_id: 1,
             slot: 0,
+            annotation_id: episode,
             record: Json(serde_json::from_value(record).expect("record")),
             protocol_version: Some(1),
             created_ms: 0,

@@ -9,6 +9,7 @@ use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::db::BatchAnnotation;
 use crate::db::BatchHold;
+use crate::db::Fingerprint;
 use crate::domain::batch_agreement::{self, Thresholds};
 use crate::domain::holds;
 use crate::domain::protocol_spec::Protocol;
@@ -39,7 +40,13 @@ pub async fn check_batch(
     let Some(episodes) = grouped.into_values().next() else { return Ok(None) };
     let items: Vec<_> = episodes.into_values().collect();
     let double = items.iter().filter(|(_, r)| r.len() >= 2).count();
-    let types = batch_agreement::batch(&items, &Thresholds::from(protocol.thresholds));
+    let thresholds = Thresholds::from(protocol.thresholds);
+    let types = batch_agreement::batch(&items, &thresholds);
+    if from == 0 {
+        // Measured over every annotation of the batch, as an export plan measures it: kept,
+        // so that the plan measures again only what changed after this.
+        state.agreement.put(batch_id, Fingerprint::of(rows), &thresholds, std::sync::Arc::new(types.clone()));
+    }
     let Some(reason) = holds::halt_reason(
         &types,
         &protocol.required,

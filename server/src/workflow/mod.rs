@@ -31,6 +31,7 @@ pub mod checks;
 pub mod dashboard;
 pub mod export;
 pub mod export_jobs;
+pub mod export_labels;
 pub mod failure_causes;
 pub mod history;
 pub mod holds;
