@@ -118,13 +118,14 @@ impl Store {
     }
 
     /// The fingerprint of each batch's annotations (batches with none are absent), computed
-    /// by the database over the rows [`Store::batch_annotations`] reads: what decides whether a
-    /// remembered measurement still holds (`state/agreement_cache.rs`).
+    /// by the database over the rows [`Store::batch_annotations`] reads (its join with the
+    /// assignments drops nothing: every annotation has one): what decides whether a remembered
+    /// measurement still holds (`state/agreement_cache.rs`).
     pub async fn batch_fingerprints(&self, project_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
         let sql = "select e.batch_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
                    coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
-                   from annotations n join assignments a on a.id = n.assignment_id \
-                   join episodes e on e.id = n.episode_id where e.project_id = $1 group by e.batch_id";
+                   from annotations n join episodes e on e.id = n.episode_id where e.project_id = $1 \
+                   group by e.batch_id";
         let rows: Vec<FingerprintRow> =
             with_pool!(self, |pool| sqlx::query_as(sql).bind(project_id).fetch_all(pool).await?);
         Ok(rows

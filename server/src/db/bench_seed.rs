@@ -42,6 +42,18 @@ impl Store {
                 .bind(now_ms)
                 .fetch_one(&mut *tx)
                 .await?;
+                // Media-less episodes have nothing to check: recorded as checked, so that the
+                // running server's check worker leaves them alone and the figures measure the
+                // export alone.
+                sqlx::query(
+                    "insert into episode_checks (episode_id, version, state, claimed_ms, finished_ms) \
+                     values ($1, $2, 'done', $3, $3)",
+                )
+                .bind(episode)
+                .bind(crate::domain::checks::CHECK_VERSION)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
                 let r = record(i);
                 for (slot, user) in users.iter().enumerate() {
                     let assignment: i64 = sqlx::query_scalar(
