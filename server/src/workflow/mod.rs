@@ -34,6 +34,7 @@ pub mod detect_fit;
 mod detect_signals;
 pub mod export;
 pub mod export_jobs;
+pub mod export_labels;
 pub mod failure_causes;
 pub mod history;
 pub mod holds;
