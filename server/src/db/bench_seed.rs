@@ -42,8 +42,8 @@ impl Store {
                 .bind(now_ms)
                 .fetch_one(&mut *tx)
                 .await?;
-                // Media-less episodes have nothing to check: recorded as checked, so that the
-                // running server's check worker leaves them alone and the figures measure the
+                // Media-less episodes have nothing to check or detect: recorded as done, so that
+                // the running server's workers leave them alone and the figures measure the
                 // export alone.
                 sqlx::query(
                     "insert into episode_checks (episode_id, version, state, claimed_ms, finished_ms) \
@@ -51,6 +51,15 @@ impl Store {
                 )
                 .bind(episode)
                 .bind(crate::domain::checks::CHECK_VERSION)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+                sqlx::query(
+                    "insert into episode_detections (episode_id, version, state, claimed_ms, finished_ms) \
+                     values ($1, $2, 'done', $3, $3)",
+                )
+                .bind(episode)
+                .bind(crate::domain::detect::DETECT_VERSION)
                 .bind(now_ms)
                 .execute(&mut *tx)
                 .await?;

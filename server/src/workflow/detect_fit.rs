@@ -4,7 +4,8 @@
 //! pre-labels, which are the detectors' own output).
 
 use super::detect::{Setup, run, setup};
-use super::export::{ExportOptions, Plan, batch_labels, readiness};
+use super::export::{ExportOptions, Plan, readiness};
+use super::export_labels;
 use crate::domain::Project;
 use crate::domain::annotation::{Event, Record, Segment};
 use crate::domain::detect::evaluate::{Detected, Score, compare};
@@ -47,7 +48,8 @@ pub async fn human_labels(state: &AppState, project: &Project) -> Result<BTreeMa
     let mut out = BTreeMap::new();
     for b in &plan.batches {
         let ids = state.store.batch_episode_ids(b.id).await?;
-        for (id, outcome) in batch_labels(state, &plan, b.id, &ids).await? {
+        let read = export_labels::read(state, b.id).await?;
+        for (id, outcome) in export_labels::decide(&plan, read, &ids) {
             if let Ok((label, _)) = outcome
                 && label.tier != Tier::Tier1
             {
