@@ -83,6 +83,11 @@ pub fn parse(
     limits: &Limits,
     on_progress: impl FnMut(Progress),
 ) -> Result<Parsed, IngestError> {
+    if super::lerobot::layout::is_dataset(input) {
+        phase("reading the dataset's metadata (file-level)");
+        let src = Input::LeRobot { dir: input, part };
+        return run_source(&super::lerobot::LeRobot, &src, output, part, opts, on_progress);
+    }
     phase("opening the file (file-level)");
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
@@ -105,14 +110,27 @@ pub fn parse(
     phase("detecting the layout (file-level)");
     let src = Input::Hdf5 { path: input, file: &file, part };
     let source = sources().into_iter().find(|s| s.accepts(&src)).ok_or_else(|| unknown_layout(&file))?;
+    run_source(source, &src, output, part, opts, on_progress)
+}
+
+/// Lists the parts of `src` (without a `part`, for a source of several episodes) or reads
+/// the episode into a staging folder at `output`.
+fn run_source(
+    source: &dyn super::source::EpisodeSource,
+    src: &Input<'_>,
+    output: &Path,
+    part: Option<&str>,
+    opts: &ReadOptions,
+    on_progress: impl FnMut(Progress),
+) -> Result<Parsed, IngestError> {
     if part.is_none() {
         phase("listing the file's episodes (file-level)");
-        if let Some(parts) = source.parts(&src)? {
+        if let Some(parts) = source.parts(src)? {
             return Ok(Parsed::Parts(parts));
         }
     }
     let mut sink = Staging::new(output, on_progress);
-    let facts = source.read(&src, opts, &mut sink)?;
+    let facts = source.read(src, opts, &mut sink)?;
     phase("writing the alignments and the manifest (file-level)");
     sink.finish(facts).map(|m| Parsed::Episode(Box::new(m)))
 }
@@ -198,7 +216,8 @@ pub fn parse_in_child(
     mut on_progress: impl FnMut(Progress),
 ) -> Result<Parsed, IngestError> {
     let Job { input, part, output } = *job;
-    let bytes = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    // A dataset folder is as large as the files in it.
+    let bytes = super::identity::input_bytes(input);
     let wall = limits.wall_for(bytes);
     let mut for_child = limits.clone();
     for_child.parent_pid = i32::try_from(std::process::id()).ok();

@@ -16,10 +16,18 @@ use sha2::{Digest, Sha256};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-/// SHA-256 and size of a file.
+/// SHA-256 and size of a file; of a dataset folder (LeRobot), see [`hash_tree`].
 pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
-    let mut f = std::fs::File::open(path)?;
+    if std::fs::symlink_metadata(path)?.is_dir() {
+        return hash_tree(path);
+    }
     let mut h = Sha256::new();
+    let n = hash_into(path, &mut h)?;
+    Ok((hex::encode(h.finalize()), n))
+}
+
+fn hash_into(path: &Path, h: &mut Sha256) -> std::io::Result<u64> {
+    let mut f = std::fs::File::open(path)?;
     let mut buf = vec![0u8; 1 << 20];
     let mut n = 0u64;
     loop {
@@ -30,14 +38,65 @@ pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
         h.update(&buf[..k]);
         n += k as u64;
     }
-    Ok((hex::encode(h.finalize()), n))
+    Ok(n)
+}
+
+/// The regular files below `dir`, relative and sorted; names starting with `.` (a hub
+/// download's `.cache`) and symbolic links are left out.
+fn tree_files(dir: &Path) -> std::io::Result<Vec<(PathBuf, u64)>> {
+    let mut out = Vec::new();
+    let mut stack = vec![PathBuf::new()];
+    while let Some(rel) = stack.pop() {
+        for entry in std::fs::read_dir(dir.join(&rel))? {
+            let entry = entry?;
+            if entry.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
+            let (ft, p) = (entry.file_type()?, rel.join(entry.file_name()));
+            if ft.is_dir() {
+                stack.push(p);
+            } else if ft.is_file() {
+                out.push((p, entry.metadata()?.len()));
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// SHA-256 of a dataset folder: every regular file's relative path, size and content, in
+/// path order, length-prefixed (so no two trees share a preimage), and the total size.
+pub fn hash_tree(dir: &Path) -> std::io::Result<(String, u64)> {
+    let mut h = Sha256::new();
+    h.update(b"cairn.tree.v1\n");
+    let mut total = 0u64;
+    for (rel, size) in tree_files(dir)? {
+        let name = rel.to_string_lossy();
+        h.update(format!("{} {name} {size}\n", name.len()).as_bytes());
+        let n = hash_into(&dir.join(&rel), &mut h)?;
+        if n != size {
+            return Err(std::io::Error::other(format!("{name} changed while it was read")));
+        }
+        total += n;
+    }
+    Ok((hex::encode(h.finalize()), total))
+}
+
+/// Bytes of an input: a file's size, a dataset folder's files together (0 if unreadable).
+pub fn input_bytes(path: &Path) -> u64 {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => tree_files(path).map(|f| f.iter().map(|(_, n)| n).sum()).unwrap_or(0),
+        Ok(m) => m.len(),
+        Err(_) => 0,
+    }
 }
 
 /// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5` below a folder,
-/// sorted. Symbolic links are not followed.
+/// sorted. A folder holding `meta/info.json` is a LeRobot dataset: one input, not searched
+/// further. Symbolic links are not followed.
 pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
     let meta = std::fs::symlink_metadata(path)?;
-    if meta.is_file() {
+    if meta.is_file() || super::lerobot::layout::is_dataset(path) {
         return Ok(vec![path.to_path_buf()]);
     }
     let mut out = Vec::new();
@@ -46,7 +105,9 @@ pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
         for entry in std::fs::read_dir(&dir)?.flatten() {
             let p = entry.path();
             let Ok(ft) = entry.file_type() else { continue };
-            if ft.is_dir() {
+            if ft.is_dir() && super::lerobot::layout::is_dataset(&p) {
+                out.push(p);
+            } else if ft.is_dir() {
                 stack.push(p);
             } else if ft.is_file() && p.extension().is_some_and(|e| e == "hdf5" || e == "h5") {
                 out.push(p);

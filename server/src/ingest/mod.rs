@@ -10,7 +10,7 @@
 //!    to its parent's life, at most `ingest_max_parsers` at once. The child opens the
 //!    untrusted file, audits it ([`audit`]: no external links, external storage or unknown
 //!    filters, no absurd or hollow dimensions, a bounded walk), reads it through the matching
-//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`]) into a [`staging::Staging`]
+//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`], [`lerobot`]) into a [`staging::Staging`]
 //!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
 //!    returns a [`manifest`].
 //! 3. The parent checks the manifest against the files, moves the folder into place and
@@ -32,6 +32,7 @@ pub mod identity;
 pub mod imaging;
 pub mod import;
 pub mod leases;
+pub mod lerobot;
 pub mod limits;
 pub mod manifest;
 pub mod native;
@@ -92,8 +93,10 @@ pub(crate) fn refusal(source: &str, e: &IngestError) -> String {
     if names_dataset(&why) { format!("{source}: {why}") } else { format!("{source}: file-level: {why}") }
 }
 
-/// Whether a refusal names an HDF5 object (a word starting with `/`) or says `file-level`.
+/// Whether a refusal names an HDF5 object (a word starting with `/`), a file of a dataset
+/// folder (`dataset file meta/info.json: …`, [`lerobot`]) or says `file-level`.
 pub fn names_dataset(msg: &str) -> bool {
     msg.contains("file-level")
+        || msg.starts_with("dataset")
         || msg.split_whitespace().any(|w| w.trim_start_matches(['(', '"', '\'']).starts_with('/'))
 }

@@ -106,6 +106,13 @@ pub enum Input<'a> {
         /// The episode to read, for a file that holds several ([`EpisodeSource::parts`]).
         part: Option<&'a str>,
     },
+    /// A LeRobot dataset folder (it holds `meta/info.json`; [`super::lerobot`]).
+    LeRobot {
+        /// The dataset folder.
+        dir: &'a Path,
+        /// The episode to read (`episode_<N>`); `None` lists them.
+        part: Option<&'a str>,
+    },
 }
 
 /// One episode file format.
@@ -117,6 +124,10 @@ pub trait EpisodeSource: Sync {
     /// What [`EpisodeSource::accepts`] looks for, for the message of a file no source accepts
     /// (`an /observations group`).
     fn looks_for(&self) -> &'static str;
+    /// Whether this source reads HDF5 files (named under "HDF5 (…)" in the list of formats).
+    fn hdf5(&self) -> bool {
+        true
+    }
     /// Whether this source reads `input` (cheap: a root attribute, a dataset's presence).
     fn accepts(&self, input: &Input<'_>) -> bool;
     /// The episodes of a file that holds several (robomimic's `demo_<N>` groups), each checked
@@ -142,13 +153,15 @@ pub trait EpisodeSource: Sync {
 /// The formats Cairn reads, for people: `HDF5 (ALOHA, native cairn.episode.v1, …)`. Built
 /// from [`sources`], so a new source is named in every refusal without another edit.
 pub fn readable_formats() -> String {
-    let hdf5: Vec<&str> = sources().iter().map(|s| s.label()).collect();
-    format!("HDF5 ({})", hdf5.join(", "))
+    let hdf5: Vec<&str> = sources().iter().filter(|s| s.hdf5()).map(|s| s.label()).collect();
+    let others = sources().iter().filter(|s| !s.hdf5()).map(|s| format!(", {}", s.label())).collect::<String>();
+    format!("HDF5 ({}){others}", hdf5.join(", "))
 }
 
 /// What each HDF5 layout is recognised by: `ALOHA: an /observations group; …`.
 pub fn hdf5_signatures() -> String {
-    sources().iter().map(|s| format!("{}: {}", s.label(), s.looks_for())).collect::<Vec<_>>().join("; ")
+    let hdf5 = sources().into_iter().filter(|s| s.hdf5());
+    hdf5.map(|s| format!("{}: {}", s.label(), s.looks_for())).collect::<Vec<_>>().join("; ")
 }
 
 /// The source whose [`EpisodeSource::format`] is `format` (the parser's manifest names it).
@@ -157,6 +170,12 @@ pub fn by_format(format: &str) -> Option<&'static dyn EpisodeSource> {
 }
 
 /// Every known source, most specific first.
-pub fn sources() -> [&'static dyn EpisodeSource; 4] {
-    [&super::native::Native, &super::aloha::Aloha, &super::robomimic::Robomimic, &super::flat::Flat]
+pub fn sources() -> [&'static dyn EpisodeSource; 5] {
+    [
+        &super::native::Native,
+        &super::aloha::Aloha,
+        &super::robomimic::Robomimic,
+        &super::flat::Flat,
+        &super::lerobot::LeRobot,
+    ]
 }
