@@ -461,3 +461,49 @@ async fn cairn_lerobot_exports_ingest_back_to_the_same_frames_and_streams() {
         }
     }
 }
+
+/// Import from a server folder: a dataset folder below it is one input (copied through
+/// descriptors into the spool, hashed like the original), a link inside it is refused.
+#[tokio::test]
+async fn import_from_a_server_folder_takes_dataset_folders() {
+    for db in common::backends().await {
+        let root = tempfile::tempdir().expect("tmp");
+        std::fs::create_dir(root.path().join("day")).expect("mkdir");
+        let status = std::process::Command::new("cp")
+            .arg("-r")
+            .arg(fixtures().join("lerobot_v21"))
+            .arg(root.path().join("day/koch"))
+            .status()
+            .expect("cp");
+        assert!(status.success());
+        std::fs::copy(fixtures().join("flat.hdf5"), root.path().join("day/flat.hdf5")).expect("copy");
+        let (app, auth, p) = common::flows::lead_app(db, |c| c.import_roots = vec![root.path().to_path_buf()]).await;
+        let url = format!("/api/v1/projects/{p}/import");
+        let r = app.post(&url, &auth, serde_json::json!({"path": root.path().join("day").display().to_string()})).await;
+        assert_eq!(r.status, 200, "{}", r.text());
+        let report = r.json();
+        assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(3), Some(0)), "{report}");
+        let sources: Vec<&str> =
+            report["results"].as_array().expect("r").iter().filter_map(|o| o["source"].as_str()).collect();
+        assert_eq!(sources, ["flat.hdf5", "koch#episode_0", "koch#episode_1"]);
+        // The copy is identified as the fixture itself is.
+        let (hash, _) = cairn::ingest::identity::hash_tree(&fixtures().join("lerobot_v21")).expect("hash");
+        let id = app.state.store.episode_by_hash(p, &format!("{hash}#episode_1")).await.expect("lookup");
+        assert!(id.is_some(), "content identity of the dataset is its files'");
+        assert_eq!(std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").count(), 0, "no copies left");
+        // A symbolic link inside a dataset is refused, not followed.
+        let outside = tempfile::tempdir().expect("tmp");
+        std::fs::write(outside.path().join("secret.jsonl"), "{}").expect("write");
+        std::fs::remove_file(root.path().join("day/koch/meta/tasks.jsonl")).expect("rm");
+        std::os::unix::fs::symlink(outside.path().join("secret.jsonl"), root.path().join("day/koch/meta/tasks.jsonl"))
+            .expect("symlink");
+        let r = app
+            .post(&url, &auth, serde_json::json!({"path": root.path().join("day/koch").display().to_string()}))
+            .await;
+        let report = r.json();
+        assert_eq!(report["failed"].as_u64(), Some(1), "{report}");
+        let error = report["results"][0]["error"].as_str().unwrap_or_default();
+        assert!(error.contains("meta/tasks.jsonl is a symbolic link"), "{error}");
+        assert_eq!(std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").count(), 0, "no copies left");
+    }
+}

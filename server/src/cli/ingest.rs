@@ -27,7 +27,8 @@ pub struct IngestArgs {
     /// ALOHA JPEGs are true RGB (not written by OpenCV from RGB arrays): no red/blue swap.
     #[arg(long)]
     pub aloha_rgb: bool,
-    /// Files or folders (searched recursively for *.hdf5 and *.h5).
+    /// Files or folders (searched recursively for *.hdf5 and *.h5; a folder holding
+    /// meta/info.json is a LeRobot dataset, one input).
     #[arg(required = true)]
     pub paths: Vec<PathBuf>,
 }
@@ -53,9 +54,9 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
         files.extend(collect_files(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?);
     }
     if files.is_empty() {
-        bail!("no .hdf5 or .h5 files under the given paths");
+        bail!("no .hdf5 or .h5 files or LeRobot datasets under the given paths");
     }
-    let sizes: Vec<u64> = files.iter().map(|f| std::fs::metadata(f).map(|m| m.len()).unwrap_or(0)).collect();
+    let sizes: Vec<u64> = files.iter().map(|f| crate::ingest::identity::input_bytes(f)).collect();
     let total: u64 = sizes.iter().sum();
     let bar = ProgressBar::new(total.max(1));
     bar.set_style(

@@ -64,8 +64,13 @@ pub async fn ingest_all(
         let source = target.source_name(&rel);
         let (t, spool_dir) = (target.clone(), ingestor.spool_dir.clone());
         let copied = tokio::task::spawn_blocking(move || {
+            if t.is_dataset(&rel) {
+                return t.copy_dataset(&rel, allow_hard_links, &spool_dir).map(Spooled::Dir);
+            }
             let file = t.open(&rel, allow_hard_links)?;
-            SpoolFile::copy_from(&spool_dir, file).map_err(|e| format!("cannot be copied for ingest: {e}"))
+            SpoolFile::copy_from(&spool_dir, file)
+                .map(Spooled::File)
+                .map_err(|e| format!("cannot be copied for ingest: {e}"))
         })
         .await
         .map_err(|e| ImportError::Store(StoreError::Other(e.into())))?;
@@ -76,11 +81,21 @@ pub async fn ingest_all(
                 continue;
             }
         };
-        let req = Request { path: spool.path().to_path_buf(), source_name: source, ..template.clone() };
+        let path = match &spool {
+            Spooled::File(f) => f.path().to_path_buf(),
+            Spooled::Dir(d) => d.path().to_path_buf(),
+        };
+        let req = Request { path, source_name: source, ..template.clone() };
         results.extend(ingestor.ingest_file(req, |_| {}).await?);
         drop(spool);
     }
     Ok(results)
+}
+
+/// A spooled copy: an episode file, or a dataset folder.
+enum Spooled {
+    File(SpoolFile),
+    Dir(super::spool::SpoolDir),
 }
 
 /// A file or folder inside an import root, with the root held open.
@@ -148,7 +163,7 @@ pub fn resolve_import(roots: &[PathBuf], path: &str) -> Result<ImportTarget, Imp
 
 /// Opens `rel` below `dir` without following any symbolic link and without leaving `dir`.
 /// `flags` get `O_NOFOLLOW | O_CLOEXEC` added.
-fn open_beneath(dir: BorrowedFd<'_>, rel: &Path, flags: OFlags) -> Result<OwnedFd, Errno> {
+pub(super) fn open_beneath(dir: BorrowedFd<'_>, rel: &Path, flags: OFlags) -> Result<OwnedFd, Errno> {
     let target = if rel.as_os_str().is_empty() { Path::new(".") } else { rel };
     let flags = flags | OFlags::NOFOLLOW | OFlags::CLOEXEC;
     let resolve = ResolveFlags::BENEATH | ResolveFlags::NO_SYMLINKS | ResolveFlags::NO_MAGICLINKS;
@@ -206,6 +221,9 @@ impl ImportTarget {
             return Ok(vec![self.rel.clone()]);
         }
         let start = open_beneath(self.root.as_fd(), &self.rel, OFlags::RDONLY | OFlags::DIRECTORY)?;
+        if super::import_dataset::is_dataset(start.as_fd()) {
+            return Ok(vec![self.rel.clone()]);
+        }
         let mut out = Vec::new();
         let mut stack = vec![(start, self.rel.clone())];
         while let Some((fd, rel)) = stack.pop() {
@@ -226,7 +244,12 @@ impl ImportTarget {
                     FileType::Directory => {
                         // A folder swapped for a link since it was listed fails here (ELOOP).
                         if let Ok(sub) = open_beneath(fd.as_fd(), Path::new(name), OFlags::RDONLY | OFlags::DIRECTORY) {
-                            stack.push((sub, rel.join(name)));
+                            // A LeRobot dataset is one input, not searched further.
+                            if super::import_dataset::is_dataset(sub.as_fd()) {
+                                out.push(rel.join(name));
+                            } else {
+                                stack.push((sub, rel.join(name)));
+                            }
                         }
                     }
                     FileType::RegularFile if is_episode_name(name) => out.push(rel.join(name)),
@@ -261,10 +284,29 @@ impl ImportTarget {
         Ok(file)
     }
 
+    /// Whether `rel` (from [`ImportTarget::files`]) is a LeRobot dataset folder.
+    pub fn is_dataset(&self, rel: &Path) -> bool {
+        open_beneath(self.root.as_fd(), rel, OFlags::RDONLY | OFlags::DIRECTORY)
+            .is_ok_and(|fd| super::import_dataset::is_dataset(fd.as_fd()))
+    }
+
+    /// Copies the dataset folder `rel` into a fresh spooled folder under `spool_dir`.
+    fn copy_dataset(
+        &self,
+        rel: &Path,
+        allow_hard_links: bool,
+        spool_dir: &Path,
+    ) -> Result<super::spool::SpoolDir, String> {
+        let spool =
+            super::spool::SpoolDir::create(spool_dir).map_err(|e| format!("cannot be copied for ingest: {e}"))?;
+        super::import_dataset::copy_dataset(self.root.as_fd(), rel, allow_hard_links, spool.path())?;
+        Ok(spool)
+    }
+
     /// The name an imported file is recorded under: its path below the requested folder, or
-    /// the full path when a single file was requested.
+    /// the full path when a single file (or dataset folder) was requested.
     pub fn source_name(&self, rel: &Path) -> String {
-        if self.is_file {
+        if self.is_file || rel == self.rel {
             return self.root_path.join(rel).display().to_string();
         }
         rel.strip_prefix(&self.rel).unwrap_or(rel).display().to_string()

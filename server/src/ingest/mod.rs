@@ -31,6 +31,7 @@ pub mod h5;
 pub mod identity;
 pub mod imaging;
 pub mod import;
+pub mod import_dataset;
 pub mod leases;
 pub mod lerobot;
 pub mod limits;

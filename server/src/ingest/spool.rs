@@ -71,6 +71,36 @@ impl Drop for SpoolFile {
     }
 }
 
+/// A spooled folder (a LeRobot dataset copied out of an import root): `<name>.upload.d`
+/// beside its locked marker file `<name>.upload`. The sweep removes the folder with an
+/// abandoned marker; dropping removes both.
+#[derive(Debug)]
+pub struct SpoolDir {
+    dir: PathBuf,
+    _marker: SpoolFile,
+}
+
+impl SpoolDir {
+    /// Creates a fresh, empty folder in `dir`, held by a locked marker.
+    pub fn create(dir: &Path) -> io::Result<SpoolDir> {
+        let marker = SpoolFile::create(dir)?;
+        let folder = marker.path().with_extension(format!("{SUFFIX}.d"));
+        std::fs::create_dir(&folder)?;
+        Ok(SpoolDir { dir: folder, _marker: marker })
+    }
+
+    /// Where the folder is.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+}
+
+impl Drop for SpoolDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
 /// Removes spooled files in `dir` that no process holds: those on which an exclusive,
 /// non-blocking lock succeeds. Returns how many were removed; a missing `dir` is empty.
 pub fn sweep(dir: &Path) -> io::Result<usize> {
@@ -89,6 +119,8 @@ pub fn sweep(dir: &Path) -> io::Result<usize> {
         match rustix::fs::flock(&file, FlockOperation::NonBlockingLockExclusive) {
             Ok(()) => {
                 std::fs::remove_file(&path)?;
+                // The folder a spooled dataset was copied into, if this marker held one.
+                let _ = std::fs::remove_dir_all(path.with_extension(format!("{SUFFIX}.d")));
                 removed += 1;
             }
             Err(Errno::WOULDBLOCK) => {}

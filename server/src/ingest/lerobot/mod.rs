@@ -44,6 +44,11 @@ struct Dataset {
 
 fn open(root: &Path) -> Result<Dataset, IngestError> {
     let info = layout::read_info(root)?;
+    if !info.features.iter().any(|f| f.dtype == "video" || f.dtype == "image") {
+        return Err(IngestError::invalid(
+            "dataset file meta/info.json: has no video or image feature; Cairn needs a camera",
+        ));
+    }
     let episodes = layout::episodes(root, &info)?;
     let tasks = layout::tasks(root, &info)?;
     Ok(Dataset { info, episodes, tasks })
@@ -251,9 +256,7 @@ impl EpisodeSource for LeRobot {
             .find(|f| f.dtype == "video")
             .or_else(|| ds.info.features.iter().find(|f| f.dtype == "image"))
             .map(|f| camera_name(&f.key).to_owned())
-            .ok_or_else(|| {
-                IngestError::invalid("dataset file meta/info.json: has no video or image feature; Cairn needs a camera")
-            })?;
+            .unwrap_or_default();
         Ok(EpisodeFacts {
             format: self.format().into(),
             task: (!tasks.is_empty()).then(|| tasks.join("; ")),
