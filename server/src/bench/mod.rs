@@ -1,7 +1,8 @@
 //! `cairn bench`: the performance figures of `docs/benchmarks.md`, measured end to end on
 //! this machine (real parser child, real HTTP over loopback). Not a test: it prints numbers.
 //!
-//! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants.
+//! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants, and a
+//!   LeRobot v3.0 dataset next to lerobot's own loading ([`lerobot`]; alone: `ingest-lerobot`).
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
 //!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
@@ -11,6 +12,7 @@
 mod client;
 mod export;
 mod fixtures;
+mod lerobot;
 mod nginx;
 mod workflow;
 
@@ -31,6 +33,8 @@ pub enum Which {
     All,
     /// Ingest throughput.
     Ingest,
+    /// The LeRobot case of `ingest` alone, next to lerobot's own loading.
+    IngestLerobot,
     /// Frame fetch latency.
     Frames,
     /// Stream window latency.
@@ -138,6 +142,11 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
                 aloha_episode = Some(episode_id);
             }
         }
+    }
+
+    if matches!(which, Which::All | Which::Ingest | Which::IngestLerobot) {
+        println!("\n== ingest: LeRobot v3.0 dataset (200 steps, 2 cameras 240×320, as Cairn's exporter writes it) ==");
+        lerobot::run(&state, project.id, data.path()).await?;
     }
 
     let server = client::Server::start(state.clone()).await?;
