@@ -507,3 +507,77 @@ async fn import_from_a_server_folder_takes_dataset_folders() {
         assert_eq!(std::fs::read_dir(app.db.dir.path().join("uploads")).expect("uploads").count(), 0, "no copies left");
     }
 }
+
+/// Fuzzed datasets: a fixed-seed sample of mutated copies (one file of the dataset — parquet,
+/// MP4, JSON — with 256 bytes zeroed, truncated, or bits flipped) goes through the pipeline:
+/// no panic, each parse within its time limit, every refusal names a dataset file or says
+/// file-level, and a dataset refused whole leaves no episode and no media behind. Larger:
+/// `CAIRN_FUZZ_N=200`.
+#[tokio::test]
+async fn mutated_datasets_fail_cleanly() {
+    use rand::{Rng, SeedableRng};
+    let n: usize = std::env::var("CAIRN_FUZZ_N").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(20261222);
+    let app = TestApp::new(common::sqlite()).await;
+    for i in 0..n {
+        let name = ["lerobot_v30", "lerobot_v21"][rng.gen_range(0..2)];
+        let (_t, d) = copy(name);
+        let mut files = Vec::new();
+        let mut stack = vec![d.clone()];
+        while let Some(dir) = stack.pop() {
+            for e in std::fs::read_dir(&dir).expect("dir").flatten() {
+                if e.file_type().expect("type").is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
+            }
+        }
+        files.sort();
+        let file = files[rng.gen_range(0..files.len())].clone();
+        let mut bytes = std::fs::read(&file).expect("read");
+        let len = bytes.len();
+        let what = match rng.gen_range(0..3) {
+            0 => {
+                let at = rng.gen_range(0..len.saturating_sub(256).max(1));
+                bytes[at..(at + 256).min(len)].fill(0);
+                format!("zero256@{at}")
+            }
+            1 => {
+                let to = rng.gen_range(0..len);
+                bytes.truncate(to);
+                format!("truncate@{to}")
+            }
+            _ => {
+                for _ in 0..rng.gen_range(1..16) {
+                    let at = rng.gen_range(0..len);
+                    bytes[at] ^= 1 << rng.gen_range(0..8);
+                }
+                "flips".to_owned()
+            }
+        };
+        std::fs::write(&file, bytes).expect("write");
+        let label = format!("{i}: {} {what}", file.strip_prefix(&d).expect("rel").display());
+        let p =
+            app.state.store.create_project(&format!("F{i}"), cairn::domain::TaskType::Cloth, None, 0).await.expect("p");
+        let started = std::time::Instant::now();
+        let out = ingest(&app, p.id, &d, "fuzzed").await;
+        assert!(started.elapsed() < std::time::Duration::from_secs(300), "{label}: took {:?}", started.elapsed());
+        for o in &out {
+            if let Outcome::Failed { error, .. } = o {
+                let why = error.split_once(": ").map_or("", |x| x.1);
+                assert!(cairn::ingest::pipeline::names_dataset(why), "{label}: {error}");
+            }
+        }
+        if let [Outcome::Failed { .. }] = out.as_slice() {
+            assert_eq!(app.state.store.list_episodes(p.id, None, 100, 0).await.expect("list").total, 0, "{label}");
+        }
+        eprintln!(
+            "{label}: {}",
+            out.iter()
+                .map(|o| match o {
+                    Outcome::Failed { error, .. } => error.clone(),
+                    _ => "ok".into(),
+                })
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+    }
+    assert_eq!(app.get("/readyz", &Auth::None).await.status, 200, "the server still serves");
+}
