@@ -81,7 +81,7 @@ fn plan(
         }
         let p = &probes[&v.file];
         let what = format!("episode {} ({})", ep.index, f.key);
-        let first = video::select(p, &v.file, &what, v.from_s, v.to_s, &rows.times_s)?;
+        let first = video::select(p, &v.file, &what, (v.from_s, v.to_s), &rows.times_s, ds.info.fps)?;
         cams.push(CameraPlan { key: f.key.clone(), file: v.file.clone(), first });
     }
     Ok((rows, cams))

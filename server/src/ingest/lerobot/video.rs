@@ -162,15 +162,13 @@ pub fn select(
     p: &Probe,
     rel: &str,
     what: &str,
-    from_s: f64,
-    to_s: Option<f64>,
+    (from_s, to_s): (f64, Option<f64>),
     ts: &[f64],
+    fps: f64,
 ) -> Result<usize, IngestError> {
-    let period = match ts {
-        [a, b, ..] => (b - a).max(1e-6),
-        _ => 1.0,
-    };
-    let half = period / 2.0;
+    // The episode's stretch is [from, to) moved half a frame early, so that a frame time
+    // rounded either way stays on its side of the boundary.
+    let half = 0.5 / fps;
     let (lo, hi) = (from_s - half, to_s.map_or(f64::INFINITY, |t| t - half));
     let held = p.times.iter().filter(|t| **t >= lo && **t < hi).count();
     if held != ts.len() {
