@@ -2,7 +2,8 @@
 //! (`meta/info.json`, parquet data, MP4 videos) is one input; each of its episodes becomes one
 //! Cairn episode, the part `episode_<N>` (recorded as `<dataset>#episode_<N>`).
 //!
-//! - [`layout`]: `info.json` and the episode index (v2.1 JSONL, v3.0 parquet), tasks.
+//! - [`layout`]: `info.json`, the episode index (v2.1 JSONL; v3.0 parquet in
+//!   [`episodes_v30`]), tasks.
 //! - [`rows`]: an episode's rows: frame times, numeric features as streams, inline images.
 //! - [`parquet`]: the column reader behind both.
 //! - [`video`]: frames from the MP4s, by their times, through `ffprobe`/`ffmpeg` children.
@@ -11,6 +12,7 @@
 //! all its parquet columns, and for every camera that its video exists and holds one frame
 //! per row at the row's time. See `docs/formats.md` for what is read and the traps.
 
+pub mod episodes_v30;
 pub mod layout;
 pub mod parquet;
 pub mod rows;
@@ -69,8 +71,9 @@ fn plan(
     ds: &Dataset,
     ep: &Episode,
     probes: &mut BTreeMap<String, video::Probe>,
+    seen: &mut rows::EpisodeColumns,
 ) -> Result<(rows::Rows, Vec<CameraPlan>), IngestError> {
-    let rows = rows::read(root, &ds.info, ep)?;
+    let rows = rows::read(root, &ds.info, ep, seen)?;
     let mut cams = Vec::new();
     for f in ds.info.features.iter().filter(|f| f.dtype == "video") {
         let v = ep.videos.get(&f.key).ok_or_else(|| {
@@ -184,10 +187,10 @@ impl EpisodeSource for LeRobot {
     fn parts(&self, input: &Input<'_>) -> Result<Option<Vec<String>>, IngestError> {
         let Input::LeRobot { dir, .. } = input else { return Ok(None) };
         let ds = open(dir)?;
-        let mut probes = BTreeMap::new();
+        let (mut probes, mut seen) = (BTreeMap::new(), BTreeMap::new());
         for ep in &ds.episodes {
             super::child::phase(&format!("checking episode {} (file-level)", ep.index));
-            plan(dir, &ds, ep, &mut probes)?;
+            plan(dir, &ds, ep, &mut probes, &mut seen)?;
         }
         Ok(Some(ds.episodes.iter().map(|e| part_name(e.index)).collect()))
     }
@@ -211,7 +214,7 @@ impl EpisodeSource for LeRobot {
             .find(|e| part_name(e.index) == *part)
             .ok_or_else(|| IngestError::invalid(format!("dataset: has no {part}")))?;
         let mut probes = BTreeMap::new();
-        let (rows, cams) = plan(dir, &ds, ep, &mut probes)?;
+        let (rows, cams) = plan(dir, &ds, ep, &mut probes, &mut BTreeMap::new())?;
         let mut attrs = BTreeMap::new();
         for CameraPlan { key, file, first } in &cams {
             let p = &probes[file];

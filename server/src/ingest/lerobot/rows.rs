@@ -47,13 +47,19 @@ fn kind(key: &str) -> &'static str {
     }
 }
 
+/// The `episode_index` column of each data file read so far: a v3.0 file holds many
+/// episodes, and checking all of them reads it once, not once per episode.
+pub type EpisodeColumns = std::collections::BTreeMap<String, Vec<i64>>;
+
 /// Reads and checks the rows of `ep`.
-pub fn read(root: &Path, info: &Info, ep: &Episode) -> Result<Rows, IngestError> {
+pub fn read(root: &Path, info: &Info, ep: &Episode, seen: &mut EpisodeColumns) -> Result<Rows, IngestError> {
     let rel = ep.data_file.as_str();
     let pf = ParquetFile::open(root, rel)?;
     let bad = |what: String| IngestError::invalid(format!("dataset file {rel}: {what}"));
-    let episodes = pf.read("episode_index", None)?.ints(rel, "episode_index")?;
-    let keep: Vec<bool> = episodes.iter().map(|e| *e == ep.index).collect();
+    if !seen.contains_key(rel) {
+        seen.insert(rel.to_owned(), pf.read("episode_index", None)?.ints(rel, "episode_index")?);
+    }
+    let keep: Vec<bool> = seen[rel].iter().map(|e| *e == ep.index).collect();
     let n = keep.iter().filter(|k| **k).count();
     if u64::try_from(n).ok() != Some(ep.length) {
         return Err(bad(format!(
