@@ -299,3 +299,35 @@ pub fn tasks(root: &Path, info: &Info) -> Result<BTreeMap<i64, String>, IngestEr
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn templates_fill_lerobot_fields_and_stay_inside_the_dataset() {
+        let v21 = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet";
+        let got = fill(v21, &[("episode_chunk", "1"), ("episode_index", "1042")], "x").expect("fill");
+        assert_eq!(got, "data/chunk-001/episode_001042.parquet");
+        let v30 = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4";
+        let values = [("video_key", "observation.images.top"), ("chunk_index", "0"), ("file_index", "12")];
+        assert_eq!(fill(v30, &values, "x").expect("fill"), "videos/observation.images.top/chunk-000/file-012.mp4");
+        let err = fill("data/{nope}.parquet", &[], "meta/info.json").expect_err("unknown field");
+        assert!(err.to_string().contains("unknown field {nope}"), "{err}");
+        for escape in ["../x.parquet", "/etc/passwd", "data/../../x"] {
+            let err = fill(escape, &[], "meta/info.json").expect_err(escape);
+            assert!(err.to_string().contains("leaves the dataset folder"), "{err}");
+        }
+        let key = [("video_key", "../../etc")];
+        assert!(fill("videos/{video_key}/f.mp4", &key, "x").is_err(), "a key from the file cannot escape either");
+    }
+
+    #[test]
+    fn names_are_a_list_or_a_dict_of_one_list() {
+        let j = |s: &str| serde_json::from_str::<Value>(s).expect("json");
+        assert_eq!(names_of(&j(r#"["a","b"]"#)), Some(vec!["a".to_owned(), "b".to_owned()]));
+        assert_eq!(names_of(&j(r#"{"motors":["a","b"]}"#)), Some(vec!["a".to_owned(), "b".to_owned()]));
+        assert_eq!(names_of(&j(r#"{"a":["x"],"b":["y"]}"#)), None);
+        assert_eq!(names_of(&j("null")), None);
+    }
+}
