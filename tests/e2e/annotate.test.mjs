@@ -137,6 +137,13 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   await press(page, "d");
   await press(page, "Home");
   await press(page, "Escape");
+  // The recording's own task text is offered (the demo writer's sentence), and one click
+  // makes it the instruction; then it is cleared and the instruction typed.
+  const recorded = await page.textContent("#recorded-task q") ?? "";
+  assert.match(recorded, /^pick up the \w+ cube and place it on the white tray$/);
+  await page.click("#use-task");
+  assert.equal(await page.inputValue("textarea[name=instruction]"), recorded);
+  await page.fill("textarea[name=instruction]", "");
   await press(page, "i");
   await page.keyboard.type("pick up the small red cube and place it on the white tray");
   await press(page, "Escape");

@@ -80,6 +80,11 @@ export function bindForm(form, store) {
     }
     if (patch) store.dispatch({ type: "setForm", patch });
   });
+  // The recording's task text, offered as the instruction: one click, one undo step.
+  const useTask = /** @type {HTMLButtonElement | null} */ (form.querySelector("#use-task"));
+  useTask?.addEventListener("click", () => {
+    store.dispatch({ type: "setForm", patch: { instruction: useTask.dataset.task ?? "" } });
+  });
   form.addEventListener("input", (e) => {
     const t = /** @type {HTMLInputElement} */ (e.target);
     if (t.name === "instruction") {

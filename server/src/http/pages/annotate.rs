@@ -156,6 +156,8 @@ struct AnnotatePage {
     project_id: i64,
     source: String,
     batch: String,
+    /// The recording's own task text, offered as the instruction.
+    task: Option<String>,
 }
 
 /// `GET /annotate/{assignment}`: the annotate page of one of the caller's assignments.
@@ -174,6 +176,7 @@ pub async fn annotate(
         project_id: p.id,
         source: e.episode.source_name.clone(),
         batch: e.episode.batch.clone(),
+        task: e.episode.task.clone().filter(|t| !t.trim().is_empty()),
     };
     Ok(render(StatusCode::OK, &page))
 }
