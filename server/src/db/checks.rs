@@ -3,6 +3,7 @@
 //! reads for the API and the pages.
 
 use super::{BeginWrite, Store, StoreError, with_pool};
+use crate::domain::check_outliers::EpisodeMetrics;
 use crate::domain::checks::{Flag, Severity};
 use serde::Serialize;
 use utoipa::ToSchema;
@@ -83,13 +84,15 @@ impl Store {
         })
     }
 
-    /// Stores an episode's result: its flags replace the earlier ones, in one transaction; an
-    /// error marks it failed (with the reason) and keeps no flags.
+    /// Stores an episode's result: its flags replace the earlier ones (its batch's `outlier`
+    /// findings are re-judged after, by [`Store::replace_outliers`]), with the metrics the batch
+    /// comparison reads, in one transaction; an error marks it failed (with the reason) and
+    /// keeps no flags.
     pub async fn store_check(
         &self,
         episode_id: i64,
         version: i64,
-        result: Result<&[Flag], &str>,
+        result: Result<(&[Flag], &EpisodeMetrics), &str>,
         now_ms: i64,
     ) -> Result<(), StoreError> {
         let insert = "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
@@ -97,7 +100,7 @@ impl Store {
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             sqlx::query("delete from episode_flags where episode_id = $1").bind(episode_id).execute(&mut *tx).await?;
-            for f in result.unwrap_or_default() {
+            for f in result.map(|r| r.0).unwrap_or_default() {
                 sqlx::query(insert)
                     .bind(episode_id)
                     .bind(&f.code)
@@ -117,18 +120,81 @@ impl Store {
                 Ok(_) => ("done", None),
                 Err(e) => ("failed", Some(e)),
             };
+            let m = result.ok().map(|r| r.1);
+            let known = |v: f64| v.is_finite().then_some(v);
             sqlx::query(
-                "insert into episode_checks (episode_id, version, state, claimed_ms, finished_ms, error) \
-                 values ($1, $2, $3, $4, $4, $5) on conflict (episode_id) do update set version = excluded.version, \
-                 state = excluded.state, finished_ms = excluded.finished_ms, error = excluded.error",
+                "insert into episode_checks (episode_id, version, state, claimed_ms, finished_ms, error, \
+                 duration_s, path_length, idle_s) values ($1, $2, $3, $4, $4, $5, $6, $7, $8) \
+                 on conflict (episode_id) do update set version = excluded.version, state = excluded.state, \
+                 finished_ms = excluded.finished_ms, error = excluded.error, duration_s = excluded.duration_s, \
+                 path_length = excluded.path_length, idle_s = excluded.idle_s",
             )
             .bind(episode_id)
             .bind(version)
             .bind(state)
             .bind(now_ms)
             .bind(error)
+            .bind(m.and_then(|m| known(m.duration_s)))
+            .bind(m.and_then(|m| known(m.path_length)))
+            .bind(m.and_then(|m| known(m.idle_s)))
             .execute(&mut *tx)
             .await?;
+            tx.commit().await?;
+        });
+        Ok(())
+    }
+
+    /// The batch comparison's inputs: every episode of batch `batch_id` checked at `version`,
+    /// with its metrics (NaN where unknown) and last reference frame.
+    pub async fn batch_metrics(
+        &self,
+        batch_id: i64,
+        version: i64,
+    ) -> Result<Vec<(i64, EpisodeMetrics, i64)>, StoreError> {
+        let sql = "select e.id, c.duration_s, c.path_length, c.idle_s, e.frame_count from episodes e \
+             join episode_checks c on c.episode_id = e.id where e.batch_id = $1 and c.version = $2 \
+             and c.state = 'done' order by e.id";
+        let rows: Vec<(i64, Option<f64>, Option<f64>, Option<f64>, i64)> =
+            with_pool!(self, |pool| sqlx::query_as(sql).bind(batch_id).bind(version).fetch_all(pool).await?);
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        Ok(rows
+            .into_iter()
+            .map(|(id, d, p, i, frames)| {
+                (id, EpisodeMetrics { duration_s: nan(d), path_length: nan(p), idle_s: nan(i) }, (frames - 1).max(0))
+            })
+            .collect())
+    }
+
+    /// Replaces the `outlier` findings of batch `batch_id`'s episodes with `flags` (episode,
+    /// finding), in one transaction.
+    pub async fn replace_outliers(&self, batch_id: i64, flags: &[(i64, Flag)]) -> Result<(), StoreError> {
+        let insert = "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
+             end_frame, value, threshold, detail) values ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)";
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            sqlx::query(
+                "delete from episode_flags where code = 'outlier' and episode_id in \
+                 (select id from episodes where batch_id = $1)",
+            )
+            .bind(batch_id)
+            .execute(&mut *tx)
+            .await?;
+            for (id, f) in flags {
+                sqlx::query(insert)
+                    .bind(id)
+                    .bind(&f.code)
+                    .bind(f.severity.as_str())
+                    .bind(&f.camera)
+                    .bind(&f.stream)
+                    .bind(&f.channel)
+                    .bind(f.start_frame)
+                    .bind(f.end_frame)
+                    .bind(f.value)
+                    .bind(f.threshold)
+                    .bind(&f.detail)
+                    .execute(&mut *tx)
+                    .await?;
+            }
             tx.commit().await?;
         });
         Ok(())

@@ -1,5 +1,5 @@
 //! The episode checks on sensor streams: joints near the limits the file carries, and
-//! force/torque spikes, saturation and frozen channels. Pure functions over one stream's
+//! force/torque spikes, jumps, saturation, frozen channels and bias drift. Pure functions over one stream's
 //! samples (`times[i]`, `values[i][channel]`); frames are on the reference timeline.
 
 use super::checks::{CheckThresholds, Flag, Severity, ToFrame};
@@ -81,19 +81,46 @@ pub fn joint_limit_flags(
 }
 
 /// Force/torque findings of a wrench stream (the first three channels are the force):
-/// - `ft_spike`: the force magnitude jumps by more than `ft_spike_n` between two samples;
+/// - `ft_spike`: the force magnitude jumps by more than `ft_spike_n` between two samples and
+///   comes back (the levels over 50 ms before and after differ by less than half the jump);
+/// - `ft_jump`: a jump that holds: the levels before and after differ by over `ft_jump_n`;
 /// - `ft_saturation`: a channel holds its extreme value (its largest magnitude, not zero) for
 ///   `ft_saturation_samples` samples or more, as a sensor at the end of its range does;
 /// - `ft_frozen`: a channel repeats one exact value for `ft_frozen_secs` or longer while the
-///   stream keeps sampling (a live sensor is never bit-identical for that long).
+///   stream keeps sampling (a live sensor is never bit-identical for that long);
+/// - `ft_drift`: see [`drift_flags`].
 pub fn ft_flags(s: &Samples, reference: &[i64], t: &CheckThresholds) -> Vec<Flag> {
     let n = s.values.len();
     let mut out = Vec::new();
     let force = |i: usize| s.values[i].iter().take(3).map(|v| v * v).sum::<f64>().sqrt();
+    let forces: Vec<f64> = (0..n).map(force).collect();
+    // Levels before and after a jump: medians over 50 ms (at least 5 samples) on each side.
+    let w = s
+        .times
+        .windows(2)
+        .map(|p| p[1] - p[0])
+        .filter(|d| *d > 0)
+        .min()
+        .map_or(5, |d| (50_000_000 / d).max(5) as usize);
+    let level = |a: usize, b: usize| {
+        let mut v: Vec<f64> = forces[a..b].to_vec();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
     for i in 1..n {
-        let jump = (force(i) - force(i - 1)).abs();
-        if jump > t.ft_spike_n {
-            let k = reference.frame_at(s.times[i]);
+        let jump = (forces[i] - forces[i - 1]).abs();
+        if jump <= t.ft_spike_n.min(t.ft_jump_n) {
+            continue;
+        }
+        let step = (level(i, (i + w).min(n)) - level(i.saturating_sub(w), i)).abs();
+        let k = reference.frame_at(s.times[i]);
+        if step > 0.5 * jump && step > t.ft_jump_n {
+            let mut f = flag("ft_jump", Severity::Warn, s, None, (k, k));
+            f.value = step;
+            f.threshold = t.ft_jump_n;
+            f.detail = format!("{}: |F| steps by {step:.1} N at frame {k} and stays there", s.name);
+            out.push(f);
+        } else if jump > t.ft_spike_n {
             let mut f = flag("ft_spike", Severity::Warn, s, None, (k, k));
             f.value = jump;
             f.threshold = t.ft_spike_n;
@@ -101,6 +128,7 @@ pub fn ft_flags(s: &Samples, reference: &[i64], t: &CheckThresholds) -> Vec<Flag
             out.push(f);
         }
     }
+    out.extend(drift_flags(s, reference, t));
     let frozen_ns = (t.ft_frozen_secs * 1e9) as i64;
     for (c, name) in s.channels.iter().enumerate() {
         let v = |i: usize| s.values[i].get(c).copied().unwrap_or(0.0);
@@ -142,6 +170,47 @@ pub fn ft_flags(s: &Samples, reference: &[i64], t: &CheckThresholds) -> Vec<Flag
                 );
                 out.push(f);
             }
+        }
+    }
+    out
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+}
+
+/// `ft_drift`: per channel, the mean over the first `ft_quiet_secs` against the mean over the
+/// last, when both windows are quiet (their spread under half the threshold: no contact
+/// going on) and the episode is at least three windows long; a difference over `ft_drift_n`
+/// (forces, the first three channels) or `ft_drift_nm` (torques) is the sensor's bias
+/// drifting. Demonstrations start and end out of contact, so the two should read alike.
+pub fn drift_flags(s: &Samples, reference: &[i64], t: &CheckThresholds) -> Vec<Flag> {
+    let (Some(&t0), Some(&t1)) = (s.times.first(), s.times.last()) else { return Vec::new() };
+    let quiet = (t.ft_quiet_secs * 1e9) as i64;
+    if t1 - t0 < 3 * quiet {
+        return Vec::new();
+    }
+    let head = s.times.partition_point(|&x| x < t0 + quiet);
+    let tail = s.times.partition_point(|&x| x <= t1 - quiet);
+    let mut out = Vec::new();
+    for (c, name) in s.channels.iter().enumerate().take(6) {
+        let limit = if c < 3 { t.ft_drift_n } else { t.ft_drift_nm };
+        let v: Vec<f64> = s.values.iter().map(|r| r.get(c).copied().unwrap_or(0.0)).collect();
+        let ((m0, s0), (m1, s1)) = (mean_std(&v[..head]), mean_std(&v[tail..]));
+        let drift = m1 - m0;
+        if s0 < limit / 2.0 && s1 < limit / 2.0 && drift.abs() > limit {
+            let frames = (reference.frame_at(t0), reference.frame_at(t1));
+            let unit = if c < 3 { "N" } else { "N·m" };
+            let mut f = flag("ft_drift", Severity::Warn, s, Some(name), frames);
+            f.value = drift;
+            f.threshold = limit;
+            f.detail = format!(
+                "{}: {name} reads {m0:.2} {unit} quiet at the start and {m1:.2} {unit} quiet at the end: the bias drifted {drift:+.2} {unit}",
+                s.name
+            );
+            out.push(f);
         }
     }
     out

@@ -5,13 +5,15 @@
 //! camera's timeline), the measured value, the threshold and a sentence. `workflow::checks`
 //! loads the media and stores the flags; `docs/checks.md` describes every check.
 
+pub use super::check_frames::{FrameStats, black_flags, blur_flags, frame_stats};
 pub use super::check_signals::{ft_flags, joint_limit_flags};
+pub use super::check_thresholds::CheckThresholds;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 /// The checks' version: stored with every episode's result, so that a new version re-checks
 /// every episode in the background.
-pub const CHECK_VERSION: i64 = 1;
+pub const CHECK_VERSION: i64 = 2;
 
 /// How serious a finding is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, ToSchema)]
@@ -39,7 +41,8 @@ impl Severity {
 /// One finding.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Flag {
-    /// `dropped_frames`, `frozen_frames`, `joint_limit`, `ft_spike`, `ft_saturation`, `ft_frozen`.
+    /// `dropped_frames`, `clock_offset`, `blur`, `frozen_frames`, `joint_limit`, `ft_spike`,
+    /// `ft_jump`, `ft_saturation`, `ft_frozen`, `ft_drift`, `gripper_mismatch`, `gripper_chatter`, `outlier`.
     pub code: String,
     pub severity: Severity,
     /// The camera it is about.
@@ -61,40 +64,6 @@ pub struct Flag {
     pub threshold: f64,
     /// In words.
     pub detail: String,
-}
-
-/// The checks' thresholds, part of the protocol (defaults as documented in `docs/checks.md`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(default, deny_unknown_fields)]
-pub struct CheckThresholds {
-    /// An interval over this many nominal periods is a gap (1.5).
-    pub gap_periods: f64,
-    /// Identical consecutive frames counted as frozen from this many on (5).
-    pub frozen_frames: usize,
-    /// Share of the episode frozen that excludes it (0.5).
-    pub frozen_exclude_share: f64,
-    /// A joint this close to its limit, rad (0.1).
-    pub joint_margin_rad: f64,
-    /// A force magnitude jump between consecutive samples larger than this is a spike, N (30).
-    pub ft_spike_n: f64,
-    /// Samples flat at a channel's extreme that make a saturation (10).
-    pub ft_saturation_samples: usize,
-    /// Seconds a force/torque channel may hold one exact value before it counts as frozen (0.5).
-    pub ft_frozen_secs: f64,
-}
-
-impl Default for CheckThresholds {
-    fn default() -> Self {
-        CheckThresholds {
-            gap_periods: 1.5,
-            frozen_frames: 5,
-            frozen_exclude_share: 0.5,
-            joint_margin_rad: 0.1,
-            ft_spike_n: 30.0,
-            ft_saturation_samples: 10,
-            ft_frozen_secs: 0.5,
-        }
-    }
 }
 
 /// Maps a time to the reference frame nearest to it (frames on the reference timeline).

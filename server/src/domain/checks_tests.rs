@@ -107,3 +107,36 @@ fn force_spikes_saturation_and_frozen_channels() {
     let flags = ft_flags(&s, &times, &CheckThresholds::default());
     assert!(flags.iter().all(|f| f.code != "ft_spike"), "{flags:?}");
 }
+
+#[test]
+fn a_force_step_that_holds_is_a_jump_and_a_drifting_bias_is_found() {
+    let channels: Vec<String> = ["fx", "fy", "fz", "tx", "ty", "tz"].iter().map(|s| (*s).to_owned()).collect();
+    // 500 Hz for 6 s. fz: noise around 2 N, a step to 22 N at sample 1000 (2.0 s) that stays until
+    // 1500, then back down in a 1 s ramp. fx: the bias creeps from 1.0 N to 4.0 N over the
+    // episode (quiet at both ends). tz: clean.
+    let times: Vec<i64> = (0..3000).map(|i| i * 2_000_000).collect();
+    let values: Vec<Vec<f64>> = (0..3000)
+        .map(|i| {
+            let noise = ((i * 7919) % 13) as f64 * 0.01 - 0.06;
+            let fz = match i {
+                1000..=1499 => 22.0,
+                1500..=1999 => 22.0 - (i - 1500) as f64 * 0.04,
+                _ => 2.0,
+            } + noise;
+            let fx = 1.0 + 3.0 * i as f64 / 2999.0 + noise;
+            vec![fx, noise, fz, noise * 0.01, noise * 0.01, 0.05 + noise * 0.01]
+        })
+        .collect();
+    let s = samples("wrench", &channels, &times, &values);
+    let flags = ft_flags(&s, &times, &CheckThresholds::default());
+    let got: Vec<(&str, Option<&str>, i64)> =
+        flags.iter().map(|f| (f.code.as_str(), f.channel.as_deref(), f.start_frame)).collect();
+    assert!(got.contains(&("ft_jump", None, 1000)), "{got:?}");
+    let drift: Vec<&Flag> = flags.iter().filter(|f| f.code == "ft_drift").collect();
+    assert_eq!(drift.len(), 1, "{got:?}");
+    // The windows' means: 1.0 + 3.0 · (mean index / 2999) over the first and last 250 samples.
+    let want = 3.0 * (2999.0 - 249.0) / 2999.0;
+    assert_eq!(drift[0].channel.as_deref(), Some("fx"));
+    assert!((drift[0].value - want).abs() < 0.01, "{} against {want}", drift[0].value);
+    assert_eq!(got.len(), 2, "nothing else (the ramp is no jump, a spike no step): {got:?}");
+}

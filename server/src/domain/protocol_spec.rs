@@ -237,6 +237,7 @@ impl Protocol {
         if !(1..=10).contains(&self.overlap) {
             return err("overlap", "must be between 1 and 10 annotators per episode".into());
         }
+        self.checks.validate()?;
         self.weights.validate()
     }
 

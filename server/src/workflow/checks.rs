@@ -1,13 +1,13 @@
 //! Running the episode checks (`domain::checks`) on an episode's media and storing the flags:
 //! in the background of every `cairn serve` (a worker that claims episodes without a result at
 //! the current check version, so an ingest by the CLI next to a running server is checked by
-//! it), and on demand (`cairn check`).
+//! it), and on demand (`cairn check`). After an episode is stored, its batch's outliers are
+//! re-judged over every checked episode of the batch (`domain::check_outliers`).
 
 use crate::domain::EpisodeDetail;
-use crate::domain::check_signals::Samples;
-use crate::domain::checks::{self, CHECK_VERSION, CheckThresholds, Flag, ToFrame};
+use crate::domain::check_outliers;
+use crate::domain::checks::{CHECK_VERSION, Flag};
 use crate::error::{Error, Result};
-use crate::media::EpisodeMedia;
 use crate::state::AppState;
 use std::sync::Arc;
 use std::time::Duration;
@@ -19,59 +19,7 @@ const STALE_MS: i64 = 10 * 60_000;
 /// How often an idle worker looks for new episodes.
 const IDLE: Duration = Duration::from_secs(2);
 
-/// Every check on one episode's media (blocking: reads frame packs and stream files).
-pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> std::io::Result<Vec<Flag>> {
-    let e = media.detail().clone();
-    let reference: Vec<i64> = e
-        .cameras
-        .iter()
-        .position(|c| c.name == e.episode.reference_camera)
-        .map(|c| media.frame_times(c).to_vec())
-        .unwrap_or_default();
-    let mut out = Vec::new();
-    for (c, cam) in e.cameras.iter().enumerate() {
-        let times = media.frame_times(c);
-        out.extend(checks::dropped_frames(&cam.name, times, &reference, t));
-        out.extend(checks::frozen_frames(&cam.name, &same_as_previous(media, c)?, &ref_frames(times, &reference), t));
-    }
-    for (s, stream) in e.streams.iter().enumerate() {
-        if !(stream.kind.starts_with("joint_position") || stream.kind == "wrench") {
-            continue;
-        }
-        let n = media.sample_count(s);
-        let times = media.sample_times(s, 0, n)?;
-        let values: Vec<Vec<f64>> = (0..n).map(|i| media.sample_values(s, i)).collect::<std::io::Result<_>>()?;
-        let samples = Samples { name: &stream.name, channels: &stream.channel_names, times: &times, values: &values };
-        if let (Some(lo), Some(hi)) = (&stream.lower, &stream.upper) {
-            out.extend(checks::joint_limit_flags(&samples, lo, hi, &reference, t));
-        }
-        if stream.kind == "wrench" {
-            out.extend(checks::ft_flags(&samples, &reference, t));
-        }
-    }
-    out.sort_by_key(|f| (f.start_frame, f.end_frame));
-    Ok(out)
-}
-
-/// Per camera frame, whether it is byte-identical to the one before (read in runs of 64).
-fn same_as_previous(media: &EpisodeMedia, c: usize) -> std::io::Result<Vec<bool>> {
-    let n = media.frame_count(c);
-    let mut out = Vec::with_capacity(n);
-    let mut last: Option<bytes::Bytes> = None;
-    let mut start = 0;
-    while start < n {
-        for f in media.frames(c, start, 64.min(n - start))? {
-            out.push(last.as_ref().is_some_and(|l| *l == f));
-            last = Some(f);
-        }
-        start += 64;
-    }
-    Ok(out)
-}
-
-fn ref_frames(times: &[i64], reference: &[i64]) -> Vec<i64> {
-    times.iter().map(|&t| reference.frame_at(t)).collect()
-}
+pub use super::check_media::{Checked, run};
 
 /// Checks episode `id` under its project's current protocol and stores the result; returns
 /// its flags. A failure to read the media is stored as the episode's failed check.
@@ -88,12 +36,22 @@ pub async fn check_episode(state: &AppState, id: i64) -> Result<Vec<Flag>> {
             .map_err(|e| format!("reading the media: {e}")),
         Err(e) => Err(e.public_message()),
     };
-    let stored = result.as_ref().map(Vec::as_slice).map_err(String::as_str);
+    let stored = result.as_ref().map(|c| (c.flags.as_slice(), &c.metrics)).map_err(String::as_str);
     state.store.store_check(id, CHECK_VERSION, stored, state.clock.now_ms()).await?;
+    judge_batch(state, detail.episode.batch_id, &thresholds).await?;
     match result {
-        Ok(flags) => Ok(flags),
+        Ok(c) => Ok(c.flags),
         Err(why) => Err(Error::Conflict(format!("episode {id}: {why}"))),
     }
+}
+
+/// Re-judges the `outlier` findings of a batch over its episodes checked at the current
+/// version (none while fewer than the protocol's `outlier_min_batch` are).
+pub async fn judge_batch(state: &AppState, batch_id: i64, t: &crate::domain::checks::CheckThresholds) -> Result<()> {
+    let episodes = state.store.batch_metrics(batch_id, CHECK_VERSION).await?;
+    let flags = check_outliers::outlier_flags(&episodes, t);
+    state.store.replace_outliers(batch_id, &flags).await?;
+    Ok(())
 }
 
 /// One pass of the background worker: claims up to a batch of episodes and checks them.

@@ -27,6 +27,7 @@ pub mod agreement;
 pub mod audit;
 pub mod browse;
 pub mod bulk;
+pub mod check_media;
 pub mod checks;
 pub mod dashboard;
 pub mod export;

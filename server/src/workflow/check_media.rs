@@ -1,0 +1,197 @@
+//! Reading an episode's media for the checks (`domain::checks` and its neighbours): frame
+//! times and bytes (drops, frozen frames), each frame's thumbnail decoded to grayscale
+//! (the reduced-scale decode that brightness, blur and motion energy are measured on), and
+//! the streams' samples (joint limits, force/torque, grippers, the joint path that clock
+//! offsets and the batch comparison read). Blocking: run it off the async runtime.
+
+use crate::domain::check_clock::{self, JointPath};
+use crate::domain::check_frames;
+use crate::domain::check_gripper::{self, Channel};
+use crate::domain::check_outliers::EpisodeMetrics;
+use crate::domain::check_signals::Samples;
+use crate::domain::checks::{self, CheckThresholds, Flag, FrameStats, ToFrame};
+use crate::media::EpisodeMedia;
+use std::io;
+
+/// What checking one episode found and measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checked {
+    /// The findings, by frame.
+    pub flags: Vec<Flag>,
+    /// What the batch comparison reads.
+    pub metrics: EpisodeMetrics,
+}
+
+/// Frames read per pack read.
+const RUN: usize = 64;
+
+/// Every per-episode check on one episode's media.
+pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> io::Result<Checked> {
+    let e = media.detail().clone();
+    let reference: Vec<i64> = e
+        .cameras
+        .iter()
+        .position(|c| c.name == e.episode.reference_camera)
+        .map(|c| media.frame_times(c).to_vec())
+        .unwrap_or_default();
+    let last_frame = (reference.len() as i64 - 1).max(0);
+    let mut out = Vec::new();
+
+    let mut samples: Vec<Option<(Vec<i64>, Vec<Vec<f64>>)>> = Vec::with_capacity(e.streams.len());
+    for (s, stream) in e.streams.iter().enumerate() {
+        let wanted = ["joint_position", "wrench", "gripper", "action"].iter().any(|k| stream.kind.starts_with(k));
+        samples.push(if wanted { Some(read_stream(media, s)?) } else { None });
+    }
+    let joints = e.streams.iter().position(|s| s.kind.starts_with("joint_position"));
+    let path = joints.and_then(|s| samples[s].as_ref()).map(|(t, v)| JointPath::of(t, v)).unwrap_or_default();
+
+    for (c, cam) in e.cameras.iter().enumerate() {
+        let times = media.frame_times(c);
+        let ref_of: Vec<i64> = times.iter().map(|&x| reference.frame_at(x)).collect();
+        out.extend(checks::dropped_frames(&cam.name, times, &reference, t));
+        let stats = frame_stats(media, c)?;
+        let black = checks::black_flags(&cam.name, &stats, &ref_of, t);
+        let frozen = checks::frozen_frames(&cam.name, &same_as_previous(media, c)?, &ref_of, t);
+        // A black run is reported once, as black, not again as identical frames.
+        out.extend(
+            frozen
+                .into_iter()
+                .filter(|f| !black.iter().any(|b| b.start_frame <= f.start_frame && f.end_frame <= b.end_frame)),
+        );
+        out.extend(black);
+        out.extend(checks::blur_flags(&cam.name, &stats, &ref_of, t));
+        if let Some(s) = joints {
+            // The jump into or out of a black frame is no motion of the robot's.
+            let dark = |j: usize| check_frames::is_black(&stats[j], t);
+            let motion: Vec<f64> = (0..stats.len())
+                .map(|j| if dark(j) || (j > 0 && dark(j - 1)) { f64::NAN } else { stats[j].motion })
+                .collect();
+            if let Some(o) = check_clock::estimate_offset(times, &motion, &path, t.clock_max_lag_ms) {
+                out.extend(check_clock::clock_flag(&cam.name, &e.streams[s].name, &o, last_frame, t));
+            }
+        }
+    }
+
+    for (s, stream) in e.streams.iter().enumerate() {
+        let Some((times, values)) = &samples[s] else { continue };
+        let view = Samples { name: &stream.name, channels: &stream.channel_names, times, values };
+        if let (true, Some(lo), Some(hi)) = (stream.kind.starts_with("joint_position"), &stream.lower, &stream.upper) {
+            out.extend(checks::joint_limit_flags(&view, lo, hi, &reference, t));
+        }
+        if stream.kind == "wrench" {
+            out.extend(checks::ft_flags(&view, &reference, t));
+        }
+    }
+    out.extend(gripper_flags(&e.streams, &samples, &reference, t));
+
+    let duration_s = match (reference.first(), reference.last()) {
+        (Some(a), Some(b)) => (b - a) as f64 / 1e9,
+        _ => e.episode.duration_ns as f64 / 1e9,
+    };
+    out.sort_by_key(|f| (f.start_frame, f.end_frame));
+    Ok(Checked { flags: out, metrics: EpisodeMetrics::measure(duration_s, &path, t) })
+}
+
+type StreamSamples = Option<(Vec<i64>, Vec<Vec<f64>>)>;
+
+fn gripper_flags(
+    streams: &[crate::domain::Stream],
+    samples: &[StreamSamples],
+    reference: &[i64],
+    t: &CheckThresholds,
+) -> Vec<Flag> {
+    let described: Vec<(&str, &str, &[String])> =
+        streams.iter().map(|s| (s.kind.as_str(), s.name.as_str(), s.channel_names.as_slice())).collect();
+    let (measured, commanded, pairs) = check_gripper::gripper_channels(&described);
+    let column = |(s, c): (usize, usize)| -> Option<(&[i64], Vec<f64>)> {
+        let (times, values) = samples.get(s)?.as_ref()?;
+        Some((times.as_slice(), values.iter().map(|r| r.get(c).copied().unwrap_or(f64::NAN)).collect()))
+    };
+    let mut out = Vec::new();
+    for &(m, c) in &pairs {
+        let (Some((mt, mv)), Some((ct, cv))) = (column(m), column(c)) else { continue };
+        let measured =
+            Channel { stream: &streams[m.0].name, channel: &streams[m.0].channel_names[m.1], times: mt, values: &mv };
+        let commanded =
+            Channel { stream: &streams[c.0].name, channel: &streams[c.0].channel_names[c.1], times: ct, values: &cv };
+        out.extend(check_gripper::mismatch_flags(&commanded, &measured, reference, t));
+    }
+    for &(s, c) in measured.iter().chain(&commanded) {
+        let Some((times, values)) = column((s, c)) else { continue };
+        let ch = Channel { stream: &streams[s].name, channel: &streams[s].channel_names[c], times, values: &values };
+        out.extend(check_gripper::chatter_flags(&ch, reference, t));
+    }
+    out
+}
+
+fn read_stream(media: &EpisodeMedia, s: usize) -> io::Result<(Vec<i64>, Vec<Vec<f64>>)> {
+    let n = media.sample_count(s);
+    let times = media.sample_times(s, 0, n)?;
+    let columns: Vec<Vec<f64>> =
+        (0..media.channels(s)).map(|c| media.channel(s, c, 0, n)).collect::<io::Result<_>>()?;
+    let values =
+        (0..times.len()).map(|i| columns.iter().map(|col| col.get(i).copied().unwrap_or(f64::NAN)).collect()).collect();
+    Ok((times, values))
+}
+
+/// Per camera frame, whether it is byte-identical to the one before.
+fn same_as_previous(media: &EpisodeMedia, c: usize) -> io::Result<Vec<bool>> {
+    let n = media.frame_count(c);
+    let mut out = Vec::with_capacity(n);
+    let mut last: Option<bytes::Bytes> = None;
+    let mut start = 0;
+    while start < n {
+        for f in media.frames(c, start, RUN.min(n - start))? {
+            out.push(last.as_ref().is_some_and(|l| *l == f));
+            last = Some(f);
+        }
+        start += RUN;
+    }
+    Ok(out)
+}
+
+/// Per camera frame, the statistics of its thumbnail in grayscale (an unreadable thumbnail
+/// reads as NaN, which no check flags).
+fn frame_stats(media: &EpisodeMedia, c: usize) -> io::Result<Vec<FrameStats>> {
+    let n = media.frame_count(c);
+    let mut out = Vec::with_capacity(n);
+    let mut prev: Option<Vec<u8>> = None;
+    let mut start = 0;
+    while start < n {
+        for jpeg in media.thumbnails(c, start, RUN.min(n - start), 1)? {
+            match gray(&jpeg) {
+                Some((px, w, h)) => {
+                    out.push(checks::frame_stats(&px, w, h, prev.as_deref()));
+                    prev = Some(px);
+                }
+                None => {
+                    out.push(FrameStats { mean: f64::NAN, std: f64::NAN, sharpness: f64::NAN, motion: f64::NAN });
+                    prev = None;
+                }
+            }
+        }
+        start += RUN;
+    }
+    Ok(out)
+}
+
+/// A JPEG decoded to luma (BT.601 weights): pixels, width, height.
+fn gray(jpeg: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
+    let mut d = jpeg_decoder::Decoder::new(jpeg);
+    d.read_info().ok()?;
+    let info = d.info()?;
+    let (w, h) = (usize::from(info.width), usize::from(info.height));
+    if w * h > 4 * 1024 * 1024 {
+        return None;
+    }
+    let px = d.decode().ok()?;
+    let luma = match info.pixel_format {
+        jpeg_decoder::PixelFormat::L8 => px,
+        jpeg_decoder::PixelFormat::RGB24 => px
+            .chunks_exact(3)
+            .map(|p| ((77 * u32::from(p[0]) + 150 * u32::from(p[1]) + 29 * u32::from(p[2])) >> 8) as u8)
+            .collect(),
+        _ => return None,
+    };
+    Some((luma, w, h))
+}
