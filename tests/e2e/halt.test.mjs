@@ -73,7 +73,26 @@ test("a lead re-opens a halted batch under a protocol revision", async () => {
   assert.match((await hold.textContent()) ?? "", /re-opened .* under protocol v3: retried grasps/);
   assert.equal(await hold.locator("form").count(), 0);
   await screenshot(page, "dashboard-reopened");
-  // The refused save answered 422 on purpose; Chromium logs every 4xx document as an error.
+
+  // The episode checks' thresholds are on the form with their current values; a save keeps
+  // what was typed, and a bad one is refused naming the field.
+  await page.goto(page.url().replace(/dashboard$/, "protocol"));
+  assert.equal(await page.inputValue("input[name='checks.clock_slop_ms']"), "50");
+  assert.equal(await page.inputValue("input[name='checks.joint_margin_rad']"), "0.1");
+  await page.fill("input[name='checks.clock_slop_ms']", "10");
+  await page.fill("input[name='checks.blur_frames']", "4");
+  await page.click("#save-protocol");
+  assert.match((await page.textContent(".alert.ok")) ?? "", /Saved as version 4/);
+  assert.equal(await page.inputValue("input[name='checks.clock_slop_ms']"), "10");
+  assert.equal(await page.inputValue("input[name='checks.blur_frames']"), "4");
+  assert.equal(await page.inputValue("input[name='expected_secs.max']"), "90", "the rest kept");
+  await page.fill("input[name='checks.blur_ratio']", "2");
+  await page.click("#save-protocol");
+  assert.match((await page.textContent("#form-error")) ?? "", /checks\.blur_ratio: is a share: between 0 and 1/);
+  assert.equal(await page.getAttribute("input[name='checks.blur_ratio']", "aria-invalid"), "true");
+  await page.locator("#checks").scrollIntoViewIfNeeded();
+  await screenshot(page, "protocol-checks", { fullPage: false });
+  // The refused saves answered 422 on purpose; Chromium logs every 4xx document as an error.
   assert.deepEqual(errors.filter((e) => !e.includes("status of 422")), []);
 });
 

@@ -7,7 +7,9 @@
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
 //! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
 //! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
+//! - `checks`: the episode checks against injected truth, and their time ([`checks`]).
 
+pub mod checks;
 mod client;
 mod export;
 mod fixtures;
@@ -41,6 +43,9 @@ pub enum Which {
     Export,
     /// The JSONL half of `export` alone (for profiling it).
     ExportJsonl,
+    /// The episode checks' accuracy on episodes with injected faults, and their cost
+    /// (`--fixtures DIR`; not part of `all`).
+    Checks,
 }
 
 /// Percentile of sorted data.

@@ -126,6 +126,10 @@ pub enum Command {
         /// With `--against-nginx`: the `cairn` binary to run `serve` with [default: this one].
         #[arg(long)]
         server_bin: Option<PathBuf>,
+        /// With `checks`: the folder of episodes and their `.expected.json` truth
+        /// (`tests/fixtures/make_checks.py --bench DIR` writes a set).
+        #[arg(long, default_value = "tests/fixtures")]
+        fixtures: PathBuf,
     },
     /// Internal commands the server runs itself.
     #[command(subcommand, hide = true)]
@@ -236,7 +240,10 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work, against_nginx, seconds, server_bin } => {
+        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures } => {
+            if which == crate::bench::Which::Checks {
+                return crate::bench::checks::run(&work, &fixtures).await;
+            }
             if against_nginx {
                 anyhow::ensure!(which == crate::bench::Which::Frames, "--against-nginx goes with `cairn bench frames`");
                 return crate::bench::frames_against_nginx(&work, crate::bench::NginxOptions { seconds, server_bin })

@@ -154,7 +154,8 @@ impl Store {
         let sql = "select e.id, c.duration_s, c.path_length, c.idle_s, e.frame_count from episodes e \
              join episode_checks c on c.episode_id = e.id where e.batch_id = $1 and c.version = $2 \
              and c.state = 'done' order by e.id";
-        let rows: Vec<(i64, Option<f64>, Option<f64>, Option<f64>, i64)> =
+        type Row = (i64, Option<f64>, Option<f64>, Option<f64>, i64);
+        let rows: Vec<Row> =
             with_pool!(self, |pool| sqlx::query_as(sql).bind(batch_id).bind(version).fetch_all(pool).await?);
         let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
         Ok(rows

@@ -68,7 +68,8 @@ pub fn outlier_flags(episodes: &[(i64, EpisodeMetrics, i64)], t: &CheckThreshold
     if episodes.len() < t.outlier_min_batch.max(3) {
         return Vec::new();
     }
-    let metrics: [(&str, &str, fn(&EpisodeMetrics) -> f64); 3] = [
+    type Measure = (&'static str, &'static str, fn(&EpisodeMetrics) -> f64);
+    let metrics: [Measure; 3] = [
         ("duration", "s", |m| m.duration_s),
         ("path length", "rad", |m| m.path_length),
         ("idle time", "s", |m| m.idle_s),

@@ -37,7 +37,7 @@ pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> io::Result<Checked> {
     let last_frame = (reference.len() as i64 - 1).max(0);
     let mut out = Vec::new();
 
-    let mut samples: Vec<Option<(Vec<i64>, Vec<Vec<f64>>)>> = Vec::with_capacity(e.streams.len());
+    let mut samples: Vec<StreamSamples> = Vec::with_capacity(e.streams.len());
     for (s, stream) in e.streams.iter().enumerate() {
         let wanted = ["joint_position", "wrench", "gripper", "action"].iter().any(|k| stream.kind.starts_with(k));
         samples.push(if wanted { Some(read_stream(media, s)?) } else { None });
@@ -92,6 +92,7 @@ pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> io::Result<Checked> {
     Ok(Checked { flags: out, metrics: EpisodeMetrics::measure(duration_s, &path, t) })
 }
 
+/// A stream's times and per-sample values, when a check reads it.
 type StreamSamples = Option<(Vec<i64>, Vec<Vec<f64>>)>;
 
 fn gripper_flags(

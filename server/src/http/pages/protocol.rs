@@ -35,6 +35,14 @@ struct Number {
     value: String,
 }
 
+/// A check threshold's input (`checks.<field>`).
+struct CheckNumber {
+    name: String,
+    label: &'static str,
+    hint: &'static str,
+    value: String,
+}
+
 struct MetaRow {
     index: usize,
     name: String,
@@ -64,6 +72,7 @@ struct ProtocolPage {
     required: Vec<Check>,
     events: Vec<Check>,
     numbers: Vec<Number>,
+    checks: Vec<CheckNumber>,
     metadata: Vec<MetaRow>,
     versions: Vec<VersionRow>,
     /// The field a refused save is about, and why.
@@ -160,6 +169,13 @@ async fn page(
             .iter()
             .map(|(name, label, step, hint)| Number { name, label, step, hint, value: text(name) })
             .collect(),
+        checks: crate::domain::check_thresholds::FIELDS
+            .iter()
+            .map(|(k, label, hint)| {
+                let name = format!("checks.{k}");
+                CheckNumber { value: text(&name), name, label, hint }
+            })
+            .collect(),
         metadata: rows
             .into_iter()
             .map(|m| (m.name, m.kind, m.required, m.allowed.join(", ")))
@@ -195,10 +211,17 @@ pub async fn save(
 ) -> Result<Response, PageError> {
     let result = match protocol_form::parse(&form) {
         Ok(mut p) => {
-            // The checks' thresholds are not on the form (the API sets them): keep the current.
+            // The checks' thresholds the form leaves out keep their current values.
             let project = state.store.project(id).await?;
-            p.checks = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol.checks;
-            crate::workflow::protocols::save_protocol(&state, &user, id, &p).await
+            let current =
+                state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol.checks;
+            match protocol_form::checks(&form, current) {
+                Ok(checks) => {
+                    p.checks = checks;
+                    crate::workflow::protocols::save_protocol(&state, &user, id, &p).await
+                }
+                Err(e) => Err(e.into()),
+            }
         }
         Err(e) => Err(e.into()),
     };

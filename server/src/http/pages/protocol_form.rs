@@ -4,6 +4,7 @@
 //! commas, objects and verbs as `name: alias, alias` lines; metadata fields as table rows.
 
 use crate::domain::FieldError;
+use crate::domain::check_thresholds::{CheckThresholds, FIELDS};
 use crate::domain::protocol::EVENT_TYPES;
 use crate::domain::protocol_spec::{
     Expected, MetadataField, Protocol, ProtocolThresholds, Tier1, VocabObject, Vocabulary,
@@ -102,6 +103,9 @@ pub fn to_pairs(p: &Protocol) -> HashMap<String, String> {
         ("vocabulary.other", &v.other),
     ] {
         put(k, list(words));
+    }
+    for (k, v) in p.checks.pairs() {
+        put(&format!("checks.{k}"), v.to_string());
     }
     for (i, m) in p.metadata_fields.iter().enumerate() {
         put(&format!("metadata_fields[{i}].name"), m.name.clone());
@@ -202,8 +206,16 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
             spot_check: number(f, "tier1.spot_check")?,
         },
         weights: parse_weights(&text("weights"))?,
-        // The form has no fields for the checks' thresholds: `save` keeps the current ones.
-        checks: Default::default(),
+        checks: checks(f, CheckThresholds::default())?,
+    })
+}
+
+/// The checks' thresholds of the form (`checks.<field>`): `base` with every field the form
+/// has set from it (a form without them keeps `base`).
+pub fn checks(f: &HashMap<String, String>, base: CheckThresholds) -> Result<CheckThresholds, FieldError> {
+    FIELDS.iter().try_fold(base, |t, (k, ..)| match f.get(&format!("checks.{k}")) {
+        Some(raw) => t.with(k, raw),
+        None => Ok(t),
     })
 }
 
@@ -279,6 +291,23 @@ mod tests {
         p.tier1 = Tier1 { enabled: true, min_confidence: 0.95, spot_check: 0.2 };
         p.thresholds.min_items = 25;
         assert_eq!(parse(&to_pairs(&p)).expect("parses"), p);
+    }
+
+    #[test]
+    fn check_thresholds_survive_the_form_and_a_form_without_them_keeps_the_base() {
+        let mut p = Protocol::for_task(TaskType::PickPlace);
+        p.checks.clock_slop_ms = 10.0;
+        p.checks.blur_frames = 4;
+        p.checks.outlier_z = 3.0;
+        let f = to_pairs(&p);
+        assert_eq!(f.get("checks.clock_slop_ms").map(String::as_str), Some("10"));
+        assert_eq!(parse(&f).expect("parses"), p);
+        let mut older = f.clone();
+        older.retain(|k, _| !k.starts_with("checks."));
+        assert_eq!(checks(&older, p.checks), Ok(p.checks), "absent fields keep their values");
+        let mut bad = f;
+        bad.insert("checks.blur_frames".into(), "many".into());
+        assert_eq!(parse(&bad).map_err(|e| e.field.into_owned()), Err("checks.blur_frames".to_owned()));
     }
 
     #[test]
