@@ -57,8 +57,11 @@ fn overlaps(f: &Flag, (a, b): (i64, i64), slack: i64) -> bool {
 pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(work)?;
     let data = tempfile::Builder::new().prefix("cairn-bench-checks-").tempdir_in(work)?;
-    let config =
+    let mut config =
         Config::for_database(data.path().to_path_buf(), format!("sqlite://{}", data.path().join("cairn.db").display()));
+    // Ingest is not what is measured: a loaded machine (or a debug build) must not time it out.
+    config.ingest_limits.min_wall_secs = config.ingest_limits.min_wall_secs.max(600);
+    config.ingest_limits.wall_secs = config.ingest_limits.wall_secs.max(900);
     let store = crate::serve::open_store(&config).await?;
     let state = AppState::new(store.clone(), config)?;
     let project = store.create_project("bench-checks", TaskType::PickPlace, None, system_ms()).await?;
@@ -86,8 +89,9 @@ pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
             created_by: None,
             options: Default::default(),
         };
-        let Outcome::Ingested { episode_id, .. } = state.ingestor.ingest(request, |_| {}).await? else {
-            anyhow::bail!("{}: not ingested", file.display());
+        let episode_id = match state.ingestor.ingest(request, |_| {}).await? {
+            Outcome::Ingested { episode_id, .. } => episode_id,
+            other => anyhow::bail!("{}: not ingested: {other:?}", file.display()),
         };
         let detail = state.episode(episode_id).await?;
         let media = state.episodes.media(&detail).await?;
