@@ -245,6 +245,7 @@ impl Protocol {
         if let Some(d) = &self.detectors {
             d.validate()?;
         }
+        self.checks.validate()?;
         self.weights.validate()
     }
 
