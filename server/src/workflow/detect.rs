@@ -90,7 +90,7 @@ pub fn labels(d: &Detection, model: &str) -> Vec<(&'static str, f64, bool, serde
         out.push((SOURCE_PHASES, d.phase_confidence(), false, extra));
     }
     let extra = json!({"segments": segments, "events": events, "reason": d.success.reason});
-    out.push((SOURCE_SUCCESS, d.success.confidence, true, extra));
+    out.push((SOURCE_SUCCESS, d.success.confidence, d.success.judged, extra));
     out
 }
 

@@ -48,7 +48,7 @@ pub fn detect(
     let mut events = Vec::new();
     let mut segments = Vec::new();
     let mut feats = Vec::new();
-    let mut per_arm: Vec<(Contacts, Option<i64>, Option<bool>)> = Vec::new();
+    let mut per_arm: Vec<(Contacts, Option<i64>, Option<bool>, bool)> = Vec::new();
     for sig in arms {
         let c = contact::detect(sig, p);
         for e in &c.events {
@@ -77,13 +77,19 @@ pub fn detect(
             o.values.last().map(|v| (v - lo) / (hi - lo) > 0.8)
         });
         feats.push((sig.arm.clone(), f));
-        per_arm.push((c, last_phase_ns, ends_open));
+        per_arm.push((c, last_phase_ns, ends_open, sig.command.is_some()));
     }
     events.sort_by_key(|(e, _)| (e.frame, e.arm.clone()));
     let outcomes: Vec<ArmOutcome> = arms
         .iter()
         .zip(&per_arm)
-        .map(|(s, (c, l, o))| ArmOutcome { arm: s.arm.as_deref(), contacts: c, last_phase_ns: *l, ends_open: *o })
+        .map(|(s, (c, l, o, k))| ArmOutcome {
+            arm: s.arm.as_deref(),
+            contacts: c,
+            last_phase_ns: *l,
+            ends_open: *o,
+            closed_known: *k,
+        })
         .collect();
     let success = success::call(&outcomes);
     Detection { events, segments, success, features: feats }

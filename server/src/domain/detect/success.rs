@@ -11,6 +11,11 @@ pub struct SuccessCall {
     /// 0–1.
     pub confidence: f64,
     pub reason: String,
+    /// Whether the signals could tell: without a grasp, a gripper whose fully-closed position
+    /// is unknown (no command recorded) cannot tell a miss from a grasp of a small object, so
+    /// the call is stored but does not count as the episode's success pre-label (it would
+    /// otherwise gate every annotator who sees a success).
+    pub judged: bool,
 }
 
 /// One arm's evidence: its contacts, the start of its last phase (ns) if phases were
@@ -20,6 +25,8 @@ pub struct ArmOutcome<'a> {
     pub contacts: &'a Contacts,
     pub last_phase_ns: Option<i64>,
     pub ends_open: Option<bool>,
+    /// Whether the gripper's fully-closed position is known (its command is recorded).
+    pub closed_known: bool,
 }
 
 /// Success of the episode: every arm that grasped let go by opening, in its last phase; at
@@ -29,10 +36,17 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
     let grasped: Vec<&ArmOutcome> = arms.iter().filter(|a| a.contacts.held.is_some()).collect();
     if grasped.is_empty() {
         let gripper = arms.iter().any(|a| a.ends_open.is_some());
+        let judged = arms.iter().any(|a| a.closed_known);
         return SuccessCall {
             success: false,
-            confidence: if gripper { 0.85 } else { 0.6 },
-            reason: "no grasp found".into(),
+            confidence: if gripper && judged { 0.85 } else { 0.6 },
+            reason: if judged {
+                "no grasp found".into()
+            } else {
+                "no grasp found, but the gripper's fully-closed position is unknown (no command recorded): not judged"
+                    .into()
+            },
+            judged,
         };
     }
     let mut confidence: f64 = 1.0;
@@ -45,6 +59,7 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
                     success: false,
                     confidence: 0.85,
                     reason: format!("{}the object slipped out", name(a)),
+                    judged: true,
                 };
             }
             (None, _) | (_, None) => {
@@ -53,6 +68,7 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
                     success: false,
                     confidence: conf,
                     reason: format!("{}still holding at the end", name(a)),
+                    judged: true,
                 };
             }
             (Some(kind), Some(t)) => {
@@ -72,5 +88,6 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
         success: confidence >= 0.5,
         confidence: if confidence >= 0.5 { confidence } else { 1.0 - confidence },
         reason: "held, then released by opening".into(),
+        judged: true,
     }
 }
