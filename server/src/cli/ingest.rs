@@ -2,6 +2,7 @@
 
 use crate::config::Config;
 use crate::ingest::pipeline::{Outcome, Request, collect_files};
+use crate::ingest::ros_topics::TopicMap;
 use crate::ingest::source::ReadOptions;
 use crate::state::AppState;
 use anyhow::bail;
@@ -27,7 +28,12 @@ pub struct IngestArgs {
     /// ALOHA JPEGs are true RGB (not written by OpenCV from RGB arrays): no red/blue swap.
     #[arg(long)]
     pub aloha_rgb: bool,
-    /// Files or folders (searched recursively for *.hdf5 and *.h5).
+    /// ROS 2 bags: a topic mapping file (TOML, or JSON for *.json): topic names, kinds,
+    /// skipped topics, episodes by time range or split topic (docs/formats.md).
+    #[arg(long, value_name = "FILE")]
+    pub topics: Option<PathBuf>,
+    /// Files or folders (searched recursively for *.hdf5, *.h5 and *.mcap; a rosbag2 folder
+    /// is one input).
     #[arg(required = true)]
     pub paths: Vec<PathBuf>,
 }
@@ -46,6 +52,7 @@ fn parse_dt(text: &str) -> Result<f64, String> {
 pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let project = super::admin::find_project(&store, &args.project).await?;
+    let topics = args.topics.as_deref().map(TopicMap::load).transpose().map_err(|e| anyhow::anyhow!("--topics {e}"))?;
     let state = AppState::new(store, config)?;
     state.ingestor.sweep().await?;
     let mut files = Vec::new();
@@ -53,7 +60,7 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
         files.extend(collect_files(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?);
     }
     if files.is_empty() {
-        bail!("no .hdf5 or .h5 files under the given paths");
+        bail!("no .hdf5, .h5 or .mcap files under the given paths");
     }
     let sizes: Vec<u64> = files.iter().map(|f| std::fs::metadata(f).map(|m| m.len()).unwrap_or(0)).collect();
     let total: u64 = sizes.iter().sum();
@@ -67,6 +74,7 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     let options = ReadOptions {
         dt_secs: args.dt,
         aloha_jpeg_bgr: state.config.aloha_jpeg_bgr && !args.aloha_rgb,
+        topics,
         ..ReadOptions::default()
     };
     let started = Instant::now();
@@ -130,6 +138,14 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     );
     for (name, id) in &ingested {
         println!("  ingested        episode {id:<6} {name}");
+        // What a ROS 2 bag left out, and the topics timed by log time, on the summary.
+        if let Ok(ep) = state.store.episode(*id).await {
+            for (key, what) in [("skipped_topics", "skipped topics"), ("log_time_topics", "log-time topics")] {
+                if let Some(text) = ep.attrs.get(key).and_then(|v| v.as_str()) {
+                    println!("                  {what}: {text}");
+                }
+            }
+        }
     }
     for (name, id) in &present {
         println!("  already present episode {id:<6} {name}");

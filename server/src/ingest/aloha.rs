@@ -35,7 +35,7 @@ impl EpisodeSource for Aloha {
     }
 
     fn accepts(&self, input: &Input<'_>) -> bool {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return false };
         has_group(file, "/observations") && h5::str_attr(file, "format").is_none()
     }
 
@@ -50,7 +50,7 @@ impl EpisodeSource for Aloha {
         opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let qpos_path = "/observations/qpos";
         let qpos = dataset(file, qpos_path)?;
         let shape = qpos.shape();

@@ -11,7 +11,7 @@
 //! `{"progress": {...}}` while it works, then `{"manifest": {...}}` or `{"error": "..."}`.
 
 use super::manifest::Manifest;
-use super::source::{Input, ReadOptions, sources};
+use super::source::{EpisodeSource, Input, ReadOptions, sources};
 use super::staging::{Progress, Staging};
 use super::watch::{Budget, Stop, death_message, refusal_or_limit, watch};
 use super::{IngestError, h5};
@@ -52,6 +52,9 @@ pub enum Parsed {
 /// The HDF5 file signature (at offset 0 for files written by h5py and the C library).
 const HDF5_MAGIC: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
+/// The MCAP file signature (a ROS 2 bag's storage).
+const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
 /// Whether this process is a parser child that reports its phases on stdout.
 static REPORTING: AtomicBool = AtomicBool::new(false);
 
@@ -86,9 +89,13 @@ pub fn parse(
     phase("opening the file (file-level)");
     let mut head = [0u8; 8];
     let n = std::fs::File::open(input).and_then(|mut f| std::io::Read::read(&mut f, &mut head))?;
+    if n == 8 && &head == MCAP_MAGIC {
+        let src = Input::Mcap { path: input, part, topics: opts.topics.as_ref() };
+        return run_source(&super::mcap::Mcap, &src, part, output, opts, on_progress);
+    }
     if n < 8 || &head != HDF5_MAGIC {
         return Err(IngestError::invalid(format!(
-            "file-level: is not a format Cairn reads: {}; it is not an HDF5 file (no HDF5 signature at its start)",
+            "file-level: is not a format Cairn reads: {}; it is neither an HDF5 file nor an MCAP file (no HDF5 or MCAP signature at its start)",
             super::source::readable_formats()
         )));
     }
@@ -105,14 +112,27 @@ pub fn parse(
     phase("detecting the layout (file-level)");
     let src = Input::Hdf5 { path: input, file: &file, part };
     let source = sources().into_iter().find(|s| s.accepts(&src)).ok_or_else(|| unknown_layout(&file))?;
+    run_source(source, &src, part, output, opts, on_progress)
+}
+
+/// Reads `src` with `source`: its parts, for a file of several read without a part, else
+/// the episode into `output`.
+fn run_source(
+    source: &dyn EpisodeSource,
+    src: &Input<'_>,
+    part: Option<&str>,
+    output: &Path,
+    opts: &ReadOptions,
+    on_progress: impl FnMut(Progress),
+) -> Result<Parsed, IngestError> {
     if part.is_none() {
         phase("listing the file's episodes (file-level)");
-        if let Some(parts) = source.parts(&src)? {
+        if let Some(parts) = source.parts(src)? {
             return Ok(Parsed::Parts(parts));
         }
     }
     let mut sink = Staging::new(output, on_progress);
-    let facts = source.read(&src, opts, &mut sink)?;
+    let facts = source.read(src, opts, &mut sink)?;
     phase("writing the alignments and the manifest (file-level)");
     sink.finish(facts).map(|m| Parsed::Episode(Box::new(m)))
 }

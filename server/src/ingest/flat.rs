@@ -39,7 +39,7 @@ impl EpisodeSource for Flat {
     }
 
     fn accepts(&self, input: &Input<'_>) -> bool {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return false };
         has_dataset(file, "/timestamp")
     }
 
@@ -49,7 +49,7 @@ impl EpisodeSource for Flat {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let timeline = read_timestamps(&dataset(file, "/timestamp")?, "/timestamp")?;
         let rows = timeline.len();
         let mut cameras = Vec::new();

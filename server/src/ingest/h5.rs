@@ -202,3 +202,8 @@ pub fn scalar_attrs(loc: &Location) -> std::collections::BTreeMap<String, String
     }
     out
 }
+
+/// The refusal of a non-HDF5 input handed to an HDF5 source (a dispatch error, not the file's).
+pub fn not_hdf5() -> IngestError {
+    IngestError::invalid("file-level: an HDF5 layout was asked to read a file that is not HDF5")
+}

@@ -33,8 +33,15 @@ pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
     Ok((hex::encode(h.finalize()), n))
 }
 
-/// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5` below a folder,
-/// sorted. Symbolic links are not followed.
+/// Whether a file name is one of an episode file (`*.hdf5`, `*.h5`, `*.mcap`).
+pub fn is_episode_file(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "hdf5" || e == "h5" || e == "mcap")
+}
+
+/// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5`/`*.mcap` below a
+/// folder, sorted. A rosbag2 folder (`metadata.yaml` and its `.mcap`) is one input, its
+/// `.mcap` (self-contained: the YAML repeats what the file holds). Symbolic links are not
+/// followed.
 pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
     let meta = std::fs::symlink_metadata(path)?;
     if meta.is_file() {
@@ -43,15 +50,28 @@ pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let mut stack = vec![path.to_path_buf()];
     while let Some(dir) = stack.pop() {
+        let (mut files, mut dirs, mut bag) = (Vec::new(), Vec::new(), false);
         for entry in std::fs::read_dir(&dir)?.flatten() {
             let p = entry.path();
             let Ok(ft) = entry.file_type() else { continue };
             if ft.is_dir() {
-                stack.push(p);
-            } else if ft.is_file() && p.extension().is_some_and(|e| e == "hdf5" || e == "h5") {
-                out.push(p);
+                dirs.push(p);
+            } else if ft.is_file() && is_episode_file(&p) {
+                files.push(p);
+            } else if ft.is_file() && p.file_name().is_some_and(|n| n == "metadata.yaml") {
+                bag = true;
             }
         }
+        let mcaps: Vec<&PathBuf> = files.iter().filter(|p| p.extension().is_some_and(|e| e == "mcap")).collect();
+        if bag && mcaps.len() > 1 {
+            return Err(std::io::Error::other(format!(
+                "{} is a rosbag2 folder split into {} .mcap files; a split bag is not read as one episode yet (ingest each file on its own)",
+                dir.display(),
+                mcaps.len()
+            )));
+        }
+        out.extend(files);
+        stack.extend(dirs);
     }
     out.sort();
     Ok(out)

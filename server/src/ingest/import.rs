@@ -194,12 +194,12 @@ fn walk_open(dir: BorrowedFd<'_>, rel: &Path, flags: OFlags) -> Result<OwnedFd, 
 }
 
 fn is_episode_name(name: &OsStr) -> bool {
-    Path::new(name).extension().is_some_and(|e| e == "hdf5" || e == "h5")
+    super::identity::is_episode_file(Path::new(name))
 }
 
 impl ImportTarget {
     /// The episode files of the target, relative to the root: the file itself, or every
-    /// `*.hdf5`/`*.h5` below the folder, sorted. Folders are walked through descriptors;
+    /// `*.hdf5`/`*.h5`/`*.mcap` below the folder, sorted. Folders are walked through descriptors;
     /// symbolic links are skipped, never followed.
     pub fn files(&self) -> std::io::Result<Vec<PathBuf>> {
         if self.is_file {

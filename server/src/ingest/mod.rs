@@ -10,7 +10,8 @@
 //!    to its parent's life, at most `ingest_max_parsers` at once. The child opens the
 //!    untrusted file, audits it ([`audit`]: no external links, external storage or unknown
 //!    filters, no absurd or hollow dimensions, a bounded walk), reads it through the matching
-//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`]) into a [`staging::Staging`]
+//!    [`source::EpisodeSource`] ([`aloha`], [`native`], [`flat`], [`robomimic`]; ROS 2 bags,
+//!    recognised by the MCAP signature, by [`mcap`]) into a [`staging::Staging`]
 //!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
 //!    returns a [`manifest`].
 //! 3. The parent checks the manifest against the files, moves the folder into place and
@@ -24,6 +25,7 @@
 
 pub mod aloha;
 pub mod audit;
+pub mod cdr;
 pub mod child;
 pub mod flat;
 pub mod frames;
@@ -34,10 +36,17 @@ pub mod import;
 pub mod leases;
 pub mod limits;
 pub mod manifest;
+pub mod mcap;
 pub mod native;
 pub mod pipeline;
 pub mod robomimic;
 pub mod robomimic_plan;
+pub mod ros_bag;
+pub mod ros_images;
+pub mod ros_msg;
+pub mod ros_plan;
+pub mod ros_topics;
+pub mod ros_values;
 pub mod source;
 pub mod spool;
 pub mod staging;

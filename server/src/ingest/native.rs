@@ -27,7 +27,7 @@ impl EpisodeSource for Native {
     }
 
     fn accepts(&self, input: &Input<'_>) -> bool {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return false };
         h5::str_attr(file, "format").is_some_and(|f| f.starts_with("cairn.episode"))
     }
 
@@ -37,7 +37,7 @@ impl EpisodeSource for Native {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let format = h5::str_attr(file, "format").unwrap_or_default();
         if format != FORMAT {
             return Err(IngestError::invalid(format!(

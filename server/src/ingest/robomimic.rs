@@ -110,12 +110,12 @@ impl EpisodeSource for Robomimic {
     }
 
     fn accepts(&self, input: &Input<'_>) -> bool {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return false };
         has_group(file, "/data") && !has_group(file, "/observations") && h5::str_attr(file, "format").is_none()
     }
 
     fn parts(&self, input: &Input<'_>) -> Result<Option<Vec<String>>, IngestError> {
-        let Input::Hdf5 { file, .. } = input;
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let facts = file_facts(file)?;
         let demos = demo_names(file)?;
         // Every demo is checked now (shapes, row counts, finite values), before any is
@@ -132,7 +132,7 @@ impl EpisodeSource for Robomimic {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, part, .. } = input;
+        let Input::Hdf5 { file, part, .. } = input else { return Err(super::h5::not_hdf5()) };
         let Some(demo) = part else {
             return Err(IngestError::invalid("file-level: a robomimic file is read one demo at a time"));
         };

@@ -15,11 +15,14 @@ pub struct ReadOptions {
     pub aloha_jpeg_bgr: bool,
     /// Largest uncompressed size a dataset may declare, in bytes.
     pub max_dataset_bytes: u64,
+    /// ROS 2 bags: the topic mapping (`cairn ingest --topics FILE`), when given.
+    #[serde(default)]
+    pub topics: Option<super::ros_topics::TopicMap>,
 }
 
 impl Default for ReadOptions {
     fn default() -> Self {
-        ReadOptions { dt_secs: 0.02, aloha_jpeg_bgr: true, max_dataset_bytes: 64 << 30 }
+        ReadOptions { dt_secs: 0.02, aloha_jpeg_bgr: true, max_dataset_bytes: 64 << 30, topics: None }
     }
 }
 
@@ -106,6 +109,15 @@ pub enum Input<'a> {
         /// The episode to read, for a file that holds several ([`EpisodeSource::parts`]).
         part: Option<&'a str>,
     },
+    /// An MCAP file (a ROS 2 bag), read by its source in passes of its own.
+    Mcap {
+        /// Where it is.
+        path: &'a Path,
+        /// The episode to read, for a bag split into several ([`EpisodeSource::parts`]).
+        part: Option<&'a str>,
+        /// The topic mapping, when given.
+        topics: Option<&'a super::ros_topics::TopicMap>,
+    },
 }
 
 /// One episode file format.
@@ -143,7 +155,8 @@ pub trait EpisodeSource: Sync {
 /// from [`sources`], so a new source is named in every refusal without another edit.
 pub fn readable_formats() -> String {
     let hdf5: Vec<&str> = sources().iter().map(|s| s.label()).collect();
-    format!("HDF5 ({})", hdf5.join(", "))
+    let others: Vec<&str> = container_sources().iter().map(|s| s.label()).collect();
+    format!("HDF5 ({}), {}", hdf5.join(", "), others.join(", "))
 }
 
 /// What each HDF5 layout is recognised by: `ALOHA: an /observations group; …`.
@@ -153,7 +166,13 @@ pub fn hdf5_signatures() -> String {
 
 /// The source whose [`EpisodeSource::format`] is `format` (the parser's manifest names it).
 pub fn by_format(format: &str) -> Option<&'static dyn EpisodeSource> {
-    sources().into_iter().find(|s| s.format() == format)
+    sources().into_iter().chain(container_sources()).find(|s| s.format() == format)
+}
+
+/// The sources of containers other than HDF5, each recognised by its container's signature
+/// in [`super::child::parse`].
+pub fn container_sources() -> [&'static dyn EpisodeSource; 1] {
+    [&super::mcap::Mcap]
 }
 
 /// Every known source, most specific first.
