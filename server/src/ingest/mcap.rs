@@ -6,202 +6,18 @@
 //! a split topic in the topic mapping) is a file of several parts. See `docs/formats.md`.
 
 use super::IngestError;
-use super::ros_bag::{Survey, coding, describe, each_message, position, survey, times};
-use super::ros_plan::{Acc, Coding};
-use super::ros_topics::{TopicMap, camera_name, stream_name};
+use super::ros_bag::{each_message, position};
+use super::ros_episode::{Camera, Plan, parts, plan};
+use super::ros_plan::Coding;
+use super::ros_topics::TopicMap;
 use super::source::{
     CameraHeader, EpisodeFacts, EpisodeSink, EpisodeSource, FrameCoding, Input, ReadOptions, StreamData,
 };
 use super::{cdr, ros_images, ros_msg};
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The MCAP reader.
 pub struct Mcap;
-
-/// A camera of the bag.
-struct Camera {
-    name: String,
-    topic: usize,
-    times: Vec<i64>,
-    coding: Coding,
-    depth: (u16, u16),
-}
-
-/// Everything read from a bag in the first pass, named.
-struct Plan {
-    survey: Survey,
-    cameras: Vec<Camera>,
-    streams: Vec<StreamData>,
-    attrs: BTreeMap<String, String>,
-    start_ns: i64,
-    split: Option<Vec<i64>>,
-}
-
-fn unique(name: String, taken: &mut Vec<String>) -> String {
-    let mut out = name.clone();
-    let mut n = 2;
-    while taken.contains(&out) {
-        out = format!("{name}_{n}");
-        n += 1;
-    }
-    taken.push(out.clone());
-    out
-}
-
-/// Streams sorted by time; two samples at the same time are refused.
-fn stream(
-    name: String,
-    kind: &str,
-    names: Vec<String>,
-    times: &[i64],
-    rows: &[Vec<f64>],
-    f64: bool,
-    topic: &str,
-) -> Result<StreamData, IngestError> {
-    let mut order: Vec<usize> = (0..times.len()).collect();
-    order.sort_by_key(|i| times[*i]);
-    if let Some(w) = order.windows(2).find(|w| times[w[0]] == times[w[1]]) {
-        return Err(IngestError::invalid(format!(
-            "topic {topic}, messages {} and {}: the same time {} ns twice",
-            w[0], w[1], times[w[0]]
-        )));
-    }
-    let values = (0..names.len()).map(|c| order.iter().map(|i| rows[*i][c]).collect()).collect();
-    Ok(StreamData {
-        name,
-        kind: kind.to_owned(),
-        channel_names: names,
-        timestamps: order.iter().map(|i| times[*i]).collect(),
-        values,
-        f64,
-        lower: None,
-        upper: None,
-    })
-}
-
-fn plan(path: &Path, map: &TopicMap) -> Result<Plan, IngestError> {
-    super::child::phase("decoding every message of the bag (file-level)");
-    let survey = survey(path, map)?;
-    let (mut cameras, mut streams, mut skipped, mut by_log) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut taken, mut split) = (Vec::new(), None);
-    let mut attrs = BTreeMap::new();
-    for (ti, t) in survey.topics.iter().enumerate() {
-        if map.split_topic.as_deref() == Some(t.topic.as_str()) {
-            split = Some(times(t)?.0);
-            continue;
-        }
-        if let Some(why) = describe(t) {
-            skipped.push(why);
-            continue;
-        }
-        let rule = map.rule(&t.topic);
-        let (ts, log) = times(t)?;
-        if log {
-            by_log.push(t.topic.clone());
-        }
-        match &t.acc {
-            Acc::Camera(c) => {
-                if let Some(w) = ts.windows(2).position(|w| w[1] <= w[0]) {
-                    return Err(IngestError::invalid(format!(
-                        "topic {}, message {}: its time {} ns is not after the previous frame's {} ns",
-                        t.topic,
-                        w + 1,
-                        ts[w + 1],
-                        ts[w]
-                    )));
-                }
-                let name =
-                    unique(rule.and_then(|r| r.name.clone()).unwrap_or_else(|| camera_name(&t.topic)), &mut taken);
-                let coding = coding(t).ok_or_else(|| IngestError::invalid(format!("topic {}: no frame", t.topic)))?;
-                if let Some((lo, hi)) = c.depth {
-                    attrs.insert(
-                        format!("depth_range_{name}"),
-                        format!("{lo}..{hi} (colour map: near blue to far red; 0 black)"),
-                    );
-                }
-                cameras.push(Camera { name, topic: ti, times: ts, coding, depth: c.depth.unwrap_or((0, 1)) });
-            }
-            Acc::Streams(list) => {
-                let base = rule.and_then(|r| r.name.clone()).unwrap_or_else(|| stream_name(&t.topic));
-                for s in list {
-                    let filled = s.rows.iter().filter(|r| !r.is_empty()).count();
-                    if filled == 0 {
-                        continue;
-                    }
-                    if filled < s.rows.len() {
-                        skipped.push(format!(
-                            "{} {}: empty in {} of {} messages",
-                            t.topic,
-                            s.suffix,
-                            s.rows.len() - filled,
-                            s.rows.len()
-                        ));
-                        continue;
-                    }
-                    let name = if s.suffix.is_empty() { base.clone() } else { format!("{base}_{}", s.suffix) };
-                    let kind = rule
-                        .and_then(|r| r.kind.as_deref())
-                        .filter(|k| s.suffix.is_empty() && *k != "camera")
-                        .unwrap_or(s.kind);
-                    streams.push(stream(
-                        unique(name, &mut taken),
-                        kind,
-                        s.channel_names.clone(),
-                        &ts,
-                        &s.rows,
-                        s.f64,
-                        &t.topic,
-                    )?);
-                }
-            }
-            Acc::Skipped(_) => {}
-        }
-    }
-    let start_ns = cameras
-        .iter()
-        .flat_map(|c| c.times.first())
-        .chain(streams.iter().flat_map(|s| s.timestamps.first()))
-        .copied()
-        .min()
-        .unwrap_or(0);
-    attrs.insert("time".into(), "header.stamp of each message (never the log or publish time)".into());
-    if !by_log.is_empty() {
-        attrs.insert(
-            "log_time_topics".into(),
-            format!("{} (no header.stamp: log time, which includes the transport delay)", by_log.join(", ")),
-        );
-    }
-    if !skipped.is_empty() {
-        attrs.insert("skipped_topics".into(), skipped.join("; "));
-    }
-    attrs.insert("bag_start_ns".into(), start_ns.to_string());
-    Ok(Plan { survey, cameras, streams, attrs, start_ns, split })
-}
-
-/// The parts of a bag, as `(name, [lo, hi))` in ns; `None` for a bag of one episode.
-fn windows(plan: &Plan, map: &TopicMap) -> Result<Option<Vec<(String, i64, i64)>>, IngestError> {
-    #[expect(clippy::cast_possible_truncation, reason = "checked: finite, non-negative seconds")]
-    let ns = |s: f64| plan.start_ns.saturating_add((s * 1e9).round() as i64);
-    if !map.episodes.is_empty() {
-        return Ok(Some(map.episodes.iter().map(|r| (r.name.clone(), ns(r.start), ns(r.end))).collect()));
-    }
-    let Some(topic) = &map.split_topic else { return Ok(None) };
-    let marks = plan
-        .split
-        .as_ref()
-        .ok_or_else(|| IngestError::invalid(format!("split_topic {topic}: the bag has no such topic")))?;
-    let mut marks = marks.clone();
-    marks.sort_unstable();
-    marks.dedup();
-    Ok(Some(
-        marks
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (format!("episode_{i}"), *t, marks.get(i + 1).copied().unwrap_or(i64::MAX)))
-            .collect(),
-    ))
-}
 
 /// One camera's frames in `[lo, hi)`, read in a pass of their own.
 fn send_camera(
@@ -283,16 +99,17 @@ impl EpisodeSource for Mcap {
     fn parts(&self, input: &Input<'_>) -> Result<Option<Vec<String>>, IngestError> {
         let (path, _, map) = mcap_input(input)?;
         let plan = plan(path, &map)?;
-        let Some(parts) = windows(&plan, &map)? else { return Ok(None) };
+        let Some(parts) = parts(&plan, &map)? else { return Ok(None) };
         // Every part needs a frame, checked before any is stored.
-        for (name, lo, hi) in &parts {
-            if !plan.cameras.iter().any(|c| c.times.iter().any(|t| (*lo..*hi).contains(t))) {
+        for p in &parts {
+            if !plan.cameras.iter().any(|c| c.times.iter().any(|t| (p.lo..p.hi).contains(t))) {
                 return Err(IngestError::invalid(format!(
-                    "file-level: episode {name:?} of the topic mapping holds no camera frame"
+                    "file-level: episode {:?} of the topic mapping holds no camera frame",
+                    p.name
                 )));
             }
         }
-        Ok(Some(parts.into_iter().map(|p| p.0).collect()))
+        Ok(Some(parts.into_iter().map(|p| p.name).collect()))
     }
 
     fn media_options(&self, opts: &ReadOptions) -> Vec<(&'static str, String)> {
@@ -310,17 +127,15 @@ impl EpisodeSource for Mcap {
         let (mut lo, mut hi) = (i64::MIN, i64::MAX);
         let mut attrs = plan.attrs.clone();
         if let Some(part) = part {
-            let parts = windows(&plan, &map)?.unwrap_or_default();
-            let (name, a, b) = parts
+            let found = parts(&plan, &map)?
+                .unwrap_or_default()
                 .into_iter()
-                .find(|p| p.0 == part)
+                .find(|p| p.name == part)
                 .ok_or_else(|| IngestError::invalid(format!("file-level: the bag has no part {part:?}")))?;
-            (lo, hi) = (a, b);
-            attrs.insert("part".into(), name);
-            attrs.insert(
-                "part_range_ns".into(),
-                format!("{a}..{}", if b == i64::MAX { "end".into() } else { b.to_string() }),
-            );
+            (lo, hi) = (found.lo, found.hi);
+            let end = if hi == i64::MAX { "end".into() } else { hi.to_string() };
+            attrs.insert("part".into(), found.name);
+            attrs.insert("part_range_ns".into(), format!("{lo}..{end}"));
         }
         let mut sent: Vec<(&str, usize)> = Vec::new();
         let mut cameras: Vec<&Camera> = plan.cameras.iter().collect();

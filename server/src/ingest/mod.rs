@@ -42,6 +42,7 @@ pub mod pipeline;
 pub mod robomimic;
 pub mod robomimic_plan;
 pub mod ros_bag;
+pub mod ros_episode;
 pub mod ros_images;
 pub mod ros_msg;
 pub mod ros_plan;

@@ -66,6 +66,7 @@ fn registry(message: &mcap::Message<'_>) -> Result<(String, Arc<Registry>), Stri
 }
 
 /// The first pass: every topic's messages decoded and accumulated.
+#[derive(Debug)]
 pub struct Survey {
     pub topics: Vec<TopicAcc>,
 }
