@@ -3,7 +3,7 @@
 //! [`corpus`] makes mutated copies of the committed fixtures (1 KiB zeroed at a random place,
 //! truncations, bit flips: what an attacker or a bad disk produces) plus crafted files (a
 //! "diamond" of groups that link the same members many times, a camera declaring 46 GB of
-//! frames it never stored). The normal suite ingests a small, fixed-seed sample through the
+//! frames it never stored), and mutated ROS 2 bags (MCAP). The normal suite ingests a small, fixed-seed sample through the
 //! real pipeline and asserts: no panic, the server still answers, every parse ends within its
 //! size-derived time limit (plus slack for the machine), nothing partial is left, and every
 //! refusal names the dataset at fault or says "file-level". A larger run:
@@ -22,10 +22,18 @@ use std::time::{Duration, Instant};
 
 const GOOD: [&str; 5] = ["aloha_raw", "aloha_jpeg", "native", "flat", "flat_ns"];
 
-/// One mutated copy of a fixture, named for what was done to it.
+/// The ROS 2 bags mutated too: zstd chunks and an uncompressed one.
+const GOOD_MCAP: [&str; 2] = ["ros2_zstd/ros2_zstd", "ros2_bag/ros2_bag"];
+
+/// One mutated copy of an HDF5 fixture, named for what was done to it.
 fn mutate(rng: &mut impl Rng, dir: &Path, i: usize) -> PathBuf {
     let base = GOOD[rng.gen_range(0..GOOD.len())];
-    let mut bytes = std::fs::read(fixtures().join(format!("{base}.hdf5"))).expect("fixture");
+    mutate_file(rng, dir, i, base, "hdf5")
+}
+
+/// One mutated copy of `<base>.<ext>` in the fixtures.
+fn mutate_file(rng: &mut impl Rng, dir: &Path, i: usize, base: &str, ext: &str) -> PathBuf {
+    let mut bytes = std::fs::read(fixtures().join(format!("{base}.{ext}"))).expect("fixture");
     let len = bytes.len();
     let what = match rng.gen_range(0..3) {
         0 => {
@@ -47,7 +55,7 @@ fn mutate(rng: &mut impl Rng, dir: &Path, i: usize) -> PathBuf {
             format!("flip{flips}")
         }
     };
-    let path = dir.join(format!("{i:04}-{base}-{what}.hdf5"));
+    let path = dir.join(format!("{i:04}-{}-{what}.{ext}", base.rsplit('/').next().unwrap_or(base)));
     std::fs::write(&path, bytes).expect("write");
     path
 }
@@ -63,6 +71,17 @@ pub fn corpus(dir: &Path, seed: u64, n: usize) -> Vec<PathBuf> {
     declared_but_empty(&e, 50_000);
     files.push(e);
     files
+}
+
+/// `n` mutants of the ROS 2 bags from `seed` (MCAP records, chunks and CDR payloads).
+pub fn mcap_corpus(dir: &Path, seed: u64, n: usize) -> Vec<PathBuf> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            let base = GOOD_MCAP[rng.gen_range(0..GOOD_MCAP.len())];
+            mutate_file(&mut rng, dir, 10_000 + i, base, "mcap")
+        })
+        .collect()
 }
 
 /// Ingests every file and checks the invariants; returns how many were refused.
@@ -113,7 +132,8 @@ async fn run(app: &TestApp, files: &[PathBuf]) -> usize {
 #[tokio::test]
 async fn a_sample_of_the_fuzz_corpus_is_refused_cleanly_and_quickly() {
     let dir = tempfile::tempdir().expect("tmp");
-    let files = corpus(dir.path(), 20_261_215, 16);
+    let mut files = corpus(dir.path(), 20_261_215, 16);
+    files.extend(mcap_corpus(dir.path(), 20_261_222, 8));
     for db in common::backends().await {
         let mut config = db.config();
         // The floor is lowered so that a file which makes libhdf5 loop costs seconds here.
@@ -165,7 +185,8 @@ async fn the_full_fuzz_corpus() {
     let n = std::env::var("CAIRN_FUZZ_N").ok().and_then(|v| v.parse().ok()).unwrap_or(1000);
     let seed = std::env::var("CAIRN_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
     let dir = tempfile::tempdir().expect("tmp");
-    let files = corpus(dir.path(), seed, n);
+    let mut files = corpus(dir.path(), seed, n);
+    files.extend(mcap_corpus(dir.path(), seed, n / 4));
     let app = TestApp::new(common::sqlite()).await;
     let refused = run(&app, &files).await;
     eprintln!("{} files, {refused} refused", files.len());

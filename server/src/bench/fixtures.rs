@@ -7,7 +7,7 @@ use std::path::Path;
 use std::str::FromStr;
 
 /// A camera image with texture (so JPEG encoding costs what it costs on real footage).
-fn image(k: usize, cam: usize, h: usize, w: usize) -> Vec<u8> {
+pub(crate) fn image(k: usize, cam: usize, h: usize, w: usize) -> Vec<u8> {
     let mut px = Vec::with_capacity(h * w * 3);
     let mut seed = (k as u32).wrapping_mul(2_654_435_761) ^ (cam as u32).wrapping_mul(40503);
     for y in 0..h {

@@ -1,7 +1,8 @@
 //! `cairn bench`: the performance figures of `docs/benchmarks.md`, measured end to end on
 //! this machine (real parser child, real HTTP over loopback). Not a test: it prints numbers.
 //!
-//! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants.
+//! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants; a ROS 2
+//!   bag (MCAP) of the same size next to `rosbags` reading it ([`ros2`]).
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
 //!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
@@ -12,6 +13,7 @@ mod client;
 mod export;
 mod fixtures;
 mod nginx;
+mod ros2;
 mod workflow;
 
 use crate::auth::secret;
@@ -137,6 +139,35 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
             if !jpeg {
                 aloha_episode = Some(episode_id);
             }
+        }
+        println!(
+            "\n== ingest: ROS 2 bag (MCAP), 400 frames × 4 cameras 480×640 (2 rgb8, 2 JPEG), JointState 100 Hz, wrench 500 Hz =="
+        );
+        let file = data.path().join("bag.mcap");
+        let f2 = file.clone();
+        tokio::task::spawn_blocking(move || ros2::bag(&f2, 400, 4, 480, 640)).await??;
+        let bytes = std::fs::metadata(&file)?.len() as f64;
+        let cpu0 = children_cpu_secs();
+        let t = Instant::now();
+        let out = state.ingestor.ingest(ingest(file.clone(), "ingest"), |_| {}).await?;
+        let secs = t.elapsed().as_secs_f64();
+        let cpu = children_cpu_secs() - cpu0;
+        let Outcome::Ingested { frames, .. } = out else { anyhow::bail!("ingest failed: {out:?}") };
+        println!(
+            "mcap  file {:>7.1} MB  {:>6.2} s  {:>7.1} MB/s  {:>6.0} frames/s  parser CPU {:.2} s = {:.2} cores busy",
+            bytes / 1e6,
+            secs,
+            bytes / 1e6 / secs,
+            frames as f64 / secs,
+            cpu,
+            cpu / secs
+        );
+        match tokio::task::spawn_blocking(move || ros2::python_floor(&file)).await? {
+            Ok((n, s)) => println!(
+                "floor rosbags reading and deserialising the same bag: {n} messages in {s:.2} s ({:.1} MB/s; no JPEG encoding, no thumbnails, nothing stored)",
+                bytes / 1e6 / s
+            ),
+            Err(why) => println!("floor rosbags: not run ({why}; set CAIRN_BENCH_PYTHON to a Python with rosbags)"),
         }
     }
 
