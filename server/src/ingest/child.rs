@@ -95,7 +95,7 @@ pub fn parse(
     }
     if n < 8 || &head != HDF5_MAGIC {
         return Err(IngestError::invalid(format!(
-            "file-level: is not a format Cairn reads: {}; it is neither an HDF5 file nor an MCAP file (no HDF5 or MCAP signature at its start)",
+            "file-level: is not a format Cairn reads: {}; it is not an HDF5 file or an MCAP file (no HDF5 or MCAP signature at its start)",
             super::source::readable_formats()
         )));
     }
