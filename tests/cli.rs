@@ -221,3 +221,27 @@ async fn ingest_applies_the_apis_checks_to_batch_and_dt() {
         assert_eq!(episodes[0].duration_ns % 50_000_000, 0, "rows 0.05 s apart");
     }
 }
+
+/// `cairn ingest` takes a rosbag2 folder as one input and `--topics` splits it by time range;
+/// the summary names each part and what the bag left out. A bad mapping file is refused
+/// before anything is read.
+#[tokio::test]
+async fn ingest_reads_a_bag_folder_with_a_topic_mapping() {
+    for db in common::backends().await {
+        ok(&db, &["project", "create", "Bags", "--task-type", "pick-place"]);
+        let bag = common::fixtures().join("ros2_bag").display().to_string();
+        let map = common::fixtures().join("ros2_bag.topics.toml").display().to_string();
+        let out = cairn(&db, &["ingest", "--project", "Bags", "--topics", &map, &bag]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+        assert!(stdout.starts_with("2 ingested, 0 already present, 0 failed"), "{stdout}");
+        assert!(stdout.contains("ros2_bag.mcap#first") && stdout.contains("ros2_bag.mcap#second"), "{stdout}");
+        assert!(stdout.contains("skipped topics: /status (std_msgs/String): skipped by the topic mapping"), "{stdout}");
+        assert!(stdout.contains("log-time topics: /cmd/target "), "{stdout}");
+        let bad = db.dir.path().join("bad.toml");
+        std::fs::write(&bad, "[topics.\"/a\"]\nkind = \"video\"\n").expect("write");
+        let out = cairn(&db, &["ingest", "--project", "Bags", "--topics", &bad.display().to_string(), &bag]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains("--topics") && stderr.contains("\"video\""), "{stderr}");
+    }
+}
