@@ -355,3 +355,43 @@ async fn a_bare_mcap_uploads() {
     assert_eq!(r.status, 422);
     assert!(r.text().contains("ROS 2 bag (MCAP)"), "{}", r.text());
 }
+
+/// `split_topic`: each message of the topic (here `/status`, timed by log time: it has no
+/// header) starts an episode that runs to the next; what comes before the first is not read.
+#[tokio::test]
+async fn a_bag_split_at_a_topics_messages() {
+    let exp = expected();
+    let marks = ints(&exp["split_marks_ns"]);
+    let top = ints(&exp["cameras"]["top"]["timestamps_ns"]);
+    let joints = ints(&exp["streams"]["joint_states_position"]["timestamps_ns"]);
+    let map = TopicMap { split_topic: Some("/status".into()), ..TopicMap::default() };
+    for db in common::backends().await {
+        let backend = db.backend;
+        let (app, auth, p) = lead(db).await;
+        let options = ReadOptions { topics: Some(map.clone()), ..ReadOptions::default() };
+        let out = app
+            .state
+            .ingestor
+            .ingest_file(request(p, fixtures().join("ros2_zstd/ros2_zstd.mcap"), options), |_| {})
+            .await
+            .expect("store");
+        assert_eq!(out.len(), marks.len(), "{backend}: {out:?}");
+        for (i, o) in out.iter().enumerate() {
+            let Outcome::Ingested { episode_id, source, .. } = o else { panic!("{backend}: {o:?}") };
+            assert_eq!(source, &format!("ros2_zstd.mcap#episode_{i}"));
+            let (lo, hi) = (marks[i], marks.get(i + 1).copied().unwrap_or(i64::MAX));
+            let inside = |ts: &[i64]| ts.iter().filter(|t| (lo..hi).contains(*t)).count() as u64;
+            let ep = app.get(&format!("/api/v1/episodes/{episode_id}"), &auth).await.json();
+            let count = |list: &str, name: &str, field: &str| {
+                ep[list].as_array().expect("l").iter().find(|c| c["name"] == name).and_then(|c| c[field].as_u64())
+            };
+            assert_eq!(count("cameras", "top", "frame_count"), Some(inside(&top)), "{backend} part {i}");
+            assert_eq!(
+                count("streams", "joint_states_position", "sample_count"),
+                Some(inside(&joints)),
+                "{backend} part {i}"
+            );
+            assert!(ep["start_ns"].as_i64().expect("start") >= lo, "{backend} part {i}: nothing before its mark");
+        }
+    }
+}

@@ -98,6 +98,10 @@ impl EpisodeSource for Mcap {
 
     fn parts(&self, input: &Input<'_>) -> Result<Option<Vec<String>>, IngestError> {
         let (path, _, map) = mcap_input(input)?;
+        if map.episodes.is_empty() && map.split_topic.is_none() {
+            // One episode: no first pass here (read makes it).
+            return Ok(None);
+        }
         let plan = plan(path, &map)?;
         let Some(parts) = parts(&plan, &map)? else { return Ok(None) };
         // Every part needs a frame, checked before any is stored.

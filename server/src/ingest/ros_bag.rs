@@ -111,7 +111,12 @@ pub fn survey(path: &Path, map: &TopicMap) -> Result<Survey, IngestError> {
                 topics.len() - 1
             }
         };
-        let (Some(reg), acc) = (&regs[t], &mut topics[t]) else { return Ok(()) };
+        let (Some(reg), acc) = (&regs[t], &mut topics[t]) else {
+            // Not decoded (skipped by the mapping, or unreadable): its log times still count.
+            #[expect(clippy::cast_possible_wrap, reason = "log times are ns since 1970, far below 2^63")]
+            topics[t].log_times.push(m.log_time as i64);
+            return Ok(());
+        };
         if let Some(schema) = &m.channel.schema
             && ros_msg::normalise(&schema.name, "") != reg.root
         {

@@ -80,13 +80,14 @@ impl TopicAcc {
     /// Takes message `i` (decoded as `v`). `Err` fails the bag; a layout the topic cannot be
     /// read in turns the topic into [`Acc::Skipped`].
     pub fn add(&mut self, v: &Value<'_, '_>, log_time: i64) -> Result<(), String> {
-        if matches!(self.acc, Acc::Skipped(_)) {
-            return Ok(());
-        }
+        // Times are kept for skipped topics too: a split topic need not be data.
         let i = self.log_times.len();
         self.log_times.push(log_time);
         if self.has_header {
             self.stamps.push(stamp(v).ok_or("has no header.stamp")?);
+        }
+        if matches!(self.acc, Acc::Skipped(_)) {
+            return Ok(());
         }
         let outcome = match (&mut self.acc, self.role) {
             (Acc::Camera(cam), Role::Image) => camera_raw(cam, v, i)?,
