@@ -395,3 +395,24 @@ async fn a_bag_split_at_a_topics_messages() {
         }
     }
 }
+
+/// A server-folder import takes a rosbag2 folder's `.mcap` like an `.hdf5`.
+#[tokio::test]
+async fn an_import_of_a_folder_reads_its_bag() {
+    let root = tempfile::tempdir().expect("tmp");
+    let bag = root.path().join("day/run1");
+    std::fs::create_dir_all(&bag).expect("mkdir");
+    for f in ["metadata.yaml", "ros2_zstd.mcap"] {
+        std::fs::copy(fixtures().join("ros2_zstd").join(f), bag.join(f)).expect("copy");
+    }
+    let roots = vec![root.path().to_path_buf()];
+    let (app, auth, p) = common::flows::lead_app(common::sqlite(), |c| c.import_roots = roots).await;
+    let url = format!("/api/v1/projects/{p}/import");
+    let r = app.post(&url, &auth, serde_json::json!({"path": root.path().join("day").display().to_string()})).await;
+    assert_eq!(r.status, 200, "{}", r.text());
+    let report = r.json();
+    assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(1), Some(0)), "{report}");
+    let id = report["results"][0]["episode_id"].as_i64().expect("id");
+    let ep = app.get(&format!("/api/v1/episodes/{id}"), &auth).await.json();
+    assert_eq!(ep["format"], "ros2_mcap");
+}
