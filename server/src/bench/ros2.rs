@@ -176,3 +176,29 @@ print(n, time.perf_counter() - t)\n";
         _ => Err(format!("{python} printed {text:?}")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bench's bag is one Cairn reads: its cameras, frames and streams.
+    #[test]
+    fn the_bench_bag_reads_back() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("b.mcap");
+        bag(&path, 3, 2, 16, 24).expect("write");
+        let plan = crate::ingest::ros_episode::plan(&path, &Default::default()).expect("plan");
+        let cams: Vec<(&str, usize)> = plan.cameras.iter().map(|c| (c.name.as_str(), c.times.len())).collect();
+        assert_eq!(cams, [("cam0", 3), ("cam1", 3)]);
+        let mut streams: Vec<(&str, usize)> =
+            plan.streams.iter().map(|s| (s.name.as_str(), s.timestamps.len())).collect();
+        streams.sort_unstable();
+        let want = [
+            ("ft_sensor_wrench", 50),
+            ("joint_states_effort", 10),
+            ("joint_states_position", 10),
+            ("joint_states_velocity", 10),
+        ];
+        assert_eq!(streams, want);
+    }
+}
