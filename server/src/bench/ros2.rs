@@ -150,15 +150,17 @@ pub fn bag(path: &Path, steps: usize, cams: usize, h: usize, w: usize) -> anyhow
 /// The Python floor: rosbags (`CAIRN_BENCH_PYTHON`, else `python3`) reading and deserialising
 /// every message of `path`. Returns (messages, seconds), or why it could not run.
 pub fn python_floor(path: &Path) -> Result<(u64, f64), String> {
-    const SCRIPT: &str = "import sys, time\n\
-from rosbags.rosbag2 import Reader\n\
-from rosbags.typesys import Stores, get_typestore\n\
-ts = get_typestore(Stores.ROS2_HUMBLE)\n\
-t = time.perf_counter(); n = 0\n\
-with Reader(sys.argv[1]) as r:\n\
-    for conn, lt, raw in r.messages():\n\
-        ts.deserialize_cdr(raw, conn.msgtype); n += 1\n\
-print(n, time.perf_counter() - t)\n";
+    // A raw string: a `\` line continuation would strip the loop body's indentation.
+    const SCRIPT: &str = r"import sys, time
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+ts = get_typestore(Stores.ROS2_HUMBLE)
+t = time.perf_counter(); n = 0
+with Reader(sys.argv[1]) as r:
+    for conn, lt, raw in r.messages():
+        ts.deserialize_cdr(raw, conn.msgtype); n += 1
+print(n, time.perf_counter() - t)
+";
     let python = std::env::var("CAIRN_BENCH_PYTHON").unwrap_or_else(|_| "python3".into());
     let out = std::process::Command::new(&python)
         .args(["-c", SCRIPT])
