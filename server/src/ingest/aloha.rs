@@ -50,7 +50,7 @@ impl EpisodeSource for Aloha {
         opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input else { return Err(IngestError::invalid("file-level: not an HDF5 file")) };
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let qpos_path = "/observations/qpos";
         let qpos = dataset(file, qpos_path)?;
         let shape = qpos.shape();

@@ -49,7 +49,7 @@ impl EpisodeSource for Flat {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input else { return Err(IngestError::invalid("file-level: not an HDF5 file")) };
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let timeline = read_timestamps(&dataset(file, "/timestamp")?, "/timestamp")?;
         let rows = timeline.len();
         let mut cameras = Vec::new();

@@ -37,7 +37,7 @@ impl EpisodeSource for Native {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, .. } = input else { return Err(IngestError::invalid("file-level: not an HDF5 file")) };
+        let Input::Hdf5 { file, .. } = input else { return Err(super::h5::not_hdf5()) };
         let format = h5::str_attr(file, "format").unwrap_or_default();
         if format != FORMAT {
             return Err(IngestError::invalid(format!(

@@ -132,9 +132,7 @@ impl EpisodeSource for Robomimic {
         _opts: &ReadOptions,
         sink: &mut dyn EpisodeSink,
     ) -> Result<EpisodeFacts, IngestError> {
-        let Input::Hdf5 { file, part, .. } = input else {
-            return Err(IngestError::invalid("file-level: not an HDF5 file"));
-        };
+        let Input::Hdf5 { file, part, .. } = input else { return Err(super::h5::not_hdf5()) };
         let Some(demo) = part else {
             return Err(IngestError::invalid("file-level: a robomimic file is read one demo at a time"));
         };
