@@ -144,6 +144,7 @@ test("an annotator labels an episode with the keyboard; the stored record matche
   await page.click("#use-task");
   assert.equal(await page.inputValue("textarea[name=instruction]"), recorded);
   await page.fill("textarea[name=instruction]", "");
+  await press(page, "Escape");
   await press(page, "i");
   await page.keyboard.type("pick up the small red cube and place it on the white tray");
   await press(page, "Escape");
