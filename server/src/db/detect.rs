@@ -52,40 +52,7 @@ impl Store {
         stale_before_ms: i64,
         project: Option<i64>,
     ) -> Result<Vec<i64>, StoreError> {
-        let pick = "select e.id from episodes e left join episode_detections c on c.episode_id = e.id \
-             where (c.episode_id is null or c.version < $1 or (c.state = 'running' and c.claimed_ms < $2)) \
-             and ($4 = 0 or e.project_id = $4) order by e.id limit $3";
-        let claim = "insert into episode_detections (episode_id, version, state, claimed_ms) values ($1, $2, 'running', $3) \
-             on conflict (episode_id) do update set version = excluded.version, state = 'running', \
-             claimed_ms = excluded.claimed_ms, finished_ms = null, error = null \
-             where episode_detections.version < excluded.version \
-             or (episode_detections.state = 'running' and episode_detections.claimed_ms < $4)";
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
-            let ids: Vec<i64> = sqlx::query_scalar(pick)
-                .bind(version)
-                .bind(stale_before_ms)
-                .bind(limit)
-                .bind(project.unwrap_or(0))
-                .fetch_all(&mut *tx)
-                .await?;
-            let mut out = Vec::with_capacity(ids.len());
-            for id in ids {
-                let n = sqlx::query(claim)
-                    .bind(id)
-                    .bind(version)
-                    .bind(now_ms)
-                    .bind(stale_before_ms)
-                    .execute(&mut *tx)
-                    .await?
-                    .rows_affected();
-                if n == 1 {
-                    out.push(id);
-                }
-            }
-            tx.commit().await?;
-            Ok(out)
-        })
+        self.claim_jobs(super::jobs::JobTable::Detections, version, limit, now_ms, stale_before_ms, project).await
     }
 
     /// Stores an episode's detector result in one transaction: its pre-labels replace the

@@ -23,6 +23,7 @@ mod error;
 mod export_reads;
 mod exports;
 mod holds;
+mod jobs;
 mod prelabels;
 mod progress;
 mod projects;
