@@ -268,14 +268,15 @@ mod tests {
     #[test]
     fn every_default_protocol_survives_the_form() {
         for t in TaskType::ALL {
-            let p = Protocol::for_task(t);
+            // The detectors' parameters are not on the form (`save` keeps the current ones).
+            let p = Protocol { detectors: None, ..Protocol::for_task(t) };
             assert_eq!(parse(&to_pairs(&p)).expect("parses"), p, "{t:?}");
         }
     }
 
     #[test]
     fn vocabulary_metadata_and_tier1_survive_the_form() {
-        let mut p = Protocol::for_task(TaskType::PickPlace);
+        let mut p = Protocol { detectors: None, ..Protocol::for_task(TaskType::PickPlace) };
         p.vocabulary = serde_json::from_value(serde_json::json!({
             "objects": [{"name": "cup", "aliases": ["mug", "beaker"]}, {"name": "tray"}],
             "colours": ["red", "light blue"], "shapes": ["small"], "spatial": ["on", "left of"],
@@ -297,7 +298,7 @@ mod tests {
 
     #[test]
     fn check_thresholds_survive_the_form_and_a_form_without_them_keeps_the_base() {
-        let mut p = Protocol::for_task(TaskType::PickPlace);
+        let mut p = Protocol { detectors: None, ..Protocol::for_task(TaskType::PickPlace) };
         p.checks.clock_slop_ms = 10.0;
         p.checks.blur_frames = 4;
         p.checks.outlier_z = 3.0;
