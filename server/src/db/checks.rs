@@ -36,6 +36,30 @@ pub struct BatchChecks {
 
 const FLAG_COLUMNS: &str = "f.episode_id, f.code, f.severity, f.camera, f.stream, f.channel, f.start_frame, f.end_frame, f.value, f.threshold, f.detail";
 
+/// Inserts one finding of episode `$id` in transaction `$tx` (a macro: the transaction's type
+/// depends on the backend of [`with_pool`]).
+macro_rules! insert_flag {
+    ($tx:ident, $id:expr, $f:expr) => {
+        sqlx::query(
+            "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
+             end_frame, value, threshold, detail) values ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+        )
+        .bind($id)
+        .bind(&$f.code)
+        .bind($f.severity.as_str())
+        .bind(&$f.camera)
+        .bind(&$f.stream)
+        .bind(&$f.channel)
+        .bind($f.start_frame)
+        .bind($f.end_frame)
+        .bind($f.value)
+        .bind($f.threshold)
+        .bind(&$f.detail)
+        .execute(&mut *$tx)
+        .await?
+    };
+}
+
 impl Store {
     /// Claims up to `limit` episodes to check: none at `version` yet, a result of an older
     /// version, or a claim older than `stale_before_ms` (its worker died). Claims are rows of
@@ -62,26 +86,11 @@ impl Store {
         result: Result<(&[Flag], &EpisodeMetrics), &str>,
         now_ms: i64,
     ) -> Result<(), StoreError> {
-        let insert = "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
-             end_frame, value, threshold, detail) values ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)";
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             sqlx::query("delete from episode_flags where episode_id = $1").bind(episode_id).execute(&mut *tx).await?;
             for f in result.map(|r| r.0).unwrap_or_default() {
-                sqlx::query(insert)
-                    .bind(episode_id)
-                    .bind(&f.code)
-                    .bind(f.severity.as_str())
-                    .bind(&f.camera)
-                    .bind(&f.stream)
-                    .bind(&f.channel)
-                    .bind(f.start_frame)
-                    .bind(f.end_frame)
-                    .bind(f.value)
-                    .bind(f.threshold)
-                    .bind(&f.detail)
-                    .execute(&mut *tx)
-                    .await?;
+                insert_flag!(tx, episode_id, f);
             }
             let (state, error) = match result {
                 Ok(_) => ("done", None),
@@ -136,8 +145,6 @@ impl Store {
     /// Replaces the `outlier` findings of batch `batch_id`'s episodes with `flags` (episode,
     /// finding), in one transaction.
     pub async fn replace_outliers(&self, batch_id: i64, flags: &[(i64, Flag)]) -> Result<(), StoreError> {
-        let insert = "insert into episode_flags (episode_id, code, severity, camera, stream, channel, start_frame, \
-             end_frame, value, threshold, detail) values ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)";
         with_pool!(self, |pool| {
             let mut tx = pool.begin_write().await?;
             sqlx::query(
@@ -148,20 +155,7 @@ impl Store {
             .execute(&mut *tx)
             .await?;
             for (id, f) in flags {
-                sqlx::query(insert)
-                    .bind(id)
-                    .bind(&f.code)
-                    .bind(f.severity.as_str())
-                    .bind(&f.camera)
-                    .bind(&f.stream)
-                    .bind(&f.channel)
-                    .bind(f.start_frame)
-                    .bind(f.end_frame)
-                    .bind(f.value)
-                    .bind(f.threshold)
-                    .bind(&f.detail)
-                    .execute(&mut *tx)
-                    .await?;
+                insert_flag!(tx, id, f);
             }
             tx.commit().await?;
         });
