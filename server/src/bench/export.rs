@@ -18,6 +18,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
+/// CPU time of the whole process (every thread), seconds: on a machine shared with other work
+/// the wall time of a run says little, its CPU time still compares.
+fn cpu_s() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
 fn rss_kib() -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     s.lines()
@@ -72,13 +79,14 @@ async fn export(
     out: &Path,
 ) -> anyhow::Result<(f64, usize, u64)> {
     let req = ExportRequest { format: format.into(), include_unready: Some(true), ..Default::default() };
-    let t = Instant::now();
+    let (t, cpu) = (Instant::now(), cpu_s());
     let p = plan::plan(state, project, req.check()?).await?;
-    let planned = t.elapsed().as_secs_f64();
+    let (planned, plan_cpu) = (t.elapsed().as_secs_f64(), cpu_s() - cpu);
     let m = job::run_into(state, &p, out, 0, "bench", &mut Quiet).await.map_err(|e| anyhow::anyhow!(e))?;
-    let secs = t.elapsed().as_secs_f64();
+    let (secs, job_cpu) = (t.elapsed().as_secs_f64(), cpu_s() - cpu - plan_cpu);
     println!(
-        "         plan (readiness of every batch) {planned:.3} s, job (labels, writing, hashes, manifest) {:.3} s",
+        "         plan (readiness of every batch) {planned:.3} s (CPU {plan_cpu:.3} s), \
+         job (labels, writing, hashes, manifest) {:.3} s (CPU {job_cpu:.3} s)",
         secs - planned
     );
     Ok((secs, m.episodes.len(), m.files.iter().map(|f| f.bytes).sum()))

@@ -19,12 +19,28 @@ pub fn element(parts: &[&str]) -> String {
     format!("'[' || {} || ']'", parts.join(" || ',' || "))
 }
 
-/// An integer column that may be NULL, as JSON text (`null` when it is).
-pub fn nullable(column: &str) -> String {
-    format!("coalesce(cast({column} as text), 'null')")
-}
-
 impl Store {
+    /// One element of an aggregated row built by the database's JSON array function:
+    /// `scalars` are integer or text columns or expressions (NULL becomes `null`, text is
+    /// escaped by the database), then `json`, a column holding JSON text, embedded as stored.
+    ///
+    /// Why not [`element`]: every `||` copies the element built so far, so a row of 18 parts
+    /// costs 35 copies; `json_array` writes it once. Measured on 50 000 episode rows (2-core
+    /// VM, `docs/benchmarks.md`): 0.12–0.25 s against 0.5–0.7 s. The stored document is spliced
+    /// in after the array's closing bracket is dropped: embedding it with `json()` would parse
+    /// it again, which cost more than the rest of the row.
+    pub fn json_row(&self, scalars: &[&str], json: Option<&str>) -> String {
+        debug_assert!(!scalars.is_empty(), "a JSON row needs a scalar before its document");
+        let array = match self.backend {
+            Backend::Sqlite(_) => format!("json_array({})", scalars.join(", ")),
+            Backend::Postgres(_) => format!("json_build_array({})::text", scalars.join(", ")),
+        };
+        match json {
+            Some(column) => format!("rtrim({array}, ']') || ',' || {column} || ']'"),
+            None => array,
+        }
+    }
+
     /// A text column (possibly NULL) as a JSON string (`null` when it is), escaped by the
     /// database: SQLite's `json_quote`, PostgreSQL's `to_json`.
     pub fn quoted(&self, column: &str) -> String {
@@ -64,6 +80,5 @@ mod tests {
     #[test]
     fn elements_are_bracketed_comma_separated_parts() {
         assert_eq!(element(&["e.id", "n.record"]), "'[' || e.id || ',' || n.record || ']'");
-        assert_eq!(nullable("n.v"), "coalesce(cast(n.v as text), 'null')");
     }
 }

@@ -2,7 +2,7 @@
 //! batch, with their slot, protocol version and time; the submits with their gate verdicts;
 //! queue sizes.
 
-use super::{Json, Store, StoreError, aggregated, with_pool};
+use super::{Json, Store, StoreError, with_pool};
 use crate::domain::annotation::Record;
 use crate::domain::gates::Gate;
 
@@ -83,16 +83,10 @@ impl Store {
         }) else {
             return Ok(Vec::new());
         };
-        let element = aggregated::element(&[
-            "e.id",
-            "e.frame_count",
-            "a.user_id",
-            "a.slot",
-            "n.id",
-            &aggregated::nullable("n.protocol_version"),
-            "n.created_ms",
-            "n.record",
-        ]);
+        let element = self.json_row(
+            &["e.id", "e.frame_count", "a.user_id", "a.slot", "n.id", "n.protocol_version", "n.created_ms"],
+            Some("n.record"),
+        );
         let from = "from annotations n join assignments a on a.id = n.assignment_id \
                     join episodes e on e.id = n.episode_id where e.batch_id = $1";
         let rows: Vec<AnnotationElement> = self.aggregated(&element, from, batch_id, "annotations of batch").await?;

@@ -49,23 +49,24 @@ struct SummaryRow {
     details: String,
 }
 
-impl From<&SummaryRow> for EpisodeSummary {
-    fn from(r: &SummaryRow) -> Self {
+impl From<SummaryRow> for EpisodeSummary {
+    // By value: an export reads batches of thousands of rows, and each text is moved, not copied.
+    fn from(r: SummaryRow) -> Self {
         EpisodeSummary {
             id: r.id,
             project_id: r.project_id,
             batch_id: r.batch_id,
-            batch: r.batch.clone(),
-            source_name: r.source_name.clone(),
+            batch: r.batch,
+            source_name: r.source_name,
             source_bytes: r.source_bytes,
-            content_hash: r.content_hash.clone(),
-            format: r.format.clone(),
-            task: r.task.clone(),
-            robot: r.robot.clone(),
-            operator: r.operator.clone(),
+            content_hash: r.content_hash,
+            format: r.format,
+            task: r.task,
+            robot: r.robot,
+            operator: r.operator,
             start_ns: r.start_ns,
             duration_ns: r.duration_ns,
-            reference_camera: r.reference_camera.clone(),
+            reference_camera: r.reference_camera,
             frame_count: r.frame_count,
             created_ms: r.created_ms,
         }
@@ -222,7 +223,7 @@ impl Store {
             let total = sqlx::query_scalar(&count_sql).bind(project_id).bind(b).fetch_one(pool).await?;
             (rows, total)
         });
-        Ok(EpisodeList { episodes: rows.iter().map(Into::into).collect(), total })
+        Ok(EpisodeList { episodes: rows.into_iter().map(Into::into).collect(), total })
     }
 
     /// The operator of each of a project's episodes that names one (the failure-cause figures
@@ -271,7 +272,7 @@ impl Store {
         self.details("e.batch_id = $1", batch_id, true).await
     }
 
-    /// A batch's episodes, in id order, without their cameras and streams (left empty): for
+    /// A batch's episodes, in id order, without their cameras, streams and attributes (left empty): for
     /// an export that reads no media (JSONL), one read instead of three.
     pub async fn batch_episodes_without_media(&self, batch_id: i64) -> Result<Vec<EpisodeDetail>, StoreError> {
         self.details("e.batch_id = $1", batch_id, false).await
@@ -280,27 +281,29 @@ impl Store {
     /// The episode rows matching `filter` (on `e`, one bind parameter) in id order, read as one
     /// aggregated row (`db/aggregated.rs`): an export reads batches of thousands of episodes.
     async fn summary_rows(&self, filter: &str, key: i64) -> Result<Vec<SummaryRow>, StoreError> {
-        let q = |c: &str| self.quoted(c);
-        let element = super::aggregated::element(&[
-            "e.id",
-            "e.project_id",
-            "e.batch_id",
-            &q("b.name"),
-            &q("e.source_name"),
-            "e.source_bytes",
-            &q("e.content_hash"),
-            &q("e.format"),
-            &q("e.task"),
-            &q("e.robot"),
-            &q("e.operator"),
-            "e.start_ns",
-            "e.duration_ns",
-            &q("e.reference_camera"),
-            "e.frame_count",
-            "e.created_ms",
-            &q("e.media_key"),
-            &q("e.details"),
-        ]);
+        let element = self.json_row(
+            &[
+                "e.id",
+                "e.project_id",
+                "e.batch_id",
+                "b.name",
+                "e.source_name",
+                "e.source_bytes",
+                "e.content_hash",
+                "e.format",
+                "e.task",
+                "e.robot",
+                "e.operator",
+                "e.start_ns",
+                "e.duration_ns",
+                "e.reference_camera",
+                "e.frame_count",
+                "e.created_ms",
+                "e.media_key",
+                "e.details",
+            ],
+            None,
+        );
         let from = format!("from episodes e join batches b on b.id = e.batch_id where {filter}");
         let mut rows: Vec<SummaryRow> = self.aggregated(&element, &from, key, "episodes").await?;
         rows.sort_unstable_by_key(|r| r.id);
@@ -360,16 +363,24 @@ impl Store {
                 timing: parse(&timing, "stream timing")?,
             });
         }
-        rows.iter()
-            .map(|row| {
-                let details: serde_json::Value = parse(&row.details, "episode details")?;
+        rows.into_iter()
+            .map(|mut row| {
+                // The attributes are read by the media formats only (a label-only export of
+                // 50 000 episodes would parse 50 000 documents for nothing).
+                let attrs = if media {
+                    let details: serde_json::Value = parse(&row.details, "episode details")?;
+                    details.get("attrs").cloned().unwrap_or_default()
+                } else {
+                    serde_json::Value::Null
+                };
+                let media_key = std::mem::take(&mut row.media_key);
                 let episode: EpisodeSummary = row.into();
                 Ok(EpisodeDetail {
                     cameras: cameras.remove(&episode.id).unwrap_or_default(),
                     streams: by_episode.remove(&episode.id).unwrap_or_default(),
                     episode,
-                    attrs: details.get("attrs").cloned().unwrap_or_default(),
-                    media_key: row.media_key.clone(),
+                    attrs,
+                    media_key,
                 })
             })
             .collect()

@@ -3,7 +3,7 @@
 //! routes with the pre-label they were decided on. One batch at a time, so an export's memory
 //! is bounded by its largest batch, not by the project.
 
-use super::{Json, Store, StoreError, aggregated, with_pool};
+use super::{Json, Store, StoreError, with_pool};
 use crate::domain::annotation::Record;
 use crate::domain::prelabel::PrelabelExtra;
 use crate::domain::status::{ItemStatus, SpotCheckOutcome};
@@ -26,8 +26,8 @@ pub struct LabelRow {
     pub active_ms: i64,
 }
 
-/// An aggregated label row: episode, annotator id, slot, protocol version, active ms, record.
-type LabelElement = (i64, i64, i64, Option<i64>, i64, Record);
+/// An aggregated label row: episode, annotator's name, slot, protocol version, active ms, record.
+type LabelElement = (i64, String, i64, Option<i64>, i64, Record);
 
 /// A reconciliation item as an export reads it.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -102,36 +102,27 @@ impl Store {
 
     /// A batch's accepted annotations by episode and slot.
     pub async fn batch_labels(&self, batch_id: i64) -> Result<Vec<LabelRow>, StoreError> {
-        // Annotator names are text, which the aggregate does not carry: a second, small read.
-        let names: Vec<(i64, String)> = with_pool!(self, |pool| {
-            sqlx::query_as(
-                "select distinct u.id, u.username from users u join annotations n on n.user_id = u.id \
-                 join episodes e on e.id = n.episode_id where e.batch_id = $1",
-            )
-            .bind(batch_id)
-            .fetch_all(pool)
-            .await?
-        });
-        let names: std::collections::HashMap<i64, String> = names.into_iter().collect();
-        let element = aggregated::element(&[
-            "n.episode_id",
-            "n.user_id",
-            "a.slot",
-            &aggregated::nullable("n.protocol_version"),
-            "coalesce(v.active_ms, 0)",
-            "n.record",
-        ]);
+        // The annotator's name comes with the row (a primary-key look-up): a separate read of
+        // the batch's distinct annotators cost a fifth of the label read.
+        let element = self.json_row(
+            &["n.episode_id", "u.username", "a.slot", "n.protocol_version", "coalesce(v.active_ms, 0)"],
+            Some("n.record"),
+        );
         let from = "from annotations n join assignments a on a.id = n.assignment_id \
-                    join episodes e on e.id = n.episode_id left join assignment_views v on v.assignment_id = a.id \
-                    where e.batch_id = $1";
+                    join episodes e on e.id = n.episode_id join users u on u.id = n.user_id \
+                    left join assignment_views v on v.assignment_id = a.id where e.batch_id = $1";
         let rows: Vec<LabelElement> = self.aggregated(&element, from, batch_id, "labels of batch").await?;
-        let mut out = Vec::with_capacity(rows.len());
-        for (episode_id, user_id, slot, protocol_version, active_ms, record) in rows {
-            let username = names.get(&user_id).cloned().ok_or_else(|| {
-                StoreError::Corrupt(format!("annotation of episode {episode_id} by unknown user {user_id}"))
-            })?;
-            out.push(LabelRow { episode_id, username, slot, record: Json(record), protocol_version, active_ms });
-        }
+        let mut out: Vec<LabelRow> = rows
+            .into_iter()
+            .map(|(episode_id, username, slot, protocol_version, active_ms, record)| LabelRow {
+                episode_id,
+                username,
+                slot,
+                record: Json(record),
+                protocol_version,
+                active_ms,
+            })
+            .collect();
         out.sort_unstable_by_key(|l| (l.episode_id, l.slot));
         Ok(out)
     }

@@ -16,6 +16,7 @@ use crate::domain::annotation::Record;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// The JSONL file's name.
 pub const JSONL: &str = "episodes.jsonl";
@@ -65,7 +66,7 @@ struct Line<'a> {
     annotators: &'a [String],
     annotation_ms: i64,
     protocol_version: i64,
-    agreement: &'a [TypeAgreementSummary],
+    agreement: &'a serde_json::value::RawValue,
 }
 
 /// Writes `episodes.jsonl` and `episodes.csv`.
@@ -74,6 +75,9 @@ pub struct JsonlWriter {
     csv: (PathBuf, HashedFile),
     line: Vec<u8>,
     scratch: String,
+    /// The last batch's agreement and its JSON: every episode of a batch carries the same
+    /// summary, serialized once per batch instead of once per line.
+    agreement: Option<(Arc<[TypeAgreementSummary]>, Box<serde_json::value::RawValue>)>,
 }
 
 fn create(path: PathBuf) -> Result<(PathBuf, HashedFile), ExportError> {
@@ -95,6 +99,7 @@ impl JsonlWriter {
             csv: create(dir.join(CSV))?,
             line: Vec::with_capacity(4096),
             scratch: String::new(),
+            agreement: None,
         };
         w.line.clear();
         for (i, c) in CSV_COLUMNS.iter().enumerate() {
@@ -114,6 +119,14 @@ impl FormatWriter for JsonlWriter {
         let e = &ep.detail.episode;
         let l = &ep.label;
         let r = &l.record;
+        if !matches!(&self.agreement, Some((a, _)) if Arc::ptr_eq(a, &ep.agreement)) {
+            let json = serde_json::value::to_raw_value(&*ep.agreement)
+                .map_err(|err| ExportError::Other(format!("episode {}: agreement: {err}", e.id)))?;
+            self.agreement = Some((ep.agreement.clone(), json));
+        }
+        let Some((_, agreement)) = &self.agreement else {
+            return Err(ExportError::Other("the batch's agreement was not serialized".into()));
+        };
         let line = Line {
             index: ep.index,
             episode_id: e.id,
@@ -132,7 +145,7 @@ impl FormatWriter for JsonlWriter {
             annotators: &l.annotators,
             annotation_ms: l.annotation_ms,
             protocol_version: l.protocol_version,
-            agreement: &ep.agreement,
+            agreement,
         };
         self.line.clear();
         serde_json::to_writer(&mut self.line, &line)
