@@ -161,6 +161,9 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::GET, format!("/api/v1/projects/{q}/agreement/history"), None, admin_only),
         api(Method::GET, format!("/api/v1/projects/{p}/tier1"), None, reviewers),
         api(Method::GET, format!("/api/v1/projects/{q}/tier1"), None, admin_only),
+        // Correction rates (issue 11).
+        api(Method::GET, format!("/api/v1/projects/{p}/corrections"), None, reviewers),
+        api(Method::GET, format!("/api/v1/projects/{q}/corrections"), None, admin_only),
         // Allowed, but the batch is not halted: 409.
         api(
             Method::POST,

@@ -96,6 +96,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/projects/{id}/agreement", "get"),
         ("/api/v1/projects/{id}/agreement/history", "get"),
         ("/api/v1/projects/{id}/tier1", "get"),
+        ("/api/v1/projects/{id}/corrections", "get"),
         ("/api/v1/projects/{id}/batches/{batch_id}/reopen", "post"),
         ("/api/v1/projects/{id}/protocol", "get"),
         ("/api/v1/projects/{id}/protocol", "put"),

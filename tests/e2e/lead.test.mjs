@@ -227,3 +227,54 @@ test("the episode checks flag an uploaded file with injected faults; the browser
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("the dashboard shows the correction rate of an imported source and the detectors' evaluation", async () => {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  /** @type {{id: number, name: string}[]} */
+  const projects = await page.evaluate(async () => (await fetch("/api/v1/projects")).json());
+  const demo = projects.find((p) => p.name === "Demo agreement (simulated)");
+  assert.ok(demo, `the demo project in ${JSON.stringify(projects.map((p) => p.name))}`);
+  // The episodes in the reviewers' queue, with both simulated annotators' records.
+  /** @type {{episode_id: number, status: string, annotations: {record: {success: boolean}}[]}[]} */
+  const queue = await page.evaluate(async (p) => (await fetch(`/api/v1/reconciliation?project=${p}`)).json(), demo.id);
+  const items = queue.filter((it) => it.status === "open");
+  assert.ok(items.length > 0, "the demo has items");
+  // A classifier's success calls: the first episode's call is the opposite of its first
+  // annotation, the others agree with theirs; every annotation whose success differs from its
+  // episode's call is a correction.
+  const calls = items.map((it, i) => (i === 0) !== it.annotations[0].record.success);
+  const compared = items.reduce((n, it) => n + it.annotations.length, 0);
+  const corrected = items.reduce((n, it, i) => n + it.annotations.filter((a) => a.record.success !== calls[i]).length, 0);
+  assert.ok(corrected >= 1);
+  const status = await page.evaluate(async ({ p, labels }) => (await fetch(`/api/v1/projects/${p}/prelabels`, {
+    method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify({ source: "e2e-classifier", labels }),
+  })).status, { p: demo.id, labels: items.map((it, i) => ({ episode_id: it.episode_id, success: calls[i], confidence: 0.7 })) });
+  assert.equal(status, 200);
+  // The server's detectors run in the background; give them a moment so the card shows them too.
+  for (let i = 0; i < 60; i++) {
+    const c = await page.evaluate(async (p) => (await (await fetch(`/api/v1/projects/${p}/corrections`)).json()), demo.id);
+    if (c.sources.some((/** @type {{source: string}} */ s) => s.source === "cairn.success")) break;
+    await page.waitForTimeout(500);
+  }
+  await page.goto(`${server.url}/projects/${demo.id}/dashboard`);
+  const row = page.locator("#corrections tr[data-source='e2e-classifier'][data-batch='all batches']");
+  const cells = await row.locator("td").allTextContents();
+  assert.equal(Number(cells[1]), compared, `compared: ${cells}`);
+  assert.equal(Number(cells[2]), corrected, `corrected: ${cells}`);
+  const rate = 100 * corrected / compared;
+  const shown = Number((cells[3] ?? "").replace("%", ""));
+  assert.ok(Math.abs(shown - rate) <= 0.5, `rate ${cells[3]} for ${corrected}/${compared}`);
+  const reading = rate > 20 ? "the automation needs work" : rate < 10 ? "review can be sampled" : "keep reviewing every episode";
+  assert.match(cells[5] ?? "", new RegExp(reading));
+  assert.match(cells[4] ?? "", new RegExp(`^${corrected} success(es)? flipped$`));
+  const facts = await page.locator("#evaluation dt").allTextContents();
+  assert.deepEqual(facts, ["Contact events within ±5 frames", "Phase boundaries within ±3 frames", "Success calls right"]);
+  await page.locator("#corrections").scrollIntoViewIfNeeded();
+  await page.evaluate(() => document.getElementById("corrections")?.scrollIntoView({ block: "start" }));
+  await screenshot(page, "dashboard-corrections", { fullPage: false });
+  assert.deepEqual(errors, []);
+  await context.close();
+});

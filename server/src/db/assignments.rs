@@ -116,8 +116,24 @@ impl Store {
         overlap: i64,
         now_ms: i64,
     ) -> Result<Option<Assignment>, StoreError> {
+        self.next_assignment_ordered(project_id, user_id, overlap, false, now_ms).await
+    }
+
+    /// [`Store::next_assignment_with`], and with `by_uncertainty` (the protocol's
+    /// `queue.by_uncertainty`) the least confident episode first: by
+    /// `episodes.prelabel_confidence` (the lowest of its pre-labels), episodes without a
+    /// pre-label after all that have one; ties in the usual order (fewest assignments, then
+    /// ingest order).
+    pub async fn next_assignment_ordered(
+        &self,
+        project_id: i64,
+        user_id: i64,
+        overlap: i64,
+        by_uncertainty: bool,
+        now_ms: i64,
+    ) -> Result<Option<Assignment>, StoreError> {
         for _ in 0..50 {
-            match self.try_next_assignment(project_id, user_id, overlap, now_ms).await {
+            match self.try_next_assignment(project_id, user_id, overlap, by_uncertainty, now_ms).await {
                 Err(StoreError::Conflict(_)) => tokio::task::yield_now().await,
                 other => return other,
             }
@@ -130,6 +146,7 @@ impl Store {
         project_id: i64,
         user_id: i64,
         overlap: i64,
+        by_uncertainty: bool,
         now_ms: i64,
     ) -> Result<Option<Assignment>, StoreError> {
         let current = format!(
@@ -140,6 +157,10 @@ impl Store {
         // automatically, one for a spot-check, the overlap otherwise), and none while its batch
         // is halted.
         let cap = super::routes::capacity_sql("$3");
+        // Uncertainty first sorts by a column of the episode row the pick reads anyway (kept
+        // by the pre-label writes), not by a look-up of every candidate's pre-labels. Written
+        // as `is null` first rather than `nulls last`, which older SQLite lacks.
+        let first = if by_uncertainty { "(e.prelabel_confidence is null), e.prelabel_confidence, " } else { "" };
         let pick = format!(
             "select e.id, {cap} as cap from episodes e left join episode_routes r on r.episode_id = e.id \
              where e.project_id = $1 \
@@ -147,7 +168,7 @@ impl Store {
              and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
              and not {} \
              and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null) \
-             order by (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped'), e.id \
+             order by {first}(select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped'), e.id \
              limit 1",
             super::routes::HELD_SQL
         );

@@ -57,7 +57,8 @@ impl Store {
 
     /// Stores an episode's detector result in one transaction: its pre-labels replace the
     /// detectors' earlier ones (a source that found nothing this time is removed); an error
-    /// marks it failed and keeps no pre-labels.
+    /// marks it failed and keeps no pre-labels. The episode's lowest pre-label confidence
+    /// follows in the same transaction.
     pub async fn store_detection(
         &self,
         project_id: i64,
@@ -87,6 +88,7 @@ impl Store {
                     .execute(&mut *tx)
                     .await?;
             }
+            sqlx::query(super::prelabels::CONFIDENCE_SQL).bind(episode_id).execute(&mut *tx).await?;
             let (state, error) = match result {
                 Ok(_) => ("done", None),
                 Err(e) => ("failed", Some(e)),

@@ -17,6 +17,7 @@ mod browse;
 mod bulk;
 mod checks;
 mod columns;
+mod corrections;
 mod detect;
 mod episodes;
 mod error;
@@ -42,6 +43,7 @@ pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowsePrelab
 pub use bulk::BulkItem;
 pub use checks::{BatchChecks, StoredFlag};
 pub use columns::Json;
+pub use corrections::{HumanRow, PrelabelRow};
 pub use detect::{DetectProgress, DetectedLabel, StoredPrelabel};
 pub use episodes::{EpisodeList, MediaRef, NewEpisode};
 pub use error::StoreError;

@@ -23,8 +23,15 @@ pub struct BestPrelabel {
     pub source: String,
 }
 
+/// Keeps `episodes.prelabel_confidence` (the lowest confidence of the episode's pre-labels,
+/// null without any; the uncertainty-ordered queue sorts by it) in step with a write of the
+/// episode's pre-labels: run in the same transaction, after it, with `$1` the episode.
+pub(crate) const CONFIDENCE_SQL: &str = "update episodes set prelabel_confidence = \
+     (select min(p.confidence) from prelabels p where p.episode_id = $1) where id = $1";
+
 impl Store {
-    /// Stores (or replaces, per episode and source) pre-labels, in one transaction.
+    /// Stores (or replaces, per episode and source) pre-labels, in one transaction, with each
+    /// episode's lowest pre-label confidence.
     pub async fn upsert_prelabels(
         &self,
         project_id: i64,
@@ -49,6 +56,7 @@ impl Store {
                 .bind(now_ms)
                 .execute(&mut *tx)
                 .await?;
+                sqlx::query(CONFIDENCE_SQL).bind(l.episode_id).execute(&mut *tx).await?;
             }
             tx.commit().await?;
             Ok(labels.len())

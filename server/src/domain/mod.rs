@@ -13,6 +13,7 @@ pub mod check_outliers;
 pub mod check_signals;
 pub mod check_thresholds;
 pub mod checks;
+pub mod corrections;
 pub mod detect;
 pub mod differences;
 pub mod effort;

@@ -93,6 +93,17 @@ impl Default for Tier1 {
     }
 }
 
+/// How `next` orders the episodes it hands out (`docs/detectors.md`, "Uncertainty first").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct Queue {
+    /// Active learning: hand out first the episodes whose pre-labels are least confident
+    /// (the lowest confidence among an episode's pre-labels; episodes without a pre-label
+    /// after them, in the usual order). Off (the default): the episode with the fewest
+    /// assignments first, then ingest order.
+    pub by_uncertainty: bool,
+}
+
 /// A protocol.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -139,6 +150,10 @@ pub struct Protocol {
     /// none: the defaults of the project's task type).
     #[serde(default)]
     pub detectors: Option<super::detect::DetectorParams>,
+    /// The order of the annotators' queue (versions saved before it existed read as the
+    /// usual order).
+    #[serde(default)]
+    pub queue: Queue,
 }
 
 const TYPES: [&str; 6] = ["success", "partial_credit", "language", "segments", "events", "quality"];
@@ -171,6 +186,7 @@ impl Protocol {
             weights: super::weights::Weights::default(),
             checks: super::checks::CheckThresholds::default(),
             detectors: Some(super::detect::DetectorParams::for_task(t)),
+            queue: Queue::default(),
         }
     }
 

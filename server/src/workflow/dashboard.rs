@@ -46,6 +46,8 @@ pub struct Dashboard {
     pub type_times: Vec<(String, crate::domain::effort::TypeTimes)>,
     /// The episode checks per batch.
     pub checks: crate::db::BatchChecks,
+    /// The automation's correction rates and the detectors' evaluation.
+    pub corrections: crate::workflow::corrections::Corrections,
 }
 
 /// Loads the dashboard of `project_id` for `user` (reviewers, leads, admins).
@@ -63,6 +65,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
     let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
     let exports =
         if authz::may(user, ProjectAction::Export) { Some(store.project_exports(project.id).await?) } else { None };
+    let corrections = crate::workflow::corrections::of_project(state, &project, &protocol).await?;
     Ok(Dashboard {
         tier1: store.project_tier1(project.id).await?,
         submissions: store.project_submissions(project.id).await?,
@@ -70,6 +73,7 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
         slots: store.open_slots(project.id, protocol.overlap).await?,
         type_times: store.type_times(project.id).await?.into_iter().map(|(b, t)| (b, t.into_inner())).collect(),
         checks: store.batch_check_counts(project.id, crate::domain::checks::CHECK_VERSION).await?,
+        corrections,
         project,
         protocol_version,
         protocol,

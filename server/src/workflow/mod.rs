@@ -14,7 +14,8 @@
 //! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them; [`bulk`]: a lead's
 //!   bulk actions on selected episodes (approve, tier 2, exclude, include); [`browse`]: the
 //!   episode browser's read model; [`checks`]: the episode checks (tier 0), in the background
-//!   and on demand.
+//!   and on demand; [`corrections`]: the automation's correction rates and the detectors'
+//!   evaluation.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
 //! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
@@ -29,6 +30,7 @@ pub mod browse;
 pub mod bulk;
 pub mod check_media;
 pub mod checks;
+pub mod corrections;
 pub mod dashboard;
 pub mod detect;
 pub mod detect_fit;

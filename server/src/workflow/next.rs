@@ -9,12 +9,15 @@ use crate::state::AppState;
 
 /// The caller's next assignment in the project: the one in progress, else a new one on an
 /// episode they have not annotated (tier-2 overlap, halted batches and tier-1 routes applied
-/// by the store). `None` when there is nothing for them.
+/// by the store), the least confident first when the protocol orders the queue by
+/// uncertainty. `None` when there is nothing for them.
 pub async fn next(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<(Project, Option<Assignment>)> {
     let project = authz::project(state, user, project_id, ProjectAction::View).await?;
     let now = state.clock.now_ms();
     let protocol = state.store.current_protocol(project_id, project.task_type, now).await?.protocol;
-    let a = state.store.next_assignment_with(project_id, user.user.id, protocol.overlap, now).await?;
+    let by_uncertainty = protocol.queue.by_uncertainty;
+    let a =
+        state.store.next_assignment_ordered(project_id, user.user.id, protocol.overlap, by_uncertainty, now).await?;
     if let Some(a) = a.as_ref().filter(|a| a.created_ms == now) {
         // A new assignment: frames this user fetched of the episode before it do not count
         // for its view coverage.

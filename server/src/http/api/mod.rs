@@ -5,6 +5,7 @@ pub mod agreement;
 mod assignments;
 mod audit;
 mod bulk;
+mod corrections;
 mod episodes;
 mod exports;
 mod flags;
@@ -55,6 +56,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/projects/{id}/agreement", get(agreement::show))
         .route("/api/v1/projects/{id}/agreement/history", get(agreement::history))
         .route("/api/v1/projects/{id}/tier1", get(tier1::show))
+        .route("/api/v1/projects/{id}/corrections", get(corrections::show))
         .route("/api/v1/projects/{id}/batches/{batch_id}/reopen", post(agreement::reopen))
         .route("/api/v1/projects/{id}/protocol", get(protocol::show).put(protocol::save))
         .route("/api/v1/projects/{id}/protocol/notes", post(protocol::note))

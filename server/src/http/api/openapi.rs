@@ -2,8 +2,8 @@
 //! annotations and the schema derives, so it cannot fall behind the code.
 
 use super::{
-    agreement, assignments, audit, bulk, episodes, exports, flags, me, media, prelabels, projects, protocol,
-    reconciliation, session, skips, tier1, users,
+    agreement, assignments, audit, bulk, corrections, episodes, exports, flags, me, media, prelabels, projects,
+    protocol, reconciliation, session, skips, tier1, users,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -27,7 +27,7 @@ use utoipa::{Modify, OpenApi};
         projects::remove_member,
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
         flags::episode, flags::project,
-        agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
+        agreement::show, agreement::history, agreement::reopen, tier1::show, corrections::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine, skips::skip, skips::list, skips::return_to_pool, bulk::apply,
         exports::create, exports::list, exports::show, exports::download,

@@ -1,6 +1,6 @@
 //! The lead's dashboard: agreement per batch and type with its status and its course over
-//! time, halted batches and their re-opening, tier 1, gate rejection rates, queue sizes, and
-//! per-annotator figures.
+//! time, halted batches and their re-opening, tier 1, gate rejection rates, queue sizes, the
+//! automation's correction rates, and per-annotator figures.
 
 use super::dashboard_rows::{self as rows, AnnotatorRow, BatchRow, GateRow, HoldRow, Tier1Row};
 use super::exports::{self, ExportForm, ExportLine, ReadinessRow};
@@ -49,6 +49,10 @@ struct DashboardPage {
     effort: Vec<super::dashboard_effort::EffortRow>,
     /// The episode checks: per batch, checked episodes and the share flagged per code.
     checks: super::dashboard_checks::ChecksCard,
+    /// The automation: correction rates per source and batch, the detectors' evaluation.
+    automation: super::dashboard_corrections::AutomationCards,
+    event_frames: i64,
+    boundary_frames: i64,
     /// Failure causes: the cause names, then per batch and per operator its row of shares.
     cause_names: [&'static str; 5],
     cause_tables: Vec<(&'static str, Vec<CauseLine>)>,
@@ -185,6 +189,13 @@ async fn page(
         effort_names: crate::domain::effort::TypeTimes::NAMES,
         effort: super::dashboard_effort::rows(&d.type_times),
         checks: super::dashboard_checks::card(&d.checks.totals, &d.checks.codes),
+        event_frames: protocol.thresholds.event_frames,
+        boundary_frames: protocol.thresholds.boundary_frames,
+        automation: super::dashboard_corrections::cards(
+            &d.corrections,
+            protocol.thresholds.event_frames,
+            protocol.thresholds.boundary_frames,
+        ),
         cause_names: crate::domain::protocol::FAILURE_CAUSES,
         cause_tables: vec![
             ("Batch", d.causes.0.iter().map(CauseLine::of).collect()),

@@ -7,6 +7,7 @@ mod annotate;
 mod audit;
 mod dashboard;
 mod dashboard_checks;
+mod dashboard_corrections;
 mod dashboard_effort;
 mod dashboard_rows;
 mod episode;

@@ -7,7 +7,7 @@ use crate::domain::FieldError;
 use crate::domain::check_thresholds::{CheckThresholds, FIELDS};
 use crate::domain::protocol::EVENT_TYPES;
 use crate::domain::protocol_spec::{
-    Expected, MetadataField, Protocol, ProtocolThresholds, Tier1, VocabObject, Vocabulary,
+    Expected, MetadataField, Protocol, ProtocolThresholds, Queue, Tier1, VocabObject, Vocabulary,
 };
 use crate::domain::weights::{WeightBand, Weights};
 use std::collections::{BTreeMap, HashMap};
@@ -66,6 +66,7 @@ pub fn to_pairs(p: &Protocol) -> HashMap<String, String> {
         ("language", p.language),
         ("episodes_differ", p.episodes_differ),
         ("tier1.enabled", p.tier1.enabled),
+        ("queue.by_uncertainty", p.queue.by_uncertainty),
     ] {
         if on {
             put(k, "on".into());
@@ -209,6 +210,7 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
         checks: checks(f, CheckThresholds::default())?,
         // The form has no fields for the detectors' parameters: `save` keeps the current ones.
         detectors: None,
+        queue: Queue { by_uncertainty: on("queue.by_uncertainty") },
     })
 }
 
@@ -293,6 +295,7 @@ mod tests {
         ];
         p.tier1 = Tier1 { enabled: true, min_confidence: 0.95, spot_check: 0.2 };
         p.thresholds.min_items = 25;
+        p.queue.by_uncertainty = true;
         assert_eq!(parse(&to_pairs(&p)).expect("parses"), p);
     }
 
