@@ -256,7 +256,7 @@ test("the dashboard shows the correction rate of an imported source and the dete
   // The server's detectors run in the background; give them a moment so the card shows them too.
   for (let i = 0; i < 60; i++) {
     const c = await page.evaluate(async (p) => (await (await fetch(`/api/v1/projects/${p}/corrections`)).json()), demo.id);
-    if (c.sources.some((/** @type {{source: string}} */ s) => s.source === "cairn.success")) break;
+    if (c.sources.some((/** @type {{source: string}} */ s) => s.source.startsWith("cairn."))) break;
     await page.waitForTimeout(500);
   }
   await page.goto(`${server.url}/projects/${demo.id}/dashboard`);
