@@ -222,6 +222,32 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
             Some(json!({"action": "include", "episode_ids": [eq]})),
             [404, 404, 404, 404, 200],
         ),
+        // Applied clock offsets and robot limits (issue 11): leads. Setting 0 where it is 0
+        // changes nothing; the other project's episode names no camera of it (422 once allowed).
+        api(
+            Method::POST,
+            format!("/api/v1/episodes/{ep}/clock-offsets"),
+            Some(json!({"camera": "cam_high", "offset_ms": 0})),
+            [404, 403, 403, 200, 200],
+        ),
+        api(
+            Method::POST,
+            format!("/api/v1/episodes/{eq}/clock-offsets"),
+            Some(json!({"camera": "no-such-camera", "offset_ms": 0})),
+            [404, 404, 404, 404, 422],
+        ),
+        page(
+            Method::POST,
+            format!("/episodes/{ep}/clock-offsets"),
+            Some("camera=cam_high&offset_ms=0"),
+            [404, 403, 403, 303, 303],
+        ),
+        api(Method::GET, format!("/api/v1/projects/{p}/robot-limits"), None, member),
+        api(Method::GET, format!("/api/v1/projects/{q}/robot-limits"), None, admin_only),
+        api(Method::PUT, format!("/api/v1/projects/{p}/robot-limits"), Some(json!({"robots": []})), leads),
+        api(Method::PUT, format!("/api/v1/projects/{q}/robot-limits"), Some(json!({"robots": []})), admin_only),
+        page(Method::POST, format!("/projects/{p}/robot-limits"), Some("limits="), [404, 403, 403, 303, 303]),
+        page(Method::POST, format!("/projects/{q}/robot-limits"), Some("limits="), [404, 404, 404, 404, 303]),
         page(Method::GET, format!("/projects/{p}/episodes"), None, reviewers),
         page(Method::GET, format!("/episodes/{ep}"), None, reviewers),
         page(Method::GET, format!("/episodes/{eq}"), None, admin_only),

@@ -41,6 +41,9 @@ pub enum ProjectAction {
     /// Read an episode's pre-labels (imported and the built-in detectors'): not annotators,
     /// so that tier-2 annotation stays blind to the automation.
     ViewPrelabels,
+    /// Apply a clock offset to an episode's camera or stream (issue 11: a lead's recorded
+    /// choice that changes the alignment every reader sees).
+    AlignClocks,
 }
 
 impl ProjectAction {
@@ -56,7 +59,8 @@ impl ProjectAction {
             | ProjectAction::Ingest
             | ProjectAction::ManageProtocol
             | ProjectAction::Export
-            | ProjectAction::Triage => Role::Lead,
+            | ProjectAction::Triage
+            | ProjectAction::AlignClocks => Role::Lead,
         }
     }
 }

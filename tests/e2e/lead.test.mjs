@@ -227,3 +227,40 @@ test("the episode checks flag an uploaded file with injected faults; the browser
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("a lead applies a camera's estimated clock offset on the episode page and reverts it", async () => {
+  assert.ok(projectPath, "the first test made the project");
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  await page.goto(`${server.url}${projectPath}/upload`);
+  await page.fill("#batch", "clocks");
+  await page.setInputFiles("#files", [join(import.meta.dirname, "..", "fixtures", "checks_faults.hdf5")]);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 60_000 });
+  const id = (await fileRows(page, "upload-list"))[0][2];
+  /** @type {any[]} */
+  let flags = [];
+  for (let i = 0; i < 150 && !flags.some((f) => f.code === "clock_offset"); i++) {
+    flags = await page.evaluate(async (e) => (await (await fetch(`/api/v1/episodes/${e}/flags`)).json()).flags, id);
+    if (!flags.some((f) => f.code === "clock_offset")) await page.waitForTimeout(200);
+  }
+  const estimate = flags.find((f) => f.code === "clock_offset" && f.camera === "front");
+  assert.ok(estimate, "the front camera's offset is found");
+  await page.goto(`${server.url}/episodes/${id}`);
+  await page.waitForSelector("#episode[data-ready=true]");
+  const row = page.locator("#clock-offsets tr", { hasText: "camera front" });
+  assert.equal((await row.locator(".clock-applied").textContent())?.trim(), "none");
+  await row.getByRole("button", { name: /Apply the estimated offset/ }).click();
+  await page.waitForSelector("#episode[data-ready=true]");
+  const applied = (await page.locator("#clock-offsets tr", { hasText: "camera front" }).locator(".clock-applied").textContent())?.trim();
+  assert.equal(applied, `${estimate.value >= 0 ? "+" : ""}${estimate.value.toFixed(3)} ms`);
+  const detail = await page.evaluate(async (e) => (await (await fetch(`/api/v1/episodes/${e}`)).json()), id);
+  assert.equal(detail.cameras.find((/** @type {any} */ c) => c.name === "front").clock_offset_ns, Math.round(Number(estimate.value.toFixed(3)) * 1e6));
+  await screenshot(page, "episode-clock-offsets", { fullPage: false });
+  await page.locator("#clock-offsets tr", { hasText: "camera front" }).getByRole("button", { name: /Revert/ }).click();
+  await page.waitForSelector("#episode[data-ready=true]");
+  assert.equal((await page.locator("#clock-offsets tr", { hasText: "camera front" }).locator(".clock-applied").textContent())?.trim(), "none");
+  assert.deepEqual(errors, []);
+  await context.close();
+});

@@ -311,15 +311,17 @@ impl Store {
     /// when `media`.
     async fn details(&self, filter: &str, key: i64, media: bool) -> Result<Vec<EpisodeDetail>, StoreError> {
         let rows = self.summary_rows(filter, key).await?;
-        type CamRow = (i64, i64, String, i64, i64, i64, f64, String, String, String);
-        type StreamRow = (i64, i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String);
+        type CamRow = (i64, i64, String, i64, i64, i64, f64, String, String, String, i64);
+        type StreamRow =
+            (i64, i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String, i64);
         let cam_sql = format!(
-            "select c.episode_id, c.idx, c.name, c.frame_count, c.width, c.height, c.fps, c.source, c.color_order, c.timing \
+            "select c.episode_id, c.idx, c.name, c.frame_count, c.width, c.height, c.fps, c.source, c.color_order, c.timing, \
+             c.clock_offset_ns \
              from episode_cameras c join episodes e on e.id = c.episode_id where {filter} order by c.episode_id, c.idx"
         );
         let stream_sql = format!(
             "select s.episode_id, s.idx, s.name, s.kind, s.channel_names, s.sample_count, s.rate_hz, s.value_type, \
-             s.lower_limits, s.upper_limits, s.timing from episode_streams s join episodes e on e.id = s.episode_id \
+             s.lower_limits, s.upper_limits, s.timing, s.clock_offset_ns from episode_streams s join episodes e on e.id = s.episode_id \
              where {filter} order by s.episode_id, s.idx"
         );
         let (cams, streams): (Vec<CamRow>, Vec<StreamRow>) = with_pool!(self, |pool| {
@@ -332,7 +334,9 @@ impl Store {
             }
         });
         let mut cameras: std::collections::HashMap<i64, Vec<Camera>> = Default::default();
-        for (episode, index, name, frame_count, width, height, fps, source, color_order, timing) in cams {
+        for (episode, index, name, frame_count, width, height, fps, source, color_order, timing, clock_offset_ns) in
+            cams
+        {
             cameras.entry(episode).or_default().push(Camera {
                 index,
                 name,
@@ -343,10 +347,25 @@ impl Store {
                 source,
                 color_order,
                 timing: parse(&timing, "camera timing")?,
+                clock_offset_ns,
             });
         }
         let mut by_episode: std::collections::HashMap<i64, Vec<Stream>> = Default::default();
-        for (episode, index, name, kind, channels, sample_count, rate_hz, value_type, lower, upper, timing) in streams {
+        for (
+            episode,
+            index,
+            name,
+            kind,
+            channels,
+            sample_count,
+            rate_hz,
+            value_type,
+            lower,
+            upper,
+            timing,
+            clock_offset_ns,
+        ) in streams
+        {
             by_episode.entry(episode).or_default().push(Stream {
                 index,
                 name,
@@ -358,6 +377,7 @@ impl Store {
                 lower: lower.map(|l| parse(&l, "lower limits")).transpose()?,
                 upper: upper.map(|u| parse(&u, "upper limits")).transpose()?,
                 timing: parse(&timing, "stream timing")?,
+                clock_offset_ns,
             });
         }
         rows.iter()

@@ -33,6 +33,7 @@ mod routes;
 mod send_backs;
 mod sessions;
 mod skips;
+mod timing;
 
 pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, Fingerprint, QueueSizes, SubmissionRow};
@@ -57,6 +58,7 @@ pub use routes::{BatchTier1, EpisodeRoute, OpenSlots};
 pub use send_backs::SendBack;
 pub use sessions::{LoginFailures, SessionRecord};
 pub use skips::SkippedEpisode;
+pub use timing::Series;
 
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};

@@ -74,6 +74,9 @@ pub struct Camera {
     pub color_order: String,
     /// Frame timing.
     pub timing: Timing,
+    /// The clock offset a lead applied, ns: how late this camera's stamps are (its frame
+    /// stamped t is shown at t − offset on the episode's timeline; 0 as recorded).
+    pub clock_offset_ns: i64,
 }
 
 /// A sensor stream of an episode.
@@ -99,6 +102,8 @@ pub struct Stream {
     pub upper: Option<Vec<f64>>,
     /// Sample timing: rate, jitter, gaps.
     pub timing: Timing,
+    /// The clock offset a lead applied, ns: how late this stream's stamps are (0 as recorded).
+    pub clock_offset_ns: i64,
 }
 
 /// An episode with everything the viewer needs.

@@ -26,6 +26,7 @@ pub mod protocol;
 pub mod protocol_spec;
 pub mod readiness;
 pub mod reconcile;
+pub mod robot_limits;
 mod role;
 pub mod status;
 mod task_type;

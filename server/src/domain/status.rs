@@ -201,6 +201,10 @@ text_enum! {
         EpisodesExcluded = "episodes_excluded",
         /// A lead included excluded episodes again (batch review, a bulk action).
         EpisodesIncluded = "episodes_included",
+        /// A lead applied (or reverted, with 0) a clock offset to an episode's camera or stream.
+        ClockOffsetSet = "clock_offset_set",
+        /// A lead saved the project's joint limits per robot.
+        RobotLimitsSaved = "robot_limits_saved",
     }
 }
 

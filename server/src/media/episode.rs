@@ -7,9 +7,19 @@
 //! ingest). Times passed in and returned by the plain accessors are on the **file's clock**
 //! (ns, as recorded); the views ([`FrameValues`], [`Alignment`], [`StreamWindow`]) are in
 //! **episode time** (ns since the episode's `start_ns`).
+//!
+//! **Applied clock offsets** (a lead's choice, `EpisodeDetail`'s `clock_offset_ns` per camera
+//! and stream: how late its stamps are) are applied here, once, when the media are opened, so
+//! every reader (the frame and stream routes, the annotate page, the exporters) sees the same
+//! corrected alignment. The reference camera's frame times stay as recorded (they are the
+//! timeline annotators mark); every other camera and stream is placed on it shifted by its
+//! offset minus the reference camera's ([`EpisodeMedia::shift_ns`]), which is the same alignment
+//! as shifting every series by its own offset. A series whose shift is 0 keeps the alignment
+//! computed at ingest; the others are realigned from their stamps.
 
 use super::framepack::FramePack;
 use super::streamfile::{StreamFile, Window};
+use super::timing::nearest;
 use super::views::{Alignment, Columns, FrameValues, SampleAt, StreamWindow};
 use super::{read_i64_file, read_u32_file};
 use crate::domain::EpisodeDetail;
@@ -30,6 +40,8 @@ pub struct EpisodeMedia {
     frame_times: Vec<Vec<i64>>,
     streams: Vec<StreamFile>,
     stream_align: Vec<Vec<u32>>,
+    /// Per stream, ns to subtract from its stamps to place them on the reference timeline.
+    stream_shift: Vec<i64>,
 }
 
 fn out_of_range(what: &str, index: usize, len: usize) -> io::Error {
@@ -49,18 +61,45 @@ impl EpisodeMedia {
             frame_times: Vec::new(),
             streams: Vec::new(),
             stream_align: Vec::new(),
+            stream_shift: Vec::new(),
         };
         for i in 0..m.detail.cameras.len() {
             m.frames.push(FramePack::open(dir, &format!("cam{i}"))?);
             m.thumbs.push(FramePack::open(dir, &format!("cam{i}.thumb"))?);
-            m.camera_align.push(read_u32_file(&dir.join(format!("cam{i}.align")))?);
             m.frame_times.push(read_i64_file(&dir.join(format!("cam{i}.ts")))?);
         }
+        let reference_times = m.reference.map(|r| m.frame_times[r].clone()).unwrap_or_default();
+        for i in 0..m.detail.cameras.len() {
+            let shift = m.shift_ns(m.detail.cameras[i].clock_offset_ns);
+            let stored = read_u32_file(&dir.join(format!("cam{i}.align")))?;
+            m.camera_align.push(realign(stored, &reference_times, &m.frame_times[i], shift));
+        }
         for i in 0..m.detail.streams.len() {
-            m.streams.push(StreamFile::open(&dir.join(format!("stream{i}.bin")))?);
-            m.stream_align.push(read_u32_file(&dir.join(format!("stream{i}.align")))?);
+            let stream = StreamFile::open(&dir.join(format!("stream{i}.bin")))?;
+            let shift = m.shift_ns(m.detail.streams[i].clock_offset_ns);
+            let stored = read_u32_file(&dir.join(format!("stream{i}.align")))?;
+            let align = if shift == 0 {
+                stored
+            } else {
+                realign(stored, &reference_times, &stream.timestamps(0, stream.samples())?, shift)
+            };
+            m.streams.push(stream);
+            m.stream_align.push(align);
+            m.stream_shift.push(shift);
         }
         Ok(m)
+    }
+
+    /// What a series with applied offset `offset_ns` is shifted by on the reference timeline:
+    /// its offset minus the reference camera's (ns to subtract from its stamps).
+    pub fn shift_ns(&self, offset_ns: i64) -> i64 {
+        let reference = self.reference.map_or(0, |r| self.detail.cameras[r].clock_offset_ns);
+        offset_ns.saturating_sub(reference)
+    }
+
+    /// Stream `s`'s shift on the reference timeline, ns (0 for no such stream).
+    pub fn stream_shift_ns(&self, s: usize) -> i64 {
+        self.stream_shift.get(s).copied().unwrap_or(0)
     }
 
     /// The episode these media belong to.
@@ -164,7 +203,7 @@ impl EpisodeMedia {
         let mut streams = std::collections::BTreeMap::new();
         for (i, s) in self.detail.streams.iter().enumerate() {
             let si = self.stream_sample_at(i, k).ok_or_else(|| out_of_range("frame", k, self.stream_align[i].len()))?;
-            let t = self.streams[i].timestamps(u64::from(si), 1)?[0];
+            let t = self.streams[i].timestamps(u64::from(si), 1)?[0] - self.stream_shift[i];
             streams.insert(
                 s.name.clone(),
                 SampleAt {
@@ -210,13 +249,15 @@ impl EpisodeMedia {
         }
     }
 
-    /// Stream `s`'s samples with `start <= t <= end` (file clock ns): all of them when there
-    /// are at most `max_points`, else at most `max_points` min/max buckets.
+    /// Stream `s`'s samples with `start <= t <= end` (reference-camera clock ns: the file's
+    /// clock, with the stream's applied offset taken off): all of them when there are at most
+    /// `max_points`, else at most `max_points` min/max buckets.
     pub fn stream_window(&self, s: usize, start: i64, end: i64, max_points: u64) -> io::Result<StreamWindow> {
-        let w = self.stream(s)?.window(start, end, max_points)?;
+        let shift = self.stream_shift_ns(s);
+        let w = self.stream(s)?.window(start.saturating_add(shift), end.saturating_add(shift), max_points)?;
         let meta = &self.detail.streams[s];
         let (channel_names, f32) = (meta.channel_names.clone(), meta.value_type == "f32");
-        let t0 = self.start_ns();
+        let t0 = self.start_ns().saturating_add(shift);
         let rel = |t: Vec<i64>| t.into_iter().map(|x| x - t0).collect();
         Ok(match w {
             Window::Exact { first_index, t, values } => StreamWindow {
@@ -243,6 +284,17 @@ impl EpisodeMedia {
             },
         })
     }
+}
+
+/// The alignment of a series with stamps `times` shifted by `shift` ns onto the reference
+/// frames `reference`: the one stored at ingest when the shift is 0 (or nothing is there to
+/// align), else each reference frame's nearest shifted stamp.
+fn realign(stored: Vec<u32>, reference: &[i64], times: &[i64], shift: i64) -> Vec<u32> {
+    if shift == 0 || times.is_empty() || reference.is_empty() {
+        return stored;
+    }
+    let shifted: Vec<i64> = times.iter().map(|t| t.saturating_sub(shift)).collect();
+    nearest(reference, &shifted)
 }
 
 #[cfg(test)]

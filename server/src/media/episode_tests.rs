@@ -24,6 +24,7 @@ pub(crate) fn detail(id: i64, t0: i64, cameras: &[(&str, &[i64])], samples: &[i6
         source: "test".into(),
         color_order: "rgb".into(),
         timing: timing(ts),
+        clock_offset_ns: 0,
     };
     EpisodeDetail {
         episode: EpisodeSummary {
@@ -59,6 +60,7 @@ pub(crate) fn detail(id: i64, t0: i64, cameras: &[(&str, &[i64])], samples: &[i6
                 lower: None,
                 upper: None,
                 timing: timing(samples),
+                clock_offset_ns: 0,
             }]
         },
         attrs: serde_json::Value::Null,
@@ -147,4 +149,37 @@ fn the_views_are_in_episode_time() {
     let w = m.stream_window(0, i64::MIN, i64::MAX, 4).expect("window");
     assert_eq!(w.mode, "minmax");
     assert_eq!(w.t_ns.first(), Some(&0));
+}
+
+#[test]
+fn applied_offsets_shift_the_alignment_and_the_stream_times() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut d, samples, _) = write_episode(dir.path());
+    // The stream's stamps are 120 ns late: sample i shows the robot at T0 + 50 i - 120.
+    d.streams[0].clock_offset_ns = 120;
+    let m = EpisodeMedia::open(dir.path(), Arc::new(d.clone())).expect("open");
+    // Reference frame 3 is at +300: the nearest corrected sample is at 50 i - 120 = 300, i = 8.4 → 8.
+    assert_eq!(m.stream_sample_at(0, 3), Some(8));
+    for k in 0..6i64 {
+        let want = (0..12i64).min_by_key(|i| ((50 * i - 120) - 100 * k).abs()).expect("some");
+        assert_eq!(m.stream_sample_at(0, k as usize), Some(want as u32), "frame {k}");
+    }
+    let v = m.values_at(3).expect("values");
+    assert_eq!((v.streams["force"].sample_index, v.streams["force"].t_ns), (8, 400 - 120));
+    let w = m.stream_window(0, T0 + 100, T0 + 200, 2000).expect("window");
+    assert_eq!(w.first_index, Some(5), "corrected times 130, 180: samples 5 and 6");
+    assert_eq!(w.t_ns, vec![130, 180]);
+    assert_eq!(m.camera_frame_at(1, 3), Some(1), "the wrist keeps its stored alignment");
+    assert_eq!(m.sample_times(0, 0, 1).expect("times"), vec![samples[0]], "the plain accessors stay on the file clock");
+
+    // An offset on the reference camera shifts everything else by its opposite: the front's
+    // stamps 100 ns late put the wrist's frame stamped +230 at +330, nearest to frame 3.
+    d.streams[0].clock_offset_ns = 0;
+    d.cameras[0].clock_offset_ns = 100;
+    let m = EpisodeMedia::open(dir.path(), Arc::new(d)).expect("open");
+    assert_eq!(m.alignment().frame_t_ns, vec![0, 100, 200, 300, 400, 500], "the reference times stay");
+    assert_eq!(m.camera_frame_at(1, 4), Some(1), "+430 is nearest to +330");
+    assert_eq!(m.camera_frame_at(1, 3), Some(1));
+    assert_eq!(m.camera_frame_at(1, 5), Some(2), "+500 is nearest to +530");
+    assert_eq!(m.stream_sample_at(0, 3), Some(4), "the stream's +200 shows at +300");
 }

@@ -2,8 +2,13 @@
 //! asked for its frames or streams, its opened media ([`EpisodeMedia`]: file handles and
 //! indexes, not frame data).
 //!
-//! Episodes are immutable once ingested, so entries never go stale; the cache is per process
-//! (every process fills its own from the database and the media folder). **Eviction is least
+//! Episodes are immutable once ingested but for their **timing**: a lead can apply a clock
+//! offset to a camera or a stream (`workflow::timing`), which changes the description and the
+//! alignment the opened media computed. Each change counts up the episode's `timing_rev`; an
+//! entry older than [`REVALIDATE`] re-reads that one number before it is used again and is
+//! dropped when it changed, so another process's change is seen within a second (as the access
+//! cache sees revocations), and this process's own at once ([`Episodes::forget`]). The cache is
+//! per process (every process fills its own from the database and the media folder). **Eviction is least
 //! recently used**, with two bounds over the one recency order: at most [`EPISODES`] entries
 //! (descriptions are small), and at most [`OPEN_MEDIA`] of them with media open (those hold
 //! file descriptors and alignment arrays); past a bound, the least recently used entry loses
@@ -15,17 +20,24 @@ use crate::media::{EpisodeMedia, LocalMedia};
 use std::collections::HashMap;
 use std::io;
 use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
 
 /// Episodes whose description is kept.
 pub const EPISODES: usize = 512;
 /// Episodes whose media are kept open.
 pub const OPEN_MEDIA: usize = 64;
+/// How long an entry is used without asking whether the episode's timing changed.
+pub const REVALIDATE: Duration = Duration::from_secs(1);
 
 struct Entry {
     detail: Arc<EpisodeDetail>,
     media: Option<Arc<EpisodeMedia>>,
     /// The tick of the last use: the smallest is the least recently used.
     used: u64,
+    /// The episode's `timing_rev` when `detail` was read (`None`: not known, revalidate).
+    rev: Option<i64>,
+    /// When `rev` was last confirmed.
+    checked: Instant,
 }
 
 #[derive(Default)]
@@ -44,14 +56,16 @@ impl Lru {
         Some(e)
     }
 
-    /// Inserts `detail` unless present; returns the entry, now the most recently used.
-    fn insert(&mut self, id: i64, detail: Arc<EpisodeDetail>) -> &mut Entry {
+    /// Inserts `detail` (read at timing revision `rev`) unless present; returns the entry, now
+    /// the most recently used.
+    fn insert(&mut self, id: i64, detail: Arc<EpisodeDetail>, rev: Option<i64>) -> &mut Entry {
         self.tick += 1;
         if !self.entries.contains_key(&id) && self.entries.len() >= EPISODES {
             self.evict(|_| true, true);
         }
         let tick = self.tick;
-        let e = self.entries.entry(id).or_insert(Entry { detail, media: None, used: tick });
+        let e =
+            self.entries.entry(id).or_insert(Entry { detail, media: None, used: tick, rev, checked: Instant::now() });
         e.used = tick;
         e
     }
@@ -60,7 +74,8 @@ impl Lru {
     /// returns the media to use: an earlier one when another request opened it meanwhile.
     fn put_media(&mut self, detail: &Arc<EpisodeDetail>, opened: EpisodeMedia) -> Arc<EpisodeMedia> {
         let id = detail.episode.id;
-        let entry = self.insert(id, detail.clone());
+        // A description handed in from outside has no known revision: revalidated on next use.
+        let entry = self.insert(id, detail.clone(), None);
         if let Some(m) = &entry.media {
             return m.clone();
         }
@@ -71,6 +86,13 @@ impl Lru {
             self.evict(|e| e.media.is_some() && e.detail.episode.id != id, false);
         }
         m
+    }
+
+    /// Drops episode `id`'s entry, media and all.
+    fn remove(&mut self, id: i64) {
+        if self.entries.remove(&id).is_some_and(|e| e.media.is_some()) {
+            self.open -= 1;
+        }
     }
 
     /// Drops the least recently used entry among those `pick` selects: the whole entry
@@ -113,13 +135,33 @@ impl Episodes {
         self.cache.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Episode `id` with its cameras and streams, from the cache or the database.
+    /// Episode `id` with its cameras and streams, from the cache or the database (an entry
+    /// older than [`REVALIDATE`] first checks the episode's timing revision).
     pub async fn detail(&self, id: i64) -> Result<Arc<EpisodeDetail>, StoreError> {
-        if let Some(e) = self.lock().touch(id) {
-            return Ok(e.detail.clone());
+        let cached = self.lock().touch(id).map(|e| (e.detail.clone(), e.rev, e.checked.elapsed() < REVALIDATE));
+        if let Some((detail, rev, fresh)) = cached {
+            if fresh && rev.is_some() {
+                return Ok(detail);
+            }
+            let now = self.store.timing_rev(id).await?;
+            let mut cache = self.lock();
+            if rev == Some(now) {
+                if let Some(e) = cache.entries.get_mut(&id) {
+                    e.checked = Instant::now();
+                }
+                return Ok(detail);
+            }
+            cache.remove(id);
         }
+        // The revision first: a change between the two reads is caught at the next check.
+        let rev = self.store.timing_rev(id).await?;
         let detail = Arc::new(self.store.episode(id).await?);
-        Ok(self.lock().insert(id, detail).detail.clone())
+        Ok(self.lock().insert(id, detail, Some(rev)).detail.clone())
+    }
+
+    /// Forgets episode `id` (its timing changed in this process): the next use reads it anew.
+    pub fn forget(&self, id: i64) {
+        self.lock().remove(id);
     }
 
     /// The opened media of `detail`'s episode, from the cache or opened now (on the blocking
@@ -158,10 +200,10 @@ mod tests {
     fn the_least_recently_used_description_goes_first() {
         let mut lru = Lru::default();
         for id in 0..EPISODES as i64 {
-            lru.insert(id, detail(id));
+            lru.insert(id, detail(id), Some(0));
         }
         assert!(lru.touch(0).is_some(), "0 is used again: 1 is now the oldest");
-        lru.insert(10_000, detail(10_000));
+        lru.insert(10_000, detail(10_000), Some(0));
         assert_eq!(lru.entries.len(), EPISODES);
         assert!(lru.entries.contains_key(&0));
         assert!(!lru.entries.contains_key(&1));

@@ -10,6 +10,7 @@ use crate::domain::check_gripper::{self, Channel};
 use crate::domain::check_outliers::EpisodeMetrics;
 use crate::domain::check_signals::Samples;
 use crate::domain::checks::{self, CheckThresholds, Flag, FrameStats, ToFrame};
+use crate::domain::robot_limits::{self, RobotLimits};
 use crate::media::EpisodeMedia;
 use std::io;
 
@@ -25,9 +26,17 @@ pub struct Checked {
 /// Frames read per pack read.
 const RUN: usize = 64;
 
-/// Every per-episode check on one episode's media.
+/// Every per-episode check on one episode's media, with no joint limits configured by the
+/// project (the file's own are read).
 pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> io::Result<Checked> {
+    run_with(media, t, &[])
+}
+
+/// Every per-episode check on one episode's media; `robots` are the project's configured
+/// joint limits (`domain::robot_limits`), read for joint streams whose file carries none.
+pub fn run_with(media: &EpisodeMedia, t: &CheckThresholds, robots: &[RobotLimits]) -> io::Result<Checked> {
     let e = media.detail().clone();
+    let configured = robot_limits::for_robot(robots, e.episode.robot.as_deref());
     let reference: Vec<i64> = e
         .cameras
         .iter()
@@ -75,8 +84,18 @@ pub fn run(media: &EpisodeMedia, t: &CheckThresholds) -> io::Result<Checked> {
     for (s, stream) in e.streams.iter().enumerate() {
         let Some((times, values)) = &samples[s] else { continue };
         let view = Samples { name: &stream.name, channels: &stream.channel_names, times, values };
-        if let (true, Some(lo), Some(hi)) = (stream.kind.starts_with("joint_position"), &stream.lower, &stream.upper) {
-            out.extend(checks::joint_limit_flags(&view, lo, hi, &reference, t));
+        if stream.kind.starts_with("joint_position") {
+            // The file's limits win: they are the recorded robot's own.
+            if let (Some(lo), Some(hi)) = (&stream.lower, &stream.upper) {
+                out.extend(checks::joint_limit_flags(&view, lo, hi, &reference, t));
+            } else if let Some((r, (lo, hi))) =
+                configured.and_then(|r| r.for_channels(&stream.channel_names).map(|l| (r, l)))
+            {
+                out.extend(checks::joint_limit_flags(&view, &lo, &hi, &reference, t).into_iter().map(|mut f| {
+                    f.detail.push_str(&format!(" (limits the project configures for robot {:?})", r.robot));
+                    f
+                }));
+            }
         }
         if stream.kind == "wrench" {
             out.extend(checks::ft_flags(&view, &reference, t));
@@ -176,17 +195,28 @@ fn frame_stats(media: &EpisodeMedia, c: usize) -> io::Result<Vec<FrameStats>> {
     Ok(out)
 }
 
-/// A JPEG decoded to luma (BT.601 weights): pixels, width, height.
+/// The width the frame checks measure at, at least: thumbnails (160 px wide) decode at half
+/// scale, smaller ones at full scale.
+pub const MEASURE_WIDTH: u16 = 80;
+
+/// A JPEG decoded to luma (BT.601 weights): pixels, width, height. Decoded at reduced scale by
+/// the decoder's DCT scaling: the smallest of 1/2, 1/4, 1/8 that keeps [`MEASURE_WIDTH`] (the
+/// inverse DCT of 4×4 instead of 8×8 per block for a thumbnail, a quarter of the pixels to
+/// upsample, convert and measure). The decoder's untransformed output (which would hand over
+/// the Y plane without the conversion to RGB) is not used: it overruns its buffer, and panics,
+/// when a component's rows are padded past the image width.
 fn gray(jpeg: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
     let mut d = jpeg_decoder::Decoder::new(jpeg);
     d.read_info().ok()?;
     let info = d.info()?;
-    let (w, h) = (usize::from(info.width), usize::from(info.height));
-    if w * h > 4 * 1024 * 1024 {
+    if usize::from(info.width) * usize::from(info.height) > 4 * 1024 * 1024 {
         return None;
     }
+    let want_h = (u32::from(MEASURE_WIDTH) * u32::from(info.height) / u32::from(info.width.max(1))).max(1);
+    let (w, h) = d.scale(MEASURE_WIDTH, u16::try_from(want_h).unwrap_or(u16::MAX)).ok()?;
+    let (w, h) = (usize::from(w), usize::from(h));
     let px = d.decode().ok()?;
-    let luma = match info.pixel_format {
+    let luma: Vec<u8> = match info.pixel_format {
         jpeg_decoder::PixelFormat::L8 => px,
         jpeg_decoder::PixelFormat::RGB24 => px
             .chunks_exact(3)
@@ -194,5 +224,28 @@ fn gray(jpeg: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
             .collect(),
         _ => return None,
     };
-    Some((luma, w, h))
+    (luma.len() == w * h).then_some((luma, w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 160×120 thumbnail as ingest writes it (a dark left half and a light right half, in colour)
+    /// decodes at half scale to 80×60 with its two halves' luma; a 64 px one at full scale.
+    #[test]
+    fn thumbnails_decode_at_half_scale_to_their_luma() {
+        let (w, h) = (160, 120);
+        let (dark, light) = ([40u8, 70, 40], [230u8, 190, 210]);
+        let luma = |p: [u8; 3]| 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]);
+        let rgb: Vec<u8> = (0..w * h).flat_map(|i| if i % w < w / 2 { dark } else { light }).collect();
+        let jpeg = crate::ingest::imaging::encode_rgb(&rgb, w, h, 90).expect("encode");
+        let (px, gw, gh) = gray(&jpeg).expect("decoded");
+        assert_eq!((gw, gh), (80, 60));
+        let at = |x: usize, y: usize| f64::from(px[y * gw + x]);
+        assert!((at(10, 30) - luma(dark)).abs() < 3.0, "{} against {}", at(10, 30), luma(dark));
+        assert!((at(70, 30) - luma(light)).abs() < 3.0, "{} against {}", at(70, 30), luma(light));
+        let small = crate::ingest::imaging::encode_rgb(&rgb[..64 * 48 * 3], 64, 48, 90).expect("encode");
+        assert_eq!(gray(&small).map(|g| (g.1, g.2)), Some((64, 48)), "under 80 px: full scale");
+    }
 }

@@ -19,7 +19,7 @@ const STALE_MS: i64 = 10 * 60_000;
 /// How often an idle worker looks for new episodes.
 const IDLE: Duration = Duration::from_secs(2);
 
-pub use super::check_media::{Checked, run};
+pub use super::check_media::{Checked, run, run_with};
 
 /// Checks episode `id` under its project's current protocol and stores the result; returns
 /// its flags. A failure to read the media is stored as the episode's failed check.
@@ -28,9 +28,10 @@ pub async fn check_episode(state: &AppState, id: i64) -> Result<Vec<Flag>> {
     let project = state.store.project(detail.episode.project_id).await?;
     let now = state.clock.now_ms();
     let thresholds = state.store.current_protocol(project.id, project.task_type, now).await?.protocol.checks;
+    let robots = state.store.robot_limits(project.id).await?;
     let media = state.episodes.media(&detail).await.map_err(|e| Error::internal_msg("episode media", e));
     let result = match media {
-        Ok(m) => tokio::task::spawn_blocking(move || run(&m, &thresholds))
+        Ok(m) => tokio::task::spawn_blocking(move || run_with(&m, &thresholds, &robots))
             .await
             .map_err(|e| Error::Internal(e.into()))?
             .map_err(|e| format!("reading the media: {e}")),

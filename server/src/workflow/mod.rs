@@ -47,6 +47,7 @@ pub mod reconcile;
 pub mod skips;
 pub mod submit;
 pub mod tier1;
+pub mod timing;
 pub mod users;
 
 use crate::db::BatchAnnotation;

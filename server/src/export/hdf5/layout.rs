@@ -79,6 +79,7 @@ mod tests {
             lower: None,
             upper: None,
             timing: timing(&[0]),
+            clock_offset_ns: 0,
         }
     }
 

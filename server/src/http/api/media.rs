@@ -3,7 +3,7 @@
 //! are serialised as they are. All times here are **episode time**: ns since the episode's
 //! `start_ns`, so that they fit a JavaScript number exactly.
 
-use super::media_responses::{Chunks, IMMUTABLE, IfNoneMatch, cached, etag, not_modified};
+use super::media_responses::{Chunks, IfNoneMatch, cached, etag, not_modified};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
 use crate::domain::EpisodeDetail;
@@ -244,7 +244,8 @@ pub async fn values_at(
     Ok(Json(blocking(move || m.values_at(k)).await?))
 }
 
-/// The frame ↔ sample alignment of the whole episode, computed at ingest.
+/// The frame ↔ sample alignment of the whole episode: computed at ingest, with the clock
+/// offsets a lead applied.
 #[utoipa::path(get, path = "/api/v1/episodes/{id}/alignment", tag = "media",
     params(("id" = i64, Path, description = "Episode id")),
     responses((status = 200, body = Alignment), (status = 404, body = ErrorBody)))]
@@ -257,6 +258,7 @@ pub async fn alignment(
     camera_index(&e, &e.episode.reference_camera)?;
     let m = media(&state, &e).await?;
     let mut resp = Json(m.alignment()).into_response();
-    resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static(IMMUTABLE));
+    // Not immutable: a lead's applied clock offset changes it (`workflow::timing`).
+    resp.headers_mut().insert(CACHE_CONTROL, HeaderValue::from_static("private, no-cache"));
     Ok(resp)
 }

@@ -19,6 +19,7 @@ pub mod reconciliation;
 mod session;
 mod skips;
 mod tier1;
+mod timing;
 mod users;
 
 use crate::state::AppState;
@@ -70,6 +71,8 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/skip", post(skips::skip))
         .route("/api/v1/projects/{id}/skipped", get(skips::list))
         .route("/api/v1/projects/{id}/bulk", post(bulk::apply))
+        .route("/api/v1/episodes/{id}/clock-offsets", post(timing::set_clock_offset))
+        .route("/api/v1/projects/{id}/robot-limits", get(timing::robot_limits).put(timing::save_robot_limits))
         .route("/api/v1/projects/{id}/skipped/{episode_id}/return", post(skips::return_to_pool))
         .route("/api/v1/me/assignments", get(assignments::mine))
         .route("/api/v1/projects/{id}/exports", get(exports::list).post(exports::create))

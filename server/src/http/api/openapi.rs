@@ -3,7 +3,7 @@
 
 use super::{
     agreement, assignments, audit, bulk, episodes, exports, flags, me, media, prelabels, projects, protocol,
-    reconciliation, session, skips, tier1, users,
+    reconciliation, session, skips, tier1, timing, users,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -26,7 +26,7 @@ use utoipa::{Modify, OpenApi};
         projects::list, projects::create, projects::show, projects::members, projects::add_member,
         projects::remove_member,
         episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
-        flags::episode, flags::project,
+        flags::episode, flags::project, timing::set_clock_offset, timing::robot_limits, timing::save_robot_limits,
         agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
         assignments::mine, skips::skip, skips::list, skips::return_to_pool, bulk::apply,

@@ -47,6 +47,44 @@ struct EpisodePage {
     rows: Vec<(&'static str, &'static str, Vec<String>)>,
     decided: Option<String>,
     holders: String,
+    /// The clock offsets to show: each camera with a `clock_offset` finding, and every camera
+    /// or stream with an applied offset.
+    clocks: Vec<ClockRow>,
+    /// Whether the viewer may apply and revert them (leads).
+    can_align: bool,
+}
+
+/// One camera's or stream's clock: the checks' estimate and what is applied.
+struct ClockRow {
+    /// `camera` or `stream`: the form field that names it.
+    field: &'static str,
+    name: String,
+    /// The `clock_offset` finding's estimate, ms (3 decimals: what the button applies).
+    estimate: Option<String>,
+    /// The applied offset, ms, in words.
+    applied: String,
+    /// Whether one is applied (not 0): the page offers to revert it.
+    is_applied: bool,
+}
+
+/// The clock rows of episode `e` with its `flags`.
+fn clock_rows(e: &crate::domain::EpisodeDetail, flags: &[crate::db::StoredFlag]) -> Vec<ClockRow> {
+    let estimate = |name: &str| {
+        flags
+            .iter()
+            .find(|f| f.code == "clock_offset" && f.camera.as_deref() == Some(name))
+            .map(|f| format!("{:.3}", f.value))
+    };
+    let row = |field, name: &str, offset_ns: i64| ClockRow {
+        field,
+        name: name.to_owned(),
+        estimate: if field == "camera" { estimate(name) } else { None },
+        applied: if offset_ns == 0 { "none".to_owned() } else { format!("{:+.3} ms", offset_ns as f64 / 1e6) },
+        is_applied: offset_ns != 0,
+    };
+    let cameras = e.cameras.iter().map(|c| row("camera", &c.name, c.clock_offset_ns));
+    let streams = e.streams.iter().map(|s| row("stream", &s.name, s.clock_offset_ns));
+    cameras.chain(streams).filter(|r| r.estimate.is_some() || r.is_applied).collect()
 }
 
 /// `GET /episodes/{id}`.
@@ -124,6 +162,30 @@ pub async fn show(
         rows,
         decided,
         holders: holders.join(", "),
+        clocks: clock_rows(&e, &state.store.episode_flags(id).await?),
+        can_align: authz::may(&user, ProjectAction::AlignClocks),
     };
     Ok(render(StatusCode::OK, &page))
+}
+
+/// The apply / revert form of a clock offset.
+#[derive(serde::Deserialize)]
+pub struct ClockForm {
+    camera: Option<String>,
+    stream: Option<String>,
+    offset_ms: f64,
+}
+
+/// `POST /episodes/{id}/clock-offsets` (leads): applies the form's offset (0 reverts) and
+/// returns to the episode.
+pub async fn set_clock_offset(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    crate::http::json::ApiForm(f): crate::http::json::ApiForm<ClockForm>,
+) -> Result<Response, PageError> {
+    let req =
+        crate::workflow::timing::ClockOffsetRequest { camera: f.camera, stream: f.stream, offset_ms: f.offset_ms };
+    crate::workflow::timing::set_clock_offset(&state, &user, id, &req).await?;
+    Ok(super::see_other(&format!("/episodes/{id}#clock-offsets")))
 }

@@ -48,6 +48,8 @@ pub fn router() -> Router<AppState> {
         .route("/projects", get(projects::list).post(projects::create))
         .route("/projects/{id}", get(projects::show))
         .route("/projects/{id}/members", post(projects::add_member))
+        .route("/projects/{id}/robot-limits", post(projects::save_limits))
+        .route("/episodes/{id}/clock-offsets", post(episode::set_clock_offset))
         .route("/projects/{id}/members/{user_id}/remove", post(projects::remove_member))
         .route("/projects/{id}/queue", get(annotate::queue))
         .route("/projects/{id}/dashboard", get(dashboard::show))

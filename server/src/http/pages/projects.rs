@@ -3,6 +3,7 @@
 use super::{Nav, VERSION, is_lead, render, see_other};
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::domain::robot_limits;
 use crate::domain::{Member, Project, TaskType};
 use crate::error::Error;
 use crate::http::IdPath;
@@ -122,6 +123,8 @@ struct ProjectPage {
     /// Leads: the active accounts not yet members, for the add-member picker.
     candidates: Vec<String>,
     error: Option<String>,
+    /// The joint limits per robot as the form's lines (`robot joint lower upper`).
+    limits_text: String,
 }
 
 async fn project_page(
@@ -130,8 +133,13 @@ async fn project_page(
     id: i64,
     status: StatusCode,
     error: Option<Error>,
+    limits_typed: Option<String>,
 ) -> Result<Response, PageError> {
     let project = authz::project(state, user, id, ProjectAction::View).await?;
+    let limits_text = match limits_typed {
+        Some(text) => text,
+        None => robot_limits::to_lines(&state.store.robot_limits(id).await?),
+    };
     let members = state.store.members(id).await?;
     let batches = state.store.batches(id).await?;
     let crate::db::EpisodeList { episodes: list, total: episode_total } =
@@ -174,6 +182,7 @@ async fn project_page(
         can_manage: is_lead(user),
         can_review: user.user.role >= crate::domain::Role::Reviewer,
         error: error.map(|e| e.public_message()),
+        limits_text,
     };
     Ok(render(status, &page))
 }
@@ -184,7 +193,7 @@ pub async fn show(
     PageUser(user): PageUser,
     IdPath(id): IdPath,
 ) -> Result<Response, PageError> {
-    project_page(&state, &user, id, StatusCode::OK, None).await
+    project_page(&state, &user, id, StatusCode::OK, None, None).await
 }
 
 /// The add-member form.
@@ -203,7 +212,7 @@ pub async fn add_member(
     match crate::workflow::projects::add_member(&state, &user, id, &f.username).await {
         Ok(_) => Ok(see_other(&format!("/projects/{id}"))),
         Err(e @ Error::Invalid { .. }) => {
-            project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e)).await
+            project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e), None).await
         }
         Err(e) => Err(e.into()),
     }
@@ -217,4 +226,34 @@ pub async fn remove_member(
 ) -> Result<Response, PageError> {
     crate::workflow::projects::remove_member(&state, &user, id, member).await?;
     Ok(see_other(&format!("/projects/{id}")))
+}
+
+/// The joint-limits form.
+#[derive(Deserialize)]
+pub struct LimitsForm {
+    limits: String,
+}
+
+/// `POST /projects/{id}/robot-limits`: replaces the project's joint limits per robot with the
+/// form's lines; a bad line is shown on the page with the text as typed.
+pub async fn save_limits(
+    State(state): State<AppState>,
+    PageUser(user): PageUser,
+    IdPath(id): IdPath,
+    ApiForm(f): ApiForm<LimitsForm>,
+) -> Result<Response, PageError> {
+    let saved = match robot_limits::parse_lines(&f.limits) {
+        Ok(robots) => {
+            let set = crate::workflow::timing::RobotLimitSet { robots };
+            crate::workflow::timing::save_robot_limits(&state, &user, id, &set).await.map(|_| ())
+        }
+        Err(e) => Err(e.into()),
+    };
+    match saved {
+        Ok(()) => Ok(see_other(&format!("/projects/{id}#robot-limits"))),
+        Err(e @ Error::Invalid { .. }) => {
+            project_page(&state, &user, id, StatusCode::UNPROCESSABLE_ENTITY, Some(e), Some(f.limits)).await
+        }
+        Err(e) => Err(e.into()),
+    }
 }
