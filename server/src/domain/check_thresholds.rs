@@ -44,7 +44,8 @@ pub struct CheckThresholds {
     pub clock_max_lag_ms: f64,
     /// Least normalized cross-correlation at the peak for an offset to count (0.5).
     pub clock_min_corr: f64,
-    /// A frame whose Laplacian variance is under this share of its camera's median is blurred (0.35).
+    /// A frame whose Laplacian variance is under this share of its camera's median is blurred (0.6,
+    /// at the checks' measuring scale of 80 px: `workflow::check_media::MEASURE_WIDTH`).
     pub blur_ratio: f64,
     /// Blurred frames in a row that make a finding (3).
     pub blur_frames: usize,
@@ -85,7 +86,7 @@ impl Default for CheckThresholds {
             clock_slop_ms: 50.0,
             clock_max_lag_ms: 500.0,
             clock_min_corr: 0.5,
-            blur_ratio: 0.35,
+            blur_ratio: 0.6,
             blur_frames: 3,
             gripper_mismatch: 0.25,
             gripper_mismatch_secs: 0.5,
@@ -117,7 +118,7 @@ pub const FIELDS: [(&str, &str, &str); 26] = [
     ("clock_slop_ms", "Clock slop", "ms: 50 software timestamps, 10 hardware (50)"),
     ("clock_max_lag_ms", "Largest lag", "ms searched (500)"),
     ("clock_min_corr", "Offset confidence", "least correlation at the peak (0.5)"),
-    ("blur_ratio", "Blur ratio", "Laplacian variance under this share of the median (0.35)"),
+    ("blur_ratio", "Blur ratio", "Laplacian variance under this share of the median (0.6)"),
     ("blur_frames", "Blur run", "blurred frames in a row (3)"),
     ("gripper_mismatch", "Gripper mismatch", "share of the commanded range (0.25)"),
     ("gripper_mismatch_secs", "Mismatch time", "s (0.5)"),

@@ -13,7 +13,7 @@ use utoipa::ToSchema;
 
 /// The checks' version: stored with every episode's result, so that a new version re-checks
 /// every episode in the background.
-pub const CHECK_VERSION: i64 = 2;
+pub const CHECK_VERSION: i64 = 3;
 
 /// How serious a finding is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, ToSchema)]
