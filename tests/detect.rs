@@ -463,3 +463,158 @@ async fn phases_fitted_from_labels_hold_out_of_sample() {
     println!("leave-one-out: {ok}/{bounds} boundaries within ±3 frames");
     assert!(ok as f64 / bounds as f64 >= 0.90, "{ok}/{bounds}");
 }
+
+/// The demo's own answer for one plan: the instants (s) its scene starts and stops holding the
+/// cube (`Plan::state`'s `held`, the generator's truth), scanned in 1 ms steps.
+fn demo_held(plan: &cairn::demo::Plan) -> Option<(f64, f64)> {
+    let steps = (plan.seconds * 1000.0) as usize;
+    let held: Vec<bool> = (0..=steps).map(|i| plan.state(i as f64 / 1000.0).held).collect();
+    let start = held.iter().position(|h| *h)?;
+    let end = held.iter().skip(start).position(|h| !*h).map_or(steps, |n| start + n);
+    Some((start as f64 / 1000.0, end as f64 / 1000.0))
+}
+
+/// Episodes as `cairn demo` writes them (a 500 Hz wrench, a 100 Hz gripper width, no gripper
+/// command): the contact events land on the scene's own contact window, within the protocol's
+/// ±5 frames, at the demo's default length and at the browser tests' 3 s; the missed grasp
+/// (fingers closed on nothing, the table brushed at 0.6 N) gets none.
+#[tokio::test]
+async fn demo_episodes_get_their_contact_events() {
+    use cairn::demo::{Outcome, Plan};
+    let tmp = tempfile::tempdir().expect("tmp");
+    let mut plans = Vec::new();
+    for (i, seconds) in [3.0, 8.0].into_iter().enumerate() {
+        for (j, (outcome, phases)) in [
+            (Outcome::Success, [0.25, 0.42, 0.75]),
+            (Outcome::Success, [0.23, 0.44, 0.73]),
+            (Outcome::MissedGrasp, [0.27, 0.41, 0.77]),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let seed = (i * 3 + j + 1) as u64;
+            let plan = Plan {
+                seed,
+                seconds,
+                outcome,
+                colour: ("red", [210, 40, 40]),
+                start: (0.3, 0.45),
+                target: (0.72, 0.55),
+                phases,
+            };
+            let written = tmp.path().join(format!("w{seed}.hdf5"));
+            cairn::demo::write_episode(&written, &plan, 96, 72, 1).expect("demo episode");
+            // A copy is a new inode: this process's HDF5 lock on the written one does not
+            // stop the parser child.
+            let file = tmp.path().join(format!("demo_{seed}.hdf5"));
+            std::fs::copy(&written, &file).expect("copy");
+            plans.push((plan, file));
+        }
+    }
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let p = app.state.store.create_project("Demo", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for (plan, file) in &plans {
+            let req = common::ingest_request(p.id, file.clone());
+            let id = match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
+                cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
+                other => panic!("{other:?}"),
+            };
+            let d = cairn::workflow::detect::detect_episode(&app.state, id).await.expect("detect");
+            let what = format!("{backend}: {}-s {:?} (seed {}): {:?}", plan.seconds, plan.outcome, plan.seed, d.events);
+            let frame = |kind: &str| d.events.iter().find(|e| e.0.kind == kind).map(|e| e.0.frame);
+            match demo_held(plan) {
+                None => assert!(d.events.is_empty(), "{what}: nothing held, nothing detected"),
+                Some((from, until)) => {
+                    let (contact, release) =
+                        ((from * cairn::demo::FPS).round() as i64, (until * cairn::demo::FPS).round() as i64);
+                    let first = frame("first_contact").unwrap_or_else(|| panic!("{what}: no first contact"));
+                    assert!((first - contact).abs() <= 5, "{what}: first contact {first}, the scene's {contact}");
+                    let rel = frame("release").unwrap_or_else(|| panic!("{what}: no release"));
+                    assert!((rel - release).abs() <= 5, "{what}: release {rel}, the scene's {release}");
+                    let stable = frame("stable_grasp").unwrap_or_else(|| panic!("{what}: no stable grasp"));
+                    assert!(first <= stable && stable < rel, "{what}: the stable grasp inside the hold");
+                    println!("{what}: scene contact {contact}, release {release}");
+                }
+            }
+        }
+    }
+}
+
+/// The annotate page's suggestions: for the assignee, only with the protocol's flag on, the
+/// stored detector rows as they are (the reviewer's `/prelabels` is the reference), events of
+/// the protocol's types only; blind (403) with the flag off; nothing for another annotator.
+#[tokio::test]
+async fn suggestions_are_the_stored_detections_only_when_the_protocol_shows_them() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let (p, _) = detected(&app).await;
+        let ann = app.user("ann", cairn::domain::Role::Annotator).await;
+        let other = app.user("other", cairn::domain::Role::Annotator).await;
+        for u in [&ann, &other] {
+            app.state.store.add_member(p, u.id, 0).await.expect("member");
+        }
+        let a = app.state.store.next_assignment_with(p, ann.id, 2, 0).await.expect("next").expect("assignment");
+        let (lead, ann, other) = (app.login("lee").await, app.login("ann").await, app.login("other").await);
+        let path = format!("/api/v1/assignments/{}/suggestions", a.id);
+        let r = app.get(&path, &ann).await;
+        assert_eq!(r.status.as_u16(), 403, "{backend}: blind by default: {}", r.text());
+        assert!(r.text().contains("suggestions_for_annotators"), "{backend}: the refusal names the flag");
+
+        // The lead turns them on, and leaves stable grasps out of the protocol's events.
+        let url = format!("/api/v1/projects/{p}/protocol");
+        let mut protocol = app.get(&url, &lead).await.json()["protocol"].clone();
+        protocol["detectors"]["suggestions_for_annotators"] = serde_json::json!(true);
+        protocol["events"] = serde_json::json!(["first_contact", "release"]);
+        let r = app.call(axum::http::Method::PUT, &url, &lead, Some(protocol.clone())).await;
+        assert_eq!(r.status.as_u16(), 201, "{backend}: {}", r.text());
+        let got = app.get(&path, &ann).await;
+        assert_eq!(got.status.as_u16(), 200, "{backend}: {}", got.text());
+        let got = got.json();
+        let rows = app.get(&format!("/api/v1/episodes/{}/prelabels", a.episode_id), &lead).await.json();
+        let row = |s: &str| rows["prelabels"].as_array().and_then(|r| r.iter().find(|x| x["source"] == s)).cloned();
+        let contact = row("cairn.contact").expect("contact row");
+        let want: Vec<(Value, Value, Value)> = contact["events"]
+            .as_array()
+            .expect("events")
+            .iter()
+            .zip(contact["event_confidences"].as_array().expect("confidences"))
+            .filter(|(e, _)| e["type"] != "stable_grasp")
+            .map(|(e, c)| (e["type"].clone(), e["frame"].clone(), c.clone()))
+            .collect();
+        let have: Vec<(Value, Value, Value)> = got["events"]
+            .as_array()
+            .expect("events")
+            .iter()
+            .map(|e| (e["type"].clone(), e["frame"].clone(), e["confidence"].clone()))
+            .collect();
+        assert!(!want.is_empty(), "{backend}: the detectors found events");
+        assert_eq!(have, want, "{backend}");
+        let phases = row("cairn.phases").expect("phases row");
+        let starts = |v: &Value, key: &str| -> Vec<(Value, Value)> {
+            v[key]
+                .as_array()
+                .expect("segments")
+                .iter()
+                .map(|s| (s["phase"].clone(), s["start_frame"].clone()))
+                .collect()
+        };
+        assert_eq!(starts(&got, "segments"), starts(&phases, "segments"), "{backend}");
+        let success = row("cairn.success").expect("success row");
+        if success["judges_success"] == true {
+            assert_eq!(got["success"]["success"], success["success"], "{backend}");
+            assert_eq!(got["success"]["source"], "cairn.success", "{backend}");
+        } else {
+            assert!(got["success"].is_null(), "{backend}: an unjudged call is no hint");
+        }
+        assert_eq!(app.get(&path, &other).await.status.as_u16(), 404, "{backend}: not their assignment");
+        assert_eq!(app.get(&path, &lead).await.status.as_u16(), 404, "{backend}: nor the lead's");
+
+        protocol["detectors"]["suggestions_for_annotators"] = serde_json::json!(false);
+        let r = app.call(axum::http::Method::PUT, &url, &lead, Some(protocol)).await;
+        assert_eq!(r.status.as_u16(), 201, "{backend}");
+        assert_eq!(app.get(&path, &ann).await.status.as_u16(), 403, "{backend}: blind again");
+    }
+}

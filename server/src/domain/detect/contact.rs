@@ -15,6 +15,11 @@
 //! "release" the touch-down. With a gripper signal the gripper decides the timing and the
 //! force confirms it (higher confidence); without one the force detector stands alone, with a
 //! lower confidence.
+//!
+//! Without a gripper command (many recorders keep only the measured width) the fully-closed
+//! position is unknown and the fingers' timing is soft: a stall at the bottom of the measured
+//! range is a grasp when the force shows a load, and the force times the touch while the
+//! fingers close and the release while they open ([`refine_without_command`]).
 
 use super::savgol::savgol;
 use super::{ArmSignals, DetectorParams, Series, TimedEvent};
@@ -74,7 +79,19 @@ pub fn gripper_range(opening: &Series, command: Option<&Series>) -> Option<(f64,
 }
 
 /// Finds the first grasp in a gripper's measured opening (and its command, if recorded).
-pub fn gripper_grasp(opening: &Series, command: Option<&Series>, p: &DetectorParams) -> Option<GripperGrasp> {
+///
+/// `force` is the smoothed |F| (when the episode has one). Without a command, the closed end
+/// of the range is only the smallest opening measured, and a gripper that held something
+/// every time it closed (most demonstrations) never reads fully closed: its stall on the
+/// object sits at the bottom of the range. There a stall counts as a grasp when the force
+/// shows a load on the fingers (above the onset threshold); fingers that closed on nothing
+/// read no load.
+pub fn gripper_grasp(
+    opening: &Series,
+    command: Option<&Series>,
+    force: Option<&Series>,
+    p: &DetectorParams,
+) -> Option<GripperGrasp> {
     let (lo, hi) = gripper_range(opening, command)?;
     let range = hi - lo;
     let g = savgol(&opening.values, p.savgol_window, p.savgol_order);
@@ -95,9 +112,10 @@ pub fn gripper_grasp(opening: &Series, command: Option<&Series>, p: &DetectorPar
     let mut abs: Vec<f64> = (0..n).map(|i| speed(i).abs()).collect();
     abs.sort_by(f64::total_cmp);
     let still = (p.stall_speed * range).max(5.0 * abs[n / 2]);
+    let loaded = |i: usize| command.is_none() && force.and_then(|f| f.at(t[i])).is_some_and(|f| f > p.force_onset_n);
     let blocked = |i: usize| {
         speed(i).abs() < still
-            && g[i] > lo + margin
+            && (g[i] > lo + margin || loaded(i))
             && g[i] < hi - margin
             && cmd(i).is_none_or(|c| c < g[i] - margin / 4.0)
     };
@@ -154,6 +172,10 @@ pub struct Contacts {
     pub release: Option<ReleaseKind>,
     /// Median smoothed |F| while holding (the object's weight on a wrist sensor), N.
     pub load_n: Option<f64>,
+    /// Whether the force saw the release: with a gripper but no command, the load left while
+    /// the fingers opened (a load gone before they opened was a drop or a set-down, which the
+    /// measured opening alone cannot tell apart); without a gripper, the force's own release.
+    pub release_by_force: bool,
 }
 
 impl Contacts {
@@ -173,14 +195,22 @@ pub fn detect(sig: &ArmSignals, p: &DetectorParams) -> Contacts {
     let f_first = force.as_ref().and_then(|(_, e)| ft(e.first));
     let f_stable = force.as_ref().and_then(|(_, e)| ft(e.stable));
     let f_release = force.as_ref().and_then(|(_, e)| ft(e.release));
-    let grasp = sig.opening.as_ref().and_then(|o| gripper_grasp(o, sig.command.as_ref(), p).map(|g| (o, g)));
+    let smooth = force.as_ref().map(|(f, e)| Series { times: f.times.clone(), values: e.smooth.clone() });
+    let grasp =
+        sig.opening.as_ref().and_then(|o| gripper_grasp(o, sig.command.as_ref(), smooth.as_ref(), p).map(|g| (o, g)));
     let agree = |a: i64, b: Option<i64>| b.is_some_and(|b| (a - b).abs() <= AGREE_NS);
     let ev = |kind, t_ns, confidence: f64| TimedEvent { kind, t_ns, arm: sig.arm.clone(), confidence };
     let mut out = Contacts::default();
     match grasp {
         Some((o, g)) => {
-            let (tc, ts) = (o.times[g.contact], o.times[g.stable]);
-            let tr = g.release.map(|(i, _)| o.times[i]);
+            let (mut tc, ts) = (o.times[g.contact], o.times[g.stable]);
+            let mut tr = g.release.map(|(i, _)| o.times[i]);
+            if sig.command.is_none()
+                && let Some(f) = &smooth
+            {
+                let refined = refine_without_command(o, &g, f, p, tc, tr);
+                (tc, tr, out.release_by_force) = refined;
+            }
             let load = force.as_ref().map(|(f, e)| median_between(&f.times, &e.smooth, ts, tr));
             let loaded = load.is_some_and(|l| l > p.force_onset_n * 0.5);
             out.events.push(ev("first_contact", tc, if agree(tc, f_first) { 0.95 } else { 0.8 }));
@@ -209,12 +239,49 @@ pub fn detect(sig: &ArmSignals, p: &DetectorParams) -> Contacts {
             if let Some(t) = f_release {
                 out.events.push(ev("release", t, 0.6));
                 out.release = Some(ReleaseKind::ForceOnly);
+                out.release_by_force = true;
             }
             out.load_n =
                 force.as_ref().map(|(f, e)| median_between(&f.times, &e.smooth, f_stable.unwrap_or(0), f_release));
         }
     }
     out
+}
+
+/// Without a command the gripper times contact and release only by its own motion: the
+/// fingers slowing to a stop at the end of their closing (the touch came earlier, somewhere
+/// in the closing), and starting to open (the object is free later, once the fingers have let
+/// go of it). The force then times them better: the first sample above the onset threshold
+/// while the fingers were closing is the touch, and the first below the release threshold
+/// while they were opening (if the force still held the load when they started) is the
+/// release. A force change outside those motions (a wrist sensor's lift-off and touch-down)
+/// leaves the gripper's timing alone.
+/// Returns the contact and release times and whether the force saw the release (the load
+/// left while the fingers opened).
+fn refine_without_command(
+    o: &Series,
+    g: &GripperGrasp,
+    f: &Series,
+    p: &DetectorParams,
+    tc: i64,
+    tr: Option<i64>,
+) -> (i64, Option<i64>, bool) {
+    let Some((lo, hi)) = gripper_range(o, None) else { return (tc, tr, false) };
+    let open = |v: f64| v >= hi - p.release_share * (hi - lo);
+    let v = &o.values;
+    // The closing began at the last fully open sample before the stall.
+    let closing_from = (0..g.contact).rev().find(|&i| open(v[i])).map_or(o.times[0], |i| o.times[i]);
+    let touch = f.times.iter().zip(&f.values).find(|(t, v)| **t >= closing_from && **t <= tc && **v > p.force_onset_n);
+    let tc = touch.map_or(tc, |(t, _)| *t);
+    let Some(tr) = tr else { return (tc, None, false) };
+    let i = o.times.partition_point(|&t| t < tr);
+    let opened = (i..v.len()).find(|&k| open(v[k])).map_or(i64::MAX, |k| o.times[k]);
+    let held = f.at(tr).is_some_and(|x| x > p.force_onset_n);
+    let free = f.times.iter().zip(&f.values).find(|(t, v)| **t >= tr && **t <= opened && **v < p.force_release_n);
+    match free {
+        Some((t, _)) if held => (tc, Some(*t), true),
+        _ => (tc, Some(tr), false),
+    }
 }
 
 /// The median of `v` over samples with `from ≤ t < until`.
@@ -280,7 +347,7 @@ mod tests {
             })
             .collect();
         let p = DetectorParams::default();
-        let g = gripper_grasp(&series(100.0, meas), Some(&series(100.0, cmd)), &p).expect("a grasp");
+        let g = gripper_grasp(&series(100.0, meas), Some(&series(100.0, cmd)), None, &p).expect("a grasp");
         assert!((34..=38).contains(&g.contact), "contact {}", g.contact);
         assert!(g.stable >= g.contact && g.stable <= 42, "stable {}", g.stable);
         let (r, kind) = g.release.expect("released");

@@ -50,6 +50,10 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
         };
     }
     let mut confidence: f64 = 1.0;
+    // Without a command, a release by opening is judged only when the force saw the load go
+    // as the fingers opened: one gone before (the object dropped, or set down on a wrist
+    // sensor) leaves "held, then released" unproven.
+    let judged = grasped.iter().all(|a| a.closed_known || a.contacts.release_by_force);
     for a in grasped {
         let c = a.contacts;
         let released = c.held.and_then(|h| h.1);
@@ -84,10 +88,17 @@ pub fn call(arms: &[ArmOutcome]) -> SuccessCall {
             }
         }
     }
+    let reason = if judged {
+        "held, then released by opening".into()
+    } else {
+        "held, then released by opening, but the load left before the gripper opened and its command is not \
+         recorded (a drop and a set-down look the same): not judged"
+            .into()
+    };
     SuccessCall {
         success: confidence >= 0.5,
         confidence: if confidence >= 0.5 { confidence } else { 1.0 - confidence },
-        reason: "held, then released by opening".into(),
-        judged: true,
+        reason,
+        judged,
     }
 }
