@@ -116,6 +116,9 @@ async fn walk(app: &TestApp, creds: &[Auth], round: &str, p: i64, q: i64, newbie
         api(Method::POST, format!("/api/v1/projects/{q}/skipped/{eq}/return"), None, [404, 404, 404, 404, 404]),
         api(Method::GET, format!("/api/v1/me/assignments?project={q}"), None, admin_only),
         api(Method::GET, format!("/api/v1/assignments/{a}"), None, [404, 200, 404, 200, 200]),
+        // The detectors' suggestions: the assignee only, and only when the protocol shows them
+        // (it does not here: blind, 403; `suggestions_follow_the_protocol_flag` turns it on).
+        api(Method::GET, format!("/api/v1/assignments/{a}/suggestions"), None, [404, 403, 404, 404, 404]),
         api(Method::PUT, format!("/api/v1/assignments/{a}/draft"), Some(json!({"frame": 3})), assignee_only),
         api(Method::POST, format!("/api/v1/assignments/{a}/heartbeat"), Some(json!({"active_ms": 10})), assignee_only),
         page(Method::GET, format!("/projects/{p}/queue"), None, member),
@@ -395,6 +398,44 @@ async fn every_route_for_every_role_with_cookies_and_tokens() {
                 _ => {
                     assert!(names.contains(&"Kitchen") && !names.contains(&"Secret lab"), "{backend}: {name} {names:?}")
                 }
+            }
+        }
+    }
+}
+
+/// The suggestions route with the protocol's flag on: the assignee gets 200 (everyone else
+/// still 404: an assignment is its assignee's); off again, 403.
+#[tokio::test]
+async fn suggestions_follow_the_protocol_flag() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = app.state.store.clone();
+        let mut users = Vec::new();
+        for (name, role) in ACTORS {
+            users.push(app.user(name, role).await);
+        }
+        let p = store.create_project("Kitchen", cairn::domain::TaskType::PickPlace, None, 0).await.expect("p");
+        for u in &users[1..4] {
+            store.add_member(p.id, u.id, 0).await.expect("member");
+        }
+        common::ingest_fixture(&app, p.id, "b1", "aloha_raw.hdf5").await;
+        let a = store.next_assignment(p.id, users[1].id, 0).await.expect("next").expect("an assignment").id;
+        let mut cookies = Vec::new();
+        for (name, _) in ACTORS {
+            cookies.push(app.login(name).await);
+        }
+        let url = format!("/api/v1/projects/{}/protocol", p.id);
+        let path = format!("/api/v1/assignments/{a}/suggestions");
+        for (on, expect) in [(true, [404, 200, 404, 404, 404]), (false, [404, 403, 404, 404, 404])] {
+            let mut protocol = app.get(&url, &cookies[3]).await.json()["protocol"].clone();
+            protocol["detectors"]["suggestions_for_annotators"] = json!(on);
+            let r = app.call(Method::PUT, &url, &cookies[3], Some(protocol)).await;
+            assert_eq!(r.status.as_u16(), 201, "{backend}: {}", r.text());
+            assert_eq!(app.call(Method::GET, &path, &Auth::None, None).await.status.as_u16(), 401, "{backend}");
+            for ((auth, want), (who, _)) in cookies.iter().zip(expect).zip(ACTORS) {
+                let r = app.call(Method::GET, &path, auth, None).await;
+                assert_eq!(r.status.as_u16(), want, "{backend}: flag {on}, {who}: {}", r.text());
             }
         }
     }

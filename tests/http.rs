@@ -109,6 +109,7 @@ async fn openapi_documents_every_api_route() {
         ("/api/v1/assignments/{id}/heartbeat", "post"),
         ("/api/v1/assignments/{id}/submit", "post"),
         ("/api/v1/assignments/{id}/skip", "post"),
+        ("/api/v1/assignments/{id}/suggestions", "get"),
         ("/api/v1/projects/{id}/skipped", "get"),
         ("/api/v1/projects/{id}/skipped/{episode_id}/return", "post"),
         ("/api/v1/projects/{id}/bulk", "post"),

@@ -243,3 +243,42 @@ async fn the_protocol_page_edits_versions_and_notes() {
         assert!(html.contains("<strong>v2</strong> <span class=\"muted\">by lee,"), "{html}");
     }
 }
+
+/// The protocol page's one detector field: whether annotators see the detectors' suggestions.
+/// Ticking it saves a version with the flag on and the detectors' other parameters (set
+/// through the API) kept; the page shows it ticked; unticking turns it off again.
+#[tokio::test]
+async fn the_protocol_page_sets_the_suggestions_flag_and_keeps_the_detector_numbers() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", Role::Lead).await;
+        let p =
+            app.state.store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p");
+        let lead = app.login("lee").await;
+        let api = format!("/api/v1/projects/{}/protocol", p.id);
+        let mut v1 = app.get(&api, &lead).await.json()["protocol"].clone();
+        assert_eq!(v1["detectors"]["suggestions_for_annotators"], false, "{backend}: blind by default");
+        v1["detectors"]["force_onset_n"] = serde_json::json!(3.5);
+        assert_eq!(app.call(axum::http::Method::PUT, &api, &lead, Some(v1)).await.status.as_u16(), 201);
+        let url = format!("/projects/{}/protocol", p.id);
+        let html = app.get(&url, &lead).await.text();
+        assert!(
+            html.contains(r#"name="detectors.suggestions_for_annotators" id="suggestions-flag">"#),
+            "{backend}: unticked"
+        );
+        for (ticked, on) in [(true, true), (false, false)] {
+            let extra: &[(&str, &str)] = if ticked { &[("detectors.suggestions_for_annotators", "on")] } else { &[] };
+            let r = form(&app, &url, &lead, &form_body(extra)).await;
+            assert_eq!(r.status, 200, "{backend}: {}", r.text());
+            assert_eq!(
+                r.text().contains(r#"id="suggestions-flag" checked>"#),
+                on,
+                "{backend}: the saved version's page shows the flag"
+            );
+            let d = app.get(&api, &lead).await.json()["protocol"]["detectors"].clone();
+            assert_eq!(d["suggestions_for_annotators"], on, "{backend}");
+            assert_eq!(d["force_onset_n"].as_f64(), Some(3.5), "{backend}: the API's numbers are kept");
+        }
+    }
+}

@@ -14,7 +14,8 @@
 //! - [`tier1`]: routing confident pre-labels; [`prelabels`]: importing them; [`bulk`]: a lead's
 //!   bulk actions on selected episodes (approve, tier 2, exclude, include); [`browse`]: the
 //!   episode browser's read model; [`checks`]: the episode checks (tier 0), in the background
-//!   and on demand.
+//!   and on demand; [`suggestions`]: the detectors' output on the annotate page, when the
+//!   protocol lets annotators see it.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
 //! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
@@ -46,6 +47,7 @@ pub mod protocols;
 pub mod reconcile;
 pub mod skips;
 pub mod submit;
+pub mod suggestions;
 pub mod tier1;
 pub mod users;
 

@@ -56,24 +56,26 @@ const EVENT_KEYS = [["c", "first_contact"], ["g", "stable_grasp"], ["r", "releas
  *   submitNext: () => void,
  *   displayed: () => number,
  *   hint: (text: string) => void,
+ *   suggest?: {acceptNearest(): string, acceptAll(): string} | null,
  * }} page  `displayed`: the frame on screen (during playback the store's frame can be one
  *   ahead of the pictures until the next animation frame paints it)
  * @returns {import("./keys.js").Binding[]}
  */
-export function keyBindings({ store, root, help, gotoInput, enlarge, submit, submitNext, displayed, hint }) {
+export function keyBindings({ store, root, help, gotoInput, enlarge, submit, submitNext, displayed, hint, suggest = null }) {
   const send = (/** @type {import("./store.js").Command} */ cmd) => () => {
     store.dispatch(cmd);
   };
   // A mark during playback pauses first and lands on the frame the annotator sees.
-  const mark = (/** @type {import("./store.js").Command} */ cmd) => () => {
+  const act = (/** @type {() => void} */ fn) => () => {
     if (store.readOnly) return hint("read-only: this annotation was accepted");
     if (store.playing) {
       const k = displayed();
       store.dispatch({ type: "pause" });
       store.dispatch({ type: "seek", frame: k });
     }
-    store.dispatch(cmd);
+    fn();
   };
+  const mark = (/** @type {import("./store.js").Command} */ cmd) => act(() => store.dispatch(cmd));
   // A segment edit that finds no segment to act on says so instead of doing nothing silently.
   const onSegment = (/** @type {import("./store.js").Command} */ cmd, /** @type {string} */ what) => () => {
     const before = JSON.stringify(store.record().segments);
@@ -94,6 +96,15 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
       keys: key.toUpperCase(), label: `mark ${type.replace("_", " ")} at the playhead`,
       test: plain(key), run: mark({ type: "markEvent", event: type }),
     }));
+  // The detectors' suggestions, when the protocol shows them: accepting is a mark like the others.
+  const suggestKeys = suggest
+    ? [
+      { keys: "A", label: "accept the detector's suggestion nearest the playhead (this lane)", test: plain("a"),
+        run: act(() => hint(suggest.acceptNearest())) },
+      { keys: "Shift+A", label: "accept every pending suggestion", test: plain("A", true),
+        run: act(() => hint(suggest.acceptAll())) },
+    ]
+    : [];
   return [
     { keys: "→", label: "next frame", test: plain("ArrowRight"), run: send(t.fwd1) },
     { keys: "←", label: "previous frame", test: plain("ArrowLeft"), run: send(t.back1) },
@@ -114,6 +125,7 @@ export function keyBindings({ store, root, help, gotoInput, enlarge, submit, sub
     { keys: "Delete", label: "delete the segment at the playhead", test: (e) => e.key === "Delete" || e.key === "Backspace",
       run: onSegment({ type: "deleteSegment" }, "Delete") },
     ...eventKeys,
+    ...suggestKeys,
     ...(store.protocol.bimanual
       ? [{ keys: "Tab", label: "switch arm lane", test: plain("Tab"), run: send({ type: "switchArm" }) }]
       : []),

@@ -34,6 +34,7 @@
  *   | {type: "markEvent", event: string}
  *   | {type: "moveEvent", event: Readonly<MarkEvent>, frame: number, record: boolean}
  *   | {type: "deleteEvent", event: Readonly<MarkEvent>}
+ *   | {type: "accept", events: Readonly<MarkEvent>[], phases: {phase: string, frame: number, arm: string | null}[]}
  *   | {type: "setForm", patch: Partial<Form>}
  *   | {type: "typeInstruction", text: string, at: number}
  *   | {type: "undo"} | {type: "redo"}

@@ -224,6 +224,22 @@ export function deleteEvent(doc, ev) {
 }
 
 /**
+ * Accepts detector suggestions: each event is marked at its frame in its lane (an existing one
+ * of the type and arm moves there, as with the event keys), each phase starts at its frame in
+ * its lane (as with the phase keys). Returns whether anything changed.
+ * @param {Doc} doc
+ * @param {number} frames
+ * @param {ReadonlyArray<Readonly<MarkEvent>>} events
+ * @param {ReadonlyArray<{phase: string, frame: number, arm: string | null}>} phases
+ */
+export function accept(doc, frames, events, phases) {
+  let changed = false;
+  for (const e of events) changed = markEvent(doc, { frame: e.frame, arm: e.arm, frames }, e.type) || changed;
+  for (const p of phases) changed = startPhase(doc, { frame: p.frame, arm: p.arm, frames }, p.phase) || changed;
+  return changed;
+}
+
+/**
  * Changes form fields; a success clears the failure cause.
  * @param {Doc} doc
  * @param {Partial<Form>} patch

@@ -27,6 +27,9 @@ export function effortType(cmd) {
       return "segments";
     case "markEvent": case "moveEvent": case "deleteEvent":
       return "events";
+    case "accept":
+      // Accepted suggestions: events when only events were, else segments (accept-all).
+      return cmd.phases.length ? "segments" : "events";
     case "typeInstruction":
       return "language";
     case "setForm": {

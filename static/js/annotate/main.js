@@ -18,6 +18,7 @@ import { outcomeCheck, unsetFields } from "./doc.js";
 import { startPlayback } from "./playback.js";
 import { Analytics } from "./analytics.js";
 import { effortType } from "./effort.js";
+import { SuggestPanel } from "./suggest_panel.js";
 
 const root = /** @type {HTMLElement} */ (document.getElementById("annotate"));
 const $ = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
@@ -365,7 +366,25 @@ async function boot() {
     hintTimer = window.setTimeout(() => { hintEl.textContent = ""; }, 5000);
   };
   const enlarge = (/** @type {number} */ i) => cameras.enlarge(i);
-  installKeys(keyBindings({ store, root, help, gotoInput, enlarge, submit: () => submit(), submitNext, displayed, hint }), help);
+  // The detectors' suggestions, only when the protocol shows them to annotators (the API
+  // refuses otherwise) and while the annotation can still change.
+  const suggest = view.protocol.detectors?.suggestions_for_annotators && !submitted
+    ? new SuggestPanel($("suggestions"), store, timeline)
+    : null;
+  if (suggest) {
+    call("GET", `/api/v1/assignments/${assignmentId}/suggestions`)
+      .then((body) => {
+        suggest.set(body);
+        root.dataset.suggestions = String(suggest.list.length);
+      })
+      .catch((e) => {
+        root.dataset.suggestions = "error";
+        hint(`suggestions unavailable: ${e.message ?? e}`);
+      });
+  }
+  const submitNow = () => submit();
+  const page = { store, root, help, gotoInput, enlarge, submit: submitNow, submitNext, displayed, hint, suggest };
+  installKeys(keyBindings(page), help);
 
   cameras.prefetch(0, 48);
   schedule();

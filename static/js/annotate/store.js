@@ -30,7 +30,8 @@ import { noChange, changedAnything, follow, drag, SPEEDS, UNDO_DEPTH, TYPING_PAU
  * @typedef {{readonly segments: readonly Readonly<Segment>[], readonly events: readonly Readonly<MarkEvent>[],
  *   readonly form: Readonly<Omit<Form, "metadata">> & {readonly metadata: Readonly<Record<string, unknown>>}}} DocView
  *   the document as other modules see it: read-only
- * @typedef {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[]}} Protocol
+ * @typedef {{phases: string[], events: string[], bimanual: boolean, vocabulary?: any, metadata_fields?: any[],
+ *   detectors?: {suggestions_for_annotators?: boolean} | null}} Protocol
  * @typedef {import("./commands.js").Window} Window
  * @typedef {import("./commands.js").WindowName} WindowName
  * @typedef {import("./commands.js").Command} Command
@@ -172,6 +173,8 @@ export class Store {
       case "moveEvent":
         return this.#edit(c, (d) => edits.moveEvent(d, cmd.event, this.clamp(cmd.frame)), drag(cmd.record));
       case "deleteEvent": return this.#edit(c, (d) => edits.deleteEvent(d, cmd.event));
+      // Detector suggestions, one or all at once: one undo step.
+      case "accept": return this.#edit(c, (d) => edits.accept(d, this.frames, cmd.events, cmd.phases));
       case "setForm": return this.#edit(c, (d) => edits.setForm(d, cmd.patch), "ifChanged", false);
       case "typeInstruction": return this.#typeInstruction(cmd.text, cmd.at, c);
       case "undo": return this.#travel(this.#undo, this.#redo, c);

@@ -12,6 +12,7 @@
 
 import { fetchFrames } from "./api.js";
 import { wheelIntent, wheelPixels, zoomFactor } from "./wheel.js";
+import { drawSuggestions } from "./suggest.js";
 
 const PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f"];
 const THUMB_H = 44;
@@ -139,6 +140,9 @@ export class Timeline {
     /** The episode checks' findings, drawn as orange spans under the ruler (`setFlags`).
      * @type {{start_frame: number, end_frame: number, severity: string}[]} */
     this.flags = [];
+    /** The detectors' suggestions, drawn as dashed ghosts (`setSuggestions`, suggest.js).
+     * @type {import("./suggest.js").Suggestion[]} */
+    this.suggestions = [];
     /** @type {Set<string>} */
     this.thumbRequests = new Set();
     /** @type {null | {kind: "scrub"}
@@ -175,6 +179,12 @@ export class Timeline {
   /** @param {{start_frame: number, end_frame: number, severity: string}[]} flags */
   setFlags(flags) {
     this.flags = flags;
+    this.request();
+  }
+
+  /** @param {import("./suggest.js").Suggestion[]} list */
+  setSuggestions(list) {
+    this.suggestions = list;
     this.request();
   }
 
@@ -415,6 +425,13 @@ export class Timeline {
       ctx.fillStyle = "#223";
       const label = labels[i];
       if (label) ctx.fillText(label, x + 8, et + 12);
+    }
+    // The detectors' suggestions, over the marks (dashed: not marks until accepted).
+    if (this.suggestions.length) {
+      drawSuggestions(ctx, this.suggestions, this.store.doc, {
+        x: (k) => this.x(k), width: w, lanes: this.lanes, laneTop: (i) => this.laneTop(i),
+        laneH: LANE_H, eventsTop: et, eventsH: EVENTS_H,
+      });
     }
     // Playhead: the cell of the current frame, and its number.
     const k = this.store.frame;

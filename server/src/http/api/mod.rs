@@ -18,6 +18,7 @@ mod protocol;
 pub mod reconciliation;
 mod session;
 mod skips;
+mod suggestions;
 mod tier1;
 mod users;
 
@@ -68,6 +69,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/heartbeat", post(assignments::heartbeat))
         .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
         .route("/api/v1/assignments/{id}/skip", post(skips::skip))
+        .route("/api/v1/assignments/{id}/suggestions", get(suggestions::show))
         .route("/api/v1/projects/{id}/skipped", get(skips::list))
         .route("/api/v1/projects/{id}/bulk", post(bulk::apply))
         .route("/api/v1/projects/{id}/skipped/{episode_id}/return", post(skips::return_to_pool))

@@ -3,7 +3,7 @@
 
 use super::{
     agreement, assignments, audit, bulk, episodes, exports, flags, me, media, prelabels, projects, protocol,
-    reconciliation, session, skips, tier1, users,
+    reconciliation, session, skips, suggestions, tier1, users,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -29,7 +29,7 @@ use utoipa::{Modify, OpenApi};
         flags::episode, flags::project,
         agreement::show, agreement::history, agreement::reopen, tier1::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
-        assignments::mine, skips::skip, skips::list, skips::return_to_pool, bulk::apply,
+        assignments::mine, suggestions::show, skips::skip, skips::list, skips::return_to_pool, bulk::apply,
         exports::create, exports::list, exports::show, exports::download,
         audit::list, users::list, users::create, users::update,
         media::frame, media::frames, media::thumbnails, media::stream, media::values_at, media::alignment,

@@ -211,11 +211,13 @@ pub async fn save(
 ) -> Result<Response, PageError> {
     let result = match protocol_form::parse(&form) {
         Ok(mut p) => {
-            // The checks' thresholds the form leaves out keep their current values; the
-            // detectors' parameters are not on the form (the API sets them): kept too.
+            // The checks' thresholds the form leaves out keep their current values; of the
+            // detectors' parameters the form has only whether annotators see suggestions (the
+            // API sets the numbers): the others are kept too.
             let project = state.store.project(id).await?;
             let current = state.store.current_protocol(id, project.task_type, state.clock.now_ms()).await?.protocol;
-            p.detectors = current.detectors;
+            let base = crate::workflow::detect::params(&current, &project);
+            p.detectors = Some(protocol_form::detectors(&form, base));
             match protocol_form::checks(&form, current.checks) {
                 Ok(checks) => {
                     p.checks = checks;

@@ -5,6 +5,7 @@
 
 use crate::domain::FieldError;
 use crate::domain::check_thresholds::{CheckThresholds, FIELDS};
+use crate::domain::detect::DetectorParams;
 use crate::domain::protocol::EVENT_TYPES;
 use crate::domain::protocol_spec::{
     Expected, MetadataField, Protocol, ProtocolThresholds, Tier1, VocabObject, Vocabulary,
@@ -66,6 +67,7 @@ pub fn to_pairs(p: &Protocol) -> HashMap<String, String> {
         ("language", p.language),
         ("episodes_differ", p.episodes_differ),
         ("tier1.enabled", p.tier1.enabled),
+        ("detectors.suggestions_for_annotators", p.detectors.as_ref().is_some_and(|d| d.suggestions_for_annotators)),
     ] {
         if on {
             put(k, "on".into());
@@ -207,7 +209,8 @@ pub fn parse(f: &HashMap<String, String>) -> Result<Protocol, FieldError> {
         },
         weights: parse_weights(&text("weights"))?,
         checks: checks(f, CheckThresholds::default())?,
-        // The form has no fields for the detectors' parameters: `save` keeps the current ones.
+        // The form has one field of the detectors' parameters: `save` keeps the current ones
+        // and sets it (`detectors`).
         detectors: None,
     })
 }
@@ -219,6 +222,14 @@ pub fn checks(f: &HashMap<String, String>, base: CheckThresholds) -> Result<Chec
         Some(raw) => t.with(k, raw),
         None => Ok(t),
     })
+}
+
+/// The detectors' parameters of the form: `base` (the current ones; their numbers are set
+/// through the API) with the one the form has, whether annotators see the detectors'
+/// suggestions (a checkbox: absent is off).
+pub fn detectors(f: &HashMap<String, String>, base: DetectorParams) -> DetectorParams {
+    let on = f.get("detectors.suggestions_for_annotators").is_some_and(|v| !v.is_empty());
+    DetectorParams { suggestions_for_annotators: on, ..base }
 }
 
 /// Weights as form text: one band per line, `up_to: weight` or `up_to: from-to`.
@@ -311,6 +322,22 @@ mod tests {
         let mut bad = f;
         bad.insert("checks.blur_frames".into(), "many".into());
         assert_eq!(parse(&bad).map_err(|e| e.field.into_owned()), Err("checks.blur_frames".to_owned()));
+    }
+
+    #[test]
+    fn the_suggestions_flag_survives_the_form_and_keeps_the_other_detector_parameters() {
+        let base = DetectorParams { force_onset_n: 0.7, ..DetectorParams::default() };
+        let on = Protocol {
+            detectors: Some(DetectorParams { suggestions_for_annotators: true, ..base.clone() }),
+            ..Protocol::for_task(TaskType::PickPlace)
+        };
+        let f = to_pairs(&on);
+        assert_eq!(f.get("detectors.suggestions_for_annotators").map(String::as_str), Some("on"));
+        assert_eq!(detectors(&f, base.clone()), on.detectors.clone().expect("set"));
+        let off = to_pairs(&Protocol::for_task(TaskType::PickPlace));
+        assert!(!off.contains_key("detectors.suggestions_for_annotators"), "blind by default");
+        let kept = detectors(&off, DetectorParams { suggestions_for_annotators: true, ..base.clone() });
+        assert_eq!(kept, base, "an unticked box turns it off, the numbers stay");
     }
 
     #[test]
