@@ -100,6 +100,18 @@ test("a batch review bulk-approves pre-labels and excludes an episode with a rea
     return (await r.json()).stored;
   }, { project, ids: uploaded });
   assert.equal(stored, 2);
+  // The background detectors' success calls are pre-labels too: wait until they ran on the
+  // batch (the demo's three other picks get a judged call; its drop's is not judged).
+  const ids = (await (await page.request.get(`${server.url}/api/v1/projects/${project}/episodes?batch=trial-1`)).json())
+    .episodes.map((/** @type {any} */ e) => e.id);
+  for (const id of ids) {
+    for (let i = 0; ; i++) {
+      const r = await (await page.request.get(`${server.url}/api/v1/episodes/${id}/prelabels`)).json();
+      if (r.prelabels.some((/** @type {any} */ p) => p.source === "cairn.success")) break;
+      assert.ok(i < 120, `the detectors ran on episode ${id}`);
+      await new Promise((done) => setTimeout(done, 500));
+    }
+  }
   await page.goto(`${server.url}${projectPath}`);
   await page.click("a[aria-label='Review batch trial-1']");
   await page.waitForSelector("#review");
@@ -110,7 +122,7 @@ test("a batch review bulk-approves pre-labels and excludes an episode with a rea
   await page.click("#bulk-approve");
   await page.waitForSelector("#bulk-notice");
   const notice = await page.textContent("#bulk-notice") ?? "";
-  assert.match(notice, /2 episodes accepted on their pre-labels\./);
+  assert.match(notice, /5 episodes accepted on their pre-labels\./, "the two imported and three detector calls");
   assert.match(notice, /: no pre-label to accept/);
   for (const id of uploaded) {
     assert.equal(await page.textContent(`#review tr[data-episode='${id}'] .route`), "accepted (tier 1)");
@@ -125,7 +137,8 @@ test("a batch review bulk-approves pre-labels and excludes an episode with a rea
   await page.click("#bulk-exclude");
   await page.waitForSelector("#bulk-notice");
   assert.match(await page.textContent("#bulk-notice") ?? "", /1 episode excluded\./);
-  assert.equal(await page.textContent(`#review tr[data-episode='${other}'] .flags`), "excluded by admin: operator left the frame");
+  // Its other flags (the episode checks') follow the exclusion.
+  assert.match(await page.textContent(`#review tr[data-episode='${other}'] .flags`) ?? "", /^excluded by admin: operator left the frame/);
   await screenshot(page, "batch-review");
   assert.deepEqual(errors.filter((e) => !/status of 422/.test(e)), [], "no console errors besides the refused exclusion");
   await context.close();

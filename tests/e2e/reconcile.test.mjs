@@ -23,14 +23,14 @@ const INSTRUCTIONS = ["pick up the small red cube and place it on the white tray
 /**
  * A record over the demo's 60-frame episodes: four phases cut at `cuts`, and `events`.
  * @param {{cuts?: number[], events?: [string, number][], success?: boolean, score?: number, cause?: string | null,
- *   instruction: string}} o
+ *   borderline?: boolean, instruction: string}} o
  */
 function record({ cuts = [15, 30, 45], events = [["first_contact", 14], ["release", 46]], success = true, score = 90,
-  cause = null, instruction }) {
+  cause = null, borderline = false, instruction }) {
   const ends = [...cuts, 60];
   const segments = ["reach", "grasp", "transport", "place"].map((phase, i) => (
     { phase, start_frame: i === 0 ? 0 : ends[i - 1], end_frame: ends[i], arm: null }));
-  return { success, score, failure_cause: cause, borderline: false, confidence: 0.8, difficulty: 0.3, instruction,
+  return { success, score, failure_cause: cause, borderline, confidence: 0.8, difficulty: 0.3, instruction,
     segments, events: events.map(([type, frame]) => ({ type, frame, arm: null })), metadata: {} };
 }
 
@@ -38,7 +38,7 @@ function record({ cuts = [15, 30, 45], events = [["first_contact", 14], ["releas
  * What each annotator submits for each episode. On the first, annotator2 cuts grasp|transport at
  * 38 instead of 30 (8 frames, beyond ±3), marks a stable grasp at 20 that annotator does not,
  * and gives 40 instead of 90: the differences are [stable grasp at 20, boundary at 30].
- * On the second, annotator2 calls the episode a grasp failure.
+ * On the second, annotator2 calls the episode a grasp failure, flagged borderline (the detectors call it a success).
  * @param {string} user
  * @param {number} episode
  */
@@ -50,7 +50,9 @@ function recordFor(user, episode) {
     return record({ instruction, cuts: [15, 38, 45], score: 40,
       events: [["first_contact", 14], ["stable_grasp", 20], ["release", 46]] });
   }
-  return record({ instruction, success: false, score: 10, cause: "grasp" });
+  // The detectors call the episode a success (it is one: the demo scene places the cube), so a
+  // failure passes the pre-label gate only flagged borderline, as an annotator sure of it does.
+  return record({ instruction, success: false, score: 10, cause: "grasp", borderline: true });
 }
 
 /**
