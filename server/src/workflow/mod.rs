@@ -15,7 +15,8 @@
 //!   bulk actions on selected episodes (approve, tier 2, exclude, include); [`browse`]: the
 //!   episode browser's read model; [`checks`]: the episode checks (tier 0), in the background
 //!   and on demand; [`corrections`]: the automation's correction rates and the detectors'
-//!   evaluation.
+//!   evaluation; [`suggestions`]: the detectors' output on the annotate page, when the
+//!   protocol lets annotators see it.
 //! - [`protocols`], [`projects`], [`accounts`]: protocol versions, projects and members, a
 //!   user's own password and tokens.
 //! - [`audit`]: the audit log of accounts, memberships, protocols, re-opens, pre-label imports
@@ -48,6 +49,7 @@ pub mod protocols;
 pub mod reconcile;
 pub mod skips;
 pub mod submit;
+pub mod suggestions;
 pub mod tier1;
 pub mod timing;
 pub mod users;

@@ -19,6 +19,7 @@ mod protocol;
 pub mod reconciliation;
 mod session;
 mod skips;
+mod suggestions;
 mod tier1;
 mod timing;
 mod users;
@@ -71,6 +72,7 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/assignments/{id}/heartbeat", post(assignments::heartbeat))
         .route("/api/v1/assignments/{id}/submit", post(assignments::submit))
         .route("/api/v1/assignments/{id}/skip", post(skips::skip))
+        .route("/api/v1/assignments/{id}/suggestions", get(suggestions::show))
         .route("/api/v1/projects/{id}/skipped", get(skips::list))
         .route("/api/v1/projects/{id}/bulk", post(bulk::apply))
         .route("/api/v1/episodes/{id}/clock-offsets", post(timing::set_clock_offset))
