@@ -396,7 +396,8 @@ async fn a_bag_split_at_a_topics_messages() {
     }
 }
 
-/// A server-folder import takes a rosbag2 folder's `.mcap` like an `.hdf5`.
+/// A server-folder import takes a rosbag2 folder's `.mcap` like an `.hdf5`, and a bag split into
+/// several files as one episode.
 #[tokio::test]
 async fn an_import_of_a_folder_reads_its_bag() {
     let root = tempfile::tempdir().expect("tmp");
@@ -405,14 +406,247 @@ async fn an_import_of_a_folder_reads_its_bag() {
     for f in ["metadata.yaml", "ros2_zstd.mcap"] {
         std::fs::copy(fixtures().join("ros2_zstd").join(f), bag.join(f)).expect("copy");
     }
+    let split = root.path().join("day/run2");
+    std::fs::create_dir_all(&split).expect("mkdir");
+    for e in std::fs::read_dir(fixtures().join("ros2_split")).expect("dir").flatten() {
+        std::fs::copy(e.path(), split.join(e.file_name())).expect("copy");
+    }
     let roots = vec![root.path().to_path_buf()];
     let (app, auth, p) = common::flows::lead_app(common::sqlite(), |c| c.import_roots = roots).await;
     let url = format!("/api/v1/projects/{p}/import");
     let r = app.post(&url, &auth, serde_json::json!({"path": root.path().join("day").display().to_string()})).await;
     assert_eq!(r.status, 200, "{}", r.text());
     let report = r.json();
-    assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(1), Some(0)), "{report}");
-    let id = report["results"][0]["episode_id"].as_i64().expect("id");
-    let ep = app.get(&format!("/api/v1/episodes/{id}"), &auth).await.json();
-    assert_eq!(ep["format"], "ros2_mcap");
+    assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(2), Some(0)), "{report}");
+    let mut sources = Vec::new();
+    for r in report["results"].as_array().expect("results") {
+        let id = r["episode_id"].as_i64().expect("id");
+        let ep = app.get(&format!("/api/v1/episodes/{id}"), &auth).await.json();
+        assert_eq!((ep["format"].as_str(), ep["frame_count"].as_u64()), (Some("ros2_mcap"), Some(20)), "{ep}");
+        sources.push(ep["source_name"].as_str().expect("name").to_owned());
+    }
+    sources.sort();
+    assert_eq!(sources, ["run1/ros2_zstd.mcap", "run2"]);
+}
+
+/// A rosbag2 folder whose recording is split into three `.mcap` files (zstd, uncompressed,
+/// zstd; channels added in another order in each) is one episode: every frame and sample
+/// equals the one-file bag's ground truth, across both file boundaries; the mapping's time
+/// ranges cut across the boundaries too. Its identity covers the listed files (not the rest of
+/// the folder).
+#[tokio::test]
+async fn a_bag_split_into_several_files_is_one_episode() {
+    let exp = expected();
+    let dir = fixtures().join("ros2_split");
+    assert_eq!(collect_files(&dir).expect("collect"), std::slice::from_ref(&dir), "the folder is one input");
+    let tmp = tempfile::tempdir().expect("tmp");
+    let copy = tmp.path().join("ros2_split");
+    std::fs::create_dir(&copy).expect("mkdir");
+    for e in std::fs::read_dir(&dir).expect("dir").flatten() {
+        std::fs::copy(e.path(), copy.join(e.file_name())).expect("copy");
+    }
+    std::fs::write(copy.join("README.txt"), "notes beside the bag").expect("write");
+    let map = TopicMap::load(&fixtures().join("ros2_bag.topics.toml")).expect("mapping");
+    let rename = [("side", "left"), ("gripper_state", "gripper")];
+    for db in common::backends().await {
+        let backend = db.backend;
+        let (app, auth, p) = lead(db).await;
+        let out =
+            app.state.ingestor.ingest(request(p, dir.clone(), ReadOptions::default()), |_| {}).await.expect("store");
+        let Outcome::Ingested { episode_id, .. } = out else { panic!("{backend}: {out:?}") };
+        check(&app, &auth, episode_id, &exp, None, &[], &format!("{backend} split")).await;
+        let again = app.state.ingestor.ingest(request(p, copy.clone(), ReadOptions::default()), |_| {}).await;
+        assert!(
+            matches!(again, Ok(Outcome::AlreadyPresent { episode_id: e, .. }) if e == episode_id),
+            "{backend}: the same listed files are the same bag: {again:?}"
+        );
+        // In another project (this one has the whole bag), split by the mapping's time ranges.
+        let lee = app.get("/api/v1/me", &auth).await.json()["user"]["id"].as_i64().expect("id");
+        let q =
+            app.state.store.create_project("Parts", cairn::domain::TaskType::PickPlace, Some(lee), 0).await.expect("p");
+        let options = ReadOptions { topics: Some(map.clone()), ..ReadOptions::default() };
+        let out = app.state.ingestor.ingest_file(request(q.id, dir.clone(), options), |_| {}).await.expect("store");
+        assert_eq!(out.len(), 2, "{backend}: {out:?}");
+        for (o, part) in out.iter().zip(["first", "second"]) {
+            let Outcome::Ingested { episode_id, source, .. } = o else { panic!("{backend}: {o:?}") };
+            assert_eq!(source, &format!("ros2_split#{part}"));
+            check(
+                &app,
+                &auth,
+                *episode_id,
+                &exp,
+                Some(&exp["parts"][part]),
+                &rename,
+                &format!("{backend} split {part}"),
+            )
+            .await;
+        }
+    }
+}
+
+/// A split bag with a file missing, damaged or cut is refused naming the file (and the
+/// position), with nothing stored; so is one whose metadata.yaml lists a path outside it.
+#[tokio::test]
+async fn a_damaged_split_bag_names_the_file() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let make = |name: &str, edit: &dyn Fn(&std::path::Path)| {
+        let copy = tmp.path().join(name);
+        std::fs::create_dir(&copy).expect("mkdir");
+        for e in std::fs::read_dir(fixtures().join("ros2_split")).expect("dir").flatten() {
+            std::fs::copy(e.path(), copy.join(e.file_name())).expect("copy");
+        }
+        edit(&copy);
+        copy
+    };
+    let cases: Vec<(PathBuf, Vec<&str>)> = vec![
+        (
+            make("missing", &|d| std::fs::remove_file(d.join("ros2_split_1.mcap")).expect("rm")),
+            vec!["missing: file-level: cannot read: metadata.yaml lists \"ros2_split_1.mcap\", which is missing"],
+        ),
+        (
+            make("corrupt", &|d| {
+                let p = d.join("ros2_split_2.mcap");
+                let mut b = std::fs::read(&p).expect("read");
+                let at = b.windows(4).position(|w| w == b"zstd").expect("a zstd chunk") + 40;
+                for x in &mut b[at..at + 64] {
+                    *x ^= 0x5a;
+                }
+                std::fs::write(&p, b).expect("write");
+            }),
+            vec!["corrupt: file-level: the MCAP data of bag file ros2_split_2.mcap is corrupt or truncated"],
+        ),
+        (
+            make("cut", &|d| {
+                let p = d.join("ros2_split_1.mcap");
+                let b = std::fs::read(&p).expect("read");
+                std::fs::write(&p, &b[..b.len() / 2]).expect("write");
+            }),
+            vec!["cut: file-level: the MCAP data of bag file ros2_split_1.mcap is corrupt or truncated after topic /"],
+        ),
+        (
+            make("escape", &|d| {
+                let p = d.join("metadata.yaml");
+                let text =
+                    std::fs::read_to_string(&p).expect("read").replace("- ros2_split_2.mcap", "- ../ros2_split_2.mcap");
+                std::fs::write(&p, text).expect("write");
+            }),
+            vec!["relative_file_paths lists \"../ros2_split_2.mcap\", which is not a file name inside the bag folder"],
+        ),
+    ];
+    for db in common::backends().await {
+        let backend = db.backend;
+        let (app, _auth, p) = lead(db).await;
+        for (path, needles) in &cases {
+            let out = app
+                .state
+                .ingestor
+                .ingest(request(p, path.clone(), ReadOptions::default()), |_| {})
+                .await
+                .expect("store");
+            let Outcome::Failed { error, .. } = out else { panic!("{backend} {}: accepted: {out:?}", path.display()) };
+            for n in needles {
+                assert!(error.contains(n), "{backend}: {error:?} should say {n:?}");
+            }
+        }
+        assert_eq!(app.state.store.list_episodes(p, None, 100, 0).await.expect("list").total, 0, "{backend}");
+    }
+}
+
+/// A multipart body of text fields, then a `topics` file part (when given), then the file.
+fn upload_body(fields: &[(&str, &str)], topics: Option<(&str, &str)>, name: &str, file: &[u8]) -> (Vec<u8>, String) {
+    let (mut body, ct) = common::multipart(fields, name, file);
+    if let Some((file_name, text)) = topics {
+        let boundary = ct.split("boundary=").nth(1).expect("boundary");
+        let part = format!(
+            "--{boundary}\r\nContent-Disposition: form-data; name=\"topics\"; filename=\"{file_name}\"\r\nContent-Type: application/octet-stream\r\n\r\n{text}\r\n"
+        );
+        body.splice(0..0, part.into_bytes());
+    }
+    (body, ct)
+}
+
+/// The topic mapping over HTTP: an upload's `topics` field (TOML text, or a `*.json` file
+/// part) and an import's `topics` text split and rename as `cairn ingest --topics` does, and a
+/// bad mapping is refused naming the field with the command line's message, nothing stored.
+#[tokio::test]
+async fn the_topic_mapping_over_http() {
+    let exp = expected();
+    let toml_text = std::fs::read_to_string(fixtures().join("ros2_bag.topics.toml")).expect("mapping");
+    let bag = std::fs::read(fixtures().join("ros2_zstd/ros2_zstd.mcap")).expect("bag");
+    let rename = [("side", "left"), ("gripper_state", "gripper")];
+    let root = tempfile::tempdir().expect("tmp");
+    let split = root.path().join("run2");
+    std::fs::create_dir_all(&split).expect("mkdir");
+    for e in std::fs::read_dir(fixtures().join("ros2_split")).expect("dir").flatten() {
+        std::fs::copy(e.path(), split.join(e.file_name())).expect("copy");
+    }
+    let cli = TopicMap::parse("[topics.\"/a\"]\nkind = \"video\"\n", None).expect_err("the command line's message");
+    for db in common::backends().await {
+        let backend = db.backend;
+        let roots = vec![root.path().to_path_buf()];
+        let (app, auth, p) = common::flows::lead_app(db, |c| c.import_roots = roots).await;
+        let url = format!("/api/v1/projects/{p}/episodes");
+        let post = |body: Vec<u8>, ct: String| {
+            let (app, auth, url) = (&app, &auth, url.clone());
+            async move { app.raw(axum::http::Method::POST, &url, auth, Some(body), &ct).await }
+        };
+        // A bad mapping: 422 naming the field, the message the command line gives.
+        let (body, ct) = common::multipart(&[("topics", "[topics.\"/a\"]\nkind = \"video\"\n")], "run.mcap", &bag);
+        let r = post(body, ct).await;
+        assert_eq!(r.status, 422, "{backend}: {}", r.text());
+        let err = &r.json()["error"];
+        assert_eq!(err["field"], "topics", "{backend}: {err}");
+        assert!(err["message"].as_str().is_some_and(|m| m.contains(&cli)), "{backend}: {err} should say {cli:?}");
+        let (body, ct) = upload_body(&[], Some(("map.json", "{\"topicz\": {}}")), "run.mcap", &bag);
+        let r = post(body, ct).await;
+        assert_eq!(r.status, 422, "{backend}: {}", r.text());
+        assert!(r.text().contains("unknown field `topicz`"), "{backend}: {}", r.text());
+        assert_eq!(app.state.store.list_episodes(p, None, 100, 0).await.expect("list").total, 0, "{backend}");
+        // TOML text: two episodes by time range, renamed.
+        let (body, ct) = common::multipart(&[("batch", "bags"), ("topics", &toml_text)], "run.mcap", &bag);
+        let r = post(body, ct).await;
+        assert_eq!(r.status, 201, "{backend}: {}", r.text());
+        let report = r.json();
+        assert_eq!(report["ingested"], 2, "{backend}: {report}");
+        for (o, part) in report["results"].as_array().expect("results").iter().zip(["first", "second"]) {
+            assert_eq!(o["source"], format!("run.mcap#{part}"), "{backend}");
+            let id = o["episode_id"].as_i64().expect("id");
+            check(&app, &auth, id, &exp, Some(&exp["parts"][part]), &rename, &format!("{backend} http {part}")).await;
+        }
+        // A JSON file part: split at /status.
+        let (body, ct) = upload_body(&[], Some(("map.json", "{\"split_topic\": \"/status\"}")), "run.mcap", &bag);
+        let r = post(body, ct).await;
+        assert_eq!(r.status, 201, "{backend}: {}", r.text());
+        let sources: Vec<String> = r.json()["results"]
+            .as_array()
+            .expect("results")
+            .iter()
+            .map(|o| o["source"].as_str().expect("source").to_owned())
+            .collect();
+        let marks = exp["split_marks_ns"].as_array().expect("marks").len();
+        assert_eq!(sources, (0..marks).map(|i| format!("run.mcap#episode_{i}")).collect::<Vec<_>>(), "{backend}");
+        // An import takes the mapping's text: the split bag as two episodes.
+        let r = app
+            .post(
+                &format!("/api/v1/projects/{p}/import"),
+                &auth,
+                serde_json::json!({"path": split.display().to_string(), "topics": toml_text}),
+            )
+            .await;
+        assert_eq!(r.status, 200, "{backend}: {}", r.text());
+        let report = r.json();
+        assert_eq!((report["ingested"].as_u64(), report["failed"].as_u64()), (Some(2), Some(0)), "{backend}: {report}");
+        for (o, part) in report["results"].as_array().expect("results").iter().zip(["first", "second"]) {
+            let id = o["episode_id"].as_i64().expect("id");
+            check(&app, &auth, id, &exp, Some(&exp["parts"][part]), &rename, &format!("{backend} import {part}")).await;
+        }
+        let r = app
+            .post(
+                &format!("/api/v1/projects/{p}/import"),
+                &auth,
+                serde_json::json!({"path": split.display().to_string(), "topics": "split_topic = 3"}),
+            )
+            .await;
+        assert_eq!((r.status.as_u16(), r.json()["error"]["field"].as_str()), (422, Some("topics")), "{backend}");
+    }
 }

@@ -12,11 +12,15 @@ const root = /** @type {HTMLElement} */ (document.getElementById("ingest"));
 const project = root.dataset.project;
 const $ = (/** @type {string} */ id) => /** @type {HTMLElement} */ (document.getElementById(id));
 
-/** The batch and row interval both forms send. */
+/**
+ * What both forms send: the batch, the row interval and the ROS 2 topic mapping file.
+ * @returns {{batch: string, dt: number | undefined, topics: File | undefined}}
+ */
 function target() {
   const batch = /** @type {HTMLInputElement} */ ($("batch")).value.trim() || "default";
   const dtText = /** @type {HTMLInputElement} */ ($("dt")).value.trim();
-  return { batch, dt: dtText === "" ? undefined : Number(dtText) };
+  const topics = /** @type {HTMLInputElement} */ ($("topics")).files?.[0];
+  return { batch, dt: dtText === "" ? undefined : Number(dtText), topics };
 }
 
 /**
@@ -64,7 +68,7 @@ function showOutcome(row, outcome) {
 /**
  * Uploads one file; resolves with the API's outcome (a refusal is an outcome too).
  * @param {File} file
- * @param {{batch: string, dt: number | undefined}} where
+ * @param {{batch: string, dt: number | undefined, topics: File | undefined}} where
  * @param {(fraction: number) => void} progress
  * @returns {Promise<any>}
  */
@@ -73,6 +77,8 @@ function upload(file, where, progress) {
     const form = new FormData();
     form.append("batch", where.batch);
     if (where.dt !== undefined) form.append("dt", String(where.dt));
+    // Before the file: a mapping the server refuses is refused before the upload streams in.
+    if (where.topics) form.append("topics", where.topics, where.topics.name);
     form.append("file", file, file.name);
     const xhr = new XMLHttpRequest();
     xhr.open("POST", `/api/v1/projects/${project}/episodes`);
@@ -151,7 +157,8 @@ importForm?.addEventListener("submit", async (e) => {
   list.replaceChildren();
   try {
     const where = target();
-    const report = await call("POST", `/api/v1/projects/${project}/import`, { path, batch: where.batch, dt: where.dt });
+    const topics = where.topics ? await where.topics.text() : undefined;
+    const report = await call("POST", `/api/v1/projects/${project}/import`, { path, batch: where.batch, dt: where.dt, topics });
     for (const outcome of report.results) showOutcome(fileRow(list, outcome.source), outcome);
     status.textContent = `${report.ingested} new, ${report.already_present} already present, ${report.failed} refused.`;
     status.dataset.done = "true";

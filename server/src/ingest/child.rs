@@ -53,7 +53,8 @@ pub enum Parsed {
 const HDF5_MAGIC: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
 /// The MCAP file signature (a ROS 2 bag's storage).
-const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// The first 8 bytes of every MCAP file.
+pub(crate) const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// Whether this process is a parser child that reports its phases on stdout.
 static REPORTING: AtomicBool = AtomicBool::new(false);
@@ -90,6 +91,11 @@ pub fn parse(
         phase("reading the dataset's metadata (file-level)");
         let src = Input::LeRobot { dir: input, part };
         return run_source(&super::lerobot::LeRobot, &src, part, output, opts, on_progress);
+    }
+    if super::ros_files::is_bag_folder(input) {
+        // A rosbag2 folder split into several `.mcap` files: one bag (ros_files, ros_merge).
+        let src = Input::Mcap { path: input, part, topics: opts.topics.as_ref() };
+        return run_source(&super::mcap::Mcap, &src, part, output, opts, on_progress);
     }
     phase("opening the file (file-level)");
     let mut head = [0u8; 8];

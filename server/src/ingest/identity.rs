@@ -19,6 +19,9 @@ use std::path::{Path, PathBuf};
 /// SHA-256 and size of a file; of a dataset folder (LeRobot), see [`hash_tree`].
 pub fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
     if std::fs::symlink_metadata(path)?.is_dir() {
+        if super::ros_files::is_bag_folder(path) {
+            return super::ros_files::hash_bag(path);
+        }
         return hash_tree(path);
     }
     let mut h = Sha256::new();
@@ -98,9 +101,10 @@ pub fn is_episode_file(path: &Path) -> bool {
 
 /// The episode files under `path`: the file itself, or every `*.hdf5`/`*.h5`/`*.mcap` below a
 /// folder, sorted. A folder holding `meta/info.json` is a LeRobot dataset: one input, not
-/// searched further. A rosbag2 folder (`metadata.yaml` and its `.mcap`) is one input, its
-/// `.mcap` (self-contained: the YAML repeats what the file holds). Symbolic links are not
-/// followed.
+/// searched further. A rosbag2 folder (`metadata.yaml` and its `.mcap`) is one input: its
+/// `.mcap` (self-contained: the YAML repeats what the file holds), or, for a recording split
+/// into several `.mcap` files, the folder itself ([`super::ros_files`]). Symbolic links are
+/// not followed.
 pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
     let meta = std::fs::symlink_metadata(path)?;
     if meta.is_file() || super::lerobot::layout::is_dataset(path) {
@@ -123,13 +127,13 @@ pub fn collect_files(path: &Path) -> std::io::Result<Vec<PathBuf>> {
                 bag = true;
             }
         }
-        let mcaps: Vec<&PathBuf> = files.iter().filter(|p| p.extension().is_some_and(|e| e == "mcap")).collect();
-        if bag && mcaps.len() > 1 {
-            return Err(std::io::Error::other(format!(
-                "{} is a rosbag2 folder split into {} .mcap files; a split bag is not read as one episode yet (ingest each file on its own)",
-                dir.display(),
-                mcaps.len()
-            )));
+        let mcaps = files.iter().filter(|p| p.extension().is_some_and(|e| e == "mcap")).count();
+        if bag && super::ros_files::is_split(super::ros_files::read_metadata(&dir).ok().as_deref(), mcaps) {
+            // One episode of several files: the folder is the input, its folders not searched.
+            files.retain(|p| p.extension().is_none_or(|e| e != "mcap"));
+            out.push(dir.clone());
+            out.extend(files);
+            continue;
         }
         out.extend(files);
         stack.extend(dirs);

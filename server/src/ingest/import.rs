@@ -221,7 +221,7 @@ impl ImportTarget {
             return Ok(vec![self.rel.clone()]);
         }
         let start = open_beneath(self.root.as_fd(), &self.rel, OFlags::RDONLY | OFlags::DIRECTORY)?;
-        if super::import_dataset::is_dataset(start.as_fd()) {
+        if super::import_dataset::is_folder_input(start.as_fd()) {
             return Ok(vec![self.rel.clone()]);
         }
         let mut out = Vec::new();
@@ -244,8 +244,8 @@ impl ImportTarget {
                     FileType::Directory => {
                         // A folder swapped for a link since it was listed fails here (ELOOP).
                         if let Ok(sub) = open_beneath(fd.as_fd(), Path::new(name), OFlags::RDONLY | OFlags::DIRECTORY) {
-                            // A LeRobot dataset is one input, not searched further.
-                            if super::import_dataset::is_dataset(sub.as_fd()) {
+                            // A LeRobot dataset or a split bag is one input, not searched further.
+                            if super::import_dataset::is_folder_input(sub.as_fd()) {
                                 out.push(rel.join(name));
                             } else {
                                 stack.push((sub, rel.join(name)));
@@ -284,10 +284,11 @@ impl ImportTarget {
         Ok(file)
     }
 
-    /// Whether `rel` (from [`ImportTarget::files`]) is a LeRobot dataset folder.
+    /// Whether `rel` (from [`ImportTarget::files`]) is a folder input (a LeRobot dataset, a
+    /// split bag), copied whole.
     pub fn is_dataset(&self, rel: &Path) -> bool {
         open_beneath(self.root.as_fd(), rel, OFlags::RDONLY | OFlags::DIRECTORY)
-            .is_ok_and(|fd| super::import_dataset::is_dataset(fd.as_fd()))
+            .is_ok_and(|fd| super::import_dataset::is_folder_input(fd.as_fd()))
     }
 
     /// Copies the dataset folder `rel` into a fresh spooled folder under `spool_dir`.

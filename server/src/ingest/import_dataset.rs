@@ -1,5 +1,6 @@
-//! Importing a LeRobot dataset folder from an import root: recognised through descriptors
-//! (a `meta/info.json` regular file below it), and copied file by file into a spooled folder
+//! Importing a folder that is one input from an import root — a LeRobot dataset, or a ROS 2
+//! bag split into several `.mcap` files ([`super::ros_files`]): recognised through descriptors
+//! (a `meta/info.json`, or a `metadata.yaml` regular file below it), and copied file by file into a spooled folder
 //! with the same rules as a single file ([`super::import`]): every folder and file opened
 //! relative to its parent's descriptor, no symbolic link followed, each file checked as
 //! opened (regular, one link unless `import_allow_hard_links`). The parser reads the copy.
@@ -18,6 +19,28 @@ pub fn is_dataset(dir: BorrowedFd<'_>) -> bool {
         .ok()
         .and_then(|f| rustix::fs::fstat(&f).ok())
         .is_some_and(|st| FileType::from_raw_mode(st.st_mode) == FileType::RegularFile)
+}
+
+/// Whether the folder `dir` (a descriptor) is a rosbag2 folder whose recording is split into
+/// several `.mcap` files ([`super::ros_files::is_split`]): one input, like a dataset.
+pub fn is_split_bag(dir: BorrowedFd<'_>) -> bool {
+    let Ok(f) = open_beneath(dir, Path::new(super::ros_files::METADATA), OFlags::RDONLY | OFlags::NONBLOCK) else {
+        return false;
+    };
+    let file = std::fs::File::from(f);
+    if !file.metadata().is_ok_and(|m| m.is_file()) {
+        return false;
+    }
+    let mut text = String::new();
+    let read = std::io::Read::read_to_string(&mut std::io::Read::take(&file, 16 << 20), &mut text).is_ok();
+    let Ok(entries) = rustix::fs::Dir::read_from(dir) else { return false };
+    let mcaps = entries.flatten().filter(|e| e.file_name().to_bytes().ends_with(b".mcap")).count();
+    super::ros_files::is_split(read.then_some(text.as_str()), mcaps)
+}
+
+/// Whether the folder `dir` is one input: a LeRobot dataset or a split bag.
+pub fn is_folder_input(dir: BorrowedFd<'_>) -> bool {
+    is_dataset(dir) || is_split_bag(dir)
 }
 
 /// Copies the dataset folder `rel` below `root` into `dest` (which exists), skipping names

@@ -6,8 +6,10 @@
 //! a split topic in the topic mapping) is a file of several parts. See `docs/formats.md`.
 
 use super::IngestError;
-use super::ros_bag::{each_message, position};
+use super::ros_bag::position;
+use super::ros_compressed::{self, Frame};
 use super::ros_episode::{Camera, Plan, parts, plan};
+use super::ros_merge::each_message;
 use super::ros_plan::Coding;
 use super::ros_topics::TopicMap;
 use super::source::{
@@ -33,6 +35,7 @@ fn send_camera(
     let (coding, size) = match cam.coding {
         Coding::Jpeg => (FrameCoding::Jpeg, None),
         Coding::Raw(s) => (FrameCoding::Raw, Some((s.width, s.height))),
+        Coding::Decoded { width, height, .. } => (FrameCoding::Raw, Some((width, height))),
     };
     super::child::phase(&format!("reading the frames of topic {} (file-level)", t.topic));
     sink.begin_camera(CameraHeader {
@@ -58,7 +61,15 @@ fn send_camera(
         let Some(reg) = reg.as_ref() else { return Ok(()) };
         let v = cdr::decode(reg, &m.data).map_err(fail)?;
         let frame = match cam.coding {
-            Coding::Jpeg => ros_images::jpeg(&v).map_err(fail)?.map_err(fail)?.to_vec(),
+            Coding::Jpeg | Coding::Decoded { .. } => match ros_compressed::read(&v).map_err(fail)?.map_err(fail)? {
+                Frame::Jpeg(bytes) if cam.coding == Coding::Jpeg => bytes.to_vec(),
+                Frame::Pixels(p)
+                    if cam.coding == Coding::Decoded { width: p.width, height: p.height, kind: p.kind() } =>
+                {
+                    p.to_rgb(cam.depth)
+                }
+                _ => return Err(fail(format!("is not coded as the first frame was ({:?})", cam.coding))),
+            },
             Coding::Raw(shape) => {
                 let (s, data) = ros_images::raw(&v).map_err(fail)?.map_err(fail)?;
                 if s != shape {
@@ -154,7 +165,7 @@ impl EpisodeSource for Mcap {
         }
         if sent.is_empty() {
             return Err(IngestError::invalid(format!(
-                "file-level: the bag holds no camera topic Cairn reads (sensor_msgs/Image rgb8, bgr8, mono8, mono16/16UC1; CompressedImage JPEG){}",
+                "file-level: the bag holds no camera topic Cairn reads (sensor_msgs/Image rgb8, bgr8, mono8, mono16/16UC1; CompressedImage JPEG, PNG, compressedDepth png){}",
                 plan.attrs.get("skipped_topics").map(|s| format!("; skipped: {s}")).unwrap_or_default()
             )));
         }

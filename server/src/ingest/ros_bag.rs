@@ -1,11 +1,11 @@
-//! Reading the messages of an MCAP file (the `mcap` crate's streaming reader: memory bounded
-//! by the largest chunk, chunk CRCs checked) and the first pass that turns a bag's topics
+//! The first pass over a bag's messages ([`super::ros_merge::each_message`]) that turns a bag's topics
 //! into a [`Plan`]: cameras with their frame times, streams with their values, the topics
 //! skipped and why. Time is each message's `header.stamp`; a type without a header falls back
 //! to the log time, and the plan says which topics did.
 
 use super::IngestError;
 use super::cdr;
+use super::ros_merge::each_message;
 use super::ros_msg::{self, Registry};
 use super::ros_plan::{Acc, Coding, TopicAcc};
 use super::ros_topics::{Role, TopicMap, role};
@@ -13,40 +13,9 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
-/// The largest record (or decompressed chunk) read, bytes.
-const RECORD_LIMIT: usize = 1 << 30;
-
 /// Where a message is, for messages: `topic /joint_states, message 6 (log time … s)`.
 pub fn position(topic: &str, index: usize, log_time: u64) -> String {
     format!("topic {topic}, message {index} (log time {}.{:09} s)", log_time / 1_000_000_000, log_time % 1_000_000_000)
-}
-
-/// Calls `f` on every message of the file, in file order, with its index in its topic.
-pub fn each_message(
-    path: &Path,
-    mut f: impl FnMut(&mcap::Message<'static>, usize) -> Result<(), IngestError>,
-) -> Result<(), IngestError> {
-    let file = std::fs::File::open(path)?;
-    let options = mcap::sans_io::LinearReaderOptions::default()
-        .with_validate_chunk_crcs(true)
-        .with_record_length_limit(RECORD_LIMIT);
-    let reader = mcap::io::MessageReader::new_with_options(std::io::BufReader::with_capacity(1 << 20, file), options);
-    let mut counts: HashMap<String, usize> = HashMap::new();
-    let mut last: Option<String> = None;
-    for (n, message) in reader.enumerate() {
-        let message = message.map_err(|e| {
-            let after = last.as_deref().map_or_else(|| "before its first message".to_owned(), |l| format!("after {l}"));
-            IngestError::invalid(format!(
-                "file-level: the MCAP data is corrupt or truncated {after} ({n} messages read): {e}"
-            ))
-        })?;
-        let count = counts.entry(message.channel.topic.clone()).or_insert(0);
-        let index = *count;
-        *count += 1;
-        f(&message, index)?;
-        last = Some(position(&message.channel.topic, index, message.log_time));
-    }
-    Ok(())
 }
 
 /// A topic's decoder: its definitions, or why it is not read.

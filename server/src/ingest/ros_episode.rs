@@ -28,8 +28,8 @@ pub struct Camera {
     /// Frame times (header.stamp), ns, strictly increasing.
     pub times: Vec<i64>,
     pub coding: Coding,
-    /// The depth range the colour map spans (16-bit depth only).
-    pub depth: (u16, u16),
+    /// The depth range the colour map spans (depth cameras only).
+    pub depth: (f64, f64),
 }
 
 /// Everything read from a bag in the first pass, named.
@@ -126,10 +126,10 @@ pub fn plan(path: &Path, map: &TopicMap) -> Result<Plan, IngestError> {
                 if let Some((lo, hi)) = c.depth {
                     attrs.insert(
                         format!("depth_range_{name}"),
-                        format!("{lo}..{hi} (colour map: near blue to far red; 0 black)"),
+                        format!("{lo}..{hi} (colour map: near blue to far red; no reading black)"),
                     );
                 }
-                cameras.push(Camera { name, topic: ti, times: ts, coding, depth: c.depth.unwrap_or((0, 1)) });
+                cameras.push(Camera { name, topic: ti, times: ts, coding, depth: c.depth.unwrap_or((0.0, 1.0)) });
             }
             Acc::Streams(list) => {
                 let base = rule.and_then(|r| r.name.clone()).unwrap_or_else(|| stream_name(&t.topic));

@@ -1,6 +1,7 @@
-//! `sensor_msgs/Image` and `CompressedImage` payloads to camera frames: rgb8/bgr8/rgba8/
-//! bgra8/mono8 to RGB, mono16/16UC1 depth through a colour map, JPEG kept byte for byte.
-//! Rows are cut at `step` (drivers pad rows), and every size is checked against the data.
+//! `sensor_msgs/Image` payloads to camera frames: rgb8/bgr8/rgba8/bgra8/mono8 to RGB,
+//! mono16/16UC1 depth through the depth colour map (also used for compressed depth,
+//! [`super::ros_compressed`]). Rows are cut at `step` (drivers pad rows), and every size is
+//! checked against the data.
 
 use super::cdr::Value;
 
@@ -50,7 +51,7 @@ pub struct Shape {
 }
 
 /// The largest frame read, pixels (a 16k × 4k image).
-const MAX_PIXELS: usize = 1 << 26;
+pub const MAX_PIXELS: usize = 1 << 26;
 
 fn uint(v: &Value<'_, '_>, field: &str) -> Result<usize, String> {
     v.get(field).and_then(Value::num).map(|x| x as usize).ok_or_else(|| format!("has no numeric field {field}"))
@@ -105,14 +106,15 @@ pub fn depth_range(shape: &Shape, data: &[u8]) -> Option<(u16, u16)> {
 const ANCHORS: [[f64; 3]; 5] =
     [[0.0, 0.0, 255.0], [0.0, 255.0, 255.0], [0.0, 255.0, 0.0], [255.0, 255.0, 0.0], [255.0, 0.0, 0.0]];
 
-/// The colour of depth `d` on a camera whose readings span `lo..=hi`: black for 0, else
-/// linear through [`ANCHORS`] (docs/formats.md; the fixture's generator computes the same).
-pub fn colour(d: u16, lo: u16, hi: u16) -> [u8; 3] {
-    if d == 0 {
+/// The colour of depth `d` on a camera whose readings span `lo..=hi`: black for no reading
+/// (0, NaN), else linear through [`ANCHORS`] over `hi - lo` (1 when `hi = lo`)
+/// (docs/formats.md; the fixtures' generators compute the same).
+pub fn colour(d: f64, lo: f64, hi: f64) -> [u8; 3] {
+    if !(d.is_finite() && d > 0.0) {
         return [0, 0, 0];
     }
-    let span = f64::from(hi.saturating_sub(lo).max(1));
-    let v = ((f64::from(d) - f64::from(lo)) / span).clamp(0.0, 1.0) * 4.0;
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let v = ((d - lo) / span).clamp(0.0, 1.0) * 4.0;
     #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, reason = "v is in 0..=4")]
     let i = (v.floor() as usize).min(3);
     let f = v - i as f64;
@@ -122,7 +124,7 @@ pub fn colour(d: u16, lo: u16, hi: u16) -> [u8; 3] {
 }
 
 /// A raw frame as `height × width × 3` RGB bytes; depth through [`colour`] on `range`.
-pub fn to_rgb(shape: &Shape, data: &[u8], range: (u16, u16)) -> Vec<u8> {
+pub fn to_rgb(shape: &Shape, data: &[u8], range: (f64, f64)) -> Vec<u8> {
     let (w, h) = (shape.width, shape.height);
     let mut out = Vec::with_capacity(w * h * 3);
     for y in 0..h {
@@ -133,24 +135,12 @@ pub fn to_rgb(shape: &Shape, data: &[u8], range: (u16, u16)) -> Vec<u8> {
             Pixels::Rgba8 => row.chunks_exact(4).for_each(|p| out.extend([p[0], p[1], p[2]])),
             Pixels::Bgra8 => row.chunks_exact(4).for_each(|p| out.extend([p[2], p[1], p[0]])),
             Pixels::Mono8 => row.iter().for_each(|&g| out.extend([g, g, g])),
-            Pixels::Depth16 => (0..w).for_each(|x| out.extend(colour(depth_at(shape, data, x, y), range.0, range.1))),
+            Pixels::Depth16 => {
+                (0..w).for_each(|x| out.extend(colour(f64::from(depth_at(shape, data, x, y)), range.0, range.1)))
+            }
         }
     }
     out
-}
-
-/// A CompressedImage's JPEG bytes; `Ok(Err(why))` for a format not read (PNG, compressedDepth).
-pub fn jpeg<'d>(v: &Value<'_, 'd>) -> Result<Result<&'d [u8], String>, String> {
-    let format = v.get("format").and_then(Value::str).ok_or("has no string field format")?;
-    let Some(Value::Bytes(data)) = v.get("data") else { return Err("has no uint8[] field data".into()) };
-    let f = format.to_ascii_lowercase();
-    if !(f.contains("jpeg") || f.contains("jpg")) || f.contains("compresseddepth") {
-        return Ok(Err(format!("CompressedImage format {format:?} is not read (JPEG is)")));
-    }
-    if data.len() < 4 || data[..2] != [0xFF, 0xD8] {
-        return Err(format!("format {format:?} but the data is not a JPEG (no start-of-image marker)"));
-    }
-    Ok(Ok(data))
 }
 
 #[cfg(test)]
@@ -159,13 +149,15 @@ mod tests {
 
     #[test]
     fn colour_map_ends_and_row_padding() {
-        assert_eq!(colour(0, 10, 20), [0, 0, 0]);
-        assert_eq!(colour(10, 10, 20), [0, 0, 255]);
-        assert_eq!(colour(20, 10, 20), [255, 0, 0]);
-        assert_eq!(colour(15, 10, 20), [0, 255, 0]);
+        assert_eq!(colour(0.0, 10.0, 20.0), [0, 0, 0]);
+        assert_eq!(colour(f64::NAN, 10.0, 20.0), [0, 0, 0]);
+        assert_eq!(colour(10.0, 10.0, 20.0), [0, 0, 255]);
+        assert_eq!(colour(20.0, 10.0, 20.0), [255, 0, 0]);
+        assert_eq!(colour(15.0, 10.0, 20.0), [0, 255, 0]);
+        assert_eq!(colour(0.75, 0.5, 1.5), [0, 255, 255], "metres too");
         // bgr8, 2×1, rows padded to 8 bytes.
         let shape = Shape { width: 2, height: 2, pixels: Pixels::Bgr8, big_endian: false, step: 8 };
         let data = [1, 2, 3, 4, 5, 6, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0];
-        assert_eq!(to_rgb(&shape, &data, (0, 0)), [3, 2, 1, 6, 5, 4, 9, 8, 7, 12, 11, 10]);
+        assert_eq!(to_rgb(&shape, &data, (0.0, 0.0)), [3, 2, 1, 6, 5, 4, 9, 8, 7, 12, 11, 10]);
     }
 }

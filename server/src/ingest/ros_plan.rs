@@ -4,6 +4,7 @@
 //! bag, naming the topic and the message's position.
 
 use super::cdr::Value;
+use super::ros_compressed::{self, Decoded, Frame};
 use super::ros_images::{self, Shape};
 use super::ros_topics::Role;
 use super::ros_values::{leaves, numbers, stamp, strings};
@@ -13,14 +14,20 @@ use super::ros_values::{leaves, numbers, stamp, strings};
 pub enum Coding {
     Raw(Shape),
     Jpeg,
+    /// A CompressedImage decoded at ingest (PNG, compressedDepth): its size and pixels.
+    Decoded {
+        width: usize,
+        height: usize,
+        kind: Decoded,
+    },
 }
 
 /// A camera topic after the first pass.
 #[derive(Debug)]
 pub struct CameraAcc {
     pub coding: Option<Coding>,
-    /// Smallest and largest non-zero depth over the bag (16-bit depth only).
-    pub depth: Option<(u16, u16)>,
+    /// Smallest and largest reading over the bag (depth cameras only; 0 and NaN are none).
+    pub depth: Option<(f64, f64)>,
 }
 
 /// A stream (or one of a JointState's three) after the first pass.
@@ -91,14 +98,7 @@ impl TopicAcc {
         }
         let outcome = match (&mut self.acc, self.role) {
             (Acc::Camera(cam), Role::Image) => camera_raw(cam, v, i)?,
-            (Acc::Camera(cam), _) => match ros_images::jpeg(v)? {
-                Ok(_) => {
-                    cam.coding = Some(Coding::Jpeg);
-                    Ok(())
-                }
-                Err(why) if i == 0 => Err(why),
-                Err(why) => return Err(format!("{why}, while message 0 was a JPEG")),
-            },
+            (Acc::Camera(cam), _) => compressed(cam, v, i)?,
             (Acc::Streams(s), Role::Joints) => joints(s, v, i),
             (Acc::Streams(s), role) => values(s, v, role, i),
             (Acc::Skipped(_), _) => Ok(()),
@@ -125,7 +125,37 @@ fn camera_raw(cam: &mut CameraAcc, v: &Value<'_, '_>, i: usize) -> Result<Result
     if let Some((lo, hi)) =
         (shape.pixels == ros_images::Pixels::Depth16).then(|| ros_images::depth_range(&shape, data)).flatten()
     {
-        cam.depth = Some(cam.depth.map_or((lo, hi), |(a, b)| (a.min(lo), b.max(hi))));
+        widen(cam, (f64::from(lo), f64::from(hi)));
+    }
+    Ok(Ok(()))
+}
+
+fn widen(cam: &mut CameraAcc, (lo, hi): (f64, f64)) {
+    cam.depth = Some(cam.depth.map_or((lo, hi), |(a, b)| (a.min(lo), b.max(hi))));
+}
+
+/// A CompressedImage: every frame decoded (PNG, compressedDepth) or checked (JPEG) here, so a
+/// bad one refuses the bag before anything is stored. A format not read at message 0 skips the
+/// topic (the inner `Err`); a later message of another format or size refuses the bag.
+fn compressed(cam: &mut CameraAcc, v: &Value<'_, '_>, i: usize) -> Result<Result<(), String>, String> {
+    let frame = match ros_compressed::read(v)? {
+        Ok(f) => f,
+        Err(why) if i == 0 => return Ok(Err(why)),
+        Err(why) => return Err(format!("{why}, while message 0 was read")),
+    };
+    let coding = match &frame {
+        Frame::Jpeg(_) => Coding::Jpeg,
+        Frame::Pixels(p) => Coding::Decoded { width: p.width, height: p.height, kind: p.kind() },
+    };
+    match cam.coding {
+        None => cam.coding = Some(coding),
+        Some(first) if first == coding => {}
+        Some(first) => return Err(format!("message {i} is {coding:?}, message 0 was {first:?}")),
+    }
+    if let Frame::Pixels(p) = &frame
+        && let Some(range) = p.depth_range()
+    {
+        widen(cam, range);
     }
     Ok(Ok(()))
 }

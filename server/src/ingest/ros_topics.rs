@@ -57,12 +57,20 @@ impl TopicMap {
     /// Reads and checks a mapping file: JSON for `*.json`, else TOML.
     pub fn load(path: &Path) -> Result<TopicMap, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let map: TopicMap = if path.extension().is_some_and(|e| e == "json") {
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+        let json = path.extension().is_some_and(|e| e == "json");
+        TopicMap::parse(&text, Some(json)).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses and checks a mapping's text: JSON if `json` says so, TOML if it says not, and
+    /// without a say JSON when the text starts with `{` (what an upload's `topics` field
+    /// holds). The error is the one `cairn ingest --topics` gives, without the file name.
+    pub fn parse(text: &str, json: Option<bool>) -> Result<TopicMap, String> {
+        let map: TopicMap = if json.unwrap_or_else(|| text.trim_start().starts_with('{')) {
+            serde_json::from_str(text).map_err(|e| e.to_string())?
         } else {
-            toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+            toml::from_str(text).map_err(|e| e.to_string())?
         };
-        map.check().map_err(|e| format!("{}: {e}", path.display()))?;
+        map.check()?;
         Ok(map)
     }
 
@@ -114,7 +122,7 @@ pub fn sanitise(name: &str) -> String {
 }
 
 /// Topic segments that name the image pipeline's stage, not the camera.
-const IMAGE_WORDS: [&str; 12] = [
+const IMAGE_WORDS: [&str; 14] = [
     "camera",
     "cameras",
     "image",
@@ -125,6 +133,8 @@ const IMAGE_WORDS: [&str; 12] = [
     "image_color",
     "image_mono",
     "compressed",
+    "compressedDepth",
+    "compressed_depth",
     "raw",
     "color",
 ];
@@ -184,6 +194,7 @@ mod tests {
         assert_eq!(camera_name("/wrist_cam/image_raw/compressed"), "wrist_cam");
         assert_eq!(camera_name("/camera/depth/image_rect_raw"), "depth");
         assert_eq!(camera_name("/image_raw"), "camera");
+        assert_eq!(camera_name("/camera/depth/image_raw/compressedDepth"), "depth");
         assert_eq!(stream_name("/ft_sensor/wrench"), "ft_sensor_wrench");
         assert_eq!(role("std_msgs/Float64MultiArray"), Role::Array);
         let map: TopicMap = toml::from_str(
@@ -199,5 +210,10 @@ mod tests {
         bad.topics.insert("/b".into(), TopicRule { kind: Some("video".into()), ..TopicRule::default() });
         assert!(bad.check().expect_err("kind").contains("video"));
         assert!(toml::from_str::<TopicMap>("[topics.\"/a\"]\nnmae = \"x\"\n").is_err(), "typos are refused");
+        let json = TopicMap::parse("{\"split_topic\": \"/s\"}", None).expect("json by its brace");
+        assert_eq!(json.split_topic.as_deref(), Some("/s"));
+        assert!(TopicMap::parse("split_topic = \"/s\"", None).is_ok(), "else TOML");
+        let e = TopicMap::parse("[topics.\"/a\"]\nkind = \"video\"\n", None).expect_err("checked");
+        assert!(e.contains("topics.\"/a\".kind = \"video\""), "{e}");
     }
 }

@@ -9,6 +9,7 @@ use crate::http::error::ErrorBody;
 use crate::http::json::ApiJson;
 use crate::ingest::import::{ImportPathError, resolve_import};
 use crate::ingest::pipeline::{Outcome, Request};
+use crate::ingest::ros_topics::TopicMap;
 use crate::ingest::source::ReadOptions;
 use crate::ingest::spool::SpoolFile;
 use crate::state::AppState;
@@ -126,14 +127,30 @@ impl IngestReport {
     }
 }
 
-fn read_options(state: &AppState, dt: Option<f64>) -> Result<ReadOptions, Error> {
+/// The largest topic mapping accepted, bytes.
+const MAX_TOPICS_BYTES: usize = 1 << 20;
+
+fn read_options(state: &AppState, dt: Option<f64>, topics: Option<TopicMap>) -> Result<ReadOptions, Error> {
     let dt_secs = dt.unwrap_or(0.02);
     validate_row_interval(dt_secs)?;
-    Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, ..ReadOptions::default() })
+    Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, topics, ..ReadOptions::default() })
+}
+
+/// A topic mapping's text (`topics`, as `cairn ingest --topics` reads a file: TOML, or JSON
+/// when `json` says so or the text starts with `{`), checked; the error names the field and
+/// says what the command line says.
+fn topic_map(text: &str, json: Option<bool>) -> Result<Option<TopicMap>, Error> {
+    if text.trim().is_empty() {
+        return Ok(None);
+    }
+    if text.len() > MAX_TOPICS_BYTES {
+        return Err(Error::invalid("topics", format!("the topic mapping is larger than {MAX_TOPICS_BYTES} bytes")));
+    }
+    TopicMap::parse(text, json).map(Some).map_err(|e| Error::invalid("topics", e))
 }
 
 /// Uploads one episode file (multipart: an optional `batch` text field and a `file` field;
-/// `dt` for ALOHA's row interval). The file is streamed to disk, then parsed out of process.
+/// `dt` for ALOHA's row interval; `topics` for a ROS 2 bag's topic mapping). The file is streamed to disk, then parsed out of process.
 /// The upload form (`multipart/form-data`), as the document describes it; the handler reads
 /// the parts as they stream in.
 #[derive(ToSchema)]
@@ -148,7 +165,11 @@ pub struct UploadForm {
     /// Row interval for ALOHA files, seconds: at least 0.000001, below 10 (default 0.02).
     #[schema(minimum = 0.000001, exclusive_maximum = 10.0)]
     dt: Option<f64>,
-    /// The episode file (HDF5).
+    /// ROS 2 bags: the topic mapping, as `cairn ingest --topics` reads it (TOML, or JSON: a file
+    /// part named `*.json`, or text starting with `{`; docs/formats.md), at most 1 MiB.
+    #[schema(max_length = 1048576)]
+    topics: Option<String>,
+    /// The episode file (HDF5, or a bare ROS 2 `.mcap`).
     #[schema(value_type = String, format = Binary)]
     file: Vec<u8>,
 }
@@ -213,13 +234,28 @@ async fn receive_and_ingest(
 ) -> Result<Vec<Outcome>, Error> {
     let too_large =
         || Error::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
-    let (mut batch, mut dt, mut name) = ("default".to_owned(), None, None);
+    let (mut batch, mut dt, mut name, mut topics) = ("default".to_owned(), None, None, None);
     while let Some(mut field) = form.next_field().await.map_err(|e| multipart_error(&e))? {
         match field.name() {
             Some("batch") => batch = field.text().await.map_err(|e| multipart_error(&e))?,
             Some("dt") => {
                 let text = field.text().await.map_err(|e| multipart_error(&e))?;
                 dt = Some(parse_row_interval(&text)?);
+            }
+            Some("topics") => {
+                let json = field.file_name().map(|n| n.ends_with(".json"));
+                let mut text = Vec::new();
+                while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
+                    if text.len() + chunk.len() > MAX_TOPICS_BYTES {
+                        return Err(Error::invalid(
+                            "topics",
+                            format!("the topic mapping is larger than {MAX_TOPICS_BYTES} bytes"),
+                        ));
+                    }
+                    text.extend_from_slice(&chunk);
+                }
+                let text = String::from_utf8(text).map_err(|_| Error::invalid("topics", "is not UTF-8 text"))?;
+                topics = topic_map(&text, json)?;
             }
             Some("file") if name.is_some() => {
                 return Err(Error::invalid("file", "only one file per upload"));
@@ -246,7 +282,7 @@ async fn receive_and_ingest(
                 name = Some(file_name);
             }
             Some(other) => {
-                return Err(Error::invalid(other.to_owned(), "unknown form field; expected batch, dt or file"));
+                return Err(Error::invalid(other.to_owned(), "unknown form field; expected batch, dt, topics or file"));
             }
             None => return Err(Error::BadRequest("a multipart field without a name".into())),
         }
@@ -258,7 +294,7 @@ async fn receive_and_ingest(
         path: spool.path().to_path_buf(),
         source_name: name,
         created_by: Some(user.user.id),
-        options: read_options(state, dt)?,
+        options: read_options(state, dt, topics)?,
     };
     Ok(state.ingestor.ingest_file(req, |_| {}).await?)
 }
@@ -288,6 +324,12 @@ pub struct ImportRequest {
     #[serde(default)]
     #[schema(minimum = 0.000001, exclusive_maximum = 10.0)]
     pub dt: Option<f64>,
+    /// ROS 2 bags: the topic mapping's text, as `cairn ingest --topics` reads a file (TOML, or
+    /// JSON when it starts with `{`; docs/formats.md), at most 1 MiB. It applies to every bag
+    /// of the import.
+    #[serde(default)]
+    #[schema(max_length = 1048576)]
+    pub topics: Option<String>,
 }
 
 /// Imports episode files from a folder on the server (recursively). Only paths inside the
@@ -306,7 +348,8 @@ pub async fn import(
 ) -> Result<Json<IngestReport>, Error> {
     authz::project(&state, &user, id, ProjectAction::Ingest).await?;
     let batch = batch_name(req.batch.as_deref().unwrap_or("default"))?;
-    let options = read_options(&state, req.dt)?;
+    let topics = topic_map(req.topics.as_deref().unwrap_or(""), None)?;
+    let options = read_options(&state, req.dt, topics)?;
     let target = resolve_import(&state.config.import_roots, &req.path).map_err(|e| match e {
         ImportPathError::Disabled => Error::Forbidden(e.to_string()),
         ImportPathError::Refused(field) => field.into(),
