@@ -227,3 +227,36 @@ test("the episode checks flag an uploaded file with injected faults; the browser
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test("a ROS 2 bag uploaded with a topic mapping file is split into its episodes; a bad mapping is refused by name", async () => {
+  assert.ok(projectPath, "the first test made the project");
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  const fixtures = join(import.meta.dirname, "..", "fixtures");
+  await page.goto(`${server.url}${projectPath}/upload`);
+  await page.fill("#batch", "bags");
+  await page.setInputFiles("#topics", [join(fixtures, "ros2_bag.topics.toml")]);
+  await page.setInputFiles("#files", [join(fixtures, "ros2_zstd", "ros2_zstd.mcap")]);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 60_000 });
+  const rows = await fileRows(page, "upload-list");
+  assert.deepEqual(rows.map((r) => r[0]), ["done", "ingested", "ingested"]);
+  assert.equal(rows[0][1], "2 episodes");
+  assert.deepEqual(await page.$$eval("#upload-list li .name", (ns) => ns.map((n) => n.textContent)),
+    ["ros2_zstd.mcap", "ros2_zstd.mcap#first", "ros2_zstd.mcap#second"]);
+  await screenshot(page, "upload-topics");
+  const bad = join(server.dataDir, "bad-map.toml");
+  writeFileSync(bad, '[topics."/a"]\nkind = "video"\n');
+  await page.goto(`${server.url}${projectPath}/upload`);
+  await page.setInputFiles("#topics", [bad]);
+  await page.setInputFiles("#files", [join(fixtures, "ros2_zstd", "ros2_zstd.mcap")]);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 60_000 });
+  const [refused] = await fileRows(page, "upload-list");
+  assert.equal(refused[0], "failed");
+  assert.match(refused[1], /^refused: topics: topics\."\/a"\.kind = "video": expected camera or one of /);
+  // The refusal is a 422 the browser logs; nothing else may be.
+  assert.deepEqual(errors.filter((e) => !/status of 422/.test(e)), []);
+  await context.close();
+});
