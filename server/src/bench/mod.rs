@@ -95,7 +95,13 @@ pub async fn frames_against_nginx(work: &Path, opts: NginxOptions) -> anyhow::Re
 /// Runs the chosen benchmarks in a scratch data folder under `work`.
 pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<()> {
     std::fs::create_dir_all(work)?;
-    let data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
+    let mut data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
+    // `CAIRN_BENCH_KEEP=1` keeps the data folder, so its database can be examined afterwards
+    // (query plans, timings with the `sqlite3` shell); its path is printed.
+    if std::env::var_os("CAIRN_BENCH_KEEP").is_some() {
+        data.disable_cleanup(true);
+        println!("data folder kept: {}", data.path().display());
+    }
     let mut config =
         Config::for_database(data.path().to_path_buf(), format!("sqlite://{}", data.path().join("cairn.db").display()));
     if let Ok(n) = std::env::var("CAIRN_BENCH_POOL") {

@@ -113,13 +113,18 @@ impl Store {
 
     /// The fingerprint of each batch's annotations (batches with none are absent), computed
     /// by the database over the rows [`Store::batch_annotations`] reads (its join with the
-    /// assignments drops nothing: every annotation has one): what decides whether a remembered
-    /// measurement still holds (`state/agreement_cache.rs`).
+    /// assignments drops nothing: every annotation has one, and an annotation's `batch_id` is
+    /// its episode's): what decides whether a remembered measurement still holds
+    /// (`state/agreement_cache.rs`).
     pub async fn batch_fingerprints(&self, project_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
-        let sql = "select e.batch_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
-                   coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
-                   from annotations n join episodes e on e.id = n.episode_id where e.project_id = $1 \
-                   group by e.batch_id";
+        // One ordered range scan of `annotations_batch` per batch, grouped in index order: a
+        // join through the episodes cost an index seek per annotation and a sort of all of
+        // them (0.2 s for 100 000 annotations after an export had filled the page cache with
+        // records; migration 20261226000040).
+        let sql = "select batch_id, count(*) as count, cast(coalesce(sum(id), 0) as bigint) as id_sum, \
+                   coalesce(max(id), 0) as id_max, cast(coalesce(sum(created_ms % 1000000007), 0) as bigint) as created_sum \
+                   from annotations where batch_id in (select id from batches where project_id = $1) \
+                   group by batch_id";
         let rows: Vec<FingerprintRow> =
             with_pool!(self, |pool| sqlx::query_as(sql).bind(project_id).fetch_all(pool).await?);
         Ok(rows

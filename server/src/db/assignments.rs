@@ -345,7 +345,8 @@ impl Store {
             }
             // PostgreSQL: a concurrent identical submit may have inserted since the check; the
             // insert then waits for it and does nothing, and the winner's record is read.
-            let inserted = sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version) values ($1, $2, $3, $4, $5, $6) on conflict (assignment_id) do nothing")
+            let inserted = sqlx::query("insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version, batch_id) \
+                 values ($1, $2, $3, $4, $5, $6, (select batch_id from episodes where id = $2)) on conflict (assignment_id) do nothing")
                 .bind(a.id)
                 .bind(a.episode_id)
                 .bind(a.user_id)

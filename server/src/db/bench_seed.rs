@@ -77,8 +77,8 @@ impl Store {
                     .fetch_one(&mut *tx)
                     .await?;
                     sqlx::query(
-                        "insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version) \
-                         values ($1, $2, $3, $4, $5, 1)",
+                        "insert into annotations (assignment_id, episode_id, user_id, record, created_ms, protocol_version, batch_id) \
+                         values ($1, $2, $3, $4, $5, 1, (select batch_id from episodes where id = $2))",
                     )
                     .bind(assignment)
                     .bind(episode)
