@@ -88,7 +88,7 @@ impl Store {
             Some("n.record"),
         );
         let from = "from annotations n join assignments a on a.id = n.assignment_id \
-                    join episodes e on e.id = n.episode_id where e.batch_id = $1";
+                    join episodes e on e.id = n.episode_id where n.batch_id = $1";
         let rows: Vec<AnnotationElement> = self.aggregated(&element, from, batch_id, "annotations of batch").await?;
         let mut out: Vec<BatchAnnotation> = rows
             .into_iter()

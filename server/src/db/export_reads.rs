@@ -108,9 +108,11 @@ impl Store {
             &["n.episode_id", "u.username", "a.slot", "n.protocol_version", "coalesce(v.active_ms, 0)"],
             Some("n.record"),
         );
+        // Selected by the annotation's own batch (`annotations_batch`): through the episodes
+        // it cost one more look-up per annotation, a quarter of the read.
         let from = "from annotations n join assignments a on a.id = n.assignment_id \
-                    join episodes e on e.id = n.episode_id join users u on u.id = n.user_id \
-                    left join assignment_views v on v.assignment_id = a.id where e.batch_id = $1";
+                    join users u on u.id = n.user_id \
+                    left join assignment_views v on v.assignment_id = a.id where n.batch_id = $1";
         let rows: Vec<LabelElement> = self.aggregated(&element, from, batch_id, "labels of batch").await?;
         let mut out: Vec<LabelRow> = rows
             .into_iter()
