@@ -73,6 +73,15 @@ impl Error {
         Error::Internal(e.into())
     }
 
+    /// The whole cause, for logs: an internal error's chain of causes (its `Display` says
+    /// only "internal error", which is what a client may see), any other error as displayed.
+    pub fn detail(&self) -> String {
+        match self {
+            Error::Internal(e) => format!("internal error: {e:#}"),
+            other => other.to_string(),
+        }
+    }
+
     /// A 500 whose cause is a message with context.
     pub fn internal_msg(context: &str, e: impl std::fmt::Display) -> Error {
         Error::Internal(anyhow::anyhow!("{context}: {e}"))

@@ -20,12 +20,12 @@ use std::time::Instant;
 
 /// CPU time of the whole process (every thread), seconds: on a machine shared with other work
 /// the wall time of a run says little, its CPU time still compares.
-fn cpu_s() -> f64 {
+pub(super) fn cpu_s() -> f64 {
     let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
-fn rss_kib() -> u64 {
+pub(super) fn rss_kib() -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     s.lines()
         .find(|l| l.starts_with("VmRSS:"))
@@ -35,14 +35,14 @@ fn rss_kib() -> u64 {
 }
 
 /// Samples the resident set every 5 ms until dropped; `peak()` is the largest seen.
-struct Sampler {
+pub(super) struct Sampler {
     stop: Arc<AtomicBool>,
     peak: Arc<AtomicU64>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Sampler {
-    fn start() -> Sampler {
+    pub(super) fn start() -> Sampler {
         let (stop, peak) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(rss_kib())));
         let (s, p) = (stop.clone(), peak.clone());
         let thread = std::thread::spawn(move || {
@@ -54,7 +54,7 @@ impl Sampler {
         Sampler { stop, peak, thread: Some(thread) }
     }
 
-    fn peak(mut self) -> u64 {
+    pub(super) fn peak(mut self) -> u64 {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -63,7 +63,8 @@ impl Sampler {
     }
 }
 
-fn record(i: usize) -> String {
+/// A seeded annotation's record (pick-and-place, scores 60–100).
+pub(super) fn record(i: usize) -> String {
     serde_json::json!({"success": true, "score": 60 + (i % 41) as i64, "confidence": 0.9, "difficulty": 0.3,
         "instruction": format!("pick up the red cube number {i} and place it on the tray"),
         "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 80}, {"phase": "grasp", "start_frame": 80, "end_frame": 150},

@@ -15,6 +15,7 @@ pub mod checks;
 mod client;
 mod export;
 mod fixtures;
+mod large;
 mod lerobot;
 mod nginx;
 mod ros2;
@@ -49,6 +50,9 @@ pub enum Which {
     Export,
     /// The JSONL half of `export` alone (for profiling it).
     ExportJsonl,
+    /// A project of 100 000 episodes and 200 000 annotations: the dashboard, the agreement
+    /// report and the episode list, `next` and submit, memory (not part of `all`).
+    Large,
     /// The episode checks' accuracy on episodes with injected faults, and their cost
     /// (`--fixtures DIR`; not part of `all`).
     Checks,
@@ -241,6 +245,10 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
     if matches!(which, Which::All | Which::Workflow) {
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
         workflow::run(&state, requests.min(4000)).await?;
+    }
+    if which == Which::Large {
+        println!("\n== a large project: 100 000 episodes, 200 000 annotations ==");
+        large::run(&state).await?;
     }
     if matches!(which, Which::All | Which::Export | Which::ExportJsonl) {
         println!("\n== export: JSONL at two project sizes, LeRobot frames/s ==");

@@ -21,7 +21,8 @@ const EPISODES: usize = 2000;
 const BATCHES: usize = 4;
 const FRAMES: u64 = 300;
 
-async fn call(
+/// POSTs `body` to `path` through the router with a bearer token: status, ms, JSON answer.
+pub(super) async fn call(
     router: &axum::Router,
     token: &str,
     path: &str,
@@ -40,7 +41,8 @@ async fn call(
     Ok((status, ms, json))
 }
 
-fn record(episode: i64) -> serde_json::Value {
+/// A submit's record (passes the default gates).
+pub(super) fn record(episode: i64) -> serde_json::Value {
     serde_json::json!({"success": true, "score": 90, "confidence": 0.9, "difficulty": 0.3,
         "instruction": format!("pick up the cube number {episode} and place it on the tray"),
         "segments": [{"phase": "reach", "start_frame": 0, "end_frame": 80}, {"phase": "grasp", "start_frame": 80, "end_frame": 150},

@@ -63,7 +63,7 @@ pub async fn work_once(state: &AppState, project: Option<i64>) -> Result<usize> 
     for &id in &ids {
         match check_episode(state, id).await {
             Ok(flags) => tracing::info!(episode = id, flags = flags.len(), "episode checked"),
-            Err(e) => tracing::warn!(episode = id, error = %e, "episode check failed"),
+            Err(e) => tracing::warn!(episode = id, error = %e.detail(), "episode check failed"),
         }
     }
     Ok(ids.len())
@@ -77,7 +77,7 @@ pub async fn worker(state: AppState) {
             Ok(0) => tokio::time::sleep(IDLE).await,
             Ok(_) => {}
             Err(e) => {
-                tracing::warn!(error = %e, "episode checks: claiming work failed");
+                tracing::warn!(error = %e.detail(), "episode checks: claiming work failed");
                 tokio::time::sleep(IDLE).await;
             }
         }

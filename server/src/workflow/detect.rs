@@ -158,7 +158,7 @@ pub async fn work_once(state: &AppState, project: Option<i64>) -> Result<usize> 
             Ok(d) => {
                 tracing::info!(episode = id, events = d.events.len(), success = d.success.success, "detectors ran")
             }
-            Err(e) => tracing::warn!(episode = id, error = %e, "detectors failed"),
+            Err(e) => tracing::warn!(episode = id, error = %e.detail(), "detectors failed"),
         }
     }
     Ok(ids.len())
@@ -172,7 +172,7 @@ pub async fn worker(state: AppState) {
             Ok(0) => tokio::time::sleep(IDLE).await,
             Ok(_) => {}
             Err(e) => {
-                tracing::warn!(error = %e, "detectors: claiming work failed");
+                tracing::warn!(error = %e.detail(), "detectors: claiming work failed");
                 tokio::time::sleep(IDLE).await;
             }
         }
