@@ -37,19 +37,25 @@ fn human(edit: impl FnOnce(&mut Value)) -> Value {
 }
 
 async fn store_detectors(app: &TestApp, project: i64, episode: i64, confidence: f64) {
+    store_detectors_calling(app, project, episode, confidence, true, true).await;
+}
+
+/// [`store_detectors`] with the success detector's call and whether it judges it.
+async fn store_detectors_calling(
+    app: &TestApp,
+    project: i64,
+    episode: i64,
+    confidence: f64,
+    success: bool,
+    judges_success: bool,
+) {
     let events = json!({"events": detected_events()}).to_string();
     let segments = json!({"segments": detected_segments()}).to_string();
     let fused = json!({"segments": detected_segments(), "events": detected_events(), "reason": "test"}).to_string();
     let rows = [
-        DetectedLabel { source: "cairn.contact", success: true, confidence, judges_success: false, extra: events },
-        DetectedLabel {
-            source: "cairn.phases",
-            success: true,
-            confidence: 0.99,
-            judges_success: false,
-            extra: segments,
-        },
-        DetectedLabel { source: "cairn.success", success: true, confidence: 0.98, judges_success: true, extra: fused },
+        DetectedLabel { source: "cairn.contact", success, confidence, judges_success: false, extra: events },
+        DetectedLabel { source: "cairn.phases", success, confidence: 0.99, judges_success: false, extra: segments },
+        DetectedLabel { source: "cairn.success", success, confidence: 0.98, judges_success, extra: fused },
     ];
     app.state.store.store_detection(project, episode, 1, Ok(&rows), 0).await.expect("detection");
 }
@@ -201,6 +207,46 @@ async fn correction_rates_count_what_the_humans_changed_per_source_and_batch() {
         // Annotators see neither.
         let ann = app.login("a1").await;
         assert_eq!(app.get(&format!("/api/v1/projects/{p}/corrections"), &ann).await.status, 403, "{backend}");
+    }
+}
+
+/// `--evaluate` (and the dashboard's card) counts success accuracy only over calls that judge
+/// success: a success detector that could not tell (no gripper command, `judges_success`
+/// false) made no call to be right or wrong about, as the correction rates already read it.
+#[tokio::test]
+async fn evaluation_counts_only_success_calls_that_judge_success() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = &app.state.store;
+        let lee = app.user("lee", Role::Lead).await;
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p").id;
+        let e = common::insert_episodes(store, p, "b1", 3, 60).await;
+        // e0: judged success (right); e1: judged failure (wrong); e2: an unjudged "failure"
+        // (the detector could not tell), which must not count as a wrong call.
+        store_detectors_calling(&app, p, e[0], 0.9, true, true).await;
+        store_detectors_calling(&app, p, e[1], 0.9, false, true).await;
+        store_detectors_calling(&app, p, e[2], 0.9, false, false).await;
+        let (u1, u2) = (app.user("a1", Role::Annotator).await, app.user("a2", Role::Annotator).await);
+        for u in [&u1, &u2] {
+            store.add_member(p, u.id, 0).await.expect("member");
+            for _ in 0..e.len() {
+                let a = store.next_assignment_with(p, u.id, 2, 0).await.expect("next").expect("assignment");
+                let rec = human(|_| {});
+                store.submit(&a, &rec.to_string(), true, "[]", 1, 0).await.expect("submit");
+            }
+        }
+        let project = store.project(p).await.expect("project");
+        let s = cairn::workflow::detect_fit::evaluate(&app.state, &project).await.expect("eval");
+        // Three consensus final labels (all successes); events and boundaries as detected.
+        assert_eq!((s.episodes, s.events_within, s.events), (3, 6, 6), "{backend}: {s:?}");
+        assert_eq!((s.success_right, s.success), (1, 2), "{backend}: e0 right, e1 wrong, e2 not judged");
+        let lead = app.login("lee").await;
+        let body = app.get(&format!("/api/v1/projects/{p}/corrections"), &lead).await.json();
+        assert_eq!((&body["evaluation"]["success_right"], &body["evaluation"]["success"]), (&json!(1), &json!(2)));
+        // The rows themselves are all still there for whoever reads them.
+        let rows = store.project_detections(p).await.expect("rows");
+        assert_eq!(rows.iter().filter(|r| r.1 == "cairn.success").count(), 3, "{backend}");
     }
 }
 

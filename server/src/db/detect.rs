@@ -21,6 +21,9 @@ pub struct DetectedLabel<'a> {
     pub extra: String,
 }
 
+/// One detector row of a project: (episode, source, extra JSON, success, judges_success).
+pub type DetectionRow = (i64, String, String, bool, bool);
+
 /// A stored pre-label of an episode, as the API shows it.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct StoredPrelabel {
@@ -123,11 +126,12 @@ impl Store {
         }))
     }
 
-    /// The detectors' pre-labels of a project by episode: (episode, source, extra JSON, success).
-    pub async fn project_detections(&self, project_id: i64) -> Result<Vec<(i64, String, String, bool)>, StoreError> {
+    /// The detectors' pre-labels of a project by episode, every row: (episode, source, extra
+    /// JSON, success, judges_success). Whoever counts success calls filters on the last.
+    pub async fn project_detections(&self, project_id: i64) -> Result<Vec<DetectionRow>, StoreError> {
         Ok(with_pool!(self, |pool| {
             sqlx::query_as(
-                "select episode_id, source, extra, success from prelabels where project_id = $1 \
+                "select episode_id, source, extra, success, judges_success from prelabels where project_id = $1 \
                  and source in ('cairn.contact', 'cairn.phases', 'cairn.success') order by episode_id, source",
             )
             .bind(project_id)

@@ -45,7 +45,7 @@ pub use bulk::BulkItem;
 pub use checks::{BatchChecks, StoredFlag};
 pub use columns::Json;
 pub use corrections::{HumanRow, PrelabelRow};
-pub use detect::{DetectProgress, DetectedLabel, StoredPrelabel};
+pub use detect::{DetectProgress, DetectedLabel, DetectionRow, StoredPrelabel};
 pub use episodes::{EpisodeList, MediaRef, NewEpisode};
 pub use error::StoreError;
 pub use export_reads::{BatchCounts, ItemRow, LabelRow, RouteRow};

@@ -10,6 +10,7 @@ use crate::domain::Project;
 use crate::domain::annotation::{Event, Record, Segment};
 use crate::domain::detect::evaluate::{Detected, Score, compare};
 use crate::domain::detect::features::Frame;
+use crate::domain::detect::{SOURCE_CONTACT, SOURCE_PHASES};
 use crate::domain::detect::hmm::PhaseModel;
 use crate::error::{Error, Result};
 use crate::export::episode::Tier;
@@ -146,13 +147,17 @@ pub async fn evaluate(state: &AppState, project: &Project) -> Result<Score> {
     let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
     let labels = human_labels(state, project).await?;
     let mut found: BTreeMap<i64, Found> = BTreeMap::new();
-    for (id, source, extra, success) in state.store.project_detections(project.id).await? {
+    for (id, source, extra, success, judges) in state.store.project_detections(project.id).await? {
         let x: serde_json::Value = serde_json::from_str(&extra).unwrap_or_default();
         let entry = found.entry(id).or_default();
         match source.as_str() {
-            "cairn.contact" => entry.0 = serde_json::from_value(x["events"].clone()).unwrap_or_default(),
-            "cairn.phases" => entry.1 = serde_json::from_value(x["segments"].clone()).unwrap_or_default(),
-            _ => entry.2 = Some(success),
+            SOURCE_CONTACT => entry.0 = serde_json::from_value(x["events"].clone()).unwrap_or_default(),
+            SOURCE_PHASES => entry.1 = serde_json::from_value(x["segments"].clone()).unwrap_or_default(),
+            // Every row carries the success detector's call; only a row that judges success
+            // made one (an unjudged "failure" is "could not tell", neither right nor wrong),
+            // as the gate, tier 1 and the correction rates read it.
+            _ if judges => entry.2 = Some(success),
+            _ => {}
         }
     }
     let t = &protocol.thresholds;
