@@ -160,6 +160,7 @@ async fn correction_rates_count_what_the_humans_changed_per_source_and_batch() {
         assert_eq!(figures(find(batches, "cairn.contact", Some("b2"))), (3, 0, "sample_review".into()), "{backend}");
         let contact = find(sources, "cairn.contact", None);
         assert_eq!(figures(contact), (10, 2, "full_review".into()), "{backend}");
+        assert_eq!(contact["version"], 1, "{backend}: the detector version the rows were stored at");
         assert_eq!(contact["rate"].as_f64(), Some(0.2), "{backend}");
         assert_eq!(
             contact["counts"],
@@ -180,6 +181,7 @@ async fn correction_rates_count_what_the_humans_changed_per_source_and_batch() {
         assert_eq!(figures(find(batches, "vlm", Some("b2"))), (4, 2, "needs_work".into()), "{backend}");
         let vlm = find(sources, "vlm", None);
         assert_eq!(figures(vlm), (11, 3, "needs_work".into()), "{backend}");
+        assert_eq!(vlm["version"], Value::Null, "{backend}: an imported source has no detector version");
         assert_eq!(
             (vlm["counts"]["events_moved"].as_i64(), vlm["counts"]["success_flipped"].as_i64()),
             (Some(2), Some(1))
@@ -207,6 +209,101 @@ async fn correction_rates_count_what_the_humans_changed_per_source_and_batch() {
         // Annotators see neither.
         let ann = app.login("a1").await;
         assert_eq!(app.get(&format!("/api/v1/projects/{p}/corrections"), &ann).await.status, 403, "{backend}");
+    }
+}
+
+/// The detectors' rows at `version`: contact `events`, the usual segments, a judged success.
+async fn store_version(app: &TestApp, project: i64, episode: i64, version: i64, events: Value) {
+    let fused = json!({"segments": detected_segments(), "events": events, "reason": "test"}).to_string();
+    let rows = [
+        DetectedLabel {
+            source: "cairn.contact",
+            success: true,
+            confidence: 0.9,
+            judges_success: false,
+            extra: json!({ "events": events }).to_string(),
+        },
+        DetectedLabel {
+            source: "cairn.phases",
+            success: true,
+            confidence: 0.9,
+            judges_success: false,
+            extra: json!({"segments": detected_segments()}).to_string(),
+        },
+        DetectedLabel { source: "cairn.success", success: true, confidence: 0.9, judges_success: true, extra: fused },
+    ];
+    app.state.store.store_detection(project, episode, version, Ok(&rows), 0).await.expect("detection");
+}
+
+/// A re-run of the detectors at a new version replaces the rows the gate, tier 1 and the
+/// evaluation read, but the correction rates keep the old version's figures beside the new
+/// one's: per source and version. A re-run at the same version replaces that version's.
+#[tokio::test]
+async fn a_new_detector_version_keeps_the_old_versions_correction_rate() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = &app.state.store;
+        let lee = app.user("lee", Role::Lead).await;
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, Some(lee.id), 0).await.expect("p").id;
+        let e = common::insert_episodes(store, p, "b1", 2, 60).await;
+        // Version 1 puts first contact at 10 on both episodes; every human record says 16
+        // (6 frames: beyond ±5, a move) and keeps the release at 50 and the segments.
+        for &x in &e {
+            store_version(&app, p, x, 1, detected_events()).await;
+        }
+        let (u1, u2) = (app.user("a1", Role::Annotator).await, app.user("a2", Role::Annotator).await);
+        for u in [&u1, &u2] {
+            store.add_member(p, u.id, 0).await.expect("member");
+            for _ in 0..e.len() {
+                let a = store.next_assignment_with(p, u.id, 2, 0).await.expect("next").expect("assignment");
+                let rec = human(|r| r["events"][0]["frame"] = json!(16));
+                store.submit(&a, &rec.to_string(), true, "[]", 1, 0).await.expect("submit");
+            }
+        }
+        let lead = app.login("lee").await;
+        let url = format!("/api/v1/projects/{p}/corrections");
+        let version = |rows: &Value, source: &str, v: i64| -> Option<(i64, i64, String)> {
+            let found = rows.as_array().expect("rows").iter().find(|r| r["source"] == source && r["version"] == v);
+            found.map(figures)
+        };
+        let body = app.get(&url, &lead).await.json();
+        assert_eq!(version(&body["sources"], "cairn.contact", 1), Some((4, 4, "needs_work".into())), "{backend}");
+        assert_eq!(version(&body["sources"], "cairn.contact", 2), None, "{backend}: no version 2 yet");
+
+        // Version 2 fixes first contact on e0 (16) and fails on e1 (no rows of its own).
+        store_version(&app, p, e[0], 2, json!([ev("first_contact", 16), ev("release", 50)])).await;
+        store.store_detection(p, e[1], 2, Err("reading the media: test"), 0).await.expect("failed");
+        let body = app.get(&url, &lead).await.json();
+        let (sources, batches) = (&body["sources"], &body["batches"]);
+        // Version 1 is as it was: both episodes' rows of version 1 are kept, e1's too.
+        assert_eq!(version(sources, "cairn.contact", 1), Some((4, 4, "needs_work".into())), "{backend}");
+        assert_eq!(version(batches, "cairn.contact", 1), Some((4, 4, "needs_work".into())), "{backend}");
+        // Version 2: e0's two records, neither corrected.
+        assert_eq!(version(sources, "cairn.contact", 2), Some((2, 0, "sample_review".into())), "{backend}");
+        assert_eq!(version(sources, "cairn.phases", 1), Some((4, 0, "sample_review".into())), "{backend}");
+        assert_eq!(version(sources, "cairn.phases", 2), Some((2, 0, "sample_review".into())), "{backend}");
+        assert_eq!(version(sources, "cairn.success", 2), Some((2, 0, "sample_review".into())), "{backend}");
+        // The current rows are version 2's only: the evaluation sees e0 (e1 has none now).
+        assert_eq!(body["evaluation"]["episodes"], 1, "{backend}");
+        assert_eq!((&body["evaluation"]["events_within"], &body["evaluation"]["events"]), (&json!(2), &json!(2)));
+        assert!(store.episode_prelabels(e[1]).await.expect("rows").is_empty(), "{backend}");
+
+        // The dashboard lists both versions, each with its own rate.
+        let page = app.get(&format!("/projects/{p}/dashboard"), &lead).await.text();
+        let row = |v: &str| -> String {
+            let marker = format!(r#"data-source="cairn.contact" data-batch="all batches" data-version="{v}""#);
+            let after = page.split(marker.as_str()).nth(1).unwrap_or_else(|| panic!("{v} row"));
+            after.split("</tr>").next().expect("row").to_owned()
+        };
+        assert!(row("v1").contains(">100%<") && row("v1").contains("needs work"), "{backend}: {}", row("v1"));
+        assert!(row("v2").contains(">0%<") && row("v2").contains("can be sampled"), "{backend}: {}", row("v2"));
+
+        // A re-run at version 2 replaces version 2's rows: first contact at 30 is a move.
+        store_version(&app, p, e[0], 2, json!([ev("first_contact", 30), ev("release", 50)])).await;
+        let body = app.get(&url, &lead).await.json();
+        assert_eq!(version(&body["sources"], "cairn.contact", 2), Some((2, 2, "needs_work".into())), "{backend}");
+        assert_eq!(version(&body["sources"], "cairn.contact", 1), Some((4, 4, "needs_work".into())), "{backend}");
     }
 }
 

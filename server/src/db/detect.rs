@@ -7,6 +7,11 @@ use super::{BeginWrite, Store, StoreError, with_pool};
 use serde::Serialize;
 use utoipa::ToSchema;
 
+/// A detector row kept under its detector version (`prelabel_versions`).
+const VERSION_INSERT: &str = "insert into prelabel_versions \
+     (project_id, episode_id, source, version, success, confidence, judges_success, extra, created_ms) \
+     values ($1, $2, $3, $4, $5, $6, $7, $8, $9)";
+
 /// One detector's pre-label to store.
 pub struct DetectedLabel<'a> {
     /// `cairn.contact`, `cairn.phases` or `cairn.success`.
@@ -61,7 +66,9 @@ impl Store {
     /// Stores an episode's detector result in one transaction: its pre-labels replace the
     /// detectors' earlier ones (a source that found nothing this time is removed); an error
     /// marks it failed and keeps no pre-labels. The episode's lowest pre-label confidence
-    /// follows in the same transaction.
+    /// follows in the same transaction. The same rows replace this `version`'s in
+    /// `prelabel_versions`, and other versions' rows stay there, so that the correction rate
+    /// of an earlier detector version survives a re-run.
     pub async fn store_detection(
         &self,
         project_id: i64,
@@ -88,6 +95,25 @@ impl Store {
                     .bind(&l.extra)
                     .bind(now_ms)
                     .bind(l.judges_success)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            sqlx::query("delete from prelabel_versions where episode_id = $1 and version = $2")
+                .bind(episode_id)
+                .bind(version)
+                .execute(&mut *tx)
+                .await?;
+            for l in result.unwrap_or_default() {
+                sqlx::query(VERSION_INSERT)
+                    .bind(project_id)
+                    .bind(episode_id)
+                    .bind(l.source)
+                    .bind(version)
+                    .bind(l.success)
+                    .bind(l.confidence)
+                    .bind(l.judges_success)
+                    .bind(&l.extra)
+                    .bind(now_ms)
                     .execute(&mut *tx)
                     .await?;
             }

@@ -3,8 +3,10 @@
 //! corrections`) and the dashboard. Every pre-label source counts, the built-in detectors'
 //! and imported ones: per source over the project and per source and batch, how many human
 //! records were compared with its pre-label, how many corrected it, the differences by kind
-//! and what the rate means (`domain::corrections`). The evaluation is `cairn detect
-//! --evaluate`'s (`workflow::detect_fit::evaluate`).
+//! and what the rate means (`domain::corrections`). A built-in detector is reported per
+//! detector version (`prelabel_versions`), so a re-run at a new version adds its rows beside
+//! the old version's instead of replacing them. The evaluation is `cairn detect
+//! --evaluate`'s (`workflow::detect_fit::evaluate`), on the current rows only.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
@@ -26,6 +28,9 @@ pub struct CorrectionRate {
     /// The pre-label source (`cairn.contact`, `cairn.phases`, `cairn.success`, or an
     /// imported one's name).
     pub source: String,
+    /// The detector version (`DETECT_VERSION` of the run) for a built-in detector; null for
+    /// an imported source, which is judged as it is stored now.
+    pub version: Option<i64>,
     /// The batch; null for the source's figures over the project.
     pub batch: Option<String>,
     /// Accepted annotations and reconciled records compared with the source's pre-label.
@@ -85,18 +90,22 @@ impl From<Score> for Evaluation {
 /// A project's correction rates and the detectors' evaluation.
 #[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 pub struct Corrections {
-    /// Per source over the project, by source.
+    /// Per source and version over the project, by source then version.
     pub sources: Vec<CorrectionRate>,
-    /// Per source and batch, by source then batch.
+    /// Per source, version and batch, by source, version, then batch.
     pub batches: Vec<CorrectionRate>,
     /// The built-in detectors against the human final labels.
     pub evaluation: Evaluation,
 }
 
-fn rate(source: &str, batch: Option<&str>, t: &Tally) -> Option<CorrectionRate> {
+/// A source and its detector version (none for imported sources).
+type Key = (String, Option<i64>);
+
+fn rate((source, version): &Key, batch: Option<&str>, t: &Tally) -> Option<CorrectionRate> {
     let r = t.rate()?;
     Some(CorrectionRate {
-        source: source.to_owned(),
+        source: source.clone(),
+        version: *version,
         batch: batch.map(str::to_owned),
         compared: t.compared,
         corrected: t.corrected,
@@ -107,8 +116,8 @@ fn rate(source: &str, batch: Option<&str>, t: &Tally) -> Option<CorrectionRate> 
 }
 
 /// Compares every pre-label with every human record of its episode, under the protocol's
-/// tolerances and required types: (per source, per source and batch), sources and pairs that
-/// compared nothing left out.
+/// tolerances and required types: (per source and version, per source, version and batch),
+/// sources and pairs that compared nothing left out.
 pub fn measure(
     protocol: &Protocol,
     prelabels: Vec<PrelabelRow>,
@@ -122,19 +131,20 @@ pub fn measure(
     for h in humans {
         of_episode.entry(h.episode_id).or_default().push(h);
     }
-    let mut per_source: BTreeMap<String, Tally> = BTreeMap::new();
-    let mut per_batch: BTreeMap<(String, String), Tally> = BTreeMap::new();
+    let mut per_source: BTreeMap<Key, Tally> = BTreeMap::new();
+    let mut per_batch: BTreeMap<(Key, String), Tally> = BTreeMap::new();
     for p in prelabels {
         let Some(records) = of_episode.get(&p.episode_id) else { continue };
         let proposal = Proposal::of(&p.source, p.success, p.judges_success, p.extra);
+        let key: Key = (p.source, p.version);
         for h in records {
             let Some(c) = compare(&proposal, &h.record, required, tol) else { continue };
-            per_source.entry(p.source.clone()).or_default().add(c);
-            per_batch.entry((p.source.clone(), p.batch.clone())).or_default().add(c);
+            per_source.entry(key.clone()).or_default().add(c);
+            per_batch.entry((key.clone(), p.batch.clone())).or_default().add(c);
         }
     }
-    let sources = per_source.iter().filter_map(|(s, t)| rate(s, None, t)).collect();
-    let batches = per_batch.iter().filter_map(|((s, b), t)| rate(s, Some(b), t)).collect();
+    let sources = per_source.iter().filter_map(|(k, t)| rate(k, None, t)).collect();
+    let batches = per_batch.iter().filter_map(|((k, b), t)| rate(k, Some(b), t)).collect();
     (sources, batches)
 }
 

@@ -8,6 +8,8 @@ use crate::workflow::corrections::{CorrectionRate, Corrections, Evaluation};
 /// One row of the correction table.
 pub struct CorrectionRow {
     pub source: String,
+    /// "v2" for a built-in detector's version, "–" for an imported source.
+    pub version: String,
     /// The batch, or "all batches" for the source's row over the project.
     pub batch: String,
     /// Whether this is the source's row over the project.
@@ -67,6 +69,7 @@ pub fn differences(c: &Counts) -> String {
 fn row(r: &CorrectionRate) -> CorrectionRow {
     CorrectionRow {
         source: r.source.clone(),
+        version: r.version.map_or_else(|| "–".to_owned(), |v| format!("v{v}")),
         batch: r.batch.clone().unwrap_or_else(|| "all batches".to_owned()),
         total: r.batch.is_none(),
         compared: r.compared,
@@ -102,12 +105,12 @@ fn evaluation(e: &Evaluation, event_frames: i64, boundary_frames: i64) -> Vec<Ev
     ]
 }
 
-/// The cards: per source its row over the project, then its batches.
+/// The cards: per source and version its row over the project, then its batches.
 pub fn cards(c: &Corrections, event_frames: i64, boundary_frames: i64) -> AutomationCards {
     let mut rows = Vec::new();
     for s in &c.sources {
         rows.push(row(s));
-        rows.extend(c.batches.iter().filter(|b| b.source == s.source).map(row));
+        rows.extend(c.batches.iter().filter(|b| b.source == s.source && b.version == s.version).map(row));
     }
     AutomationCards {
         rows,
@@ -129,8 +132,9 @@ mod tests {
 
     #[test]
     fn each_source_leads_its_batches() {
-        let r = |source: &str, batch: Option<&str>, corrected: usize| CorrectionRate {
+        let r = |source: &str, version: Option<i64>, batch: Option<&str>, corrected: usize| CorrectionRate {
             source: source.into(),
+            version,
             batch: batch.map(Into::into),
             compared: 4,
             corrected,
@@ -151,15 +155,28 @@ mod tests {
             success_accuracy: None,
         };
         let c = Corrections {
-            sources: vec![r("a", None, 1), r("b", None, 0)],
-            batches: vec![r("a", Some("b1"), 1), r("b", Some("b1"), 0)],
+            sources: vec![r("a", None, None, 1), r("b", Some(1), None, 0), r("b", Some(2), None, 2)],
+            batches: vec![r("a", None, Some("b1"), 1), r("b", Some(1), Some("b1"), 0), r("b", Some(2), Some("b1"), 2)],
             evaluation: e,
         };
         let k = cards(&c, 5, 3);
-        let order: Vec<(&str, &str)> = k.rows.iter().map(|r| (r.source.as_str(), r.batch.as_str())).collect();
-        assert_eq!(order, [("a", "all batches"), ("a", "b1"), ("b", "all batches"), ("b", "b1")]);
+        let order: Vec<(&str, &str, &str)> =
+            k.rows.iter().map(|r| (r.source.as_str(), r.version.as_str(), r.batch.as_str())).collect();
+        assert_eq!(
+            order,
+            [
+                ("a", "–", "all batches"),
+                ("a", "–", "b1"),
+                ("b", "v1", "all batches"),
+                ("b", "v1", "b1"),
+                ("b", "v2", "all batches"),
+                ("b", "v2", "b1")
+            ],
+            "each version leads its own batches"
+        );
         assert_eq!((k.rows[0].rate.as_str(), k.rows[0].reading), ("25%", "needs_work"));
         assert_eq!(k.rows[2].reading, "sample_review");
+        assert_eq!((k.rows[4].rate.as_str(), k.rows[4].reading), ("50%", "needs_work"));
         assert_eq!(k.evaluation[0].value, "no data");
         assert_eq!(k.evaluation[1].value, "3 of 4 (75%)");
         assert_eq!(k.evaluation[1].what, "Phase boundaries within ±3 frames");
