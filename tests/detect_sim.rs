@@ -99,3 +99,117 @@ async fn insertion_contacts_match_the_physics_with_the_insertion_parameters() {
         assert!(default_within <= 6, "{backend}: the defaults find at most the first contacts: {default_within}");
     }
 }
+
+const ALOHA: [&str; 3] = ["aloha_bimanual_10", "aloha_bimanual_11", "aloha_bimanual_12"];
+
+/// Per-arm phases on the ALOHA files (each arm one simulated pick, some slipping; no wrench,
+/// the gripper normalized): under a bimanual protocol whose phases are the pick's (reach,
+/// grasp, transport, place), every arm lane's boundaries against the physics' (first contact,
+/// lift-off, touch-down on the tray), ±3 rows of the 50 Hz timeline.
+#[tokio::test]
+async fn bimanual_phases_per_arm_lane_match_the_physics() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let lee = app.user("lee", cairn::domain::Role::Lead).await;
+        let p = app.state.store.create_project("Arms", TaskType::Bimanual, Some(lee.id), 0).await.expect("p").id;
+        let lead = app.login("lee").await;
+        let url = format!("/api/v1/projects/{p}/protocol");
+        let mut body = app.get(&url, &lead).await.json()["protocol"].clone();
+        body["phases"] = serde_json::json!(["reach", "grasp", "transport", "place"]);
+        let r = app.call(axum::http::Method::PUT, &url, &lead, Some(body)).await;
+        assert_eq!(r.status, 201, "{backend}: {}", r.text());
+        let mut ids = Vec::new();
+        for f in ALOHA {
+            ids.push(common::ingest_fixture(&app, p, "b", &format!("sim/{f}.hdf5")).await);
+        }
+        while cairn::workflow::detect::work_once(&app.state, Some(p)).await.expect("work") > 0 {}
+        let (mut bounds, mut within) = (0, 0);
+        let mut lanes_seen = std::collections::BTreeSet::new();
+        // Per phase: (boundaries, within ±3 rows, within ±5 rows = 100 ms).
+        let mut per_phase: std::collections::BTreeMap<String, (usize, usize, usize)> = Default::default();
+        let mut report = Vec::new();
+        for (name, id) in ALOHA.iter().zip(&ids) {
+            let t = truth(name);
+            let found: Vec<Value> = row(&app, *id, "cairn.phases")
+                .await
+                .and_then(|c| c["segments"].as_array().cloned())
+                .unwrap_or_default();
+            for arm in ["left", "right"] {
+                let mine: Vec<&Value> =
+                    t["segments"].as_array().expect("segments").iter().filter(|s| s["arm"] == arm).collect();
+                assert!(mine.len() >= 3, "{name} {arm}: the physics' phases");
+                for s in mine.iter().skip(1) {
+                    bounds += 1;
+                    let want = s["start_frame"].as_i64().expect("start");
+                    let got = found
+                        .iter()
+                        .find(|f| f["phase"] == s["phase"] && f["arm"] == arm)
+                        .and_then(|f| f["start_frame"].as_i64());
+                    lanes_seen.insert(arm);
+                    within += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+                    let phase = s["phase"].as_str().expect("phase").to_owned();
+                    let tally = per_phase.entry(phase).or_insert((0, 0, 0));
+                    tally.0 += 1;
+                    tally.1 += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+                    tally.2 += usize::from(got.is_some_and(|g| (g - want).abs() <= 5));
+                    report.push(format!("{name} {arm} {} starts: physics {want}, detector {got:?}", s["phase"]));
+                }
+            }
+        }
+        let share = within as f64 / bounds as f64;
+        println!("{backend}: bimanual boundaries per lane {within}/{bounds} = {share:.3}\n{}", report.join("\n"));
+        assert_eq!(lanes_seen.len(), 2, "{backend}: both lanes");
+        assert_eq!(bounds, 16, "{backend}: 3 per arm that placed, 2 per arm that slipped");
+
+        // Fitted from labels, out of sample: for each file, the model fitted on the other
+        // files' lanes (both arms, the physics' segments as the labels), decoding its lanes.
+        use cairn::domain::detect::hmm::{PhaseModel, runs};
+        let phases: Vec<String> = ["reach", "grasp", "transport", "place"].iter().map(|s| (*s).to_owned()).collect();
+        let mut lanes = Vec::new();
+        for (name, id) in ALOHA.iter().zip(&ids) {
+            let d = cairn::workflow::detect::detect_episode(&app.state, *id).await.expect("detect");
+            let t = truth(name);
+            for (arm, frames) in &d.features {
+                let arm = arm.clone().expect("a lane per arm");
+                let mut states = vec![0usize; frames.len()];
+                let mut starts = Vec::new();
+                for s in t["segments"].as_array().expect("segments").iter().filter(|s| s["arm"] == arm.as_str()) {
+                    let k = phases.iter().position(|p| s["phase"] == p.as_str()).expect("phase");
+                    let a = s["start_frame"].as_u64().expect("start") as usize;
+                    for x in states.iter_mut().skip(a) {
+                        *x = k;
+                    }
+                    starts.push((k, a as i64));
+                }
+                lanes.push((*name, arm, frames.clone(), states, starts));
+            }
+        }
+        let (mut fb, mut fok) = (0, 0);
+        for held in ALOHA {
+            let train: Vec<_> = lanes.iter().filter(|l| l.0 != held).map(|l| (l.2.clone(), l.3.clone())).collect();
+            let model = PhaseModel::estimate(&PhaseModel::defaults(&phases), &train, "labels");
+            for l in lanes.iter().filter(|l| l.0 == held) {
+                let decoded = runs(&model.viterbi(&l.2));
+                for &(k, want) in l.4.iter().skip(1) {
+                    fb += 1;
+                    let got = decoded.iter().find(|r| r.0 == k).map(|r| r.1);
+                    fok += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+                    report.push(format!("fitted, {} {} {}: physics {want}, detector {got:?}", l.0, l.1, phases[k]));
+                }
+            }
+        }
+        println!("{backend}: per phase {per_phase:?}; fitted out of sample {fok}/{fb}\n{}", report.join("\n"));
+        // What the figures are, below the ≥ 90% target (docs/detectors.md): the grasp and
+        // transport boundaries come from the gripper and the joints; the touch-down on the tray
+        // while held, the place boundary, shows in no feature of a file without a wrist
+        // sensor (ALOHA has none), so the model starts `place` where the gripper opens, about
+        // half a second late. Fitting from labels does not change that.
+        let all = |s: &str| per_phase.get(s).copied().unwrap_or_default();
+        assert_eq!(all("grasp"), (6, 6, 6), "{backend}: every grasp start within ±3 rows");
+        assert!(all("transport").1 >= 4 && all("transport").2 == 6, "{backend}: transport {:?}", all("transport"));
+        assert_eq!(all("place").0, 4, "{backend}: four arms placed");
+        assert!(share >= 0.6, "{backend}: boundaries within ±3 rows: {share:.3}\n{}", report.join("\n"));
+        assert!(fok * 10 >= fb * 6, "{backend}: fitted out of sample {fok}/{fb}");
+    }
+}
