@@ -213,3 +213,59 @@ async fn bimanual_phases_per_arm_lane_match_the_physics() {
         assert!(fok * 10 >= fb * 6, "{backend}: fitted out of sample {fok}/{fb}");
     }
 }
+
+/// The demo episodes' phases (`cairn demo`: a 500 Hz wrench that feels part of the grip and the
+/// cube's weight while it is lifted, a 100 Hz width, no gripper command) against the scene's
+/// own phase changes, with the default model: the figure of `docs/detectors.md` ("Phases on the
+/// demo episodes"). 0/18 before the demo's wrench showed lift-off and set-down and the opening
+/// level was left out without a command.
+#[tokio::test]
+async fn demo_phases_against_the_scenes_own() {
+    use cairn::demo::{Outcome, Plan};
+    let tmp = tempfile::tempdir().expect("tmp");
+    let app = TestApp::new(common::sqlite()).await;
+    let p = app.state.store.create_project("Demo", TaskType::PickPlace, None, 0).await.expect("p").id;
+    let (mut bounds, mut within) = (0, 0);
+    let mut report = Vec::new();
+    for (i, seconds) in [3.0, 8.0].into_iter().enumerate() {
+        for (j, phases) in [[0.25, 0.42, 0.75], [0.23, 0.44, 0.73], [0.3, 0.5, 0.7]].into_iter().enumerate() {
+            let seed = (i * 3 + j + 1) as u64;
+            let plan = Plan {
+                seed,
+                seconds,
+                outcome: Outcome::Success,
+                colour: ("red", [210, 40, 40]),
+                start: (0.3, 0.45),
+                target: (0.72, 0.55),
+                phases,
+            };
+            let written = tmp.path().join(format!("w{seed}.hdf5"));
+            cairn::demo::write_episode(&written, &plan, 96, 72, 1).expect("demo episode");
+            let file = tmp.path().join(format!("demo_{seed}.hdf5"));
+            std::fs::copy(&written, &file).expect("copy");
+            let req = common::ingest_request(p, file);
+            let id = match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
+                cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
+                other => panic!("{other:?}"),
+            };
+            let d = cairn::workflow::detect::detect_episode(&app.state, id).await.expect("detect");
+            // The scene's boundaries as the simulated set's truth defines them: first contact
+            // (the demo's grasp phase starts with the descent, before it), lift-off (the plan's
+            // transport start) and touch-down (its place start).
+            let contact = (0..=(seconds * 1000.0) as usize)
+                .find(|&ms| plan.state(ms as f64 / 1000.0).held)
+                .map(|ms| ms as f64 / 1000.0)
+                .expect("held");
+            let starts = [contact / seconds, phases[1], phases[2]];
+            for (phase, frac) in ["grasp", "transport", "place"].into_iter().zip(starts) {
+                bounds += 1;
+                let want = (frac * seconds * cairn::demo::FPS).round() as i64;
+                let got = d.segments.iter().find(|s| s.0.phase == phase).map(|s| s.0.start_frame);
+                within += usize::from(got.is_some_and(|g| (g - want).abs() <= 3));
+                report.push(format!("{seconds}-s seed {seed} {phase}: scene {want}, detector {got:?}"));
+            }
+        }
+    }
+    println!("demo phases: {within}/{bounds} within ±3 frames\n{}", report.join("\n"));
+    assert!(within * 10 >= bounds * 9, "demo phases: {within}/{bounds} within ±3 frames\n{}", report.join("\n"));
+}

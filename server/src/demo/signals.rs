@@ -137,10 +137,16 @@ impl Plan {
         } else {
             (self.start, 0.0)
         };
-        // Contact force: a rise at first contact, settling at the held weight plus the grip.
+        // The wrist's reading: a rise at first contact, settling at the share of the grip the
+        // wrist feels (5 N), plus the cube's weight (4 N) while it is off the surface. The
+        // weight comes and goes with the height, so lift-off and set-down show in the force as
+        // they do on a wrist sensor; a reading that stayed at the full held value from the
+        // touch to the release (as it did up to issue 11) hid both, and the phase model had
+        // nothing to place `transport` and `place` by.
         let force = if held {
             let since = (u - contact_from) * self.seconds;
-            9.0 * (1.0 - (-since / 0.08).exp()) + 2.5 * (-(since - 0.15).powi(2) / 0.005).exp()
+            let airborne = (cube_height / 0.02).clamp(0.0, 1.0);
+            5.0 * (1.0 - (-since / 0.08).exp()) + 2.5 * (-(since - 0.15).powi(2) / 0.005).exp() + 4.0 * airborne
         } else if miss > 0.0 && u >= contact_from && u < t0 {
             0.6 // fingers brush the table
         } else {

@@ -1,7 +1,8 @@
 //! Per-frame features for the phase model, on the reference camera's timeline: joint speed,
 //! gripper opening and its velocity, |F|, and the contact detector's holding state. Each is
 //! scaled so that one set of default parameters fits many rigs: speed by the episode's 95th
-//! percentile, the opening by the gripper's range, the force by the onset threshold. The last
+//! percentile, the opening by the gripper's range, the force by the onset threshold (or by the
+//! held load, when that is more than twice what the prototypes expect of transport). The last
 //! feature, the force's distance from the held load (|F| − the median |F| while holding), is
 //! what a wrist sensor says at lift-off (the load appears) and touch-down (the surface takes
 //! it, or the object is pressed onto it). A feature the episode cannot give is NaN (the model
@@ -16,6 +17,9 @@ pub const FEATURES: [&str; 6] = ["speed", "opening", "opening_velocity", "force"
 
 /// One frame's features.
 pub type Frame = [f64; FEATURES.len()];
+
+/// The force feature of a held load (× onset) that the default transport prototype expects.
+const TRANSPORT_LOAD: f64 = 1.2;
 
 /// The features of every reference frame of one arm.
 pub fn frames(sig: &ArmSignals, contacts: &Contacts, reference: &[i64], p: &DetectorParams) -> Vec<Frame> {
@@ -36,6 +40,13 @@ pub fn frames(sig: &ArmSignals, contacts: &Contacts, reference: &[i64], p: &Dete
     });
     let val = |s: &Option<Series>, t: i64| s.as_ref().and_then(|s| s.at(t)).unwrap_or(f64::NAN);
     let load = contacts.load_n.map(|l| l / p.force_onset_n);
+    // A held load well beyond what the prototypes expect of transport (more than twice: a
+    // heavy object, or a wrist that also feels the grip, as the demo's does at 4.5 onsets)
+    // puts the force feature in units of that load, so that a held frame reads about as the
+    // prototypes expect; without it every held frame looked like the wide `place` prototype.
+    // Within twice, the feature stays in onsets as it was (the prototypes' variance covers it,
+    // and the simulated set's features, loads of about 1.2 onsets, are unchanged).
+    let unit = load.filter(|l| *l > 2.0 * TRANSPORT_LOAD).map_or(1.0, |l| l / TRANSPORT_LOAD);
     let (open, vel) = match grip {
         Some((a, b)) => (Some(a), Some(b)),
         None => (None, None),
@@ -47,7 +58,7 @@ pub fn frames(sig: &ArmSignals, contacts: &Contacts, reference: &[i64], p: &Dete
                 val(&speed, t),
                 val(&open, t),
                 val(&vel, t).clamp(-5.0, 5.0),
-                val(&force, t),
+                val(&force, t) / unit,
                 if contacts.held.is_some() || sig.opening.is_some() || sig.force.is_some() {
                     f64::from(u8::from(contacts.holding(t)))
                 } else {
@@ -90,4 +101,33 @@ fn derivative(t: &[i64], v: &[f64]) -> Vec<f64> {
             if dt > 0.0 { (v[b] - v[a]) / dt } else { 0.0 }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 100 Hz force-only arm holding `held_n` from 0.2 s to 0.8 s, its frames at 10 Hz.
+    fn force_feature(held_n: f64) -> Vec<f64> {
+        let times: Vec<i64> = (0..100).map(|i| i * 10_000_000).collect();
+        let values: Vec<f64> = (0..100).map(|i| if (20..80).contains(&i) { held_n } else { 0.0 }).collect();
+        let sig = ArmSignals { force: Some(Series { times, values }), ..ArmSignals::default() };
+        let contacts =
+            Contacts { held: Some((200_000_000, Some(800_000_000))), load_n: Some(held_n), ..Contacts::default() };
+        let reference: Vec<i64> = (0..10).map(|i| i * 100_000_000).collect();
+        frames(&sig, &contacts, &reference, &DetectorParams::default()).iter().map(|f| f[3]).collect()
+    }
+
+    #[test]
+    fn the_force_feature_is_in_onsets_unless_the_held_load_is_far_above_transports() {
+        // 2.4 N held, 1.2 onsets of 2 N: within twice the transport prototype, left in onsets.
+        let light = force_feature(2.4);
+        assert!((light[5] - 1.2).abs() < 1e-9, "{light:?}");
+        // 4.8 N is exactly twice: still onsets (2.4).
+        assert!((force_feature(4.8)[5] - 2.4).abs() < 1e-9);
+        // 9 N (4.5 onsets): in units of the load, scaled to the prototype's 1.2.
+        let heavy = force_feature(9.0);
+        assert!((heavy[5] - 1.2).abs() < 1e-9, "{heavy:?}");
+        assert!(heavy[0].abs() < 1e-9, "no load before the touch: {heavy:?}");
+    }
 }
