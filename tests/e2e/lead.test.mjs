@@ -275,14 +275,20 @@ test("the dashboard shows the correction rate of an imported source and the dete
   await page.goto(`${server.url}/projects/${demo.id}/dashboard`);
   const row = page.locator("#corrections tr[data-source='e2e-classifier'][data-batch='all batches']");
   const cells = await row.locator("td").allTextContents();
-  assert.equal(Number(cells[1]), compared, `compared: ${cells}`);
-  assert.equal(Number(cells[2]), corrected, `corrected: ${cells}`);
+  // Version, batch, compared, corrected, rate, differences, reading. An imported source has
+  // no detector version; the built-in detectors' rows carry theirs.
+  assert.equal(cells[0], "–", `version: ${cells}`);
+  assert.equal(Number(cells[2]), compared, `compared: ${cells}`);
+  assert.equal(Number(cells[3]), corrected, `corrected: ${cells}`);
   const rate = 100 * corrected / compared;
-  const shown = Number((cells[3] ?? "").replace("%", ""));
-  assert.ok(Math.abs(shown - rate) <= 0.5, `rate ${cells[3]} for ${corrected}/${compared}`);
+  const shown = Number((cells[4] ?? "").replace("%", ""));
+  assert.ok(Math.abs(shown - rate) <= 0.5, `rate ${cells[4]} for ${corrected}/${compared}`);
   const reading = rate > 20 ? "the automation needs work" : rate < 10 ? "review can be sampled" : "keep reviewing every episode";
-  assert.match(cells[5] ?? "", new RegExp(reading));
-  assert.match(cells[4] ?? "", new RegExp(`^${corrected} success(es)? flipped$`));
+  assert.match(cells[6] ?? "", new RegExp(reading));
+  assert.match(cells[5] ?? "", new RegExp(`^${corrected} success(es)? flipped$`));
+  const versions = await page.locator("#corrections tr[data-source^='cairn.']").evaluateAll(
+    (rows) => rows.map((r) => r.getAttribute("data-version")));
+  for (const v of versions) assert.match(v ?? "", /^v\d+$/, `a built-in detector's row names its version: ${versions}`);
   const facts = await page.locator("#evaluation dt").allTextContents();
   assert.deepEqual(facts, ["Contact events within ±5 frames", "Phase boundaries within ±3 frames", "Success calls right"]);
   await page.locator("#corrections").scrollIntoViewIfNeeded();
