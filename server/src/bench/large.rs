@@ -75,6 +75,9 @@ pub async fn run(state: &AppState) -> anyhow::Result<()> {
             })
             .await?;
     }
+    // Media-less: nothing for the checks and detectors to read (the few they claimed while
+    // the batch was being stored fail and are logged).
+    store.seed_automation_done(project.id).await?;
     println!(
         "({} episodes in {} batches, {} annotations, seeded in {:.1} s)",
         BATCHES * PER_BATCH + OPEN,

@@ -93,4 +93,31 @@ impl Store {
         });
         Ok(())
     }
+
+    /// Records every episode of the project that has no check or detection run as done, so
+    /// that the running server's workers leave media-less episodes stored another way alone
+    /// (`cairn bench large`'s open batch). Benchmarks only.
+    pub async fn seed_automation_done(&self, project_id: i64) -> Result<(), StoreError> {
+        let now_ms = crate::clock::system_ms();
+        with_pool!(self, |pool| {
+            let mut tx = pool.begin_write().await?;
+            for (table, version) in [
+                ("episode_checks", crate::domain::checks::CHECK_VERSION),
+                ("episode_detections", crate::domain::detect::DETECT_VERSION),
+            ] {
+                sqlx::query(&format!(
+                    "insert into {table} (episode_id, version, state, claimed_ms, finished_ms) \
+                     select id, $2, 'done', $3, $3 from episodes where project_id = $1 \
+                     and id not in (select episode_id from {table})"
+                ))
+                .bind(project_id)
+                .bind(version)
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+            }
+            tx.commit().await?;
+        });
+        Ok(())
+    }
 }
