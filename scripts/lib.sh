@@ -40,6 +40,20 @@ ensure_rust() {
   fi
 }
 
+# ensure_s3s_fs: a real S3-protocol server for the object-storage tests (tests/s3.rs), built
+# once from crates.io into /var/cache/cairn and reused; exports CAIRN_S3S_FS. 0.14 is the newest
+# s3s-fs whose rust-version the toolchain here (1.95) meets; --locked takes its own lock file.
+S3S_FS_VERSION=0.14.0
+ensure_s3s_fs() {
+  local root=/var/cache/cairn/s3s-fs-$S3S_FS_VERSION
+  if [ ! -x "$root/bin/s3s-fs" ]; then
+    say "building s3s-fs $S3S_FS_VERSION (once; cached in $root)"
+    mkdir -p /var/cache/cairn
+    cargo install s3s-fs --version "$S3S_FS_VERSION" --features binary --locked --root "$root" --quiet
+  fi
+  export CAIRN_S3S_FS="$root/bin/s3s-fs"
+}
+
 # ensure_node: Node.js and npm for the browser tests and the JS linters.
 ensure_node() {
   command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1 || ensure_apt nodejs npm

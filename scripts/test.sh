@@ -26,6 +26,7 @@ fi
 
 source scripts/pyenv.sh
 ensure_pyenv
+ensure_s3s_fs
 
 say "Rust tests (SQLite${TEST_POSTGRES_URL:+ and PostgreSQL})"
 cargo test --workspace --locked

@@ -68,6 +68,32 @@ pub struct Config {
     /// How long submits the quality gates rejected are kept (`None`: forever). Only those of
     /// finished assignments are removed: the annotator still sees the reasons of the latest.
     pub rejected_submissions_retention: Option<Duration>,
+    // --- Media beyond one disk (issue 14) ---
+    /// Where committed media live: `None` for this machine's `<data-dir>/media` (the default),
+    /// else an S3-compatible bucket that every instance reads.
+    pub s3: Option<S3Settings>,
+    /// Bytes of bucket media this process keeps in memory (0: every read goes to the bucket).
+    pub media_cache_bytes: u64,
+}
+
+/// The bucket of `media_store = "s3"`. Credentials are not here: they come from the
+/// environment (`AWS_ACCESS_KEY_ID`, `AWS_SECRET_ACCESS_KEY`, optionally `AWS_SESSION_TOKEN`)
+/// when the store connects, and are never logged.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct S3Settings {
+    /// `s3_endpoint`: the service's URL (`None`: AWS's own for the region).
+    pub endpoint: Option<String>,
+    /// `s3_bucket`.
+    pub bucket: String,
+    /// `s3_region`.
+    pub region: String,
+    /// `s3_prefix`: the folder of the bucket the media keys live under.
+    pub prefix: String,
+    /// `s3_allow_http`: plain HTTP to the endpoint (a loopback test server); HTTPS otherwise.
+    pub allow_http: bool,
+    /// `s3_sweep_grace_secs`: the start-up sweep leaves unreferenced objects younger than this
+    /// alone (another instance may be between its upload and its row insert).
+    pub sweep_grace: Duration,
 }
 
 impl std::fmt::Debug for Config {
@@ -93,6 +119,8 @@ impl std::fmt::Debug for Config {
             .field("import_allow_hard_links", &self.import_allow_hard_links)
             .field("ingest_max_parsers", &self.ingest_max_parsers)
             .field("rejected_submissions_retention", &self.rejected_submissions_retention)
+            .field("s3", &self.s3)
+            .field("media_cache_bytes", &self.media_cache_bytes)
             .finish_non_exhaustive()
     }
 }
@@ -179,6 +207,23 @@ pub struct FileConfig {
     pub ingest_max_objects: Option<u64>,
     /// Links the audit of one file may follow.
     pub ingest_max_links: Option<u64>,
+    // --- Media beyond one disk (issue 14) ---
+    /// `"local"` (default) or `"s3"`.
+    pub media_store: Option<String>,
+    /// See [`Config::media_cache_bytes`].
+    pub media_cache_bytes: Option<u64>,
+    /// See [`S3Settings::endpoint`].
+    pub s3_endpoint: Option<String>,
+    /// See [`S3Settings::bucket`].
+    pub s3_bucket: Option<String>,
+    /// See [`S3Settings::region`] (default `us-east-1`).
+    pub s3_region: Option<String>,
+    /// See [`S3Settings::prefix`] (default `media`).
+    pub s3_prefix: Option<String>,
+    /// See [`S3Settings::allow_http`].
+    pub s3_allow_http: Option<bool>,
+    /// See [`S3Settings::sweep_grace`] (default 3600).
+    pub s3_sweep_grace_secs: Option<u64>,
 }
 
 impl FileConfig {
@@ -187,6 +232,35 @@ impl FileConfig {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading config file {}", path.display()))?;
         toml::from_str(&text).with_context(|| format!("parsing config file {}", path.display()))
     }
+}
+
+/// The bucket settings of `file`, `None` for the local media folder; errors name the key.
+fn s3_settings(file: &FileConfig) -> anyhow::Result<Option<S3Settings>> {
+    match file.media_store.as_deref().unwrap_or("local") {
+        "local" => return Ok(None),
+        "s3" => {}
+        other => bail!("media_store must be \"local\" or \"s3\", got {other:?}"),
+    }
+    let bucket = file.s3_bucket.clone().filter(|b| !b.is_empty());
+    let Some(bucket) = bucket else { bail!("media_store = \"s3\" needs s3_bucket") };
+    let endpoint = file.s3_endpoint.clone().filter(|e| !e.is_empty());
+    if let Some(e) = &endpoint
+        && !(e.starts_with("https://") || e.starts_with("http://"))
+    {
+        bail!("s3_endpoint must be an http:// or https:// URL, got {e:?}");
+    }
+    let allow_http = file.s3_allow_http.unwrap_or(false);
+    if endpoint.as_deref().is_some_and(|e| e.starts_with("http://")) && !allow_http {
+        bail!("s3_endpoint is plain http://: set s3_allow_http = true (a loopback test server only)");
+    }
+    Ok(Some(S3Settings {
+        endpoint,
+        bucket,
+        region: file.s3_region.clone().unwrap_or_else(|| "us-east-1".to_owned()),
+        prefix: file.s3_prefix.clone().unwrap_or_else(|| "media".to_owned()).trim_matches('/').to_owned(),
+        allow_http,
+        sweep_grace: Duration::from_secs(file.s3_sweep_grace_secs.unwrap_or(3600)),
+    }))
 }
 
 /// Values given on the command line or in the environment (they win over the file).
@@ -205,6 +279,7 @@ pub struct Overrides {
 impl Config {
     /// Merges overrides, file and defaults, then checks the result.
     pub fn resolve(over: Overrides, file: FileConfig) -> anyhow::Result<Config> {
+        let s3 = s3_settings(&file)?;
         let data_dir = over.data_dir.or(file.data_dir).unwrap_or_else(|| PathBuf::from("./cairn-data"));
         let database_url = over
             .database_url
@@ -218,6 +293,8 @@ impl Config {
         }
         let secs = |v: Option<u64>, d: u64| Duration::from_secs(v.unwrap_or(d));
         let config = Config {
+            s3,
+            media_cache_bytes: file.media_cache_bytes.unwrap_or(256 << 20),
             listen: over.listen.or(file.listen).unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
             secure_cookies: file.secure_cookies.unwrap_or(false),
             public_origin: file.public_origin.map(|o| o.trim_end_matches('/').to_owned()),

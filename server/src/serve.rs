@@ -47,16 +47,22 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         TcpListener::bind(config.listen).await.map_err(|e| anyhow::anyhow!("binding {}: {e}", config.listen))?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, data_dir = %config.data_dir.display(), secure_cookies = config.secure_cookies, "cairn {} listening on http://{addr}", env!("CARGO_PKG_VERSION"));
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     match state.ingestor.sweep().await {
         Ok(0) => {}
         Ok(n) => tracing::info!(removed = n, "removed unfinished ingest leftovers from the media store"),
         Err(e) => tracing::warn!(error = %e, "media sweep failed"),
     }
-    // The cheap form of `cairn fsck`: every episode's media folder is there.
+    // The cheap form of `cairn fsck`: every episode's media folder (or bucket key) is there.
     match state.store.media_refs().await {
         Ok(refs) => {
-            let missing = crate::fsck::missing(state.media.root(), refs.iter().map(|r| (r.id, r.media_key.as_str())));
+            let missing = match state.media.missing(refs.iter().map(|r| (r.id, r.media_key.as_str()))).await {
+                Ok(m) => m,
+                Err(e) => {
+                    tracing::warn!(error = %e, "media check failed");
+                    Vec::new()
+                }
+            };
             if !missing.is_empty() {
                 let first: Vec<String> = missing.iter().take(5).map(|id| id.to_string()).collect();
                 tracing::warn!(

@@ -19,7 +19,7 @@ use crate::db::StoreError;
 use crate::deliveries::Deliveries;
 use crate::domain::EpisodeDetail;
 use crate::ingest::pipeline::Ingestor;
-use crate::media::LocalMedia;
+use crate::media::MediaStore;
 use crate::metrics::Metrics;
 use std::ops::Deref;
 use std::sync::Arc;
@@ -46,7 +46,7 @@ pub struct Shared {
     /// This process's request metrics (per instance, as Prometheus expects).
     pub metrics: Arc<Metrics>,
     /// The media store (frames, thumbnails, streams).
-    pub media: Arc<LocalMedia>,
+    pub media: Arc<MediaStore>,
     /// Episode ingest.
     pub ingestor: Ingestor,
     /// Episodes (descriptions and opened media), cached: the one way to read an episode.
@@ -60,9 +60,11 @@ pub struct Shared {
 }
 
 impl AppState {
-    /// State over an opened, migrated store; creates the media folders when missing.
+    /// State over an opened, migrated store; creates the media folders when missing. With
+    /// `media_store = "s3"` the bucket's client is built but not asked anything: commands that
+    /// serve or ingest use [`AppState::open`].
     pub fn new(store: Store, config: Config) -> std::io::Result<AppState> {
-        let media = Arc::new(LocalMedia::new(&config.data_dir)?);
+        let media = Arc::new(MediaStore::new(&config).map_err(|e| std::io::Error::other(format!("{e:#}")))?);
         let ingestor = Ingestor::new(store.clone(), media.clone(), &config);
         let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
         Ok(AppState(Arc::new(Shared {
@@ -77,6 +79,14 @@ impl AppState {
             access: Arc::new(Access::default()),
             agreement: AgreementCache::default(),
         })))
+    }
+
+    /// [`AppState::new`], then one request to the media bucket (when there is one), so that a
+    /// wrong `s3_*` setting stops the process at start-up with an error naming the key.
+    pub async fn open(store: Store, config: Config) -> anyhow::Result<AppState> {
+        let state = AppState::new(store, config)?;
+        state.media.check().await?;
+        Ok(state)
     }
 
     /// An episode with its cameras and streams, from the cache or the database (a shorthand

@@ -22,7 +22,7 @@ pub struct CheckArgs {
 pub async fn run(config: Config, args: CheckArgs) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let project = super::admin::find_project(&store, &args.project).await?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     let mut ids = Vec::new();
     for b in state.store.batches(project.id).await? {
         if args.batch.as_deref().is_none_or(|name| name == b.name) {

@@ -45,7 +45,7 @@ fn share(a: usize, b: usize) -> String {
 pub async fn run(config: Config, args: DetectArgs) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let project = super::admin::find_project(&store, &args.project).await?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     let ids = detect_fit::episode_ids(&state, &project, args.batch.as_deref()).await?;
     if ids.is_empty() {
         anyhow::bail!(

@@ -51,7 +51,7 @@ pub async fn run(config: Config, args: ExportArgs) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let project =
         super::admin::find_project(&store, &args.project).await.map_err(|e| anyhow::anyhow!("--project: {e}"))?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     let req = ExportRequest {
         format: args.format.clone(),
         batches: Some(args.batches.clone()),

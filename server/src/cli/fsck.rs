@@ -10,9 +10,13 @@ use std::collections::HashSet;
 /// Runs `cairn fsck`.
 pub async fn run(config: Config, deep: bool, repair: bool) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
+    if state.media.bucket().is_some() {
+        // The checks below read a local folder; a bucket's are not written yet.
+        anyhow::bail!("cairn fsck checks the local media folder; with media_store = \"s3\" it has nothing to check");
+    }
     let refs = state.store.media_refs().await?;
-    let root = state.media.root().to_path_buf();
+    let root = state.media.local().root().to_path_buf();
     let bar = ProgressBar::new(refs.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("fsck [{bar:40}] {pos}/{len} episodes ({eta})")
@@ -21,7 +25,7 @@ pub async fn run(config: Config, deep: bool, repair: bool) -> anyhow::Result<()>
     let mut problems = Vec::new();
     for r in &refs {
         let detail = state.episode(r.id).await?;
-        let dir = state.media.dir(&r.media_key);
+        let dir = state.media.local().dir(&r.media_key);
         let found = tokio::task::spawn_blocking(move || fsck::check_episode(&dir, &detail, deep)).await?;
         problems.extend(found.into_iter().map(|m| Problem {
             message: format!(

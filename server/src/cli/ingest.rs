@@ -53,7 +53,7 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     let store = crate::serve::open_store(&config).await?;
     let project = super::admin::find_project(&store, &args.project).await?;
     let topics = args.topics.as_deref().map(TopicMap::load).transpose().map_err(|e| anyhow::anyhow!("--topics {e}"))?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     state.ingestor.sweep().await?;
     let mut files = Vec::new();
     for p in &args.paths {

@@ -36,7 +36,7 @@ pub async fn run(config: Config, cmd: PrelabelCommand) -> anyhow::Result<()> {
     }
     let store = crate::serve::open_store(&config).await?;
     let p = super::admin::find_project(&store, &project).await?;
-    let state = AppState::new(store, config)?;
+    let state = AppState::open(store, config).await?;
     let (stored, routed) = crate::workflow::prelabels::import_prelabels(
         &state,
         crate::workflow::prelabels::Caller::Operator,

@@ -94,7 +94,7 @@ fn reads_media(plan: &Plan) -> bool {
 fn media_for(state: &AppState, plan: &Plan, d: &Arc<EpisodeDetail>) -> Result<Arc<EpisodeMedia>, String> {
     let failed = |e: std::io::Error| format!("episode {}: media: {e}", d.episode.id);
     if !reads_media(plan) {
-        return EpisodeMedia::open(&state.media.dir(&d.media_key), d.clone()).map(Arc::new).map_err(failed);
+        return EpisodeMedia::open(&state.media.local().dir(&d.media_key), d.clone()).map(Arc::new).map_err(failed);
     }
     state.media.open(d.clone()).map(Arc::new).map_err(failed)
 }

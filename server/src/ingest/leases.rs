@@ -179,6 +179,26 @@ pub fn lock_unreferenced(
     Ok(out)
 }
 
+/// Locks each of `keys` exclusively, as [`lock_unreferenced`] does the folders (for media
+/// keys in a bucket, which has no folders to list here); keys this machine's ingests hold are
+/// left out.
+pub fn lock_keys(staging_root: &Path, keys: impl IntoIterator<Item = String>) -> io::Result<Vec<(String, File)>> {
+    let mut out = Vec::new();
+    for key in keys {
+        if let Some(lock) = try_exclusive(&key_lock_path(staging_root, &key), true)? {
+            out.push((key, lock));
+        }
+    }
+    Ok(out)
+}
+
+/// Removes the lock files of keys locked with [`lock_keys`] (the locks go with the files).
+pub fn unlock_keys(staging_root: &Path, locked: Vec<(String, File)>) {
+    for (key, _lock) in locked {
+        let _ = std::fs::remove_file(key_lock_path(staging_root, &key));
+    }
+}
+
 /// Removes the folders of `locked` that are still not in `keep` (read again after locking),
 /// then their lock files. Returns how many folders were removed.
 pub fn remove_unreferenced(

@@ -10,7 +10,7 @@ use super::source::{ReadOptions, by_format};
 use super::staging::Progress;
 use super::{IngestError, refusal};
 use crate::db::{NewEpisode, Store, StoreError};
-use crate::media::LocalMedia;
+use crate::media::MediaStore;
 use serde::Serialize;
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -26,7 +26,7 @@ pub use super::names_dataset;
 pub struct Ingestor {
     pub store: Store,
     /// The media store.
-    pub media: Arc<LocalMedia>,
+    pub media: Arc<MediaStore>,
     /// The `cairn` binary to run as the parser.
     pub exe: PathBuf,
     /// Limits for each parse.
@@ -88,7 +88,7 @@ pub enum Outcome {
 
 impl Ingestor {
     /// The ingestor of a process with `config`.
-    pub fn new(store: Store, media: Arc<LocalMedia>, config: &crate::config::Config) -> Ingestor {
+    pub fn new(store: Store, media: Arc<MediaStore>, config: &crate::config::Config) -> Ingestor {
         Ingestor {
             store,
             media,
@@ -219,16 +219,12 @@ impl Ingestor {
         // Media first, then the row: a row never points at missing media. The key lease keeps
         // another process's sweep off the folder between the two; a crash between them leaves
         // an unreferenced folder, which the next sweep removes.
-        let (media, k) = (self.media.clone(), key.clone());
-        let committed = tokio::task::spawn_blocking(move || {
-            let lease = KeyLease::hold(&media.staging_root(), &k)?;
-            let existed = media.dir(&k).exists();
-            media.commit(staging.path(), &k)?;
-            Ok::<_, std::io::Error>((lease, existed))
-        })
-        .await
-        .map_err(|e| StoreError::Other(e.into()))?;
-        let (_key_lease, existed) = committed.map_err(|e| StoreError::Other(e.into()))?;
+        let other = |e: std::io::Error| StoreError::Other(e.into());
+        let (root, k) = (self.media.staging_root(), key.clone());
+        let held = tokio::task::spawn_blocking(move || KeyLease::hold(&root, &k)).await;
+        let _key_lease = held.map_err(|e| StoreError::Other(e.into()))?.map_err(other)?;
+        let existed = self.media.exists(&key).await.map_err(other)?;
+        self.media.commit(staging.path(), &key).await.map_err(other)?;
         let new = NewEpisode {
             project_id: req.project_id,
             batch: &req.batch,
@@ -254,7 +250,7 @@ impl Ingestor {
             }
             Err(e) => {
                 if !existed {
-                    let _ = std::fs::remove_dir_all(self.media.dir(&key));
+                    let _ = self.media.remove(&key).await;
                 }
                 Err(e)
             }
@@ -266,7 +262,7 @@ impl Ingestor {
     /// Safe to run while other processes ingest into the same data folder.
     pub async fn sweep(&self) -> Result<usize, StoreError> {
         let other = |e: std::io::Error| StoreError::Other(e.into());
-        let (root, staging) = (self.media.root().to_path_buf(), self.media.staging_root());
+        let (root, staging) = (self.media.local().root().to_path_buf(), self.media.staging_root());
         let mut removed = leases::sweep_staging(&staging).map_err(other)?;
         let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
         let locked = leases::lock_unreferenced(&root, &staging, &keep).map_err(other)?;
@@ -274,7 +270,40 @@ impl Ingestor {
         // first read has released its lease, and its key is now in the set.
         let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
         removed += leases::remove_unreferenced(&root, &staging, locked, &keep).map_err(other)?;
+        if let Some(bucket) = self.media.bucket() {
+            removed += self.sweep_bucket(bucket, &staging).await?;
+        }
         removed += super::spool::sweep(&self.spool_dir).map_err(other)?;
+        Ok(removed)
+    }
+
+    /// The bucket's part of [`Ingestor::sweep`]: keys no episode refers to, whose newest object
+    /// is older than `s3_sweep_grace_secs`. Another machine's ingest holds no lock here, so
+    /// the grace period is what keeps its upload, between the marker and its row, alive.
+    async fn sweep_bucket(&self, bucket: &crate::media::bucket::Bucket, staging: &std::path::Path) -> Result<usize, StoreError> {
+        let other = |e: std::io::Error| StoreError::Other(e.into());
+        let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
+        let grace = bucket.settings().sweep_grace;
+        let now = std::time::SystemTime::now();
+        let old = |t: std::time::SystemTime| now.duration_since(t).is_ok_and(|age| age >= grace);
+        let candidates: Vec<String> = bucket
+            .inventory()
+            .await
+            .map_err(other)?
+            .into_iter()
+            .filter(|(key, objects)| !keep.contains(key) && old(objects.newest))
+            .map(|(key, _)| key)
+            .collect();
+        let locked = leases::lock_keys(staging, candidates).map_err(other)?;
+        let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
+        let mut removed = 0;
+        for (key, _) in &locked {
+            if !keep.contains(key) {
+                bucket.remove(key).await.map_err(other)?;
+                removed += 1;
+            }
+        }
+        leases::unlock_keys(staging, locked);
         Ok(removed)
     }
 }

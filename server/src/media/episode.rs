@@ -21,7 +21,7 @@ use super::framepack::FramePack;
 use super::streamfile::{StreamFile, Window};
 use super::timing::nearest;
 use super::views::{Alignment, Columns, FrameValues, SampleAt, StreamWindow};
-use super::{read_i64_file, read_u32_file};
+use super::Source;
 use crate::domain::EpisodeDetail;
 use bytes::Bytes;
 use std::io;
@@ -51,6 +51,11 @@ fn out_of_range(what: &str, index: usize, len: usize) -> io::Error {
 impl EpisodeMedia {
     /// Opens the media folder `dir` of `detail` (its cameras and streams, in index order).
     pub fn open(dir: &Path, detail: Arc<EpisodeDetail>) -> io::Result<EpisodeMedia> {
+        Self::open_in(&Source::Folder(dir), detail)
+    }
+
+    /// Opens the media of `detail` from `src`, a folder or the episode's key in the bucket.
+    pub fn open_in(src: &Source<'_>, detail: Arc<EpisodeDetail>) -> io::Result<EpisodeMedia> {
         let reference = detail.cameras.iter().position(|c| c.name == detail.episode.reference_camera);
         let mut m = EpisodeMedia {
             detail,
@@ -64,20 +69,20 @@ impl EpisodeMedia {
             stream_shift: Vec::new(),
         };
         for i in 0..m.detail.cameras.len() {
-            m.frames.push(FramePack::open(dir, &format!("cam{i}"))?);
-            m.thumbs.push(FramePack::open(dir, &format!("cam{i}.thumb"))?);
-            m.frame_times.push(read_i64_file(&dir.join(format!("cam{i}.ts")))?);
+            m.frames.push(FramePack::open_in(src, &format!("cam{i}"))?);
+            m.thumbs.push(FramePack::open_in(src, &format!("cam{i}.thumb"))?);
+            m.frame_times.push(src.read_i64s(&format!("cam{i}.ts"))?);
         }
         let reference_times = m.reference.map(|r| m.frame_times[r].clone()).unwrap_or_default();
         for i in 0..m.detail.cameras.len() {
             let shift = m.shift_ns(m.detail.cameras[i].clock_offset_ns);
-            let stored = read_u32_file(&dir.join(format!("cam{i}.align")))?;
+            let stored = src.read_u32s(&format!("cam{i}.align"))?;
             m.camera_align.push(realign(stored, &reference_times, &m.frame_times[i], shift));
         }
         for i in 0..m.detail.streams.len() {
-            let stream = StreamFile::open(&dir.join(format!("stream{i}.bin")))?;
+            let stream = StreamFile::open_in(src, &format!("stream{i}.bin"))?;
             let shift = m.shift_ns(m.detail.streams[i].clock_offset_ns);
-            let stored = read_u32_file(&dir.join(format!("stream{i}.align")))?;
+            let stored = src.read_u32s(&format!("stream{i}.align"))?;
             let align = if shift == 0 {
                 stored
             } else {

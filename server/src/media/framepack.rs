@@ -5,6 +5,8 @@
 //! little-endian `u64` offsets (the last is the data length). Source JPEGs are stored exactly
 //! as they came; nothing is re-encoded here.
 
+use super::Source;
+use super::blob::Blob;
 use bytes::Bytes;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -65,24 +67,28 @@ impl FramePackWriter {
 /// A frame pack opened for reading. Holds the index in memory (8 bytes a frame).
 #[derive(Debug)]
 pub struct FramePack {
-    data: File,
+    data: Blob,
     offsets: Vec<u64>,
 }
 
 impl FramePack {
-    /// Opens a pack and checks that its index is consistent with its data.
+    /// Opens a pack of a local folder and checks that its index is consistent with its data.
     pub fn open(dir: &Path, name: &str) -> io::Result<Self> {
-        let (data_path, idx_path) = paths(dir, name);
-        let raw = std::fs::read(&idx_path)?;
-        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", idx_path.display()));
+        Self::open_in(&Source::Folder(dir), name)
+    }
+
+    /// Opens pack `name` of `source` (a folder or a bucket key) and checks its index.
+    pub fn open_in(source: &Source<'_>, name: &str) -> io::Result<Self> {
+        let (data_name, idx_name) = (format!("{name}.jpg"), format!("{name}.idx"));
+        let raw = source.read_whole(&idx_name)?;
+        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", source.display(&idx_name)));
         if raw.len() < 8 || raw.len() % 8 != 0 {
             return Err(bad("index length is not a multiple of 8"));
         }
         let offsets: Vec<u64> =
             raw.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
-        let data = File::open(&data_path)?;
-        let len = data.metadata()?.len();
-        if offsets.windows(2).any(|w| w[1] < w[0]) || offsets.last() != Some(&len) {
+        let data = source.blob(&data_name)?;
+        if offsets.windows(2).any(|w| w[1] < w[0]) || offsets.last() != Some(&data.len()) {
             return Err(bad("index does not match the data file"));
         }
         Ok(FramePack { data, offsets })
@@ -130,21 +136,9 @@ impl FramePack {
             .collect())
     }
 
-    /// Bytes `lo..hi` of the data file, read into a buffer's spare capacity (not zero-filled
-    /// first: the read overwrites it all).
+    /// Bytes `lo..hi` of the data file (see [`Blob::read`]).
     fn read_span(&self, lo: u64, hi: u64) -> io::Result<Bytes> {
-        let n = usize::try_from(hi - lo).map_err(io::Error::other)?;
-        let mut buf = Vec::with_capacity(n);
-        while buf.len() < n {
-            let at = lo + buf.len() as u64;
-            match rustix::io::pread(&self.data, rustix::buffer::spare_capacity(&mut buf), at) {
-                Ok(0) => return Err(io::Error::new(io::ErrorKind::UnexpectedEof, "frame pack ends early")),
-                Ok(_) | Err(rustix::io::Errno::INTR) => {}
-                Err(e) => return Err(e.into()),
-            }
-        }
-        buf.truncate(n);
-        Ok(Bytes::from(buf))
+        self.data.read(lo, usize::try_from(hi - lo).map_err(io::Error::other)?)
     }
 }
 

@@ -10,17 +10,25 @@
 //! episode row points at its folder only after that rename, so a crash never leaves a
 //! half-written episode visible. The start-up sweep ([`crate::ingest::leases`]) removes
 //! leftovers that no running process holds.
-//! [`LocalMedia`] is the local-folder implementation; an object store can take its place
-//! behind the same methods. Readers go through [`EpisodeMedia`], whose answers are the plain
-//! values of [`views`].
+//! [`MediaStore`] is where committed folders live: [`LocalMedia`] (the default), or an
+//! S3-compatible bucket ([`bucket`], `media_store = "s3"`) that several instances share. Staging
+//! is always local. Readers go through [`EpisodeMedia`], whose answers are the plain values of
+//! [`views`]; its files are [`blob::Blob`]s, a local file or a bucket object.
 
+pub mod blob;
+pub mod bucket;
+pub mod cache;
 mod episode;
 pub mod framepack;
 pub mod streamfile;
 pub mod timing;
 pub mod views;
 
+use crate::config::Config;
 use crate::domain::EpisodeDetail;
+use blob::Blob;
+use bucket::Bucket;
+use bytes::Bytes;
 pub use episode::EpisodeMedia;
 #[cfg(test)]
 pub(crate) use episode::tests::detail as test_detail;
@@ -51,9 +59,155 @@ pub fn write_u32_file(path: &Path, v: &[u32]) -> io::Result<()> {
     std::fs::write(path, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())
 }
 
+/// Where one episode's media files are read from: its folder, or its key in the bucket.
+#[derive(Clone, Copy, Debug)]
+pub enum Source<'a> {
+    /// A local media (or staging) folder.
+    Folder(&'a Path),
+    /// Key `.1` of the bucket.
+    Bucket(&'a Bucket, &'a str),
+}
+
+impl Source<'_> {
+    /// The whole of file `name` (indexes, times, alignments: small). Blocking.
+    pub fn read_whole(&self, name: &str) -> io::Result<Bytes> {
+        match self {
+            Source::Folder(dir) => std::fs::read(dir.join(name)).map(Bytes::from),
+            Source::Bucket(b, key) => b.read_whole(key, name),
+        }
+    }
+
+    /// File `name`, opened for positioned reads. Blocking.
+    pub fn blob(&self, name: &str) -> io::Result<Blob> {
+        match self {
+            Source::Folder(dir) => Blob::local(std::fs::File::open(dir.join(name))?),
+            Source::Bucket(b, key) => b.open(key, name).map(Blob::Remote),
+        }
+    }
+
+    /// File `name` as errors name it.
+    pub fn display(&self, name: &str) -> String {
+        match self {
+            Source::Folder(dir) => dir.join(name).display().to_string(),
+            Source::Bucket(b, key) => format!("s3://{}/{}/{key}/{name}", b.settings().bucket, b.settings().prefix),
+        }
+    }
+
+    /// File `name` as little-endian `i64`s.
+    pub fn read_i64s(&self, name: &str) -> io::Result<Vec<i64>> {
+        let raw = self.read_whole(name)?;
+        Ok(raw.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect())
+    }
+
+    /// File `name` as little-endian `u32`s.
+    pub fn read_u32s(&self, name: &str) -> io::Result<Vec<u32>> {
+        let raw = self.read_whole(name)?;
+        Ok(raw.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap_or([0; 4]))).collect())
+    }
+}
+
+/// The media store of a process: committed media in the local folder or in the bucket;
+/// staging folders always local ([`LocalMedia::staging_root`]).
+#[derive(Debug)]
+pub struct MediaStore {
+    local: LocalMedia,
+    bucket: Option<Bucket>,
+}
+
+impl MediaStore {
+    /// The store `config` names: `<data_dir>/media`, or the bucket of `config.s3` (its client
+    /// built, nothing asked yet: see [`MediaStore::check`]).
+    pub fn new(config: &Config) -> anyhow::Result<MediaStore> {
+        let local = LocalMedia::new(&config.data_dir)?;
+        let bucket = config.s3.as_ref().map(|s| Bucket::connect(s, config.media_cache_bytes)).transpose()?;
+        Ok(MediaStore { local, bucket })
+    }
+
+    /// One request to the bucket, so a wrong `s3_*` key fails at start-up, naming the key.
+    pub async fn check(&self) -> anyhow::Result<()> {
+        match &self.bucket {
+            Some(b) => b.check().await,
+            None => Ok(()),
+        }
+    }
+
+    /// The local store: staging, and committed media unless a bucket holds them.
+    pub fn local(&self) -> &LocalMedia {
+        &self.local
+    }
+
+    /// The bucket, when media live in one.
+    pub fn bucket(&self) -> Option<&Bucket> {
+        self.bucket.as_ref()
+    }
+
+    /// Where staging folders are written (always local).
+    pub fn staging_root(&self) -> PathBuf {
+        self.local.staging_root()
+    }
+
+    /// Opens the media of `detail`. Blocking: file opens or HEAD requests, index reads.
+    pub fn open(&self, detail: Arc<EpisodeDetail>) -> io::Result<EpisodeMedia> {
+        match &self.bucket {
+            None => self.local.open(detail),
+            Some(b) => {
+                let key = detail.media_key.clone();
+                EpisodeMedia::open_in(&Source::Bucket(b, &key), detail)
+            }
+        }
+    }
+
+    /// Whether committed media of `key` are there.
+    pub async fn exists(&self, key: &str) -> io::Result<bool> {
+        match &self.bucket {
+            None => Ok(self.local.dir(key).exists()),
+            Some(b) => b.exists(key).await,
+        }
+    }
+
+    /// Commits a complete staging folder as `key`: renamed into place, or uploaded and then
+    /// removed. Media already there (the same file ingested into another project) are kept
+    /// and the staged copy dropped.
+    pub async fn commit(&self, staging: &Path, key: &str) -> io::Result<()> {
+        match &self.bucket {
+            None => {
+                let (local, staging, key) = (self.local.clone(), staging.to_owned(), key.to_owned());
+                tokio::task::spawn_blocking(move || local.commit(&staging, &key).map(|_| ())).await.map_err(io::Error::other)?
+            }
+            Some(b) => {
+                if !b.exists(key).await? {
+                    if let Err(e) = b.upload(staging, key).await {
+                        // A part-uploaded key has no marker, so it never counts as present;
+                        // remove what went up rather than wait for a sweep.
+                        let _ = b.remove(key).await;
+                        return Err(e);
+                    }
+                }
+                tokio::fs::remove_dir_all(staging).await
+            }
+        }
+    }
+
+    /// The episodes of `refs` (id, media key) whose committed media are not there: one `stat`
+    /// each locally, one listing of the bucket's prefix otherwise.
+    pub async fn missing<'a>(&self, refs: impl IntoIterator<Item = (i64, &'a str)>) -> io::Result<Vec<i64>> {
+        let Some(b) = &self.bucket else { return Ok(crate::fsck::missing(self.local.root(), refs)) };
+        let held = b.inventory().await?;
+        Ok(refs.into_iter().filter(|(_, key)| !held.get(*key).is_some_and(|k| k.complete)).map(|(id, _)| id).collect())
+    }
+
+    /// Removes the committed media of `key` (an ingest whose row could not be written).
+    pub async fn remove(&self, key: &str) -> io::Result<()> {
+        match &self.bucket {
+            None => tokio::fs::remove_dir_all(self.local.dir(key)).await,
+            Some(b) => b.remove(key).await.map(|_| ()),
+        }
+    }
+}
+
 /// The local-folder media store. It opens episodes but keeps none open: the one cache of
 /// opened episodes is [`crate::state::Episodes`].
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct LocalMedia {
     root: PathBuf,
 }

@@ -8,9 +8,10 @@
 //! `first_t: i64[nb]` and per channel `min[nb]`, `max[nb]`. Values keep the source width
 //! (float32 or float64), so a value read back equals the source's exactly.
 
+use super::Source;
+use super::blob::Blob;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
-use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"CAIRNSTR";
@@ -115,10 +116,11 @@ pub enum Window {
     },
 }
 
-/// A stream file opened for reading. Reads are positioned (`pread`), nothing is loaded whole.
+/// A stream file opened for reading. Reads are positioned (`pread`, or ranged GETs from a
+/// bucket), nothing is loaded whole.
 #[derive(Debug)]
 pub struct StreamFile {
-    file: File,
+    data: Blob,
     width: Width,
     channels: usize,
     samples: u64,
@@ -126,12 +128,23 @@ pub struct StreamFile {
 }
 
 impl StreamFile {
-    /// Opens and checks a stream file.
+    /// Opens and checks a stream file of a local folder.
     pub fn open(path: &Path) -> io::Result<Self> {
-        let file = File::open(path)?;
-        let mut h = [0u8; HEADER as usize];
-        file.read_exact_at(&mut h, 0)?;
-        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", path.display()));
+        let data = Blob::local(File::open(path)?)?;
+        Self::from_blob(data, &path.display().to_string())
+    }
+
+    /// Opens and checks stream file `name` of `source` (a folder or a bucket key).
+    pub fn open_in(source: &Source<'_>, name: &str) -> io::Result<Self> {
+        Self::from_blob(source.blob(name)?, &source.display(name))
+    }
+
+    fn from_blob(data: Blob, shown: &str) -> io::Result<Self> {
+        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{shown}: {m}"));
+        if data.len() < HEADER {
+            return Err(bad("shorter than its header"));
+        }
+        let h = data.read(0, HEADER as usize)?;
         if &h[..8] != MAGIC {
             return Err(bad("not a Cairn stream file"));
         }
@@ -155,10 +168,10 @@ impl StreamFile {
             offset += nb * 8 + nb * w * 2 * channels as u64;
             size *= factor;
         }
-        if file.metadata()?.len() != offset {
+        if data.len() != offset {
             return Err(bad("file length does not match its header"));
         }
-        Ok(StreamFile { file, width, channels, samples, levels })
+        Ok(StreamFile { data, width, channels, samples, levels })
     }
 
     /// Number of samples.
@@ -172,15 +185,13 @@ impl StreamFile {
     }
 
     fn read_i64s(&self, offset: u64, n: u64) -> io::Result<Vec<i64>> {
-        let mut buf = vec![0u8; usize::try_from(n * 8).map_err(io::Error::other)?];
-        self.file.read_exact_at(&mut buf, offset)?;
+        let buf = self.data.read(offset, usize::try_from(n * 8).map_err(io::Error::other)?)?;
         Ok(buf.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect())
     }
 
     fn read_values(&self, offset: u64, n: u64) -> io::Result<Vec<f64>> {
         let w = self.width.bytes();
-        let mut buf = vec![0u8; usize::try_from(n * w).map_err(io::Error::other)?];
-        self.file.read_exact_at(&mut buf, offset)?;
+        let buf = self.data.read(offset, usize::try_from(n * w).map_err(io::Error::other)?)?;
         Ok(match self.width {
             Width::F32 => {
                 buf.chunks_exact(4).map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap_or([0; 4])))).collect()

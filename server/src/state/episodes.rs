@@ -16,7 +16,7 @@
 
 use crate::db::{Store, StoreError};
 use crate::domain::EpisodeDetail;
-use crate::media::{EpisodeMedia, LocalMedia};
+use crate::media::{EpisodeMedia, MediaStore};
 use std::collections::HashMap;
 use std::io;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -113,7 +113,7 @@ impl Lru {
 /// Episode descriptions and opened media, cached (see the module doc for the policy).
 pub struct Episodes {
     store: Store,
-    media: Arc<LocalMedia>,
+    media: Arc<MediaStore>,
     cache: Mutex<Lru>,
 }
 
@@ -125,7 +125,7 @@ impl std::fmt::Debug for Episodes {
 
 impl Episodes {
     /// An empty cache over `store` and `media`.
-    pub fn new(store: Store, media: Arc<LocalMedia>) -> Episodes {
+    pub fn new(store: Store, media: Arc<MediaStore>) -> Episodes {
         Episodes { store, media, cache: Mutex::default() }
     }
 
@@ -165,7 +165,7 @@ impl Episodes {
     }
 
     /// The opened media of `detail`'s episode, from the cache or opened now (on the blocking
-    /// pool: file opens and index reads).
+    /// pool: file opens and index reads, or their requests to the bucket).
     pub async fn media(&self, detail: &Arc<EpisodeDetail>) -> io::Result<Arc<EpisodeMedia>> {
         let id = detail.episode.id;
         if let Some(m) = self.lock().touch(id).and_then(|e| e.media.clone()) {
