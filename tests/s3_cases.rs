@@ -30,15 +30,18 @@ async fn a_second_instance_serves_what_the_first_ingested() {
     let client = http();
     let r = upload(&client, &a, &token, project, "aloha_jpeg.hdf5").await;
     assert_eq!(r.status().as_u16(), 201);
-    let id = r.json::<serde_json::Value>().await.expect("json")["episode_id"].as_i64().expect("id");
+    let id = episode_id(r).await;
     assert!(std::fs::read_dir(dir_a.path().join("media")).expect("ls").flatten().all(|e| e.file_name() == ".staging"));
 
     let (app, auth, ref_id) = reference("aloha_jpeg.hdf5").await;
     let detail = app.state.episode(ref_id).await.expect("detail");
     let key = &detail.media_key;
     let local = app.state.media.local().dir(key);
-    let mut files: Vec<String> =
-        std::fs::read_dir(&local).expect("ls").flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+    let mut files: Vec<String> = std::fs::read_dir(&local)
+        .expect("ls")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
     files.sort();
     let mut want: Vec<String> = files.iter().map(|f| format!("{key}/{f}")).collect();
     want.push(format!("{key}/.complete"));
@@ -53,7 +56,8 @@ async fn a_second_instance_serves_what_the_first_ingested() {
     for cam in &detail.cameras {
         for k in 0..cam.frame_count {
             let path = format!("/episodes/{{}}/cameras/{}/frames/{k}", cam.name);
-            let (status, body) = get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
+            let (status, body) =
+                get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
             let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
             assert_eq!((status, body.as_ref()), (200, want.body.as_ref()), "{} frame {k}", cam.name);
         }
@@ -66,7 +70,8 @@ async fn a_second_instance_serves_what_the_first_ingested() {
         // Exact, and min/max buckets over part of the episode.
         for q in ["", "?max_points=4&start_ns=40000000&end_ns=400000000"] {
             let path = format!("/episodes/{{}}/streams/{}{q}", s.name);
-            let (status, body) = get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
+            let (status, body) =
+                get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
             let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
             assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
             let got: serde_json::Value = serde_json::from_slice(&body).expect("json");
@@ -88,7 +93,7 @@ async fn the_credentials_are_not_logged() {
     let client = http();
     let r = upload(&client, &a, &token, project, "aloha_jpeg.hdf5").await;
     assert_eq!(r.status().as_u16(), 201);
-    let id = r.json::<serde_json::Value>().await.expect("json")["episode_id"].as_i64().expect("id");
+    let id = episode_id(r).await;
     let (status, _) = get(&client, &a, &token, &format!("/api/v1/episodes/{id}/cameras/cam_high/frames/0")).await;
     assert_eq!(status, 200);
     let log = a.log();
@@ -145,6 +150,12 @@ async fn put_objects(s3: &S3, names: &[&str]) {
         let path = object_store::path::Path::from(format!("media/{n}"));
         store.put(&path, bytes::Bytes::from_static(b"x").into()).await.expect("put");
     }
+}
+
+/// The episode id of an upload's answer.
+async fn episode_id(r: reqwest::Response) -> i64 {
+    let body: serde_json::Value = serde_json::from_slice(&r.bytes().await.expect("body")).expect("json");
+    body["episode_id"].as_i64().unwrap_or_else(|| panic!("no episode id: {body}"))
 }
 
 /// `cairn serve` with a bad setting stops at start-up, and says which key.

@@ -64,10 +64,16 @@ impl AppState {
     /// `media_store = "s3"` the bucket's client is built but not asked anything: commands that
     /// serve or ingest use [`AppState::open`].
     pub fn new(store: Store, config: Config) -> std::io::Result<AppState> {
-        let media = Arc::new(MediaStore::new(&config).map_err(|e| std::io::Error::other(format!("{e:#}")))?);
+        let media = MediaStore::new(&config).map_err(|e| std::io::Error::other(format!("{e:#}")))?;
+        Ok(Self::with_media(store, config, media))
+    }
+
+    /// State over `store` with the media store given (the benchmarks build their own bucket's).
+    pub fn with_media(store: Store, config: Config, media: MediaStore) -> AppState {
+        let media = Arc::new(media);
         let ingestor = Ingestor::new(store.clone(), media.clone(), &config);
         let episodes = Arc::new(Episodes::new(store.clone(), media.clone()));
-        Ok(AppState(Arc::new(Shared {
+        AppState(Arc::new(Shared {
             store,
             config: Arc::new(config),
             clock: Clock::default(),
@@ -78,7 +84,7 @@ impl AppState {
             deliveries: Arc::new(Deliveries::default()),
             access: Arc::new(Access::default()),
             agreement: AgreementCache::default(),
-        })))
+        }))
     }
 
     /// [`AppState::new`], then one request to the media bucket (when there is one), so that a

@@ -10,6 +10,8 @@
 //! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
 //! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
 //! - `checks`: the episode checks against injected truth, and their time ([`checks`]).
+//! - `frames --store s3`, `streams --store s3`: the same figures from a bucket, with and
+//!   without the read cache, next to the local folder ([`s3`]).
 
 pub mod checks;
 mod client;
@@ -18,6 +20,7 @@ mod fixtures;
 mod lerobot;
 mod nginx;
 mod ros2;
+pub mod s3;
 mod workflow;
 
 use crate::auth::secret;

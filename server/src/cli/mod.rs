@@ -124,6 +124,10 @@ pub enum Command {
         /// both driven by `wrk` at 1, 8 and 32 connections.
         #[arg(long)]
         against_nginx: bool,
+        /// With `frames` or `streams`: `s3` measures them from a bucket (a loopback s3s-fs),
+        /// with and without the read cache, next to the local folder.
+        #[arg(long, default_value = "local", value_parser = ["local", "s3"])]
+        store: String,
         /// With `--against-nginx`: seconds per measured run.
         #[arg(long, default_value_t = 5)]
         seconds: u64,
@@ -245,7 +249,17 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures } => {
+        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures, store } => {
+            if store == "s3" {
+                use crate::bench::{Which, s3::Part};
+                let part = match which {
+                    Which::Frames => Part::Frames,
+                    Which::Streams => Part::Streams,
+                    Which::All => Part::Both,
+                    _ => anyhow::bail!("--store s3 goes with `cairn bench frames`, `streams` or `all`"),
+                };
+                return crate::bench::s3::run(&work, part, requests).await;
+            }
             if which == crate::bench::Which::Checks {
                 return crate::bench::checks::run(&work, &fixtures).await;
             }

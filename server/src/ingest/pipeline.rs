@@ -280,7 +280,11 @@ impl Ingestor {
     /// The bucket's part of [`Ingestor::sweep`]: keys no episode refers to, whose newest object
     /// is older than `s3_sweep_grace_secs`. Another machine's ingest holds no lock here, so
     /// the grace period is what keeps its upload, between the marker and its row, alive.
-    async fn sweep_bucket(&self, bucket: &crate::media::bucket::Bucket, staging: &std::path::Path) -> Result<usize, StoreError> {
+    async fn sweep_bucket(
+        &self,
+        bucket: &crate::media::bucket::Bucket,
+        staging: &std::path::Path,
+    ) -> Result<usize, StoreError> {
         let other = |e: std::io::Error| StoreError::Other(e.into());
         let keep: HashSet<String> = self.store.media_keys().await?.into_iter().collect();
         let grace = bucket.settings().sweep_grace;

@@ -66,24 +66,53 @@ fn other(e: impl std::fmt::Display) -> io::Error {
     io::Error::other(e.to_string())
 }
 
+/// The bucket's credentials. Its `Debug` shows none of them.
+#[derive(Clone)]
+pub struct Credentials {
+    /// `AWS_ACCESS_KEY_ID`.
+    pub key_id: String,
+    /// `AWS_SECRET_ACCESS_KEY`.
+    pub secret: String,
+    /// `AWS_SESSION_TOKEN`, for temporary credentials.
+    pub token: Option<String>,
+}
+
+impl std::fmt::Debug for Credentials {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Credentials(***)")
+    }
+}
+
+impl Credentials {
+    /// From the environment: `AWS_ACCESS_KEY_ID` and `AWS_SECRET_ACCESS_KEY` (both required:
+    /// without them the AWS client would ask the instance-metadata service, and an explicit
+    /// error is better), `AWS_SESSION_TOKEN` if set.
+    pub fn from_env() -> anyhow::Result<Credentials> {
+        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.is_empty());
+        let (Some(key_id), Some(secret)) = (var("AWS_ACCESS_KEY_ID"), var("AWS_SECRET_ACCESS_KEY")) else {
+            bail!("media_store = \"s3\" needs AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY in the environment");
+        };
+        Ok(Credentials { key_id, secret, token: var("AWS_SESSION_TOKEN") })
+    }
+}
+
 /// reqwest is built without a TLS provider of its own: install ring's, which sqlx links
 /// already. Fails only when a provider is installed already, which is as good.
-#[expect(deprecated, reason = "ring's provider lacks post-quantum key exchange; aws-lc would be a second crypto library to build")]
+#[expect(
+    deprecated,
+    reason = "ring's provider lacks post-quantum key exchange; aws-lc would be a second crypto library to build"
+)]
 pub fn install_tls_provider() {
     let _ = rustls::crypto::ring::default_provider().install_default();
 }
 
 impl Bucket {
-    /// The bucket of `settings` with credentials from the environment, caching `cache_bytes`.
-    /// Builds the client only; [`Bucket::check`] is the first request.
-    pub fn connect(settings: &S3Settings, cache_bytes: u64) -> anyhow::Result<Bucket> {
+    /// The bucket of `settings` with `credentials`, caching `cache_bytes`. Builds the client
+    /// only; [`Bucket::check`] is the first request.
+    pub fn connect(settings: &S3Settings, credentials: Credentials, cache_bytes: u64) -> anyhow::Result<Bucket> {
         let handle = Handle::try_current().context("the media bucket needs a Tokio runtime")?;
         install_tls_provider();
-        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.is_empty());
-        let (Some(key_id), Some(secret)) = (var("AWS_ACCESS_KEY_ID"), var("AWS_SECRET_ACCESS_KEY")) else {
-            // Without them the AWS client would ask the instance-metadata service; be explicit.
-            bail!("media_store = \"s3\" needs AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY in the environment");
-        };
+        let Credentials { key_id, secret, token } = credentials;
         let mut b = AmazonS3Builder::new()
             .with_bucket_name(&settings.bucket)
             .with_region(&settings.region)
@@ -93,7 +122,7 @@ impl Bucket {
             .with_client_options(ClientOptions::new().with_connect_timeout(Duration::from_secs(5)))
             // A dead endpoint is an error in seconds, not after the default three minutes.
             .with_retry(RetryConfig { max_retries: 3, retry_timeout: Duration::from_secs(15), ..Default::default() });
-        if let Some(token) = var("AWS_SESSION_TOKEN") {
+        if let Some(token) = token {
             b = b.with_token(token);
         }
         if let Some(endpoint) = &settings.endpoint {
@@ -194,7 +223,8 @@ impl Bucket {
         let store: Arc<dyn ObjectStore> = self.0.store.clone();
         for name in names {
             let mut file = tokio::fs::File::open(dir.join(&name)).await?;
-            let mut out = object_store::buffered::BufWriter::with_capacity(store.clone(), self.path(key, &name), 8 << 20);
+            let mut out =
+                object_store::buffered::BufWriter::with_capacity(store.clone(), self.path(key, &name), 8 << 20);
             tokio::io::copy(&mut file, &mut out).await?;
             tokio::io::AsyncWriteExt::shutdown(&mut out).await?;
         }

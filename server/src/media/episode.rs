@@ -17,11 +17,11 @@
 //! as shifting every series by its own offset. A series whose shift is 0 keeps the alignment
 //! computed at ingest; the others are realigned from their stamps.
 
+use super::Source;
 use super::framepack::FramePack;
 use super::streamfile::{StreamFile, Window};
 use super::timing::nearest;
 use super::views::{Alignment, Columns, FrameValues, SampleAt, StreamWindow};
-use super::Source;
 use crate::domain::EpisodeDetail;
 use bytes::Bytes;
 use std::io;

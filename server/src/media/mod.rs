@@ -117,9 +117,20 @@ pub struct MediaStore {
 impl MediaStore {
     /// The store `config` names: `<data_dir>/media`, or the bucket of `config.s3` (its client
     /// built, nothing asked yet: see [`MediaStore::check`]).
+    /// The credentials come from the environment ([`bucket::Credentials::from_env`]).
     pub fn new(config: &Config) -> anyhow::Result<MediaStore> {
+        let credentials = config.s3.as_ref().map(|_| bucket::Credentials::from_env()).transpose()?;
+        Self::with_credentials(config, credentials)
+    }
+
+    /// [`MediaStore::new`] with the bucket's credentials given (the benchmarks' own server).
+    pub fn with_credentials(config: &Config, credentials: Option<bucket::Credentials>) -> anyhow::Result<MediaStore> {
         let local = LocalMedia::new(&config.data_dir)?;
-        let bucket = config.s3.as_ref().map(|s| Bucket::connect(s, config.media_cache_bytes)).transpose()?;
+        let bucket = match (&config.s3, credentials) {
+            (Some(s), Some(c)) => Some(Bucket::connect(s, c, config.media_cache_bytes)?),
+            (Some(_), None) => anyhow::bail!("media_store = \"s3\" needs credentials"),
+            (None, _) => None,
+        };
         Ok(MediaStore { local, bucket })
     }
 
@@ -172,16 +183,18 @@ impl MediaStore {
         match &self.bucket {
             None => {
                 let (local, staging, key) = (self.local.clone(), staging.to_owned(), key.to_owned());
-                tokio::task::spawn_blocking(move || local.commit(&staging, &key).map(|_| ())).await.map_err(io::Error::other)?
+                tokio::task::spawn_blocking(move || local.commit(&staging, &key).map(|_| ()))
+                    .await
+                    .map_err(io::Error::other)?
             }
             Some(b) => {
-                if !b.exists(key).await? {
-                    if let Err(e) = b.upload(staging, key).await {
-                        // A part-uploaded key has no marker, so it never counts as present;
-                        // remove what went up rather than wait for a sweep.
-                        let _ = b.remove(key).await;
-                        return Err(e);
-                    }
+                if !b.exists(key).await?
+                    && let Err(e) = b.upload(staging, key).await
+                {
+                    // A part-uploaded key has no marker, so it never counts as present;
+                    // remove what went up rather than wait for a sweep.
+                    let _ = b.remove(key).await;
+                    return Err(e);
                 }
                 tokio::fs::remove_dir_all(staging).await
             }
