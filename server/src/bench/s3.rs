@@ -147,10 +147,10 @@ pub async fn run(work: &Path, part: Part, requests: usize) -> anyhow::Result<()>
     }
     // The bucket stores share the objects: the second's ingest finds the key uploaded.
     if matches!(part, Part::Frames | Part::Both) {
-        println!("\n== frame fetch from each store: 400 steps, 4 cameras 480×640 JPEG ==");
+        println!("\n== frame fetch from each store: 400 steps, 4 cameras 480×640 JPEG (stored as recorded) ==");
         let file = data.path().join("aloha.hdf5");
         let f2 = file.clone();
-        tokio::task::spawn_blocking(move || fixtures::aloha(&f2, 400, 4, 480, 640, false)).await??;
+        tokio::task::spawn_blocking(move || fixtures::aloha(&f2, 400, 4, 480, 640, true)).await??;
         for (((name, state), project), server) in stores.iter().zip(&projects).zip(&servers) {
             let (id, secs) = ingest(state, *project, &file).await?;
             println!("{name}: ingested (and committed) in {secs:.2} s");
