@@ -95,12 +95,14 @@ impl S3 {
         out
     }
 
-    /// A config file for an instance of this bucket.
+    /// A config file (a new one each call) for an instance of this bucket, the sweep's grace
+    /// period 0 unless `extra` sets it.
     fn config(&self, dir: &Path, extra: &str) -> PathBuf {
-        let path = dir.join("cairn.toml");
+        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let path = dir.join(format!("cairn-{}.toml", N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)));
+        let grace = if extra.contains("s3_sweep_grace_secs") { "" } else { "s3_sweep_grace_secs = 0\n" };
         let text = format!(
-            "media_store = \"s3\"\ns3_endpoint = \"{}\"\ns3_bucket = \"{BUCKET}\"\ns3_allow_http = true\n\
-             s3_sweep_grace_secs = 0\n{extra}\n",
+            "media_store = \"s3\"\ns3_endpoint = \"{}\"\ns3_bucket = \"{BUCKET}\"\ns3_allow_http = true\n{grace}{extra}\n",
             self.endpoint
         );
         std::fs::write(&path, text).expect("config");

@@ -53,29 +53,39 @@ async fn a_second_instance_serves_what_the_first_ingested() {
     }
 
     assert!(!detail.cameras.is_empty() && !detail.streams.is_empty(), "the fixture has both");
-    for cam in &detail.cameras {
-        for k in 0..cam.frame_count {
-            let path = format!("/episodes/{{}}/cameras/{}/frames/{k}", cam.name);
+    // B reads every byte with ranged GETs; A (which uploaded) through its read cache.
+    for at in [&b, &a] {
+        for cam in &detail.cameras {
+            for k in 0..cam.frame_count {
+                let path = format!("/episodes/{{}}/cameras/{}/frames/{k}", cam.name);
+                let (status, body) =
+                    get(&client, at, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
+                let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
+                assert_eq!(
+                    (status, body.as_ref()),
+                    (200, want.body.as_ref()),
+                    "{} frame {k} from {}",
+                    cam.name,
+                    at.addr
+                );
+            }
+            let run = format!("/episodes/{{}}/cameras/{}/thumbnails?start=0&count=10&step=2", cam.name);
             let (status, body) =
-                get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
-            let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
-            assert_eq!((status, body.as_ref()), (200, want.body.as_ref()), "{} frame {k}", cam.name);
+                get(&client, at, &token, &format!("/api/v1{}", run.replace("{}", &id.to_string()))).await;
+            let want = app.get(&format!("/api/v1{}", run.replace("{}", &ref_id.to_string())), &auth).await;
+            assert_eq!((status, body.as_ref()), (200, want.body.as_ref()), "{} thumbnails", cam.name);
         }
-        let run = format!("/episodes/{{}}/cameras/{}/thumbnails?start=0&count=10&step=2", cam.name);
-        let (status, body) = get(&client, &b, &token, &format!("/api/v1{}", run.replace("{}", &id.to_string()))).await;
-        let want = app.get(&format!("/api/v1{}", run.replace("{}", &ref_id.to_string())), &auth).await;
-        assert_eq!((status, body.as_ref()), (200, want.body.as_ref()), "{} thumbnails", cam.name);
-    }
-    for s in &detail.streams {
-        // Exact, and min/max buckets over part of the episode.
-        for q in ["", "?max_points=4&start_ns=40000000&end_ns=400000000"] {
-            let path = format!("/episodes/{{}}/streams/{}{q}", s.name);
-            let (status, body) =
-                get(&client, &b, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
-            let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
-            assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
-            let got: serde_json::Value = serde_json::from_slice(&body).expect("json");
-            assert_eq!(got, want.json(), "stream {} window {q:?}", s.name);
+        for s in &detail.streams {
+            // Exact, and min/max buckets over part of the episode.
+            for q in ["", "?max_points=4&start_ns=40000000&end_ns=400000000"] {
+                let path = format!("/episodes/{{}}/streams/{}{q}", s.name);
+                let (status, body) =
+                    get(&client, at, &token, &format!("/api/v1{}", path.replace("{}", &id.to_string()))).await;
+                let want = app.get(&format!("/api/v1{}", path.replace("{}", &ref_id.to_string())), &auth).await;
+                assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+                let got: serde_json::Value = serde_json::from_slice(&body).expect("json");
+                assert_eq!(got, want.json(), "stream {} window {q:?} from {}", s.name, at.addr);
+            }
         }
     }
     for (name, log) in [("A", a.log()), ("B", b.log())] {
@@ -185,6 +195,9 @@ async fn bad_settings_stop_the_start_naming_the_key() {
     // Port 9 (discard) on loopback: nothing listens there.
     let err = refused(&base(BUCKET, "http://127.0.0.1:9"), &[]);
     assert!(err.contains("s3_endpoint http://127.0.0.1:9"), "{err}");
+    let err = refused(&base(BUCKET, &s3.endpoint), &[("AWS_SECRET_ACCESS_KEY", "not-the-secret-91af")]);
+    assert!(err.contains("refused the credentials of AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY"), "{err}");
+    assert!(!err.contains("not-the-secret-91af"), "{err}");
     let err = refused(&base(BUCKET, &s3.endpoint), &[("AWS_SECRET_ACCESS_KEY", "")]);
     assert!(err.contains("AWS_SECRET_ACCESS_KEY"), "{err}");
     let err = refused(&base(BUCKET, &s3.endpoint).replace("s3_allow_http = true\n", ""), &[]);

@@ -118,8 +118,9 @@ impl Bucket {
             .with_region(&settings.region)
             .with_access_key_id(key_id)
             .with_secret_access_key(secret)
-            .with_allow_http(settings.allow_http)
+            // The client options first: `with_allow_http` sets a field of them.
             .with_client_options(ClientOptions::new().with_connect_timeout(Duration::from_secs(5)))
+            .with_allow_http(settings.allow_http)
             // A dead endpoint is an error in seconds, not after the default three minutes.
             .with_retry(RetryConfig { max_retries: 3, retry_timeout: Duration::from_secs(15), ..Default::default() });
         if let Some(token) = token {
@@ -143,13 +144,19 @@ impl Bucket {
     pub async fn check(&self) -> anyhow::Result<()> {
         let s = &self.0.settings;
         let endpoint = s.endpoint.as_deref().unwrap_or("(AWS)");
-        match self.0.store.list_with_delimiter(Some(&self.prefix())).await {
-            Ok(_) => Ok(()),
-            Err(object_store::Error::NotFound { .. }) => {
-                bail!("s3_bucket {:?} does not exist at s3_endpoint {endpoint}", s.bucket)
-            }
-            Err(e) => bail!("s3_endpoint {endpoint} (s3_bucket {:?}) cannot be used: {e}", s.bucket),
+        let Err(e) = self.0.store.list_with_delimiter(Some(&self.prefix())).await else { return Ok(()) };
+        let text = e.to_string();
+        if matches!(e, object_store::Error::NotFound { .. }) || text.contains("NoSuchBucket") {
+            bail!("s3_bucket {:?} does not exist at s3_endpoint {endpoint}", s.bucket);
         }
+        if ["SignatureDoesNotMatch", "InvalidAccessKeyId", "AccessDenied"].iter().any(|c| text.contains(c)) {
+            bail!(
+                "s3_bucket {:?} at s3_endpoint {endpoint} refused the credentials of AWS_ACCESS_KEY_ID and \
+                 AWS_SECRET_ACCESS_KEY: {e}",
+                s.bucket
+            );
+        }
+        bail!("s3_endpoint {endpoint} (s3_bucket {:?}) cannot be used: {e}", s.bucket)
     }
 
     /// The read cache (for the benchmarks' figures).
