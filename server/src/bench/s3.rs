@@ -86,8 +86,11 @@ pub async fn run(work: &Path, part: Part, requests: usize) -> anyhow::Result<()>
     let data = tempfile::Builder::new().prefix("cairn-bench-s3-").tempdir_in(work)?;
     let creds = Credentials { key_id: secret::new_api_token(), secret: secret::new_api_token(), token: None };
     let s3 = start_s3(&data.path().join("s3"), "bench", &creds)?;
-    let local =
+    let mut local =
         Config::for_database(data.path().join("local"), format!("sqlite://{}", data.path().join("cairn.db").display()));
+    // What is measured here is serving; a loaded machine must not time the ingests out.
+    local.ingest_limits.min_wall_secs = 900;
+    local.ingest_limits.wall_secs = 1800;
     let store = crate::serve::open_store(&local).await?;
     let bucket = |cache: u64| {
         let mut c = local.clone();
