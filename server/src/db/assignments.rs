@@ -93,6 +93,47 @@ fn stats_of(row: Option<ViewsRow>) -> ViewStats {
 
 const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.slot, a.created_ms, a.updated_ms, a.draft_ms, a.submitted_ms";
 
+/// The pick of [`Store::next_assignment_ordered`] (binds: $1 project, $2 user, $3 overlap, and
+/// with `by_uncertainty` $4 the level of live assignments walked). Public for the test that
+/// checks its query plan (`tests/next_pick.rs`).
+#[doc(hidden)]
+pub fn next_pick_sql(by_uncertainty: bool) -> String {
+    // An episode takes as many annotators as its tier-1 route allows (none once accepted
+    // automatically, one for a spot-check, the overlap otherwise), and none while its batch
+    // is halted.
+    let cap = super::routes::capacity_sql("$3");
+    // The pick walks the index `episodes_pick` (migration 20261226000010) in queue order:
+    // `pick_blocked` and `live_assignments` are kept by triggers, so the walk starts at the
+    // first open episode of the fewest-assignments level and visits, beyond it, only the
+    // episodes this user already has (O(log n) in the project, plus the caller's own work).
+    // The original conditions are still checked on the rows visited: the columns order and
+    // skip, they never admit an episode on their own.
+    let filters = format!(
+        "e.project_id = $1 and e.pick_blocked = 0 and e.live_assignments < $3 \
+         and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
+         and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
+         and not {} \
+         and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null)",
+        super::routes::HELD_SQL
+    );
+    let from = "from episodes e left join episode_routes r on r.episode_id = e.id";
+    // Fewest assignments first, then ingest order.
+    if !by_uncertainty {
+        return format!("select e.id, {cap} as cap {from} where {filters} order by e.live_assignments, e.id limit 1");
+    }
+    // Uncertainty first: the least confident episode (without a pre-label after all that have
+    // one), ties by fewest assignments, then ingest order. One index walk per level of live
+    // assignments (`episodes_pick_uncertain`: confidence order within a level, so that the
+    // full episodes of a low-confidence stretch are never walked), and the best of the
+    // levels' winners. Written as `is null` first rather than `nulls last`, which older
+    // SQLite lacks.
+    format!(
+        "select e.id, {cap} as cap, (e.prelabel_confidence is null) as unlabelled, e.prelabel_confidence {from} \
+         where {filters} and e.live_assignments = $4 \
+         order by (e.prelabel_confidence is null), e.prelabel_confidence, e.id limit 1"
+    )
+}
+
 impl Store {
     /// The user's next assignment in a project: the one in progress, or a new one on the
     /// episode with the fewest assignments that the user has not had yet and that has fewer
@@ -153,25 +194,8 @@ impl Store {
             "select {COLUMNS} from assignments a where a.project_id = $1 and a.user_id = $2 and a.status = 'in_progress' \
              order by a.id limit 1"
         );
-        // An episode takes as many annotators as its tier-1 route allows (none once accepted
-        // automatically, one for a spot-check, the overlap otherwise), and none while its batch
-        // is halted.
-        let cap = super::routes::capacity_sql("$3");
-        // Uncertainty first sorts by a column of the episode row the pick reads anyway (kept
-        // by the pre-label writes), not by a look-up of every candidate's pre-labels. Written
-        // as `is null` first rather than `nulls last`, which older SQLite lacks.
-        let first = if by_uncertainty { "(e.prelabel_confidence is null), e.prelabel_confidence, " } else { "" };
-        let pick = format!(
-            "select e.id, {cap} as cap from episodes e left join episode_routes r on r.episode_id = e.id \
-             where e.project_id = $1 \
-             and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
-             and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
-             and not {} \
-             and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null) \
-             order by {first}(select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped'), e.id \
-             limit 1",
-            super::routes::HELD_SQL
-        );
+        let pick = next_pick_sql(false);
+        let pick_level = next_pick_sql(true);
         // The slot is the episode's assignment count at insert time, and the row is written only
         // while its live (not skipped) assignments are below the overlap: a concurrent insert
         // either takes the same slot (unique violation) or fills the episode (no row), and this
@@ -208,13 +232,33 @@ impl Store {
                 tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some((episode_id, cap)) = sqlx::query_as::<_, (i64, i64)>(&pick)
-                .bind(project_id)
-                .bind(user_id)
-                .bind(overlap)
-                .fetch_optional(&mut *tx)
-                .await?
-            else {
+            let picked = if by_uncertainty {
+                let mut best: Option<((bool, f64, i64, i64), i64)> = None;
+                for level in 0..overlap {
+                    let row = sqlx::query_as::<_, (i64, i64, bool, Option<f64>)>(&pick_level)
+                        .bind(project_id)
+                        .bind(user_id)
+                        .bind(overlap)
+                        .bind(level)
+                        .fetch_optional(&mut *tx)
+                        .await?;
+                    if let Some((id, cap, unlabelled, confidence)) = row {
+                        let key = (unlabelled, confidence.unwrap_or(0.0), level, id);
+                        if best.as_ref().is_none_or(|(k, _)| queue_order(&key, k).is_lt()) {
+                            best = Some((key, cap));
+                        }
+                    }
+                }
+                best.map(|((_, _, _, id), cap)| (id, cap))
+            } else {
+                sqlx::query_as::<_, (i64, i64)>(&pick)
+                    .bind(project_id)
+                    .bind(user_id)
+                    .bind(overlap)
+                    .fetch_optional(&mut *tx)
+                    .await?
+            };
+            let Some((episode_id, cap)) = picked else {
                 tx.commit().await?;
                 return Ok(None);
             };
@@ -498,4 +542,9 @@ impl Store {
             .fetch_all(pool)
             .await?))
     }
+}
+
+/// The uncertainty queue's order on (no pre-label, confidence, live assignments, id).
+fn queue_order(a: &(bool, f64, i64, i64), b: &(bool, f64, i64, i64)) -> std::cmp::Ordering {
+    a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)).then(a.3.cmp(&b.3))
 }

@@ -38,7 +38,7 @@ mod timing;
 
 pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, Fingerprint, QueueSizes, SubmissionRow};
-pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted};
+pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted, next_pick_sql};
 pub use audit::{Actor, AuditEntry};
 pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowsePrelabel};
 pub use bulk::BulkItem;
