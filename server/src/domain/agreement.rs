@@ -58,9 +58,6 @@ pub fn cohen<T: Eq + Hash + Ord + Clone>(a: &[T], b: &[T]) -> Kappa {
 /// pairs, and the per-frame map inserts were most of the batch's agreement time.
 pub fn cohen_ids(a: &[u32], b: &[u32]) -> Kappa {
     let n = a.len().min(b.len());
-    if n == 0 {
-        return Kappa { value: None, observed: 0.0, expected: 0.0, items: 0 };
-    }
     let k = a[..n].iter().chain(&b[..n]).copied().max().map_or(0, |m| m as usize + 1);
     let (mut ca, mut cb) = (vec![0u64; k], vec![0u64; k]);
     let mut agree = 0u64;
@@ -69,11 +66,26 @@ pub fn cohen_ids(a: &[u32], b: &[u32]) -> Kappa {
         cb[y as usize] += 1;
         agree += u64::from(x == y);
     }
+    cohen_counts(&ca, &cb, agree, n as u64)
+}
+
+/// [`cohen_ids`] from its counts: items per id for each rater (`a[id]`, `b[id]`), items both
+/// gave the same id, items. Counts add up exactly, so a batch's frame counts can be kept per
+/// episode and combined (`crate::domain::batch_stats`) with the same result.
+pub fn cohen_counts(a: &[u64], b: &[u64], agree: u64, n: u64) -> Kappa {
+    if n == 0 {
+        return Kappa { value: None, observed: 0.0, expected: 0.0, items: 0 };
+    }
     let nf = n as f64;
     let po = agree as f64 / nf;
     // Summed in id order, as `cohen` sums in key order, so both give the same bits.
-    let pe: f64 = ca.iter().zip(&cb).filter(|(x, _)| **x > 0).map(|(x, y)| *x as f64 / nf * *y as f64 / nf).sum();
-    Kappa { value: kappa(po, pe), observed: po, expected: pe, items: n }
+    let pe: f64 = a
+        .iter()
+        .zip(b.iter().chain(std::iter::repeat(&0)))
+        .filter(|(x, _)| **x > 0)
+        .map(|(x, y)| *x as f64 / nf * *y as f64 / nf)
+        .sum();
+    Kappa { value: kappa(po, pe), observed: po, expected: pe, items: n as usize }
 }
 
 fn kappa(po: f64, pe: f64) -> Option<f64> {

@@ -1,11 +1,11 @@
 //! Agreement of a batch, per annotation type, from its submitted annotations, and the status
 //! the thresholds give it: `ship` (> 0.8), `reconcile` (0.6–0.8), `halt` (< 0.6).
 
-use super::agreement::{self, Metric, Span};
+use super::agreement::{self, Metric};
 use super::annotation::Record;
+use super::batch_stats::{BatchStats, EpisodePart};
 use super::status::{AgreementKind, AgreementStatus};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use utoipa::ToSchema;
 
 /// The share of distinct instructions under which a batch is flagged (`halt`): 20%.
@@ -97,11 +97,21 @@ fn status(
 }
 
 /// Agreement of one batch: `items[e]` are the records of episode e (in slot order) with its
-/// frame count.
+/// frame count. Measured through the episodes' parts ([`measure`]), as the re-measure after a
+/// submit measures a batch whose parts it keeps.
 pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement> {
-    let multi: Vec<&(i64, Vec<Record>)> = items.iter().filter(|(_, r)| r.len() >= 2).collect();
-    let raters = items.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
-    let two = multi.iter().all(|(_, r)| r.len() == 2);
+    let mut stats = BatchStats::default();
+    for (i, (frames, records)) in items.iter().enumerate() {
+        stats.set(i as i64, Some(EpisodePart::of(*frames, records, t)));
+    }
+    measure(&stats, t)
+}
+
+/// Agreement of the batch whose episodes' parts `stats` holds (built under the same `t`).
+pub fn measure(stats: &BatchStats, t: &Thresholds) -> Vec<TypeAgreement> {
+    let multi: Vec<&EpisodePart> = stats.parts().filter(|p| p.records >= 2).collect();
+    let raters = stats.parts().map(|p| p.records).max().unwrap_or(0);
+    let two = multi.iter().all(|p| p.records == 2);
     let mut out = Vec::new();
     let mut push = |kind, statistic, value: Option<f64>, raw: Option<f64>, n: usize, extra: Option<f64>| {
         let (s, note) = status(value, raw, t, n);
@@ -119,7 +129,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     };
 
     // Success: Cohen for two raters, Fleiss for more.
-    let success: Vec<Vec<bool>> = multi.iter().map(|(_, r)| r.iter().map(|x| x.success).collect()).collect();
+    let success: Vec<Vec<bool>> = multi.iter().map(|p| p.success.clone()).collect();
     let k = nominal(&success, two);
     push(
         AgreementKind::Success,
@@ -131,11 +141,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     );
 
     // Failure cause, on episodes where at least two annotators gave one.
-    let causes: Vec<Vec<String>> = multi
-        .iter()
-        .map(|(_, r)| r.iter().filter_map(|x| x.failure_cause.clone()).collect::<Vec<_>>())
-        .filter(|c| c.len() >= 2)
-        .collect();
+    let causes: Vec<Vec<String>> = multi.iter().map(|p| p.causes.clone()).filter(|c| c.len() >= 2).collect();
     let two_causes = causes.iter().all(|c| c.len() == 2);
     let k = nominal(&causes, two_causes);
     push(
@@ -149,7 +155,7 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
 
     // Partial credit: Krippendorff's alpha, interval metric (raters by slot, missing allowed).
     let data: Vec<Vec<Option<f64>>> =
-        (0..raters).map(|s| items.iter().map(|(_, r)| r.get(s).map(|x| x.score as f64)).collect()).collect();
+        (0..raters).map(|s| stats.parts().map(|p| p.scores.get(s).map(|x| *x as f64)).collect()).collect();
     push(
         AgreementKind::PartialCredit,
         "krippendorff_alpha_interval",
@@ -160,24 +166,8 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     );
 
     // Segments: frame-level phase kappa over the first two annotators, and boundary matching.
-    let (mut fa, mut fb, mut bshare, mut names) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (frames, r) in &multi {
-        let spans = |x: &Record| {
-            x.segments
-                .iter()
-                .map(|s| Span { phase: s.phase.clone(), start: s.start_frame, end: s.end_frame })
-                .collect::<Vec<_>>()
-        };
-        let (a, b) = (spans(&r[0]), spans(&r[1]));
-        fa.extend(agreement::frame_phase_ids(&a, *frames, &mut names));
-        fb.extend(agreement::frame_phase_ids(&b, *frames, &mut names));
-        bshare.push(agreement::boundary_agreement(
-            &agreement::boundaries(&a, *frames),
-            &agreement::boundaries(&b, *frames),
-            t.boundary_frames,
-        ));
-    }
-    let k = agreement::cohen_ids(&fa, &fb);
+    let (ca, cb, agree, frames) = stats.frame_counts();
+    let k = agreement::cohen_counts(&ca, &cb, agree, frames);
     push(
         AgreementKind::Segments,
         "frame_phase_kappa",
@@ -187,25 +177,13 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
         None,
     );
     let mean = |v: &[f64]| if v.is_empty() { None } else { Some(v.iter().sum::<f64>() / v.len() as f64) };
+    let bshare: Vec<f64> = multi.iter().map(|p| p.boundary_share).collect();
     push(AgreementKind::SegmentBoundaries, "share_within_tolerance", mean(&bshare), None, bshare.len(), None);
 
     // Events: per type, matched within tolerance; share of events matched and their error.
-    let (mut matched, mut total, mut errors) = (0usize, 0usize, Vec::new());
-    for (_, r) in &multi {
-        let mut types: BTreeMap<&str, (Vec<i64>, Vec<i64>)> = BTreeMap::new();
-        for e in &r[0].events {
-            types.entry(&e.kind).or_default().0.push(e.frame);
-        }
-        for e in &r[1].events {
-            types.entry(&e.kind).or_default().1.push(e.frame);
-        }
-        for (a, b) in types.values() {
-            let m = agreement::match_within(a, b, t.event_frames);
-            matched += 2 * m.len();
-            total += a.len() + b.len();
-            errors.extend(m.into_iter().map(|e| e as f64));
-        }
-    }
+    let matched: usize = multi.iter().map(|p| p.events_matched).sum();
+    let total: usize = multi.iter().map(|p| p.events_total).sum();
+    let errors: Vec<f64> = multi.iter().flat_map(|p| p.event_errors.iter().copied()).collect();
     let share = if total == 0 { None } else { Some(matched as f64 / total as f64) };
     push(
         AgreementKind::Events,
@@ -217,33 +195,20 @@ pub fn batch(items: &[(i64, Vec<Record>)], t: &Thresholds) -> Vec<TypeAgreement>
     );
 
     // Instructions: mean pairwise lexical similarity.
-    let mut sims = Vec::new();
-    for (_, r) in &multi {
-        for i in 0..r.len() {
-            for j in i + 1..r.len() {
-                sims.push(agreement::instruction_similarity(&r[i].instruction, &r[j].instruction));
-            }
-        }
-    }
+    let sims: Vec<f64> = multi.iter().flat_map(|p| p.similarities.iter().copied()).collect();
     push(AgreementKind::Instruction, "word_jaccard", mean(&sims), None, multi.len(), None);
 
     // Batch level: the share of distinct instructions (a batch where most episodes carry the
     // same text was labelled by copy-paste). Flagged (halt) under UNIQUENESS_FLOOR.
-    let all: Vec<String> = items
-        .iter()
-        .flat_map(|(_, r)| {
-            r.iter().map(|x| x.instruction.split_whitespace().collect::<Vec<_>>().join(" ").to_lowercase())
-        })
-        .collect();
-    if !all.is_empty() {
-        let distinct = all.iter().collect::<std::collections::BTreeSet<_>>().len();
-        let share = distinct as f64 / all.len() as f64;
+    let (distinct, all) = stats.instruction_counts();
+    if all > 0 {
+        let share = distinct as f64 / all as f64;
         out.push(TypeAgreement {
             kind: AgreementKind::InstructionUniqueness,
             statistic: "distinct_share",
             value: Some(share),
             raw_agreement: None,
-            items: all.len(),
+            items: all,
             raters,
             status: if share < UNIQUENESS_FLOOR { AgreementStatus::Halt } else { AgreementStatus::Ship },
             note: (share < UNIQUENESS_FLOOR)

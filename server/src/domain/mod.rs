@@ -5,6 +5,7 @@ pub mod adjudicate;
 pub mod agreement;
 pub mod annotation;
 pub mod batch_agreement;
+pub mod batch_stats;
 pub mod browse;
 pub mod check_clock;
 pub mod check_frames;
