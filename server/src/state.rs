@@ -6,10 +6,12 @@
 
 mod access;
 mod agreement_cache;
+mod batch_parts;
 mod episodes;
 
 pub use access::{Access, SessionEntry, TTL as ACCESS_TTL, TokenEntry, claim_write};
 pub use agreement_cache::{AgreementCache, Fingerprint};
+pub use batch_parts::{BatchParts, PartsEntry};
 pub use episodes::Episodes;
 
 use crate::clock::Clock;
@@ -57,6 +59,8 @@ pub struct Shared {
     pub access: Arc<Access>,
     /// Each batch's agreement as last measured, with the fingerprint it was measured on.
     pub agreement: AgreementCache,
+    /// Each batch's agreement parts, for the re-measure after a submit.
+    pub batch_parts: BatchParts,
 }
 
 impl AppState {
@@ -76,6 +80,7 @@ impl AppState {
             deliveries: Arc::new(Deliveries::default()),
             access: Arc::new(Access::default()),
             agreement: AgreementCache::default(),
+            batch_parts: BatchParts::default(),
         })))
     }
 

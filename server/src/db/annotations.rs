@@ -59,9 +59,9 @@ impl Fingerprint {
     }
 }
 
-/// An aggregated annotation: episode, frame count, annotator, slot, annotation id, protocol
-/// version, time, record (the order of `batch_annotations`' element).
-type AnnotationElement = (i64, i64, i64, i64, i64, Option<i64>, i64, Record);
+/// An aggregated annotation: batch, episode, frame count, annotator, slot, annotation id,
+/// protocol version, time, record (the order of `annotations_of`' element).
+type AnnotationElement = (i64, i64, i64, i64, i64, i64, Option<i64>, i64, Record);
 
 const ANNOTATIONS: &str = "select e.batch_id, b.name as batch, e.id as episode_id, e.frame_count, a.user_id, a.slot, \
      n.id as annotation_id, n.record, n.protocol_version, n.created_ms from annotations n join assignments a on a.id = n.assignment_id \
@@ -78,37 +78,98 @@ impl Store {
     /// row (`db/aggregated.rs`): this runs after every accepted submit and for every batch
     /// of an export.
     pub async fn batch_annotations(&self, batch_id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
+        self.annotations_of(batch_id, "e.batch_id = $1", batch_id).await
+    }
+
+    /// Every submitted annotation of one episode of the batch, by slot: what the re-measure
+    /// after a submit reloads of the episodes that changed (`workflow/remeasure.rs`).
+    pub async fn batch_episode_annotations(
+        &self,
+        batch_id: i64,
+        episode_id: i64,
+    ) -> Result<Vec<BatchAnnotation>, StoreError> {
+        let mut rows = self.annotations_of(batch_id, "n.episode_id = $1", episode_id).await?;
+        rows.retain(|r| r.batch_id == batch_id);
+        Ok(rows)
+    }
+
+    /// The annotations of batch `batch_id` matching `filter` (`$1 = id`), by episode and slot.
+    async fn annotations_of(&self, batch_id: i64, filter: &str, id: i64) -> Result<Vec<BatchAnnotation>, StoreError> {
         let Some(batch): Option<String> = with_pool!(self, |pool| {
             sqlx::query_scalar("select name from batches where id = $1").bind(batch_id).fetch_optional(pool).await?
         }) else {
             return Ok(Vec::new());
         };
         let element = self.json_row(
-            &["e.id", "e.frame_count", "a.user_id", "a.slot", "n.id", "n.protocol_version", "n.created_ms"],
+            &[
+                "e.batch_id",
+                "e.id",
+                "e.frame_count",
+                "a.user_id",
+                "a.slot",
+                "n.id",
+                "n.protocol_version",
+                "n.created_ms",
+            ],
             Some("n.record"),
         );
-        let from = "from annotations n join assignments a on a.id = n.assignment_id \
-                    join episodes e on e.id = n.episode_id where e.batch_id = $1";
-        let rows: Vec<AnnotationElement> = self.aggregated(&element, from, batch_id, "annotations of batch").await?;
+        let from = format!(
+            "from annotations n join assignments a on a.id = n.assignment_id \
+             join episodes e on e.id = n.episode_id where {filter}"
+        );
+        let rows: Vec<AnnotationElement> = self.aggregated(&element, &from, id, "annotations of").await?;
         let mut out: Vec<BatchAnnotation> = rows
             .into_iter()
-            .map(|(episode_id, frame_count, user_id, slot, annotation_id, protocol_version, created_ms, record)| {
-                BatchAnnotation {
+            .map(
+                |(
                     batch_id,
-                    batch: batch.clone(),
                     episode_id,
                     frame_count,
                     user_id,
                     slot,
                     annotation_id,
-                    record: Json(record),
                     protocol_version,
                     created_ms,
-                }
-            })
+                    record,
+                )| {
+                    BatchAnnotation {
+                        batch_id,
+                        batch: batch.clone(),
+                        episode_id,
+                        frame_count,
+                        user_id,
+                        slot,
+                        annotation_id,
+                        record: Json(record),
+                        protocol_version,
+                        created_ms,
+                    }
+                },
+            )
             .collect();
         out.sort_unstable_by_key(|a| (a.episode_id, a.slot));
         Ok(out)
+    }
+
+    /// The fingerprint of each episode's annotations in one batch (episodes with none are
+    /// absent): what tells the re-measure after a submit which episodes' parts to rebuild.
+    /// One aggregate over the batch's annotation rows, no record read.
+    pub async fn episode_fingerprints(&self, batch_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
+        let sql = "select n.episode_id as key_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
+                   coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
+                   from annotations n join episodes e on e.id = n.episode_id where e.batch_id = $1 \
+                   group by n.episode_id";
+        let rows: Vec<FingerprintRow> =
+            with_pool!(self, |pool| sqlx::query_as(sql).bind(batch_id).fetch_all(pool).await?);
+        Ok(rows
+            .into_iter()
+            .map(|r| {
+                (
+                    r.key_id,
+                    Fingerprint { count: r.count, id_sum: r.id_sum, id_max: r.id_max, created_sum: r.created_sum },
+                )
+            })
+            .collect())
     }
 
     /// The fingerprint of each batch's annotations (batches with none are absent), computed
@@ -116,7 +177,7 @@ impl Store {
     /// assignments drops nothing: every annotation has one): what decides whether a remembered
     /// measurement still holds (`state/agreement_cache.rs`).
     pub async fn batch_fingerprints(&self, project_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
-        let sql = "select e.batch_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
+        let sql = "select e.batch_id as key_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
                    coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
                    from annotations n join episodes e on e.id = n.episode_id where e.project_id = $1 \
                    group by e.batch_id";
@@ -126,7 +187,7 @@ impl Store {
             .into_iter()
             .map(|r| {
                 (
-                    r.batch_id,
+                    r.key_id,
                     Fingerprint { count: r.count, id_sum: r.id_sum, id_max: r.id_max, created_sum: r.created_sum },
                 )
             })
@@ -138,7 +199,8 @@ impl Store {
 /// `numeric`, hence the casts in the query).
 #[derive(sqlx::FromRow)]
 struct FingerprintRow {
-    batch_id: i64,
+    /// The batch (or the episode) the rows are of.
+    key_id: i64,
     count: i64,
     id_sum: i64,
     id_max: i64,

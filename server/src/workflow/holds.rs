@@ -47,8 +47,24 @@ pub async fn check_batch(
         // so that the plan measures again only what changed after this.
         state.agreement.put(batch_id, Fingerprint::of(rows), &thresholds, std::sync::Arc::new(types.clone()));
     }
+    let name = rows.first().map_or("", |r| r.batch.as_str());
+    decide(state, batch_id, name, version, protocol, &types, double).await
+}
+
+/// The halt rule on a measurement of the batch (its annotations in the rule's window: `types`,
+/// and `double` episodes with two or more): halts it when a required type says so. Returns
+/// the reason when this call halted it.
+pub async fn decide(
+    state: &AppState,
+    batch_id: i64,
+    name: &str,
+    version: i64,
+    protocol: &Protocol,
+    types: &[batch_agreement::TypeAgreement],
+    double: usize,
+) -> Result<Option<String>, Error> {
     let Some(reason) = holds::halt_reason(
-        &types,
+        types,
         &protocol.required,
         double,
         protocol.thresholds.min_items,
@@ -58,7 +74,6 @@ pub async fn check_batch(
     };
     if state.store.halt_batch(batch_id, version, &reason, state.clock.now_ms()).await? {
         // A halt is the quality gate doing its job, not a fault: info, with the batch's name.
-        let name = rows.first().map_or("", |r| r.batch.as_str());
         tracing::info!(batch = %name, batch_id, %reason, "batch halted: no new assignments until a lead re-opens it");
         return Ok(Some(reason));
     }

@@ -47,6 +47,7 @@ pub mod prelabels;
 pub mod projects;
 pub mod protocols;
 pub mod reconcile;
+pub mod remeasure;
 pub mod skips;
 pub mod submit;
 pub mod suggestions;

@@ -76,14 +76,33 @@ pub async fn sync_batch(
     let batch_reconcile = batch_agreement::batch(&items, &Thresholds::from(t))
         .iter()
         .any(|a| a.kind == AgreementKind::Success && a.status == AgreementStatus::Reconcile);
+    let episodes = episodes.iter().map(|(e, (frames, recs))| (*e, *frames, recs.as_slice()));
+    open_items(state, project_id, batch_id, episodes, batch_reconcile, protocol).await
+}
+
+/// Opens the items of those of `episodes` (id, frame count, records in slot order) of the batch
+/// that need one and have none, given the batch-level reconcile flag. Returns how many.
+pub async fn open_items<'a>(
+    state: &AppState,
+    project_id: i64,
+    batch_id: i64,
+    episodes: impl Iterator<Item = (i64, i64, &'a [Record])>,
+    batch_reconcile: bool,
+    protocol: &Protocol,
+) -> Result<usize> {
+    let t = protocol.thresholds;
+    let candidates: Vec<(i64, i64, &[Record])> = episodes.filter(|(_, _, recs)| recs.len() >= 2).collect();
+    if candidates.is_empty() {
+        return Ok(0);
+    }
     let known: HashSet<i64> = state.store.reconciliation_episodes(batch_id).await?.into_iter().collect();
     let now = state.clock.now_ms();
     let mut opened = 0;
-    for (episode, (frames, recs)) in &episodes {
-        if recs.len() < 2 || known.contains(episode) {
+    for (episode, frames, recs) in candidates {
+        if known.contains(&episode) {
             continue;
         }
-        let mut why = reconcile::reasons(&recs[0], &recs[1], *frames, t.boundary_frames, t.event_frames);
+        let mut why = reconcile::reasons(&recs[0], &recs[1], frames, t.boundary_frames, t.event_frames);
         if why.is_empty() && batch_reconcile {
             why.push(Reason {
                 code: "batch_reconcile".into(),
@@ -92,7 +111,7 @@ pub async fn sync_batch(
         }
         if !why.is_empty() {
             let text = serde_json::to_string(&why).map_err(Error::internal)?;
-            state.store.open_reconciliation(project_id, *episode, &text, now).await?;
+            state.store.open_reconciliation(project_id, episode, &text, now).await?;
             opened += 1;
         }
     }

@@ -75,7 +75,7 @@ pub async fn submit(state: &AppState, user: &CurrentUser, assignment_id: i64, re
     if created {
         // The annotation is durable already, so a failure to re-measure is logged, not
         // returned: the next accepted submit of the batch measures again.
-        if let Err(err) = remeasure(state, p.id, e.episode.batch_id, version, &protocol).await {
+        if let Err(err) = super::remeasure::after_submit(state, p.id, e.episode.batch_id, version, &protocol).await {
             tracing::error!(batch = e.episode.batch_id, error = ?err, "re-measuring the batch after a submit failed");
         }
     }
@@ -106,8 +106,9 @@ fn different_record() -> Error {
     Error::Conflict("this assignment was already submitted with a different record".into())
 }
 
-/// After an accepted submit (or a protocol save): the batch's halt rule and its
-/// reconciliation items, from one read (and one decode) of its annotations.
+/// After a protocol save: the batch's halt rule and its reconciliation items, from one read
+/// (and one decode) of its annotations. After a submit, [`super::remeasure::after_submit`]
+/// does the same from the parts it keeps.
 pub async fn remeasure(
     state: &AppState,
     project_id: i64,
