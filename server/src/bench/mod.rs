@@ -93,7 +93,7 @@ pub async fn frames_against_nginx(work: &Path, opts: NginxOptions) -> anyhow::Re
 }
 
 /// Runs the chosen benchmarks in a scratch data folder under `work`.
-pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<()> {
+pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize]) -> anyhow::Result<()> {
     std::fs::create_dir_all(work)?;
     let data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
     let mut config =
@@ -234,7 +234,7 @@ pub async fn run(work: &Path, which: Which, requests: usize) -> anyhow::Result<(
     }
     if matches!(which, Which::All | Which::Workflow) {
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
-        workflow::run(&state, requests.min(4000)).await?;
+        workflow::run(&state, requests.min(4000), annotators).await?;
     }
     if matches!(which, Which::All | Which::Export | Which::ExportJsonl) {
         println!("\n== export: JSONL at two project sizes, LeRobot frames/s ==");

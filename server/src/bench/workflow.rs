@@ -1,8 +1,8 @@
-//! `cairn bench workflow`: the annotation loop at project scale. 1, then 8 annotators work
-//! concurrently on a project of media-less episodes (2,000 in 4 batches, 300 frames each): `next`, one
-//! heartbeat, `submit` — through the router in process (authentication, authorization, the
-//! quality gates, and after each accepted submit the batch's agreement re-measured for the halt
-//! rule), on the store the benchmark was given. Prints latency percentiles per call, and the
+//! `cairn bench workflow`: the annotation loop at project scale. 1, then 8 annotators (or the
+//! counts of `--annotators 1,8,32`) work concurrently on a project of media-less episodes
+//! (2,000 in 4 batches, 300 frames each): `next`, one heartbeat, `submit` — through the router
+//! in process (authentication, authorization, the quality gates, and after each accepted submit
+//! the batch's agreement re-measured for the halt rule), on the store the benchmark was given. Prints latency percentiles per call, and the
 //! submit figures of the last tenth separately (the batches are fullest then).
 
 use crate::auth::secret;
@@ -60,10 +60,10 @@ fn line(label: &str, ms: &mut [f64]) {
     );
 }
 
-/// Runs the benchmark on `state`'s store with 1 and with 8 concurrent annotators, each run on a
-/// fresh project; `submits` per run, spread over the annotators.
-pub async fn run(state: &AppState, submits: usize) -> anyhow::Result<()> {
-    for annotators in [1, 8] {
+/// Runs the benchmark on `state`'s store with each number of concurrent `annotators` (1 and 8
+/// by default), each run on a fresh project; `submits` per run, spread over the annotators.
+pub async fn run(state: &AppState, submits: usize, annotators: &[usize]) -> anyhow::Result<()> {
+    for &annotators in annotators {
         run_with(state, annotators, submits).await?;
     }
     Ok(())

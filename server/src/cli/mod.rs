@@ -130,6 +130,10 @@ pub enum Command {
         /// With `--against-nginx`: the `cairn` binary to run `serve` with [default: this one].
         #[arg(long)]
         server_bin: Option<PathBuf>,
+        /// With `workflow`: the numbers of concurrent annotators to run the loop with, one
+        /// fresh project each (`--annotators 1,8,32`).
+        #[arg(long, value_delimiter = ',', default_value = "1,8")]
+        annotators: Vec<usize>,
         /// With `checks`: the folder of episodes and their `.expected.json` truth
         /// (`tests/fixtures/make_checks.py --bench DIR` writes a set).
         #[arg(long, default_value = "tests/fixtures")]
@@ -245,7 +249,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures } => {
+        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures, annotators } => {
             if which == crate::bench::Which::Checks {
                 return crate::bench::checks::run(&work, &fixtures).await;
             }
@@ -254,7 +258,8 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
                 return crate::bench::frames_against_nginx(&work, crate::bench::NginxOptions { seconds, server_bin })
                     .await;
             }
-            crate::bench::run(&work, which, requests).await
+            anyhow::ensure!(annotators.iter().all(|n| (1..=256).contains(n)), "--annotators: 1 to 256 each");
+            crate::bench::run(&work, which, requests, &annotators).await
         }
         Command::Internal(_) => Ok(()),
     }
