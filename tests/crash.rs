@@ -1,7 +1,10 @@
-//! Crash safety (issue 15): a real `cairn serve` process is killed with SIGKILL while eight
-//! annotators submit at once, restarted on the same data, and killed again, a few times per
-//! database. Every submit the server acknowledged (201) must be stored afterwards, with its
-//! assignment marked submitted and its accepted submit row: nothing lost, nothing half-written.
+//! Crash safety (issue 15): a real `cairn serve` process is killed with SIGKILL while sixteen
+//! annotators send heartbeats and submit at once, restarted on the same data, and killed again,
+//! a few times per database. Every submit the server acknowledged (201) must be stored
+//! afterwards, with its assignment marked submitted and its accepted submit row: nothing lost,
+//! nothing half-written. On SQLite the concurrent writes share commits (group commit,
+//! `db/group_commit.rs`), so this is also the test that a shared commit acknowledges nobody
+//! before its fsync.
 
 mod common;
 
@@ -16,7 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-const ANNOTATORS: usize = 8;
+const ANNOTATORS: usize = 16;
 const CYCLES: usize = 3;
 const FRAMES: u64 = 30;
 
@@ -95,6 +98,12 @@ fn annotate(addr: &str, project: i64, tokens: &[String], stop: &Arc<AtomicBool>)
                     };
                     let id = a["assignment"]["id"].as_i64().expect("id");
                     let episode = a["assignment"]["episode_id"].as_i64().expect("episode");
+                    let beat = json!({"displayed": {}, "active_ms": 1000});
+                    match call(addr, token, &format!("/api/v1/assignments/{id}/heartbeat"), &beat) {
+                        Some((200, _)) => {}
+                        Some((s, r)) => panic!("heartbeat answered {s}: {r}"),
+                        None => return,
+                    }
                     match call(addr, token, &format!("/api/v1/assignments/{id}/submit"), &record(episode)) {
                         Some((201, r)) => {
                             assert_eq!(r["status"], "accepted", "{r}");
@@ -120,8 +129,9 @@ async fn kill_9_during_concurrent_submits_loses_no_acknowledged_submit() {
         for cycle in 0..CYCLES {
             let (mut child, addr) = start(&db);
             let stop = Arc::new(AtomicBool::new(false));
-            // Kill at a different moment each cycle, mid-stream of submits.
-            let delay = Duration::from_millis(700 + 400 * cycle as u64);
+            // Kill at a different moment each cycle, mid-stream of submits (a debug server on a
+            // loaded machine takes a second or more before sixteen annotators get going).
+            let delay = Duration::from_millis(3_000 + 700 * cycle as u64);
             let pid = child.id();
             let killer = std::thread::spawn(move || {
                 std::thread::sleep(delay);

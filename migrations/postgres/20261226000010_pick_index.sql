@@ -29,10 +29,12 @@ create index episodes_pick_uncertain on episodes (project_id, pick_blocked, live
 -- statements, each of which (PL/pgSQL, read committed) takes a fresh snapshot: a concurrent
 -- change of the same episode commits before this recount reads, or recounts after it. A plain
 -- `update ... set x = (select ...)` would read a snapshot from before the lock wait and could
--- overwrite a newer count.
+-- overwrite a newer count. The lock is `for no key update` (what an update of these columns
+-- takes anyway): it does not conflict with the key-share locks that the foreign keys of the
+-- triggering rows hold on the episode, so two submits of one episode queue, not deadlock.
 create function cairn_pick_refresh(ep bigint) returns void language plpgsql as $$
 begin
-    perform 1 from episodes where id = ep for update;
+    perform 1 from episodes where id = ep for no key update;
     update episodes set live_assignments = (select count(*) from assignments a where a.episode_id = episodes.id and a.status <> 'skipped') where id = ep;
     update episodes set pick_blocked = (case when exists (select 1 from episode_exclusions x where x.episode_id = episodes.id)
      or (exists (select 1 from episode_flags xf where xf.episode_id = episodes.id and xf.severity = 'exclude')
@@ -45,7 +47,7 @@ begin
 end $$;
 create function cairn_pick_refresh_batch(b bigint) returns void language plpgsql as $$
 begin
-    perform 1 from episodes where batch_id = b order by id for update;
+    perform 1 from episodes where batch_id = b order by id for no key update;
     update episodes set pick_blocked = (case when exists (select 1 from episode_exclusions x where x.episode_id = episodes.id)
      or (exists (select 1 from episode_flags xf where xf.episode_id = episodes.id and xf.severity = 'exclude')
          and not exists (select 1 from check_overrides xo where xo.episode_id = episodes.id))

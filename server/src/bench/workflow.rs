@@ -2,8 +2,9 @@
 //! counts of `--annotators 1,8,32`) work concurrently on a project of media-less episodes
 //! (2,000 in 4 batches, 300 frames each): `next`, one heartbeat, `submit` — through the router
 //! in process (authentication, authorization, the quality gates, and after each accepted submit
-//! the batch's agreement re-measured for the halt rule), on the store the benchmark was given. Prints latency percentiles per call, and the
-//! submit figures of the last tenth separately (the batches are fullest then).
+//! the batch's agreement re-measured for the halt rule), on the store the benchmark was given.
+//! Prints latency percentiles per call, and the submit figures of the last tenth separately (the
+//! batches are fullest then).
 
 use crate::auth::secret;
 use crate::clock::system_ms;
@@ -104,6 +105,7 @@ async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow
     }
     let router = crate::http::router(state.clone());
     let per = submits.div_ceil(annotators);
+    let commits_before = store.group_commit_counts();
     let start = Instant::now();
     let mut tasks = tokio::task::JoinSet::new();
     for token in tokens {
@@ -151,6 +153,13 @@ async fn run_with(state: &AppState, annotators: usize, submits: usize) -> anyhow
         all.len(),
         all.len() as f64 / secs
     );
+    if let (Some((g0, j0)), Some((g1, j1))) = (commits_before, store.group_commit_counts()) {
+        let (groups, jobs) = (g1 - g0, j1 - j0);
+        println!(
+            "group commit: {jobs} write transactions in {groups} commits ({:.1} per fsync)",
+            jobs as f64 / groups.max(1) as f64
+        );
+    }
     line("POST next", &mut next);
     line("POST heartbeat", &mut beat);
     line("POST submit", &mut all);

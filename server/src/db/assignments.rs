@@ -1,6 +1,6 @@
 //! Assignments, drafts, view analytics and submitted annotations.
 
-use super::{Backend, BeginWrite, Json, Store, StoreError, with_pool};
+use super::{Backend, Json, Store, StoreError, with_pool, write_tx};
 use crate::domain::annotation::Record;
 use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{self, Heartbeat, ViewStats};
@@ -219,17 +219,15 @@ impl Store {
                 ("select id from users where id = $1 for update", "select id from projects where id = $1 for share")
             }
         };
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
-            sqlx::query(lock_project).bind(project_id).fetch_one(&mut *tx).await?;
-            sqlx::query(lock_user).bind(user_id).fetch_one(&mut *tx).await?;
+        write_tx!(self, |conn| {
+            sqlx::query(lock_project).bind(project_id).fetch_one(&mut *conn).await?;
+            sqlx::query(lock_user).bind(user_id).fetch_one(&mut *conn).await?;
             if let Some(a) = sqlx::query_as::<_, Assignment>(&current)
                 .bind(project_id)
                 .bind(user_id)
-                .fetch_optional(&mut *tx)
+                .fetch_optional(&mut *conn)
                 .await?
             {
-                tx.commit().await?;
                 return Ok(Some(a));
             }
             let picked = if by_uncertainty {
@@ -240,7 +238,7 @@ impl Store {
                         .bind(user_id)
                         .bind(overlap)
                         .bind(level)
-                        .fetch_optional(&mut *tx)
+                        .fetch_optional(&mut *conn)
                         .await?;
                     if let Some((id, cap, unlabelled, confidence)) = row {
                         let key = (unlabelled, confidence.unwrap_or(0.0), level, id);
@@ -255,11 +253,10 @@ impl Store {
                     .bind(project_id)
                     .bind(user_id)
                     .bind(overlap)
-                    .fetch_optional(&mut *tx)
+                    .fetch_optional(&mut *conn)
                     .await?
             };
             let Some((episode_id, cap)) = picked else {
-                tx.commit().await?;
                 return Ok(None);
             };
             let inserted: Option<Assignment> = sqlx::query_as(&insert)
@@ -268,12 +265,11 @@ impl Store {
                 .bind(user_id)
                 .bind(now_ms)
                 .bind(cap)
-                .fetch_optional(&mut *tx)
+                .fetch_optional(&mut *conn)
                 .await?;
             let Some(a) = inserted else {
                 return Err(StoreError::Conflict("the episode filled up meanwhile".into()));
             };
-            tx.commit().await?;
             Ok(Some(a))
         })
     }
@@ -294,40 +290,40 @@ impl Store {
 
     /// Replaces the draft.
     pub async fn save_draft(&self, id: i64, draft: &str, now_ms: i64) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
+        let draft = draft.to_owned();
+        write_tx!(self, |conn| {
             sqlx::query("update assignments set draft = $1, draft_ms = $2, updated_ms = $2 where id = $3")
-                .bind(draft)
+                .bind(&draft)
                 .bind(now_ms)
                 .bind(id)
-                .execute(pool)
+                .execute(&mut *conn)
                 .await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Adds a heartbeat to the assignment's view analytics and returns the totals. The read
     /// and the write are one transaction (row-locked on PostgreSQL), so concurrent heartbeats
     /// do not lose each other's ranges.
     pub async fn add_heartbeat(&self, a: &Assignment, hb: &Heartbeat, now_ms: i64) -> Result<ViewStats, StoreError> {
-        let id = a.id;
+        let (id, created_ms, hb) = (a.id, a.created_ms, hb.clone());
         let lock = match self.backend {
             Backend::Sqlite(_) => "",
             Backend::Postgres(_) => " for update",
         };
         let select = format!("select {VIEWS_COLUMNS} from assignment_views where assignment_id = $1{lock}");
         let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
+        write_tx!(self, |conn| {
             // Lock the assignment row first so that the first two heartbeats cannot both insert.
             sqlx::query(&format!("select id from assignments where id = $1{lock}"))
                 .bind(id)
-                .fetch_one(&mut *tx)
+                .fetch_one(&mut *conn)
                 .await?;
-            let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
+            let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *conn).await?;
             let previous_ms = row.as_ref().map(|r| r.updated_ms);
             let mut stats = stats_of(row);
-            let credited = views::credit_active(hb.active_ms, now_ms, a.created_ms, previous_ms, stats.active_ms);
-            stats.add(hb, credited);
+            let credited = views::credit_active(hb.active_ms, now_ms, created_ms, previous_ms, stats.active_ms);
+            stats.add(&hb, credited);
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
             let type_ms = serde_json::to_string(&stats.type_ms).map_err(corrupt)?;
@@ -347,9 +343,8 @@ impl Store {
             .bind(stats.heartbeats)
             .bind(now_ms)
             .bind(&type_ms)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
-            tx.commit().await?;
             Ok(stats)
         })
     }
@@ -381,10 +376,9 @@ impl Store {
         now_ms: i64,
     ) -> Result<Submitted, StoreError> {
         let existing = "select record from annotations where assignment_id = $1";
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
-            if let Some(record) = sqlx::query_scalar(existing).bind(a.id).fetch_optional(&mut *tx).await? {
-                tx.commit().await?;
+        let (a, record, gates) = (a.clone(), record.to_owned(), gates.to_owned());
+        write_tx!(self, |conn| {
+            if let Some(record) = sqlx::query_scalar(existing).bind(a.id).fetch_optional(&mut *conn).await? {
                 return Ok(Submitted::Existing(record));
             }
             // PostgreSQL: a concurrent identical submit may have inserted since the check; the
@@ -393,31 +387,32 @@ impl Store {
                 .bind(a.id)
                 .bind(a.episode_id)
                 .bind(a.user_id)
-                .bind(record)
+                .bind(&record)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?
                 .rows_affected();
             if inserted == 0 {
-                tx.rollback().await?;
-                let record = sqlx::query_scalar(existing).bind(a.id).fetch_one(pool).await?;
+                // Nothing was written: reading the winner's record in the same transaction
+                // (a new statement sees what committed) and committing is the rollback.
+                let record = sqlx::query_scalar(existing).bind(a.id).fetch_one(&mut *conn).await?;
                 return Ok(Submitted::Existing(record));
             }
             sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'accepted', $3, $4, $5)")
                 .bind(a.id)
-                .bind(record)
-                .bind(gates)
+                .bind(&record)
+                .bind(&gates)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?;
             sqlx::query(
                 "update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2",
             )
             .bind(now_ms)
             .bind(a.id)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
             sqlx::query(
                 "update episode_routes set outcome = case when success = $1 then 'agreed' else 'disagreed' end, \
@@ -427,9 +422,8 @@ impl Store {
             .bind(success)
             .bind(now_ms)
             .bind(a.episode_id)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
-            tx.commit().await?;
             Ok(Submitted::Created)
         })
     }
@@ -443,24 +437,23 @@ impl Store {
         protocol_version: i64,
         now_ms: i64,
     ) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
+        let (id, record, gates) = (a.id, record.to_owned(), gates.to_owned());
+        write_tx!(self, |conn| {
             sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'rejected', $3, $4, $5)")
-                .bind(a.id)
-                .bind(record)
-                .bind(gates)
+                .bind(id)
+                .bind(&record)
+                .bind(&gates)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?;
             sqlx::query("update assignments set updated_ms = $1 where id = $2")
                 .bind(now_ms)
-                .bind(a.id)
-                .execute(&mut *tx)
+                .bind(id)
+                .execute(&mut *conn)
                 .await?;
-            tx.commit().await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Deletes the rejected submits made before `before_ms` of assignments that are no longer

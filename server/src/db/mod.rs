@@ -23,6 +23,7 @@ mod episodes;
 mod error;
 mod export_reads;
 mod exports;
+mod group_commit;
 mod holds;
 mod jobs;
 mod prelabels;
@@ -82,6 +83,41 @@ macro_rules! with_pool {
 }
 pub(crate) use with_pool;
 
+/// Runs `$body` (statements on `$conn`, evaluating to `Result<_, StoreError>`) as one write
+/// transaction: on SQLite through the group commit (`db/group_commit.rs`: one fsync for every
+/// transaction queued meanwhile, each under its own savepoint), on PostgreSQL in a transaction
+/// of the pool, committed when the body succeeds. The body is expanded once per backend and
+/// runs on its own task on SQLite: it may capture only owned values.
+macro_rules! write_tx {
+    ($store:expr, |$conn:ident| $body:expr) => {
+        match &$store.backend {
+            $crate::db::Backend::Sqlite(_) => {
+                $store
+                    .group_commit()?
+                    .run(move |$conn: &mut sqlx::SqliteConnection| Box::pin($crate::db::typed(async move { $body })))
+                    .await
+            }
+            $crate::db::Backend::Postgres(pool) => {
+                let mut tx = pool.begin().await?;
+                let r = {
+                    let $conn: &mut sqlx::PgConnection = &mut *tx;
+                    $crate::db::typed(async move { $body }).await
+                };
+                if r.is_ok() {
+                    tx.commit().await?;
+                }
+                r
+            }
+        }
+    };
+}
+pub(crate) use write_tx;
+
+/// Fixes the output type of a [`write_tx!`] body, so that `?` in it knows its error type.
+pub(crate) fn typed<R, F: std::future::Future<Output = Result<R, StoreError>>>(f: F) -> F {
+    f
+}
+
 /// Which database a store talks to.
 #[derive(Clone, Debug)]
 pub(crate) enum Backend {
@@ -98,6 +134,8 @@ pub struct Store {
     /// ([`crate::state::Access`]) drops what it read before, so this instance's own
     /// revocations take effect at once. Shared by clones, not by other processes.
     access_epoch: Arc<AtomicU64>,
+    /// SQLite: the writer task of the group commit (`db/group_commit.rs`).
+    group: Option<Arc<group_commit::GroupCommit>>,
 }
 
 /// Pool figures for `/metrics`.
@@ -147,7 +185,22 @@ pub struct SqlitePragmas {
 
 impl Store {
     fn over(backend: Backend) -> Store {
-        Store { backend, access_epoch: Arc::default() }
+        let group = match &backend {
+            Backend::Sqlite(pool) => Some(Arc::new(group_commit::GroupCommit::new(pool.clone()))),
+            Backend::Postgres(_) => None,
+        };
+        Store { backend, access_epoch: Arc::default(), group }
+    }
+
+    /// SQLite: (commits, write transactions in them) of the group commit since start; `None`
+    /// on PostgreSQL.
+    pub fn group_commit_counts(&self) -> Option<(u64, u64)> {
+        self.group.as_ref().map(|g| g.counts())
+    }
+
+    /// The group commit of a SQLite store.
+    pub(crate) fn group_commit(&self) -> Result<&group_commit::GroupCommit, StoreError> {
+        self.group.as_deref().ok_or_else(|| StoreError::Other(anyhow::anyhow!("group commit is SQLite's")))
     }
 
     /// The access epoch: changes whenever a write through this store may have revoked or
