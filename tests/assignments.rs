@@ -446,7 +446,8 @@ async fn a_script_that_neither_fetches_frames_nor_waits_fails_both_gates() {
             app.post(&format!("/api/v1/assignments/{id}/heartbeat"), &ann, claim.clone()).await;
         }
         let v = app.get(&format!("/api/v1/assignments/{id}"), &ann).await.json();
-        assert!(v["views"]["active_ms"].as_i64().expect("active") <= cairn::domain::views::ACTIVE_SLACK_MS + 1_000);
+        let active = v["views"]["active_ms"].as_i64().expect("active");
+        assert!(active <= cairn::domain::views::ACTIVE_SLACK_MS + 1_000, "{backend}: credited {active} ms");
         let url = format!("/api/v1/assignments/{id}/submit");
         let r = app.post(&url, &ann, record(n)).await.json();
         assert_eq!(r["status"], "rejected", "{backend}: {r}");
