@@ -19,8 +19,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex, PoisonError};
 
 /// Episodes whose parts are kept, over all batches; past it the other batches are forgotten
-/// (their next re-measure builds them again, as a full measurement would). About half a
-/// kilobyte per episode: a 100 000-episode project stays within some 50 MiB.
+/// (their next re-measure builds them again, as a full measurement would). A part is a few
+/// hundred bytes for two annotators (an estimate from its fields, not a measurement).
 const MAX_EPISODES: usize = 100_000;
 
 /// One batch's parts.
