@@ -1,6 +1,6 @@
 //! Assignments, drafts, view analytics and submitted annotations.
 
-use super::{Backend, BeginWrite, Json, Store, StoreError, with_pool};
+use super::{Backend, Json, Store, StoreError, with_pool, write_tx};
 use crate::domain::annotation::Record;
 use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{self, Heartbeat, ViewStats};
@@ -93,6 +93,47 @@ fn stats_of(row: Option<ViewsRow>) -> ViewStats {
 
 const COLUMNS: &str = "a.id, a.project_id, a.episode_id, a.user_id, a.status, a.slot, a.created_ms, a.updated_ms, a.draft_ms, a.submitted_ms";
 
+/// The pick of [`Store::next_assignment_ordered`] (binds: $1 project, $2 user, $3 overlap, and
+/// with `by_uncertainty` $4 the level of live assignments walked). Public for the test that
+/// checks its query plan (`tests/next_pick.rs`).
+#[doc(hidden)]
+pub fn next_pick_sql(by_uncertainty: bool) -> String {
+    // An episode takes as many annotators as its tier-1 route allows (none once accepted
+    // automatically, one for a spot-check, the overlap otherwise), and none while its batch
+    // is halted.
+    let cap = super::routes::capacity_sql("$3");
+    // The pick walks the index `episodes_pick` (migration 20261226000010) in queue order:
+    // `pick_blocked` and `live_assignments` are kept by triggers, so the walk starts at the
+    // first open episode of the fewest-assignments level and visits, beyond it, only the
+    // episodes this user already has (O(log n) in the project, plus the caller's own work).
+    // The original conditions are still checked on the rows visited: the columns order and
+    // skip, they never admit an episode on their own.
+    let filters = format!(
+        "e.project_id = $1 and e.pick_blocked = 0 and e.live_assignments < $3 \
+         and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
+         and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
+         and not {} \
+         and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null)",
+        super::routes::HELD_SQL
+    );
+    let from = "from episodes e left join episode_routes r on r.episode_id = e.id";
+    // Fewest assignments first, then ingest order.
+    if !by_uncertainty {
+        return format!("select e.id, {cap} as cap {from} where {filters} order by e.live_assignments, e.id limit 1");
+    }
+    // Uncertainty first: the least confident episode (without a pre-label after all that have
+    // one), ties by fewest assignments, then ingest order. One index walk per level of live
+    // assignments (`episodes_pick_uncertain`: confidence order within a level, so that the
+    // full episodes of a low-confidence stretch are never walked), and the best of the
+    // levels' winners. Written as `is null` first rather than `nulls last`, which older
+    // SQLite lacks.
+    format!(
+        "select e.id, {cap} as cap, (e.prelabel_confidence is null) as unlabelled, e.prelabel_confidence {from} \
+         where {filters} and e.live_assignments = $4 \
+         order by (e.prelabel_confidence is null), e.prelabel_confidence, e.id limit 1"
+    )
+}
+
 impl Store {
     /// The user's next assignment in a project: the one in progress, or a new one on the
     /// episode with the fewest assignments that the user has not had yet and that has fewer
@@ -153,25 +194,8 @@ impl Store {
             "select {COLUMNS} from assignments a where a.project_id = $1 and a.user_id = $2 and a.status = 'in_progress' \
              order by a.id limit 1"
         );
-        // An episode takes as many annotators as its tier-1 route allows (none once accepted
-        // automatically, one for a spot-check, the overlap otherwise), and none while its batch
-        // is halted.
-        let cap = super::routes::capacity_sql("$3");
-        // Uncertainty first sorts by a column of the episode row the pick reads anyway (kept
-        // by the pre-label writes), not by a look-up of every candidate's pre-labels. Written
-        // as `is null` first rather than `nulls last`, which older SQLite lacks.
-        let first = if by_uncertainty { "(e.prelabel_confidence is null), e.prelabel_confidence, " } else { "" };
-        let pick = format!(
-            "select e.id, {cap} as cap from episodes e left join episode_routes r on r.episode_id = e.id \
-             where e.project_id = $1 \
-             and not exists (select 1 from assignments a where a.episode_id = e.id and a.user_id = $2) \
-             and (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') < {cap} \
-             and not {} \
-             and not exists (select 1 from episode_skips s where s.episode_id = e.id and s.returned_ms is null) \
-             order by {first}(select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped'), e.id \
-             limit 1",
-            super::routes::HELD_SQL
-        );
+        let pick = next_pick_sql(false);
+        let pick_level = next_pick_sql(true);
         // The slot is the episode's assignment count at insert time, and the row is written only
         // while its live (not skipped) assignments are below the overlap: a concurrent insert
         // either takes the same slot (unique violation) or fills the episode (no row), and this
@@ -195,27 +219,44 @@ impl Store {
                 ("select id from users where id = $1 for update", "select id from projects where id = $1 for share")
             }
         };
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
-            sqlx::query(lock_project).bind(project_id).fetch_one(&mut *tx).await?;
-            sqlx::query(lock_user).bind(user_id).fetch_one(&mut *tx).await?;
+        write_tx!(self, |conn| {
+            sqlx::query(lock_project).bind(project_id).fetch_one(&mut *conn).await?;
+            sqlx::query(lock_user).bind(user_id).fetch_one(&mut *conn).await?;
             if let Some(a) = sqlx::query_as::<_, Assignment>(&current)
                 .bind(project_id)
                 .bind(user_id)
-                .fetch_optional(&mut *tx)
+                .fetch_optional(&mut *conn)
                 .await?
             {
-                tx.commit().await?;
                 return Ok(Some(a));
             }
-            let Some((episode_id, cap)) = sqlx::query_as::<_, (i64, i64)>(&pick)
-                .bind(project_id)
-                .bind(user_id)
-                .bind(overlap)
-                .fetch_optional(&mut *tx)
-                .await?
-            else {
-                tx.commit().await?;
+            let picked = if by_uncertainty {
+                let mut best: Option<((bool, f64, i64, i64), i64)> = None;
+                for level in 0..overlap {
+                    let row = sqlx::query_as::<_, (i64, i64, bool, Option<f64>)>(&pick_level)
+                        .bind(project_id)
+                        .bind(user_id)
+                        .bind(overlap)
+                        .bind(level)
+                        .fetch_optional(&mut *conn)
+                        .await?;
+                    if let Some((id, cap, unlabelled, confidence)) = row {
+                        let key = (unlabelled, confidence.unwrap_or(0.0), level, id);
+                        if best.as_ref().is_none_or(|(k, _)| queue_order(&key, k).is_lt()) {
+                            best = Some((key, cap));
+                        }
+                    }
+                }
+                best.map(|((_, _, _, id), cap)| (id, cap))
+            } else {
+                sqlx::query_as::<_, (i64, i64)>(&pick)
+                    .bind(project_id)
+                    .bind(user_id)
+                    .bind(overlap)
+                    .fetch_optional(&mut *conn)
+                    .await?
+            };
+            let Some((episode_id, cap)) = picked else {
                 return Ok(None);
             };
             let inserted: Option<Assignment> = sqlx::query_as(&insert)
@@ -224,12 +265,11 @@ impl Store {
                 .bind(user_id)
                 .bind(now_ms)
                 .bind(cap)
-                .fetch_optional(&mut *tx)
+                .fetch_optional(&mut *conn)
                 .await?;
             let Some(a) = inserted else {
                 return Err(StoreError::Conflict("the episode filled up meanwhile".into()));
             };
-            tx.commit().await?;
             Ok(Some(a))
         })
     }
@@ -250,40 +290,40 @@ impl Store {
 
     /// Replaces the draft.
     pub async fn save_draft(&self, id: i64, draft: &str, now_ms: i64) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
+        let draft = draft.to_owned();
+        write_tx!(self, |conn| {
             sqlx::query("update assignments set draft = $1, draft_ms = $2, updated_ms = $2 where id = $3")
-                .bind(draft)
+                .bind(&draft)
                 .bind(now_ms)
                 .bind(id)
-                .execute(pool)
+                .execute(&mut *conn)
                 .await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Adds a heartbeat to the assignment's view analytics and returns the totals. The read
     /// and the write are one transaction (row-locked on PostgreSQL), so concurrent heartbeats
     /// do not lose each other's ranges.
     pub async fn add_heartbeat(&self, a: &Assignment, hb: &Heartbeat, now_ms: i64) -> Result<ViewStats, StoreError> {
-        let id = a.id;
+        let (id, created_ms, hb) = (a.id, a.created_ms, hb.clone());
         let lock = match self.backend {
             Backend::Sqlite(_) => "",
             Backend::Postgres(_) => " for update",
         };
         let select = format!("select {VIEWS_COLUMNS} from assignment_views where assignment_id = $1{lock}");
         let corrupt = |e: serde_json::Error| StoreError::Corrupt(format!("view analytics: {e}"));
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
+        write_tx!(self, |conn| {
             // Lock the assignment row first so that the first two heartbeats cannot both insert.
             sqlx::query(&format!("select id from assignments where id = $1{lock}"))
                 .bind(id)
-                .fetch_one(&mut *tx)
+                .fetch_one(&mut *conn)
                 .await?;
-            let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *tx).await?;
+            let row: Option<ViewsRow> = sqlx::query_as(&select).bind(id).fetch_optional(&mut *conn).await?;
             let previous_ms = row.as_ref().map(|r| r.updated_ms);
             let mut stats = stats_of(row);
-            let credited = views::credit_active(hb.active_ms, now_ms, a.created_ms, previous_ms, stats.active_ms);
-            stats.add(hb, credited);
+            let credited = views::credit_active(hb.active_ms, now_ms, created_ms, previous_ms, stats.active_ms);
+            stats.add(&hb, credited);
             let displayed = serde_json::to_string(&stats.displayed).map_err(corrupt)?;
             let speeds = serde_json::to_string(&stats.speeds).map_err(corrupt)?;
             let type_ms = serde_json::to_string(&stats.type_ms).map_err(corrupt)?;
@@ -303,9 +343,8 @@ impl Store {
             .bind(stats.heartbeats)
             .bind(now_ms)
             .bind(&type_ms)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
-            tx.commit().await?;
             Ok(stats)
         })
     }
@@ -337,10 +376,9 @@ impl Store {
         now_ms: i64,
     ) -> Result<Submitted, StoreError> {
         let existing = "select record from annotations where assignment_id = $1";
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
-            if let Some(record) = sqlx::query_scalar(existing).bind(a.id).fetch_optional(&mut *tx).await? {
-                tx.commit().await?;
+        let (a, record, gates) = (a.clone(), record.to_owned(), gates.to_owned());
+        write_tx!(self, |conn| {
+            if let Some(record) = sqlx::query_scalar(existing).bind(a.id).fetch_optional(&mut *conn).await? {
                 return Ok(Submitted::Existing(record));
             }
             // PostgreSQL: a concurrent identical submit may have inserted since the check; the
@@ -350,31 +388,32 @@ impl Store {
                 .bind(a.id)
                 .bind(a.episode_id)
                 .bind(a.user_id)
-                .bind(record)
+                .bind(&record)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?
                 .rows_affected();
             if inserted == 0 {
-                tx.rollback().await?;
-                let record = sqlx::query_scalar(existing).bind(a.id).fetch_one(pool).await?;
+                // Nothing was written: reading the winner's record in the same transaction
+                // (a new statement sees what committed) and committing is the rollback.
+                let record = sqlx::query_scalar(existing).bind(a.id).fetch_one(&mut *conn).await?;
                 return Ok(Submitted::Existing(record));
             }
             sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'accepted', $3, $4, $5)")
                 .bind(a.id)
-                .bind(record)
-                .bind(gates)
+                .bind(&record)
+                .bind(&gates)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?;
             sqlx::query(
                 "update assignments set status = 'submitted', submitted_ms = $1, updated_ms = $1 where id = $2",
             )
             .bind(now_ms)
             .bind(a.id)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
             sqlx::query(
                 "update episode_routes set outcome = case when success = $1 then 'agreed' else 'disagreed' end, \
@@ -384,9 +423,8 @@ impl Store {
             .bind(success)
             .bind(now_ms)
             .bind(a.episode_id)
-            .execute(&mut *tx)
+            .execute(&mut *conn)
             .await?;
-            tx.commit().await?;
             Ok(Submitted::Created)
         })
     }
@@ -400,24 +438,23 @@ impl Store {
         protocol_version: i64,
         now_ms: i64,
     ) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
-            let mut tx = pool.begin_write().await?;
+        let (id, record, gates) = (a.id, record.to_owned(), gates.to_owned());
+        write_tx!(self, |conn| {
             sqlx::query("insert into submissions (assignment_id, record, status, gates, created_ms, protocol_version) values ($1, $2, 'rejected', $3, $4, $5)")
-                .bind(a.id)
-                .bind(record)
-                .bind(gates)
+                .bind(id)
+                .bind(&record)
+                .bind(&gates)
                 .bind(now_ms)
                 .bind(protocol_version)
-                .execute(&mut *tx)
+                .execute(&mut *conn)
                 .await?;
             sqlx::query("update assignments set updated_ms = $1 where id = $2")
                 .bind(now_ms)
-                .bind(a.id)
-                .execute(&mut *tx)
+                .bind(id)
+                .execute(&mut *conn)
                 .await?;
-            tx.commit().await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Deletes the rejected submits made before `before_ms` of assignments that are no longer
@@ -499,4 +536,9 @@ impl Store {
             .fetch_all(pool)
             .await?))
     }
+}
+
+/// The uncertainty queue's order on (no pre-label, confidence, live assignments, id).
+fn queue_order(a: &(bool, f64, i64, i64), b: &(bool, f64, i64, i64)) -> std::cmp::Ordering {
+    a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)).then(a.3.cmp(&b.3))
 }
