@@ -157,19 +157,8 @@ impl Store {
     pub async fn episode_fingerprints(&self, batch_id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
         let sql = "select n.episode_id as key_id, count(*) as count, cast(coalesce(sum(n.id), 0) as bigint) as id_sum, \
                    coalesce(max(n.id), 0) as id_max, cast(coalesce(sum(n.created_ms % 1000000007), 0) as bigint) as created_sum \
-                   from annotations n join episodes e on e.id = n.episode_id where e.batch_id = $1 \
-                   group by n.episode_id";
-        let rows: Vec<FingerprintRow> =
-            with_pool!(self, |pool| sqlx::query_as(sql).bind(batch_id).fetch_all(pool).await?);
-        Ok(rows
-            .into_iter()
-            .map(|r| {
-                (
-                    r.key_id,
-                    Fingerprint { count: r.count, id_sum: r.id_sum, id_max: r.id_max, created_sum: r.created_sum },
-                )
-            })
-            .collect())
+                   from annotations n where n.batch_id = $1 group by n.episode_id";
+        self.fingerprints(sql, batch_id).await
     }
 
     /// The fingerprint of each batch's annotations (batches with none are absent), computed
@@ -186,8 +175,12 @@ impl Store {
                    coalesce(max(id), 0) as id_max, cast(coalesce(sum(created_ms % 1000000007), 0) as bigint) as created_sum \
                    from annotations where batch_id in (select id from batches where project_id = $1) \
                    group by batch_id";
-        let rows: Vec<FingerprintRow> =
-            with_pool!(self, |pool| sqlx::query_as(sql).bind(project_id).fetch_all(pool).await?);
+        self.fingerprints(sql, project_id).await
+    }
+
+    /// Runs a fingerprint query (`key_id` and the four sums, `$1 = id`): one row per key.
+    async fn fingerprints(&self, sql: &str, id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
+        let rows: Vec<FingerprintRow> = with_pool!(self, |pool| sqlx::query_as(sql).bind(id).fetch_all(pool).await?);
         Ok(rows
             .into_iter()
             .map(|r| {
