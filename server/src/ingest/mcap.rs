@@ -55,8 +55,9 @@ fn send_camera(
         let fail = |e: String| IngestError::invalid(format!("{}: {e}", position(&t.topic, i, m.log_time)));
         if reg.is_none() {
             let schema = m.channel.schema.as_ref().ok_or_else(|| fail("has no schema".into()))?;
-            let text = String::from_utf8_lossy(&schema.data);
-            reg = Some(ros_msg::parse(&schema.name, &text).map_err(fail)?);
+            reg = Some(super::ros_bag::parse_schema(schema).map_err(|e| match e {
+                super::ros_bag::SchemaProblem::Skip(m) | super::ros_bag::SchemaProblem::Refuse(m) => fail(m),
+            })?);
         }
         let Some(reg) = reg.as_ref() else { return Ok(()) };
         let v = cdr::decode(reg, &m.data).map_err(fail)?;

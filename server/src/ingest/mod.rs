@@ -47,6 +47,7 @@ pub mod ros_bag;
 pub mod ros_compressed;
 pub mod ros_episode;
 pub mod ros_files;
+pub mod ros_idl;
 pub mod ros_images;
 pub mod ros_merge;
 pub mod ros_msg;

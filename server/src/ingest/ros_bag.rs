@@ -5,6 +5,7 @@
 
 use super::IngestError;
 use super::cdr;
+use super::ros_idl::{self, IdlError};
 use super::ros_merge::each_message;
 use super::ros_msg::{self, Registry};
 use super::ros_plan::{Acc, Coding, TopicAcc};
@@ -18,19 +19,41 @@ pub fn position(topic: &str, index: usize, log_time: u64) -> String {
     format!("topic {topic}, message {index} (log time {}.{:09} s)", log_time / 1_000_000_000, log_time % 1_000_000_000)
 }
 
+/// Why a topic's schema is not read.
+#[derive(Debug)]
+pub enum SchemaProblem {
+    /// A schema Cairn does not read (another encoding, a construct not read): the topic is
+    /// skipped and listed with the reason.
+    Skip(String),
+    /// A `ros2idl` schema that is not IDL: the bag is refused.
+    Refuse(String),
+}
+
+/// The registry of a channel's schema (`ros2msg` or `ros2idl` text).
+pub fn parse_schema(schema: &mcap::Schema<'_>) -> Result<Registry, SchemaProblem> {
+    let text =
+        std::str::from_utf8(&schema.data).map_err(|_| SchemaProblem::Skip("the schema is not UTF-8 text".into()))?;
+    match schema.encoding.as_str() {
+        "ros2msg" => ros_msg::parse(&schema.name, text)
+            .map_err(|e| SchemaProblem::Skip(format!("the schema {} does not parse: {e}", schema.name))),
+        "ros2idl" => ros_idl::parse(&schema.name, text).map_err(|e| match e {
+            IdlError::Malformed(m) => {
+                SchemaProblem::Refuse(format!("the ros2idl schema {} does not parse: {m}", schema.name))
+            }
+            IdlError::Unsupported(m) => SchemaProblem::Skip(format!("the ros2idl schema {}: {m}", schema.name)),
+        }),
+        other => Err(SchemaProblem::Skip(format!("schema encoding {other:?} is not read (ros2msg and ros2idl are)"))),
+    }
+}
+
 /// A topic's decoder: its definitions, or why it is not read.
-fn registry(message: &mcap::Message<'_>) -> Result<(String, Arc<Registry>), String> {
+fn registry(message: &mcap::Message<'_>) -> Result<(String, Arc<Registry>), SchemaProblem> {
     let ch = &message.channel;
-    let Some(schema) = ch.schema.as_ref() else { return Err("has no schema".into()) };
+    let Some(schema) = ch.schema.as_ref() else { return Err(SchemaProblem::Skip("has no schema".into())) };
     if ch.message_encoding != "cdr" {
-        return Err(format!("message encoding {:?} is not read (cdr is)", ch.message_encoding));
+        return Err(SchemaProblem::Skip(format!("message encoding {:?} is not read (cdr is)", ch.message_encoding)));
     }
-    if schema.encoding != "ros2msg" {
-        return Err(format!("schema encoding {:?} is not read (ros2msg is)", schema.encoding));
-    }
-    let text = std::str::from_utf8(&schema.data).map_err(|_| "the schema is not UTF-8 text".to_owned())?;
-    let reg =
-        ros_msg::parse(&schema.name, text).map_err(|e| format!("the schema {} does not parse: {e}", schema.name))?;
+    let reg = parse_schema(schema)?;
     Ok((reg.root.clone(), Arc::new(reg)))
 }
 
@@ -68,7 +91,10 @@ pub fn survey(path: &Path, map: &TopicMap) -> Result<Survey, IngestError> {
                         )
                     }
                     Ok((name, reg)) => (TopicAcc::new(topic, &name, role(&name), reg.has_header(), None), Some(reg)),
-                    Err(why) => {
+                    Err(SchemaProblem::Refuse(why)) => {
+                        return Err(IngestError::invalid(format!("topic {topic}: {why}")));
+                    }
+                    Err(SchemaProblem::Skip(why)) => {
                         let name =
                             m.channel.schema.as_ref().map_or_else(|| "?".into(), |s| ros_msg::normalise(&s.name, ""));
                         (TopicAcc::new(topic, &name, Role::Generic, false, Some(why)), None)

@@ -88,11 +88,25 @@ pub struct Field {
     pub arity: Arity,
 }
 
+/// A struct's extensibility (DDS-XTypes 1.3, 7.2.2.4.4.4.7): what XCDR2 frames it with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ext {
+    /// No header: the members as they are.
+    Final,
+    /// A DHEADER (the byte length) before the members.
+    Appendable,
+    /// A DHEADER and an EMHEADER before each member.
+    Mutable,
+}
+
 /// The definitions a schema carries, by normalised name, and the root type.
 #[derive(Clone, Debug)]
 pub struct Registry {
     /// `pkg/Type` → fields.
     pub defs: HashMap<String, Vec<Field>>,
+    /// The extensibility a schema states for a type (only IDL can: `@appendable`, …); the
+    /// others take the one the message's XCDR2 encapsulation gives its root.
+    pub ext: HashMap<String, Ext>,
     /// The schema's own type.
     pub root: String,
 }
@@ -177,13 +191,23 @@ pub fn parse(root: &str, text: &str) -> Result<Registry, String> {
     }
     defs.insert(current, fields);
     defs.remove("");
+    finish(defs, HashMap::new(), &root)
+}
+
+/// The registry of `defs` (from either schema language) for the type `root`: the built-in
+/// types added where the schema leaves them out, every type used defined, no recursion.
+pub fn finish(
+    mut defs: HashMap<String, Vec<Field>>,
+    ext: HashMap<String, Ext>,
+    root: &str,
+) -> Result<Registry, String> {
     for (name, body) in BUILTIN {
         if !defs.contains_key(name) {
             let parsed: Result<Vec<_>, _> = body.lines().map(|l| field(l, package(name))).collect();
             defs.insert(name.to_owned(), parsed?.into_iter().flatten().collect());
         }
     }
-    let reg = Registry { defs, root };
+    let reg = Registry { defs, ext, root: root.to_owned() };
     reg.check(&reg.root, 0)?;
     Ok(reg)
 }
