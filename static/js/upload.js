@@ -2,8 +2,9 @@
 /**
  * The ingest page: uploads episode files one after another with a progress bar per file
  * (XMLHttpRequest, because fetch reports no upload progress), then shows what became of each
- * (a new episode, one the project already had, or the refusal with the server's reason); and
- * imports a file or folder from the server's import roots through the same API.
+ * (a new episode, one the project already had, or the refusal with the server's reason); uploads
+ * a folder (a rosbag2 folder, a LeRobot dataset) in one request, each file named by its path
+ * in the folder; and imports a file or folder from the server's import roots through the same API.
  */
 
 import { call, ApiError } from "./annotate/api.js";
@@ -66,20 +67,25 @@ function showOutcome(row, outcome) {
 }
 
 /**
- * Uploads one file; resolves with the API's outcome (a refusal is an outcome too).
- * @param {File} file
+ * One upload request: a file, or a whole folder (its files named by their relative paths).
+ * @typedef {{name: string, parts: {file: File, path: string}[]}} Upload
+ */
+
+/**
+ * Uploads one file or folder; resolves with the API's outcome (a refusal is an outcome too).
+ * @param {Upload} item
  * @param {{batch: string, dt: number | undefined, topics: File | undefined}} where
  * @param {(fraction: number) => void} progress
  * @returns {Promise<any>}
  */
-function upload(file, where, progress) {
+function upload(item, where, progress) {
   return new Promise((resolve) => {
     const form = new FormData();
     form.append("batch", where.batch);
     if (where.dt !== undefined) form.append("dt", String(where.dt));
     // Before the file: a mapping the server refuses is refused before the upload streams in.
     if (where.topics) form.append("topics", where.topics, where.topics.name);
-    form.append("file", file, file.name);
+    for (const part of item.parts) form.append("file", part.file, part.path);
     const xhr = new XMLHttpRequest();
     xhr.open("POST", `/api/v1/projects/${project}/episodes`);
     xhr.responseType = "json";
@@ -90,9 +96,9 @@ function upload(file, where, progress) {
     xhr.addEventListener("load", () => {
       const body = xhr.response ?? {};
       if (xhr.status === 200 || xhr.status === 201) resolve(body);
-      else resolve({ status: "failed", source: file.name, error: body.error?.message ?? `HTTP ${xhr.status}` });
+      else resolve({ status: "failed", source: item.name, error: body.error?.message ?? `HTTP ${xhr.status}` });
     });
-    xhr.addEventListener("error", () => resolve({ status: "failed", source: file.name, error: "the connection failed" }));
+    xhr.addEventListener("error", () => resolve({ status: "failed", source: item.name, error: "the connection failed" }));
     xhr.send(form);
   });
 }
@@ -101,7 +107,15 @@ const uploadForm = /** @type {HTMLFormElement} */ ($("upload-form"));
 uploadForm.addEventListener("submit", async (e) => {
   e.preventDefault();
   const input = /** @type {HTMLInputElement} */ ($("files"));
-  const files = [...(input.files ?? [])];
+  const folder = /** @type {HTMLInputElement} */ ($("folder"));
+  /** @type {Upload[]} */
+  const files = [...(input.files ?? [])].map((f) => ({ name: f.name, parts: [{ file: f, path: f.name }] }));
+  const inFolder = [...(folder.files ?? [])];
+  if (inFolder.length) {
+    // webkitRelativePath starts with the chosen folder's own name: `bag/metadata.yaml`.
+    const parts = inFolder.map((f) => ({ file: f, path: f.webkitRelativePath || f.name }));
+    files.push({ name: `${parts[0].path.split("/")[0]}/`, parts });
+  }
   if (!files.length) return;
   const start = /** @type {HTMLButtonElement} */ ($("upload-start"));
   start.disabled = true;
@@ -119,8 +133,8 @@ uploadForm.addEventListener("submit", async (e) => {
       row.bar.value = fraction;
       row.result.textContent = fraction < 1 ? `uploading ${Math.round(fraction * 100)}%` : "checking and parsing…";
     });
-    // A file of several episodes (robomimic's demos) is answered with a report: one row per
-    // episode, named `<file>#<demo>`, after the file's own row.
+    // A file or folder of several episodes (robomimic's demos, a dataset) is answered with a
+    // report: one row per episode, named `<file>#<demo>`, after the file's own row.
     const outcomes = Array.isArray(outcome.results) ? outcome.results : [outcome];
     if (outcomes.length > 1) {
       row.li.dataset.state = "done";
@@ -142,6 +156,7 @@ uploadForm.addEventListener("submit", async (e) => {
   summary.dataset.done = "true";
   start.disabled = false;
   input.value = "";
+  folder.value = "";
 });
 
 const importForm = /** @type {HTMLFormElement | null} */ (document.getElementById("import-form"));

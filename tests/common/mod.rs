@@ -255,6 +255,46 @@ pub fn multipart(fields: &[(&str, &str)], file_name: &str, file: &[u8]) -> (Vec<
     (body, format!("multipart/form-data; boundary={boundary}"))
 }
 
+/// A `multipart/form-data` body of text fields and several `file` parts, each named by its
+/// path (what a browser sends for a folder picker); returns the body and the content type.
+pub fn multipart_files(fields: &[(&str, &str)], files: &[(&str, &[u8])]) -> (Vec<u8>, String) {
+    let boundary = "cairn-test-boundary-7MA4YWxkTrZu0gW";
+    let mut body = Vec::new();
+    for (k, v) in fields {
+        body.extend_from_slice(
+            format!("--{boundary}\r\nContent-Disposition: form-data; name=\"{k}\"\r\n\r\n{v}\r\n").as_bytes(),
+        );
+    }
+    for (name, data) in files {
+        body.extend_from_slice(
+            format!("--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"{name}\"\r\nContent-Type: application/octet-stream\r\n\r\n").as_bytes(),
+        );
+        body.extend_from_slice(data);
+        body.extend_from_slice(b"\r\n");
+    }
+    body.extend_from_slice(format!("--{boundary}--\r\n").as_bytes());
+    (body, format!("multipart/form-data; boundary={boundary}"))
+}
+
+/// Every regular file below `dir` as (`<prefix>/<relative path>`, content), sorted.
+pub fn tree_parts(dir: &std::path::Path, prefix: &str) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("dir").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).expect("below").display().to_string();
+                out.push((format!("{prefix}/{rel}"), std::fs::read(&p).expect("read")));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
 /// The committed fixtures folder, as an absolute path without `..` (import refuses `..`).
 pub fn fixtures() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures").canonicalize().expect("fixtures folder")

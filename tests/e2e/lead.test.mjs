@@ -1,11 +1,12 @@
 // End-to-end for admins and leads in the browser: an admin creates a project and adds episodes
-// (an upload of several files with a result per file, an import from the server's folder), a
+// (an upload of several files with a result per file, an import from the server's folder, a
+// rosbag2 folder split into three .mcap files uploaded through the folder picker), a
 // batch review bulk-approves pre-labels and excludes an episode, and the episode browser's
 // filters, sorting and counts agree with each other.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { readdirSync, writeFileSync } from "node:fs";
-import { join } from "node:path";
+import { cpSync, mkdtempSync, readdirSync, writeFileSync } from "node:fs";
+import { join, resolve } from "node:path";
 import { startServer, launchBrowser, watchErrors, screenshot, loginPage } from "./harness.mjs";
 
 /** @type {Awaited<ReturnType<typeof startServer>>} */
@@ -82,6 +83,36 @@ test("an admin creates a project, uploads files with a result each, and imports 
   await page.waitForSelector("#import-status[data-done=error]");
   assert.match(await page.textContent("#import-status") ?? "", /^Not imported: /);
   assert.deepEqual(errors.filter((e) => !/status of 4\d\d/.test(e)), [], "no console errors besides the refusals");
+  await context.close();
+});
+
+test("a rosbag2 folder split into three .mcap files, chosen with the folder picker, is one episode", async () => {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 950 } });
+  const page = await loginPage(server, context, "admin");
+  const errors = watchErrors(page);
+  // A project of its own, so that the other tests' counts stay as they are.
+  const bags = await page.evaluate(async () => (await fetch("/api/v1/projects", {
+    method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify({ name: "Bags", task_type: "bimanual" }),
+  })).json());
+  await page.goto(`${server.url}/projects/${bags.id}/upload`);
+  // The fixture folder under another name: the upload names it by the chosen folder.
+  const bag = join(mkdtempSync(join(server.dataDir, "pick-")), "run_7");
+  cpSync(resolve(import.meta.dirname, "..", "fixtures", "ros2_split"), bag, { recursive: true });
+  await page.setInputFiles("#folder", bag);
+  assert.equal(await page.$eval("#folder", (i) => /** @type {HTMLInputElement} */ (i).files?.length), 4);
+  await page.click("#upload-start");
+  await page.waitForSelector("#upload-summary[data-done=true]", { timeout: 120_000 });
+  const rows = await fileRows(page, "upload-list");
+  assert.equal(rows.length, 1, "one request for the folder");
+  assert.equal(rows[0][0], "ingested", String(rows[0][1]));
+  assert.match(await page.textContent("#upload-list li .name") ?? "", /^run_7\/$/);
+  const episode = await page.evaluate(async (id) => (await fetch(`/api/v1/episodes/${id}`)).json(), rows[0][2]);
+  assert.equal(episode.source_name, "run_7");
+  assert.equal(episode.format, "ros2_mcap");
+  assert.equal(episode.frame_count, 20, "make_mcap.py's bag: 20 frames of the reference camera");
+  await screenshot(page, "upload-folder");
+  assert.deepEqual(errors, []);
   await context.close();
 });
 

@@ -57,6 +57,7 @@ pub mod ros_values;
 pub mod source;
 pub mod spool;
 pub mod staging;
+pub mod upload_tree;
 pub mod watch;
 
 use std::fmt;

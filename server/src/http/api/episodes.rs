@@ -1,8 +1,9 @@
-//! Episodes of a project: listing, batches, one episode, upload and server-side import.
+//! Episodes of a project: listing, batches, one episode, server-side import (uploads:
+//! [`super::upload`]).
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::domain::{Batch, EpisodeDetail, EpisodeSummary, batch_name, parse_row_interval, validate_row_interval};
+use crate::domain::{Batch, EpisodeDetail, EpisodeSummary, batch_name, validate_row_interval};
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::error::ErrorBody;
@@ -11,13 +12,10 @@ use crate::ingest::import::{ImportPathError, resolve_import};
 use crate::ingest::pipeline::{Outcome, Request};
 use crate::ingest::ros_topics::TopicMap;
 use crate::ingest::source::ReadOptions;
-use crate::ingest::spool::SpoolFile;
 use crate::state::AppState;
 use axum::Json;
-use axum::extract::{Multipart, Query, State};
-use axum::http::StatusCode;
+use axum::extract::{Query, State};
 use serde::{Deserialize, Serialize};
-use tokio::io::AsyncWriteExt;
 use utoipa::{IntoParams, ToSchema};
 
 /// Paging and filtering of the episode list.
@@ -116,7 +114,7 @@ pub struct IngestReport {
 }
 
 impl IngestReport {
-    fn of(results: Vec<Outcome>) -> Self {
+    pub(super) fn of(results: Vec<Outcome>) -> Self {
         let count = |f: fn(&Outcome) -> bool| results.iter().filter(|o| f(o)).count();
         IngestReport {
             ingested: count(|o| matches!(o, Outcome::Ingested { .. })),
@@ -128,9 +126,9 @@ impl IngestReport {
 }
 
 /// The largest topic mapping accepted, bytes.
-const MAX_TOPICS_BYTES: usize = 1 << 20;
+pub(super) const MAX_TOPICS_BYTES: usize = 1 << 20;
 
-fn read_options(state: &AppState, dt: Option<f64>, topics: Option<TopicMap>) -> Result<ReadOptions, Error> {
+pub(super) fn read_options(state: &AppState, dt: Option<f64>, topics: Option<TopicMap>) -> Result<ReadOptions, Error> {
     let dt_secs = dt.unwrap_or(0.02);
     validate_row_interval(dt_secs)?;
     Ok(ReadOptions { dt_secs, aloha_jpeg_bgr: state.config.aloha_jpeg_bgr, topics, ..ReadOptions::default() })
@@ -139,7 +137,7 @@ fn read_options(state: &AppState, dt: Option<f64>, topics: Option<TopicMap>) -> 
 /// A topic mapping's text (`topics`, as `cairn ingest --topics` reads a file: TOML, or JSON
 /// when `json` says so or the text starts with `{`), checked; the error names the field and
 /// says what the command line says.
-fn topic_map(text: &str, json: Option<bool>) -> Result<Option<TopicMap>, Error> {
+pub(super) fn topic_map(text: &str, json: Option<bool>) -> Result<Option<TopicMap>, Error> {
     if text.trim().is_empty() {
         return Ok(None);
     }
@@ -147,164 +145,6 @@ fn topic_map(text: &str, json: Option<bool>) -> Result<Option<TopicMap>, Error> 
         return Err(Error::invalid("topics", format!("the topic mapping is larger than {MAX_TOPICS_BYTES} bytes")));
     }
     TopicMap::parse(text, json).map(Some).map_err(|e| Error::invalid("topics", e))
-}
-
-/// Uploads one episode file (multipart: an optional `batch` text field and a `file` field;
-/// `dt` for ALOHA's row interval; `topics` for a ROS 2 bag's topic mapping). The file is streamed to disk, then parsed out of process.
-/// The upload form (`multipart/form-data`), as the document describes it; the handler reads
-/// the parts as they stream in.
-#[derive(ToSchema)]
-#[expect(dead_code, reason = "a schema: the handler reads the multipart stream itself")]
-pub struct UploadForm {
-    /// Batch (default "default"): 1–100 characters, not blank, without control characters.
-    #[schema(
-        max_length = 100,
-        pattern = r"^[^\u0000-\u001f\u007f-\u009f]*[^\u0000-\u0020\u007f-\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000][^\u0000-\u001f\u007f-\u009f]*$"
-    )]
-    batch: Option<String>,
-    /// Row interval for ALOHA files, seconds: at least 0.000001, below 10 (default 0.02).
-    #[schema(minimum = 0.000001, exclusive_maximum = 10.0)]
-    dt: Option<f64>,
-    /// ROS 2 bags: the topic mapping, as `cairn ingest --topics` reads it (TOML, or JSON: a file
-    /// part named `*.json`, or text starting with `{`; docs/formats.md), at most 1 MiB.
-    #[schema(max_length = 1048576)]
-    topics: Option<String>,
-    /// The episode file (HDF5, or a bare ROS 2 `.mcap`).
-    #[schema(value_type = String, format = Binary)]
-    file: Vec<u8>,
-}
-
-/// 201 for a new episode, 200 when the project already has this content, 422 when the file
-/// is refused (the message names the dataset at fault). A file of several episodes
-/// (robomimic) is answered with an [`IngestReport`], one result per episode: 201 when any is
-/// new, 200 when the project had them all, 422 when every one was refused.
-#[utoipa::path(post, path = "/api/v1/projects/{id}/episodes", tag = "episodes",
-    params(("id" = i64, Path, description = "Project id")),
-    request_body(content = UploadForm, content_type = "multipart/form-data"),
-    responses((status = 201, body = Outcome, description = "A new episode (a file of several: an IngestReport)"),
-        (status = 200, description = "Already present (a file of several: an IngestReport)", body = Outcome),
-        (status = 403, body = ErrorBody), (status = 404, body = ErrorBody), (status = 413, body = ErrorBody),
-        (status = 422, body = ErrorBody)))]
-pub async fn upload(
-    State(state): State<AppState>,
-    user: CurrentUser,
-    IdPath(id): IdPath,
-    mut form: Multipart,
-) -> Result<axum::response::Response, Error> {
-    use axum::response::IntoResponse;
-    authz::project(&state, &user, id, ProjectAction::Ingest).await?;
-    // The spooled file is removed when `spool` is dropped: on every return, and when the
-    // client disconnects and this future is dropped mid-upload.
-    let dir = state.ingestor.spool_dir.clone();
-    let spool = tokio::task::spawn_blocking(move || SpoolFile::create(&dir))
-        .await
-        .map_err(|e| Error::Internal(e.into()))?
-        .map_err(|e| Error::Internal(e.into()))?;
-    let mut outcomes = receive_and_ingest(&state, &user, id, &mut form, &spool).await?;
-    drop(spool);
-    if outcomes.len() > 1 {
-        let report = IngestReport::of(outcomes);
-        return match (report.ingested, report.already_present) {
-            (0, 0) => {
-                let errors: Vec<&str> = report
-                    .results
-                    .iter()
-                    .filter_map(|o| if let Outcome::Failed { error, .. } = o { Some(error.as_str()) } else { None })
-                    .collect();
-                Err(Error::invalid("file", errors.join("; ")))
-            }
-            (0, _) => Ok((StatusCode::OK, Json(report)).into_response()),
-            _ => Ok((StatusCode::CREATED, Json(report)).into_response()),
-        };
-    }
-    match outcomes.pop() {
-        Some(outcome @ Outcome::Ingested { .. }) => Ok((StatusCode::CREATED, Json(outcome)).into_response()),
-        Some(outcome @ Outcome::AlreadyPresent { .. }) => Ok((StatusCode::OK, Json(outcome)).into_response()),
-        Some(Outcome::Failed { error, .. }) => Err(Error::invalid("file", error)),
-        None => Err(Error::invalid("file", "the file holds no episode")),
-    }
-}
-
-async fn receive_and_ingest(
-    state: &AppState,
-    user: &CurrentUser,
-    project_id: i64,
-    form: &mut Multipart,
-    spool: &SpoolFile,
-) -> Result<Vec<Outcome>, Error> {
-    let too_large =
-        || Error::PayloadTooLarge(format!("uploads are limited to {} bytes", state.config.max_upload_bytes));
-    let (mut batch, mut dt, mut name, mut topics) = ("default".to_owned(), None, None, None);
-    while let Some(mut field) = form.next_field().await.map_err(|e| multipart_error(&e))? {
-        match field.name() {
-            Some("batch") => batch = field.text().await.map_err(|e| multipart_error(&e))?,
-            Some("dt") => {
-                let text = field.text().await.map_err(|e| multipart_error(&e))?;
-                dt = Some(parse_row_interval(&text)?);
-            }
-            Some("topics") => {
-                let json = field.file_name().map(|n| n.ends_with(".json"));
-                let mut text = Vec::new();
-                while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
-                    if text.len() + chunk.len() > MAX_TOPICS_BYTES {
-                        return Err(Error::invalid(
-                            "topics",
-                            format!("the topic mapping is larger than {MAX_TOPICS_BYTES} bytes"),
-                        ));
-                    }
-                    text.extend_from_slice(&chunk);
-                }
-                let text = String::from_utf8(text).map_err(|_| Error::invalid("topics", "is not UTF-8 text"))?;
-                topics = topic_map(&text, json)?;
-            }
-            Some("file") if name.is_some() => {
-                return Err(Error::invalid("file", "only one file per upload"));
-            }
-            Some("file") => {
-                let file_name = field
-                    .file_name()
-                    .unwrap_or("upload.hdf5")
-                    .chars()
-                    .filter(|c| !c.is_control())
-                    .take(200)
-                    .collect::<String>();
-                let file = spool.file().try_clone().map_err(|e| Error::Internal(e.into()))?;
-                let mut out = tokio::fs::File::from_std(file);
-                let mut written = 0u64;
-                while let Some(chunk) = field.chunk().await.map_err(|e| multipart_error(&e))? {
-                    written += chunk.len() as u64;
-                    if written > state.config.max_upload_bytes {
-                        return Err(too_large());
-                    }
-                    out.write_all(&chunk).await.map_err(|e| Error::Internal(e.into()))?;
-                }
-                out.sync_all().await.map_err(|e| Error::Internal(e.into()))?;
-                name = Some(file_name);
-            }
-            Some(other) => {
-                return Err(Error::invalid(other.to_owned(), "unknown form field; expected batch, dt, topics or file"));
-            }
-            None => return Err(Error::BadRequest("a multipart field without a name".into())),
-        }
-    }
-    let name = name.ok_or_else(|| Error::invalid("file", "the form has no file field"))?;
-    let req = Request {
-        project_id,
-        batch: batch_name(&batch)?,
-        path: spool.path().to_path_buf(),
-        source_name: name,
-        created_by: Some(user.user.id),
-        options: read_options(state, dt, topics)?,
-    };
-    Ok(state.ingestor.ingest_file(req, |_| {}).await?)
-}
-
-fn multipart_error(e: &axum::extract::multipart::MultipartError) -> Error {
-    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        Error::PayloadTooLarge("upload too large".into())
-    } else {
-        Error::BadRequest(format!("malformed multipart body: {}", e.body_text()))
-    }
 }
 
 /// An import from a folder on the server.

@@ -22,6 +22,7 @@ mod skips;
 mod suggestions;
 mod tier1;
 mod timing;
+mod upload;
 mod users;
 
 use crate::state::AppState;
@@ -91,5 +92,5 @@ pub fn router() -> Router<AppState> {
 /// The upload route, which takes bodies up to `max_upload_bytes` (streamed to disk), unlike
 /// every other route.
 pub fn upload_router() -> Router<AppState> {
-    Router::new().route("/api/v1/projects/{id}/episodes", post(episodes::upload))
+    Router::new().route("/api/v1/projects/{id}/episodes", post(upload::upload))
 }

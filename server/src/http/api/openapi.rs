@@ -3,7 +3,7 @@
 
 use super::{
     agreement, assignments, audit, bulk, corrections, episodes, exports, flags, me, media, prelabels, projects,
-    protocol, reconciliation, session, skips, suggestions, tier1, timing, users,
+    protocol, reconciliation, session, skips, suggestions, tier1, timing, upload, users,
 };
 use crate::domain::{
     ApiToken, Batch, Camera, EpisodeDetail, EpisodeSummary, Member, Project, Role, Stream, TaskType, User,
@@ -25,7 +25,7 @@ use utoipa::{Modify, OpenApi};
         me::me, me::change_password, me::list_tokens, me::create_token, me::delete_token,
         projects::list, projects::create, projects::show, projects::members, projects::add_member,
         projects::remove_member,
-        episodes::list, episodes::batches, episodes::show, episodes::upload, episodes::import,
+        episodes::list, episodes::batches, episodes::show, upload::upload, episodes::import,
         flags::episode, flags::project, timing::set_clock_offset, timing::robot_limits, timing::save_robot_limits,
         agreement::show, agreement::history, agreement::reopen, tier1::show, corrections::show, protocol::show, protocol::save, protocol::note, reconciliation::list, reconciliation::resolve, reconciliation::send_back, prelabels::import, prelabels::episode,
         assignments::next, assignments::show, assignments::draft, assignments::heartbeat, assignments::submit,
