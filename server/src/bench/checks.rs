@@ -4,7 +4,10 @@
 //! and checked with the protocol defaults, except a clock slop of 25 ms so that offsets from
 //! 30 ms on are flagged with their estimate; each finding is matched against the truth. The
 //! time is the whole check of an episode (frame and thumbnail reads, decoding, every check),
-//! on one thread, as thread CPU time and wall time, per minute of episode.
+//! on one thread, as thread CPU time and wall time, per minute of episode; then the built-in
+//! detectors (contact, phases, success: `workflow::detect::run`, what the background worker
+//! runs after the checks) on the same opened media, timed the same way, so the two together
+//! can be read against the target of under 1 s per minute of episode per core.
 
 use crate::clock::system_ms;
 use crate::config::Config;
@@ -73,6 +76,8 @@ pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
         .collect();
     files.sort();
     let t = CheckThresholds { clock_slop_ms: 25.0, ..CheckThresholds::default() };
+    let setup = std::sync::Arc::new(crate::workflow::detect::setup(&state, &project).await?);
+    let (mut detect_cpu, mut detect_wall) = (0.0, 0.0);
     let mut scores: std::collections::BTreeMap<&str, Score> = Default::default();
     let (mut episodes, mut clean, mut clean_flagged, mut clean_flagged_50) = (0, 0, 0, 0);
     let (mut offset_err, mut minutes, mut cpu, mut wall) = (Vec::new(), 0.0, 0.0, 0.0);
@@ -95,13 +100,19 @@ pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
         };
         let detail = state.episode(episode_id).await?;
         let media = state.episodes.media(&detail).await?;
-        let (checked, c, w) = tokio::task::spawn_blocking(move || {
+        let setup = std::sync::Arc::clone(&setup);
+        let (checked, c, w, detected, dc, dw) = tokio::task::spawn_blocking(move || {
             let (c0, w0) = (thread_cpu_secs(), Instant::now());
             let r = crate::workflow::checks::run(&media, &t);
-            (r, thread_cpu_secs() - c0, w0.elapsed().as_secs_f64())
+            let (c1, w1) = (thread_cpu_secs(), Instant::now());
+            let d = crate::workflow::detect::run(&media, &setup);
+            (r, c1 - c0, (w1 - w0).as_secs_f64(), d, thread_cpu_secs() - c1, w1.elapsed().as_secs_f64())
         })
         .await?;
         let flags = checked?.flags;
+        let detection = detected?;
+        detect_cpu += dc;
+        detect_wall += dw;
         episodes += 1;
         let ref_frames = truth["frames"].as_f64().unwrap_or(0.0);
         minutes += ref_frames / 30.0 / 60.0;
@@ -114,7 +125,12 @@ pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
             clean_flagged_50 += usize::from(flags.iter().any(|f| real(&f)));
         }
         score(&truth, &flags, &mut scores, &mut offset_err);
-        println!("{}: {} findings, {c:.2} s CPU, {w:.2} s wall", file.display(), flags.len());
+        println!(
+            "{}: {} findings, {c:.2} s CPU, {w:.2} s wall; detectors: {} events, {dc:.2} s CPU",
+            file.display(),
+            flags.len(),
+            detection.events.len()
+        );
     }
     println!("\n== episode checks: {episodes} episodes ({clean} clean), {minutes:.1} min of episode ==");
     for (k, s) in &scores {
@@ -134,6 +150,15 @@ pub async fn run(work: &Path, fixtures: &Path) -> anyhow::Result<()> {
         "time: {:.3} s CPU, {:.3} s wall per minute of episode (one thread; {cpu:.1} s CPU over {minutes:.1} min)",
         cpu / minutes.max(1e-9),
         wall / minutes.max(1e-9)
+    );
+    println!(
+        "detectors: {:.3} s CPU, {:.3} s wall per minute of episode (one thread)",
+        detect_cpu / minutes.max(1e-9),
+        detect_wall / minutes.max(1e-9)
+    );
+    println!(
+        "checks + detectors: {:.3} s CPU per minute of episode (target < 1 s per core)",
+        (cpu + detect_cpu) / minutes.max(1e-9)
     );
     Ok(())
 }
