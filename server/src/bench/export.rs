@@ -108,6 +108,10 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
         for k in 0..batches {
             store.seed_annotated_batch(project.id, &format!("b{k:03}"), 1000, 300, &[a.id, b.id], record).await?;
         }
+        // A project being exported has been checked and detected long ago; without this the
+        // server's two workers would claim the 50 000 fresh media-less episodes during the run
+        // and compete with the export for the cores and the write lock.
+        store.seed_automation_done(project.id).await?;
         let seeded = t.elapsed().as_secs_f64();
         // First with every batch measured (the seed bypasses the submits, whose re-measure
         // would have left each batch's agreement remembered), then as a project that took
