@@ -7,11 +7,13 @@
 mod access;
 mod agreement_cache;
 mod batch_parts;
+mod batch_summaries;
 mod episodes;
 
 pub use access::{Access, SessionEntry, TTL as ACCESS_TTL, TokenEntry, claim_write};
 pub use agreement_cache::{AgreementCache, Fingerprint};
 pub use batch_parts::{BatchParts, PartsEntry};
+pub use batch_summaries::SummaryCache;
 pub use episodes::Episodes;
 
 use crate::clock::Clock;
@@ -61,6 +63,8 @@ pub struct Shared {
     pub agreement: AgreementCache,
     /// Each batch's agreement parts, for the re-measure after a submit.
     pub batch_parts: BatchParts,
+    /// Each batch's dashboard summary, with the fingerprint it was computed from.
+    pub summaries: SummaryCache,
 }
 
 impl AppState {
@@ -89,6 +93,7 @@ impl AppState {
             access: Arc::new(Access::default()),
             agreement: AgreementCache::default(),
             batch_parts: BatchParts::default(),
+            summaries: SummaryCache::default(),
         }))
     }
 

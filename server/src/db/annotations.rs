@@ -178,6 +178,20 @@ impl Store {
         self.fingerprints(sql, project_id).await
     }
 
+    /// Per batch of the project with annotations: how many episodes have at least one
+    /// (the agreement report's "episodes"), counted by the database over `annotations_batch`.
+    pub async fn batch_annotated_episodes(&self, project_id: i64) -> Result<Vec<(i64, i64)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as(
+                "select batch_id, count(distinct episode_id) from annotations \
+                 where batch_id in (select id from batches where project_id = $1) group by batch_id",
+            )
+            .bind(project_id)
+            .fetch_all(pool)
+            .await?
+        }))
+    }
+
     /// Runs a fingerprint query (`key_id` and the four sums, `$1 = id`): one row per key.
     async fn fingerprints(&self, sql: &str, id: i64) -> Result<Vec<(i64, Fingerprint)>, StoreError> {
         let rows: Vec<FingerprintRow> = with_pool!(self, |pool| sqlx::query_as(sql).bind(id).fetch_all(pool).await?);

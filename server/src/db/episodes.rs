@@ -237,6 +237,17 @@ impl Store {
         }))
     }
 
+    /// The operator of each of a batch's episodes that names one (a batch's failure causes
+    /// per operator, `workflow/summaries.rs`).
+    pub async fn batch_operators(&self, batch_id: i64) -> Result<Vec<(i64, String)>, StoreError> {
+        Ok(with_pool!(self, |pool| {
+            sqlx::query_as("select id, operator from episodes where batch_id = $1 and operator is not null")
+                .bind(batch_id)
+                .fetch_all(pool)
+                .await?
+        }))
+    }
+
     /// A project's batches with their episode counts.
     pub async fn batches(&self, project_id: i64) -> Result<Vec<Batch>, StoreError> {
         let rows: Vec<(i64, i64, String, i64, i64)> = with_pool!(self, |pool| {

@@ -80,6 +80,12 @@ impl Store {
         }))
     }
 
+    /// The item of one episode of the project, if it has one.
+    pub async fn episode_item(&self, project_id: i64, episode_id: i64) -> Result<Option<Reconciliation>, StoreError> {
+        let sql = format!("select {COLUMNS} from reconciliations where project_id = $1 and episode_id = $2");
+        Ok(with_pool!(self, |pool| sqlx::query_as(&sql).bind(project_id).bind(episode_id).fetch_optional(pool).await?))
+    }
+
     /// A project's items, open ones first.
     pub async fn reconciliations(&self, project_id: i64) -> Result<Vec<Reconciliation>, StoreError> {
         let sql = format!("select {COLUMNS} from reconciliations where project_id = $1 order by status, id");

@@ -1,23 +1,73 @@
-//! The episode browser's read model: every episode of a project with who holds it, what its
-//! annotations say, its reconciliation item, flags, pre-label, tier-1 route and whether an
-//! export included it (`domain::browse` filters, sorts and pages it). Reviewers and leads only:
-//! it shows every annotator's labels.
+//! The episode browser's read model: episodes of a project with who holds them, what their
+//! annotations say, their reconciliation item, flags, pre-label, tier-1 route and whether an
+//! export included them. The list is filtered, sorted and paged by the database
+//! (`db/browse_query.rs`); the facts are read for the episodes shown alone ([`facts`] of a
+//! [`Scope`]). Reviewers and leads only: it shows every annotator's labels.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
+use crate::db::{BrowseOptions, Scope};
 use crate::domain::Project;
-use crate::domain::browse::EpisodeFacts;
+use crate::domain::browse::{EpisodeFacts, Filter};
 use crate::domain::status::AssignmentStatus;
+use crate::domain::tier1::Route;
 use crate::error::Result;
 use crate::state::AppState;
 use std::collections::{BTreeMap, BTreeSet};
 
-/// Every episode of the project with its facts, by id, and the project.
-pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Result<(Project, Vec<EpisodeFacts>)> {
+/// One page of the list: its episodes in order, how many matched, and the page shown.
+pub struct BrowsePage {
+    pub rows: Vec<EpisodeFacts>,
+    pub total: usize,
+    /// The page shown (from 1; past the last, the last).
+    pub page: usize,
+    /// The filter form's choices and the project's episode count.
+    pub options: BrowseOptions,
+}
+
+/// Page `page` (from 1, clamped to the pages there are) of `per_page` of the project's
+/// episodes passing `filter`, sorted by `key` (ties by id), descending when `desc`.
+pub async fn list(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    filter: &Filter,
+    (key, desc): (&str, bool),
+    page: usize,
+    per_page: usize,
+) -> Result<(Project, BrowsePage)> {
     let project = authz::project(state, user, project_id, ProjectAction::Reconcile).await?;
     let store = &state.store;
+    let options = store.browse_options(project.id).await?;
+    let total = usize::try_from(store.browse_count(project.id, filter).await?).unwrap_or(0);
+    let pages = total.div_ceil(per_page).max(1);
+    let page = page.clamp(1, pages);
+    let (limit, offset) =
+        (i64::try_from(per_page).unwrap_or(i64::MAX), i64::try_from((page - 1) * per_page).unwrap_or(0));
+    let ids = store.browse_page(project.id, filter, key, desc, limit, offset).await?;
+    let mut by_id: BTreeMap<i64, EpisodeFacts> =
+        of_scope(state, project.id, &Scope::Episodes(ids.clone())).await?.into_iter().map(|f| (f.id, f)).collect();
+    let rows = ids.iter().filter_map(|id| by_id.remove(id)).collect();
+    Ok((project, BrowsePage { rows, total, page, options }))
+}
+
+/// The facts of the episodes of `scope`, by id, and the project.
+pub async fn facts(
+    state: &AppState,
+    user: &CurrentUser,
+    project_id: i64,
+    scope: &Scope,
+) -> Result<(Project, Vec<EpisodeFacts>)> {
+    let project = authz::project(state, user, project_id, ProjectAction::Reconcile).await?;
+    let rows = of_scope(state, project.id, scope).await?;
+    Ok((project, rows))
+}
+
+/// The facts of the episodes of `scope`, by id (the caller is authorized).
+pub async fn of_scope(state: &AppState, project_id: i64, scope: &Scope) -> Result<Vec<EpisodeFacts>> {
+    let store = &state.store;
     let mut by_id: BTreeMap<i64, EpisodeFacts> = store
-        .browse_episodes(project.id)
+        .browse_episodes(project_id, scope)
         .await?
         .into_iter()
         .map(|e| {
@@ -34,7 +84,7 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
             (e.id, f)
         })
         .collect();
-    for a in store.browse_assignments(project.id).await? {
+    for a in store.browse_assignments(project_id, scope).await? {
         if let Some(f) = by_id.get_mut(&a.episode_id) {
             if !f.annotators.contains(&a.username) {
                 f.annotators.push(a.username);
@@ -43,7 +93,7 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
         }
     }
     let mut calls: BTreeMap<i64, BTreeSet<bool>> = BTreeMap::new();
-    for n in store.browse_annotations(project.id).await? {
+    for n in store.browse_annotations(project_id, scope).await? {
         let Some(f) = by_id.get_mut(&n.episode_id) else { continue };
         let r = n.record.into_inner();
         f.annotations += 1;
@@ -55,7 +105,7 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
             f.outcome = Some(*one);
         }
     }
-    for item in store.reconciliations(project.id).await? {
+    for item in store.browse_items(project_id, scope).await? {
         let Some(f) = by_id.get_mut(&item.episode_id) else { continue };
         f.item = Some(item.status);
         // The reviewer's decision is the episode's call, whatever the annotators said.
@@ -64,12 +114,13 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
             add_cause(f, rec.get("failure_cause").and_then(|c| c.as_str()).map(str::to_owned));
         }
     }
-    for s in store.open_skips(project.id).await? {
-        if let Some(f) = by_id.get_mut(&s.episode_id) {
-            f.skipped = Some(format!("{}: {}", s.username, s.reason));
+    let marks = store.browse_marks(project_id, scope).await?;
+    for (id, username, reason) in marks.skips {
+        if let Some(f) = by_id.get_mut(&id) {
+            f.skipped = Some(format!("{username}: {reason}"));
         }
     }
-    for (id, reason, who) in store.exclusions(project.id).await? {
+    for (id, reason, who) in marks.exclusions {
         if let Some(f) = by_id.get_mut(&id) {
             f.excluded = Some(match who {
                 Some(w) => format!("{w}: {reason}"),
@@ -77,30 +128,30 @@ pub async fn facts(state: &AppState, user: &CurrentUser, project_id: i64) -> Res
             });
         }
     }
-    for p in store.browse_prelabels(project.id).await? {
+    for p in store.browse_prelabels(project_id, scope).await? {
         if let Some(f) = by_id.get_mut(&p.episode_id) {
             f.prelabel = Some((p.source, p.success, p.confidence));
         }
     }
-    for r in store.project_routes(project.id).await? {
-        if let Some(f) = by_id.get_mut(&r.episode_id) {
-            f.route = Some(r.route);
+    for (id, route) in marks.routes {
+        if let (Some(f), Ok(route)) = (by_id.get_mut(&id), Route::try_from(route)) {
+            f.route = Some(route);
         }
     }
-    for flag in store.project_flags(project.id, None, None, None).await? {
-        if let Some(f) = by_id.get_mut(&flag.episode_id) {
-            match f.checks.iter_mut().find(|(c, _)| *c == flag.code) {
+    for (id, code) in marks.flags {
+        if let Some(f) = by_id.get_mut(&id) {
+            match f.checks.iter_mut().find(|(c, _)| *c == code) {
                 Some((_, n)) => *n += 1,
-                None => f.checks.push((flag.code, 1)),
+                None => f.checks.push((code, 1)),
             }
         }
     }
-    for id in store.exported_episodes(project.id).await? {
+    for id in marks.exported {
         if let Some(f) = by_id.get_mut(&id) {
             f.exported = true;
         }
     }
-    Ok((project, by_id.into_values().collect()))
+    Ok(by_id.into_values().collect())
 }
 
 fn add_cause(f: &mut EpisodeFacts, cause: Option<String>) {

@@ -1,20 +1,21 @@
 //! The lead's dashboard as one read model: everything the page shows, loaded for a caller
-//! who may see agreement. One read of the project's annotations serves the agreement report
-//! and its history; the export section (leads and admins) adds each batch's readiness and the
+//! who may see agreement. The agreement report, its history and the failure causes come from
+//! the per-batch summaries (`workflow/summaries.rs`: only changed batches are read); the export section (leads and admins) adds each batch's readiness and the
 //! project's exports. The page only turns this into rows.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
-use crate::db::{BatchTier1, CurrentProtocol, ExportRow, OpenSlots, QueueSizes, SubmissionRow};
+use crate::db::{BatchTier1, CurrentProtocol, ExportRow, OpenSlots, QueueSizes, SubmissionStats};
 use crate::domain::Project;
 use crate::domain::batch_agreement::Thresholds;
 use crate::domain::protocol_spec::Protocol;
 use crate::error::Result;
 use crate::state::AppState;
-use crate::workflow::agreement::{self, ProjectAgreement};
+use crate::workflow::agreement::ProjectAgreement;
 use crate::workflow::export::{self, BatchPlan};
-use crate::workflow::failure_causes::{self, CauseRow};
-use crate::workflow::history::{self, BatchHistory};
+use crate::workflow::failure_causes::CauseRow;
+use crate::workflow::history::BatchHistory;
+use crate::workflow::summaries;
 
 /// What the dashboard shows of a project.
 pub struct Dashboard {
@@ -30,8 +31,8 @@ pub struct Dashboard {
     pub history: Vec<BatchHistory>,
     /// Tier-1 figures per batch.
     pub tier1: Vec<BatchTier1>,
-    /// Every submit, with its gate verdicts.
-    pub submissions: Vec<SubmissionRow>,
+    /// The submits' gate and throughput figures.
+    pub submissions: SubmissionStats,
     /// Queue sizes.
     pub sizes: QueueSizes,
     /// Annotation slots still to hand out, and those held by halted batches.
@@ -56,19 +57,18 @@ pub async fn load(state: &AppState, user: &CurrentUser, project_id: i64) -> Resu
     let CurrentProtocol { version: protocol_version, protocol } =
         state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let store = &state.store;
-    let rows = store.project_annotations(project.id).await?;
     let thresholds = Thresholds::from(protocol.thresholds);
-    let history = history::compute(&rows, &thresholds)?;
-    let operators = store.episode_operators(project.id).await?.into_iter().collect();
-    let causes = failure_causes::distribution(&rows, &operators);
-    let report = agreement::report(&rows, thresholds, store.project_holds(project.id).await?)?;
+    let batches = summaries::of_project(state, project.id, &thresholds).await?;
+    let history = summaries::history(&batches);
+    let causes = summaries::causes(&batches);
+    let report = summaries::report(&batches, thresholds, &store.project_holds(project.id).await?);
     let readiness = export::readiness(state, &project, &protocol, Some(&report)).await?;
     let exports =
         if authz::may(user, ProjectAction::Export) { Some(store.project_exports(project.id).await?) } else { None };
     let corrections = crate::workflow::corrections::of_project(state, &project, &protocol).await?;
     Ok(Dashboard {
         tier1: store.project_tier1(project.id).await?,
-        submissions: store.project_submissions(project.id).await?,
+        submissions: store.submission_stats(project.id).await?,
         sizes: store.queue_sizes(project.id).await?,
         slots: store.open_slots(project.id, protocol.overlap).await?,
         type_times: store.type_times(project.id).await?.into_iter().map(|(b, t)| (b, t.into_inner())).collect(),

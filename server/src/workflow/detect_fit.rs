@@ -28,8 +28,14 @@ pub async fn episode_ids(state: &AppState, project: &Project, batch: Option<&str
     Ok(ids)
 }
 
-/// The human final labels of a project's episodes (reconciled or tier-2 consensus).
-pub async fn human_labels(state: &AppState, project: &Project) -> Result<BTreeMap<i64, Record>> {
+/// The human final labels of a project's episodes (reconciled or tier-2 consensus); with
+/// `only`, of those episodes alone (batches without any of them are not read: the dashboard's
+/// evaluation asks only where a detector labelled).
+pub async fn human_labels(
+    state: &AppState,
+    project: &Project,
+    only: Option<&std::collections::BTreeSet<i64>>,
+) -> Result<BTreeMap<i64, Record>> {
     let current = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
     let batches = readiness(state, project, &current.protocol, None).await?;
     let options = ExportOptions {
@@ -49,6 +55,9 @@ pub async fn human_labels(state: &AppState, project: &Project) -> Result<BTreeMa
     let mut out = BTreeMap::new();
     for b in &plan.batches {
         let ids = state.store.batch_episode_ids(b.id).await?;
+        if only.is_some_and(|only| !ids.iter().any(|id| only.contains(id))) {
+            continue;
+        }
         let read = export_labels::read(state, b.id).await?;
         for (id, outcome) in export_labels::decide(&plan, read, &ids) {
             if let Ok((label, _)) = outcome
@@ -104,7 +113,7 @@ pub async fn fit(state: &AppState, project: &Project, mut progress: impl FnMut()
     let mut base: Setup = setup(state, project).await?;
     let phases = base.models.first().map(|m| m.phases.clone()).unwrap_or_default();
     base.models = base.lanes.iter().map(|_| PhaseModel::defaults(&phases)).collect();
-    let labels = human_labels(state, project).await?;
+    let labels = human_labels(state, project, None).await?;
     let mut per_lane: Vec<Vec<LaneFrames>> = vec![Vec::new(); base.lanes.len()];
     for id in episode_ids(state, project, None).await? {
         let detail = state.episode(id).await?;
@@ -145,9 +154,12 @@ pub async fn fit(state: &AppState, project: &Project, mut progress: impl FnMut()
 /// The detectors' stored pre-labels against the human final labels of the same episodes.
 pub async fn evaluate(state: &AppState, project: &Project) -> Result<Score> {
     let protocol = state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?.protocol;
-    let labels = human_labels(state, project).await?;
+    let detections = state.store.project_detections(project.id).await?;
+    let detected: std::collections::BTreeSet<i64> = detections.iter().map(|d| d.0).collect();
+    let labels =
+        if detected.is_empty() { BTreeMap::new() } else { human_labels(state, project, Some(&detected)).await? };
     let mut found: BTreeMap<i64, Found> = BTreeMap::new();
-    for (id, source, extra, success, judges) in state.store.project_detections(project.id).await? {
+    for (id, source, extra, success, judges) in detections {
         let x: serde_json::Value = serde_json::from_str(&extra).unwrap_or_default();
         let entry = found.entry(id).or_default();
         match source.as_str() {

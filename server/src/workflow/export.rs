@@ -199,7 +199,11 @@ pub async fn readiness(
 
 /// Measures one batch from one read of its annotations and remembers the result under the
 /// fingerprint of the rows read (`state/agreement_cache.rs`).
-async fn measure(state: &AppState, batch_id: i64, thresholds: &Thresholds) -> Result<Vec<TypeAgreement>, Error> {
+pub(crate) async fn measure(
+    state: &AppState,
+    batch_id: i64,
+    thresholds: &Thresholds,
+) -> Result<Vec<TypeAgreement>, Error> {
     let rows = state.store.batch_annotations(batch_id).await?;
     let fingerprint = Fingerprint::of(&rows);
     // The records move into their episode's group (one batch, so no batch key).

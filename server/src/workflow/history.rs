@@ -8,6 +8,7 @@ use crate::authz::{self, ProjectAction};
 use crate::db::BatchAnnotation;
 use crate::domain::annotation::Record;
 use crate::domain::batch_agreement::{self, Thresholds};
+use crate::domain::batch_stats::{BatchStats, EpisodePart};
 use crate::domain::status::{AgreementKind, AgreementStatus};
 use crate::error::Error;
 use crate::state::AppState;
@@ -23,8 +24,8 @@ pub async fn project_history(
 ) -> Result<Vec<BatchHistory>, Error> {
     let project = authz::project(state, user, project_id, ProjectAction::ViewAgreement).await?;
     let protocol = state.store.current_protocol(project_id, project.task_type, state.clock.now_ms()).await?.protocol;
-    let rows = state.store.project_annotations(project_id).await?;
-    compute(&rows, &Thresholds::from(protocol.thresholds))
+    let batches = super::summaries::of_project(state, project_id, &Thresholds::from(protocol.thresholds)).await?;
+    Ok(super::summaries::history(&batches))
 }
 
 /// Points per batch at most: the cut-offs are spread evenly over its completed episodes.
@@ -101,15 +102,24 @@ pub fn compute(rows: &[BatchAnnotation], t: &Thresholds) -> Result<Vec<BatchHist
         // Episodes completed in the same millisecond make one point.
         done.dedup();
         let mut points = Vec::new();
+        // The parts of the episodes as they stood at the previous cut: at each cut only the
+        // episodes that gained an annotation since are rebuilt (cuts only grow). Measuring the
+        // parts is what `batch_agreement::batch` does over the same records, in the same
+        // episode order (`domain/batch_stats.rs`), so the figures are those of a measurement
+        // from scratch at every cut.
+        let mut stats = BatchStats::default();
+        let mut previous: Option<i64> = None;
         for i in spread(done.len(), MAX_POINTS) {
             let cut = done[i];
-            let items: Vec<(i64, Vec<Record>)> = episodes
-                .values()
-                .map(|(frames, r)| (*frames, r.iter().filter(|(t, _)| *t <= cut).map(|(_, x)| x.clone()).collect()))
-                .filter(|(_, r): &(i64, Vec<Record>)| !r.is_empty())
-                .collect();
-            let episodes_done = items.iter().filter(|(_, r)| r.len() >= 2).count();
-            let types = batch_agreement::batch(&items, t)
+            for (episode, (frames, r)) in &episodes {
+                if r.iter().any(|(at, _)| *at <= cut && previous.is_none_or(|p| *at > p)) {
+                    let records: Vec<Record> = r.iter().filter(|(at, _)| *at <= cut).map(|(_, x)| x.clone()).collect();
+                    stats.set(*episode, Some(EpisodePart::of(*frames, &records, t)));
+                }
+            }
+            previous = Some(cut);
+            let episodes_done = stats.double();
+            let types = batch_agreement::measure(&stats, t)
                 .into_iter()
                 .map(|x| PointValue { kind: x.kind, value: x.value.or(x.raw_agreement), status: x.status })
                 .collect();
@@ -122,7 +132,106 @@ pub fn compute(rows: &[BatchAnnotation], t: &Thresholds) -> Result<Vec<BatchHist
 
 #[cfg(test)]
 mod tests {
-    use super::spread;
+    use super::*;
+    use crate::db::Json;
+    use crate::domain::annotation::{Event, Segment};
+
+    /// The history measured from scratch at every cut: the implementation before the parts were
+    /// kept between cuts, the oracle of the incremental one.
+    fn from_scratch(rows: &[BatchAnnotation], t: &Thresholds) -> Vec<Vec<(i64, usize, Vec<PointValue>)>> {
+        let mut by_episode: BTreeMap<i64, (i64, Vec<(i64, Record)>)> = BTreeMap::new();
+        for r in rows {
+            by_episode
+                .entry(r.episode_id)
+                .or_insert((r.frame_count, Vec::new()))
+                .1
+                .push((r.created_ms, r.record.0.clone()));
+        }
+        let mut done: Vec<i64> = by_episode
+            .values()
+            .filter(|(_, r)| r.len() >= 2)
+            .map(|(_, r)| {
+                let mut times: Vec<i64> = r.iter().map(|(t, _)| *t).collect();
+                times.sort_unstable();
+                times[1]
+            })
+            .collect();
+        done.sort_unstable();
+        done.dedup();
+        let points = spread(done.len(), MAX_POINTS)
+            .into_iter()
+            .map(|i| {
+                let cut = done[i];
+                let items: Vec<(i64, Vec<Record>)> = by_episode
+                    .values()
+                    .map(|(f, r)| (*f, r.iter().filter(|(at, _)| *at <= cut).map(|(_, x)| x.clone()).collect()))
+                    .filter(|(_, r): &(i64, Vec<Record>)| !r.is_empty())
+                    .collect();
+                let n = items.iter().filter(|(_, r)| r.len() >= 2).count();
+                let types = batch_agreement::batch(&items, t)
+                    .into_iter()
+                    .map(|x| PointValue { kind: x.kind, value: x.value.or(x.raw_agreement), status: x.status })
+                    .collect();
+                (cut, n, types)
+            })
+            .collect();
+        vec![points]
+    }
+
+    #[test]
+    fn the_incremental_history_equals_one_measured_from_scratch() {
+        let mut seed = 17u64;
+        let mut below = |n: u64| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            i64::try_from((seed >> 33) % n).unwrap_or(0)
+        };
+        for round in 0..6 {
+            let mut rows = Vec::new();
+            for episode in 0..(20 + 15 * round) {
+                for slot in 0..below(4) {
+                    let success = below(4) > 0;
+                    let cut = 5 + below(20);
+                    let record = Record {
+                        success,
+                        score: if success { 100 } else { 20 * below(3) },
+                        failure_cause: (!success).then(|| ["grasp", "timeout"][below(2) as usize].to_owned()),
+                        borderline: false,
+                        confidence: 1.0,
+                        difficulty: 0.0,
+                        instruction: format!("pick cube {}", below(3)),
+                        segments: vec![
+                            Segment { phase: "reach".into(), start_frame: 0, end_frame: cut, arm: None },
+                            Segment { phase: "grasp".into(), start_frame: cut, end_frame: 30, arm: None },
+                        ],
+                        events: vec![Event { kind: "first_contact".into(), frame: cut + below(5), arm: None }],
+                        metadata: serde_json::Map::new(),
+                    };
+                    rows.push(BatchAnnotation {
+                        batch_id: 1,
+                        batch: "b".into(),
+                        episode_id: episode,
+                        frame_count: 30,
+                        user_id: slot,
+                        slot,
+                        annotation_id: episode * 10 + slot,
+                        record: Json(record),
+                        protocol_version: Some(1),
+                        // Few distinct times: episodes completed in the same millisecond.
+                        created_ms: below(40),
+                    });
+                }
+            }
+            let t = Thresholds { boundary_frames: below(4), event_frames: below(4), ..Thresholds::default() };
+            let got: Vec<Vec<(i64, usize, Vec<PointValue>)>> = compute(&rows, &t)
+                .expect("history")
+                .into_iter()
+                .map(|h| h.points.into_iter().map(|p| (p.at_ms, p.episodes, p.types)).collect())
+                .collect();
+            let want = from_scratch(&rows, &t);
+            assert!(want[0].len() > 5, "round {round}: enough points to compare");
+            assert_eq!(format!("{got:?}"), format!("{want:?}"), "round {round}");
+        }
+    }
 
     #[test]
     fn spread_keeps_first_and_last() {

@@ -51,6 +51,7 @@ pub mod remeasure;
 pub mod skips;
 pub mod submit;
 pub mod suggestions;
+pub mod summaries;
 pub mod tier1;
 pub mod timing;
 pub mod users;

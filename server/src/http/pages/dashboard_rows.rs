@@ -3,15 +3,11 @@
 
 use super::fmt_ms;
 use super::sparkline::{self, Spark};
-use crate::db::{BatchTier1, SubmissionRow};
-use crate::domain::status::{AgreementKind, GateCode, SubmitStatus};
+use crate::db::{BatchTier1, SubmissionStats};
+use crate::domain::status::{AgreementKind, GateCode};
 use crate::workflow::agreement::{self, ProjectAgreement};
 use crate::workflow::export::BatchPlan;
 use crate::workflow::history::BatchHistory;
-use std::collections::BTreeMap;
-
-/// Per annotator: submits, rejections, rejections by gate, active times (ms).
-type Tally = (usize, usize, BTreeMap<String, usize>, Vec<i64>);
 
 pub(super) struct Cell {
     pub(super) value: String,
@@ -204,20 +200,15 @@ pub(super) fn tier1(rows: Vec<BatchTier1>) -> Vec<Tier1Row> {
         .collect()
 }
 
-fn failed(gates: &[crate::domain::gates::Gate]) -> impl Iterator<Item = GateCode> + '_ {
-    gates.iter().filter(|g| !g.passed).map(|g| g.code)
-}
-
 /// Rejections per gate, and the overall rate against the healthy band (8–12%; 0% warns that
 /// the gates are too permissive).
-pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
-    let total = subs.len();
-    let rejected = subs.iter().filter(|s| s.status == SubmitStatus::Rejected).count();
+pub(super) fn gates(subs: &SubmissionStats) -> (Vec<GateRow>, String, bool) {
+    let (total, rejected) = (subs.total, subs.rejected);
     let pct = |n: usize| if total == 0 { "–".to_owned() } else { format!("{:.1}%", 100.0 * n as f64 / total as f64) };
     let gates = GateCode::ALL
         .iter()
         .map(|g| {
-            let count = subs.iter().filter(|s| failed(&s.gates).any(|x| x == *g)).count();
+            let count = subs.failed_by_gate.get(g.as_str()).copied().unwrap_or(0);
             GateRow { code: g.as_str(), count, rate: pct(count) }
         })
         .collect();
@@ -240,38 +231,25 @@ pub(super) fn gates(subs: &[SubmissionRow]) -> (Vec<GateRow>, String, bool) {
     (gates, rejection_summary, rejection_warning)
 }
 
-/// Per annotator: submits, rejections by gate, median active time.
 /// Per annotator: submits, rejections by gate, median active time, and throughput against
 /// `expected_max_secs` (the protocol's longest expected time per episode).
-pub(super) fn annotators(subs: &[SubmissionRow], expected_max_secs: u32) -> Vec<AnnotatorRow> {
-    let mut per: BTreeMap<String, Tally> = BTreeMap::new();
-    for s in subs {
-        let e = per.entry(s.username.clone()).or_default();
-        e.0 += 1;
-        if s.status == SubmitStatus::Rejected {
-            e.1 += 1;
-            for g in failed(&s.gates) {
-                *e.2.entry(g.as_str().to_owned()).or_default() += 1;
-            }
-        }
-        e.3.push(s.active_ms.unwrap_or(0));
-    }
-    per.into_iter()
-        .map(|(name, (submits, rejected, by, mut active))| {
-            active.sort_unstable();
-            let median = active.get(active.len() / 2).copied().unwrap_or(0);
+pub(super) fn annotators(subs: &SubmissionStats, expected_max_secs: u32) -> Vec<AnnotatorRow> {
+    subs.annotators
+        .iter()
+        .map(|a| {
+            let median = a.median_active_ms;
             let rate = (median > 0).then(|| 3_600_000.0 / median as f64);
             let expected = 3_600.0 / f64::from(expected_max_secs.max(1));
             AnnotatorRow {
                 per_hour: rate.map_or_else(|| "–".into(), |r| format!("{r:.0}/h")),
                 slow: rate.is_some_and(|r| r < 0.8 * expected),
-                name,
-                submits,
-                rejected,
-                by_gate: if by.is_empty() {
+                name: a.username.clone(),
+                submits: a.submits,
+                rejected: a.rejected,
+                by_gate: if a.by_gate.is_empty() {
                     "–".into()
                 } else {
-                    by.iter().map(|(g, n)| format!("{g} ×{n}")).collect::<Vec<_>>().join(", ")
+                    a.by_gate.iter().map(|(g, n)| format!("{g} ×{n}")).collect::<Vec<_>>().join(", ")
                 },
                 median_active: format!("{:.0} s", median as f64 / 1000.0),
             }
@@ -282,6 +260,8 @@ pub(super) fn annotators(subs: &[SubmissionRow], expected_max_secs: u32) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::db::SubmissionRow;
+    use crate::domain::status::SubmitStatus;
 
     fn sub(user: &str, rejected_by: Option<&str>, active_ms: i64) -> SubmissionRow {
         let gates = match rejected_by {
@@ -304,7 +284,7 @@ mod tests {
     fn gate_rates_and_the_healthy_band() {
         let mut subs: Vec<SubmissionRow> = (0..9).map(|i| sub("ann", None, i * 1000)).collect();
         subs.push(sub("bob", Some("view_coverage"), 5000));
-        let (rows, summary, warn) = gates(&subs);
+        let (rows, summary, warn) = gates(&SubmissionStats::of(&subs));
         assert_eq!(summary, "1 of 10 submits rejected (10.0%; healthy: 8–12%).");
         assert!(!warn);
         let cov = rows.iter().find(|g| g.code == "view_coverage").expect("row");
@@ -314,21 +294,21 @@ mod tests {
             Some(0),
             "passed gates are not rejections"
         );
-        let (_, summary, warn) = gates(&subs[..9]);
+        let (_, summary, warn) = gates(&SubmissionStats::of(&subs[..9]));
         assert!(warn && summary.starts_with("0 of 9 submits rejected: gates that never reject"), "{summary}");
         subs.push(sub("bob", Some("speed_run"), 0));
         subs.push(sub("bob", Some("speed_run"), 0));
-        assert!(gates(&subs).2, "3 of 12 (25%) is above the band");
-        let people = annotators(&subs, 60);
+        assert!(gates(&SubmissionStats::of(&subs)).2, "3 of 12 (25%) is above the band");
+        let people = annotators(&SubmissionStats::of(&subs), 60);
         assert_eq!(people[1].name, "bob");
         assert_eq!((people[1].submits, people[1].rejected), (3, 3));
         assert_eq!(people[1].by_gate, "speed_run ×2, view_coverage ×1");
         assert_eq!(people[0].median_active, "4 s", "median of 0–8 s");
         // 4 s a piece is 900/h, far above the 60/h that 60 s allow: not slow.
         assert_eq!((people[0].per_hour.as_str(), people[0].slow), ("900/h", false));
-        let slow = annotators(&[sub("cat", None, 100_000)], 60);
+        let slow = annotators(&SubmissionStats::of(&[sub("cat", None, 100_000)]), 60);
         assert_eq!((slow[0].per_hour.as_str(), slow[0].slow), ("36/h", true), "100 s each: 36/h < 80% of 60/h");
-        let fine = annotators(&[sub("dan", None, 70_000)], 60);
+        let fine = annotators(&SubmissionStats::of(&[sub("dan", None, 70_000)]), 60);
         assert!(!fine[0].slow, "70 s each: 51/h ≥ 48/h");
     }
 

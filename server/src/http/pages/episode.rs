@@ -95,14 +95,15 @@ pub async fn show(
 ) -> Result<Response, PageError> {
     let e = authz::episode(&state, &user, id, ProjectAction::Reconcile).await?;
     let project_id = e.episode.project_id;
-    let (project, all) = crate::workflow::browse::facts(&state, &user, project_id).await?;
+    let scope = crate::db::Scope::Episodes(vec![id]);
+    let (project, all) = crate::workflow::browse::facts(&state, &user, project_id, &scope).await?;
     let facts =
         all.into_iter().find(|f| f.id == id).ok_or_else(|| Error::NotFound(format!("episode {id} not found")))?;
     let parse = |v: &serde_json::Value| serde_json::from_value::<Record>(v.clone()).map_err(Error::internal);
     let annotations = state.store.episode_annotations(id).await?;
     let mut names: Vec<String> = annotations.iter().map(|a| a.username.clone()).collect();
     let mut records: Vec<Record> = annotations.iter().map(|a| parse(&a.record.0)).collect::<Result<_, _>>()?;
-    let item = state.store.reconciliations(project_id).await?.into_iter().find(|r| r.episode_id == id);
+    let item = state.store.episode_item(project_id, id).await?;
     let mut decided = None;
     let resolved = item.as_ref().filter(|r| r.status == ItemStatus::Resolved);
     if let Some((r, v)) = resolved.and_then(|r| r.final_record.as_ref().map(|v| (r, v))) {
@@ -130,7 +131,7 @@ pub async fn show(
     let rows = FIELDS.iter().map(|f| (f.name, f.key, records.iter().map(|r| shown(r, f.key)).collect())).collect();
     let holders: Vec<String> = state
         .store
-        .browse_assignments(project_id)
+        .browse_assignments(project_id, &scope)
         .await?
         .into_iter()
         .filter(|a| a.episode_id == id && a.status == AssignmentStatus::InProgress)

@@ -1,17 +1,17 @@
 //! The episode browser (`/projects/{id}/episodes`, reviewers and leads): every episode of the
 //! project, filtered by the query string (batch, state, outcome, failure cause, flag,
-//! annotator, disagreement, text), sortable by column, paged; each row opens the episode
-//! read-only.
+//! annotator, disagreement, text), sortable by column, paged — all three by the database
+//! (`db/browse_query.rs`); each row opens the episode read-only.
 
 use super::{Nav, VERSION, encode_component, render};
-use crate::domain::browse::{self, EpisodeFacts, EpisodeState, Filter, SORT_KEYS};
+use crate::domain::browse::{EpisodeFacts, EpisodeState, Filter, SORT_KEYS};
 use crate::domain::status::ItemStatus;
 use crate::error::Error;
 use crate::http::IdPath;
 use crate::http::extract::PageUser;
 use crate::http::pages::PageError;
 use crate::state::AppState;
-use crate::workflow::browse::facts;
+use crate::workflow::browse::{BrowsePage as BrowseList, list};
 use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
@@ -207,29 +207,12 @@ pub async fn show(
     IdPath(id): IdPath,
     Query(q): Query<BrowseQuery>,
 ) -> Result<Response, PageError> {
-    let (project, all) = facts(&state, &user, id).await?;
     let filter = q.filter()?;
     let sort = one_of("sort", &q.sort, &SORT_KEYS)?.unwrap_or_else(|| "id".to_owned());
     let desc = one_of("dir", &q.dir, &["asc", "desc"])?.as_deref() == Some("desc");
-    let mut batches: Vec<(i64, String)> = all.iter().map(|e| (e.batch_id, e.batch.clone())).collect();
-    batches.dedup();
-    batches.sort();
-    batches.dedup();
-    let mut causes: Vec<String> = all.iter().flat_map(|e| e.causes.clone()).collect();
-    causes.sort();
-    causes.dedup();
-    let mut annotators: Vec<String> = all.iter().flat_map(|e| e.annotators.clone()).collect();
-    annotators.sort();
-    annotators.dedup();
-    let mut checks: Vec<String> = all.iter().flat_map(|e| e.checks.iter().map(|(c, _)| c.clone())).collect();
-    checks.sort();
-    checks.dedup();
-    let count = all.len();
-    let mut rows: Vec<EpisodeFacts> = all.into_iter().filter(|e| filter.matches(e)).collect();
-    browse::sort(&mut rows, &sort, desc);
-    let pages = rows.len().div_ceil(PER_PAGE).max(1);
-    let page = q.page.unwrap_or(1).clamp(1, pages);
-    let (shown, total) = browse::page(rows, page, PER_PAGE);
+    let (project, found) = list(&state, &user, id, &filter, (&sort, desc), q.page.unwrap_or(1), PER_PAGE).await?;
+    let BrowseList { rows: shown, total, page, options } = found;
+    let pages = total.div_ceil(PER_PAGE).max(1);
     let dir = if desc { "desc" } else { "asc" };
     let labels = [
         ("id", "#"),
@@ -260,14 +243,14 @@ pub async fn show(
         version: VERSION,
         project,
         states: EpisodeState::ALL.iter().map(|s| (s.as_str(), s.label())).collect(),
-        batches,
-        causes,
-        annotators,
-        checks,
+        batches: options.batches,
+        causes: options.causes,
+        annotators: options.annotators,
+        checks: options.checks,
         columns,
         rows: shown.iter().map(Row::of).collect(),
         total,
-        all: count,
+        all: usize::try_from(options.episodes).unwrap_or(0),
         first: (page - 1) * PER_PAGE + 1,
         page,
         pages,

@@ -6,7 +6,6 @@
 use super::episodes::{flags, prelabel_text};
 use super::{Nav, VERSION, render};
 use crate::authz::{self, ProjectAction};
-use crate::domain::browse::EpisodeFacts;
 use crate::domain::tier1::Route;
 use crate::error::Error;
 use crate::http::extract::PageUser;
@@ -80,8 +79,7 @@ async fn page(
     status: StatusCode,
 ) -> Result<Response, PageError> {
     authz::project(state, user, id, ProjectAction::Triage).await?;
-    let (project, all) = facts(state, user, id).await?;
-    let here: Vec<EpisodeFacts> = all.into_iter().filter(|e| e.batch_id == batch_id).collect();
+    let (project, here) = facts(state, user, id, &crate::db::Scope::Batch(batch_id)).await?;
     let batch = match here.first() {
         Some(e) => e.batch.clone(),
         None => return Err(Error::NotFound(format!("batch {batch_id} has no episodes in this project")).into()),
