@@ -18,8 +18,9 @@ use super::failure_causes::{self, CauseRow};
 use super::history::{self, BatchHistory};
 use crate::db::{BatchHold, Fingerprint};
 use crate::domain::batch_agreement::{Thresholds, TypeAgreement};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::state::AppState;
+use futures_util::{StreamExt, TryStreamExt, stream};
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
@@ -67,27 +68,44 @@ pub fn summarize(
     }))
 }
 
+/// Batches read and measured at once on a miss: both cores of the small deployment busy,
+/// and no more than two batches' rows in memory.
+const PARALLEL: usize = 2;
+
 /// Every annotated batch's summary, by name: remembered ones whose fingerprint still holds,
-/// the others read and computed now, one batch at a time.
+/// the others read and computed now, [`PARALLEL`] batches at a time (the measurement off the
+/// async threads).
 pub async fn of_project(state: &AppState, project_id: i64, t: &Thresholds) -> Result<Vec<Arc<BatchSummary>>> {
     let mut out = Vec::new();
+    let mut missing = Vec::new();
     for (batch_id, fingerprint) in state.store.batch_fingerprints(project_id).await? {
-        if let Some(s) = state.summaries.get(batch_id, fingerprint, t) {
-            out.push(s);
-            continue;
-        }
-        let rows = state.store.batch_annotations(batch_id).await?;
-        let read = Fingerprint::of(&rows);
-        let operators: HashMap<i64, String> = state.store.batch_operators(batch_id).await?.into_iter().collect();
-        if let Some(s) = summarize(&rows, &operators, t)? {
-            let s = Arc::new(s);
-            state.summaries.put(batch_id, read, t, s.clone());
-            state.agreement.put(batch_id, read, t, s.types.clone());
-            out.push(s);
+        match state.summaries.get(batch_id, fingerprint, t) {
+            Some(s) => out.push(s),
+            None => missing.push(batch_id),
         }
     }
+    let computed: Vec<Option<Arc<BatchSummary>>> =
+        stream::iter(missing).map(|b| compute(state, b, *t)).buffer_unordered(PARALLEL).try_collect().await?;
+    out.extend(computed.into_iter().flatten());
     out.sort_by(|a, b| (a.batch.as_str(), a.batch_id).cmp(&(b.batch.as_str(), b.batch_id)));
     Ok(out)
+}
+
+/// Reads one batch, computes its summary and remembers it under the fingerprint of the rows
+/// read (`None`: the batch has no annotations any more).
+async fn compute(state: &AppState, batch_id: i64, t: Thresholds) -> Result<Option<Arc<BatchSummary>>> {
+    let rows = state.store.batch_annotations(batch_id).await?;
+    let read = Fingerprint::of(&rows);
+    let operators: HashMap<i64, String> = state.store.batch_operators(batch_id).await?.into_iter().collect();
+    let summary = tokio::task::spawn_blocking(move || summarize(&rows, &operators, &t))
+        .await
+        .map_err(|e| Error::Internal(e.into()))??;
+    Ok(summary.map(|s| {
+        let s = Arc::new(s);
+        state.summaries.put(batch_id, read, &t, s.clone());
+        state.agreement.put(batch_id, read, &t, s.types.clone());
+        s
+    }))
 }
 
 /// The agreement report from the summaries and the project's holds.
