@@ -1,6 +1,8 @@
 //! The episode browser's rules: an episode's state in the pipeline, the filters a lead or
 //! reviewer narrows the list with, the sort orders, and paging. Pure functions over
-//! [`EpisodeFacts`], which `workflow::browse` assembles from the store.
+//! [`EpisodeFacts`], which `workflow::browse` assembles from the store. The list itself runs
+//! these rules in SQL (`db/browse_query.rs`); [`Filter::matches`], [`sort`] and [`page`] are
+//! their definition, which `tests/browse_sql.rs` holds the SQL to.
 
 use crate::domain::status::ItemStatus;
 use crate::domain::tier1::Route;

@@ -1,7 +1,8 @@
 //! The lead's dashboard as one read model: everything the page shows, loaded for a caller
 //! who may see agreement. The agreement report, its history and the failure causes come from
-//! the per-batch summaries (`workflow/summaries.rs`: only changed batches are read); the export section (leads and admins) adds each batch's readiness and the
-//! project's exports. The page only turns this into rows.
+//! the per-batch summaries (`workflow/summaries.rs`: only changed batches are read), the
+//! submit figures from SQL aggregates; the export section (leads and admins) adds each
+//! batch's readiness and the project's exports. The page only turns this into rows.
 
 use crate::auth::CurrentUser;
 use crate::authz::{self, ProjectAction};
