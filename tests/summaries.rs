@@ -8,9 +8,10 @@
 
 mod common;
 
-use cairn::db::{NewEpisode, SubmissionStats};
+use cairn::db::{NewEpisode, Scope, SubmissionStats};
 use cairn::domain::batch_agreement::Thresholds;
 use cairn::domain::protocol::FAILURE_CAUSES;
+use cairn::domain::status::AssignmentStatus;
 use cairn::domain::{Role, TaskType};
 use cairn::ingest::manifest::Manifest;
 use cairn::state::AppState;
@@ -113,7 +114,7 @@ async fn per_batch_summaries_equal_the_full_recomputation() {
         let current = store.current_protocol(project.id, project.task_type, now).await.expect("protocol");
         let t = Thresholds::from(current.protocol.thresholds);
         let mut rng = Rng(11);
-        let (mut submits, mut rejects, mut send_backs, mut compared) = (0, 0, 0, 0);
+        let (mut submits, mut rejects, mut send_backs, mut compared, mut skips) = (0, 0, 0, 0, 0);
         for step in 0..120 {
             let t_ms = now + step * 7;
             let roll = rng.below(8);
@@ -144,6 +145,12 @@ async fn per_batch_summaries_equal_the_full_recomputation() {
                     ))
                     .await;
                 }
+                if roll == 2 && rng.below(2) == 0 {
+                    // Skipped: its slot is free again.
+                    exec(&db, &format!("update assignments set status = 'skipped' where id = {}", a.id)).await;
+                    skips += 1;
+                    continue;
+                }
                 let (success, text) = record(&mut rng);
                 if roll == 1 {
                     store.reject(&a, &text, &gates(&mut rng), current.version, t_ms).await.expect("reject");
@@ -173,14 +180,27 @@ async fn per_batch_summaries_equal_the_full_recomputation() {
             let api = agreement::compute(&state, &project).await.expect("report");
             assert_eq!(text(&api), text(&full), "{backend} step {step}: the agreement report");
 
+            // Slots still to hand out: overlap 2 on every episode (no routes, exclusions or
+            // halts here) less its assignments that were not skipped, counted from the rows.
+            let mut open = 0i64;
+            for b in store.batches(project.id).await.expect("batches") {
+                let rows = store.browse_assignments(project.id, &Scope::Batch(b.id)).await.expect("assignments");
+                for e in store.batch_episode_ids(b.id).await.expect("ids") {
+                    let n = rows.iter().filter(|a| a.episode_id == e && a.status != AssignmentStatus::Skipped).count();
+                    open += (2 - n as i64).max(0);
+                }
+            }
+            let slots = store.open_slots(project.id, 2).await.expect("slots");
+            assert_eq!((slots.unassigned, slots.held), (open, 0), "{backend} step {step}: open slots");
+
             let subs = store.project_submissions(project.id).await.expect("submissions");
             let stats = store.submission_stats(project.id).await.expect("stats");
             assert_eq!(stats, SubmissionStats::of(&subs), "{backend} step {step}: submit figures");
         }
         let causes = summaries::causes(&summaries::of_project(&state, project.id, &t).await.expect("summaries"));
         assert!(
-            submits > 50 && rejects > 5 && send_backs > 5 && compared > 30,
-            "{backend}: {submits}/{rejects}/{send_backs}"
+            submits > 40 && rejects > 5 && send_backs > 5 && skips > 3 && compared > 30,
+            "{backend}: {submits}/{rejects}/{send_backs}/{skips}"
         );
         assert!(causes.1.len() >= 4, "{backend}: operators and the unknown one: {:?}", causes.1);
         assert!(causes.0.iter().any(|r| r.failures() > 0), "{backend}: some failures");

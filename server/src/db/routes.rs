@@ -131,12 +131,15 @@ impl Store {
     }
 
     /// Annotator slots not handed out yet. An episode has as many slots as its route allows
-    /// (none accepted automatically, one for a spot-check, the overlap otherwise).
+    /// (none accepted automatically, one for a spot-check, the overlap otherwise). The slots
+    /// taken are `episodes.live_assignments` (its assignments not skipped, kept by triggers:
+    /// `migrations/*/20261226000010_pick_index.sql`), not a count per episode: 1.6–1.9 s of
+    /// every dashboard at 100 000 episodes (`docs/benchmarks.md`, "A large project").
     pub async fn open_slots(&self, project_id: i64, overlap: i64) -> Result<OpenSlots, StoreError> {
         let sql = format!(
             "select cast(coalesce(sum(case when x.held = 0 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as unassigned, \
              cast(coalesce(sum(case when x.held = 1 and x.cap > x.n then x.cap - x.n else 0 end), 0) as bigint) as held \
-             from (select {} as cap, (select count(*) from assignments a where a.episode_id = e.id and a.status <> 'skipped') as n, \
+             from (select {} as cap, e.live_assignments as n, \
              (case when {HELD_SQL} then 1 else 0 end) as held \
              from episodes e left join episode_routes r on r.episode_id = e.id where e.project_id = $1) x",
             capacity_sql("$2")
