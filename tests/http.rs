@@ -429,66 +429,6 @@ async fn slow_clients_cannot_take_more_than_the_connection_cap() {
     assert!(got.starts_with("HTTP/1.1 200"), "{got}");
 }
 
-/// The names of this process's threads that start with `prefix` (Linux: `/proc/self/task`).
-fn threads_named(prefix: &str) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir("/proc/self/task")
-        .expect("/proc/self/task")
-        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("comm")).ok())
-        .map(|n| n.trim().to_owned())
-        .filter(|n| n.starts_with(prefix))
-        .collect();
-    names.sort();
-    names
-}
-
-#[tokio::test]
-async fn event_loop_threads_serve_many_connections_and_end_at_shutdown() {
-    let db = common::sqlite();
-    let mut config = db.config();
-    config.http_threads = 3;
-    let app = TestApp::with_config(db, config).await;
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let addr = listener.local_addr().expect("addr");
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(cairn::serve::serve_on(app.state.clone(), listener, async move {
-        let _ = stopped.await;
-    }));
-    // 24 connections at once, three requests each on keep-alive.
-    let clients = (0..24).map(|_| {
-        tokio::spawn(async move {
-            use tokio::io::{AsyncReadExt, AsyncWriteExt};
-            let mut conn = tokio::net::TcpStream::connect(addr).await.expect("connect");
-            let mut answered = 0;
-            for last in [false, false, true] {
-                let close = if last { "Connection: close\r\n" } else { "" };
-                conn.write_all(format!("GET /healthz HTTP/1.1\r\nHost: x\r\n{close}\r\n").as_bytes())
-                    .await
-                    .expect("write");
-                let mut buf = vec![0u8; 4096];
-                let n = conn.read(&mut buf).await.expect("read");
-                answered += usize::from(buf[..n].starts_with(b"HTTP/1.1 200"));
-            }
-            answered
-        })
-    });
-    let mut answered = 0;
-    for c in clients.collect::<Vec<_>>() {
-        answered += tokio::time::timeout(GUARD, c).await.expect("not stuck").expect("client");
-    }
-    assert_eq!(answered, 72);
-    // Other tests of this binary may run servers at the same time: at least these three.
-    let names = threads_named("cairn-http-");
-    assert!(["cairn-http-0", "cairn-http-1", "cairn-http-2"].iter().all(|t| names.iter().any(|n| n == t)), "{names:?}");
-    // A connection open at shutdown, idle: closed at once, and the server returns (which it
-    // does only once its threads have been joined: `shards::Running::release`).
-    let mut idle = tokio::net::TcpStream::connect(addr).await.expect("connect");
-    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
-    let _ = stop.send(());
-    tokio::time::timeout(GUARD, server).await.expect("shut down").expect("task").expect("served");
-    assert_eq!(until_closed(&mut idle, GUARD).await, "");
-    assert!(tokio::net::TcpStream::connect(addr).await.is_err(), "nobody listens any more");
-}
-
 #[tokio::test]
 async fn frames_keep_their_headers_etags_and_metrics() {
     let app = TestApp::new(common::sqlite()).await;

@@ -44,10 +44,6 @@ pub struct Config {
     pub http_idle_timeout: Duration,
     /// Connections served at once; further clients wait in the listen backlog.
     pub http_max_connections: usize,
-    /// HTTP event-loop threads, each a single-threaded runtime accepting on the shared
-    /// listener (`crate::http::shards`); 0 serves on the process's multi-threaded runtime.
-    /// With bucket media it is always 0: a bucket read blocks its thread (`media::bucket`).
-    pub http_threads: usize,
     /// Connections in the database pool.
     pub db_max_connections: u32,
     /// Emit logs as JSON lines instead of text.
@@ -116,7 +112,6 @@ impl std::fmt::Debug for Config {
             .field("http_header_read_timeout", &self.http_header_read_timeout)
             .field("http_idle_timeout", &self.http_idle_timeout)
             .field("http_max_connections", &self.http_max_connections)
-            .field("http_threads", &self.http_threads)
             .field("import_roots", &self.import_roots)
             .field("max_upload_bytes", &self.max_upload_bytes)
             .field("ingest_limits", &self.ingest_limits)
@@ -178,8 +173,6 @@ pub struct FileConfig {
     pub http_idle_timeout_secs: Option<u64>,
     /// See [`Config::http_max_connections`].
     pub http_max_connections: Option<usize>,
-    /// See [`Config::http_threads`] (default: one per core).
-    pub http_threads: Option<usize>,
     /// See [`Config::db_max_connections`].
     pub db_max_connections: Option<u32>,
     /// See [`Config::log_json`].
@@ -287,8 +280,6 @@ impl Config {
     /// Merges overrides, file and defaults, then checks the result.
     pub fn resolve(over: Overrides, file: FileConfig) -> anyhow::Result<Config> {
         let s3 = s3_settings(&file)?;
-        let s3_media = s3.is_some();
-        let cores = || std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
         let data_dir = over.data_dir.or(file.data_dir).unwrap_or_else(|| PathBuf::from("./cairn-data"));
         let database_url = over
             .database_url
@@ -317,7 +308,6 @@ impl Config {
             http_header_read_timeout: secs(file.http_header_read_timeout_secs, 10),
             http_idle_timeout: secs(file.http_idle_timeout_secs, 60),
             http_max_connections: file.http_max_connections.unwrap_or(4096),
-            http_threads: if s3_media { 0 } else { file.http_threads.unwrap_or_else(cores) },
             db_max_connections: file.db_max_connections.unwrap_or(16),
             log_json: over.log_json.or(file.log_json).unwrap_or(false),
             import_roots: file.import_roots.unwrap_or_default(),
@@ -357,9 +347,6 @@ impl Config {
         }
         if !(1..=1 << 20).contains(&config.http_max_connections) {
             bail!("http_max_connections must be from 1 to 1048576, got {}", config.http_max_connections);
-        }
-        if config.http_threads > 256 {
-            bail!("http_threads must be from 0 to 256, got {}", config.http_threads);
         }
         Ok(config)
     }
@@ -411,20 +398,6 @@ mod tests {
             let err = Config::resolve(Overrides::default(), file).expect_err(bad).to_string();
             assert!(err.contains(bad.split(' ').next().unwrap_or_default()), "{bad}: {err}");
         }
-    }
-
-    #[test]
-    fn http_threads_default_to_the_cores_and_bucket_media_keep_the_shared_runtime() {
-        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
-        assert_eq!(Config::resolve(Overrides::default(), FileConfig::default()).expect("resolve").http_threads, cores);
-        let file: FileConfig = toml::from_str("http_threads = 0").expect("toml");
-        assert_eq!(Config::resolve(Overrides::default(), file).expect("resolve").http_threads, 0);
-        let file: FileConfig =
-            toml::from_str("http_threads = 3\nmedia_store = \"s3\"\ns3_bucket = \"b\"").expect("toml");
-        assert_eq!(Config::resolve(Overrides::default(), file).expect("resolve").http_threads, 0);
-        let file: FileConfig = toml::from_str("http_threads = 1000").expect("toml");
-        let err = Config::resolve(Overrides::default(), file).expect_err("too many").to_string();
-        assert!(err.contains("http_threads"), "{err}");
     }
 
     #[test]

@@ -19,8 +19,7 @@ pub async fn open_store(config: &Config) -> anyhow::Result<Store> {
 
 /// Serves `state` on `listener` until `shutdown` resolves, then finishes in-flight requests.
 /// Connections are served with the configured header-read and idle timeouts and connection
-/// cap (`crate::http::listen`), on `http_threads` event-loop threads (`crate::http::shards`)
-/// or, with 0, on the calling runtime.
+/// cap (`crate::http::listen`).
 pub async fn serve_on(
     state: AppState,
     listener: TcpListener,
@@ -32,21 +31,11 @@ pub async fn serve_on(
     // And runs the built-in detectors on them (pre-labels `cairn.contact`, `cairn.phases`, …).
     let detector = tokio::spawn(crate::workflow::detect::worker(state.clone()));
     let limits = crate::http::listen::Limits::of(&state.config);
-    let router = crate::http::router(state.clone());
-    let (result, running) = match state.config.http_threads {
-        0 => (crate::http::listen::serve(listener, router, limits, shutdown).await, None),
-        n => {
-            let (result, running) = crate::http::shards::serve(listener, router, limits, n, shutdown).await;
-            (result, Some(running))
-        }
-    };
+    let result = crate::http::listen::serve(listener, crate::http::router(state.clone()), limits, shutdown).await;
     janitor.abort();
     checker.abort();
     detector.abort();
     state.store.close().await;
-    if let Some(running) = running {
-        running.release().await;
-    }
     result.map_err(Into::into)
 }
 

@@ -68,33 +68,13 @@ pub async fn serve(
     limits: Limits,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    log_limits(limits, 0);
-    accept_loop(listener, router, limits, Arc::new(Semaphore::new(limits.max_connections)), shutdown).await
-}
-
-/// Logs the limits once, at start.
-pub(crate) fn log_limits(limits: Limits, threads: usize) {
     tracing::info!(
         header_read_timeout_secs = limits.header_read.as_secs_f64(),
         idle_timeout_secs = limits.idle.as_secs_f64(),
         max_connections = limits.max_connections,
-        http_threads = threads,
         "HTTP connection limits"
     );
-}
-
-/// Accepts on `listener` while `slots` (the process's connection cap, shared by every
-/// accepting loop) has room, until `shutdown`; returns when this loop's connections have
-/// all closed.
-pub(crate) async fn accept_loop(
-    listener: TcpListener,
-    router: Router,
-    limits: Limits,
-    slots: Arc<Semaphore>,
-    shutdown: impl Future<Output = ()>,
-) -> std::io::Result<()> {
-    // This loop's own connections, each holding one permit: all back means all closed.
-    let mine = Arc::new(Semaphore::new(limits.max_connections));
+    let slots = Arc::new(Semaphore::new(limits.max_connections));
     let (stop_tx, stop_rx) = watch::channel(false);
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
@@ -111,9 +91,7 @@ pub(crate) async fn accept_loop(
                 Ok(accepted) => accepted,
                 Err(e) => {
                     // Out of descriptors or similar: wait instead of spinning; per-connection
-                    // errors (a reset before accept) just move on. With several loops on one
-                    // socket, another loop may have taken the connection: that is `WouldBlock`,
-                    // which tokio retries without returning it.
+                    // errors (a reset before accept) just move on.
                     tracing::warn!(error = %e, "accepting a connection failed");
                     if !is_connection_error(&e) {
                         tokio::time::sleep(Duration::from_secs(1)).await;
@@ -122,15 +100,13 @@ pub(crate) async fn accept_loop(
                 }
             },
         };
-        let Ok(own) = Arc::clone(&mine).try_acquire_owned() else {
-            continue; // cannot happen: `mine` has as many permits as the cap
-        };
-        tokio::spawn(connection(stream, addr, router.clone(), limits, stop_rx.clone(), (permit, own)));
+        tokio::spawn(connection(stream, addr, router.clone(), limits, stop_rx.clone(), permit));
     }
     drop(listener);
     let _ = stop_tx.send(true);
+    // Every connection holds a permit until it closes: all permits back means all closed.
     let all = u32::try_from(limits.max_connections).unwrap_or(u32::MAX);
-    let _ = mine.acquire_many(all).await;
+    let _ = slots.acquire_many(all).await;
     Ok(())
 }
 
@@ -139,15 +115,14 @@ fn is_connection_error(e: &std::io::Error) -> bool {
     matches!(e.kind(), ConnectionRefused | ConnectionAborted | ConnectionReset)
 }
 
-/// Serves one connection; the permits (the process's slot, the loop's count) are released
-/// when it ends.
+/// Serves one connection; the permit is released when it ends.
 async fn connection(
     stream: TcpStream,
     addr: SocketAddr,
     router: Router,
     limits: Limits,
     mut stop: watch::Receiver<bool>,
-    _permits: (OwnedSemaphorePermit, OwnedSemaphorePermit),
+    _permit: OwnedSemaphorePermit,
 ) {
     // The peer address for `ClientAddr`, as `into_make_service_with_connect_info` would add it.
     let service =

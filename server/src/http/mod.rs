@@ -18,7 +18,6 @@ pub mod listen;
 pub mod metrics;
 pub mod pages;
 pub mod security;
-pub mod shards;
 
 use crate::error::Error;
 use crate::state::AppState;
