@@ -51,7 +51,7 @@ async fn detectors_find_the_physics_contacts_phases_and_success() {
     for db in common::backends().await {
         let backend = db.backend;
         let app = TestApp::new(db).await;
-        let (_, eps) = detected(&app).await;
+        let (p, eps) = detected(&app).await;
         let (mut events, mut events_ok, mut bounds, mut bounds_ok, mut success_ok) = (0, 0, 0, 0, 0);
         let mut report = Vec::new();
         for (t, rows) in &eps {
@@ -98,6 +98,16 @@ async fn detectors_find_the_physics_contacts_phases_and_success() {
         assert!(ev >= 0.95, "{backend}: contact events within ±5 frames: {ev:.3}\n{}", report.join("\n"));
         assert!(bd >= 0.90, "{backend}: phase boundaries within ±3 frames: {bd:.3}\n{}", report.join("\n"));
         assert_eq!(success_ok, eps.len(), "{backend}: success of every episode\n{}", report.join("\n"));
+
+        // The place rule: six successes are too few to judge (a reference needs eight), and
+        // against each other none of the six places is anywhere near far.
+        use cairn::domain::detect::place::{FAR_RATIO, PlacePose, ratios};
+        let rows = app.state.store.project_place_poses(p).await.expect("poses");
+        let poses: Vec<PlacePose> = rows.iter().map(|r| serde_json::from_str(&r.2).expect("pose")).collect();
+        let r = ratios(&poses.iter().collect::<Vec<_>>());
+        println!("{backend}: place poses of the successes, in typical distances: {r:.2?}");
+        assert_eq!(poses.len(), 6, "{backend}: a place pose per success");
+        assert!(r.iter().all(|x| *x < FAR_RATIO / 2.0), "{backend}: {r:?}");
     }
 }
 

@@ -103,7 +103,7 @@ async fn insertion_contacts_match_the_physics_with_the_insertion_parameters() {
 const ALOHA: [&str; 3] = ["aloha_bimanual_10", "aloha_bimanual_11", "aloha_bimanual_12"];
 
 /// Per-arm phases on the ALOHA files (each arm one simulated pick, some slipping; no wrench,
-/// the gripper normalized): under a bimanual protocol whose phases are the pick's (reach,
+/// the gripper normalized, the servos' efforts with noise): under a bimanual protocol whose phases are the pick's (reach,
 /// grasp, transport, place), every arm lane's boundaries against the physics' (first contact,
 /// lift-off, touch-down on the tray), ±3 rows of the 50 Hz timeline.
 #[tokio::test]
@@ -200,17 +200,16 @@ async fn bimanual_phases_per_arm_lane_match_the_physics() {
             }
         }
         println!("{backend}: per phase {per_phase:?}; fitted out of sample {fok}/{fb}\n{}", report.join("\n"));
-        // What the figures are, below the ≥ 90% target (docs/detectors.md): the grasp and
-        // transport boundaries come from the gripper and the joints; the touch-down on the tray
-        // while held, the place boundary, shows in no feature of a file without a wrist
-        // sensor (ALOHA has none), so the model starts `place` where the gripper opens, about
-        // half a second late. Fitting from labels does not change that.
+        // The ≥ 90% target (docs/detectors.md). ALOHA has no wrist sensor: the lift-off and the
+        // touch-down on the tray while held come from the joints' efforts (the load the arm
+        // carries beyond its own dynamics); without them (the files before they had
+        // `effort`) the figure was 10/16, place 0/4 (+26 to +28 rows, where the gripper opens).
         let all = |s: &str| per_phase.get(s).copied().unwrap_or_default();
         assert_eq!(all("grasp"), (6, 6, 6), "{backend}: every grasp start within ±3 rows");
-        assert!(all("transport").1 >= 4 && all("transport").2 == 6, "{backend}: transport {:?}", all("transport"));
-        assert_eq!(all("place").0, 4, "{backend}: four arms placed");
-        assert!(share >= 0.6, "{backend}: boundaries within ±3 rows: {share:.3}\n{}", report.join("\n"));
-        assert!(fok * 10 >= fb * 6, "{backend}: fitted out of sample {fok}/{fb}");
+        assert_eq!(all("transport"), (6, 6, 6), "{backend}: every lift-off within ±3 rows");
+        assert_eq!(all("place"), (4, 4, 4), "{backend}: every touch-down within ±3 rows");
+        assert!(share >= 0.9, "{backend}: boundaries within ±3 rows: {share:.3}\n{}", report.join("\n"));
+        assert!(fok * 10 >= fb * 9, "{backend}: fitted out of sample {fok}/{fb}");
     }
 }
 
@@ -268,4 +267,76 @@ async fn demo_phases_against_the_scenes_own() {
     }
     println!("demo phases: {within}/{bounds} within ±3 frames\n{}", report.join("\n"));
     assert!(within * 10 >= bounds * 9, "demo phases: {within}/{bounds} within ±3 frames\n{}", report.join("\n"));
+}
+
+/// The demo project's episodes as `cairn demo` plans them (12 of 8 s in three batches of four;
+/// batch `demo-b` holds the cube set down beside the tray, `Outcome::Misplaced`), ingested in
+/// reverse, so that the misplaced episode is detected before the rest of its batch and is
+/// judged when the batch has grown (the re-judge, not only the first verdict). The signals
+/// alone call the misplaced one a success; its place pose (the joints at the release) against
+/// the batch's makes it a failure. Every other episode keeps the signals' own call.
+#[tokio::test]
+async fn the_demos_misplaced_cube_is_a_failure_by_its_place_pose() {
+    use cairn::demo::Outcome;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let size = cairn::cli::demo::DemoSize { episodes: 12, seconds: 8.0, cameras: 1 };
+    let mut files = Vec::new();
+    for (i, (batch, plan)) in cairn::cli::demo::plans(size).into_iter().enumerate() {
+        let written = tmp.path().join(format!("w{i}.hdf5"));
+        cairn::demo::write_episode(&written, &plan, 96, 72, 1).expect("demo episode");
+        let file = tmp.path().join(format!("episode_{i}.hdf5"));
+        std::fs::copy(&written, &file).expect("copy");
+        files.push((batch, plan.outcome, file));
+    }
+    assert_eq!(files.iter().filter(|f| f.1 == Outcome::Misplaced).count(), 1, "the demo has one misplaced cube");
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let p = app.state.store.create_project("Demo", TaskType::PickPlace, None, 0).await.expect("p").id;
+        let mut ids = Vec::new();
+        for (batch, outcome, file) in files.iter().rev() {
+            let req =
+                cairn::ingest::pipeline::Request { batch: batch.clone(), ..common::ingest_request(p, file.clone()) };
+            let id = match app.state.ingestor.ingest(req, |_| {}).await.expect("ingest") {
+                cairn::ingest::pipeline::Outcome::Ingested { episode_id, .. } => episode_id,
+                other => panic!("{other:?}"),
+            };
+            ids.push((id, *outcome, batch.clone()));
+        }
+        while cairn::workflow::detect::work_once(&app.state, Some(p)).await.expect("work") > 0 {}
+        for (id, outcome, batch) in &ids {
+            let rows = app.state.store.episode_prelabels(*id).await.expect("prelabels");
+            let r = rows.iter().find(|r| r.source == "cairn.success").expect("success row");
+            let x: Value = serde_json::from_str(&r.extra).expect("extra");
+            let what = format!("{backend}: {batch} episode {id} {outcome:?}: {} ({})", r.success, x["reason"]);
+            // Every detector row carries the same call.
+            assert!(rows.iter().filter(|r| r.source.starts_with("cairn.")).all(|x| x.success == r.success), "{what}");
+            match outcome {
+                Outcome::Misplaced => {
+                    assert_eq!(x["signals"]["success"], true, "{what}: the signals alone call it a success");
+                    assert!(!r.success, "{what}: set down beside the tray");
+                    assert!(r.judges_success && r.confidence < 0.9, "{what}: judged, below tier 1");
+                    assert!(x["reason"].as_str().is_some_and(|s| s.contains("set down far")), "{what}");
+                }
+                _ => {
+                    assert_eq!(x["reason"], x["signals"]["reason"], "{what}: the signals' own call");
+                    assert_eq!(Value::from(r.success), x["signals"]["success"], "{what}");
+                    if *outcome == Outcome::Success {
+                        assert!(r.success, "{what}");
+                    }
+                }
+            }
+            println!("{what}");
+        }
+        // Every place pose against the project's usual one: the misplaced episode alone is far.
+        use cairn::domain::detect::place::{FAR_RATIO, PlacePose, ratios};
+        let rows = app.state.store.project_place_poses(p).await.expect("poses");
+        let poses: Vec<PlacePose> = rows.iter().map(|r| serde_json::from_str(&r.2).expect("pose")).collect();
+        let r = ratios(&poses.iter().collect::<Vec<_>>());
+        let misplaced = ids.iter().find(|i| i.1 == Outcome::Misplaced).expect("misplaced").0;
+        println!("{backend}: place poses {:?}: {r:.2?}", rows.iter().map(|r| r.0).collect::<Vec<_>>());
+        for (row, ratio) in rows.iter().zip(&r) {
+            assert_eq!(*ratio > FAR_RATIO, row.0 == misplaced, "{backend}: episode {} at {ratio:.2}", row.0);
+        }
+    }
 }

@@ -3,7 +3,7 @@
 mod admin;
 mod backup;
 mod check;
-mod demo;
+pub mod demo;
 mod detect;
 mod export;
 mod fsck;

@@ -26,6 +26,7 @@ mod exports;
 mod group_commit;
 mod holds;
 mod jobs;
+mod place_poses;
 mod prelabels;
 mod progress;
 mod projects;

@@ -89,7 +89,10 @@ pub fn labels(d: &Detection, model: &str) -> Vec<(&'static str, f64, bool, serde
         let extra = json!({"segments": segments, "segment_confidences": conf, "model": model});
         out.push((SOURCE_PHASES, d.phase_confidence(), false, extra));
     }
-    let extra = json!({"segments": segments, "events": events, "reason": d.success.reason});
+    // The signals' own call stays beside the reason, which the batch's place rule
+    // (`detect_place`) may restate.
+    let signals = super::detect_place::signals_json(&d.success);
+    let extra = json!({"segments": segments, "events": events, "reason": d.success.reason, "signals": signals});
     out.push((SOURCE_SUCCESS, d.success.confidence, d.success.judged, extra));
     out
 }
@@ -140,11 +143,27 @@ pub async fn detect_with(
     let r = result.as_ref().map(|_| stored.as_slice()).map_err(String::as_str);
     state.store.store_detection(project.id, id, DETECT_VERSION, r, state.clock.now_ms()).await?;
     match result {
-        Ok(d) => {
+        Ok(mut d) => {
+            // The batch's place poses judge where this one (and, as the batch grows, the
+            // others) set the object down.
+            let pose = d
+                .place
+                .as_ref()
+                .map(|p| (json!(p).to_string(), super::detect_place::signals_json(&d.success).to_string()));
+            let pose = pose.as_ref().map(|(a, b)| (a.as_str(), b.as_str()));
+            state.store.set_place_pose(project.id, detail.episode.batch_id, id, pose).await?;
+            for (episode, call) in super::detect_place::rejudge(state, project.id).await? {
+                if episode == id {
+                    d.success = call;
+                }
+            }
             crate::workflow::tier1::route(state, project).await?;
             Ok(d)
         }
-        Err(why) => Err(Error::Conflict(format!("episode {id}: {why}"))),
+        Err(why) => {
+            state.store.set_place_pose(project.id, detail.episode.batch_id, id, None).await?;
+            Err(Error::Conflict(format!("episode {id}: {why}")))
+        }
     }
 }
 

@@ -8,7 +8,8 @@
 //! - opening: a `gripper` stream's first channel, else a `*gripper*` channel of a
 //!   `joint_position` stream;
 //! - command: a `*gripper*` channel of an `action` stream;
-//! - joints: the first `joint_position` stream without its gripper channels.
+//! - joints: the first `joint_position` stream without its gripper channels;
+//! - effort: the same joints' channels of a stream named `…effort` (ALOHA's `effort`).
 //!
 //! For a lane (`left`, `right`), a channel belongs to the arm when its name starts with the
 //! arm's name (or the stream's name has it).
@@ -55,21 +56,38 @@ pub fn arm_signals(media: &EpisodeMedia, lanes: &[Option<&str>]) -> io::Result<V
         };
         let opening = series(gripper_channel(&["gripper", "joint_position"]))?;
         let command = series(gripper_channel(&["action"]))?;
-        let joints = match e.streams.iter().find(|s| s.kind == "joint_position") {
-            Some(s) => {
-                let idx: Vec<usize> = (0..s.channel_names.len())
-                    .filter(|&c| !s.channel_names[c].contains("gripper") && mine(s, &s.channel_names[c]))
-                    .collect();
-                let cols: Vec<Vec<f64>> = idx.iter().map(|&c| read(media, s, c)).collect::<io::Result<_>>()?;
-                let n = cols.first().map_or(0, Vec::len);
-                let rows = (0..n).map(|i| cols.iter().map(|c| c[i]).collect()).collect();
-                (!idx.is_empty()).then_some((times(media, s)?, rows))
-            }
-            None => None,
+        let joint_stream = e.streams.iter().find(|s| s.kind == "joint_position");
+        let joint_idx: Vec<usize> = joint_stream.map_or_else(Vec::new, |s| {
+            (0..s.channel_names.len())
+                .filter(|&c| !s.channel_names[c].contains("gripper") && mine(s, &s.channel_names[c]))
+                .collect()
+        });
+        let joints = match joint_stream {
+            Some(s) if !joint_idx.is_empty() => Some(matrix(media, s, &joint_idx)?),
+            _ => None,
         };
-        out.push(ArmSignals { arm: arm.map(str::to_owned), force, opening, command, joints });
+        // The efforts of the same joints, by channel name (ALOHA's `effort` stream beside its
+        // `qpos`, a JointState's `…/effort` beside its `…/position`).
+        let effort_stream = e.streams.iter().find(|s| s.kind != "joint_position" && s.name.ends_with("effort"));
+        let effort = match (joint_stream, effort_stream) {
+            (Some(j), Some(s)) if !joint_idx.is_empty() => {
+                let idx: Option<Vec<usize>> =
+                    joint_idx.iter().map(|&c| s.channel_names.iter().position(|n| *n == j.channel_names[c])).collect();
+                idx.map(|idx| matrix(media, s, &idx)).transpose()?
+            }
+            _ => None,
+        };
+        out.push(ArmSignals { arm: arm.map(str::to_owned), force, opening, command, joints, effort });
     }
     Ok(out)
+}
+
+/// Channels `idx` of a stream, as (times, one row per sample).
+fn matrix(media: &EpisodeMedia, s: &Stream, idx: &[usize]) -> io::Result<(Vec<i64>, Vec<Vec<f64>>)> {
+    let cols: Vec<Vec<f64>> = idx.iter().map(|&c| read(media, s, c)).collect::<io::Result<_>>()?;
+    let n = cols.first().map_or(0, Vec::len);
+    let rows = (0..n).map(|i| cols.iter().map(|c| c[i]).collect()).collect();
+    Ok((times(media, s)?, rows))
 }
 
 fn times(media: &EpisodeMedia, s: &Stream) -> io::Result<Vec<i64>> {

@@ -35,6 +35,7 @@ pub mod corrections;
 pub mod dashboard;
 pub mod detect;
 pub mod detect_fit;
+pub mod detect_place;
 mod detect_signals;
 pub mod export;
 pub mod export_jobs;

@@ -5,6 +5,7 @@
 use super::contact::{self, Contacts};
 use super::features::{self, Frame};
 use super::hmm::{PhaseModel, runs};
+use super::place::PlacePose;
 use super::success::{self, ArmOutcome, SuccessCall};
 use super::{ArmSignals, DetectorParams};
 use crate::domain::annotation::{Event, Segment};
@@ -20,6 +21,8 @@ pub struct Detection {
     pub success: SuccessCall,
     /// Per lane, the frames' features (for fitting the phase model).
     pub features: Vec<(Option<String>, Vec<Frame>)>,
+    /// Where the arms let go, when the call is a success (compared with the batch's after).
+    pub place: Option<PlacePose>,
 }
 
 impl Detection {
@@ -92,7 +95,26 @@ pub fn detect(
         })
         .collect();
     let success = success::call(&outcomes);
-    Detection { events, segments, success, features: feats }
+    let place = if success.success { place_pose(arms, &per_arm) } else { None };
+    Detection { events, segments, success, features: feats, place }
+}
+
+/// The joints of every arm that held something, at its release, and their travel over the
+/// episode: none if such an arm has no joints or no release.
+fn place_pose(arms: &[ArmSignals], per_arm: &[(Contacts, Option<i64>, Option<bool>, bool)]) -> Option<PlacePose> {
+    let mut out = PlacePose { pose: Vec::new(), travel: Vec::new() };
+    for (sig, (c, ..)) in arms.iter().zip(per_arm) {
+        let Some((_, until)) = c.held else { continue };
+        let (t, q) = sig.joints.as_ref()?;
+        let at = until?;
+        let i = t.partition_point(|&x| x < at).min(t.len().checked_sub(1)?);
+        out.pose.extend(&q[i]);
+        for j in 0..q[i].len() {
+            let (lo, hi) = q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r[j]), b.max(r[j])));
+            out.travel.push(hi - lo);
+        }
+    }
+    (!out.pose.is_empty()).then_some(out)
 }
 
 /// How clearly a segment's frames belong to its state: the mean over them of the state's

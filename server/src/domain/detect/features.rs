@@ -5,8 +5,9 @@
 //! held load, when that is more than twice what the prototypes expect of transport). The last
 //! feature, the force's distance from the held load (|F| − the median |F| while holding), is
 //! what a wrist sensor says at lift-off (the load appears) and touch-down (the surface takes
-//! it, or the object is pressed onto it). A feature the episode cannot give is NaN (the model
-//! skips it).
+//! it, or the object is pressed onto it). Without a wrist sensor, the last two come from the
+//! load the joints' efforts carry (`effort::load_share`). A feature the episode cannot give is
+//! NaN (the model skips it).
 
 use super::contact::{Contacts, gripper_range};
 use super::savgol::savgol;
@@ -47,6 +48,13 @@ pub fn frames(sig: &ArmSignals, contacts: &Contacts, reference: &[i64], p: &Dete
     // Within twice, the feature stays in onsets as it was (the prototypes' variance covers it,
     // and the simulated set's features, loads of about 1.2 onsets, are unchanged).
     let unit = load.filter(|l| *l > 2.0 * TRANSPORT_LOAD).map_or(1.0, |l| l / TRANSPORT_LOAD);
+    // Without a wrist sensor, the joints' efforts show the same load change: the share of the
+    // held load the joints carry (1 in the air, 0 resting), in the force's units of a held
+    // load (`TRANSPORT_LOAD`), so that the same prototypes read it.
+    let carried = match (&sig.force, &sig.effort, &sig.joints) {
+        (None, Some(e), Some(j)) => super::effort::load_share(e, j, contacts, p),
+        _ => None,
+    };
     let (open, vel) = match grip {
         Some((a, b)) => (Some(a), Some(b)),
         None => (None, None),
@@ -58,13 +66,20 @@ pub fn frames(sig: &ArmSignals, contacts: &Contacts, reference: &[i64], p: &Dete
                 val(&speed, t),
                 val(&open, t),
                 val(&vel, t).clamp(-5.0, 5.0),
-                val(&force, t) / unit,
+                match &carried {
+                    Some(c) => c.at(t).map_or(f64::NAN, |s| (s.abs() * TRANSPORT_LOAD).min(10.0)),
+                    None => val(&force, t) / unit,
+                },
                 if contacts.held.is_some() || sig.opening.is_some() || sig.force.is_some() {
                     f64::from(u8::from(contacts.holding(t)))
                 } else {
                     f64::NAN
                 },
-                load.map_or(f64::NAN, |l| (val(&force, t) - l).abs().min(10.0)),
+                match (&carried, load) {
+                    (Some(c), _) => c.at(t).map_or(f64::NAN, |s| ((s - 1.0).abs() * TRANSPORT_LOAD).min(10.0)),
+                    (None, Some(l)) => (val(&force, t) - l).abs().min(10.0),
+                    (None, None) => f64::NAN,
+                },
             ]
         })
         .collect()

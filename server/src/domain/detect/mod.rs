@@ -4,10 +4,12 @@
 //! and stores the results.
 
 pub mod contact;
+pub mod effort;
 pub mod episode;
 pub mod evaluate;
 pub mod features;
 pub mod hmm;
+pub mod place;
 pub mod savgol;
 pub mod success;
 
@@ -15,7 +17,8 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 /// The detectors' version: stored with each result, so that a new version re-runs them.
-pub const DETECT_VERSION: i64 = 1;
+/// 2: phases from joint efforts without a wrist sensor, and the place rule on success.
+pub const DETECT_VERSION: i64 = 2;
 
 /// Pre-label sources of the detectors.
 pub const SOURCE_CONTACT: &str = "cairn.contact";
@@ -55,6 +58,9 @@ pub struct ArmSignals {
     pub command: Option<Series>,
     /// Joint positions of the arm (without the gripper): times and one row per sample.
     pub joints: Option<(Vec<i64>, Vec<Vec<f64>>)>,
+    /// Joint efforts of the arm (without the gripper), the same joints as `joints` in the
+    /// same order: times and one row per sample (ALOHA's `effort`, N or N·m or a current).
+    pub effort: Option<(Vec<i64>, Vec<Vec<f64>>)>,
 }
 
 /// The detectors' parameters, per protocol version (defaults per task type; versions saved

@@ -48,7 +48,7 @@ fn fit_weights(window: usize, order: usize, at: f64) -> Vec<f64> {
 }
 
 /// Solves `a · y = b` by Gaussian elimination with partial pivoting (small, well-posed systems).
-fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+pub(super) fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let m = b.len();
     for col in 0..m {
         let p = (col..m).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
