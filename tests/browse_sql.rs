@@ -8,31 +8,14 @@
 
 mod common;
 
+use common::Rng;
+
 use cairn::db::Scope;
 use cairn::domain::browse::{self, EpisodeFacts, EpisodeState, Filter, SORT_KEYS};
 use cairn::domain::{Role, TaskType};
 use cairn::state::AppState;
 use cairn::workflow::browse::of_scope;
 use serde_json::json;
-
-/// splitmix64, deterministic per seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> i64 {
-        (self.next() % n) as i64
-    }
-    fn pick<'a, T>(&mut self, xs: &'a [T]) -> &'a T {
-        &xs[self.below(xs.len() as u64) as usize]
-    }
-}
 
 const CAUSES: [&str; 3] = ["grasp", "timeout", "perception"];
 const CODES: [&str; 2] = ["frozen_frames", "dropped_frames"];

@@ -7,28 +7,14 @@
 
 mod common;
 
+use common::Rng;
+
 use cairn::db::{NewEpisode, Store};
 use cairn::domain::batch_agreement::{self, Thresholds};
 use cairn::domain::{Role, TaskType};
 use cairn::ingest::manifest::Manifest;
 use cairn::state::AppState;
 use serde_json::json;
-
-/// splitmix64, deterministic per seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> i64 {
-        (self.next() % n) as i64
-    }
-}
 
 const FRAMES: i64 = 40;
 
