@@ -205,3 +205,76 @@ async fn bad_settings_stop_the_start_naming_the_key() {
     let err = refused("media_store = \"s3\"\n", &[]);
     assert!(err.contains("needs s3_bucket"), "{err}");
 }
+
+/// `cairn fsck` against the bucket, run as the operator runs it with the server's config:
+/// clean (every frame read with ranged GETs), then a damaged JPEG only `--deep` finds, a
+/// missing index, an upload without its marker, and a leftover key `--repair` removes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn fsck_checks_the_media_in_the_bucket() {
+    for db in common::backends().await {
+        let Some(s3) = S3::start() else { return };
+        let backend = db.backend;
+        let (token, project) = admin_token(&db.store().await).await;
+        let config = s3.config(db.dir.path(), "media_cache_bytes = 0");
+        let a = Instance::start(db.dir.path(), &db.url, &config);
+        let r = upload(&http(), &a, &token, project, "aloha_jpeg.hdf5").await;
+        assert_eq!(r.status().as_u16(), 201, "{backend}");
+        let id = episode_id(r).await;
+        drop(a);
+        let fsck = |args: &[&str]| {
+            let mut c = cairn(db.dir.path(), &db.url, &config);
+            let out = c.env("RUST_LOG", "warn").stdout(Stdio::piped()).arg("fsck").args(args).output();
+            let out = out.expect("run cairn fsck");
+            let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+            (out.status.success(), text)
+        };
+        let (ok, text) = fsck(&["--deep"]);
+        assert!(
+            ok && text.contains("1 episodes checked (structure and every frame), no problems"),
+            "{backend}: {text}"
+        );
+
+        let key = s3.objects().first().and_then(|o| o.split('/').next().map(str::to_owned)).expect("a key");
+        let object = |name: &str| s3.root.path().join(BUCKET).join("media").join(&key).join(name);
+        // A damaged JPEG (its first byte, same length): the structure is intact, --deep finds it.
+        let bytes = std::fs::read(object("cam0.jpg")).expect("pack");
+        let mut damaged = bytes.clone();
+        damaged[0] = 0;
+        std::fs::write(object("cam0.jpg"), &damaged).expect("damage");
+        let (ok, text) = fsck(&[]);
+        assert!(ok, "{backend}: the structure is intact: {text}");
+        let (ok, text) = fsck(&["--deep"]);
+        assert!(!ok, "{backend}: {text}");
+        assert!(
+            text.contains(&format!("episode {id} (aloha_jpeg.hdf5"))
+                && text.contains("frame 0 in s3://cairn-media/media/"),
+            "{backend}: {text}"
+        );
+        std::fs::write(object("cam0.jpg"), &bytes).expect("put back");
+
+        // A missing index: named with its bucket path.
+        let idx = std::fs::read(object("cam1.thumb.idx")).expect("index");
+        std::fs::remove_file(object("cam1.thumb.idx")).expect("remove");
+        let (ok, text) = fsck(&[]);
+        assert!(!ok && text.contains(&format!("{key}/cam1.thumb.idx")), "{backend}: {text}");
+        std::fs::write(object("cam1.thumb.idx"), &idx).expect("put back");
+
+        // An upload without its marker is not read at all.
+        std::fs::remove_file(object(".complete")).expect("remove the marker");
+        let (ok, text) = fsck(&[]);
+        assert!(!ok && text.contains("the upload is incomplete or missing (no .complete object)"), "{backend}: {text}");
+        put_objects(&s3, &[&format!("{key}/.complete")]).await;
+        assert!(fsck(&["--deep"]).0, "{backend}: whole again");
+
+        // A leftover key (a crash between upload and row): reported, then removed by --repair.
+        put_objects(&s3, &["0123456789abcdef/cam0.jpg", "0123456789abcdef/.complete"]).await;
+        let (ok, text) = fsck(&[]);
+        assert!(
+            !ok && text.contains("0123456789abcdef/: no episode refers to this key (complete upload)"),
+            "{backend}: {text}"
+        );
+        let (ok, text) = fsck(&["--repair"]);
+        assert!(ok && text.contains("no problems"), "{backend}: {text}");
+        assert!(s3.objects().iter().all(|o| o.starts_with(&key)), "{backend}: only the episode's key is left");
+    }
+}

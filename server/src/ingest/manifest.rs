@@ -3,6 +3,7 @@
 //! is plain data the server validates.
 
 use super::IngestError;
+use crate::media::Source;
 use crate::media::framepack::FramePack;
 use crate::media::streamfile::StreamFile;
 use crate::media::timing::Timing;
@@ -114,8 +115,14 @@ pub const STREAM_KINDS: [&str; 7] =
     ["joint_position", "joint_velocity", "wrench", "gripper", "ee_pose", "action", "other"];
 
 /// Checks the parser's manifest against the files it claims to have written: the server
-/// trusts no number it has not seen on disk. `cairn fsck` runs it again on committed media.
+/// trusts no number it has not seen on disk.
 pub(crate) fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
+    verify_in(&Source::Folder(dir), m)
+}
+
+/// [`verify`] against any media source: `cairn fsck` runs it again on committed media, in the
+/// local folder or in the bucket.
+pub(crate) fn verify_in(source: &Source<'_>, m: &Manifest) -> Result<(), IngestError> {
     let bad = |msg: String| IngestError::Io(format!("parser output rejected: {msg}"));
     if m.version != MANIFEST_VERSION {
         return Err(bad(format!("manifest version {}", m.version)));
@@ -125,23 +132,22 @@ pub(crate) fn verify(dir: &Path, m: &Manifest) -> Result<(), IngestError> {
     }
     let ref_frames = m.cameras[m.reference_camera].frame_count;
     for (i, c) in m.cameras.iter().enumerate() {
-        let pack = FramePack::open(dir, &format!("cam{i}")).map_err(|e| bad(e.to_string()))?;
-        let thumbs = FramePack::open(dir, &format!("cam{i}.thumb")).map_err(|e| bad(e.to_string()))?;
+        let pack = FramePack::open_in(source, &format!("cam{i}")).map_err(|e| bad(e.to_string()))?;
+        let thumbs = FramePack::open_in(source, &format!("cam{i}.thumb")).map_err(|e| bad(e.to_string()))?;
         if pack.len() as u64 != c.frame_count || thumbs.len() as u64 != c.frame_count {
             return Err(bad(format!("camera {} frame count", c.name)));
         }
-        let align = crate::media::read_u32_file(&dir.join(format!("cam{i}.align"))).map_err(|e| bad(e.to_string()))?;
+        let align = source.read_u32s(&format!("cam{i}.align")).map_err(|e| bad(e.to_string()))?;
         if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= c.frame_count) {
             return Err(bad(format!("camera {} alignment", c.name)));
         }
     }
     for (i, s) in m.streams.iter().enumerate() {
-        let f = StreamFile::open(&dir.join(format!("stream{i}.bin"))).map_err(|e| bad(e.to_string()))?;
+        let f = StreamFile::open_in(source, &format!("stream{i}.bin")).map_err(|e| bad(e.to_string()))?;
         if f.samples() != s.sample_count || f.channels() != s.channel_names.len() {
             return Err(bad(format!("stream {} shape", s.name)));
         }
-        let align =
-            crate::media::read_u32_file(&dir.join(format!("stream{i}.align"))).map_err(|e| bad(e.to_string()))?;
+        let align = source.read_u32s(&format!("stream{i}.align")).map_err(|e| bad(e.to_string()))?;
         if align.len() as u64 != ref_frames || align.iter().any(|a| u64::from(*a) >= s.sample_count) {
             return Err(bad(format!("stream {} alignment", s.name)));
         }
