@@ -202,3 +202,55 @@ async fn a_restart_fails_running_exports_and_removes_their_folders() {
         assert!(!dir.exists() && !staging.exists());
     }
 }
+
+/// Many batches through the job's pipeline (more than it reads ahead): every episode comes
+/// out once, in batch order and id order within a batch, numbered 0, 1, … across batches,
+/// the JSONL lines and the CSV rows in the manifest's order. The expected order is read from
+/// the database, not from the export.
+#[tokio::test]
+async fn batches_come_out_in_order_and_numbered_across_the_pipeline() {
+    for db in common::backends().await {
+        let backend = db.backend;
+        let app = TestApp::new(db).await;
+        let store = &app.state.store;
+        let (a, b) = (app.user("ann-a", Role::Annotator).await, app.user("ann-b", Role::Annotator).await);
+        let p = store.create_project("P", cairn::domain::TaskType::PickPlace, None, 0).await.expect("project");
+        // Seven batches of 3–9 episodes (sizes differ, so a numbering off by a batch shows).
+        let rec = |i: usize| record(true, 60 + (i % 40) as i64, 10, &format!("put cube {i} away")).to_string();
+        for k in 0..7 {
+            store.seed_annotated_batch(p.id, &format!("b{k}"), 3 + k, 40, &[a.id, b.id], rec).await.expect("seed");
+        }
+        let mut want = Vec::new();
+        for batch in store.batches(p.id).await.expect("batches") {
+            want.extend(store.batch_episode_ids(batch.id).await.expect("ids"));
+        }
+        assert_eq!(want.len(), (3..10).sum::<usize>(), "{backend}");
+
+        let req = cairn::workflow::export::ExportRequest {
+            format: "jsonl".into(),
+            include_unready: Some(true),
+            ..Default::default()
+        };
+        let plan = cairn::workflow::export::plan(&app.state, &p, req.check().expect("request")).await.expect("plan");
+        let out = tempfile::tempdir().expect("tmp");
+        let dest = out.path().join("x");
+        let m = cairn::export::job::run_into(&app.state, &plan, &dest, 1, "t", &mut cairn::export::job::Quiet)
+            .await
+            .expect("export");
+        let got: Vec<(usize, i64)> = m.episodes.iter().map(|e| (e.index, e.episode_id)).collect();
+        let expected: Vec<(usize, i64)> = want.iter().copied().enumerate().collect();
+        assert_eq!(got, expected, "{backend}: manifest order and numbering");
+        let lines = std::fs::read_to_string(dest.join("episodes.jsonl")).expect("jsonl");
+        let lines: Vec<(usize, i64)> = lines
+            .lines()
+            .map(|l| serde_json::from_str::<Value>(l).expect("line"))
+            .map(|v| (v["index"].as_u64().expect("index") as usize, v["episode_id"].as_i64().expect("id")))
+            .collect();
+        assert_eq!(lines, expected, "{backend}: JSONL order and numbering");
+        let csv = std::fs::read_to_string(dest.join("episodes.csv")).expect("csv");
+        let rows: Vec<String> =
+            csv.lines().skip(1).map(|l| l.split(',').take(2).collect::<Vec<_>>().join(",")).collect();
+        let want_rows: Vec<String> = expected.iter().map(|(i, id)| format!("{i},{id}")).collect();
+        assert_eq!(rows, want_rows, "{backend}: CSV order");
+    }
+}

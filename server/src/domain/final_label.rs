@@ -17,7 +17,6 @@ use super::annotation::{Event, Record, Segment};
 use super::reconcile::band;
 use crate::export::episode::Tier;
 use serde::Serialize;
-use std::collections::BTreeMap;
 use utoipa::ToSchema;
 
 /// An episode's tier-1 route, as the rule needs it.
@@ -140,9 +139,9 @@ fn instructions<'a>(records: impl IntoIterator<Item = &'a Record>) -> Vec<String
 }
 
 fn mean_round(v: impl Iterator<Item = i64>) -> i64 {
-    let v: Vec<i64> = v.collect();
+    let (sum, n) = v.fold((0i64, 0usize), |(s, n), x| (s + x, n + 1));
     // Half away from zero, on exact integers: deterministic whatever the order.
-    (v.iter().sum::<i64>() as f64 / v.len().max(1) as f64).round() as i64
+    (sum as f64 / n.max(1) as f64).round() as i64
 }
 
 fn spread(v: impl Iterator<Item = i64> + Clone) -> i64 {
@@ -178,26 +177,75 @@ pub fn consensus(rs: &[Record], tol: Tolerances) -> Result<Record, String> {
     })
 }
 
-/// `items` by lane (`key`), in their order, borrowed.
-fn lanes<'a, T, K: Ord>(items: &'a [T], key: impl Fn(&'a T) -> K) -> BTreeMap<K, Vec<&'a T>> {
-    let mut m: BTreeMap<K, Vec<&'a T>> = BTreeMap::new();
-    for i in items {
-        m.entry(key(i)).or_default().push(i);
+/// Each record's items sorted by lane (`key`; a stable sort, so a lane keeps its order, or
+/// is further ordered by `then`), borrowed.
+///
+/// Why sorted runs and not a map of lanes: this runs for every episode of an export, and a
+/// map per record and a vector per lane were most of its allocations (one vector per record
+/// here); lanes are then the runs of equal keys, walked in key order.
+fn sorted_lanes<'a, T, K: Ord>(
+    rs: &'a [Record],
+    items: impl Fn(&'a Record) -> &'a [T],
+    key: impl Fn(&'a T) -> K + Copy,
+    then: impl Fn(&'a T, &'a T) -> std::cmp::Ordering + Copy,
+) -> Vec<Vec<&'a T>> {
+    rs.iter()
+        .map(|r| {
+            let mut v: Vec<&T> = items(r).iter().collect();
+            v.sort_by(|a, b| key(a).cmp(&key(b)).then_with(|| then(a, b)));
+            v
+        })
+        .collect()
+}
+
+/// Walks the lanes of `per` (each record's items sorted by `key`) in key order: calls `f`
+/// with the key and every record's run of it (empty where a record has none).
+fn walk_lanes<'a, T, K: Ord + Copy, E>(
+    per: &[Vec<&'a T>],
+    key: impl Fn(&'a T) -> K,
+    mut f: impl FnMut(K, &[&[&'a T]]) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut at = vec![0usize; per.len()];
+    let mut runs: Vec<&[&T]> = Vec::with_capacity(per.len());
+    loop {
+        let Some(k) = per.iter().zip(&at).filter_map(|(p, &i)| p.get(i).map(|t| key(t))).min() else {
+            return Ok(());
+        };
+        runs.clear();
+        for (p, i) in per.iter().zip(at.iter_mut()) {
+            let n = p[(*i).min(p.len())..].iter().take_while(|t| key(t) == k).count();
+            runs.push(&p[*i..*i + n]);
+            *i += n;
+        }
+        f(k, &runs)?;
     }
-    m
+}
+
+/// A segment's lane: its arm.
+fn segment_lane(s: &Segment) -> Option<&str> {
+    s.arm.as_deref()
+}
+
+/// An event's lane: its type and arm (no arm and an empty one are the same lane).
+fn event_lane(e: &Event) -> (&str, &str) {
+    (e.kind.as_str(), e.arm.as_deref().unwrap_or(""))
 }
 
 fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
-    let per: Vec<BTreeMap<Option<&str>, Vec<&Segment>>> =
-        rs.iter().map(|r| lanes(&r.segments, |s: &Segment| s.arm.as_deref())).collect();
-    let empty = Vec::new();
-    let mut out = Vec::new();
-    for (arm, lane) in &per[0] {
-        let all: Vec<&Vec<&Segment>> = per.iter().map(|p| p.get(arm).unwrap_or(&empty)).collect();
-        let same_phases =
-            |l: &Vec<&Segment>| l.len() == lane.len() && l.iter().zip(lane).all(|(a, b)| a.phase == b.phase);
+    let per = sorted_lanes(rs, |r| &r.segments, segment_lane, |_, _| std::cmp::Ordering::Equal);
+    let mut out = Vec::with_capacity(per[0].len());
+    // A lane the first record lacks: the phase sequences differ, said once the first
+    // record's lanes are all checked (a boundary of one of them is reported first).
+    let mut lacking = false;
+    walk_lanes(&per, segment_lane, |lane_arm, all| {
+        let lane = all[0];
+        if lane.is_empty() {
+            lacking = true;
+            return Ok(());
+        }
+        let same_phases = |l: &[&Segment]| l.len() == lane.len() && l.iter().zip(lane).all(|(a, b)| a.phase == b.phase);
         if !all.iter().all(|l| same_phases(l)) {
-            return Err("phase sequences differ".into());
+            return Err("phase sequences differ".to_owned());
         }
         for (i, s) in lane.iter().enumerate() {
             let starts = all.iter().map(|l| l[i].start_frame);
@@ -211,32 +259,23 @@ fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
                 phase: s.phase.clone(),
                 start_frame: start,
                 end_frame: end,
-                arm: arm.map(str::to_owned),
+                arm: lane_arm.map(str::to_owned),
             });
         }
-    }
-    if per.iter().any(|p| p.keys().any(|k| !per[0].contains_key(k))) {
+        Ok(())
+    })?;
+    if lacking {
         return Err("phase sequences differ".into());
     }
     Ok(out)
 }
 
 fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
-    // A lane is an event type and an arm (no arm and an empty one are the same lane).
-    let per: Vec<BTreeMap<(&str, &str), Vec<&Event>>> = rs
-        .iter()
-        .map(|r| {
-            let mut m = lanes(&r.events, |e: &Event| (e.kind.as_str(), e.arm.as_deref().unwrap_or("")));
-            m.values_mut().for_each(|v| v.sort_by_key(|e| e.frame));
-            m
-        })
-        .collect();
-    let keys: std::collections::BTreeSet<&(&str, &str)> = per.iter().flat_map(|p| p.keys()).collect();
-    let empty = Vec::new();
-    let mut out = Vec::new();
-    for k in keys {
-        let all: Vec<&Vec<&Event>> = per.iter().map(|p| p.get(k).unwrap_or(&empty)).collect();
-        let proto = all.iter().find(|l| !l.is_empty()).map_or(&empty, |l| *l);
+    // Within a lane, events in frame order.
+    let per = sorted_lanes(rs, |r| &r.events, event_lane, |a, b| a.frame.cmp(&b.frame));
+    let mut out = Vec::with_capacity(per[0].len());
+    walk_lanes(&per, event_lane, |_, all| {
+        let proto = all.iter().find(|l| !l.is_empty()).copied().unwrap_or_default();
         if all.iter().any(|l| l.len() != proto.len()) {
             return Err(format!("{} events differ in number", proto[0].kind));
         }
@@ -247,7 +286,8 @@ fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
             }
             out.push(Event { kind: e.kind.clone(), frame: mean_round(frames), arm: e.arm.clone() });
         }
-    }
+        Ok(())
+    })?;
     // In frame order, as an annotator's record lists them.
     out.sort_by(|a, b| (a.frame, &a.kind, &a.arm).cmp(&(b.frame, &b.kind, &b.arm)));
     Ok(out)

@@ -112,3 +112,143 @@ fn three_annotators_and_bimanual_lanes() {
     assert_eq!(ev, [(Some("right"), 72), (Some("left"), 73)]);
     assert!(consensus(&[r(10, 50, 70), r(14, 50, 70), r(11, 50, 70)], TOL).is_err(), "10 and 14 are 4 apart");
 }
+
+/// The rule's lanes as first written (a map of lanes per record), kept as the reference for
+/// the sorted-runs version the export runs.
+mod reference {
+    use super::super::{mean_round, spread};
+    use crate::domain::annotation::{Event, Record, Segment};
+    use std::collections::BTreeMap;
+
+    fn lanes<'a, T, K: Ord>(items: &'a [T], key: impl Fn(&'a T) -> K) -> BTreeMap<K, Vec<&'a T>> {
+        let mut m: BTreeMap<K, Vec<&'a T>> = BTreeMap::new();
+        for i in items {
+            m.entry(key(i)).or_default().push(i);
+        }
+        m
+    }
+
+    pub fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
+        let per: Vec<BTreeMap<Option<&str>, Vec<&Segment>>> =
+            rs.iter().map(|r| lanes(&r.segments, |s: &Segment| s.arm.as_deref())).collect();
+        let empty = Vec::new();
+        let mut out = Vec::new();
+        for (arm, lane) in &per[0] {
+            let all: Vec<&Vec<&Segment>> = per.iter().map(|p| p.get(arm).unwrap_or(&empty)).collect();
+            let same_phases =
+                |l: &Vec<&Segment>| l.len() == lane.len() && l.iter().zip(lane).all(|(a, b)| a.phase == b.phase);
+            if !all.iter().all(|l| same_phases(l)) {
+                return Err("phase sequences differ".into());
+            }
+            for (i, s) in lane.iter().enumerate() {
+                let starts = all.iter().map(|l| l[i].start_frame);
+                let ends = all.iter().map(|l| l[i].end_frame);
+                if spread(starts.clone()) > tol || spread(ends.clone()) > tol {
+                    return Err(format!("{} boundary more than ±{tol} frames apart", s.phase));
+                }
+                let start = mean_round(starts);
+                let end = mean_round(ends).max(start + 1);
+                out.push(Segment {
+                    phase: s.phase.clone(),
+                    start_frame: start,
+                    end_frame: end,
+                    arm: arm.map(str::to_owned),
+                });
+            }
+        }
+        if per.iter().any(|p| p.keys().any(|k| !per[0].contains_key(k))) {
+            return Err("phase sequences differ".into());
+        }
+        Ok(out)
+    }
+
+    pub fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
+        let per: Vec<BTreeMap<(&str, &str), Vec<&Event>>> = rs
+            .iter()
+            .map(|r| {
+                let mut m = lanes(&r.events, |e: &Event| (e.kind.as_str(), e.arm.as_deref().unwrap_or("")));
+                m.values_mut().for_each(|v| v.sort_by_key(|e| e.frame));
+                m
+            })
+            .collect();
+        let keys: std::collections::BTreeSet<&(&str, &str)> = per.iter().flat_map(|p| p.keys()).collect();
+        let empty = Vec::new();
+        let mut out = Vec::new();
+        for k in keys {
+            let all: Vec<&Vec<&Event>> = per.iter().map(|p| p.get(k).unwrap_or(&empty)).collect();
+            let proto = all.iter().find(|l| !l.is_empty()).map_or(&empty, |l| *l);
+            if all.iter().any(|l| l.len() != proto.len()) {
+                return Err(format!("{} events differ in number", proto[0].kind));
+            }
+            for (i, e) in proto.iter().enumerate() {
+                let frames = all.iter().map(|l| l[i].frame);
+                if spread(frames.clone()) > tol {
+                    return Err(format!("{} more than ±{tol} frames apart", e.kind));
+                }
+                out.push(Event { kind: e.kind.clone(), frame: mean_round(frames), arm: e.arm.clone() });
+            }
+        }
+        out.sort_by(|a, b| (a.frame, &a.kind, &a.arm).cmp(&(b.frame, &b.kind, &b.arm)));
+        Ok(out)
+    }
+}
+
+/// On random records (2–3 annotators; lanes by arm, including an empty arm; event types
+/// with and without arms; frames close enough that about half agree), the lanes give exactly
+/// what the reference gives: the same consensus, or the same reason.
+#[test]
+fn sorted_lanes_equal_the_reference_on_random_records() {
+    let state = std::cell::Cell::new(0x9e37_79b9_7f4a_7c15u64);
+    let next = |n: u64| {
+        state.set(state.get().wrapping_add(0x9e37_79b9_7f4a_7c15));
+        let mut z = state.get();
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        (z ^ (z >> 31)) % n
+    };
+    let arms = [None, Some(""), Some("left"), Some("right")];
+    let (mut agreed, mut differed) = (0, 0);
+    for _ in 0..20_000 {
+        let base: Vec<(usize, usize, i64)> =
+            (0..next(4)).map(|_| (next(2) as usize, next(4) as usize, next(100) as i64)).collect();
+        let kinds: Vec<(usize, usize, i64)> =
+            (0..next(4)).map(|_| (next(3) as usize, next(3) as usize, next(100) as i64)).collect();
+        let records: Vec<Record> = (0..2 + next(2))
+            .map(|_| {
+                let mut r = rec(true, 80, &[], 0, "");
+                // Mostly the same items with jittered frames; now and then one dropped or changed.
+                r.segments = base
+                    .iter()
+                    .filter(|_| next(12) != 0)
+                    .map(|&(p, a, f)| Segment {
+                        phase: ["reach", "grasp"][if next(15) == 0 { 1 - p } else { p }].into(),
+                        start_frame: f + next(5) as i64,
+                        end_frame: f + 10 + next(5) as i64,
+                        arm: arms[a].map(str::to_owned),
+                    })
+                    .collect();
+                r.events = kinds
+                    .iter()
+                    .filter(|_| next(12) != 0)
+                    .map(|&(k, a, f)| Event {
+                        kind: ["first_contact", "release", "stable_grasp"][k].into(),
+                        frame: f + next(7) as i64,
+                        arm: arms[a].map(str::to_owned),
+                    })
+                    .collect();
+                r
+            })
+            .collect();
+        for tol in [2, 5] {
+            let got = (segments(&records, tol), events(&records, tol));
+            let want = (reference::segments(&records, tol), reference::events(&records, tol));
+            assert_eq!(got, want, "{records:?}");
+            if got.0.is_ok() && got.1.is_ok() {
+                agreed += 1;
+            } else {
+                differed += 1;
+            }
+        }
+    }
+    assert!(agreed > 5_000 && differed > 5_000, "both outcomes exercised: {agreed} agreed, {differed} differed");
+}

@@ -5,18 +5,17 @@
 //! returns the reason, so nothing half-written is ever visible. A server start fails the jobs a
 //! dead process left running and removes their folders ([`recover`]).
 
-use super::episode::{ExportContext, ExportEpisode, TypeAgreementSummary};
-use super::manifest::{self, Excluded, Included, Manifest, ProjectRef, ProtocolVersions};
+use super::batches;
+use super::episode::{ExportContext, ExportEpisode};
+use super::manifest::{self, Excluded, Manifest, ProjectRef, ProtocolVersions};
 use super::writer::FormatWriter;
 use crate::domain::EpisodeDetail;
 use crate::media::EpisodeMedia;
 use crate::state::AppState;
-use crate::workflow::export::{BatchPlan, Plan};
-use crate::workflow::export_labels as labels;
-use std::collections::{BTreeSet, HashMap};
+use crate::workflow::export::Plan;
+use std::collections::{BTreeSet, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tokio::task::JoinHandle;
 
 /// Where progress goes: the export's row, a terminal progress bar, or nowhere.
 pub trait Progress: Send {
@@ -149,11 +148,12 @@ async fn write(
     let (mut included, mut excluded, mut versions) = (Vec::new(), Vec::new(), BTreeSet::new());
     let mut seen = 0u64;
     let shared = Arc::new(plan.clone());
-    // Batch k + 1 is read (by the database's threads and another worker) while batch k is
-    // decided and written: the two halves of the job take about as long as each other.
-    let included_ids: Vec<i64> = plan.batches.iter().filter(|b| b.included).map(|b| b.id).collect();
-    let mut reads = included_ids.iter().map(|&id| read_batch(state.clone(), shared.clone(), id));
-    let mut next = reads.next();
+    let media = reads_media(plan);
+    // Batches k + 1 … k + AHEAD are read and decided (by the database's threads, a worker and
+    // the blocking pool) while batch k is written: see `batches`.
+    let mut todo = plan.batches.iter().filter(|b| b.included).cloned();
+    let mut ahead: VecDeque<_> = VecDeque::with_capacity(batches::AHEAD);
+    ahead.extend(todo.by_ref().take(batches::AHEAD).map(|b| batches::start(state.clone(), shared.clone(), b, media)));
     for b in &plan.batches {
         if !b.included {
             let reason = if b.readiness.state == "halted" { "batch_halted" } else { "batch_not_ready" };
@@ -167,41 +167,38 @@ async fn write(
             }
             continue;
         }
-        let read = next.take().ok_or("export: a batch was not read")?;
-        let read = read.await.map_err(|e| format!("batch {}: reader task: {e}", b.name))??;
-        next = reads.next();
-        seen += read.ids.len() as u64;
-        let start = included.len();
-        let batch = b.clone();
-        if reads_media(plan) {
+        let next = ahead.pop_front().ok_or("export: a batch was not read")?;
+        let mut part = next.await.map_err(|e| format!("batch {}: reader task: {e}", b.name))??;
+        ahead.extend(todo.next().map(|b| batches::start(state.clone(), shared.clone(), b, media)));
+        part.number_from(included.len());
+        seen += part.decided();
+        let episodes = std::mem::take(&mut part.episodes);
+        if media {
             // One episode per blocking call, each episode's media opened just before it.
-            let part = assemble(&shared, &batch, read, start)?;
-            let base = seen - part.included.len() as u64 - part.excluded.len() as u64;
-            for (k, ep) in part.episodes.into_iter().enumerate() {
-                let ep = ep.open(state, plan)?;
+            let base = seen - part.decided();
+            for (k, ep) in episodes.into_iter().enumerate() {
+                let ep = ep.open(|d| media_for(state, plan, d))?;
                 writer = write_episodes(writer, &ctx, vec![ep]).await?;
                 progress.report(base + k as u64 + 1, total).await;
             }
-            merge(&mut included, &mut excluded, &mut versions, part.included, part.excluded, part.versions);
         } else {
             // The whole batch in one blocking call (50 000 thread hops cost a second).
             let (c, st, p) = (ctx.clone(), state.clone(), shared.clone());
-            let (w, part) = tokio::task::spawn_blocking(move || {
-                let written = assemble(&p, &batch, read, start).and_then(|mut part| {
-                    for ep in std::mem::take(&mut part.episodes) {
-                        let ep = ep.open(&st, &p)?;
-                        writer.episode(&c, &ep).map_err(|e| e.to_string())?;
-                    }
-                    Ok(part)
+            let (w, written) = tokio::task::spawn_blocking(move || {
+                let written = episodes.into_iter().try_for_each(|ep| {
+                    let ep = ep.open(|d| media_for(&st, &p, d))?;
+                    writer.episode(&c, &ep).map_err(|e| e.to_string())
                 });
                 (writer, written)
             })
             .await
             .map_err(|e| format!("writer task: {e}"))?;
             writer = w;
-            let part = part?;
-            merge(&mut included, &mut excluded, &mut versions, part.included, part.excluded, part.versions);
+            written?;
         }
+        included.extend(part.included);
+        excluded.extend(part.excluded);
+        versions.extend(part.versions);
         progress.report(seen, total).await;
     }
     if included.is_empty() {
@@ -235,124 +232,6 @@ async fn write(
     let body = serde_json::to_vec_pretty(&m).map_err(|e| e.to_string())?;
     std::fs::write(&path, body).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(m)
-}
-
-/// One included batch as read: its episodes (in id order, the export order within a batch)
-/// and what their labels are decided from.
-struct BatchRead {
-    ids: Vec<i64>,
-    details: HashMap<i64, Arc<EpisodeDetail>>,
-    labels: labels::BatchLabels,
-}
-
-/// Starts reading batch `batch_id` (descriptions and labels, on two tasks so that both
-/// decodes can run at once).
-fn read_batch(state: AppState, plan: Arc<Plan>, batch_id: i64) -> JoinHandle<Result<BatchRead, String>> {
-    tokio::spawn(async move {
-        let st = state.clone();
-        let media = reads_media(&plan);
-        let episodes = tokio::spawn(async move {
-            if media {
-                st.store.batch_episodes(batch_id).await
-            } else {
-                st.store.batch_episodes_without_media(batch_id).await
-            }
-        });
-        let labels = labels::read(&state, batch_id).await.map_err(|e| e.to_string())?;
-        let read = episodes.await.map_err(|e| format!("reader task: {e}"))?.map_err(|e| e.to_string())?;
-        let ids: Vec<i64> = read.iter().map(|d| d.episode.id).collect();
-        let details = read.into_iter().map(|d| (d.episode.id, Arc::new(d))).collect();
-        Ok(BatchRead { ids, details, labels })
-    })
-}
-
-/// A batch decided: the manifest's entries and the episodes to write.
-struct Part {
-    included: Vec<Included>,
-    excluded: Vec<Excluded>,
-    versions: BTreeSet<i64>,
-    episodes: Vec<Pending>,
-}
-
-/// An episode to write, before its media is opened (just before it is written).
-struct Pending {
-    index: usize,
-    detail: Arc<EpisodeDetail>,
-    label: crate::export::episode::FinalLabel,
-    weight: f64,
-    batch: String,
-    agreement: Arc<[TypeAgreementSummary]>,
-}
-
-impl Pending {
-    /// The episode with its media opened.
-    fn open(self, state: &AppState, plan: &Plan) -> Result<ExportEpisode, String> {
-        let media = media_for(state, plan, &self.detail)?;
-        Ok(ExportEpisode {
-            index: self.index,
-            detail: self.detail,
-            media,
-            label: self.label,
-            weight: self.weight,
-            batch: self.batch,
-            agreement: self.agreement,
-        })
-    }
-}
-
-/// Decides a batch's labels and lists its episodes to write, numbered from `start`.
-fn assemble(plan: &Plan, b: &BatchPlan, mut read: BatchRead, start: usize) -> Result<Part, String> {
-    let mut part = Part { included: Vec::new(), excluded: Vec::new(), versions: BTreeSet::new(), episodes: Vec::new() };
-    let agreement: Arc<[TypeAgreementSummary]> = b.agreement.clone().into();
-    for (id, outcome) in labels::decide(plan, read.labels, &read.ids) {
-        let (label, weight) = match outcome {
-            Ok(x) => x,
-            Err(ex) => {
-                part.excluded.push(Excluded {
-                    episode_id: id,
-                    batch: b.name.clone(),
-                    reason: ex.code,
-                    detail: ex.detail,
-                });
-                continue;
-            }
-        };
-        let detail = read.details.remove(&id).ok_or_else(|| format!("episode {id}: not found"))?;
-        part.versions.insert(label.protocol_version);
-        let index = start + part.included.len();
-        part.included.push(Included {
-            index,
-            episode_id: id,
-            source: detail.episode.source_name.clone(),
-            source_sha256: crate::ingest::identity::file_sha256(&detail.episode.content_hash).to_owned(),
-            batch: b.name.clone(),
-            tier: label.tier,
-            weight,
-        });
-        part.episodes.push(Pending {
-            index,
-            detail,
-            label,
-            weight,
-            batch: b.name.clone(),
-            agreement: agreement.clone(),
-        });
-    }
-    Ok(part)
-}
-
-/// Appends a decided batch's manifest entries.
-fn merge(
-    included: &mut Vec<Included>,
-    excluded: &mut Vec<Excluded>,
-    versions: &mut BTreeSet<i64>,
-    i: Vec<Included>,
-    x: Vec<Excluded>,
-    v: BTreeSet<i64>,
-) {
-    included.extend(i);
-    excluded.extend(x);
-    versions.extend(v);
 }
 
 /// Hands episodes to the writer on the blocking pool; returns the writer.

@@ -5,6 +5,7 @@
 //! [`lerobot`] (LeRobot v3.0 dataset directory) and the others added beside it.
 
 pub mod archive;
+pub mod batches;
 pub mod episode;
 pub mod hashed;
 pub mod hdf5;
