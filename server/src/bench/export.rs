@@ -116,12 +116,20 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
         // First with every batch measured (the seed bypasses the submits, whose re-measure
         // would have left each batch's agreement remembered), then as a project that took
         // its annotations through submits exports: agreement remembered, nothing changed.
-        for (run, what) in [(1, "every batch's agreement measured"), (2, "agreement remembered")] {
+        // The remembered case is repeated: on the 2-core VM one run of the same work took
+        // 0.9–1.6 s, so one figure says little; the median of five says more.
+        let repeats = if annotations >= 100_000 { 5 } else { 1 };
+        let mut remembered = Vec::new();
+        for run in 1..=1 + repeats {
+            let what = if run == 1 { "every batch's agreement measured" } else { "agreement remembered" };
             let idle = rss_kib();
             let sampler = Sampler::start();
             let out = work.join(format!("jsonl-{annotations}-{run}"));
             let (secs, episodes, bytes) = export(state, &project, "jsonl", &out).await?;
             let peak = sampler.peak();
+            if run > 1 {
+                remembered.push(secs);
+            }
             println!(
                 "jsonl  {annotations:>7} annotations ({episodes} episodes, {:.1} MB), {what}:  {secs:>6.3} s  \
                  RSS idle {:.1} MiB, peak {:.1} MiB (+{:.1} MiB)   [seeded in {seeded:.1} s]",
@@ -129,6 +137,17 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
                 idle as f64 / 1024.0,
                 peak as f64 / 1024.0,
                 peak.saturating_sub(idle) as f64 / 1024.0
+            );
+            let _ = std::fs::remove_dir_all(&out);
+        }
+        if remembered.len() > 1 {
+            remembered.sort_by(f64::total_cmp);
+            println!(
+                "jsonl  {annotations:>7} annotations, agreement remembered, {} runs: median {:.3} s (min {:.3}, max {:.3})",
+                remembered.len(),
+                remembered[remembered.len() / 2],
+                remembered[0],
+                remembered[remembered.len() - 1]
             );
         }
     }
