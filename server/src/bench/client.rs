@@ -62,14 +62,37 @@ impl Report {
     }
 }
 
-struct Conn {
+/// One keep-alive connection to the server under test.
+pub(super) struct Conn {
     reader: BufReader<TcpStream>,
 }
 
 impl Conn {
-    async fn get(&mut self, host: &str, path: &str, token: &str) -> anyhow::Result<(u16, f64, u64)> {
-        let req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nAuthorization: Bearer {token}\r\n\r\n");
-        self.reader.get_mut().write_all(req.as_bytes()).await?;
+    /// Connects to `addr` (no Nagle: requests are small and answered one at a time).
+    pub(super) async fn connect(addr: SocketAddr) -> anyhow::Result<Conn> {
+        let stream = TcpStream::connect(addr).await?;
+        stream.set_nodelay(true)?;
+        Ok(Conn { reader: BufReader::new(stream) })
+    }
+
+    /// POSTs a JSON `body` with a bearer token: status and the answer's body.
+    pub(super) async fn post(&mut self, path: &str, token: &str, body: &[u8]) -> anyhow::Result<(u16, Vec<u8>)> {
+        let head = format!(
+            "POST {path} HTTP/1.1\r\nHost: bench\r\nAuthorization: Bearer {token}\r\n\
+             Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
+            body.len()
+        );
+        let mut req = head.into_bytes();
+        req.extend_from_slice(body);
+        self.reader.get_mut().write_all(&req).await?;
+        let (status, _, len) = self.head().await?;
+        let mut out = vec![0u8; usize::try_from(len)?];
+        self.reader.read_exact(&mut out).await?;
+        Ok((status, out))
+    }
+
+    /// Reads a response's status line and headers: status, `Server-Timing` ms, body length.
+    async fn head(&mut self) -> anyhow::Result<(u16, f64, u64)> {
         let mut line = String::new();
         self.reader.read_line(&mut line).await?;
         let status: u16 = line
@@ -94,6 +117,13 @@ impl Conn {
                 _ => {}
             }
         }
+        Ok((status, server_ms, len))
+    }
+
+    async fn get(&mut self, host: &str, path: &str, token: &str) -> anyhow::Result<(u16, f64, u64)> {
+        let req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nAuthorization: Bearer {token}\r\n\r\n");
+        self.reader.get_mut().write_all(req.as_bytes()).await?;
+        let (status, server_ms, len) = self.head().await?;
         let mut body = vec![0u8; usize::try_from(len)?];
         self.reader.read_exact(&mut body).await?;
         Ok((status, server_ms, len))

@@ -100,7 +100,7 @@ pub async fn frames_against_nginx(work: &Path, opts: NginxOptions) -> anyhow::Re
 }
 
 /// Runs the chosen benchmarks in a scratch data folder under `work`.
-pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize]) -> anyhow::Result<()> {
+pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize], http: bool) -> anyhow::Result<()> {
     std::fs::create_dir_all(work)?;
     let mut data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
     // `CAIRN_BENCH_KEEP=1` keeps the data folder, so its database can be examined afterwards
@@ -247,7 +247,8 @@ pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize
     }
     if matches!(which, Which::All | Which::Workflow) {
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
-        workflow::run(&state, requests.min(4000), annotators).await?;
+        let over = if http { workflow::Over::Http(server.addr) } else { workflow::Over::Router };
+        workflow::run(&state, requests.min(4000), annotators, over).await?;
     }
     if which == Which::Large {
         println!("\n== a large project: 100 000 episodes, 200 000 annotations ==");

@@ -138,6 +138,10 @@ pub enum Command {
         /// fresh project each (`--annotators 1,8,32`).
         #[arg(long, value_delimiter = ',', default_value = "1,8")]
         annotators: Vec<usize>,
+        /// With `workflow`: the annotators call the server over loopback TCP (HTTP/1.1,
+        /// keep-alive) instead of through the router in process.
+        #[arg(long)]
+        http: bool,
         /// With `checks`: the folder of episodes and their `.expected.json` truth
         /// (`tests/fixtures/make_checks.py --bench DIR` writes a set).
         #[arg(long, default_value = "tests/fixtures")]
@@ -253,7 +257,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures, store, annotators } => {
+        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures, store, annotators, http } => {
             if store == "s3" {
                 use crate::bench::{Which, s3::Part};
                 let part = match which {
@@ -273,7 +277,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
                     .await;
             }
             anyhow::ensure!(annotators.iter().all(|n| (1..=256).contains(n)), "--annotators: 1 to 256 each");
-            crate::bench::run(&work, which, requests, &annotators).await
+            crate::bench::run(&work, which, requests, &annotators, http).await
         }
         Command::Internal(_) => Ok(()),
     }
