@@ -7,7 +7,8 @@
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
 //!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
-//! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
+//! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes
+//!   (in process, or over loopback TCP with `--http`).
 //! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
 //! - `checks`: the episode checks against injected truth, and their time ([`checks`]).
 //! - `frames --store s3`, `streams --store s3`: the same figures from a bucket, with and

@@ -1,10 +1,11 @@
 //! `cairn bench workflow`: the annotation loop at project scale. 1, then 8 annotators (or the
 //! counts of `--annotators 1,8,32`) work concurrently on a project of media-less episodes
 //! (2,000 in 4 batches, 300 frames each): `next`, one heartbeat, `submit` — through the router
-//! in process (authentication, authorization, the quality gates, and after each accepted submit
-//! the batch's agreement re-measured for the halt rule), on the store the benchmark was given.
-//! Prints latency percentiles per call, and the submit figures of the last tenth separately (the
-//! batches are fullest then).
+//! in process, or over loopback TCP with `--http` (authentication, authorization, the quality
+//! gates, and after each accepted submit the batch's agreement re-measured for the halt rule),
+//! on the store the benchmark was given. Prints latency percentiles per call, the submit
+//! figures of the last tenth separately (the batches are fullest then), and the process's CPU
+//! time per loop.
 
 use crate::auth::secret;
 use crate::clock::system_ms;
@@ -54,7 +55,10 @@ pub(super) fn record(episode: i64) -> serde_json::Value {
 
 /// The 1-minute load average, as `uptime` shows it.
 fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg").ok().and_then(|l| l.split_whitespace().next().map(str::to_owned)).unwrap_or_default()
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_owned))
+        .unwrap_or_default()
 }
 
 fn line(label: &str, ms: &mut [f64]) {
@@ -87,7 +91,12 @@ enum Client {
 }
 
 impl Client {
-    async fn post(&mut self, token: &str, path: &str, body: serde_json::Value) -> anyhow::Result<(u16, f64, serde_json::Value)> {
+    async fn post(
+        &mut self,
+        token: &str,
+        path: &str,
+        body: serde_json::Value,
+    ) -> anyhow::Result<(u16, f64, serde_json::Value)> {
         match self {
             Client::Router(router) => call(router, token, path, body).await,
             Client::Http(conn) => {
@@ -191,7 +200,9 @@ async fn drive(
         Ok(out)
     }
     match over {
-        Over::Router => all(state.clone(), over, Some(crate::http::router(state.clone())), tokens, pid, per, advance).await,
+        Over::Router => {
+            all(state.clone(), over, Some(crate::http::router(state.clone())), tokens, pid, per, advance).await
+        }
         Over::Http(_) => {
             // The clients on a thread and runtime of their own, as in `client::load`.
             let (tx, rx) = tokio::sync::oneshot::channel();

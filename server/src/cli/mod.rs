@@ -257,7 +257,18 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Backup { dir } => backup::backup(&config, &dir).await,
         Command::Restore { dir } => backup::restore(&config, &dir).await,
         Command::Fsck { deep, repair } => fsck::run(config, deep, repair).await,
-        Command::Bench { which, requests, work, against_nginx, seconds, server_bin, fixtures, store, annotators, http } => {
+        Command::Bench {
+            which,
+            requests,
+            work,
+            against_nginx,
+            seconds,
+            server_bin,
+            fixtures,
+            store,
+            annotators,
+            http,
+        } => {
             if store == "s3" {
                 use crate::bench::{Which, s3::Part};
                 let part = match which {

@@ -1,7 +1,7 @@
 //! Users and API tokens.
 
 use super::error::ConflictExt;
-use super::{BeginWrite, Store, StoreError, with_pool};
+use super::{BeginWrite, Store, StoreError, with_pool, write_tx};
 use crate::domain::{ApiToken, Role, User};
 
 #[derive(sqlx::FromRow)]
@@ -256,14 +256,15 @@ impl Store {
 
     /// Records that a token was used.
     pub async fn touch_token(&self, token_id: i64, now_ms: i64) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
+        // Through the group commit on SQLite, as `touch_session`.
+        write_tx!(self, |conn| {
             sqlx::query("update api_tokens set last_used_ms = $1 where id = $2")
                 .bind(now_ms)
                 .bind(token_id)
-                .execute(pool)
+                .execute(&mut *conn)
                 .await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// A user's tokens, newest first.

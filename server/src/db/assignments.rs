@@ -1,7 +1,6 @@
 //! Assignments, drafts, view analytics and submitted annotations.
 
 use super::{Backend, Json, Store, StoreError, with_pool, write_tx};
-use crate::domain::annotation::Record;
 use crate::domain::status::{AssignmentStatus, SubmitStatus};
 use crate::domain::views::{self, Heartbeat, ViewStats};
 use serde::Serialize;
@@ -485,17 +484,18 @@ impl Store {
 
     /// The instructions an annotator gave the other episodes of a batch (accepted annotations).
     pub async fn own_batch_instructions(&self, user_id: i64, episode_id: i64) -> Result<Vec<String>, StoreError> {
-        let records: Vec<Json<Record>> = with_pool!(self, |pool| {
-            sqlx::query_scalar(
-                "select n.record from annotations n join episodes e on e.id = n.episode_id \
-                 where n.user_id = $1 and n.episode_id <> $2 and e.batch_id = (select batch_id from episodes where id = $2)",
-            )
-            .bind(user_id)
-            .bind(episode_id)
-            .fetch_all(pool)
-            .await?
-        });
-        Ok(records.into_iter().map(|r| r.into_inner().instruction).collect())
+        // The instruction alone, taken out of the stored JSON by the database: decoding every
+        // record of the annotator's batch was linear in it, per submit (docs/benchmarks.md).
+        // Stored records are validated `Record`s, so the field is always a string.
+        let instruction = match self.backend {
+            Backend::Sqlite(_) => "json_extract(n.record, '$.instruction')",
+            Backend::Postgres(_) => "(n.record::json ->> 'instruction')",
+        };
+        let sql = format!(
+            "select coalesce({instruction}, '') from annotations n join episodes e on e.id = n.episode_id \
+             where n.user_id = $1 and n.episode_id <> $2 and e.batch_id = (select batch_id from episodes where id = $2)"
+        );
+        Ok(with_pool!(self, |pool| { sqlx::query_scalar(&sql).bind(user_id).bind(episode_id).fetch_all(pool).await? }))
     }
 
     /// The protocol version an assignment's annotation was made under.

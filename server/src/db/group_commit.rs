@@ -138,18 +138,20 @@ async fn group(pool: &SqlitePool, jobs: &mut [Job]) -> Vec<Output> {
         Err(e) => return failed(&e, jobs.len()),
     };
     let mut out = Vec::with_capacity(jobs.len());
-    for job in jobs.iter_mut() {
+    for (i, job) in jobs.iter_mut().enumerate() {
         let body = std::mem::replace(&mut job.body, Box::new(|_| Box::pin(async { Err(stopped()) })));
-        if let Err(e) = sqlx::query("SAVEPOINT job").execute(&mut *tx).await {
+        // One statement between two jobs (each one is a round trip to the connection's
+        // thread, on the path every queued caller waits on): the previous job's savepoint
+        // released and this one's opened together. The last one is not released: `COMMIT`
+        // commits what is inside open savepoints too.
+        let open = if i == 0 { "SAVEPOINT job" } else { "RELEASE job; SAVEPOINT job" };
+        if let Err(e) = sqlx::query(open).execute(&mut *tx).await {
             return failed(&e, jobs.len());
         }
         let r = body(&mut tx).await;
         if r.is_err()
             && let Err(e) = sqlx::query("ROLLBACK TO job").execute(&mut *tx).await
         {
-            return failed(&e, jobs.len());
-        }
-        if let Err(e) = sqlx::query("RELEASE job").execute(&mut *tx).await {
             return failed(&e, jobs.len());
         }
         out.push(r);

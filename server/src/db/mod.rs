@@ -10,6 +10,7 @@
 mod accounts;
 mod aggregated;
 mod annotations;
+mod assignment_state;
 mod assignments;
 mod audit;
 mod bench_seed;
@@ -42,6 +43,7 @@ mod timing;
 
 pub use accounts::{Credentials, TokenOwner};
 pub use annotations::{BatchAnnotation, Fingerprint, QueueSizes, SubmissionRow};
+pub use assignment_state::{AssignmentState, GateReads};
 pub use assignments::{Assignment, AssignmentListed, LatestSubmission, Submitted, next_pick_sql};
 pub use audit::{Actor, AuditEntry};
 pub use browse::{BrowseAnnotation, BrowseAssignment, BrowseEpisode, BrowseItem, BrowseMarks, BrowsePrelabel, Scope};

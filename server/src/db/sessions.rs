@@ -1,7 +1,7 @@
 //! Browser sessions and the failed-login records that rate limiting counts.
 
 use super::accounts::{USER_COLUMNS, UserRow};
-use super::{Backend, BeginWrite, Store, StoreError, with_pool};
+use super::{Backend, BeginWrite, Store, StoreError, with_pool, write_tx};
 use crate::domain::User;
 
 /// A live session with its user.
@@ -69,14 +69,17 @@ impl Store {
 
     /// Marks a session as used now.
     pub async fn touch_session(&self, id_hash: &str, now_ms: i64) -> Result<(), StoreError> {
-        with_pool!(self, |pool| {
+        // Through the group commit on SQLite: a write of its own would take the write lock
+        // (and an fsync) beside the writer task's groups.
+        let id_hash = id_hash.to_owned();
+        write_tx!(self, |conn| {
             sqlx::query("update sessions set last_seen_ms = $1 where id_hash = $2")
                 .bind(now_ms)
-                .bind(id_hash)
-                .execute(pool)
+                .bind(&id_hash)
+                .execute(&mut *conn)
                 .await?;
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Deletes one session (logout, expiry).

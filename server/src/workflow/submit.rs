@@ -133,11 +133,10 @@ struct GateInputs {
 
 impl GateInputs {
     async fn load(state: &AppState, a: &Assignment, e: &EpisodeDetail, user: &CurrentUser) -> Result<GateInputs> {
-        let views = state.store.views(a.id).await?;
+        let crate::db::GateReads { views, prelabel_success, route } =
+            state.store.gate_reads(a.id, e.episode.id).await?;
         let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
         let others = state.store.own_batch_instructions(user.user.id, e.episode.id).await?;
-        let prelabel_success = state.store.prelabel(e.episode.id).await?.map(|p| p.success);
-        let route = state.store.episode_route(e.episode.id).await?.map(|r| r.route);
         Ok(GateInputs { views, coverage, others, prelabel_success, route })
     }
 

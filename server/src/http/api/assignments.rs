@@ -51,31 +51,28 @@ fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, Error> 
     text.map(|t| serde_json::from_str(&t).map_err(|e| Error::Internal(anyhow::anyhow!("stored JSON: {e}")))).transpose()
 }
 
-async fn view_of(
-    state: &AppState,
+/// The view of assignment `a` under `protocol` (the project's current one, as the caller
+/// read it): its state beyond the row in one read.
+fn view_of(
     a: Assignment,
-    frames: i64,
-    reference: &str,
-    project: &crate::domain::Project,
+    state_of: crate::db::AssignmentState,
+    e: &crate::domain::EpisodeDetail,
+    protocol: CurrentProtocol,
 ) -> Result<AssignmentView, Error> {
-    let CurrentProtocol { version: protocol_version, protocol } =
-        state.store.current_protocol(project.id, project.task_type, state.clock.now_ms()).await?;
-    let draft = parse_json(state.store.draft(a.id).await?)?;
-    let annotation = parse_json(state.store.annotation(a.id).await?)?;
-    let views = state.store.views(a.id).await?;
-    let coverage = views.coverage(reference, frames);
-    let rejection = match state.store.latest_submission(a.id).await? {
+    let CurrentProtocol { version: protocol_version, protocol } = protocol;
+    let crate::db::AssignmentState { draft, annotation, views, latest, send_back } = state_of;
+    let coverage = views.coverage(&e.episode.reference_camera, e.episode.frame_count);
+    let rejection = match latest {
         Some(s) if s.status == SubmitStatus::Rejected && a.status != AssignmentStatus::Submitted => {
             Some(s.gates.into_inner())
         }
         _ => None,
     };
-    let returned =
-        if a.status == AssignmentStatus::InProgress { state.store.open_send_back(a.id).await? } else { None };
+    let returned = if a.status == AssignmentStatus::InProgress { send_back } else { None };
     Ok(AssignmentView {
         assignment: a,
-        draft,
-        annotation,
+        draft: parse_json(draft)?,
+        annotation: parse_json(annotation)?,
         protocol,
         protocol_version,
         views,
@@ -92,11 +89,13 @@ async fn view_of(
     responses((status = 200, body = AssignmentView), (status = 204, description = "The queue is empty"),
         (status = 404, body = ErrorBody)))]
 pub async fn next(State(state): State<AppState>, user: CurrentUser, IdPath(id): IdPath) -> Result<Response, Error> {
-    let (project, Some(a)) = workflow::next::next(&state, &user, id).await? else {
+    let workflow::next::Next { protocol, assignment: Some(a), .. } = workflow::next::next(&state, &user, id).await?
+    else {
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let e = state.episode(a.episode_id).await?;
-    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, &project).await?).into_response())
+    let state_of = state.store.assignment_state(a.id).await?;
+    Ok(Json(view_of(a, state_of, &e, protocol)?).into_response())
 }
 
 /// One assignment (the assignee, or a lead of the project).
@@ -109,7 +108,9 @@ pub async fn show(
     IdPath(id): IdPath,
 ) -> Result<Json<AssignmentView>, Error> {
     let (a, e, p) = authz::assignment(&state, &user, id, AssignmentAction::View).await?;
-    Ok(Json(view_of(&state, a, e.episode.frame_count, &e.episode.reference_camera, &p).await?))
+    let protocol = state.store.current_protocol(p.id, p.task_type, state.clock.now_ms()).await?;
+    let state_of = state.store.assignment_state(a.id).await?;
+    Ok(Json(view_of(a, state_of, &e, protocol)?))
 }
 
 /// When a draft was saved.

@@ -139,7 +139,7 @@ pub async fn next(
     PageUser(user): PageUser,
     IdPath(id): IdPath,
 ) -> Result<Response, PageError> {
-    match crate::workflow::next::next(&state, &user, id).await?.1 {
+    match crate::workflow::next::next(&state, &user, id).await?.assignment {
         Some(a) => Ok(see_other(&format!("/annotate/{}", a.id))),
         None => Ok(see_other(&format!("/projects/{id}/queue?notice=empty"))),
     }
