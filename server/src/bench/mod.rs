@@ -7,7 +7,8 @@
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
 //!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
-//! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes.
+//! - `workflow`: `next`, heartbeat and submit by 1 and 8 concurrent annotators on 2,000 episodes
+//!   (in process, or over loopback TCP with `--http`).
 //! - `export`: JSONL of 10 000 and 100 000 annotations (time, memory), LeRobot frames/s.
 //! - `checks`: the episode checks against injected truth, and their time ([`checks`]).
 //! - `frames --store s3`, `streams --store s3`: the same figures from a bucket, with and
@@ -100,7 +101,7 @@ pub async fn frames_against_nginx(work: &Path, opts: NginxOptions) -> anyhow::Re
 }
 
 /// Runs the chosen benchmarks in a scratch data folder under `work`.
-pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize]) -> anyhow::Result<()> {
+pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize], http: bool) -> anyhow::Result<()> {
     std::fs::create_dir_all(work)?;
     let mut data = tempfile::Builder::new().prefix("cairn-bench-").tempdir_in(work)?;
     // `CAIRN_BENCH_KEEP=1` keeps the data folder, so its database can be examined afterwards
@@ -247,7 +248,8 @@ pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize
     }
     if matches!(which, Which::All | Which::Workflow) {
         println!("\n== annotation loop: next, heartbeat, submit (gates, agreement re-measured) ==");
-        workflow::run(&state, requests.min(4000), annotators).await?;
+        let over = if http { workflow::Over::Http(server.addr) } else { workflow::Over::Router };
+        workflow::run(&state, requests.min(4000), annotators, over).await?;
     }
     if which == Which::Large {
         println!("\n== a large project: 100 000 episodes, 200 000 annotations ==");
