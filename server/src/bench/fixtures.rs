@@ -8,6 +8,12 @@ use std::str::FromStr;
 
 /// A camera image with texture (so JPEG encoding costs what it costs on real footage).
 pub(crate) fn image(k: usize, cam: usize, h: usize, w: usize) -> Vec<u8> {
+    textured(k, cam, h, w, 31)
+}
+
+/// [`image`] with pixel noise below `noise + 1` levels: 31 for camera footage, 3 for the
+/// smoother look of a simulator's render.
+fn textured(k: usize, cam: usize, h: usize, w: usize, noise: u32) -> Vec<u8> {
     let mut px = Vec::with_capacity(h * w * 3);
     let mut seed = (k as u32).wrapping_mul(2_654_435_761) ^ (cam as u32).wrapping_mul(40503);
     for y in 0..h {
@@ -15,7 +21,7 @@ pub(crate) fn image(k: usize, cam: usize, h: usize, w: usize) -> Vec<u8> {
             seed ^= seed << 13;
             seed ^= seed >> 17;
             seed ^= seed << 5;
-            let n = (seed & 31) as usize;
+            let n = (seed & noise) as usize;
             let moving = ((x + 3 * k) / 40 + y / 40) % 2 * 60;
             px.push(((x * 255 / w + n + moving) % 256) as u8);
             px.push(((y * 255 / h + n) % 256) as u8);
@@ -54,6 +60,47 @@ pub fn aloha(path: &Path, t: usize, cams: usize, h: usize, w: usize, jpeg: bool)
             }
         }
     }
+    file.close()?;
+    Ok(())
+}
+
+/// JPEG frames of a simulator's render for [`aloha_sim`]: `t` per camera, quality 50 as
+/// ALOHA's recorder writes them (`cv2.imencode`), encoded once and shared by every file.
+pub fn sim_frames(t: usize, cams: usize, h: usize, w: usize) -> anyhow::Result<Vec<Vec<Vec<u8>>>> {
+    (0..cams)
+        .map(|c| {
+            (0..t)
+                .map(|k| imaging::encode_rgb(&textured(k, c, h, w, 3), w, h, 50).map_err(anyhow::Error::msg))
+                .collect()
+        })
+        .collect()
+}
+
+/// A compressed ALOHA sim episode as act-plus-plus writes one: `frames` (from [`sim_frames`],
+/// rotated by `seed` so that every file has content of its own) as zero-padded JPEG rows,
+/// `/compress_len`, `sim = true`, 14-joint streams.
+pub fn aloha_sim(path: &Path, frames: &[Vec<Vec<u8>>], seed: usize) -> anyhow::Result<()> {
+    let t = frames.first().map_or(0, Vec::len);
+    let file = hdf5::File::create(path)?;
+    file.new_attr::<bool>().create("sim")?.write_scalar(&true)?;
+    file.new_attr::<bool>().create("compress")?.write_scalar(&true)?;
+    let q = Array2::<f32>::from_shape_fn((t, 14), |(i, j)| ((i + seed) as f32 * 0.01 + j as f32).sin());
+    for name in ["observations/qpos", "observations/qvel", "observations/effort", "action"] {
+        file.new_dataset_builder().with_data(&q).create(name)?;
+    }
+    let p = frames.iter().flatten().map(Vec::len).max().unwrap_or(0);
+    let mut lens = Array2::<f32>::zeros((frames.len(), t));
+    for (c, cam) in frames.iter().enumerate() {
+        let mut padded = Array2::<u8>::zeros((t, p));
+        for k in 0..t {
+            let f = &cam[(k + seed) % t];
+            padded.slice_mut(s![k, ..f.len()]).assign(&ndarray::ArrayView1::from(f.as_slice()));
+            lens[[c, k]] = f.len() as f32;
+        }
+        let name = format!("observations/images/cam{c}");
+        file.new_dataset_builder().chunk((1, p)).with_data(&padded).create(name.as_str())?;
+    }
+    file.new_dataset_builder().with_data(&lens).create("compress_len")?;
     file.close()?;
     Ok(())
 }

@@ -3,7 +3,9 @@
 //!
 //! - `ingest`: a 400-step, 4-camera 480×640 ALOHA episode, raw and JPEG variants; a ROS 2
 //!   bag (MCAP) of the same size next to `rosbags` reading it ([`ros2`]); a LeRobot v3.0
-//!   dataset next to lerobot's own loading ([`lerobot`]; alone: `ingest-lerobot`).
+//!   dataset next to lerobot's own loading ([`lerobot`]; alone: `ingest-lerobot`); 24 small
+//!   ALOHA sim files next to a Python pipeline doing the same work ([`small`]; alone:
+//!   `ingest-small`).
 //! - `frames`: single-frame fetches at 1, 8 and 32 concurrent keep-alive clients; with
 //!   `--against-nginx`, against nginx serving the same bytes, both driven by `wrk` ([`nginx`]).
 //! - `streams`: random windows of a 1 h, 1 kHz, 12-channel stream at `max_points=2000`.
@@ -22,6 +24,7 @@ mod lerobot;
 mod nginx;
 mod ros2;
 pub mod s3;
+mod small;
 mod workflow;
 
 use crate::auth::secret;
@@ -43,6 +46,9 @@ pub enum Which {
     Ingest,
     /// The LeRobot case of `ingest` alone, next to lerobot's own loading.
     IngestLerobot,
+    /// The many-small-files case of `ingest` alone, next to a Python pipeline doing the
+    /// same work ([`small`]).
+    IngestSmall,
     /// Frame fetch latency.
     Frames,
     /// Stream window latency.
@@ -196,6 +202,18 @@ pub async fn run(work: &Path, which: Which, requests: usize, annotators: &[usize
     if matches!(which, Which::All | Which::Ingest | Which::IngestLerobot) {
         println!("\n== ingest: LeRobot v3.0 dataset (200 steps, 2 cameras 240×320, as Cairn's exporter writes it) ==");
         lerobot::run(&state, project.id, data.path()).await?;
+    }
+
+    if matches!(which, Which::All | Which::Ingest | Which::IngestSmall) {
+        println!(
+            "\n== ingest: {} small ALOHA sim files ({} steps, {} cameras {}×{} JPEG), as `cairn ingest DIR` ==",
+            small::FILES,
+            small::STEPS,
+            small::CAMS,
+            small::HEIGHT,
+            small::WIDTH
+        );
+        small::run(&state, project.id, data.path()).await?;
     }
 
     let server = client::Server::start(state.clone()).await?;

@@ -78,43 +78,49 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
         ..ReadOptions::default()
     };
     let started = Instant::now();
-    let frames_done = Arc::new(AtomicU64::new(0));
-    let (mut ingested, mut present, mut failed) = (Vec::new(), Vec::new(), Vec::new());
-    let mut done_bytes = 0u64;
-    for (i, (file, size)) in files.iter().zip(&sizes).enumerate() {
-        let name = file.display().to_string();
-        bar.set_message(format!("file {}/{}: {name}", i + 1, files.len()));
-        let (pb, base, size, frames) = (bar.clone(), done_bytes, *size, frames_done.clone());
-        let before = frames.load(Ordering::Relaxed);
-        let req = Request {
+    let reqs: Vec<Request> = files
+        .iter()
+        .map(|file| Request {
             project_id: project.id,
             batch: args.batch.clone(),
             path: file.clone(),
-            source_name: file.file_name().map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned()),
+            source_name: file
+                .file_name()
+                .map_or_else(|| file.display().to_string(), |n| n.to_string_lossy().into_owned()),
             created_by: None,
             options: options.clone(),
-        };
-        let outcomes = state
-            .ingestor
-            .ingest_file(req, move |p| {
-                let frac = if p.frames_total > 0 { p.frames as f64 / p.frames_total as f64 } else { 0.0 };
-                pb.set_position(base + (frac.min(1.0) * size as f64) as u64);
-                frames.store(before + p.frames, Ordering::Relaxed);
-            })
-            .await?;
-        done_bytes += size;
-        bar.set_position(done_bytes);
+        })
+        .collect();
+    // The bar: the bytes of finished files plus the parsed share of those in progress (files
+    // may run side by side, each reporting its own share).
+    let partial: Arc<Vec<AtomicU64>> = Arc::new(sizes.iter().map(|_| AtomicU64::new(0)).collect());
+    let position = Arc::new(AtomicU64::new(0));
+    let (pb, part, pos, sz) = (bar.clone(), partial.clone(), position.clone(), sizes.clone());
+    let count = files.len();
+    bar.set_message(format!("{count} files"));
+    let all = state
+        .ingestor
+        .ingest_files(reqs, move |i, p| {
+            let frac = if p.frames_total > 0 { p.frames as f64 / p.frames_total as f64 } else { 0.0 };
+            let now = (frac.min(1.0) * sz[i] as f64) as u64;
+            let grown = now.saturating_sub(part[i].fetch_max(now, Ordering::Relaxed));
+            pb.set_position(pos.fetch_add(grown, Ordering::Relaxed) + grown);
+        })
+        .await?;
+    let mut frames = 0u64;
+    let (mut ingested, mut present, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+    for (file, outcomes) in files.iter().zip(all) {
+        let name = file.display().to_string();
         // A file of several episodes (robomimic) has one outcome per episode, named
         // `<file>#<part>`; a file of one keeps the path it was given.
         let several = outcomes.len() > 1;
-        frames_done.store(before, Ordering::Relaxed);
         let shown = |source: String| {
             if several { format!("{}#{}", name, source.rsplit('#').next().unwrap_or("")) } else { name.clone() }
         };
         for outcome in outcomes {
             match outcome {
-                Outcome::Ingested { episode_id, frames, source, .. } => {
-                    frames_done.fetch_add(frames, Ordering::Relaxed);
+                Outcome::Ingested { episode_id, frames: n, source, .. } => {
+                    frames += n;
                     ingested.push((shown(source), episode_id));
                 }
                 Outcome::AlreadyPresent { episode_id, source } => present.push((shown(source), episode_id)),
@@ -124,7 +130,6 @@ pub async fn run(config: Config, args: IngestArgs) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64().max(1e-9);
-    let frames = frames_done.load(Ordering::Relaxed);
     println!(
         "{} ingested, {} already present, {} failed into {} / batch {} ({:.1} MB/s, {:.0} frames/s, {:.1} s)",
         ingested.len(),

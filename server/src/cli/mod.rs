@@ -169,6 +169,13 @@ pub enum InternalCommand {
         #[arg(long)]
         limits: String,
     },
+    /// Parse untrusted episode files, one JSON job per line of stdin, until it ends (run by
+    /// `cairn ingest` as a child that serves many files).
+    ParseEpisodes {
+        /// Limits for each file, JSON.
+        #[arg(long)]
+        limits: String,
+    },
 }
 
 /// Sets up logging: `RUST_LOG` (default `info`) to stderr, as text or JSON lines.
@@ -189,6 +196,13 @@ pub fn main() -> ExitCode {
             return ExitCode::from(2);
         };
         return crate::ingest::child::child_main(input, output, part.as_deref(), &opts, &lim);
+    }
+    if let Command::Internal(InternalCommand::ParseEpisodes { limits }) = &cli.command {
+        let Ok(lim) = serde_json::from_str(limits) else {
+            eprintln!("error: bad --limits");
+            return ExitCode::from(2);
+        };
+        return crate::ingest::session::session_main(&lim);
     }
     init_logging(cli.log_json);
     let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {

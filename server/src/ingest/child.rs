@@ -28,7 +28,7 @@ pub use super::limits::Limits;
 
 #[derive(Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-enum Line {
+pub(super) enum Line {
     Progress(Progress),
     /// What the child starts doing (`reading /observations/qpos`), for the parent's messages
     /// when the child is stopped or dies.
@@ -57,10 +57,10 @@ const HDF5_MAGIC: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 pub(crate) const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// Whether this process is a parser child that reports its phases on stdout.
-static REPORTING: AtomicBool = AtomicBool::new(false);
+pub(super) static REPORTING: AtomicBool = AtomicBool::new(false);
 
 /// Writes one protocol line on stdout (whole lines, under the stdout lock).
-fn say(line: &Line) {
+pub(super) fn say(line: &Line) {
     if let Ok(json) = serde_json::to_string(line) {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "{json}");
@@ -279,31 +279,35 @@ pub fn parse_in_child(
         }
         let status = child.wait();
         done.store(true, Ordering::Relaxed);
+        watchdog.thread().unpark();
         let stop = watchdog.join().unwrap_or(Stop::Running);
         (outcome, status, stop, stderr_thread.join().unwrap_or_default())
     });
     let during = phase.lock().map(|p| p.0.clone()).unwrap_or_default();
-    match stop {
-        Stop::Running => {}
-        Stop::Cancelled => return Err(IngestError::Io("the ingest was cancelled (the client went away)".into())),
-        Stop::Wall => {
-            return Err(IngestError::Limit(format!(
-                "parsing took longer than {wall} s and was stopped while {during} ({})",
-                limits.explain_wall(bytes)
-            )));
-        }
-        Stop::Structure => {
-            return Err(IngestError::Limit(format!(
-                "file-level: opening and auditing the file's structure took longer than {} s (ingest_min_timeout_secs) and was stopped while {during}; honest files take milliseconds",
-                limits.min_wall_secs
-            )));
-        }
+    if stop != Stop::Running {
+        return Err(stopped(stop, limits, wall, bytes, &during));
     }
     match (outcome, status) {
         (Some(Ok(m)), Ok(s)) if s.success() => Ok(m),
         (Some(Err(e)), _) => Err(e),
         (_, Ok(s)) => Err(IngestError::Limit(death_message(s, limits, &during, &stderr_tail))),
         (_, Err(e)) => Err(IngestError::Io(format!("waiting for the parser: {e}"))),
+    }
+}
+
+/// The error of a child the watchdog stopped (`stop` is not [`Stop::Running`]) while it was
+/// `during` a phase, on a file of `bytes` with `wall` seconds.
+pub(super) fn stopped(stop: Stop, limits: &Limits, wall: u64, bytes: u64, during: &str) -> IngestError {
+    match stop {
+        Stop::Running | Stop::Cancelled => IngestError::Io("the ingest was cancelled (the client went away)".into()),
+        Stop::Wall => IngestError::Limit(format!(
+            "parsing took longer than {wall} s and was stopped while {during} ({})",
+            limits.explain_wall(bytes)
+        )),
+        Stop::Structure => IngestError::Limit(format!(
+            "file-level: opening and auditing the file's structure took longer than {} s (ingest_min_timeout_secs) and was stopped while {during}; honest files take milliseconds",
+            limits.min_wall_secs
+        )),
     }
 }
 

@@ -9,6 +9,9 @@ use hdf5::Dataset;
 use hdf5::types::{IntSize, TypeDescriptor, VarLenArray};
 use ndarray::s;
 
+/// Bytes of padded JPEG rows read at once.
+const BLOCK_BYTES: usize = 4 << 20;
+
 /// How a camera dataset stores its frames.
 pub enum Layout {
     /// `uint8 (N, H, W, 3)`.
@@ -111,10 +114,24 @@ fn send_frames(
                 bgr,
                 size: None,
             })?;
-            for k in 0..n {
-                let row = ds.read_slice_1d::<u8, _>(s![k, ..]).map_err(|e| read_err(k, e))?;
-                let row = row.to_vec();
-                sink.frame(trim_jpeg(&row, path, k)?.to_vec())?;
+            // Rows in blocks of about 4 MiB: one HDF5 read per block rather than per frame
+            // (each read costs a selection and a chunk lookup, as much as a small frame).
+            let width = ds.shape().get(1).copied().unwrap_or(1).max(1);
+            let step = (BLOCK_BYTES / width).clamp(1, 64);
+            for first in (0..n).step_by(step) {
+                let last = (first + step).min(n);
+                let rows = ds.read_slice_2d::<u8, _>(s![first..last, ..]).map_err(|e| read_err(first, e))?;
+                for (j, row) in rows.outer_iter().enumerate() {
+                    let copied;
+                    let bytes = match row.as_slice() {
+                        Some(b) => b,
+                        None => {
+                            copied = row.to_vec();
+                            &copied
+                        }
+                    };
+                    sink.frame(trim_jpeg(bytes, path, first + j)?.to_vec())?;
+                }
             }
         }
         Layout::VarLenJpeg => {

@@ -52,6 +52,36 @@ pub fn decode(jpeg: &[u8]) -> Result<Decoded, String> {
     Ok(Decoded { rgb, width, height })
 }
 
+/// Decodes a JPEG for its thumbnail: at the smallest scale the decoder offers (1/8, 1/4,
+/// 1/2 or 1, by shortening the inverse DCT) that is still at least [`THUMB_WIDTH`] wide, so
+/// a 640-wide frame costs a quarter-size decode. Every coefficient is still entropy-decoded,
+/// so a corrupt frame fails as [`decode`] would. Returns the reduced image and the full
+/// width and height from the header.
+pub fn decode_for_thumbnail(jpeg: &[u8]) -> Result<(Decoded, (usize, usize)), String> {
+    let mut d = jpeg_decoder::Decoder::new(jpeg);
+    d.read_info().map_err(|e| format!("not a readable JPEG: {e}"))?;
+    let info = d.info().ok_or("JPEG without a header")?;
+    let (width, height) = (usize::from(info.width), usize::from(info.height));
+    if width * height > 64 * 1024 * 1024 {
+        return Err(format!("JPEG of {width}×{height} pixels is too large"));
+    }
+    d.set_max_decoding_buffer_size(width * height * 4 + 1024);
+    // Only the width decides (the height asked for is out of reach).
+    let want = u16::try_from(THUMB_WIDTH).unwrap_or(u16::MAX);
+    let (w, h) = d.scale(want, u16::MAX).map_err(|e| format!("not a readable JPEG: {e}"))?;
+    let pixels = d.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
+    let rgb = match info.pixel_format {
+        jpeg_decoder::PixelFormat::RGB24 => pixels,
+        jpeg_decoder::PixelFormat::L8 => pixels.iter().flat_map(|&g| [g, g, g]).collect(),
+        other => return Err(format!("unsupported JPEG pixel format {other:?}")),
+    };
+    let (w, h) = (usize::from(w), usize::from(h));
+    if rgb.len() != w * h * 3 {
+        return Err(format!("JPEG decoding gave {} bytes for {w}×{h} pixels", rgb.len()));
+    }
+    Ok((Decoded { rgb, width: w, height: h }, (width, height)))
+}
+
 /// The JPEG's width and height from its header, without decoding.
 pub fn dimensions(jpeg: &[u8]) -> Result<(usize, usize), String> {
     let mut d = jpeg_decoder::Decoder::new(jpeg);
@@ -67,10 +97,25 @@ pub fn swap_rb(rgb: &mut [u8]) {
     }
 }
 
+/// The thumbnail's size for an image of `width × height`: [`THUMB_WIDTH`] wide (never
+/// wider than the image), the aspect ratio kept.
+pub fn thumb_size(width: usize, height: usize) -> (usize, usize) {
+    let tw = THUMB_WIDTH.min(width).max(1);
+    (tw, (height * tw / width.max(1)).max(1))
+}
+
 /// A box-filtered thumbnail of an RGB image, [`THUMB_WIDTH`] wide, as JPEG.
 pub fn thumbnail(rgb: &[u8], width: usize, height: usize) -> Result<Vec<u8>, String> {
-    let tw = THUMB_WIDTH.min(width).max(1);
-    let th = (height * tw / width.max(1)).max(1);
+    let (tw, th) = thumb_size(width, height);
+    thumbnail_sized(rgb, width, height, tw, th)
+}
+
+/// A box-filtered `tw × th` thumbnail of an RGB image of `width × height`, as JPEG (the
+/// image may be a reduced decode of a larger one: the size is the full image's).
+pub fn thumbnail_sized(rgb: &[u8], width: usize, height: usize, tw: usize, th: usize) -> Result<Vec<u8>, String> {
+    if rgb.len() != width * height * 3 {
+        return Err(format!("an image of {width}×{height} pixels has {} bytes", rgb.len()));
+    }
     let mut out = vec![0u8; tw * th * 3];
     for y in 0..th {
         let (y0, y1) = (y * height / th, ((y + 1) * height / th).max(y * height / th + 1));
@@ -114,5 +159,43 @@ mod tests {
         let t = decode(&thumbnail(&d.rgb, w, h).expect("thumb")).expect("decode thumb");
         assert_eq!((t.width, t.height), (64, 48), "never upscaled");
         assert!(decode(b"not a jpeg").is_err());
+    }
+
+    /// A frame with edges and gradients, as a render has them.
+    fn scene(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = (i % w, i / w);
+                let checker = ((x / 23 + y / 17) % 2 * 90) as u8;
+                [(x * 255 / w) as u8 / 2 + checker, (y * 255 / h) as u8, ((x ^ y) % 200) as u8]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_thumbnail_from_a_reduced_decode_matches_one_from_the_full_decode() {
+        for (w, h) in [(640, 480), (320, 240), (333, 250), (1280, 720), (120, 90)] {
+            let jpeg = encode_rgb(&scene(w, h), w, h, 90).expect("encode");
+            let full = decode(&jpeg).expect("decode");
+            let want = decode(&thumbnail(&full.rgb, w, h).expect("thumb")).expect("decode thumb");
+            let (small, size) = decode_for_thumbnail(&jpeg).expect("reduced decode");
+            assert_eq!(size, (w, h), "the full size comes from the header");
+            assert!(small.width >= THUMB_WIDTH.min(w) && small.width <= w, "{w}: decoded {} wide", small.width);
+            if w >= 4 * THUMB_WIDTH {
+                assert!(small.width < w / 2, "{w}: a large frame is decoded at a reduced scale");
+            }
+            let (tw, th) = thumb_size(w, h);
+            let got = decode(&thumbnail_sized(&small.rgb, small.width, small.height, tw, th).expect("thumb"))
+                .expect("decode thumb");
+            assert_eq!((got.width, got.height), (want.width, want.height), "{w}×{h}");
+            let diffs: Vec<f64> =
+                got.rgb.iter().zip(&want.rgb).map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs()).collect();
+            let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+            assert!(mean < 4.0, "{w}×{h}: mean difference {mean:.2} levels");
+        }
+        let mut bad = encode_rgb(&scene(320, 240), 320, 240, 90).expect("encode");
+        let n = bad.len();
+        bad.truncate(n / 2);
+        assert!(decode_for_thumbnail(&bad).is_err(), "a truncated frame fails");
     }
 }

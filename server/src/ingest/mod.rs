@@ -14,8 +14,13 @@
 //!    recognised by the MCAP signature, by [`mcap`]) into a [`staging::Staging`]
 //!    sink that writes frame packs, thumbnails and stream files into a staging folder, and
 //!    returns a [`manifest`].
+//!    A batch of files (`cairn ingest DIR`, [`batch`]) runs files side by side, each worker
+//!    keeping one child for all its files (`cairn internal parse-episodes`, [`session`]),
+//!    with the same limits per file.
 //! 3. The parent checks the manifest against the files, moves the folder into place and
-//!    inserts the episode with its cameras and streams in one transaction.
+//!    inserts the episode with its cameras and streams in one transaction. The staging
+//!    folder is synced once, whole, when the child has written it
+//!    ([`crate::media::sync_folder`]), not file by file.
 //!
 //! Uploads and imported files are first copied into the [`spool`]; files from server folders
 //! are opened by [`import`] without following links. Work in progress is held under
@@ -25,6 +30,7 @@
 
 pub mod aloha;
 pub mod audit;
+pub mod batch;
 pub mod cdr;
 pub mod child;
 pub mod flat;
@@ -54,6 +60,7 @@ pub mod ros_msg;
 pub mod ros_plan;
 pub mod ros_topics;
 pub mod ros_values;
+pub mod session;
 pub mod source;
 pub mod spool;
 pub mod staging;

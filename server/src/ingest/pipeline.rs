@@ -6,6 +6,7 @@ use super::child::{Job, Limits, Parsed, parse_in_child};
 use super::identity::{content_id, media_key};
 use super::leases::{self, KeyLease, StagingLease};
 use super::manifest::{Manifest, verify};
+use super::session::Session;
 use super::source::{ReadOptions, by_format};
 use super::staging::Progress;
 use super::{IngestError, refusal};
@@ -109,6 +110,16 @@ impl Ingestor {
         req: Request,
         on_progress: impl FnMut(Progress) + Send + 'static,
     ) -> Result<Vec<Outcome>, StoreError> {
+        self.ingest_file_with(req, on_progress, &mut Parser::OneShot).await
+    }
+
+    /// [`Ingestor::ingest_file`] with the parses done by `parser`.
+    pub(super) async fn ingest_file_with(
+        &self,
+        req: Request,
+        on_progress: impl FnMut(Progress) + Send + 'static,
+        parser: &mut Parser,
+    ) -> Result<Vec<Outcome>, StoreError> {
         let name = req.source_name.clone();
         let path = req.path.clone();
         let hashed =
@@ -124,7 +135,7 @@ impl Ingestor {
             return Ok(vec![Outcome::AlreadyPresent { source: name, episode_id: id }]);
         }
         let progress: SharedProgress = Arc::new(Mutex::new(Box::new(on_progress)));
-        let parts = match self.parse_and_store(&req, &hash, bytes, None, &progress).await? {
+        let parts = match self.parse_and_store(&req, &hash, bytes, None, &progress, parser).await? {
             Step::Done(outcome) => return Ok(vec![outcome]),
             Step::Parts(parts) => parts,
         };
@@ -137,7 +148,7 @@ impl Ingestor {
                 out.push(Outcome::AlreadyPresent { source, episode_id: id });
                 continue;
             }
-            match self.parse_and_store(&req, &hash, bytes, Some(part), &progress).await? {
+            match self.parse_and_store(&req, &hash, bytes, Some(part), &progress, parser).await? {
                 Step::Done(outcome) => out.push(outcome),
                 Step::Parts(_) => {
                     let error = format!("{source}: file-level: the parser listed parts of a part");
@@ -175,6 +186,7 @@ impl Ingestor {
         bytes: u64,
         part: Option<&str>,
         progress: &SharedProgress,
+        parser: &mut Parser,
     ) -> Result<Step, StoreError> {
         let source = part.map_or_else(|| req.source_name.clone(), |p| format!("{}#{p}", req.source_name));
         let failed =
@@ -186,7 +198,8 @@ impl Ingestor {
         let (part_arg, progress) = (part.map(str::to_owned), progress.clone());
         let cancel = Arc::new(AtomicBool::new(false));
         let _cancel_on_drop = CancelOnDrop(cancel.clone());
-        let parsed = tokio::task::spawn_blocking(move || {
+        let mut taken = std::mem::replace(parser, Parser::OneShot);
+        let (parsed, back) = tokio::task::spawn_blocking(move || {
             // The lease and the permit live here, not in the future: a dropped request stops
             // the child (through `cancel`), and only then is the folder removed.
             let _permit = permit;
@@ -197,16 +210,22 @@ impl Ingestor {
                 }
             };
             let job = Job { input: &input, part: part_arg.as_deref(), output: &out };
-            match parse_in_child(&exe, &job, &opts, &limits, &cancel, report)? {
+            let parsed = match &mut taken {
+                Parser::OneShot => parse_in_child(&exe, &job, &opts, &limits, &cancel, report),
+                Parser::Shared(session) => session.parse(&job, &opts, &cancel, report),
+            };
+            let checked = parsed.and_then(|p| match p {
                 Parsed::Parts(parts) => Ok(Child::Parts(parts)),
                 Parsed::Episode(m) => {
                     verify(&out, &m)?;
                     Ok::<_, IngestError>(Child::Episode(m, staging))
                 }
-            }
+            });
+            (checked, taken)
         })
         .await
         .map_err(|e| StoreError::Other(e.into()))?;
+        *parser = back;
         let (manifest, staging) = match parsed {
             Ok(Child::Episode(m, s)) => (m, s),
             Ok(Child::Parts(parts)) => return Ok(Step::Parts(parts)),
@@ -310,6 +329,15 @@ impl Ingestor {
         leases::unlock_keys(staging, locked);
         Ok(removed)
     }
+}
+
+/// What parses a file: a child of its own, or the child of a [`Session`] that serves a
+/// batch's files one after another.
+pub(super) enum Parser {
+    /// A child for this parse alone (`cairn internal parse-episode`).
+    OneShot,
+    /// A child kept between parses (`cairn internal parse-episodes`).
+    Shared(Box<Session>),
 }
 
 /// The caller's progress callback, shared by the parses of a file's episodes.

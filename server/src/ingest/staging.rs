@@ -164,6 +164,8 @@ impl<'p> Staging<'p> {
         };
         let json = serde_json::to_vec_pretty(&manifest).map_err(|e| IngestError::Io(e.to_string()))?;
         std::fs::write(self.dir.join("manifest.json"), json)?;
+        // One sync for the whole folder, not one per file written (see `sync_folder`).
+        crate::media::sync_folder(&self.dir)?;
         Ok(manifest)
     }
 }
@@ -212,11 +214,14 @@ fn process_frame(
             Ok((Some(jpeg), imaging::thumbnail(data, w, h)?, (w, h)))
         }
         FrameCoding::Jpeg => {
-            let mut d = imaging::decode(data)?;
+            // The thumbnail is all that is made of a source JPEG: a reduced-scale decode
+            // serves it, and the frame's size comes from its header.
+            let (mut d, (width, height)) = imaging::decode_for_thumbnail(data)?;
             if bgr {
                 imaging::swap_rb(&mut d.rgb);
             }
-            Ok((None, imaging::thumbnail(&d.rgb, d.width, d.height)?, (d.width, d.height)))
+            let (tw, th) = imaging::thumb_size(width, height);
+            Ok((None, imaging::thumbnail_sized(&d.rgb, d.width, d.height, tw, th)?, (width, height)))
         }
     }
 }

@@ -33,7 +33,8 @@ pub enum Stop {
 }
 
 /// Watches child `pid` until `done`, killing it when `cancel` is set or a deadline passes.
-/// `phase` is what the child last said it started, and when.
+/// `phase` is what the child last said it started, and when. Whoever sets `done` should
+/// `unpark` this thread.
 pub fn watch(
     pid: u32,
     done: &AtomicBool,
@@ -60,7 +61,9 @@ pub fn watch(
             let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
             return stop;
         }
-        std::thread::sleep(Duration::from_millis(20));
+        // Woken early by the parent when the child has answered (`unpark`), so that a short
+        // parse does not wait out the interval.
+        std::thread::park_timeout(Duration::from_millis(20));
     }
     Stop::Running
 }

@@ -49,17 +49,16 @@ impl FramePackWriter {
         self.len() == 0
     }
 
-    /// Writes the index and syncs both files to disk; returns the number of frames.
+    /// Writes the index; returns the number of frames. Nothing is synced: the writer of
+    /// the folder syncs it as a whole once it is complete ([`super::sync_folder`]).
     pub fn finish(self) -> io::Result<usize> {
         let n = self.len();
-        let file = self.data.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
+        self.data.into_inner().map_err(|e| e.into_error())?;
         let mut idx = BufWriter::new(File::create(&self.idx_path)?);
         for o in &self.offsets {
             idx.write_all(&o.to_le_bytes())?;
         }
-        let idx = idx.into_inner().map_err(|e| e.into_error())?;
-        idx.sync_all()?;
+        idx.into_inner().map_err(|e| e.into_error())?;
         Ok(n)
     }
 }

@@ -49,6 +49,31 @@ pub fn read_u32_file(path: &Path) -> io::Result<Vec<u32>> {
     Ok(raw.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap_or([0; 4]))).collect())
 }
 
+/// Makes a folder that was just written durable, every file in it and the folder itself, in
+/// one step: the files are flushed all at once, each from a thread of its own, so that the
+/// file system writes them out together and commits its journal once, instead of once per
+/// file as a `fsync` after each would (an episode's folder holds some twenty files).
+pub fn sync_folder(dir: &Path) -> io::Result<()> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_type()?.is_file() {
+            files.push(std::fs::File::open(entry.path())?);
+        }
+    }
+    let per = files.len().div_ceil(8).max(1);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = files
+            .chunks(per)
+            .map(|chunk| s.spawn(move || chunk.iter().try_for_each(std::fs::File::sync_data)))
+            .collect();
+        handles
+            .into_iter()
+            .try_for_each(|h| h.join().unwrap_or_else(|_| Err(io::Error::other("a sync thread panicked"))))
+    })?;
+    std::fs::File::open(dir)?.sync_all()
+}
+
 /// Writes a little-endian `i64` array file.
 pub fn write_i64_file(path: &Path, v: &[i64]) -> io::Result<()> {
     std::fs::write(path, v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())

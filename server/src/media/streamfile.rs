@@ -46,7 +46,8 @@ fn put(out: &mut impl Write, w: Width, v: f64) -> io::Result<()> {
 }
 
 /// Writes a stream file. `values[c][i]` is channel c at sample i; timestamps must be strictly
-/// increasing (checked at ingest).
+/// increasing (checked at ingest). Not synced: the folder's writer syncs it whole
+/// ([`super::sync_folder`]).
 pub fn write(path: &Path, width: Width, timestamps: &[i64], values: &[Vec<f64>]) -> io::Result<()> {
     let m = timestamps.len() as u64;
     let c = values.len();
@@ -87,8 +88,8 @@ pub fn write(path: &Path, width: Width, timestamps: &[i64], values: &[Vec<f64>])
             }
         }
     }
-    let file = out.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()
+    out.into_inner().map_err(|e| e.into_error())?;
+    Ok(())
 }
 
 /// One answer to a window query.
