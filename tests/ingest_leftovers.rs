@@ -38,7 +38,9 @@ fn staging_in_use(media: &Path) -> bool {
 }
 
 /// Processes whose parent is `parent` and whose command line holds `parse-episode` and
-/// `under` (other tests in this binary run parsers of their own meanwhile).
+/// `under` (other tests in this binary run parsers of their own meanwhile), or that are a
+/// batch's parser (`parse-episodes`, fed its files on stdin, so no path is on its command
+/// line; `cairn ingest` runs one per worker).
 fn parser_children(parent: u32, under: &Path) -> Vec<u32> {
     let under = under.display().to_string();
     let mut out = Vec::new();
@@ -49,7 +51,10 @@ fn parser_children(parent: u32, under: &Path) -> Vec<u32> {
         let ppid = stat.rsplit_once(") ").and_then(|(_, rest)| rest.split(' ').nth(1)).and_then(|p| p.parse().ok());
         let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
         let cmd = String::from_utf8_lossy(&cmd);
-        if ppid == Some(parent) && cmd.contains("parse-episode") && cmd.contains(&under) {
+        if ppid == Some(parent)
+            && cmd.contains("parse-episode")
+            && (cmd.contains(&under) || cmd.contains("parse-episodes"))
+        {
             out.push(pid);
         }
     }
