@@ -172,7 +172,7 @@ fn breakdown(exe: &Path, limits: &crate::ingest::limits::Limits, work: &Path, fi
     }
     let _ = std::fs::remove_dir_all(&staged);
     println!(
-        "(unit costs: a parser child's start {start_ms:.1} ms; a thumbnail from the full decode {full_ms:.2} ms, from the reduced-scale decode {reduced_ms:.2} ms; an episode's folder synced file by file {each:.1} ms, at once {folder:.1} ms)"
+        "(unit costs: a parser child's start {start_ms:.1} ms; a thumbnail from jpeg-decoder's full decode {full_ms:.2} ms, from zune-jpeg's reduced-scale decode {reduced_ms:.2} ms; an episode's folder synced file by file {each:.1} ms, at once {folder:.1} ms)"
     );
     Ok(())
 }

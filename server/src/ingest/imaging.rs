@@ -52,30 +52,42 @@ pub fn decode(jpeg: &[u8]) -> Result<Decoded, String> {
     Ok(Decoded { rgb, width, height })
 }
 
-/// Decodes a JPEG for its thumbnail: at the smallest scale the decoder offers (1/8, 1/4,
-/// 1/2 or 1, by shortening the inverse DCT) that is still at least [`THUMB_WIDTH`] wide, so
-/// a 640-wide frame costs a quarter-size decode. Every coefficient is still entropy-decoded,
-/// so a corrupt frame fails as [`decode`] would. Returns the reduced image and the full
-/// width and height from the header.
+/// Decodes a JPEG for its thumbnail: at the smallest scale of 1/8, 1/4, 1/2 or 1 (a
+/// shortened inverse DCT) that is still at least [`THUMB_WIDTH`] wide, so a 640-wide frame
+/// costs a quarter-size decode. Strict: every coefficient is still entropy-decoded and a
+/// truncated or corrupt frame fails, as [`decode`] would. Returns the reduced image and the
+/// full width and height from the header.
+///
+/// Decoded by zune-jpeg on the calling thread (SIMD colour conversion and IDCT): the parser
+/// child already runs one such call per encoder thread, and jpeg-decoder's own threads (three
+/// per image wider than 128 pixels, started per image) made a 240×320 frame cost 4.5 ms
+/// (`cairn bench ingest-small`, docs/benchmarks.md).
 pub fn decode_for_thumbnail(jpeg: &[u8]) -> Result<(Decoded, (usize, usize)), String> {
-    let mut d = jpeg_decoder::Decoder::new(jpeg);
-    d.read_info().map_err(|e| format!("not a readable JPEG: {e}"))?;
-    let info = d.info().ok_or("JPEG without a header")?;
-    let (width, height) = (usize::from(info.width), usize::from(info.height));
+    use zune_jpeg::zune_core::bytestream::ZCursor;
+    use zune_jpeg::zune_core::colorspace::ColorSpace;
+    use zune_jpeg::zune_core::options::{DecoderOptions, JpegScale};
+    let options = DecoderOptions::default().set_strict_mode(true).set_max_width(1 << 16).set_max_height(1 << 16);
+    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(jpeg), options);
+    d.decode_headers().map_err(|e| format!("not a readable JPEG: {e}"))?;
+    let (width, height) = d.dimensions().ok_or("JPEG without a header")?;
     if width * height > 64 * 1024 * 1024 {
         return Err(format!("JPEG of {width}×{height} pixels is too large"));
     }
-    d.set_max_decoding_buffer_size(width * height * 4 + 1024);
-    // Only the width decides (the height asked for is out of reach).
-    let want = u16::try_from(THUMB_WIDTH).unwrap_or(u16::MAX);
-    let (w, h) = d.scale(want, u16::MAX).map_err(|e| format!("not a readable JPEG: {e}"))?;
-    let pixels = d.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
-    let rgb = match info.pixel_format {
-        jpeg_decoder::PixelFormat::RGB24 => pixels,
-        jpeg_decoder::PixelFormat::L8 => pixels.iter().flat_map(|&g| [g, g, g]).collect(),
-        other => return Err(format!("unsupported JPEG pixel format {other:?}")),
+    let gray = match d.input_colorspace() {
+        Some(ColorSpace::Luma) => true,
+        Some(ColorSpace::YCbCr | ColorSpace::RGB) => false,
+        other => return Err(format!("unsupported JPEG colour space {other:?}")),
     };
-    let (w, h) = (usize::from(w), usize::from(h));
+    let out = if gray { ColorSpace::Luma } else { ColorSpace::RGB };
+    let scale = [(1, JpegScale::Eighth), (2, JpegScale::Quarter), (4, JpegScale::Half)]
+        .into_iter()
+        .find(|(n, _)| (width * n).div_ceil(8) >= THUMB_WIDTH)
+        .map(|(_, s)| s);
+    let options = options.jpeg_set_out_colorspace(out).jpeg_set_scale(scale);
+    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(jpeg), options);
+    let pixels = d.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
+    let (w, h) = d.output_dimensions().ok_or("JPEG without a header")?;
+    let rgb = if gray { pixels.iter().flat_map(|&g| [g, g, g]).collect() } else { pixels };
     if rgb.len() != w * h * 3 {
         return Err(format!("JPEG decoding gave {} bytes for {w}×{h} pixels", rgb.len()));
     }
