@@ -83,8 +83,9 @@ pub fn decode_for_thumbnail(jpeg: &[u8]) -> Result<(Decoded, (usize, usize)), St
         .into_iter()
         .find(|(n, _)| (width * n).div_ceil(8) >= THUMB_WIDTH)
         .map(|(_, s)| s);
-    let options = options.jpeg_set_out_colorspace(out).jpeg_set_scale(scale);
-    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(jpeg), options);
+    // The same decoder, its headers and Huffman tables kept (building them again was 3 % of
+    // a small-file ingest).
+    d.set_options(options.jpeg_set_out_colorspace(out).jpeg_set_scale(scale));
     let pixels = d.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
     let (w, h) = d.output_dimensions().ok_or("JPEG without a header")?;
     let rgb = if gray { pixels.iter().flat_map(|&g| [g, g, g]).collect() } else { pixels };
@@ -128,27 +129,45 @@ pub fn thumbnail_sized(rgb: &[u8], width: usize, height: usize, tw: usize, th: u
     if rgb.len() != width * height * 3 {
         return Err(format!("an image of {width}×{height} pixels has {} bytes", rgb.len()));
     }
+    if (tw, th) == (width, height) {
+        // A reduced-scale decode that is already the thumbnail's size (a 320-wide frame at
+        // 1/2): every box is one pixel.
+        return encode_rgb(rgb, tw, th, THUMB_QUALITY);
+    }
+    encode_rgb(&box_filter(rgb, width, height, tw, th), tw, th, THUMB_QUALITY)
+}
+
+/// The source span `[lo, hi)` of output position `i` of `n` over `len` source positions
+/// (never empty).
+fn span(i: usize, n: usize, len: usize) -> (usize, usize) {
+    let lo = i * len / n;
+    (lo, ((i + 1) * len / n).max(lo + 1))
+}
+
+/// Each output pixel the mean (truncated) of its source box. Rows first: the box's source
+/// rows are summed into one row of sums, then each output column sums its span of it, so a
+/// source pixel is read once per output row instead of once per box with its index and
+/// bounds recomputed (the per-box loop was a quarter of a small-file ingest's CPU).
+fn box_filter(rgb: &[u8], width: usize, height: usize, tw: usize, th: usize) -> Vec<u8> {
     let mut out = vec![0u8; tw * th * 3];
-    for y in 0..th {
-        let (y0, y1) = (y * height / th, ((y + 1) * height / th).max(y * height / th + 1));
-        for x in 0..tw {
-            let (x0, x1) = (x * width / tw, ((x + 1) * width / tw).max(x * width / tw + 1));
+    let columns: Vec<(usize, usize)> = (0..tw).map(|x| span(x, tw, width)).collect();
+    let mut sums = vec![0u32; width * 3];
+    for (y, out_row) in out.chunks_exact_mut(tw * 3).enumerate() {
+        let (y0, y1) = span(y, th, height);
+        sums.fill(0);
+        for row in rgb[y0 * width * 3..y1 * width * 3].chunks_exact(width * 3) {
+            sums.iter_mut().zip(row).for_each(|(s, &v)| *s += u32::from(v));
+        }
+        for (px, &(x0, x1)) in out_row.chunks_exact_mut(3).zip(&columns) {
+            let n = u32::try_from((y1 - y0) * (x1 - x0)).unwrap_or(u32::MAX);
             let mut sum = [0u32; 3];
-            for sy in y0..y1 {
-                let row = &rgb[(sy * width + x0) * 3..(sy * width + x1) * 3];
-                for px in row.chunks_exact(3) {
-                    for c in 0..3 {
-                        sum[c] += u32::from(px[c]);
-                    }
-                }
+            for s in sums[x0 * 3..x1 * 3].chunks_exact(3) {
+                sum.iter_mut().zip(s).for_each(|(a, &b)| *a += b);
             }
-            let n = u32::try_from((y1 - y0) * (x1 - x0)).unwrap_or(1).max(1);
-            for c in 0..3 {
-                out[(y * tw + x) * 3 + c] = u8::try_from(sum[c] / n).unwrap_or(255);
-            }
+            px.iter_mut().zip(sum).for_each(|(p, s)| *p = u8::try_from(s / n).unwrap_or(u8::MAX));
         }
     }
-    encode_rgb(&out, tw, th, THUMB_QUALITY)
+    out
 }
 
 #[cfg(test)]
@@ -182,6 +201,53 @@ mod tests {
                 [(x * 255 / w) as u8 / 2 + checker, (y * 255 / h) as u8, ((x ^ y) % 200) as u8]
             })
             .collect()
+    }
+
+    /// The box filter as first written, one box at a time: the reference for [`box_filter`].
+    fn box_filter_per_box(rgb: &[u8], width: usize, height: usize, tw: usize, th: usize) -> Vec<u8> {
+        let mut out = vec![0u8; tw * th * 3];
+        for y in 0..th {
+            let (y0, y1) = (y * height / th, ((y + 1) * height / th).max(y * height / th + 1));
+            for x in 0..tw {
+                let (x0, x1) = (x * width / tw, ((x + 1) * width / tw).max(x * width / tw + 1));
+                let mut sum = [0u32; 3];
+                for sy in y0..y1 {
+                    for px in rgb[(sy * width + x0) * 3..(sy * width + x1) * 3].chunks_exact(3) {
+                        for c in 0..3 {
+                            sum[c] += u32::from(px[c]);
+                        }
+                    }
+                }
+                let n = ((y1 - y0) * (x1 - x0)) as u32;
+                for c in 0..3 {
+                    out[(y * tw + x) * 3 + c] = (sum[c] / n) as u8;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_box_filter_equals_the_per_box_reference() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for (w, h, tw, th) in [
+            (320, 240, 160, 120),
+            (640, 480, 160, 120),
+            (333, 250, 160, 120),
+            (161, 7, 160, 3),
+            (5, 5, 3, 2),
+            (1280, 720, 160, 90),
+            (100, 80, 100, 80),
+        ] {
+            let rgb: Vec<u8> = (0..w * h * 3).map(|_| next() as u8).collect();
+            assert_eq!(box_filter(&rgb, w, h, tw, th), box_filter_per_box(&rgb, w, h, tw, th), "{w}×{h} → {tw}×{th}");
+        }
     }
 
     #[test]
