@@ -263,17 +263,8 @@ pub fn parse_in_child(
         let mut outcome: Option<Result<Parsed, IngestError>> = None;
         if let Some(out) = child.stdout.take() {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
-                match serde_json::from_str::<Line>(&line) {
-                    Ok(Line::Progress(p)) => on_progress(p),
-                    Ok(Line::Phase(p)) => {
-                        if let Ok(mut cur) = phase.lock() {
-                            *cur = (p, Instant::now());
-                        }
-                    }
-                    Ok(Line::Manifest(m)) => outcome = Some(Ok(Parsed::Episode(m))),
-                    Ok(Line::Parts(p)) => outcome = Some(Ok(Parsed::Parts(p))),
-                    Ok(Line::Error(e)) => outcome = Some(Err(refusal_or_limit(e, limits))),
-                    Err(_) => {}
+                if let Some(result) = take_line(&line, &phase, limits, &mut on_progress) {
+                    outcome = Some(result);
                 }
             }
         }
@@ -297,6 +288,31 @@ pub fn parse_in_child(
 
 /// The error of a child the watchdog stopped (`stop` is not [`Stop::Running`]) while it was
 /// `during` a phase, on a file of `bytes` with `wall` seconds.
+/// Takes one line of a parser child's output: a progress report goes to `on_progress`, a
+/// phase into `phase` (what the watchdog names if the child is stopped), and the result (a
+/// manifest, parts or an error) is returned. Lines that are not protocol lines (a library
+/// printing on stdout) are ignored.
+pub(super) fn take_line(
+    line: &str,
+    phase: &Mutex<(String, Instant)>,
+    limits: &Limits,
+    on_progress: &mut impl FnMut(Progress),
+) -> Option<Result<Parsed, IngestError>> {
+    match serde_json::from_str::<Line>(line.trim_end()) {
+        Ok(Line::Progress(p)) => on_progress(p),
+        Ok(Line::Phase(p)) => {
+            if let Ok(mut cur) = phase.lock() {
+                *cur = (p, Instant::now());
+            }
+        }
+        Ok(Line::Manifest(m)) => return Some(Ok(Parsed::Episode(m))),
+        Ok(Line::Parts(p)) => return Some(Ok(Parsed::Parts(p))),
+        Ok(Line::Error(e)) => return Some(Err(refusal_or_limit(e, limits))),
+        Err(_) => {}
+    }
+    None
+}
+
 pub(super) fn stopped(stop: Stop, limits: &Limits, wall: u64, bytes: u64, during: &str) -> IngestError {
     match stop {
         Stop::Running | Stop::Cancelled => IngestError::Io("the ingest was cancelled (the client went away)".into()),

@@ -16,10 +16,10 @@
 //! next job. End of stdin ends the child.
 
 use super::IngestError;
-use super::child::{Job, Limits, Line, Parsed, REPORTING, parse, say};
+use super::child::{Job, Limits, Line, Parsed, REPORTING, parse, say, take_line};
 use super::source::ReadOptions;
 use super::staging::Progress;
-use super::watch::{Budget, Stop, death_message, refusal_or_limit, watch};
+use super::watch::{Budget, Stop, death_message, watch};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -162,18 +162,7 @@ impl Session {
                         Ok(0) | Err(_) => break,
                         Ok(_) => {}
                     }
-                    match serde_json::from_str::<Line>(text.trim_end()) {
-                        Ok(Line::Progress(p)) => on_progress(p),
-                        Ok(Line::Phase(p)) => {
-                            if let Ok(mut cur) = phase.lock() {
-                                *cur = (p, Instant::now());
-                            }
-                        }
-                        Ok(Line::Manifest(m)) => outcome = Some(Ok(Parsed::Episode(m))),
-                        Ok(Line::Parts(p)) => outcome = Some(Ok(Parsed::Parts(p))),
-                        Ok(Line::Error(e)) => outcome = Some(Err(refusal_or_limit(e, limits))),
-                        Err(_) => {}
-                    }
+                    outcome = take_line(&text, &phase, limits, &mut on_progress);
                 }
             }
             done.store(true, Ordering::Relaxed);
