@@ -178,46 +178,88 @@ pub fn consensus(rs: &[Record], tol: Tolerances) -> Result<Record, String> {
 }
 
 /// Each record's items sorted by lane (`key`; a stable sort, so a lane keeps its order, or
-/// is further ordered by `then`), borrowed.
+/// is further ordered by `then`), borrowed: one vector holding every record's items in turn,
+/// and where each record's part ends.
 ///
-/// Why sorted runs and not a map of lanes: this runs for every episode of an export, and a
-/// map per record and a vector per lane were most of its allocations (one vector per record
-/// here); lanes are then the runs of equal keys, walked in key order.
-fn sorted_lanes<'a, T, K: Ord>(
-    rs: &'a [Record],
-    items: impl Fn(&'a Record) -> &'a [T],
-    key: impl Fn(&'a T) -> K + Copy,
-    then: impl Fn(&'a T, &'a T) -> std::cmp::Ordering + Copy,
-) -> Vec<Vec<&'a T>> {
-    rs.iter()
-        .map(|r| {
-            let mut v: Vec<&T> = items(r).iter().collect();
-            v.sort_by(|a, b| key(a).cmp(&key(b)).then_with(|| then(a, b)));
-            v
-        })
-        .collect()
+/// Why sorted runs in one vector and not a map of lanes: this runs for every episode of an
+/// export, and a map per record and a vector per lane were most of its allocations; lanes are
+/// the runs of equal keys, walked in key order, and one allocation serves all records.
+struct SortedLanes<'a, T> {
+    items: Vec<&'a T>,
+    ends: Vec<usize>,
 }
+
+impl<'a, T> SortedLanes<'a, T> {
+    fn new<K: Ord>(
+        rs: &'a [Record],
+        items: impl Fn(&'a Record) -> &'a [T],
+        key: impl Fn(&'a T) -> K + Copy,
+        then: impl Fn(&'a T, &'a T) -> std::cmp::Ordering + Copy,
+    ) -> Self {
+        let mut all: Vec<&T> = Vec::with_capacity(rs.iter().map(|r| items(r).len()).sum());
+        let mut ends = Vec::with_capacity(rs.len());
+        for r in rs {
+            let from = all.len();
+            all.extend(items(r));
+            all[from..].sort_by(|a, b| key(a).cmp(&key(b)).then_with(|| then(a, b)));
+            ends.push(all.len());
+        }
+        SortedLanes { items: all, ends }
+    }
+
+    /// Record `i`'s items, sorted.
+    fn of(&self, i: usize) -> &[&'a T] {
+        let from = if i == 0 { 0 } else { self.ends[i - 1] };
+        &self.items[from..self.ends[i]]
+    }
+
+    /// How many items the first record has.
+    fn first_len(&self) -> usize {
+        self.ends.first().copied().unwrap_or(0)
+    }
+}
+
+/// Records of up to this many annotators walk their lanes without a heap allocation.
+const INLINE_RECORDS: usize = 8;
 
 /// Walks the lanes of `per` (each record's items sorted by `key`) in key order: calls `f`
 /// with the key and every record's run of it (empty where a record has none).
 fn walk_lanes<'a, T, K: Ord + Copy, E>(
-    per: &[Vec<&'a T>],
+    per: &SortedLanes<'a, T>,
+    key: impl Fn(&'a T) -> K,
+    f: impl FnMut(K, &[&[&'a T]]) -> Result<(), E>,
+) -> Result<(), E> {
+    let n = per.ends.len();
+    if n <= INLINE_RECORDS {
+        let (mut rest, mut runs): ([&[&T]; INLINE_RECORDS], [&[&T]; INLINE_RECORDS]) = Default::default();
+        for (i, slot) in rest.iter_mut().enumerate().take(n) {
+            *slot = per.of(i);
+        }
+        walk(&mut rest[..n], &mut runs[..n], key, f)
+    } else {
+        let mut rest: Vec<&[&T]> = (0..n).map(|i| per.of(i)).collect();
+        let mut runs: Vec<&[&T]> = vec![&[]; n];
+        walk(&mut rest, &mut runs, key, f)
+    }
+}
+
+/// [`walk_lanes`] over `rest` (each record's items not walked yet), `runs` the scratch for
+/// each record's run of the current lane.
+fn walk<'a, 'b, T, K: Ord + Copy, E>(
+    rest: &mut [&'b [&'a T]],
+    runs: &mut [&'b [&'a T]],
     key: impl Fn(&'a T) -> K,
     mut f: impl FnMut(K, &[&[&'a T]]) -> Result<(), E>,
 ) -> Result<(), E> {
-    let mut at = vec![0usize; per.len()];
-    let mut runs: Vec<&[&T]> = Vec::with_capacity(per.len());
     loop {
-        let Some(k) = per.iter().zip(&at).filter_map(|(p, &i)| p.get(i).map(|t| key(t))).min() else {
+        let Some(k) = rest.iter().filter_map(|p| p.first().map(|t| key(t))).min() else {
             return Ok(());
         };
-        runs.clear();
-        for (p, i) in per.iter().zip(at.iter_mut()) {
-            let n = p[(*i).min(p.len())..].iter().take_while(|t| key(t) == k).count();
-            runs.push(&p[*i..*i + n]);
-            *i += n;
+        for (p, run) in rest.iter_mut().zip(runs.iter_mut()) {
+            let m = p.iter().take_while(|t| key(t) == k).count();
+            (*run, *p) = p.split_at(m);
         }
-        f(k, &runs)?;
+        f(k, runs)?;
     }
 }
 
@@ -232,8 +274,8 @@ fn event_lane(e: &Event) -> (&str, &str) {
 }
 
 fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
-    let per = sorted_lanes(rs, |r| &r.segments, segment_lane, |_, _| std::cmp::Ordering::Equal);
-    let mut out = Vec::with_capacity(per[0].len());
+    let per = SortedLanes::new(rs, |r| &r.segments, segment_lane, |_, _| std::cmp::Ordering::Equal);
+    let mut out = Vec::with_capacity(per.first_len());
     // A lane the first record lacks: the phase sequences differ, said once the first
     // record's lanes are all checked (a boundary of one of them is reported first).
     let mut lacking = false;
@@ -272,8 +314,8 @@ fn segments(rs: &[Record], tol: i64) -> Result<Vec<Segment>, String> {
 
 fn events(rs: &[Record], tol: i64) -> Result<Vec<Event>, String> {
     // Within a lane, events in frame order.
-    let per = sorted_lanes(rs, |r| &r.events, event_lane, |a, b| a.frame.cmp(&b.frame));
-    let mut out = Vec::with_capacity(per[0].len());
+    let per = SortedLanes::new(rs, |r| &r.events, event_lane, |a, b| a.frame.cmp(&b.frame));
+    let mut out = Vec::with_capacity(per.first_len());
     walk_lanes(&per, event_lane, |_, all| {
         let proto = all.iter().find(|l| !l.is_empty()).copied().unwrap_or_default();
         if all.iter().any(|l| l.len() != proto.len()) {

@@ -193,7 +193,8 @@ mod reference {
     }
 }
 
-/// On random records (2–3 annotators; lanes by arm, including an empty arm; event types
+/// On random records (2–3 annotators, now and then 9–11 so that lanes are walked from the heap
+/// as well as inline; lanes by arm, including an empty arm; event types
 /// with and without arms; frames close enough that about half agree), the lanes give exactly
 /// what the reference gives: the same consensus, or the same reason.
 #[test]
@@ -213,7 +214,8 @@ fn sorted_lanes_equal_the_reference_on_random_records() {
             (0..next(4)).map(|_| (next(2) as usize, next(4) as usize, next(100) as i64)).collect();
         let kinds: Vec<(usize, usize, i64)> =
             (0..next(4)).map(|_| (next(3) as usize, next(3) as usize, next(100) as i64)).collect();
-        let records: Vec<Record> = (0..2 + next(2))
+        let annotators = if next(10) == 0 { 9 + next(3) } else { 2 + next(2) };
+        let records: Vec<Record> = (0..annotators)
             .map(|_| {
                 let mut r = rec(true, 80, &[], 0, "");
                 // Mostly the same items with jittered frames; now and then one dropped or changed.

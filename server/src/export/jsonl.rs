@@ -4,16 +4,15 @@
 //! (RFC 4180 quoting: instructions hold commas, quotes and line breaks). This is what people
 //! join with a dataset they already hold, by source file name or SHA-256; no media is read.
 //!
-//! Streaming and allocation-light: each line is serialized into one reused buffer and
-//! written whole to a [`HashedFile`], which writes and hashes on a second thread
+//! Streaming and allocation-light: each line is written ([`super::jsonl_line`]) into one
+//! reused buffer and written whole to a [`HashedFile`], which writes and hashes on a second thread
 //! (`cairn bench export`).
 
 use super::episode::{ExportContext, ExportEpisode, TypeAgreementSummary};
 use super::hashed::HashedFile;
 use super::hdf5::tier_name;
+use super::jsonl_line::Line;
 use super::writer::{ExportError, FormatWriter, WrittenFile};
-use crate::domain::annotation::Record;
-use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -45,29 +44,6 @@ pub const CSV_COLUMNS: [&str; 19] = [
     "annotation_ms",
     "protocol_version",
 ];
-
-/// One line of `episodes.jsonl`, borrowed from the episode (nothing is copied to write it).
-#[derive(Serialize)]
-struct Line<'a> {
-    index: usize,
-    episode_id: i64,
-    project_id: i64,
-    batch_id: i64,
-    batch: &'a str,
-    source_name: &'a str,
-    source_sha256: &'a str,
-    source_format: &'a str,
-    reference_camera: &'a str,
-    frame_count: i64,
-    record: &'a Record,
-    instructions: &'a [String],
-    weight: f64,
-    tier: super::episode::Tier,
-    annotators: &'a [String],
-    annotation_ms: i64,
-    protocol_version: i64,
-    agreement: &'a serde_json::value::RawValue,
-}
 
 /// Writes `episodes.jsonl` and `episodes.csv`.
 pub struct JsonlWriter {
@@ -148,8 +124,7 @@ impl FormatWriter for JsonlWriter {
             agreement,
         };
         self.line.clear();
-        serde_json::to_writer(&mut self.line, &line)
-            .map_err(|err| ExportError::Other(format!("episode {}: {err}", e.id)))?;
+        line.write(&mut self.line).map_err(|err| ExportError::Other(format!("episode {}: {err}", e.id)))?;
         self.line.push(b'\n');
         self.jsonl.1.write_all(&self.line).map_err(io(&self.jsonl.0))?;
 
@@ -158,22 +133,22 @@ impl FormatWriter for JsonlWriter {
         let num = |b: &mut Vec<u8>, v: &dyn std::fmt::Display| {
             let _ = write!(b, "{v},");
         };
-        num(b, &ep.index);
-        num(b, &e.id);
+        int(b, ep.index as u64);
+        int(b, e.id);
         field(b, &ep.batch);
         field(b, &e.source_name);
         field(b, crate::ingest::identity::file_sha256(&e.content_hash));
         field(b, tier_name(l.tier));
         num(b, &ep.weight);
         num(b, &r.success);
-        num(b, &r.score);
+        int(b, r.score);
         field(b, r.failure_cause.as_deref().unwrap_or(""));
         num(b, &r.borderline);
         num(b, &r.confidence);
         num(b, &r.difficulty);
         field(b, &r.instruction);
-        num(b, &r.segments.len());
-        num(b, &r.events.len());
+        int(b, r.segments.len() as u64);
+        int(b, r.events.len() as u64);
         self.scratch.clear();
         for (i, a) in l.annotators.iter().enumerate() {
             if i > 0 {
@@ -182,8 +157,9 @@ impl FormatWriter for JsonlWriter {
             self.scratch.push_str(a);
         }
         field(b, &self.scratch);
-        num(b, &l.annotation_ms);
-        let _ = write!(b, "{}\r\n", l.protocol_version);
+        int(b, l.annotation_ms);
+        b.extend_from_slice(itoa::Buffer::new().format(l.protocol_version).as_bytes());
+        b.extend_from_slice(b"\r\n");
         self.csv.1.write_all(&self.line).map_err(io(&self.csv.0))
     }
 
@@ -195,6 +171,12 @@ impl FormatWriter for JsonlWriter {
         }
         Ok(names)
     }
+}
+
+/// Appends an integer and its comma.
+fn int(out: &mut Vec<u8>, v: impl itoa::Integer) {
+    out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
+    out.push(b',');
 }
 
 /// Appends one CSV field and its comma, quoted when it holds a comma, a quote or a line

@@ -11,6 +11,7 @@ pub mod hashed;
 pub mod hdf5;
 pub mod job;
 pub mod jsonl;
+pub mod jsonl_line;
 pub mod lerobot;
 pub mod manifest;
 pub mod writer;
