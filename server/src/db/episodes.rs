@@ -291,7 +291,9 @@ impl Store {
 
     /// The episode rows matching `filter` (on `e`, one bind parameter) in id order, read as one
     /// aggregated row (`db/aggregated.rs`): an export reads batches of thousands of episodes.
-    async fn summary_rows(&self, filter: &str, key: i64) -> Result<Vec<SummaryRow>, StoreError> {
+    /// Without `details` the `details` document is left empty (read, escaped into the aggregate
+    /// and decoded only to be dropped by a label-only export).
+    async fn summary_rows(&self, filter: &str, key: i64, details: bool) -> Result<Vec<SummaryRow>, StoreError> {
         let element = self.json_row(
             &[
                 "e.id",
@@ -311,7 +313,7 @@ impl Store {
                 "e.frame_count",
                 "e.created_ms",
                 "e.media_key",
-                "e.details",
+                if details { "e.details" } else { "''" },
             ],
             None,
         );
@@ -324,7 +326,7 @@ impl Store {
     /// Episodes matching `filter` (on `e`, one bind parameter), with their cameras and streams
     /// when `media`.
     async fn details(&self, filter: &str, key: i64, media: bool) -> Result<Vec<EpisodeDetail>, StoreError> {
-        let rows = self.summary_rows(filter, key).await?;
+        let rows = self.summary_rows(filter, key, media).await?;
         type CamRow = (i64, i64, String, i64, i64, i64, f64, String, String, String, i64);
         type StreamRow =
             (i64, i64, String, String, String, i64, f64, String, Option<String>, Option<String>, String, i64);
