@@ -73,12 +73,22 @@ pub(super) fn record(i: usize) -> String {
     .to_string()
 }
 
+/// One export's figures.
+struct Exported {
+    /// Wall time, plan and job.
+    secs: f64,
+    /// CPU time of the whole process meanwhile (every thread).
+    cpu: f64,
+    episodes: usize,
+    bytes: u64,
+}
+
 async fn export(
     state: &AppState,
     project: &crate::domain::Project,
     format: &str,
     out: &Path,
-) -> anyhow::Result<(f64, usize, u64)> {
+) -> anyhow::Result<Exported> {
     let req = ExportRequest { format: format.into(), include_unready: Some(true), ..Default::default() };
     let (t, cpu) = (Instant::now(), cpu_s());
     let p = plan::plan(state, project, req.check()?).await?;
@@ -90,7 +100,12 @@ async fn export(
          job (labels, writing, hashes, manifest) {:.3} s (CPU {job_cpu:.3} s)",
         secs - planned
     );
-    Ok((secs, m.episodes.len(), m.files.iter().map(|f| f.bytes).sum()))
+    Ok(Exported {
+        secs,
+        cpu: plan_cpu + job_cpu,
+        episodes: m.episodes.len(),
+        bytes: m.files.iter().map(|f| f.bytes).sum(),
+    })
 }
 
 /// Runs the export figures on `state` (a fresh store), scratch files under `work`; the
@@ -119,16 +134,17 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
         // The remembered case is repeated: on the 2-core VM one run of the same work took
         // 0.9–1.6 s, so one figure says little; the median of five says more.
         let repeats = if annotations >= 100_000 { 5 } else { 1 };
-        let mut remembered = Vec::new();
+        let (mut remembered, mut remembered_cpu) = (Vec::new(), Vec::new());
         for run in 1..=1 + repeats {
             let what = if run == 1 { "every batch's agreement measured" } else { "agreement remembered" };
             let idle = rss_kib();
             let sampler = Sampler::start();
             let out = work.join(format!("jsonl-{annotations}-{run}"));
-            let (secs, episodes, bytes) = export(state, &project, "jsonl", &out).await?;
+            let Exported { secs, cpu, episodes, bytes } = export(state, &project, "jsonl", &out).await?;
             let peak = sampler.peak();
             if run > 1 {
                 remembered.push(secs);
+                remembered_cpu.push(cpu);
             }
             println!(
                 "jsonl  {annotations:>7} annotations ({episodes} episodes, {:.1} MB), {what}:  {secs:>6.3} s  \
@@ -142,12 +158,17 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
         }
         if remembered.len() > 1 {
             remembered.sort_by(f64::total_cmp);
+            remembered_cpu.sort_by(f64::total_cmp);
+            // The CPU time too: it tells a change in the work done from a change in how well
+            // the two cores overlap, which the wall time alone mixes.
             println!(
-                "jsonl  {annotations:>7} annotations, agreement remembered, {} runs: median {:.3} s (min {:.3}, max {:.3})",
+                "jsonl  {annotations:>7} annotations, agreement remembered, {} runs: median {:.3} s (min {:.3}, max {:.3}); \
+                 CPU median {:.3} s",
                 remembered.len(),
                 remembered[remembered.len() / 2],
                 remembered[0],
-                remembered[remembered.len() - 1]
+                remembered[remembered.len() - 1],
+                remembered_cpu[remembered_cpu.len() / 2]
             );
         }
     }
@@ -190,7 +211,7 @@ pub async fn run(state: &AppState, work: &Path, lerobot: bool) -> anyhow::Result
     }
     let idle = rss_kib();
     let sampler = Sampler::start();
-    let (secs, _, bytes) = export(state, &project, "lerobot", &work.join("lerobot")).await?;
+    let Exported { secs, bytes, .. } = export(state, &project, "lerobot", &work.join("lerobot")).await?;
     let peak = sampler.peak();
     println!(
         "lerobot 1 episode, 400 steps × 4 cameras 480×640 = {frames} camera frames (videos, {:.1} MB)  {secs:.2} s = {:.0} frames/s  \
