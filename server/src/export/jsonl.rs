@@ -133,7 +133,7 @@ impl FormatWriter for JsonlWriter {
         let num = |b: &mut Vec<u8>, v: &dyn std::fmt::Display| {
             let _ = write!(b, "{v},");
         };
-        int(b, ep.index as u64);
+        int(b, ep.index);
         int(b, e.id);
         field(b, &ep.batch);
         field(b, &e.source_name);
@@ -147,8 +147,8 @@ impl FormatWriter for JsonlWriter {
         num(b, &r.confidence);
         num(b, &r.difficulty);
         field(b, &r.instruction);
-        int(b, r.segments.len() as u64);
-        int(b, r.events.len() as u64);
+        int(b, r.segments.len());
+        int(b, r.events.len());
         self.scratch.clear();
         for (i, a) in l.annotators.iter().enumerate() {
             if i > 0 {
@@ -158,7 +158,7 @@ impl FormatWriter for JsonlWriter {
         }
         field(b, &self.scratch);
         int(b, l.annotation_ms);
-        b.extend_from_slice(itoa::Buffer::new().format(l.protocol_version).as_bytes());
+        super::jsonl_line::int(b, l.protocol_version);
         b.extend_from_slice(b"\r\n");
         self.csv.1.write_all(&self.line).map_err(io(&self.csv.0))
     }
@@ -175,7 +175,7 @@ impl FormatWriter for JsonlWriter {
 
 /// Appends an integer and its comma.
 fn int(out: &mut Vec<u8>, v: impl itoa::Integer) {
-    out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
+    super::jsonl_line::int(out, v);
     out.push(b',');
 }
 

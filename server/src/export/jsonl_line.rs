@@ -39,7 +39,7 @@ impl Line<'_> {
     /// Appends the line's JSON object (no line break) to `out`.
     pub fn write(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
         raw(out, "{\"index\":");
-        int(out, self.index as u64);
+        int(out, self.index);
         raw(out, ",\"episode_id\":");
         int(out, self.episode_id);
         raw(out, ",\"project_id\":");
@@ -65,14 +65,7 @@ impl Line<'_> {
         raw(out, ",\"weight\":");
         serde_json::to_writer(&mut *out, &self.weight)?;
         raw(out, ",\"tier\":");
-        raw(
-            out,
-            match self.tier {
-                Tier::Reconciled => "\"reconciled\"",
-                Tier::Tier1 => "\"tier1\"",
-                Tier::Consensus => "\"consensus\"",
-            },
-        );
+        string(out, super::hdf5::tier_name(self.tier))?;
         raw(out, ",\"annotators\":");
         strings(out, self.annotators)?;
         raw(out, ",\"annotation_ms\":");
@@ -132,7 +125,8 @@ fn raw(out: &mut Vec<u8>, s: &str) {
     out.extend_from_slice(s.as_bytes());
 }
 
-fn int(out: &mut Vec<u8>, v: impl itoa::Integer) {
+/// An integer, as `serde_json` (and the CSV summary) write it.
+pub(super) fn int(out: &mut Vec<u8>, v: impl itoa::Integer) {
     out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
 }
 
